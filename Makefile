@@ -1,0 +1,41 @@
+# slopeland: `make verify` runs the default verification campaign, `make test` the whole test suite.
+# Both create .venv with python3 on first use and (re)install the project into it when pyproject.toml changes.
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+.PHONY: test verify lint format fmu bench paper clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -q
+
+verify: $(STAMP)
+	$(VENV)/bin/slopeland verify --out $(OUT)/verify
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+fmu: $(STAMP)
+	$(VENV)/bin/slopeland fmu build
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_fmu_step.py
+	$(PY) benchmarks/bench_closed_loop.py
+
+clean:
+	rm -rf build $(OUT)

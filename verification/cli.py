@@ -1,0 +1,138 @@
+"""The ``slopeland`` command line: one argparse ``main()``, lazy imports per command, thin delegation.
+
+Bad input of any kind (files, FMUs, mappings, scenarios, specs, values) ends with one line on stderr naming
+what is wrong and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+
+
+def _add_plant_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plant", metavar="FMU", type=Path, help="plant FMU (default: the built-in Lander2D)")
+    p.add_argument("--map", metavar="FILE", type=Path, help="variable mapping TOML for an external plant FMU")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slopeland",
+        description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
+    build = fmu.add_parser("build", help="build Lander2D.fmu (FMI 3.0) and Lander2D_fmi2.fmu (FMI 2.0)")
+    build.add_argument("--out", type=Path, help="output folder (default $SLOPELAND_BUILD_DIR or build/fmus/)")
+    build.add_argument("--force", action="store_true", help="rebuild even when the sources did not change")
+    check = fmu.add_parser("check", help="check an FMU (and mapping) against the plant contract")
+    check.add_argument("path", type=Path, metavar="PATH")
+    check.add_argument("--map", metavar="FILE", type=Path)
+
+    run = sub.add_parser("run", help="fly one landing and print its summary")
+    run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
+    run.add_argument("--controller", help="indi, pid, or module:Class")
+    run.add_argument("--setpoint", type=float, help="divergence setpoint theta* [1/s], negative")
+    run.add_argument("--slope", type=float, help="terrain slope [deg]")
+    run.add_argument("--h0", type=float, help="initial height above the terrain [m]")
+    run.add_argument("--duration", type=float, help="time limit [s]")
+    run.add_argument("--step", type=float, help="control/communication step [s]")
+    run.add_argument("--seed", type=int, help="random seed of the sensor layer")
+    _add_plant_options(run)
+    run.add_argument("--out", type=Path, help="write trace.parquet, trace.csv and metrics.json here")
+    run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    run.add_argument("--rrd", type=Path, metavar="PATH", help="write a Rerun recording of the landing")
+
+    verify = sub.add_parser("verify", help="verify landing requirements over a scenario set")
+    verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
+    verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
+    _add_plant_options(verify)
+    verify.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
+    verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
+    verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
+    verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
+
+    view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
+    view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+
+    ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
+    ctrl.add_parser("tune-pid", help="re-derive the PID baseline gains with python-control and print the report")
+    return parser
+
+
+def _cmd_fmu(args: argparse.Namespace) -> int:
+    if args.fmu_command == "build":
+        from slopeland.fmus.build import build_fmus
+
+        for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
+            print(f"FMI {version}.0: {path}")
+        return 0
+    from slopeland.verification.mapping import bind_plant
+
+    print(bind_plant(args.path, args.map).describe())
+    return 0
+
+
+def plant_path(args: argparse.Namespace) -> Path:
+    """The plant FMU a command uses: ``--plant`` or the built-in Lander2D (built when missing or outdated)."""
+    if args.plant is not None:
+        return args.plant
+    from slopeland.fmus.build import ensure_fmu
+
+    return ensure_fmu(args.fmi)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from slopeland.verification.run_command import run_command
+
+    return run_command(args, plant_path(args))
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from slopeland.verification.verify_command import verify_command
+
+    return verify_command(args, plant_path(args), sys.argv)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from slopeland.verification.recording import view
+
+    return view(list(args.paths))
+
+
+def _cmd_controller(args: argparse.Namespace) -> int:
+    from slopeland.controller.pid_tuning import tuning_report
+
+    print(tuning_report())
+    return 0
+
+
+_COMMANDS = {"fmu": _cmd_fmu, "run": _cmd_run, "verify": _cmd_verify, "view": _cmd_view, "controller": _cmd_controller}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``slopeland`` console script."""
+    from slopeland.errors import SlopelandError
+
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except SlopelandError as exc:
+        print(f"slopeland: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("slopeland: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into e.g. `head`
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

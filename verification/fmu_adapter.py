@@ -1,0 +1,233 @@
+"""FMPy adapter: one loaded co-simulation FMU instance, driven through FMI 2.0 or FMI 3.0 with one status policy.
+
+Lifecycle calls go through FMPy's ``FMU2Slave``/``FMU3Slave``; the per-step calls (set inputs, doStep, get outputs)
+are FMPy's raw ctypes functions with buffers allocated once, because FMPy's Python wrappers cost more than the
+model. Every FMI status passes :meth:`FMUInstance._check`: Warning is logged, Discard/Error/Fatal raise
+:class:`FMIStepError` with the FMU's own log messages, so a run ends with a clear reason and never hangs.
+
+FMUs are extracted once per process (cached by path, size and mtime) and an instance is reused across runs
+(``reset`` + re-initialisation). FMPy changes the working directory while loading a binary: load FMUs from
+one thread only (the runner creates plants in the main thread of each process).
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import logging
+import shutil
+from pathlib import Path
+
+from slopeland.errors import FMUError
+
+log = logging.getLogger("slopeland.fmu")
+
+
+class FMIStepError(FMUError):
+    """An FMI call returned Discard, Error or Fatal (or the FMU asked to terminate) during a run."""
+
+
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+
+
+def _cleanup() -> None:
+    for directory in _EXTRACTED.values():
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+atexit.register(_cleanup)
+
+
+def extract_once(fmu_path: Path) -> str:
+    """Extract an FMU into a temporary folder once per process; return the folder."""
+    from fmpy import extract
+
+    st = fmu_path.stat()
+    key = (str(fmu_path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _EXTRACTED:
+        try:
+            _EXTRACTED[key] = extract(str(fmu_path))
+        except Exception as exc:  # zipfile/OSError subclasses and FMPy's bare Exceptions
+            raise FMUError(f"{fmu_path}: cannot extract FMU: {exc}") from None
+    return _EXTRACTED[key]
+
+
+_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class FMUInstance:
+    """One instantiated FMU. ``read_vrs``/``bool_vrs`` are read by :meth:`read` into :attr:`reals`/:attr:`bools`."""
+
+    def __init__(
+        self,
+        fmu_path: Path,
+        fmi_version: int,
+        model_identifier: str,
+        token: str,
+        input_vrs: tuple[int, int],
+        read_vrs: tuple[int, ...],
+        bool_vrs: tuple[int, ...] = (),
+        instance_name: str = "plant",
+    ) -> None:
+        self.fmu_path = fmu_path
+        self.fmi_version = fmi_version
+        self.messages: list[str] = []
+        unzip = extract_once(fmu_path)
+        try:
+            self._load(unzip, model_identifier, token, instance_name)
+        except FMUError:
+            raise
+        except Exception as exc:  # OSError from dlopen, FMPy's bare Exception on instantiate
+            raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {exc}{self._last_messages()}") from None
+        self.initialized = False
+        self._fresh = True
+        self._vr_in = (ctypes.c_uint * 2)(*input_vrs)
+        self._val_in = (ctypes.c_double * 2)()
+        self._vr_read = (ctypes.c_uint * len(read_vrs))(*read_vrs)
+        self._n_read = len(read_vrs)
+        self.reals = (ctypes.c_double * len(read_vrs))()
+        self._vr_bool = (ctypes.c_uint * max(1, len(bool_vrs)))(*bool_vrs)
+        self._n_bool = len(bool_vrs)
+        self.bools = ((ctypes.c_bool if fmi_version == 3 else ctypes.c_int) * max(1, len(bool_vrs)))()
+
+    # ---------------------------------------------------------------- loading
+    def _logger2(self, env, instance_name, status, category, message) -> None:
+        self._record(status, message)
+
+    def _logger3(self, env, status, category, message) -> None:
+        self._record(status, message)
+
+    def _record(self, status: int, message: bytes | None) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        if len(self.messages) < 100:
+            self.messages.append(text)
+        if status == 1:
+            log.warning("%s: %s", self.fmu_path.name, text)
+
+    def _last_messages(self) -> str:
+        return f" (FMU says: {' | '.join(self.messages[-3:])})" if self.messages else ""
+
+    def _load(self, unzip: str, model_identifier: str, token: str, instance_name: str) -> None:
+        if self.fmi_version == 2:
+            from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+            from fmpy.logging import addLoggerProxy
+
+            self._fmu = FMU2Slave(
+                guid=token, unzipDirectory=unzip, modelIdentifier=model_identifier, instanceName=instance_name
+            )
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger2)
+            addLoggerProxy(ctypes.byref(self._callbacks))
+            self._fmu.instantiate(callbacks=self._callbacks)
+            dll, comp = self._fmu.dll, self._fmu.component
+            self._set_real = dll.fmi2SetReal
+            self._get_real = dll.fmi2GetReal
+            self._get_bool = dll.fmi2GetBoolean
+            self._do_step2 = dll.fmi2DoStep
+        else:
+            from fmpy.fmi3 import FMU3Slave
+
+            self._fmu = FMU3Slave(
+                guid=token, unzipDirectory=unzip, modelIdentifier=model_identifier, instanceName=instance_name
+            )
+            self._fmu.instantiate(logMessage=self._logger3)
+            dll, comp = self._fmu.dll, self._fmu.component
+            self._set_real = dll.fmi3SetFloat64
+            self._get_real = dll.fmi3GetFloat64
+            self._get_bool = dll.fmi3GetBoolean
+            self._do_step3 = dll.fmi3DoStep
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last_time = ctypes.c_double()
+            self._flag_refs = [ctypes.byref(f) for f in self._flags]
+            self._last_ref = ctypes.byref(self._last_time)
+        self._comp = comp
+
+    # ---------------------------------------------------------------- status policy
+    def _check(self, status: int, call: str) -> None:
+        """The one place FMI status codes are handled."""
+        if status == 0:
+            return
+        if status == 1:
+            return  # the logger has already recorded the warning
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else f"status {status}"
+        raise FMIStepError(f"{call} returned {label}{self._last_messages()}")
+
+    def _lifecycle(self, call: str, fn, *args) -> None:
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            fn(*args)
+        except FMICallException as exc:
+            raise FMIStepError(f"{call} failed: {exc}{self._last_messages()}") from None
+
+    # ---------------------------------------------------------------- run lifecycle
+    def begin(self, parameters: dict[int, float], start_time: float) -> None:
+        """Reset (if used before), set parameters, enter initialisation mode at ``start_time``."""
+        self.messages.clear()
+        if not self._fresh:
+            self._lifecycle("reset", self._fmu.reset)
+        self._fresh = False
+        self.initialized = False
+        fmu = self._fmu
+        if self.fmi_version == 2:
+            self._lifecycle("fmi2SetupExperiment", fmu.setupExperiment, None, start_time)
+        if parameters:
+            vrs, values = list(parameters), list(parameters.values())
+            setter = fmu.setReal if self.fmi_version == 2 else fmu.setFloat64
+            self._lifecycle("set parameters", setter, vrs, values)
+        if self.fmi_version == 2:
+            self._lifecycle("fmi2EnterInitializationMode", fmu.enterInitializationMode)
+        else:
+            self._lifecycle("fmi3EnterInitializationMode", fmu.enterInitializationMode, None, start_time)
+
+    def end_initialization(self) -> None:
+        self._lifecycle("exitInitializationMode", self._fmu.exitInitializationMode)
+        self.initialized = True
+
+    def set_inputs(self, u1: float, u2: float) -> None:
+        v = self._val_in
+        v[0] = u1
+        v[1] = u2
+        status = self._set_real(self._comp, self._vr_in, 2, v) if self.fmi_version == 2 else self._set_real(
+            self._comp, self._vr_in, 2, v, 2)
+        if status:
+            self._check(status, "set inputs")
+
+    def do_step(self, t: float, h: float) -> None:
+        if self.fmi_version == 2:
+            status = self._do_step2(self._comp, t, h, 1)
+        else:
+            f = self._flag_refs
+            status = self._do_step3(self._comp, t, h, True, f[0], f[1], f[2], self._last_ref)
+            if self._flags[1].value:
+                raise FMIStepError(f"fmi3DoStep at t = {t:.6g} s: the FMU requested termination{self._last_messages()}")
+        if status:
+            self._check(status, f"doStep at t = {t:.6g} s")
+
+    def read(self) -> None:
+        """Read the Real and Boolean outputs into :attr:`reals` and :attr:`bools`."""
+        if self.fmi_version == 2:
+            status = self._get_real(self._comp, self._vr_read, self._n_read, self.reals)
+        else:
+            status = self._get_real(self._comp, self._vr_read, self._n_read, self.reals, self._n_read)
+        if status:
+            self._check(status, "get outputs")
+        if self._n_bool:
+            n = self._n_bool
+            status = (self._get_bool(self._comp, self._vr_bool, n, self.bools) if self.fmi_version == 2
+                      else self._get_bool(self._comp, self._vr_bool, n, self.bools, n))  # fmt: skip
+            if status:
+                self._check(status, "get Boolean outputs")
+
+    def get_reals(self, vrs: list[int]) -> list[float]:
+        """Read some Real variables outside the hot path (e.g. contact-instant values)."""
+        fmu = self._fmu
+        try:
+            return list(fmu.getReal(vrs) if self.fmi_version == 2 else fmu.getFloat64(vrs))
+        except Exception as exc:
+            raise FMIStepError(f"reading variables {vrs} failed: {exc}{self._last_messages()}") from None
+
+    def terminate(self) -> None:
+        if self.initialized:
+            self._lifecycle("terminate", self._fmu.terminate)
+            self.initialized = False
