@@ -1,0 +1,346 @@
+"""Rerun recordings: read back with ``rr.chunk.RrdReader`` and compared with the trace they were written from.
+
+The traces are a closed-form landing: h = h0 exp(theta* t) above a slope, phi ramping smoothly to alpha, a
+small lateral drift; every standard column is filled consistently from that. The expected plot layout is
+spelled out here (not taken from the writer's style table), so a wrong column, order or unit fails.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+from slopeland.verification import recording
+from slopeland.verification.trace import Trace
+from slopeland.verification.verdict import Verdict
+
+B_C_M = 0.5
+H_CONTACT_M = 0.3
+EPSILON_Y = 0.05
+ALPHA_RAD = np.radians(20.0)
+THETA = -0.2
+H0_M = 10.0
+MASS_KG = 1.0
+INERTIA_KGM2 = 0.1
+G_MPS2 = 1.62
+STEP_S = 0.01
+N_STEPS = 2001  # t = 0 ... 20 s
+T_ROLL_S = 12.0
+DRIFT_M = 0.4
+NOISE = 0.01
+
+VERDICTS = (
+    Verdict("TD-SPEED", "slope-20", True, 0.05, "m/s", 20.0, "", "must"),
+    Verdict("ROLL-ALIGN", "slope-20", False, -1.5, "deg", 19.5, "roll error too large", "must"),
+    Verdict("DRIFT", "slope-20", False, -0.1, "m", 17.25, "drift 0.6 m", "should"),
+    Verdict("ROLL-ENGAGE", "slope-20", False, None, "s", None, "roll control never engaged", "must"),
+)
+
+
+def smoothstep(t: np.ndarray, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(t) rising from 0 at t0 to 1 at t1 (cubic), with its first and second derivatives."""
+    x = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
+    inside = (x > 0.0) & (x < 1.0)
+    return 3 * x**2 - 2 * x**3, inside * 6 * x * (1 - x) / (t1 - t0), inside * (6 - 12 * x) / (t1 - t0) ** 2
+
+
+def landing_trace(scenario_id: str, *, sensor_noise: bool = False, controller_signals: bool = True) -> Trace:
+    """The closed-form landing on a 20 deg slope (see the module docstring), all standard columns filled."""
+    t = np.arange(N_STEPS) * STEP_S
+    t_end = t[-1]
+    drift, vY, aY = (DRIFT_M * d for d in smoothstep(t, 0.0, t_end))
+    ramp, ramp_dot, ramp_ddot = smoothstep(t, T_ROLL_S, t_end)
+    Y = -1.0 + drift
+    phi, omega, omega_dot = ALPHA_RAD * ramp, ALPHA_RAD * ramp_dot, ALPHA_RAD * ramp_ddot
+    tan_a = np.tan(ALPHA_RAD)
+    h = H0_M * np.exp(THETA * t)
+    hdot = THETA * h
+    Z, vZ = h + Y * tan_a, hdot + vY * tan_a
+    shift = B_C_M * (np.sin(phi) - np.cos(phi) * tan_a)  # h_R - h = -(h_L - h)
+    shift_dot = B_C_M * omega * (np.cos(phi) + np.sin(phi) * tan_a)
+    h_L, h_R, hdot_L, hdot_R = h - shift, h + shift, hdot - shift_dot, hdot + shift_dot
+    div_L, div_R, ventral = hdot_L / h_L, hdot_R / h_R, vY / h
+    u1_applied = MASS_KG * (G_MPS2 + THETA**2 * h + aY * tan_a) / np.cos(phi)
+    u2_applied = INERTIA_KGM2 * omega_dot
+    noise = (
+        np.random.default_rng(7).normal(0.0, NOISE, (3, N_STEPS)) if sensor_noise else np.zeros((3, N_STEPS))
+    )
+    meas_div_L, meas_div_R, meas_ventral = div_L + noise[0], div_R + noise[1], ventral + noise[2]
+    y1, y2 = 0.5 * (meas_div_L + meas_div_R), meas_div_R - meas_div_L
+    roll_engaged = (t >= T_ROLL_S).astype(float)
+    columns = {
+        "t": t, "Y": Y, "Z": Z, "phi": phi, "vY": vY, "vZ": vZ, "omega": omega,
+        "h": h, "h_L": h_L, "h_R": h_R, "hdot": hdot, "hdot_L": hdot_L, "hdot_R": hdot_R,
+        "div_L": div_L, "div_R": div_R, "ventral_flow": ventral,
+        "u1_applied": u1_applied, "u2_applied": u2_applied, "contact": (t >= t_end).astype(float),
+        "setpoint": np.full(N_STEPS, THETA), "alpha": np.full(N_STEPS, ALPHA_RAD),
+        "meas_div_L": meas_div_L, "meas_div_R": meas_div_R, "meas_ventral_flow": meas_ventral,
+        "meas_phi": phi.copy(), "meas_omega": omega.copy(), "meas_h": h.copy(),
+        "meas_alpha": np.full(N_STEPS, ALPHA_RAD),
+        "u1": u1_applied * 1.01, "u2": u2_applied * 0.99,
+        "phi_deg": np.degrees(phi), "alpha_deg": np.full(N_STEPS, np.degrees(ALPHA_RAD)),
+        "roll_error_deg": np.degrees(phi - ALPHA_RAD),
+    }  # fmt: skip
+    if controller_signals:
+        columns |= {"y1": y1, "y2": y2, "nu1": 0.5 * (THETA - y1), "roll_engaged": roll_engaged}
+        columns["track_error"] = y1 - THETA
+    events = {"roll_engaged": T_ROLL_S, "drift_engaged": None, "touchdown": 19.995, "end": t_end}
+    metrics = {
+        "end_reason": "touchdown", "touchdown": True, "t_touchdown": 19.995, "vz_touchdown": -0.0271,
+        "vy_touchdown": 0.0003, "phi_touchdown_deg": 19.9, "alpha_deg": 20.0,
+        "roll_error_touchdown_deg": -0.1, "y_drift": DRIFT_M,
+    }  # fmt: skip
+    return Trace(columns, events, metrics, {"id": scenario_id, "tags": ["slope"]})
+
+
+def write(path: Path, trace: Trace, verdicts=VERDICTS, epsilon: float | None = EPSILON_Y) -> Path:
+    return recording.write_recording(
+        path, trace, verdicts, b_c_m=B_C_M, h_contact_m=H_CONTACT_M, epsilon_y_per_s=epsilon
+    )
+
+
+def write_in_worker(args: tuple[str, str]) -> str:
+    """Worker-process entry: write one scenario's recording."""
+    scenario_id, path = args
+    return str(write(Path(path), landing_trace(scenario_id)))
+
+
+# ---- reading back ----
+
+
+def read_rows(path: Path, entity: str, component: str) -> tuple[np.ndarray, np.ndarray, list]:
+    """(sim_time [s], step, values) of one temporal component of one entity, sorted by sim_time."""
+    chunks = rr.chunk.RrdReader(path).stream().filter(content=entity).to_chunks()
+    batches = [c.to_record_batch() for c in chunks if not c.is_static]
+    batches = [b for b in batches if component in b.schema.names]
+    assert batches, f"no {component} on {entity} in {path}"
+    t_ns = np.concatenate([b.column("sim_time").cast(pa.int64()).to_numpy() for b in batches])
+    steps = np.concatenate([b.column("step").to_numpy() for b in batches])
+    values = [v for b in batches for v in b.column(component).to_pylist()]
+    order = np.argsort(t_ns, kind="stable")
+    return t_ns[order] * 1e-9, steps[order], [values[i] for i in order]
+
+
+def read_static(path: Path, entity: str, component: str) -> list:
+    """The static value (list of instances) of one component of one entity."""
+    chunks = rr.chunk.RrdReader(path).stream().filter(content=entity, is_static=True).to_chunks()
+    found = [c.to_record_batch().column(component).to_pylist()[-1] for c in chunks]
+    found = [v for v in found if v is not None]
+    assert found, f"no static {component} on {entity}"
+    return found[-1]
+
+
+def read_scalars(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t_s, steps, values = read_rows(path, entity, "Scalars:scalars")
+    return t_s, steps, np.array(values, dtype=float)
+
+
+def read_texts(path: Path, entity: str) -> list[tuple[float, str, str]]:
+    t_s, _, texts = read_rows(path, entity, "TextLog:text")
+    _, _, levels = read_rows(path, entity, "TextLog:level")
+    return [(float(t), text[0], level[0]) for t, text, level in zip(t_s, texts, levels, strict=True)]
+
+
+# ---- fixtures ----
+
+
+@pytest.fixture(scope="module")
+def trace() -> Trace:
+    return landing_trace("slope-20")
+
+
+@pytest.fixture(scope="module")
+def rrd(trace: Trace, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write(tmp_path_factory.mktemp("rrd") / "slope-20.rrd", trace)
+
+
+def expected_plots(c: dict[str, np.ndarray]) -> dict[str, list[np.ndarray]]:
+    """The plot entities and their series, in order, for a trace without sensor noise."""
+    eps = np.full(len(c["t"]), EPSILON_Y)
+    return {
+        "/plots/h": [c["h"]],
+        "/plots/hdot": [c["hdot"]],
+        "/plots/y1": [c["y1"], c["setpoint"]],
+        "/plots/y2": [c["y2"], eps, -eps],
+        "/plots/phi": [np.degrees(c["phi"]), np.degrees(c["alpha"])],
+        "/plots/u1": [c["u1"], c["u1_applied"]],
+        "/plots/u2": [c["u2"], c["u2_applied"]],
+        "/plots/ventral_flow": [c["ventral_flow"]],
+        "/plots/divergence": [c["div_L"], c["div_R"]],
+    }
+
+
+# ---- tests ----
+
+
+def test_one_recording_per_scenario_with_blueprint(rrd: Path) -> None:
+    reader = rr.chunk.RrdReader(rrd)
+    assert [(s.application_id, s.recording_id) for s in reader.recordings()] == [("slopeland", "slope-20")]
+    assert len(reader.blueprints()) == 1
+
+
+@pytest.mark.parametrize("entity", list(expected_plots(landing_trace("x").columns)))
+def test_plotted_values_equal_the_trace(rrd: Path, trace: Trace, entity: str) -> None:
+    t_s, steps, values = read_scalars(rrd, entity)
+    np.testing.assert_allclose(t_s, trace.t, atol=1e-9)
+    np.testing.assert_array_equal(steps, np.arange(len(trace)))
+    np.testing.assert_array_equal(values, np.column_stack(expected_plots(trace.columns)[entity]))
+
+
+def test_series_are_named_once_as_static_data(rrd: Path) -> None:
+    assert read_static(rrd, "/plots/y2", "SeriesLines:names") == ["y2", "+ε_y", "−ε_y"]
+    assert read_static(rrd, "/plots/u1", "SeriesLines:names") == ["u1 commanded", "u1 applied"]
+
+
+def test_measured_series_only_when_the_sensor_layer_changes_them(tmp_path: Path) -> None:
+    noisy = landing_trace("noisy", sensor_noise=True)
+    path = write(tmp_path / "noisy.rrd", noisy)
+    c = noisy.columns
+    _, _, divergences = read_scalars(path, "/plots/divergence")
+    _, _, ventral = read_scalars(path, "/plots/ventral_flow")
+    np.testing.assert_array_equal(
+        divergences, np.column_stack([c["div_L"], c["div_R"], c["meas_div_L"], c["meas_div_R"]])
+    )
+    np.testing.assert_array_equal(ventral, np.column_stack([c["ventral_flow"], c["meas_ventral_flow"]]))
+
+
+def test_y1_y2_from_measured_divergences_when_the_controller_has_none(tmp_path: Path) -> None:
+    bare = landing_trace("bare", sensor_noise=True, controller_signals=False)
+    path = write(tmp_path / "bare.rrd", bare, epsilon=None)
+    c = bare.columns
+    _, _, y1 = read_scalars(path, "/plots/y1")
+    _, _, y2 = read_scalars(path, "/plots/y2")
+    np.testing.assert_allclose(y1[:, 0], 0.5 * (c["meas_div_L"] + c["meas_div_R"]), rtol=1e-15)
+    np.testing.assert_allclose(y2, (c["meas_div_R"] - c["meas_div_L"])[:, None], rtol=1e-15)
+
+
+def test_lander_pose_is_the_trace_pose(rrd: Path, trace: Trace) -> None:
+    c = trace.columns
+    t_s, _, translation = read_rows(rrd, "/world/lander", "Transform3D:translation")
+    _, _, quaternion = read_rows(rrd, "/world/lander", "Transform3D:quaternion")
+    np.testing.assert_allclose(t_s, trace.t, atol=1e-9)
+    np.testing.assert_allclose(
+        np.array(translation)[:, 0], np.column_stack([c["Y"], c["Z"], 0 * c["Z"]]), atol=1e-5
+    )
+    x, y, z, w = np.array(quaternion)[:, 0].T
+    np.testing.assert_allclose(np.hypot(x, y), 0.0, atol=1e-7)
+    np.testing.assert_allclose(2 * np.arctan2(z, w), c["phi"], atol=1e-6)
+
+
+def test_camera_rays_start_at_the_cameras_and_end_on_the_terrain(rrd: Path, trace: Trace) -> None:
+    c = trace.columns
+    _, _, origins = read_rows(rrd, "/world/camera_rays", "Arrows2D:origins")
+    _, _, vectors = read_rows(rrd, "/world/camera_rays", "Arrows2D:vectors")
+    origins, tips = np.array(origins), np.array(origins) + np.array(vectors)
+    offset = B_C_M * np.column_stack([np.cos(c["phi"]), np.sin(c["phi"])])  # phi > 0 lifts the right camera
+    centre = np.column_stack([c["Y"], c["Z"]])
+    np.testing.assert_allclose(origins[:, 0], centre - offset, atol=1e-5)
+    np.testing.assert_allclose(origins[:, 1], centre + offset, atol=1e-5)
+    np.testing.assert_allclose(tips[..., 0], origins[..., 0], atol=1e-6)  # straight down
+    np.testing.assert_allclose(tips[..., 1], tips[..., 0] * np.tan(ALPHA_RAD), atol=1e-5)
+
+
+def test_thrust_arrow_is_along_body_z_and_proportional_to_u1_applied(rrd: Path, trace: Trace) -> None:
+    _, _, vectors = read_rows(rrd, "/world/lander/thrust", "Arrows2D:vectors")
+    vectors = np.array(vectors)[:, 0]
+    u1 = trace.columns["u1_applied"]
+    np.testing.assert_array_equal(vectors[:, 0], 0.0)
+    np.testing.assert_allclose(vectors[:, 1] / u1, vectors[0, 1] / u1[0], rtol=1e-6)
+
+
+def test_static_scene_terrain_site_and_touchdown(rrd: Path, trace: Trace) -> None:
+    Y, tan_a = trace.columns["Y"], np.tan(ALPHA_RAD)
+    (terrain,) = np.array(read_static(rrd, "/world/terrain", "LineStrips2D:strips"))
+    assert terrain[0, 0] < Y.min() and terrain[1, 0] > Y.max()
+    np.testing.assert_allclose(terrain[:, 1], terrain[:, 0] * tan_a, rtol=1e-6)
+    trajectory = np.array(read_static(rrd, "/world/trajectory", "LineStrips2D:strips")[0])
+    np.testing.assert_allclose(trajectory, np.column_stack([Y, trace.columns["Z"]]), atol=1e-5)
+    np.testing.assert_allclose(
+        read_static(rrd, "/world/intended_site", "Points2D:positions"), [[Y[0], Y[0] * tan_a]]
+    )
+    assert read_static(rrd, "/world", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
+    t_s, _, touchdown = read_rows(rrd, "/world/touchdown", "Points2D:positions")
+    y_td = np.interp(19.995, trace.t, Y)
+    np.testing.assert_allclose(t_s, [19.995], atol=1e-9)
+    np.testing.assert_allclose(touchdown, [[[y_td, y_td * tan_a]]], rtol=1e-6)
+
+
+def test_run_events_at_their_times(rrd: Path) -> None:
+    assert read_texts(rrd, "/events/run") == [
+        (pytest.approx(12.0), "roll control engaged", "INFO"),
+        (pytest.approx(19.995), "touchdown: vZ -0.0271 m/s, vY +0.0003 m/s, roll error -0.1 deg", "INFO"),
+        (pytest.approx(20.0), "run ended: touchdown", "INFO"),
+    ]
+
+
+def test_verdicts_at_their_worst_time_with_margin(rrd: Path) -> None:
+    assert read_texts(rrd, "/events/verdicts") == [
+        (pytest.approx(17.25), "FAIL DRIFT (should): margin -0.1 m — drift 0.6 m", "WARN"),
+        (pytest.approx(19.5), "FAIL ROLL-ALIGN (must): margin -1.5 deg — roll error too large", "ERROR"),
+        (pytest.approx(20.0), "PASS TD-SPEED (must): margin +0.05 m/s", "INFO"),
+        (pytest.approx(20.0), "FAIL ROLL-ENGAGE (must): margin n/a — roll control never engaged", "ERROR"),
+    ]
+
+
+def test_a_run_without_touchdown_logs_its_end_at_the_last_row(tmp_path: Path) -> None:
+    hover = landing_trace("hover")
+    hover.events = {"roll_engaged": None, "drift_engaged": None, "touchdown": None, "end": None}
+    hover.metrics = {"end_reason": "timeout"}
+    path = write(tmp_path / "hover.rrd", hover, verdicts=())
+    assert read_texts(path, "/events/run") == [(pytest.approx(20.0), "run ended: timeout", "INFO")]
+    assert not rr.chunk.RrdReader(path).stream().filter(content="/world/touchdown").to_chunks()
+    assert not rr.chunk.RrdReader(path).stream().filter(content="/events/verdicts").to_chunks()
+
+
+@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+def test_parallel_worker_processes_write_valid_recordings(tmp_path: Path, start_method: str) -> None:
+    if start_method not in multiprocessing.get_all_start_methods():
+        pytest.skip(f"no {start_method} on this platform")
+    jobs = [(f"{start_method}-{i}", str(tmp_path / f"{start_method}-{i}.rrd")) for i in range(2)]
+    with multiprocessing.get_context(start_method).Pool(2) as pool:
+        paths = pool.map(write_in_worker, jobs)
+    for (scenario_id, _), path in zip(jobs, paths, strict=True):
+        assert [s.recording_id for s in rr.chunk.RrdReader(path).recordings()] == [scenario_id]
+        _, _, h = read_scalars(Path(path), "/plots/h")
+        np.testing.assert_array_equal(h[:, 0], landing_trace(scenario_id).columns["h"])
+        assert_rrd_verify_accepts(Path(path))
+
+
+def assert_rrd_verify_accepts(path: Path) -> None:
+    rerun_cli = [sys.executable, "-m", "rerun_cli"]
+    done = subprocess.run(
+        [*rerun_cli, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+
+
+def test_rrd_verify_accepts_the_recording(rrd: Path) -> None:
+    assert_rrd_verify_accepts(rrd)
+
+
+def test_view_without_display_says_how(monkeypatch: pytest.MonkeyPatch, capsys, rrd: Path) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert recording.view([rrd]) == 0
+    (line,) = capsys.readouterr().out.splitlines()
+    assert f"rerun {rrd}" in line and "--serve-web" in line
+
+
+def test_view_with_display_opens_the_viewer_on_all_files(monkeypatch: pytest.MonkeyPatch, rrd: Path) -> None:
+    calls = []
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(subprocess, "call", lambda argv: calls.append(argv) or 0)
+    assert recording.view([rrd, rrd]) == 0
+    assert calls == [[sys.executable, "-m", "rerun_cli", str(rrd), str(rrd)]]
+
+
+def test_view_of_a_missing_file_is_one_line_and_exit_2(capsys, tmp_path: Path) -> None:
+    assert recording.view([tmp_path / "nope.rrd"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
