@@ -1,0 +1,387 @@
+"""Report writers on a synthetic run: closed-form traces, passing/failing/errored/baseline verdicts."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from slopeland.verification.plots import PANELS, panel_of, plot_signals
+from slopeland.verification.report_json import collect_provenance, write_results_json
+from slopeland.verification.report_junit import write_junit
+from slopeland.verification.report_model import build_view, format_margin
+from slopeland.verification.report_terminal import verdict_table
+from slopeland.verification.reports import exit_code, write_reports
+from slopeland.verification.results import RunResults, ScenarioResult
+from slopeland.verification.trace import Trace
+from slopeland.verification.verdict import Verdict
+
+THETA = -0.2  # divergence setpoint [1/s]
+H0 = 3.0  # initial height [m]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@dataclass(frozen=True)
+class Req:
+    id: str
+    title: str
+    text: str
+    rationale: str
+    severity: str
+    applies_to: tuple[str, ...]
+    unit: str
+    check_summary: str
+
+
+REQS = (
+    Req(
+        "R-TRACK",
+        "Divergence tracking",
+        "y1 tracks the setpoint.",
+        "Paper Fig. 2.",
+        "must",
+        ("all",),
+        "1/s",
+        "always abs(track_error) <= 0.05",
+    ),
+    Req(
+        "R-VZ",
+        "Soft touchdown",
+        "Touchdown vertical speed at most 0.5 m/s.",
+        "Skid limit.",
+        "must",
+        ("all",),
+        "m/s",
+        "at touchdown abs(vZ) <= 0.5",
+    ),
+    Req(
+        "R-ROLL",
+        "Slope alignment",
+        "Roll within 3 deg of the slope.",
+        "Both feet down.",
+        "should",
+        ("slope",),
+        "deg",
+        "at touchdown abs(roll_error_deg) <= 3",
+    ),
+)
+VZ_REASON = "vZ at touchdown -0.8 m/s < -0.5 m/s"
+ROLL_REASON = "roll error 5 deg exceeds 3 deg at touchdown"
+PID_REASON = "PID baseline hits at -0.9 m/s"
+ERROR = "FMU doStep failed at t = 3.2 s"
+
+
+def _trace(scenario: dict, alpha_deg: float = 0.0, controller_columns: bool = True) -> Trace:
+    """Exponential descent h = H0 exp(THETA t), so the divergence hdot/h equals THETA exactly."""
+    t = np.arange(0.0, 10.0, 0.01)
+    h = H0 * np.exp(THETA * t)
+    alpha = np.radians(alpha_deg)
+    t_roll = 6.0
+    phi = np.where(t > t_roll, alpha * (1 - np.exp(-(t - t_roll) / 0.5)), 0.0)
+    cols = {"t": t, "h": h, "hdot": THETA * h, "vZ": THETA * h, "setpoint": np.full_like(t, THETA)}
+    cols |= {"meas_div_L": np.full_like(t, THETA - 0.01), "meas_div_R": np.full_like(t, THETA + 0.01)}
+    cols |= {"phi": phi, "alpha": np.full_like(t, alpha), "u1": 9.81 + 0 * t, "u2": 0.01 * np.sin(t)}
+    cols |= {"u1_applied": cols["u1"], "u2_applied": cols["u2"]}
+    if controller_columns:
+        cols |= {"y1": np.full_like(t, THETA), "y2": np.full_like(t, 0.02)}
+    events = {
+        "roll_engaged": t_roll if alpha_deg else None,
+        "drift_engaged": None,
+        "touchdown": 9.5,
+        "end": 9.99,
+    }
+    metrics = {
+        "end_reason": "touchdown",
+        "touchdown": True,
+        "vz_touchdown": np.float64(-0.8),
+        "rmse_y2": math.nan,
+        "wall_s": 0.5,
+        "steps": 1000,
+    }
+    return Trace(cols, events, metrics, scenario)
+
+
+def _verdict(
+    req: Req, scenario_id: str, margin: float | None, reason: str = "ok", t: float | None = 9.5
+) -> Verdict:
+    return Verdict(
+        req.id, scenario_id, margin is not None and margin >= 0, margin, req.unit, t, reason, req.severity
+    )
+
+
+def _scenario(sid: str, tags: list[str]) -> dict:
+    return {"id": sid, "tags": tags, "controller": {"name": "indi", "epsilon_y_per_s": 0.05}, "seed": 7}
+
+
+def _run() -> RunResults:
+    """S01 passes (roll n/a), S02 fails must R-VZ and should R-ROLL, S03 (baseline) fails R-VZ, S04 errs."""
+    track, vz, roll = REQS
+    flat, slope = _scenario("indi_flat", ["paper"]), _scenario("indi_slope_20", ["paper", "slope"])
+    pid, steep = _scenario("pid_slope_20", ["baseline", "slope"]), _scenario("indi_slope_30", ["slope"])
+    return RunResults(
+        [
+            ScenarioResult(
+                "indi_flat",
+                flat,
+                _trace(flat),
+                [_verdict(track, "indi_flat", 0.04), _verdict(vz, "indi_flat", 0.2)],
+            ),
+            ScenarioResult(
+                "indi_slope_20",
+                slope,
+                _trace(slope, 20.0, controller_columns=False),
+                [
+                    _verdict(track, "indi_slope_20", 0.03),
+                    _verdict(vz, "indi_slope_20", -0.3, VZ_REASON),
+                    _verdict(roll, "indi_slope_20", -2.0, ROLL_REASON, t=9.4),
+                ],
+            ),
+            ScenarioResult(
+                "pid_slope_20",
+                pid,
+                _trace(pid, 20.0),
+                [
+                    _verdict(track, "pid_slope_20", 0.01),
+                    _verdict(vz, "pid_slope_20", -0.4, PID_REASON),
+                    _verdict(roll, "pid_slope_20", 1.0),
+                ],
+            ),
+            ScenarioResult("indi_slope_30", steep, None, [], ERROR),
+        ],
+        provenance={"seeds": {"indi_flat": 7}},
+        timings_s={"simulation": 1.5, "monitors": 0.25},
+    )
+
+
+# cells of _run(): (requirement, scenario key) -> status
+EXPECTED = {
+    ("R-TRACK", "S01"): "PASS",
+    ("R-VZ", "S01"): "PASS",
+    ("R-ROLL", "S01"): "n/a",
+    ("R-TRACK", "S02"): "PASS",
+    ("R-VZ", "S02"): "FAIL",
+    ("R-ROLL", "S02"): "FAIL",
+    ("R-TRACK", "S03"): "PASS",
+    ("R-VZ", "S03"): "FAIL",
+    ("R-ROLL", "S03"): "PASS",
+    ("R-TRACK", "S04"): "ERR",
+    ("R-VZ", "S04"): "ERR",
+    ("R-ROLL", "S04"): "ERR",
+}
+
+
+def _count(status: str) -> int:
+    return sum(s == status for s in EXPECTED.values())
+
+
+def test_view_cells_match_expectation():
+    view = build_view(_run(), REQS)
+    cells = {(r, view.keys[s]): c.status for (r, s), c in view.cells.items()}
+    assert cells == EXPECTED
+
+
+def _with(results: RunResults, index: int, **changes) -> RunResults:
+    s = results.scenarios[index]
+    fields = {
+        "scenario_id": s.scenario_id,
+        "scenario": s.scenario,
+        "trace": s.trace,
+        "verdicts": s.verdicts,
+        "error": s.error,
+    } | changes
+    scenarios = list(results.scenarios)
+    scenarios[index] = ScenarioResult(**fields)
+    return RunResults(scenarios)
+
+
+@pytest.mark.parametrize(
+    ("changes", "expected"),
+    [
+        pytest.param({}, 1, id="must-fail-and-errored"),
+        pytest.param({1: {"verdicts": []}, 3: {"error": None}}, 0, id="only-baseline-fails"),
+        pytest.param({1: {"verdicts": []}}, 1, id="errored-non-baseline"),
+        pytest.param({3: {"error": None}}, 1, id="must-fails-non-baseline"),
+        pytest.param(
+            {1: {"verdicts": [_verdict(REQS[2], "indi_slope_20", -2.0)]}, 3: {"error": None}},
+            0,
+            id="should-fails-only",
+        ),
+        pytest.param(
+            {1: {"verdicts": []}, 3: {"scenario": {"tags": ["baseline"]}}}, 0, id="errored-baseline"
+        ),
+    ],
+)
+def test_exit_code(changes, expected):
+    results = _run()
+    for index, change in changes.items():
+        results = _with(results, index, **change)
+    assert exit_code(results) == expected
+
+
+def test_junit_parses_and_counts(tmp_path):
+    path = write_junit(tmp_path / "junit.xml", _run(), REQS)
+    root = ET.parse(path).getroot()
+    assert root.tag == "testsuites"
+    totals = {
+        "tests": len(EXPECTED),
+        "failures": _count("FAIL"),
+        "errors": _count("ERR"),
+        "skipped": _count("n/a"),
+    }
+    assert {k: int(root.get(k)) for k in totals} == totals
+    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    assert list(suites) == ["indi_flat", "indi_slope_20", "pid_slope_20", "indi_slope_30"]
+    baseline = {
+        name: s.find("properties/property[@name='baseline']").get("value") for name, s in suites.items()
+    }
+    assert baseline == {
+        "indi_flat": "false",
+        "indi_slope_20": "false",
+        "pid_slope_20": "true",
+        "indi_slope_30": "false",
+    }
+    for suite in suites.values():
+        cases = suite.findall("testcase")
+        assert [c.get("name") for c in cases] == ["R-TRACK", "R-VZ", "R-ROLL"]
+        assert {c.get("classname") for c in cases} == {suite.get("name")}
+        assert int(suite.get("tests")) == 3
+    failure = suites["indi_slope_20"].find("testcase[@name='R-VZ']/failure")
+    message = failure.get("message")
+    assert "-0.3" in message and "m/s" in message and "9.5 s" in message and VZ_REASON in message
+    assert failure.get("type") == "must"
+    assert "t_worst_s: 9.5" in failure.text
+    error = suites["indi_slope_30"].find("testcase[@name='R-VZ']/error")
+    assert ERROR in error.get("message")
+    assert suites["indi_flat"].find("testcase[@name='R-ROLL']/skipped") is not None
+
+
+def _reject_constant(name: str):
+    raise AssertionError(f"non-finite number {name} in JSON")
+
+
+def test_results_json_round_trips_without_nan(tmp_path):
+    results = _run()
+    results.scenarios[0].verdicts.append(_verdict(REQS[2], "indi_flat", math.inf))
+    path = write_results_json(tmp_path / "results.json", results, REQS)
+    doc = json.loads(path.read_text(), parse_constant=_reject_constant)
+    assert doc["schema_version"] == "1.0"
+    assert doc["summary"]["exit_code"] == 1
+    assert doc["summary"]["gating_failures"] == [{"requirement_id": "R-VZ", "scenario_id": "indi_slope_20"}]
+    assert doc["summary"]["errored_gating_scenarios"] == ["indi_slope_30"]
+    assert [r["id"] for r in doc["requirements"]] == ["R-TRACK", "R-VZ", "R-ROLL"]
+    assert doc["requirements"][0]["check"] == REQS[0].check_summary
+    scenarios = {s["id"]: s for s in doc["scenarios"]}
+    assert [s["baseline"] for s in scenarios.values()] == [False, False, True, False]
+    assert scenarios["indi_flat"]["metrics"]["rmse_y2"] is None
+    assert scenarios["indi_flat"]["metrics"]["vz_touchdown"] == -0.8
+    assert scenarios["indi_flat"]["verdicts"][-1]["margin"] is None
+    assert scenarios["indi_slope_30"]["error"] == ERROR and scenarios["indi_slope_30"]["metrics"] is None
+    assert scenarios["indi_slope_20"]["verdicts"][1] == results.scenarios[1].verdicts[1].to_dict()
+    assert doc["timings_s"] == {"simulation": 1.5, "monitors": 0.25}
+
+
+def test_collect_provenance_hashes_fmu(tmp_path):
+    fmu = tmp_path / "plant.fmu"
+    fmu.write_bytes(b"abc")
+    prov = collect_provenance(["slopeland", "verify", "x.toml"], fmu, seeds={"a": 1})
+    assert prov["fmu_sha256"] == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    assert prov["command_line"] == ["slopeland", "verify", "x.toml"] and prov["seeds"] == {"a": 1}
+    assert prov["packages"]["numpy"] == np.__version__
+    assert prov["git_commit"] is None or re.fullmatch(r"[0-9a-f]{40}", prov["git_commit"])
+    assert collect_provenance([], None)["fmu_sha256"] is None
+
+
+def test_write_reports_outputs(tmp_path):
+    results = _run()
+    paths = write_reports(tmp_path / "out", results, REQS)
+    plots = {k: p for k, p in paths.items() if k.startswith("plot:")}
+    assert set(plots) == {"plot:indi_flat", "plot:indi_slope_20", "plot:pid_slope_20"}
+    assert all(p.read_bytes()[:8] == PNG_MAGIC for p in plots.values())
+    assert {"plots", "reports", "simulation", "monitors"} <= set(results.timings_s)
+    doc = json.loads(paths["json"].read_text())
+    assert "plots" in doc["timings_s"]
+    html = paths["html"].read_text()
+    failures = html[html.index("id='failures'") : html.index("id='requirements'")]
+    for reason in (VZ_REASON, ROLL_REASON, PID_REASON):
+        assert reason.replace("<", "&lt;") in failures
+    assert ERROR in html
+    assert f"vZ = {THETA * H0 * math.exp(THETA * 9.5):.6g}" in html  # signal value at t_worst_s
+    assert "<img src='plots/S02_indi_slope_20.png'" in html
+    assert (tmp_path / "out" / "plots" / "S02_indi_slope_20.png").is_file()
+    assert re.search(r"Exit 1</strong>", html)
+    assert html.count("id='fail-") == _count("FAIL")
+
+
+def test_verdict_table_layout():
+    text = verdict_table(_run(), REQS, colour=False)
+    lines = text.splitlines()
+    assert "\033[" not in text
+    assert max(map(len, lines)) <= 120
+    header = next(line for line in lines if line.startswith("requirement"))
+    assert header.split("|")[1].split() == ["S01", "S02", "S03*", "S04"]
+    row = next(line for line in lines if line.startswith("R-VZ"))
+    assert row.split("|")[1].split() == ["PASS", "+0.20", "FAIL", "-0.30", "FAIL", "-0.40", "ERR"]
+    assert any("S03*" in line and "pid_slope_20" in line for line in lines)
+    assert lines[-1].startswith("Exit 1")
+    assert f"{_count('FAIL')} FAIL" in lines[-2] and "2 gating" in lines[-2]
+
+
+def test_verdict_table_wraps_many_scenarios():
+    base = _run().scenarios[0]
+    many = [
+        ScenarioResult(
+            f"indi_flat_setpoint_{i:02d}",
+            base.scenario,
+            base.trace,
+            [_verdict(REQS[1], f"indi_flat_setpoint_{i:02d}", -12.345)],
+        )
+        for i in range(16)
+    ]
+    lines = verdict_table(RunResults(many), REQS, colour=True).splitlines()
+    assert max(len(re.sub(r"\033\[\d+m", "", line)) for line in lines) <= 120
+    headers = [line for line in lines if line.startswith("requirement")]
+    assert len(headers) > 1
+    assert sum(len(h.split("|")[1].split()) for h in headers) == 16
+    assert "\033[31mFAIL -12.35" in "\n".join(lines)
+
+
+@pytest.mark.parametrize(
+    ("margin", "text"),
+    [
+        (0.123, "+0.12"),
+        (-0.3, "-0.30"),
+        (0.0, "+0.00"),
+        (-12.345, "-12.35"),
+        (1234.0, "+1234"),
+        (4e-4, "+4e-04"),
+    ],
+)
+def test_format_margin(margin, text):
+    assert format_margin(margin) == text
+
+
+def test_plot_signals_recompute_outputs_from_divergences():
+    trace = _trace({}, 20.0, controller_columns=False)
+    cols = plot_signals(trace)
+    np.testing.assert_allclose(cols["y1"], THETA)
+    np.testing.assert_allclose(cols["y2"], 0.02)
+    np.testing.assert_allclose(cols["alpha_deg"], 20.0)
+
+
+@pytest.mark.parametrize(
+    ("hint", "reason", "panel_signal"),
+    [
+        ("at touchdown abs(roll_error_deg) <= 3", "", "phi_deg"),
+        ("", "u2 saturated for 0.4 s", "u2"),
+        ("always abs(track_error) <= 0.05", "u1 high", "y1"),
+        ("", "lateral drift too large", None),
+        ("", "vz_touchdown = -0.8 m/s, limit |vz_touchdown| <= 0.5 m/s", "hdot"),
+    ],
+)
+def test_panel_of(hint, reason, panel_signal):
+    index = panel_of(Verdict("R", "s", False, -1.0, "", 1.0, reason, "must"), hint)
+    assert (None if index is None else PANELS[index].series[0].signal) == panel_signal
