@@ -1,0 +1,203 @@
+"""Typed, validated controller settings: one frozen dataclass per controller, unit suffixes in every name.
+
+:class:`CommonConfig` holds what INDI and PID share (the controller's own vehicle model, actuator limits,
+setpoint, derivative filter, touchdown strategy, attitude hold); :class:`IndiConfig` and :class:`PidConfig`
+add their gains. Every field carries its documentation and bounds in ``metadata`` (``doc``, ``gt``, ``ge``,
+``lt``, ``le``, ``choices``); ``__post_init__`` checks them, so a config object is valid however it was built.
+:meth:`CommonConfig.from_settings` builds one from a scenario's ``[controller]`` table: unknown keys and bad
+values raise :class:`~slopeland.errors.ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Any, Self, get_type_hints
+
+from slopeland.errors import ConfigError
+
+SECTION = "controller"
+
+
+def setting(
+    default: Any,
+    doc: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """A dataclass field with its documentation and the bounds ``__post_init__`` enforces."""
+    bounds = {"gt": gt, "ge": ge, "lt": lt, "le": le}
+    return field(default=default, metadata={"doc": doc, "choices": choices, **bounds})
+
+
+_BOUND_CHECKS = {
+    "gt": (lambda v, b: v > b, ">"),
+    "ge": (lambda v, b: v >= b, ">="),
+    "lt": (lambda v, b: v < b, "<"),
+    "le": (lambda v, b: v <= b, "<="),
+}
+
+
+def _fail(name: str, problem: str, value: Any) -> ConfigError:
+    return ConfigError(f"{SECTION}.{name}: {problem} (got {value!r})")
+
+
+def _coerce(name: str, value: Any, hint: Any) -> Any:
+    """Check ``value`` against the field's type hint; ints count as floats, nothing else is converted."""
+    if value is None:
+        if "None" in str(hint):
+            return None
+        raise _fail(name, "must not be None", value)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise _fail(name, "must be true or false", value)
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise _fail(name, "must be a string", value)
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(name, "must be a number", value)
+    if not math.isfinite(value):
+        raise _fail(name, "must be finite", value)
+    return float(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommonConfig:
+    """Settings shared by the INDI and PID controllers (defaults equal the plant FMU's defaults)."""
+
+    setpoint_per_s: float = setting(
+        -0.2, "Flow-divergence setpoint theta* [1/s] (negative = descending); the runner sets it.", lt=0.0
+    )
+    m_kg: float = setting(0.7, "Mass of the controller's model [kg].", gt=0.0)
+    Ixx_kgm2: float = setting(0.01, "Roll moment of inertia of the controller's model [kg.m^2].", gt=0.0)
+    b_c_m: float = setting(0.15, "Distance camera to body centre of the controller's model [m].", gt=0.0)
+    g_mps2: float = setting(3.721, "Gravity of the controller's model [m/s^2] (Mars).", gt=0.0)
+    tau_u1_s: float = setting(
+        0.0, "Thrust actuator time constant of the controller's model [s]; 0 = ideal (INDI only).", ge=0.0
+    )
+    tau_u2_s: float = setting(
+        0.0,
+        "Roll-moment actuator time constant of the controller's model [s]; 0 = ideal (INDI only).",
+        ge=0.0,
+    )
+    u1_min_N: float = setting(0.0, "Lower thrust command limit [N].", ge=0.0)
+    u1_max_N: float = setting(8.0, "Upper thrust command limit [N].", gt=0.0)
+    u2_max_Nm: float = setting(0.2, "Roll-moment command limit, symmetric [N.m].", gt=0.0)
+    u1_initial_N: float | None = setting(
+        None, "Thrust u_{1,k-1} assumed at reset [N]; None = the model's hover thrust m_kg * g_mps2.", ge=0.0
+    )
+    h_min_m: float = setting(
+        0.05, "Floor applied to the height source before it enters the control effectiveness [m].", gt=0.0
+    )
+    epsilon_y_per_s: float = setting(
+        0.02, "Roll engagement threshold on |y2| [1/s]; once crossed, roll control stays on.", gt=0.0
+    )
+    derivative: str = setting(
+        "butterworth2",
+        "Output-derivative estimator: 'butterworth2' (2nd-order Butterworth, Tustin, derivative state) "
+        "or 'finite_difference' (unfiltered backward difference).",
+        choices=("butterworth2", "finite_difference"),
+    )
+    derivative_cutoff_hz: float = setting(
+        5.0, "Cutoff of the 'butterworth2' derivative filter [Hz] (also filters the INDI inputs).", gt=0.0
+    )
+    effectiveness: str = setting(
+        "paper",
+        "Thrust factor in the control effectiveness: 'paper' = 1 + phi*tan(alpha) (small angle), "
+        "'exact' = cos(phi - alpha)/cos(alpha) (also on the roll channel).",
+        choices=("paper", "exact"),
+    )
+    k3_per_s: float = setting(1.0, "Ventral-flow drift gain k3 in nu3 = -k3*y3 [1/s] (`eq:virtual_in3`).", gt=0.0)
+    drift_compensation: str = setting(
+        "paper",
+        "Drift compensation: 'paper' (eq:control_input3, the two increments added), 'off', "
+        "'wls' (weighted least-squares allocation of the divergence and drift objectives on thrust).",
+        choices=("paper", "off", "wls"),
+    )
+    drift_min_abs_sin_phi: float = setting(
+        0.05,
+        "Drift compensation runs only while |sin(phi)| >= this [-] (`eq:delta_in3` is singular at 0).",
+        gt=0.0,
+        lt=1.0,
+    )
+    drift_weight: float = setting(
+        1.0, "'wls' only: weight of the drift objective relative to the divergence objective [-].", gt=0.0
+    )
+    attitude_hold: bool = setting(
+        False, "Before roll engagement, hold phi = 0 from the IMU (off = paper: no roll moment at all)."
+    )
+    attitude_hold_kp_per_s2: float = setting(
+        16.0, "Attitude-hold stiffness [1/s^2]: u2 = -Ixx*(kp*phi + kd*omega).", gt=0.0
+    )
+    attitude_hold_kd_per_s: float = setting(8.0, "Attitude-hold damping [1/s].", gt=0.0)
+
+    def __post_init__(self) -> None:
+        hints = get_type_hints(type(self))
+        for f in fields(self):
+            value = _coerce(f.name, getattr(self, f.name), hints[f.name])
+            object.__setattr__(self, f.name, value)
+            choices = f.metadata.get("choices")
+            if choices is not None and value not in choices:
+                raise _fail(f.name, f"must be one of {', '.join(choices)}", value)
+            if isinstance(value, float):
+                for key, (check, symbol) in _BOUND_CHECKS.items():
+                    bound = f.metadata.get(key)
+                    if bound is not None and not check(value, bound):
+                        raise _fail(f.name, f"must be {symbol} {bound:g}", value)
+        if self.u1_min_N >= self.u1_max_N:
+            raise _fail("u1_min_N", f"must be < u1_max_N = {self.u1_max_N:g}", self.u1_min_N)
+        if self.u1_initial_N is not None and not self.u1_min_N <= self.u1_initial_N <= self.u1_max_N:
+            raise _fail("u1_initial_N", "must lie within [u1_min_N, u1_max_N]", self.u1_initial_N)
+
+    @property
+    def u1_reset_N(self) -> float:
+        """The thrust u_{1,k-1} assumed at reset: ``u1_initial_N`` or the model's hover thrust."""
+        return self.m_kg * self.g_mps2 if self.u1_initial_N is None else self.u1_initial_N
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """All accepted setting names."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_settings(cls, settings: Mapping[str, Any]) -> Self:
+        """Build from a mapping of setting name -> value; missing keys take their defaults."""
+        if not isinstance(settings, Mapping):
+            raise ConfigError(f"{SECTION}: settings must be a mapping (got {type(settings).__name__})")
+        allowed = cls.keys()
+        for key in settings:
+            if key not in allowed:
+                raise ConfigError(f"{SECTION}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+        return cls(**settings)
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, Any, str]]:
+        """(name, default, doc) of every setting, for documentation and reports."""
+        return [(f.name, f.default if f.default is not MISSING else None, f.metadata["doc"]) for f in fields(cls)]
+
+
+@dataclass(frozen=True, kw_only=True)
+class IndiConfig(CommonConfig):
+    """INDI controller settings: the common ones plus the outer-loop gains."""
+
+    k1_per_s: float = setting(1.0, "Divergence-tracking gain k1 in nu1 = k1*(theta* - y1) [1/s].", gt=0.0)
+    k2_per_s: float = setting(2.0, "Divergence-difference gain k2 in nu2 = -k2*y2 [1/s].", gt=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PidConfig(CommonConfig):
+    """PID baseline settings: the common ones plus the gains produced by ``pid_tuning.tune_pid()``."""
+
+    kp1_Ns: float = setting(8.05, "Thrust PID proportional gain on e1 = theta* - y1 [N.s].", ge=0.0)
+    ki1_N: float = setting(8.22, "Thrust PID integral gain [N].", ge=0.0)
+    kd1_Ns2: float = setting(0.0, "Thrust PID derivative gain (on -y1_dot) [N.s^2].", ge=0.0)
+    kp2_Nms: float = setting(0.363, "Roll PID proportional gain on e2 = -y2 [N.m.s].", ge=0.0)
+    ki2_Nm: float = setting(3.65, "Roll PID integral gain [N.m].", ge=0.0)
+    kd2_Nms2: float = setting(0.0, "Roll PID derivative gain (on -y2_dot) [N.m.s^2].", ge=0.0)

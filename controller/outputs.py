@@ -1,0 +1,38 @@
+"""Controlled outputs and their control effectiveness (the controller's model, paper Sections 3.2-3.3)."""
+
+from __future__ import annotations
+
+import math
+
+from .base import Measurements
+
+
+def outputs(m: Measurements) -> tuple[float, float, float]:
+    """(y1, y2, y3) [1/s]: mean and difference of the divergences (`eq:output`), ventral flow (`eq:y3`)."""
+    return 0.5 * (m.div_R + m.div_L), m.div_R - m.div_L, m.ventral_flow
+
+
+def thrust_factor(exact: bool, phi_rad: float, alpha_rad: float) -> float:
+    """Thrust factor d(h_cam_ddot)/d(u1/m): 1 + phi tan(alpha) (`eq:height_derivation_Right_dy`) or exact.
+
+    The exact factor cos(phi - alpha)/cos(alpha) is the derivative of the exact camera heights (`eq:height`)
+    instead of the small-angle ones (`eq:height_small`); it also multiplies the roll moment's effect b_c/Ixx.
+    """
+    if exact:
+        return math.cos(phi_rad - alpha_rad) / math.cos(alpha_rad)
+    return 1.0 + phi_rad * math.tan(alpha_rad)
+
+
+def effectiveness(
+    exact: bool, phi_rad: float, alpha_rad: float, h_m: float, m_kg: float, Ixx_kgm2: float, b_c_m: float
+) -> tuple[float, float, float]:
+    """(g1, g2, g3): d(y1_dot)/du1 [1/(N.s^2)], d(y2_dot)/du2 [1/(N.m.s^2)], d(y3_dot)/du1 [1/(N.s^2)].
+
+    g1 and g2 from `eq:y1_derivative` (b_c << h, so h_L ~ h_R ~ h = Z - Y*tan(alpha)), g3 from `eq:y3`.
+    With ``exact`` the factor of :func:`thrust_factor` also scales g2 (the paper's small-angle g2 has 1).
+    """
+    factor = thrust_factor(exact, phi_rad, alpha_rad)
+    g1 = factor / (m_kg * h_m)
+    g2 = 2.0 * b_c_m * (factor if exact else 1.0) / (Ixx_kgm2 * h_m)
+    g3 = -math.sin(phi_rad) / (m_kg * h_m)
+    return g1, g2, g3

@@ -1,0 +1,82 @@
+"""PID baseline: PID on y1 for thrust, on y2 for roll (same engagement, drift path and limits as INDI)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from .config import PidConfig
+from .stepper import LandingController
+
+
+class IncrementalPid:
+    """PID in velocity form: du = kp (e_k - e_{k-1}) + ki e_k dt + kd (edot_k - edot_{k-1}).
+
+    Added to the last saturated command it equals the positional PID u = kp e + ki int(e) + kd edot started
+    from the reset command (previous error and rate start at 0), and it cannot wind up: nothing accumulates
+    beyond the command the actuator actually got.
+    """
+
+    def __init__(self, kp: float, ki: float, kd: float) -> None:
+        self._kp, self._ki, self._kd = kp, ki, kd
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous error (the next increment includes the full P and D terms)."""
+        self._e_prev = 0.0
+        self._edot_prev = 0.0
+
+    def increment(self, e: float, e_dot: float, dt_s: float) -> tuple[float, float, float]:
+        """The (P, I, D) parts of the increment for error ``e`` and its rate ``e_dot``."""
+        terms = (self._kp * (e - self._e_prev), self._ki * e * dt_s, self._kd * (e_dot - self._edot_prev))
+        self._e_prev, self._edot_prev = e, e_dot
+        return terms
+
+
+class PidController(LandingController):
+    """u1 = u1_reset + PID(theta* - y1), u2 = PID(-y2) once roll is engaged; derivative on the measurement."""
+
+    config_type: ClassVar[type[PidConfig]] = PidConfig
+    config: PidConfig
+    law_signals: ClassVar[tuple[str, ...]] = (
+        "e1",
+        "e2",
+        "du1_p",
+        "du1_i",
+        "du1_d",
+        "du2_p",
+        "du2_i",
+        "du2_d",
+    )
+
+    def _configure_law(self) -> None:
+        cfg = self.config
+        self._pid1 = IncrementalPid(cfg.kp1_Ns, cfg.ki1_N, cfg.kd1_Ns2)
+        self._pid2 = IncrementalPid(cfg.kp2_Nms, cfg.ki2_Nm, cfg.kd2_Nms2)
+
+    def _reset_law(self) -> None:
+        self._pid1.reset()
+        self._pid2.reset()
+
+    def _increments(
+        self,
+        dt_s: float,
+        y1: float,
+        y2: float,
+        y1_dot: float,
+        y2_dot: float,
+        a1_N: float,
+        a2_Nm: float,
+        g1: float,
+        g2: float,
+        roll: bool,
+    ) -> tuple[float, float, float, float, tuple[float, ...]]:
+        e1 = self.config.setpoint_per_s - y1
+        e2 = -y2
+        p1, i1, d1 = self._pid1.increment(e1, -y1_dot, dt_s)
+        if roll:
+            p2, i2, d2 = self._pid2.increment(e2, -y2_dot, dt_s)
+        else:
+            self._pid2.reset()
+            p2 = i2 = d2 = 0.0
+        values = (e1, e2, p1, i1, d1, p2, i2, d2)
+        return self._u1_N, p1 + i1 + d1, self._u2_Nm, p2 + i2 + d2, values
