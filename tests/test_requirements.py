@@ -1,0 +1,313 @@
+"""Requirement specs: loading and its errors, vacuity, metric margins, and the default set against RTAMT."""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slopeland.errors import SpecError
+from slopeland.verification import requirements as rq
+from slopeland.verification.stl import parse
+from slopeland.verification.trace import Trace
+
+DEFAULT_SET = Path(__file__).resolve().parents[1] / "requirements"
+TAGS = {"paper", "horizontal", "sloped", "indi", "pid", "baseline", "sensing", "noise", "delay", "drift_off"}
+SIGNALS = {
+    # trace.py standard columns
+    *("t", "Y", "Z", "phi", "vY", "vZ", "omega", "h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R"),
+    *("div_L", "div_R", "ventral_flow", "u1_applied", "u2_applied", "contact", "setpoint", "alpha"),
+    *("meas_div_L", "meas_div_R", "meas_ventral_flow", "meas_phi", "meas_omega", "meas_h", "meas_alpha"),
+    *("u1", "u2", "phi_deg", "alpha_deg", "roll_error_deg", "track_error"),
+    # controller signals
+    *("y1", "y2", "y3", "y1_dot", "y2_dot", "nu1", "nu2", "nu3", "du1", "du2", "du1_drift"),
+    *("roll_engaged", "drift_engaged"),
+}
+COMMON = """title = "t"
+text = "x"
+rationale = "r"
+severity = "must"
+applies_to = ["all"]
+unit = "m/s"
+"""
+METRIC = 'metric = "vz_touchdown"\nop = "abs<="\nthreshold = 0.5\n'
+
+
+def landing_trace(n: int = 300, dt: float = 0.05) -> Trace:
+    """Closed-form sloped landing: divergence settles on -0.2 1/s, roll engages at 10 s, touchdown at 14 s."""
+    t = np.arange(n) * dt
+    div = -0.2 * (1.0 - np.exp(-t / 0.8)) + 0.01 * np.sin(2.0 * t)
+    rolling = t >= 10.0
+    columns = {
+        "t": t,
+        "div_L": div - 0.005 * np.cos(t),
+        "div_R": div + 0.005 * np.cos(t),
+        "setpoint": np.full(n, -0.2),
+        "u1": 2.6 + 0.5 * np.sin(t),
+        "u2": 0.15 * np.sin(0.5 * t),
+        "alpha_deg": np.full(n, 20.0),
+        "phi_deg": np.where(rolling, 20.0 * (1.0 - np.exp(-(t - 10.0) / 0.7)) + 0.5, 0.0),
+        "h": 10.0 * np.exp(-0.2 * t) + 0.2,
+        "roll_engaged": rolling.astype(float),
+    }
+    events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "touchdown": 14.0, "end": float(t[-1])}
+    metrics = {
+        "touchdown": True,
+        "t_touchdown": 14.0,
+        "vz_touchdown": -0.62,
+        "vy_touchdown": 0.05,
+        "roll_error_touchdown_deg": 0.5,
+        "other_foot_gap_m": 0.01,
+        "y_drift": -0.3,
+        "rmse_div": 0.04,
+        "rmse_y2": None,
+    }
+    return Trace(columns, events, metrics, {"id": "synthetic"})
+
+
+def load_one(tmp_path: Path, body: str, req_id: str = "LND-X-001") -> rq.Requirement:
+    path = tmp_path / "spec.toml"
+    path.write_text(f"[{req_id}]\n{body}")
+    (requirement,) = rq.load_requirements(path)
+    return requirement
+
+
+def rtamt_at_start(formula: str, columns: dict[str, np.ndarray], dt: float) -> float:
+    """RTAMT's discrete-time offline robustness at the first sample."""
+    rtamt = pytest.importorskip("rtamt")
+    spec = rtamt.StlDiscreteTimeSpecification()
+    names = sorted(parse(formula).signals)
+    for name in names:
+        spec.declare_var(name, "float")
+    spec.set_sampling_period(dt, "s", 0.1)
+    spec.spec = formula
+    spec.parse()
+    dataset = {"time": list(columns["t"])} | {name: list(columns[name]) for name in names}
+    return spec.evaluate(dataset)[0][1]
+
+
+# ---- the default set -------------------------------------------------------------------------------------
+
+
+def test_default_set_loads_and_knows_its_signals_and_tags() -> None:
+    requirements = rq.load_requirements(DEFAULT_SET)
+    rq.check_against(requirements, SIGNALS, TAGS)
+    ids = [r.id for r in requirements]
+    assert len(ids) == len(set(ids)) >= 11
+    kinds = {type(r.check) for r in requirements}
+    assert kinds == {rq.MetricCheck, rq.TemporalCheck}
+    assert all(r.rationale and r.text for r in requirements)
+
+
+def degraded(trace: Trace) -> Trace:
+    """The same landing with every temporal default requirement violated: oscillating divergence, roll moment
+    and thrust outside the limits, roll overshoot past the slope, roll engaged high up."""
+    t, columns = trace.t, dict(trace.columns)
+    columns["div_L"] = columns["div_L"] + 0.1 * np.sin(3.0 * t)
+    columns["u1"] = columns["u1"] - 3.0 * np.exp(-((t - 4.0) ** 2))
+    columns["u2"] = 2.0 * columns["u2"]
+    columns["phi_deg"] = columns["phi_deg"] + 15.0 * np.exp(-((t - 12.0) ** 2))
+    columns["roll_engaged"] = (t >= 3.0).astype(float)
+    return Trace(columns, trace.events, trace.metrics, trace.scenario)
+
+
+@pytest.mark.parametrize("trace", [landing_trace(), degraded(landing_trace())], ids=["nominal", "degraded"])
+def test_default_temporal_margins_match_rtamt_on_their_windows(trace: Trace) -> None:
+    temporal = [r for r in rq.load_requirements(DEFAULT_SET) if isinstance(r.check, rq.TemporalCheck)]
+    assert temporal
+    for requirement in temporal:
+        check = requirement.check
+        start = None if check.start == "start" else trace.events[check.start]
+        end = None if check.end == "end" else trace.events[check.end]
+        window = trace.window(start, end)
+        verdict = rq.evaluate(requirement, trace, "synthetic")
+        expected = rtamt_at_start(check.formula.text, window.columns, 0.05)
+        assert verdict.margin == pytest.approx(expected, abs=1e-12), requirement.id
+        assert verdict.passed == (expected >= 0)
+
+
+def test_default_set_is_fast_on_a_long_trace() -> None:
+    trace = landing_trace(n=5000, dt=0.004)
+    requirements = rq.load_requirements(DEFAULT_SET) * 2  # 24 checks
+    rq.evaluate_all(requirements, trace, "long", ["sloped"])
+    start = time.perf_counter()
+    verdicts = rq.evaluate_all(requirements, trace, "long", ["sloped"])
+    assert time.perf_counter() - start < 0.1
+    assert len(verdicts) == len(requirements)
+
+
+# ---- verdicts ------------------------------------------------------------------------------------------
+
+
+def test_metric_margin_reason_and_time(tmp_path: Path) -> None:
+    verdict = rq.evaluate(load_one(tmp_path, COMMON + METRIC), landing_trace(), "s1")
+    assert not verdict.passed
+    assert verdict.margin == pytest.approx(0.5 - 0.62)
+    assert verdict.reason == "vz_touchdown = -0.62 m/s, limit |vz_touchdown| <= 0.5 m/s"
+    assert verdict.t_worst_s == 14.0
+    assert (verdict.requirement_id, verdict.scenario_id, verdict.severity) == ("LND-X-001", "s1", "must")
+
+
+@pytest.mark.parametrize(
+    ("op", "threshold", "margin"),
+    [("<=", 0.0, 0.3), (">=", -0.5, 0.2), ("abs<=", 0.25, -0.05)],
+    ids=["le", "ge", "abs-le"],
+)
+def test_metric_ops(tmp_path: Path, op: str, threshold: float, margin: float) -> None:
+    body = COMMON + f'metric = "y_drift"\nop = "{op}"\nthreshold = {threshold}\n'  # y_drift = -0.3
+    verdict = rq.evaluate(load_one(tmp_path, body), landing_trace(), "s1")
+    assert verdict.margin == pytest.approx(margin)
+    assert verdict.passed == (margin >= 0)
+
+
+def test_metric_of_missing_event_fails_with_reason(tmp_path: Path) -> None:
+    trace = landing_trace()
+    trace.events["touchdown"] = None
+    trace.metrics["vz_touchdown"] = None
+    verdict = rq.evaluate(load_one(tmp_path, COMMON + METRIC), trace, "s1")
+    assert (verdict.passed, verdict.margin) == (False, None)
+    assert verdict.reason == "vz_touchdown undefined, no touchdown: event never happened"
+
+
+@pytest.mark.parametrize(
+    ("window", "events", "reason"),
+    [
+        ('from = "roll_engaged"', {"roll_engaged": None}, "no roll_engaged: event never happened"),
+        ('to = "touchdown"', {"touchdown": None}, "no touchdown: event never happened"),
+        ('from = "touchdown"\nto = "roll_engaged"', {}, "empty window from touchdown to roll_engaged"),
+    ],
+    ids=["missing-start", "missing-end", "empty"],
+)
+def test_temporal_window_without_samples_fails(tmp_path: Path, window: str, events: dict, reason: str) -> None:
+    trace = landing_trace()
+    trace.events.update(events)
+    requirement = load_one(tmp_path, COMMON + f'formula = "always (u1 >= 0)"\n{window}\n')
+    verdict = rq.evaluate(requirement, trace, "s1")
+    assert (verdict.passed, verdict.margin, verdict.reason) == (False, None, reason)
+
+
+def test_formula_bounds_beyond_the_window_fail_instead_of_passing(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + 'formula = "always[20:30] (u1 >= 0)"\n')
+    verdict = rq.evaluate(requirement, landing_trace(), "s1")  # a 15 s trace: +inf robustness
+    assert (verdict.passed, verdict.margin) == (False, None)
+    assert "no sample inside the formula's time bounds" in verdict.reason
+
+
+def test_event_window_margin_is_robustness_at_window_start(tmp_path: Path) -> None:
+    body = COMMON + 'formula = "always (phi_deg <= 21)"\nfrom = "roll_engaged"\nto = "touchdown"\n'
+    trace = landing_trace()
+    verdict = rq.evaluate(load_one(tmp_path, body), trace, "s1")
+    t, phi = trace.t, trace.columns["phi_deg"]
+    inside = (t >= 10.0 - 1e-9) & (t <= 14.0 + 1e-9)
+    assert verdict.margin == pytest.approx(21.0 - phi[inside].max())
+    assert verdict.t_worst_s == pytest.approx(t[inside][np.argmax(phi[inside])])
+    assert verdict.passed == (verdict.margin >= 0)
+
+
+def test_non_finite_signal_fails(tmp_path: Path) -> None:
+    trace = landing_trace()
+    trace.columns["u1"][40] = np.nan
+    verdict = rq.evaluate(load_one(tmp_path, COMMON + 'formula = "always (u1 >= 0)"\n'), trace, "s1")
+    assert (verdict.passed, verdict.margin, verdict.t_worst_s) == (False, None, pytest.approx(2.0))
+    assert verdict.reason.startswith("non-finite u1 at t = 2.000 s")
+
+
+def test_signal_missing_from_trace_raises_naming_the_requirement(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + 'formula = "always (vzz <= 1)"\n')
+    with pytest.raises(SpecError, match=r"spec.toml \[LND-X-001\]: formula .* unknown signal 'vzz'"):
+        rq.evaluate(requirement, landing_trace(), "s1")
+
+
+def test_applicable_and_evaluate_all(tmp_path: Path) -> None:
+    path = tmp_path / "spec.toml"
+    sloped = COMMON.replace('["all"]', '["sloped", "noise"]')
+    path.write_text(f"[LND-A-001]\n{COMMON}{METRIC}\n[LND-B-001]\n{sloped}{METRIC}")
+    every, only_sloped = rq.load_requirements(path)
+    assert rq.applicable(every, []) and rq.applicable(only_sloped, ["paper", "noise"])
+    assert not rq.applicable(only_sloped, ["horizontal"])
+    verdicts = rq.evaluate_all([every, only_sloped], landing_trace(), "s1", ["horizontal"])
+    assert [v.requirement_id for v in verdicts] == ["LND-A-001"]
+
+
+# ---- spec errors ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (COMMON + METRIC + "threshold = 1\n", r"TOML syntax error"),
+        (COMMON.replace('rationale = "r"\n', "") + METRIC, r"\[LND-X-001\]: missing field 'rationale'"),
+        (COMMON + METRIC + 'owner = "me"\n', r"\[LND-X-001\]: unknown field 'owner'"),
+        (COMMON.replace('"must"', '"may"') + METRIC, r"\[LND-X-001\]: severity must be 'must' or 'should'"),
+        (COMMON + 'formula = "always (u1 >= )"\n', r"\[LND-X-001\]: formula 'always \(u1 >= \)': expected"),
+        (COMMON, r"\[LND-X-001\]: needs exactly one of 'formula'"),
+        (COMMON + METRIC + 'formula = "u1 >= 0"\n', r"needs exactly one of 'formula'"),
+        (COMMON + METRIC + 'from = "start"\n', r"field 'from' belongs to temporal checks"),
+        (COMMON + 'formula = "u1 >= 0"\nop = "<="\n', r"field 'op' belongs to metric checks"),
+        (COMMON + 'formula = "u1 >= 0"\nfrom = "landing"\n', r"field 'from' must be one of start, "),
+        (
+            COMMON + METRIC.replace("vz_touchdown", "vz_touchdwn"),
+            r"unknown metric 'vz_touchdwn' \(did you mean",
+        ),
+        (COMMON + METRIC.replace('"abs<="', '"<"'), r"field 'op' must be one of <=, >=, abs<="),
+        (COMMON + METRIC.replace("0.5", '"0.5"'), r"field 'threshold' must be a finite number"),
+        (COMMON.replace('["all"]', "[]") + METRIC, r"field 'applies_to' must be a non-empty list"),
+        (COMMON.replace('"t"', "3") + METRIC, r"field 'title' must be a non-empty string, got 3"),
+    ],
+    ids=[
+        "toml-syntax",
+        "missing-field",
+        "unknown-field",
+        "bad-severity",
+        "malformed-formula",
+        "no-check",
+        "two-checks",
+        "window-on-metric",
+        "op-on-formula",
+        "bad-event",
+        "unknown-metric",
+        "bad-op",
+        "bad-threshold",
+        "empty-tags",
+        "bad-type",
+    ],
+)
+def test_spec_errors_name_file_and_id(tmp_path: Path, body: str, message: str) -> None:
+    with pytest.raises(SpecError, match=rf"^{re.escape(str(tmp_path / 'spec.toml'))}.*{message}"):
+        load_one(tmp_path, body)
+
+
+def test_bad_id_and_non_table_entries(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match=r"\[lnd-1\]: ID must be upper-case words joined by '-'"):
+        load_one(tmp_path, COMMON + METRIC, req_id="lnd-1")
+    path = tmp_path / "top.toml"
+    path.write_text('version = "1"\n')
+    with pytest.raises(SpecError, match=r"top.toml \[version\]: expected a requirement table, got a str"):
+        rq.load_requirements(path)
+
+
+def test_duplicate_id_across_files(tmp_path: Path) -> None:
+    for name in ("a.toml", "b.toml"):
+        (tmp_path / name).write_text(f"[LND-X-001]\n{COMMON}{METRIC}")
+    with pytest.raises(SpecError, match=r"b.toml \[LND-X-001\]: duplicate ID \(first defined in .*a.toml\)"):
+        rq.load_requirements(tmp_path)
+
+
+def test_missing_file_and_empty_directory(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match=r"nope.toml: cannot read"):
+        rq.load_requirements(tmp_path / "nope.toml")
+    with pytest.raises(SpecError, match=r"no \*.toml requirement files"):
+        rq.load_requirements(tmp_path)
+
+
+def test_unknown_signal_and_tag_against_the_run(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + 'formula = "always (abs(vZZ) <= 1)"\n')
+    expected = r"spec.toml \[LND-X-001\]: unknown signal 'vZZ' in formula 'always \(abs\(vZZ\) <= 1\)'"
+    with pytest.raises(SpecError, match=expected + r" at position 12 \(did you mean 'vZ'\?\)"):
+        rq.check_against([requirement], SIGNALS, TAGS)
+    tagged = load_one(tmp_path, COMMON.replace('["all"]', '["slopped"]') + METRIC)
+    with pytest.raises(SpecError, match=r"\[LND-X-001\]: unknown tag 'slopped' in applies_to \(did you mean"):
+        rq.check_against([tagged], SIGNALS, TAGS)
