@@ -21,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
 from slopeland.verification.trace import Trace
 
 MASS_KG, INERTIA_KGM2, G_MPS2 = 1.0, 0.1, 1.62
@@ -73,10 +74,7 @@ def _trace(rows: np.ndarray, theta: float) -> Trace:
     n, t_end = len(c["t"]), float(c["t"][-1])
     alpha = np.full(n, ALPHA_RAD)
     noise = np.random.default_rng(1).normal(0.0, SENSOR_NOISE, (3, n))
-    c |= {
-        f"meas_{name}": c[name] + dn
-        for name, dn in zip(("div_L", "div_R", "ventral_flow"), noise, strict=True)
-    }
+    c |= {f"meas_{name}": c[name] + dn for name, dn in zip(("div_L", "div_R", "ventral_flow"), noise, strict=True)}
     c |= {f"meas_{name}": c[name] for name in ("phi", "omega", "h")}
     c |= {
         "contact": (c["t"] >= t_end).astype(float),

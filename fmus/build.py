@@ -78,9 +78,19 @@ def _binary_dir(fmi_version: int) -> str:
 def _compile(fmi_version: int, out_so: Path) -> None:
     sources = [str(SOURCE_DIR / name) for name in modeldescription.C_SOURCES[fmi_version]]
     cmd = [
-        _compiler(), "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
-        f"-I{_fmi_header_dir()}", f"-I{SOURCE_DIR}", *sources, "-o", str(out_so), "-lm",
-    ]  # fmt: skip
+        _compiler(),
+        "-std=c99",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        "-fvisibility=hidden",
+        f"-I{_fmi_header_dir()}",
+        f"-I{SOURCE_DIR}",
+        *sources,
+        "-o",
+        str(out_so),
+        "-lm",
+    ]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     except FileNotFoundError as exc:
@@ -91,7 +101,11 @@ def _compile(fmi_version: int, out_so: Path) -> None:
 
 
 def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
-    md = modeldescription.model_description_fmi3() if fmi_version == 3 else modeldescription.model_description_fmi2()
+    md = (
+        modeldescription.model_description_fmi3()
+        if fmi_version == 3
+        else modeldescription.model_description_fmi2()
+    )
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", md)
         z.write(so_path, f"binaries/{_binary_dir(fmi_version)}/{MODEL_IDENTIFIER}.so")
@@ -143,11 +157,12 @@ def build_fmus(out_dir: Path | None = None, *, force: bool = False) -> dict[int,
     with _locked(out_dir):
         for version in (3, 2):
             path = out_dir / FMU_NAMES[version]
-            paths[version] = path if not force and _is_current(path, digest) else _build_one(version, out_dir, digest)
+            paths[version] = (
+                path if not force and _is_current(path, digest) else _build_one(version, out_dir, digest)
+            )
     return paths
 
 
 def ensure_fmu(fmi_version: int = 3, out_dir: Path | None = None) -> Path:
     """Path to the built-in plant FMU of ``fmi_version``, building both FMUs first if needed."""
     return build_fmus(out_dir)[fmi_version]
-

@@ -86,9 +86,15 @@ def model_description_fmi3() -> str:
     ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime="60", stepSize="0.01")
     mv = ET.SubElement(root, "ModelVariables")
     ET.SubElement(
-        mv, "Float64", name="time", valueReference="0", causality="independent", variability="continuous",
-        unit="s", description="Simulation time",
-    )  # fmt: skip
+        mv,
+        "Float64",
+        name="time",
+        valueReference="0",
+        causality="independent",
+        variability="continuous",
+        unit="s",
+        description="Simulation time",
+    )
     for v in VARIABLES:
         common = {
             "name": v.name,

@@ -103,7 +103,15 @@ VARIABLES: tuple[Variable, ...] = (
     _out("vY_contact", 51, "m/s", "Lateral velocity at touchdown (0 before contact)", discrete=True),
     _out("vZ_contact", 52, "m/s", "Vertical velocity at touchdown (0 before contact)", discrete=True),
     _out("omega_contact", 53, "rad/s", "Roll rate at touchdown (0 before contact)", discrete=True, deg=True),
-    Variable("contact", 60, "output", "", "True from the touchdown instant on (latched)", discrete=True, boolean=True),
+    Variable(
+        "contact",
+        60,
+        "output",
+        "",
+        "True from the touchdown instant on (latched)",
+        discrete=True,
+        boolean=True,
+    ),
 )
 
 BY_NAME: dict[str, Variable] = {v.name: v for v in VARIABLES}

@@ -16,6 +16,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+
 from slopeland.verification import recording
 from slopeland.verification.trace import Trace
 from slopeland.verification.verdict import Verdict
@@ -68,9 +69,7 @@ def landing_trace(scenario_id: str, *, sensor_noise: bool = False, controller_si
     div_L, div_R, ventral = hdot_L / h_L, hdot_R / h_R, vY / h
     u1_applied = MASS_KG * (G_MPS2 + THETA**2 * h + aY * tan_a) / np.cos(phi)
     u2_applied = INERTIA_KGM2 * omega_dot
-    noise = (
-        np.random.default_rng(7).normal(0.0, NOISE, (3, N_STEPS)) if sensor_noise else np.zeros((3, N_STEPS))
-    )
+    noise = np.random.default_rng(7).normal(0.0, NOISE, (3, N_STEPS)) if sensor_noise else np.zeros((3, N_STEPS))
     meas_div_L, meas_div_R, meas_ventral = div_L + noise[0], div_R + noise[1], ventral + noise[2]
     y1, y2 = 0.5 * (meas_div_L + meas_div_R), meas_div_R - meas_div_L
     roll_engaged = (t >= T_ROLL_S).astype(float)
@@ -225,9 +224,7 @@ def test_lander_pose_is_the_trace_pose(rrd: Path, trace: Trace) -> None:
     t_s, _, translation = read_rows(rrd, "/world/lander", "Transform3D:translation")
     _, _, quaternion = read_rows(rrd, "/world/lander", "Transform3D:quaternion")
     np.testing.assert_allclose(t_s, trace.t, atol=1e-9)
-    np.testing.assert_allclose(
-        np.array(translation)[:, 0], np.column_stack([c["Y"], c["Z"], 0 * c["Z"]]), atol=1e-5
-    )
+    np.testing.assert_allclose(np.array(translation)[:, 0], np.column_stack([c["Y"], c["Z"], 0 * c["Z"]]), atol=1e-5)
     x, y, z, w = np.array(quaternion)[:, 0].T
     np.testing.assert_allclose(np.hypot(x, y), 0.0, atol=1e-7)
     np.testing.assert_allclose(2 * np.arctan2(z, w), c["phi"], atol=1e-6)
@@ -261,9 +258,7 @@ def test_static_scene_terrain_site_and_touchdown(rrd: Path, trace: Trace) -> Non
     np.testing.assert_allclose(terrain[:, 1], terrain[:, 0] * tan_a, rtol=1e-6)
     trajectory = np.array(read_static(rrd, "/world/trajectory", "LineStrips2D:strips")[0])
     np.testing.assert_allclose(trajectory, np.column_stack([Y, trace.columns["Z"]]), atol=1e-5)
-    np.testing.assert_allclose(
-        read_static(rrd, "/world/intended_site", "Points2D:positions"), [[Y[0], Y[0] * tan_a]]
-    )
+    np.testing.assert_allclose(read_static(rrd, "/world/intended_site", "Points2D:positions"), [[Y[0], Y[0] * tan_a]])
     assert read_static(rrd, "/world", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
     t_s, _, touchdown = read_rows(rrd, "/world/touchdown", "Points2D:positions")
     y_td = np.interp(19.995, trace.t, Y)
@@ -314,9 +309,7 @@ def test_parallel_worker_processes_write_valid_recordings(tmp_path: Path, start_
 
 def assert_rrd_verify_accepts(path: Path) -> None:
     rerun_cli = [sys.executable, "-m", "rerun_cli"]
-    done = subprocess.run(
-        [*rerun_cli, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60
-    )
+    done = subprocess.run([*rerun_cli, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
 
 

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+
 from slopeland.verification.plots import PANELS, panel_of, plot_signals
 from slopeland.verification.report_json import collect_provenance, write_results_json
 from slopeland.verification.report_junit import write_junit
@@ -105,12 +106,8 @@ def _trace(scenario: dict, alpha_deg: float = 0.0, controller_columns: bool = Tr
     return Trace(cols, events, metrics, scenario)
 
 
-def _verdict(
-    req: Req, scenario_id: str, margin: float | None, reason: str = "ok", t: float | None = 9.5
-) -> Verdict:
-    return Verdict(
-        req.id, scenario_id, margin is not None and margin >= 0, margin, req.unit, t, reason, req.severity
-    )
+def _verdict(req: Req, scenario_id: str, margin: float | None, reason: str = "ok", t: float | None = 9.5) -> Verdict:
+    return Verdict(req.id, scenario_id, margin is not None and margin >= 0, margin, req.unit, t, reason, req.severity)
 
 
 def _scenario(sid: str, tags: list[str]) -> dict:
@@ -210,9 +207,7 @@ def _with(results: RunResults, index: int, **changes) -> RunResults:
             0,
             id="should-fails-only",
         ),
-        pytest.param(
-            {1: {"verdicts": []}, 3: {"scenario": {"tags": ["baseline"]}}}, 0, id="errored-baseline"
-        ),
+        pytest.param({1: {"verdicts": []}, 3: {"scenario": {"tags": ["baseline"]}}}, 0, id="errored-baseline"),
     ],
 )
 def test_exit_code(changes, expected):
@@ -235,9 +230,7 @@ def test_junit_parses_and_counts(tmp_path):
     assert {k: int(root.get(k)) for k in totals} == totals
     suites = {s.get("name"): s for s in root.findall("testsuite")}
     assert list(suites) == ["indi_flat", "indi_slope_20", "pid_slope_20", "indi_slope_30"]
-    baseline = {
-        name: s.find("properties/property[@name='baseline']").get("value") for name, s in suites.items()
-    }
+    baseline = {name: s.find("properties/property[@name='baseline']").get("value") for name, s in suites.items()}
     assert baseline == {
         "indi_flat": "false",
         "indi_slope_20": "false",

@@ -17,7 +17,9 @@ EXIT_BAD_INPUT = 2
 def _add_plant_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", metavar="FMU", type=Path, help="plant FMU (default: the built-in Lander2D)")
     p.add_argument("--map", metavar="FILE", type=Path, help="variable mapping TOML for an external plant FMU")
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)")
+    p.add_argument(
+        "--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)"
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,7 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
+    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(
+        dest="fmu_command", required=True
+    )
     build = fmu.add_parser("build", help="build Lander2D.fmu (FMI 3.0) and Lander2D_fmi2.fmu (FMI 2.0)")
     build.add_argument("--out", type=Path, help="output folder (default $SLOPELAND_BUILD_DIR or build/fmus/)")
     build.add_argument("--force", action="store_true", help="rebuild even when the sources did not change")
@@ -50,19 +54,29 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--rrd", type=Path, metavar="PATH", help="write a Rerun recording of the landing")
 
     verify = sub.add_parser("verify", help="verify landing requirements over a scenario set")
-    verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
-    verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
+    verify.add_argument(
+        "--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)"
+    )
+    verify.add_argument(
+        "--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)"
+    )
     _add_plant_options(verify)
     verify.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
-    verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
+    verify.add_argument(
+        "--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)"
+    )
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
 
     view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
     view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
 
-    ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
-    ctrl.add_parser("tune-pid", help="re-derive the PID baseline gains with python-control and print the report")
+    ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(
+        dest="ctrl_command", required=True
+    )
+    ctrl.add_parser(
+        "tune-pid", help="re-derive the PID baseline gains with python-control and print the report"
+    )
     return parser
 
 
@@ -113,7 +127,13 @@ def _cmd_controller(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {"fmu": _cmd_fmu, "run": _cmd_run, "verify": _cmd_verify, "view": _cmd_view, "controller": _cmd_controller}
+_COMMANDS = {
+    "fmu": _cmd_fmu,
+    "run": _cmd_run,
+    "verify": _cmd_verify,
+    "view": _cmd_view,
+    "controller": _cmd_controller,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -16,6 +16,7 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
 from slopeland.verification.report_model import mentioned_signal
 from slopeland.verification.trace import Trace
 from slopeland.verification.verdict import Verdict
@@ -46,9 +47,7 @@ class Panel:
 PANELS = (
     Panel("h [m]", (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
     Panel("hdot [m/s]", (Series("hdot", "hdot"),), ("hdot_L", "hdot_R", "vZ", "vz_touchdown")),
-    Panel(
-        "y1 [1/s]", (Series("y1", "y1"), Series("setpoint", "setpoint", "--")), ("track_error", "rmse_div")
-    ),
+    Panel("y1 [1/s]", (Series("y1", "y1"), Series("setpoint", "setpoint", "--")), ("track_error", "rmse_div")),
     Panel("y2 [1/s]", (Series("y2", "y2"),), ("rmse_y2",)),
     Panel(
         "angle [deg]",
@@ -128,9 +127,7 @@ class ScenarioPlotter:
             for i, ax in enumerate(self._axes)
         ]
         y2_ax = self._axes[_panel_index("y2")]
-        self._band = [
-            y2_ax.axhline(0, color="0.5", lw=0.8, ls="--", label=label) for label in ("±epsilon_y", "_band")
-        ]
+        self._band = [y2_ax.axhline(0, color="0.5", lw=0.8, ls="--", label=label) for label in ("±epsilon_y", "_band")]
         for ax, panel in zip(self._axes, PANELS, strict=True):
             ax.set_ylabel(panel.ylabel)
             ax.grid(True, lw=0.3)
@@ -159,7 +156,9 @@ class ScenarioPlotter:
                 else:
                     line.set_data([], [])
         self._set_events(trace.events)
-        eps = (trace.scenario.get("controller") or {}).get("epsilon_y_per_s")
+        eps = (trace.scenario.get("controller_resolved") or trace.scenario.get("controller") or {}).get(
+            "epsilon_y_per_s"
+        )
         for line, sign in zip(self._band, (1, -1), strict=True):
             line.set_visible(eps is not None)
             line.set_ydata([sign * (eps or 0.0)] * 2)
@@ -185,9 +184,7 @@ class ScenarioPlotter:
                 line.set_visible(t_event is not None)
                 line.set_xdata([t_event or 0.0] * 2)
 
-    def _mark(
-        self, failed: list[Verdict], cols: Mapping[str, np.ndarray], hints: Mapping[str, str]
-    ) -> list[Artist]:
+    def _mark(self, failed: list[Verdict], cols: Mapping[str, np.ndarray], hints: Mapping[str, str]) -> list[Artist]:
         """Crosses at t_worst_s on the panel of each failed verdict's signal; returns the artists drawn."""
         drawn: list[Artist] = []
         for v in failed:
@@ -205,12 +202,8 @@ class ScenarioPlotter:
 
     @staticmethod
     def _legend(ax: Axes) -> Artist:
-        handles = [
-            line for line in ax.get_lines() if line.get_visible() and not line.get_label().startswith("_")
-        ]
-        return ax.legend(
-            handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(0, 1), ncol=5, frameon=False
-        )
+        handles = [line for line in ax.get_lines() if line.get_visible() and not line.get_label().startswith("_")]
+        return ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(0, 1), ncol=5, frameon=False)
 
 
 def _info_text(trace: Trace, failed: list[Verdict]) -> str:

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+
 from slopeland.verification import recording_scene as scene
 from slopeland.verification import recording_style as st
 from slopeland.verification.trace import Trace
@@ -108,8 +109,7 @@ def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | Non
 def present_plots(signals: Mapping[str, np.ndarray]) -> list[st.Plot]:
     """The plots restricted to the series whose signal exists; plots left without series are dropped."""
     plots = [
-        dataclasses.replace(plot, series=tuple(s for s in plot.series if s.signal in signals))
-        for plot in st.PLOTS
+        dataclasses.replace(plot, series=tuple(s for s in plot.series if s.signal in signals)) for plot in st.PLOTS
     ]
     return [plot for plot in plots if plot.series]
 
@@ -173,9 +173,7 @@ def run_events(trace: Trace) -> list[TextEvent]:
     if times.get("end") is None:
         times["end"] = float(trace.t[-1])
     return [
-        (float(times[key]), text, rr.TextLogLevel.INFO)
-        for key, text in texts.items()
-        if times.get(key) is not None
+        (float(times[key]), text, rr.TextLogLevel.INFO) for key, text in texts.items() if times.get(key) is not None
     ]
 
 
@@ -196,14 +194,10 @@ def verdict_text(verdict: Verdict) -> str:
 
 def verdict_events(verdicts: Iterable[Verdict], t_end_s: float) -> list[TextEvent]:
     """One entry per verdict, at the time of its worst value (``t_end_s`` when it has none)."""
-    return [
-        (t_end_s if v.t_worst_s is None else v.t_worst_s, verdict_text(v), verdict_level(v)) for v in verdicts
-    ]
+    return [(t_end_s if v.t_worst_s is None else v.t_worst_s, verdict_text(v), verdict_level(v)) for v in verdicts]
 
 
-def send_text_events(
-    rec: rr.RecordingStream, entity: str, t_s: np.ndarray, events: Sequence[TextEvent]
-) -> None:
+def send_text_events(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, events: Sequence[TextEvent]) -> None:
     """Text-log entries at their times, the step timeline set to the nearest trace row."""
     if not events:
         return
@@ -234,9 +228,7 @@ def blueprint(plots: Sequence[st.Plot]) -> rrb.Blueprint:
 
 def has_display() -> bool:
     """True when a viewer window can open: macOS/Windows, or an X11/Wayland display is set."""
-    return sys.platform in ("darwin", "win32") or bool(
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    )
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def view(paths: Sequence[str | Path]) -> int:

@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import rerun as rr
+
 from slopeland.verification import recording_style as st
 
 
@@ -62,18 +63,12 @@ def log_static_scene(
     static = {
         st.WORLD: rr.Transform3D(scale=[1.0, -1.0, 1.0]),
         st.TERRAIN: rr.LineStrips2D([terrain_points(Y, alpha, b_c_m)], colors=st.TERRAIN_COLOR, radii=line),
-        st.TRAJECTORY: rr.LineStrips2D(
-            [np.column_stack([Y, columns["Z"]])], colors=st.TRAJECTORY_COLOR, radii=line
-        ),
+        st.TRAJECTORY: rr.LineStrips2D([np.column_stack([Y, columns["Z"]])], colors=st.TRAJECTORY_COLOR, radii=line),
         st.SITE: rr.Points2D(
             [terrain_point(float(Y[0]), alpha)], colors=st.SITE_COLOR, radii=marker, labels="intended site"
         ),
-        st.BODY: rr.Boxes2D(
-            half_sizes=[b_c_m, st.BODY_HALF_HEIGHT_OF_B_C * b_c_m], colors=st.BODY_COLOR, radii=line
-        ),
-        st.CAMERAS: rr.Points2D(
-            [[-b_c_m, 0.0], [b_c_m, 0.0]], colors=st.CAMERA_COLOR, radii=marker, labels=["L", "R"]
-        ),
+        st.BODY: rr.Boxes2D(half_sizes=[b_c_m, st.BODY_HALF_HEIGHT_OF_B_C * b_c_m], colors=st.BODY_COLOR, radii=line),
+        st.CAMERAS: rr.Points2D([[-b_c_m, 0.0], [b_c_m, 0.0]], colors=st.CAMERA_COLOR, radii=marker, labels=["L", "R"]),
         st.LEGS: rr.LineStrips2D(
             [[[side, 0.0], [side, -h_contact_m]] for side in (-b_c_m, b_c_m)],
             colors=st.BODY_COLOR,

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from slopeland.verification.report_model import (
     ERR,
     FAIL,
@@ -105,9 +106,7 @@ def _summary(summary: Summary, view: ReportView) -> list[str]:
 
 
 def _matrix(view: ReportView) -> list[str]:
-    heads = "".join(
-        f"<th title='{escape(s.scenario_id)}'>{_scenario_link(view, s)}</th>" for s in view.scenarios
-    )
+    heads = "".join(f"<th title='{escape(s.scenario_id)}'>{_scenario_link(view, s)}</th>" for s in view.scenarios)
     rows = [
         "<h2 id='matrix'>Traceability matrix</h2>",
         "<table><tr><th>ID</th><th>title</th><th>severity</th><th>applies to</th>" + heads + "</tr>",
@@ -177,9 +176,7 @@ def _where(v: Verdict, r: RequirementInfo, s: ScenarioResult) -> str:
 def _image(images: Mapping[str, str], scenario_id: str) -> list[str]:
     if scenario_id not in images:
         return []
-    return [
-        f"<p><img src='{escape(images[scenario_id])}' alt='plot of {escape(scenario_id)}' loading='lazy'></p>"
-    ]
+    return [f"<p><img src='{escape(images[scenario_id])}' alt='plot of {escape(scenario_id)}' loading='lazy'></p>"]
 
 
 def _requirements(view: ReportView) -> list[str]:
@@ -205,8 +202,7 @@ def _scenarios(view: ReportView, images: Mapping[str, str]) -> list[str]:
     for s in view.scenarios:
         role = " <small class='baseline'>(baseline: not gating)</small>" if s.baseline else ""
         lines += [
-            f"<h3 id='scn-{safe_name(s.scenario_id)}'>{view.keys[s.scenario_id]}: "
-            f"{escape(s.scenario_id)}{role}</h3>",
+            f"<h3 id='scn-{safe_name(s.scenario_id)}'>{view.keys[s.scenario_id]}: {escape(s.scenario_id)}{role}</h3>",
             f"<p>Tags: {escape(', '.join(s.tags)) or '&ndash;'}</p>",
         ]
         if s.error is not None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from slopeland.verification.report_model import build_view, summarize
 from slopeland.verification.results import RunResults
 
@@ -46,8 +47,7 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
                 "gating_failures": len(summary.gating_failures),
             },
             "gating_failures": [
-                {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id}
-                for v in summary.gating_failures
+                {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id} for v in summary.gating_failures
             ],
             "errored_gating_scenarios": list(summary.errored_gating_scenarios),
         },

@@ -55,9 +55,7 @@ def _suite(view: ReportView, s: ScenarioResult) -> ET.Element:
             failure = ET.SubElement(case, "failure", message=failure_message(v), type=v.severity)
             failure.text = _failure_details(v, s.baseline)
         elif cell.status == ERR:
-            ET.SubElement(
-                case, "error", message=f"scenario did not complete: {s.error}", type="ScenarioError"
-            )
+            ET.SubElement(case, "error", message=f"scenario did not complete: {s.error}", type="ScenarioError")
         elif cell.status == NA:
             ET.SubElement(case, "skipped", message="not applicable to this scenario")
     _set_counts(suite, suite.iter("testcase"))

@@ -47,9 +47,7 @@ def write_reports(
     return paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
 
 
-def write_plots(
-    plot_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any]
-) -> dict[str, Path]:
+def write_plots(plot_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any]) -> dict[str, Path]:
     """One PNG per scenario with a trace, named ``<key>_<scenario id>.png``; returns scenario id -> path."""
     plot_dir = Path(plot_dir)
     plot_dir.mkdir(parents=True, exist_ok=True)

@@ -96,8 +96,13 @@ def run_command(args: argparse.Namespace, plant_path: Path) -> int:
         from slopeland.verification.recording import write_recording
 
         params = trace.scenario["plant_parameters"]
-        write_recording(args.rrd, trace, b_c_m=params["b_c"], h_contact_m=params["h_contact"],
-                        epsilon_y_per_s=trace.scenario["controller"].get("epsilon_y_per_s"))  # fmt: skip
+        write_recording(
+            args.rrd,
+            trace,
+            b_c_m=params["b_c"],
+            h_contact_m=params["h_contact"],
+            epsilon_y_per_s=trace.scenario["controller_resolved"].get("epsilon_y_per_s"),
+        )
     if args.json:
         print(json_metrics(trace.metrics))
     else:

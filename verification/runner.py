@@ -9,6 +9,7 @@ kept in the trace.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -19,7 +20,7 @@ from slopeland.controller import make_controller
 from slopeland.controller.base import Controller, Measurements
 from slopeland.errors import ConfigError
 from slopeland.verification.fmu_adapter import FMIStepError
-from slopeland.verification.mapping import REAL_OUTPUTS
+from slopeland.verification.mapping import REAL_OUTPUTS, PlantBinding
 from slopeland.verification.metrics import compute_metrics
 from slopeland.verification.plant import IDX, Plant
 from slopeland.verification.scenario import Scenario
@@ -45,10 +46,12 @@ def controller_for(scenario: Scenario) -> Controller:
     return make_controller(scenario.controller_name, settings)
 
 
-def _settable_parameters(scenario: Scenario, plant: Plant) -> dict[str, float]:
-    """Contract parameters to set on the FMU; explicit scenario settings the plant cannot take are errors."""
-    params = scenario.plant_parameters()
-    binding = plant.binding
+def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
+    """Raise ConfigError when the scenario explicitly sets a contract parameter the plant cannot take.
+
+    Slope, camera offset and contact height need no plant parameter when the runner computes the camera
+    geometry or the touchdown itself (plants without divergence or contact outputs).
+    """
     explicit = set(scenario.plant)
     for key, names in _TOP_TO_PARAMS.items():
         if key in scenario.data:
@@ -64,14 +67,20 @@ def _settable_parameters(scenario: Scenario, plant: Plant) -> dict[str, float]:
             f"scenario {scenario.id}: the plant {binding.fmu_path.name} has no mapped parameter for "
             f"{', '.join(unreachable)} (set by the scenario); add them to the mapping file or remove them"
         )
-    return {n: v for n, v in params.items() if binding.has(n)}
+
+
+def controller_settings(ctrl: Controller) -> dict[str, Any]:
+    """The controller's complete resolved settings when it exposes a dataclass ``config`` (ours do), else {}."""
+    config = getattr(ctrl, "config", None)
+    return dataclasses.asdict(config) if dataclasses.is_dataclass(config) else {}
 
 
 def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None = None) -> Trace:
     """Fly one landing; return its trace (columns, events, metrics). Never raises for a failed landing."""
     ctrl = controller if controller is not None else controller_for(scenario)
     params = scenario.plant_parameters()
-    fmu_params = _settable_parameters(scenario, plant)
+    check_parameters_reachable(scenario, plant.binding)
+    fmu_params = {n: v for n, v in params.items() if plant.binding.has(n)}
     n_max, dt, t0 = scenario.n_steps, scenario.step_s, 0.0
     sensors = None if is_ideal(scenario.sensors) else SensorLayer(scenario.sensors, dt, n_max, scenario.seed)
     lim = scenario.limits
@@ -223,6 +232,7 @@ def _assemble_trace(
     data = dict(scenario.data)
     data["plant_parameters"] = dict(params)
     data["oracle"] = scenario.oracle_summary()
+    data["controller_resolved"] = controller_settings(ctrl)
     trace = Trace(cols, events, {}, data)
     trace.metrics = compute_metrics(trace, params, end_reason, detail, contact, wall_s)
     return trace
