@@ -24,7 +24,8 @@ from slopeland.fmus.variables import MODEL_IDENTIFIER
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SOURCE_DIR = PACKAGE_DIR / "src"
-SOURCE_FILES = ("lander2d.h", "lander2d.c", "fmi2_glue.c", "fmi3_glue.c")
+SOURCE_FILES = ("lander2d.h", "glue.h", "lander2d.c", "fmi2_glue.c", "fmi3_glue.c")
+HEADERS = ("lander2d.h", "glue.h")
 FMU_NAMES = {3: "Lander2D.fmu", 2: "Lander2D_fmi2.fmu"}
 #: Platform folder names FMPy loads on Linux, per FMI version.
 _BINARY_DIRS = {
@@ -109,7 +110,7 @@ def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", md)
         z.write(so_path, f"binaries/{_binary_dir(fmi_version)}/{MODEL_IDENTIFIER}.so")
-        for name in (*modeldescription.C_SOURCES[fmi_version], "lander2d.h"):
+        for name in (*modeldescription.C_SOURCES[fmi_version], *HEADERS):
             z.write(SOURCE_DIR / name, f"sources/{name}")
         if fmi_version == 3:
             z.writestr("sources/buildDescription.xml", modeldescription.build_description_fmi3())

@@ -7,13 +7,10 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "lander2d.h"
-
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED, MODE_FAILED } Mode;
+#include "glue.h"
 
 typedef struct {
-    Model model;
-    Mode mode;
+    Frame frame;
     char *name;
     fmi2CallbackFunctions callbacks;
 } Instance;
@@ -26,23 +23,6 @@ static void log_adapter(void *env, const char *instance_name, Status status, con
                                message);
 }
 
-static fmi2Status fail(Instance *inst, Status status) {
-    if (status >= ST_ERROR) inst->mode = MODE_FAILED;
-    return (fmi2Status)status;
-}
-
-#define ALLOWED(m) (1u << (m))
-#define ANY_MODE (ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP) | ALLOWED(MODE_TERMINATED) | ALLOWED(MODE_FAILED))
-#define RUNNING (ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP) | ALLOWED(MODE_TERMINATED))
-
-static int check_call(Instance *inst, const char *fn, unsigned allowed) {
-    if (!inst) return 0;
-    if (!(allowed & ALLOWED(inst->mode))) {
-        model_log(&inst->model, ST_ERROR, "%s must not be called in the current state (mode %d).", fn, inst->mode);
-        return 0;
-    }
-    return 1;
-}
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -52,8 +32,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     Instance *inst = (Instance *)c;
     (void)nCategories;
     (void)categories;
-    if (!check_call(inst, "fmi2SetDebugLogging", ANY_MODE)) return fmi2Error;
-    inst->model.logging_on = loggingOn;
+    if (!frame_check((Frame *)inst, "fmi2SetDebugLogging", ANY_MODE)) return fmi2Error;
+    inst->frame.model.logging_on = loggingOn;
     return fmi2OK;
 }
 
@@ -78,19 +58,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     inst = (Instance *)calloc(1, sizeof(Instance));
     if (!inst) return NULL;
-    inst->name = (char *)malloc(strlen(instanceName ? instanceName : "") + 1);
+    inst->name = copy_name(instanceName);
     if (!inst->name) {
         free(inst);
         return NULL;
     }
-    strcpy(inst->name, instanceName ? instanceName : "");
     if (functions) inst->callbacks = *functions;
-    inst->model.instance_name = inst->name;
-    inst->model.env = inst;
-    inst->model.log = log_adapter;
-    inst->model.logging_on = loggingOn;
-    model_set_defaults(&inst->model.d);
-    inst->mode = MODE_INSTANTIATED;
+    frame_init(&inst->frame, inst->name, inst, log_adapter, loggingOn);
     return inst;
 }
 
@@ -105,58 +79,58 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     Instance *inst = (Instance *)c;
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    if (!check_call(inst, "fmi2SetupExperiment", ALLOWED(MODE_INSTANTIATED))) return fmi2Error;
+    if (!frame_check((Frame *)inst, "fmi2SetupExperiment", ALLOWED(MODE_INSTANTIATED))) return fmi2Error;
     if (!isfinite(startTime)) {
-        model_log(&inst->model, ST_ERROR, "startTime must be finite but is %g.", startTime);
-        return fail(inst, ST_ERROR);
+        model_log(&inst->frame.model, ST_ERROR, "startTime must be finite but is %g.", startTime);
+        return (fmi2Status)frame_status(&inst->frame, ST_ERROR);
     }
-    inst->model.d.start_time = startTime;
-    inst->model.d.time = startTime;
+    inst->frame.model.d.start_time = startTime;
+    inst->frame.model.d.time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!check_call(inst, "fmi2EnterInitializationMode", ALLOWED(MODE_INSTANTIATED))) return fmi2Error;
-    inst->mode = MODE_INITIALIZATION;
+    if (!frame_check((Frame *)inst, "fmi2EnterInitializationMode", ALLOWED(MODE_INSTANTIATED))) return fmi2Error;
+    inst->frame.mode = MODE_INITIALIZATION;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *inst = (Instance *)c;
     Status status;
-    if (!check_call(inst, "fmi2ExitInitializationMode", ALLOWED(MODE_INITIALIZATION))) return fmi2Error;
-    status = model_initialize(&inst->model);
-    if (status >= ST_ERROR) return fail(inst, status);
-    inst->mode = MODE_STEP;
+    if (!frame_check((Frame *)inst, "fmi2ExitInitializationMode", ALLOWED(MODE_INITIALIZATION))) return fmi2Error;
+    status = model_initialize(&inst->frame.model);
+    if (status >= ST_ERROR) return (fmi2Status)frame_status(&inst->frame, status);
+    inst->frame.mode = MODE_STEP;
     return (fmi2Status)status;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!check_call(inst, "fmi2Terminate", ALLOWED(MODE_STEP) | ALLOWED(MODE_INITIALIZATION))) return fmi2Error;
-    inst->mode = MODE_TERMINATED;
+    if (!frame_check((Frame *)inst, "fmi2Terminate", ALLOWED(MODE_STEP) | ALLOWED(MODE_INITIALIZATION))) return fmi2Error;
+    inst->frame.mode = MODE_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!check_call(inst, "fmi2Reset", ANY_MODE)) return fmi2Error;
-    model_set_defaults(&inst->model.d);
-    inst->mode = MODE_INSTANTIATED;
+    if (!frame_check((Frame *)inst, "fmi2Reset", ANY_MODE)) return fmi2Error;
+    model_set_defaults(&inst->frame.model.d);
+    inst->frame.mode = MODE_INSTANTIATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!check_call(inst, "fmi2GetReal", RUNNING)) return fmi2Error;
+    if (!frame_check((Frame *)inst, "fmi2GetReal", RUNNING)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         if (vr[i] == VR_TIME) {
-            model_log(&inst->model, ST_ERROR, "Unknown value reference %u for a Real variable.", vr[i]);
+            model_log(&inst->frame.model, ST_ERROR, "Unknown value reference %u for a Real variable.", vr[i]);
             return fmi2Error;
         }
-        if (model_get_real(&inst->model, vr[i], &value[i]) != ST_OK) return fmi2Error;
+        if (model_get_real(&inst->frame.model, vr[i], &value[i]) != ST_OK) return fmi2Error;
     }
     return fmi2OK;
 }
@@ -164,20 +138,19 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!check_call(inst, "fmi2SetReal", ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP)))
-        return fmi2Error;
+    if (!frame_check((Frame *)inst, "fmi2SetReal", SETTABLE)) return fmi2Error;
     for (i = 0; i < nvr; i++)
-        if (model_set_real(&inst->model, vr[i], value[i]) != ST_OK) return fmi2Error;
+        if (model_set_real(&inst->frame.model, vr[i], value[i]) != ST_OK) return fmi2Error;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!check_call(inst, "fmi2GetBoolean", RUNNING)) return fmi2Error;
+    if (!frame_check((Frame *)inst, "fmi2GetBoolean", RUNNING)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         int v;
-        if (model_get_boolean(&inst->model, vr[i], &v) != ST_OK) return fmi2Error;
+        if (model_get_boolean(&inst->frame.model, vr[i], &v) != ST_OK) return fmi2Error;
         value[i] = v ? fmi2True : fmi2False;
     }
     return fmi2OK;
@@ -187,33 +160,25 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *inst = (Instance *)c;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!check_call(inst, "fmi2DoStep", ALLOWED(MODE_STEP))) return fmi2Error;
-    return fail(inst, model_do_step(&inst->model, currentCommunicationPoint, communicationStepSize));
+    if (!frame_check((Frame *)inst, "fmi2DoStep", ALLOWED(MODE_STEP))) return fmi2Error;
+    return (fmi2Status)frame_status(&inst->frame, model_do_step(&inst->frame.model, currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
-    if (!check_call(inst, "fmi2GetFMUstate", RUNNING) || !FMUstate) return fmi2Error;
-    if (!*FMUstate) *FMUstate = malloc(sizeof(ModelData));
-    if (!*FMUstate) return fmi2Error;
-    memcpy(*FMUstate, &inst->model.d, sizeof(ModelData));
-    return fmi2OK;
+    if (!frame_check((Frame *)inst, "fmi2GetFMUstate", RUNNING)) return fmi2Error;
+    return (fmi2Status)frame_get_state(&inst->frame, FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
-    if (!check_call(inst, "fmi2SetFMUstate", RUNNING) || !FMUstate) return fmi2Error;
-    memcpy(&inst->model.d, FMUstate, sizeof(ModelData));
-    inst->mode = inst->model.d.initialized ? MODE_STEP : MODE_INSTANTIATED;
-    return fmi2OK;
+    if (!frame_check((Frame *)inst, "fmi2SetFMUstate", RUNNING)) return fmi2Error;
+    return (fmi2Status)frame_set_state(&inst->frame, FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     (void)c;
-    if (FMUstate) {
-        free(*FMUstate);
-        *FMUstate = NULL;
-    }
+    frame_free_state(FMUstate);
     return fmi2OK;
 }
 
@@ -224,25 +189,21 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
-    if (!c || !FMUstate || size < sizeof(ModelData)) return fmi2Error;
-    memcpy(serializedState, FMUstate, sizeof(ModelData));
-    return fmi2OK;
+    if (!c) return fmi2Error;
+    return (fmi2Status)frame_serialize(FMUstate, (unsigned char *)serializedState, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    if (!c || size != sizeof(ModelData)) return fmi2Error;
-    if (!*FMUstate) *FMUstate = malloc(sizeof(ModelData));
-    if (!*FMUstate) return fmi2Error;
-    memcpy(*FMUstate, serializedState, sizeof(ModelData));
-    return fmi2OK;
+    if (!c) return fmi2Error;
+    return (fmi2Status)frame_deserialize((const unsigned char *)serializedState, size, FMUstate);
 }
 
 /* ---- Everything below is not supported by this FMU: log and return fmi2Error. ---- */
 #define UNSUPPORTED(fn)                                                                   \
     {                                                                                     \
         Instance *inst_ = (Instance *)c;                                                  \
-        if (inst_) model_log(&inst_->model, ST_ERROR, #fn " is not supported by Lander2D."); \
+        if (inst_) model_log(&inst_->frame.model, ST_ERROR, #fn " is not supported by Lander2D."); \
         return fmi2Error;                                                                 \
     }
 

@@ -7,13 +7,10 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
-#include "lander2d.h"
-
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED, MODE_FAILED } Mode;
+#include "glue.h"
 
 typedef struct {
-    Model model;
-    Mode mode;
+    Frame frame;
     char *name;
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log_message;
@@ -26,24 +23,6 @@ static void log_adapter(void *env, const char *instance_name, Status status, con
     if (inst->log_message) inst->log_message(inst->environment, (fmi3Status)status, category, message);
 }
 
-static fmi3Status fail(Instance *inst, Status status) {
-    if (status >= ST_ERROR) inst->mode = MODE_FAILED;
-    return (fmi3Status)status;
-}
-
-/* Checks the instance pointer and that `fn` is legal in the current mode (bitmask of allowed modes). */
-#define ALLOWED(m) (1u << (m))
-static int check_call(Instance *inst, const char *fn, unsigned allowed) {
-    if (!inst) return 0;
-    if (!(allowed & ALLOWED(inst->mode))) {
-        model_log(&inst->model, ST_ERROR, "%s must not be called in the current state (mode %d).", fn, inst->mode);
-        return 0;
-    }
-    return 1;
-}
-
-#define ANY_MODE (ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP) | ALLOWED(MODE_TERMINATED) | ALLOWED(MODE_FAILED))
-#define RUNNING (ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP) | ALLOWED(MODE_TERMINATED))
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
@@ -52,8 +31,8 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     Instance *inst = (Instance *)instance;
     (void)nCategories;
     (void)categories;
-    if (!check_call(inst, "fmi3SetDebugLogging", ANY_MODE)) return fmi3Error;
-    inst->model.logging_on = loggingOn;
+    if (!frame_check((Frame *)inst, "fmi3SetDebugLogging", ANY_MODE)) return fmi3Error;
+    inst->frame.model.logging_on = loggingOn;
     return fmi3OK;
 }
 
@@ -90,20 +69,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     }
     inst = (Instance *)calloc(1, sizeof(Instance));
     if (!inst) return NULL;
-    inst->name = (char *)malloc(strlen(instanceName ? instanceName : "") + 1);
+    inst->name = copy_name(instanceName);
     if (!inst->name) {
         free(inst);
         return NULL;
     }
-    strcpy(inst->name, instanceName ? instanceName : "");
     inst->environment = instanceEnvironment;
     inst->log_message = logMessage;
-    inst->model.instance_name = inst->name;
-    inst->model.env = inst; /* the log adapter needs the instance; the callback gets the environment */
-    inst->model.log = log_adapter;
-    inst->model.logging_on = loggingOn;
-    model_set_defaults(&inst->model.d);
-    inst->mode = MODE_INSTANTIATED;
+    /* the log adapter needs the instance; the callback gets the environment */
+    frame_init(&inst->frame, inst->name, inst, log_adapter, loggingOn);
     return inst;
 }
 
@@ -132,45 +106,45 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     Instance *inst = (Instance *)instance;
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    if (!check_call(inst, "fmi3EnterInitializationMode", ALLOWED(MODE_INSTANTIATED))) return fmi3Error;
+    if (!frame_check((Frame *)inst, "fmi3EnterInitializationMode", ALLOWED(MODE_INSTANTIATED))) return fmi3Error;
     if (!isfinite(startTime)) {
-        model_log(&inst->model, ST_ERROR, "startTime must be finite but is %g.", startTime);
-        return fail(inst, ST_ERROR);
+        model_log(&inst->frame.model, ST_ERROR, "startTime must be finite but is %g.", startTime);
+        return (fmi3Status)frame_status(&inst->frame, ST_ERROR);
     }
-    inst->model.d.start_time = startTime;
-    inst->model.d.time = startTime;
-    inst->mode = MODE_INITIALIZATION;
+    inst->frame.model.d.start_time = startTime;
+    inst->frame.model.d.time = startTime;
+    inst->frame.mode = MODE_INITIALIZATION;
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     Instance *inst = (Instance *)instance;
     Status status;
-    if (!check_call(inst, "fmi3ExitInitializationMode", ALLOWED(MODE_INITIALIZATION))) return fmi3Error;
-    status = model_initialize(&inst->model);
-    if (status >= ST_ERROR) return fail(inst, status);
-    inst->mode = MODE_STEP;
+    if (!frame_check((Frame *)inst, "fmi3ExitInitializationMode", ALLOWED(MODE_INITIALIZATION))) return fmi3Error;
+    status = model_initialize(&inst->frame.model);
+    if (status >= ST_ERROR) return (fmi3Status)frame_status(&inst->frame, status);
+    inst->frame.mode = MODE_STEP;
     return (fmi3Status)status;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
     Instance *inst = (Instance *)instance;
-    if (inst) model_log(&inst->model, ST_ERROR, "fmi3EnterEventMode is not supported (no event mode).");
+    if (inst) model_log(&inst->frame.model, ST_ERROR, "fmi3EnterEventMode is not supported (no event mode).");
     return fmi3Error;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     Instance *inst = (Instance *)instance;
-    if (!check_call(inst, "fmi3Terminate", ALLOWED(MODE_STEP) | ALLOWED(MODE_INITIALIZATION))) return fmi3Error;
-    inst->mode = MODE_TERMINATED;
+    if (!frame_check((Frame *)inst, "fmi3Terminate", ALLOWED(MODE_STEP) | ALLOWED(MODE_INITIALIZATION))) return fmi3Error;
+    inst->frame.mode = MODE_TERMINATED;
     return fmi3OK;
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     Instance *inst = (Instance *)instance;
-    if (!check_call(inst, "fmi3Reset", ANY_MODE)) return fmi3Error;
-    model_set_defaults(&inst->model.d);
-    inst->mode = MODE_INSTANTIATED;
+    if (!frame_check((Frame *)inst, "fmi3Reset", ANY_MODE)) return fmi3Error;
+    model_set_defaults(&inst->frame.model.d);
+    inst->frame.mode = MODE_INSTANTIATED;
     return fmi3OK;
 }
 
@@ -178,13 +152,13 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
     Instance *inst = (Instance *)instance;
     size_t i;
-    if (!check_call(inst, "fmi3GetFloat64", RUNNING)) return fmi3Error;
+    if (!frame_check((Frame *)inst, "fmi3GetFloat64", RUNNING)) return fmi3Error;
     if (nValues < nValueReferences) {
-        model_log(&inst->model, ST_ERROR, "Expected nValues >= %zu but was %zu.", nValueReferences, nValues);
+        model_log(&inst->frame.model, ST_ERROR, "Expected nValues >= %zu but was %zu.", nValueReferences, nValues);
         return fmi3Error;
     }
     for (i = 0; i < nValueReferences; i++)
-        if (model_get_real(&inst->model, valueReferences[i], &values[i]) != ST_OK) return fmi3Error;
+        if (model_get_real(&inst->frame.model, valueReferences[i], &values[i]) != ST_OK) return fmi3Error;
     return fmi3OK;
 }
 
@@ -192,19 +166,17 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
     Instance *inst = (Instance *)instance;
     size_t i;
-    if (!check_call(inst, "fmi3SetFloat64",
-                    ALLOWED(MODE_INSTANTIATED) | ALLOWED(MODE_INITIALIZATION) | ALLOWED(MODE_STEP)))
-        return fmi3Error;
+    if (!frame_check((Frame *)inst, "fmi3SetFloat64", SETTABLE)) return fmi3Error;
     if (nValues < nValueReferences) {
-        model_log(&inst->model, ST_ERROR, "Expected nValues >= %zu but was %zu.", nValueReferences, nValues);
+        model_log(&inst->frame.model, ST_ERROR, "Expected nValues >= %zu but was %zu.", nValueReferences, nValues);
         return fmi3Error;
     }
     for (i = 0; i < nValueReferences; i++) {
         if (valueReferences[i] == VR_TIME) {
-            model_log(&inst->model, ST_ERROR, "The independent variable time cannot be set.");
+            model_log(&inst->frame.model, ST_ERROR, "The independent variable time cannot be set.");
             return fmi3Error;
         }
-        if (model_set_real(&inst->model, valueReferences[i], values[i]) != ST_OK) return fmi3Error;
+        if (model_set_real(&inst->frame.model, valueReferences[i], values[i]) != ST_OK) return fmi3Error;
     }
     return fmi3OK;
 }
@@ -213,11 +185,11 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
                           size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
     Instance *inst = (Instance *)instance;
     size_t i;
-    if (!check_call(inst, "fmi3GetBoolean", RUNNING)) return fmi3Error;
+    if (!frame_check((Frame *)inst, "fmi3GetBoolean", RUNNING)) return fmi3Error;
     if (nValues < nValueReferences) return fmi3Error;
     for (i = 0; i < nValueReferences; i++) {
         int v;
-        if (model_get_boolean(&inst->model, valueReferences[i], &v) != ST_OK) return fmi3Error;
+        if (model_get_boolean(&inst->frame.model, valueReferences[i], &v) != ST_OK) return fmi3Error;
         values[i] = v ? fmi3True : fmi3False;
     }
     return fmi3OK;
@@ -230,39 +202,30 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     Instance *inst = (Instance *)instance;
     Status status;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!check_call(inst, "fmi3DoStep", ALLOWED(MODE_STEP))) return fmi3Error;
-    status = model_do_step(&inst->model, currentCommunicationPoint, communicationStepSize);
+    if (!frame_check((Frame *)inst, "fmi3DoStep", ALLOWED(MODE_STEP))) return fmi3Error;
+    status = model_do_step(&inst->frame.model, currentCommunicationPoint, communicationStepSize);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = inst->model.d.time;
-    return fail(inst, status);
+    if (lastSuccessfulTime) *lastSuccessfulTime = inst->frame.model.d.time;
+    return (fmi3Status)frame_status(&inst->frame, status);
 }
 
-/* FMU state: a heap copy of the model data. */
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     Instance *inst = (Instance *)instance;
-    if (!check_call(inst, "fmi3GetFMUState", RUNNING) || !FMUState) return fmi3Error;
-    if (!*FMUState) *FMUState = malloc(sizeof(ModelData));
-    if (!*FMUState) return fmi3Error;
-    memcpy(*FMUState, &inst->model.d, sizeof(ModelData));
-    return fmi3OK;
+    if (!frame_check((Frame *)inst, "fmi3GetFMUState", RUNNING)) return fmi3Error;
+    return (fmi3Status)frame_get_state(&inst->frame, FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     Instance *inst = (Instance *)instance;
-    if (!check_call(inst, "fmi3SetFMUState", RUNNING) || !FMUState) return fmi3Error;
-    memcpy(&inst->model.d, FMUState, sizeof(ModelData));
-    inst->mode = inst->model.d.initialized ? MODE_STEP : MODE_INSTANTIATED;
-    return fmi3OK;
+    if (!frame_check((Frame *)inst, "fmi3SetFMUState", RUNNING)) return fmi3Error;
+    return (fmi3Status)frame_set_state(&inst->frame, FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     (void)instance;
-    if (FMUState) {
-        free(*FMUState);
-        *FMUState = NULL;
-    }
+    frame_free_state(FMUState);
     return fmi3OK;
 }
 
@@ -274,27 +237,21 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                  size_t size) {
-    Instance *inst = (Instance *)instance;
-    if (!inst || !FMUState || size < sizeof(ModelData)) return fmi3Error;
-    memcpy(serializedState, FMUState, sizeof(ModelData));
-    return fmi3OK;
+    if (!instance) return fmi3Error;
+    return (fmi3Status)frame_serialize(FMUState, serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    Instance *inst = (Instance *)instance;
-    if (!inst || size != sizeof(ModelData)) return fmi3Error;
-    if (!*FMUState) *FMUState = malloc(sizeof(ModelData));
-    if (!*FMUState) return fmi3Error;
-    memcpy(*FMUState, serializedState, sizeof(ModelData));
-    return fmi3OK;
+    if (!instance) return fmi3Error;
+    return (fmi3Status)frame_deserialize(serializedState, size, FMUState);
 }
 
 /* ---- Everything below is not supported by this FMU: log and return fmi3Error. ---- */
 #define UNSUPPORTED(fn)                                                                       \
     {                                                                                         \
         Instance *inst_ = (Instance *)instance;                                               \
-        if (inst_) model_log(&inst_->model, ST_ERROR, #fn " is not supported by Lander2D."); \
+        if (inst_) model_log(&inst_->frame.model, ST_ERROR, #fn " is not supported by Lander2D."); \
         return fmi3Error;                                                                     \
     }
 #define UNSUPPORTED_GETSET(fn, T, CONSTNESS)                                                             \
