@@ -146,11 +146,32 @@ static int all_finite(const double *v, size_t n) {
     return 1;
 }
 
+/* Every Parameters field with its name, for messages that say which parameter is wrong. */
+#define PARAMETER_FIELD(name) {#name, offsetof(Parameters, name)}
+static const struct {
+    const char *name;
+    size_t offset;
+} PARAMETER_FIELDS[] = {
+    PARAMETER_FIELD(m),      PARAMETER_FIELD(Ixx),    PARAMETER_FIELD(g),         PARAMETER_FIELD(b_c),
+    PARAMETER_FIELD(alpha),  PARAMETER_FIELD(Y0),     PARAMETER_FIELD(Z0),        PARAMETER_FIELD(phi0),
+    PARAMETER_FIELD(vY0),    PARAMETER_FIELD(vZ0),    PARAMETER_FIELD(omega0),    PARAMETER_FIELD(tau_u1),
+    PARAMETER_FIELD(tau_u2), PARAMETER_FIELD(u1_max), PARAMETER_FIELD(u2_max),    PARAMETER_FIELD(h_contact),
+    PARAMETER_FIELD(internal_step),
+};
+#undef PARAMETER_FIELD
+/* Compile-time check that the table lists every field. */
+typedef char parameter_fields_complete[sizeof(PARAMETER_FIELDS) / sizeof(PARAMETER_FIELDS[0]) ==
+                                               sizeof(Parameters) / sizeof(double) ? 1 : -1];
+
 static Status validate_parameters(const Model *mod) {
     const Parameters *p = &mod->d.p;
-    if (!all_finite((const double *)p, sizeof(*p) / sizeof(double))) {
-        model_log(mod, ST_ERROR, "Every parameter must be finite (found NaN or inf).");
-        return ST_ERROR;
+    size_t i;
+    for (i = 0; i < sizeof(PARAMETER_FIELDS) / sizeof(PARAMETER_FIELDS[0]); i++) {
+        const double value = *(const double *)((const char *)p + PARAMETER_FIELDS[i].offset);
+        if (!isfinite(value)) {
+            model_log(mod, ST_ERROR, "Parameter %s must be finite but is %g.", PARAMETER_FIELDS[i].name, value);
+            return ST_ERROR;
+        }
     }
 #define REQUIRE(cond, ...)                 \
     if (!(cond)) {                         \
