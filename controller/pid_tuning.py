@@ -166,5 +166,10 @@ def tuning_report() -> str:
             strict=True,
         ):
             lines.append("  {:6.2f}  {:8.2f}  {:8.1f}  {:10.2f}  {:6.2f}".format(*row))
+    lines.append(
+        "GM < 1 is a lower gain margin: the linearised thrust loop is open-loop unstable (a saddle of the divergence"
+        " dynamics) and the roll loop a double integrator, so reducing the gain by that factor destabilises them;"
+        " Ms <= 1.6 bounds both directions."
+    )
     lines.append("PidConfig keys: " + ", ".join(f"{k} = {v:g}" for k, v in gains.items()))
     return "\n".join(lines)
