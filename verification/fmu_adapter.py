@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import itertools
 import logging
 import shutil
+import weakref
 from pathlib import Path
 
 from slopeland.errors import FMUError
@@ -54,6 +56,36 @@ def extract_once(fmu_path: Path) -> str:
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
+# FMI 2 loggers are variadic, so FMPy puts a native proxy in front of them; that proxy keeps ONE process-wide
+# target logger (the last one registered). Every FMI 2 instance therefore registers the same dispatcher and is
+# told apart by its componentEnvironment, so each FMU's messages reach its own instance.
+_FMI2_BY_ENV: weakref.WeakValueDictionary[int, FMUInstance] = weakref.WeakValueDictionary()
+_FMI2_NEXT_ENV = itertools.count(1)
+_FMI2_LOGGER: list = []  # the dispatcher as a ctypes callback, created on first use (needs fmpy)
+
+
+def _fmi2_dispatch(env, instance_name, status, category, message) -> None:
+    instance = _FMI2_BY_ENV.get(env or 0)
+    if instance is not None:
+        instance._record(status, message)
+
+
+def _fmi2_logger():
+    if not _FMI2_LOGGER:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        _FMI2_LOGGER.append(fmi2CallbackLoggerTYPE(_fmi2_dispatch))
+    return _FMI2_LOGGER[0]
+
+
+def _unchecked(dll: ctypes.CDLL, name: str):
+    """A separate handle on an FMI function without FMPy's ``argtypes``: the hot path passes ready ctypes objects
+    (instance pointer, buffers, ``c_size_t`` counts), so per-call argument conversion (~0.6 us) is skipped."""
+    function = dll[name]  # a new function object; FMPy's own (dll.<name>) keeps its argtypes
+    function.argtypes = None
+    function.restype = ctypes.c_int
+    return function
+
 
 class FMUInstance:
     """One instantiated FMU. ``read_vrs``/``bool_vrs`` are read by :meth:`read` into :attr:`reals`/:attr:`bools`."""
@@ -89,11 +121,15 @@ class FMUInstance:
         self._vr_bool = (ctypes.c_uint * max(1, len(bool_vrs)))(*bool_vrs)
         self._n_bool = len(bool_vrs)
         self.bools = ((ctypes.c_bool if fmi_version == 3 else ctypes.c_int) * max(1, len(bool_vrs)))()
+        # Hot-path calls: complete argument tuples built once over the buffers above (FMI 3 also passes nValues).
+        comp, n_in, n_read, n_bool = (ctypes.c_void_p(self._comp), ctypes.c_size_t(2),
+                                      ctypes.c_size_t(self._n_read), ctypes.c_size_t(self._n_bool))  # fmt: skip
+        v3 = fmi_version == 3
+        self._set_args = (comp, self._vr_in, n_in, self._val_in, *((n_in,) if v3 else ()))
+        self._get_args = (comp, self._vr_read, n_read, self.reals, *((n_read,) if v3 else ()))
+        self._bool_args = (comp, self._vr_bool, n_bool, self.bools, *((n_bool,) if v3 else ()))
 
     # ---------------------------------------------------------------- loading
-    def _logger2(self, env, instance_name, status, category, message) -> None:
-        self._record(status, message)
-
     def _logger3(self, env, status, category, message) -> None:
         self._record(status, message)
 
@@ -109,20 +145,25 @@ class FMUInstance:
 
     def _load(self, unzip: str, model_identifier: str, token: str, instance_name: str) -> None:
         if self.fmi_version == 2:
-            from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+            from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions
             from fmpy.logging import addLoggerProxy
 
             self._fmu = FMU2Slave(
                 guid=token, unzipDirectory=unzip, modelIdentifier=model_identifier, instanceName=instance_name
             )
+            env = next(_FMI2_NEXT_ENV)
+            _FMI2_BY_ENV[env] = self
             self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger2)
+            self._callbacks.logger = _fmi2_logger()
+            self._callbacks.allocateMemory = defaultCallbacks.allocateMemory  # FMUs may rely on these
+            self._callbacks.freeMemory = defaultCallbacks.freeMemory
+            self._callbacks.componentEnvironment = env
             addLoggerProxy(ctypes.byref(self._callbacks))
             self._fmu.instantiate(callbacks=self._callbacks)
             dll, comp = self._fmu.dll, self._fmu.component
-            self._set_real = dll.fmi2SetReal
-            self._get_real = dll.fmi2GetReal
-            self._get_bool = dll.fmi2GetBoolean
+            self._set_real = _unchecked(dll, "fmi2SetReal")
+            self._get_real = _unchecked(dll, "fmi2GetReal")
+            self._get_bool = _unchecked(dll, "fmi2GetBoolean")
             self._do_step2 = dll.fmi2DoStep
         else:
             from fmpy.fmi3 import FMU3Slave
@@ -132,9 +173,9 @@ class FMUInstance:
             )
             self._fmu.instantiate(logMessage=self._logger3)
             dll, comp = self._fmu.dll, self._fmu.component
-            self._set_real = dll.fmi3SetFloat64
-            self._get_real = dll.fmi3GetFloat64
-            self._get_bool = dll.fmi3GetBoolean
+            self._set_real = _unchecked(dll, "fmi3SetFloat64")
+            self._get_real = _unchecked(dll, "fmi3GetFloat64")
+            self._get_bool = _unchecked(dll, "fmi3GetBoolean")
             self._do_step3 = dll.fmi3DoStep
             self._flags = [ctypes.c_bool() for _ in range(3)]
             self._last_time = ctypes.c_double()
@@ -188,8 +229,7 @@ class FMUInstance:
         v = self._val_in
         v[0] = u1
         v[1] = u2
-        status = self._set_real(self._comp, self._vr_in, 2, v) if self.fmi_version == 2 else self._set_real(
-            self._comp, self._vr_in, 2, v, 2)
+        status = self._set_real(*self._set_args)
         if status:
             self._check(status, "set inputs")
 
@@ -206,16 +246,11 @@ class FMUInstance:
 
     def read(self) -> None:
         """Read the Real and Boolean outputs into :attr:`reals` and :attr:`bools`."""
-        if self.fmi_version == 2:
-            status = self._get_real(self._comp, self._vr_read, self._n_read, self.reals)
-        else:
-            status = self._get_real(self._comp, self._vr_read, self._n_read, self.reals, self._n_read)
+        status = self._get_real(*self._get_args)
         if status:
             self._check(status, "get outputs")
         if self._n_bool:
-            n = self._n_bool
-            status = (self._get_bool(self._comp, self._vr_bool, n, self.bools) if self.fmi_version == 2
-                      else self._get_bool(self._comp, self._vr_bool, n, self.bools, n))  # fmt: skip
+            status = self._get_bool(*self._bool_args)
             if status:
                 self._check(status, "get Boolean outputs")
 

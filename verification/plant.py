@@ -150,7 +150,7 @@ class Plant:
     def _detect_contact(self, t: float) -> bool:
         vals = self.values
         gap = min(vals[IDX["h_L"]], vals[IDX["h_R"]]) - self.h_contact
-        if gap > 0.0:
+        if not gap <= 0.0:  # above the terrain, or NaN (non-finite outputs are the runner's stop, not a touchdown)
             self._prev = [t, gap, *vals]
             return False
         if self._prev is None:  # on the ground from the start

@@ -9,6 +9,7 @@ kept in the trace.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -28,7 +29,15 @@ from slopeland.verification.sensors import SensorLayer, is_ideal
 from slopeland.verification.trace import Trace
 
 END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
-MEASUREMENT_COLUMNS = ("meas_div_L", "meas_div_R", "meas_ventral_flow", "meas_phi", "meas_omega", "meas_h", "meas_alpha")
+MEASUREMENT_COLUMNS = (
+    "meas_div_L",
+    "meas_div_R",
+    "meas_ventral_flow",
+    "meas_phi",
+    "meas_omega",
+    "meas_h",
+    "meas_alpha",
+)
 _TOP_TO_PARAMS = {
     "slope_deg": ("alpha", "Z0"),
     "h0_m": ("Z0",),
@@ -107,17 +116,18 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         _measure(sensors, 0, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
         ctrl.reset(t0, m)
         u1, u2 = ctrl.step(t0, m)
-        plant.set_inputs(u1, u2)
+        finite = math.isfinite(u1) and math.isfinite(u2)
+        if finite:  # checked before the FMU sees them: a non-finite command is the controller's failure
+            plant.set_inputs(u1, u2)
         plant.end_initialization()
         touchdown = plant.read(t0)
         rows[0] = plant.values_np
         meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
         cmd_rows.append((u1, u2))
         sig_rows.append(ctrl.signal_values())
-        while not touchdown and k < n_max:
-            if not (math.isfinite(u1) and math.isfinite(u2)):
-                end_reason, detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2}"
-                break
+        if not (finite or touchdown):
+            end_reason, detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t0:g} s"
+        while finite and not touchdown and k < n_max:
             plant.do_step(t0 + k * dt, dt)
             k += 1
             t = t0 + k * dt
@@ -137,6 +147,9 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
             cmd_rows.append((u1, u2))
             sig_rows.append(ctrl.signal_values())
             if not touchdown:
+                if not (math.isfinite(u1) and math.isfinite(u2)):
+                    end_reason, detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t:g} s"
+                    break
                 plant.set_inputs(u1, u2)
         if touchdown:
             end_reason = "touchdown"
@@ -144,10 +157,8 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         end_reason, detail = "fmi_error", str(exc)
     wall_s = time.perf_counter() - wall0
     contact = plant.contact_values() if touchdown else None
-    try:
+    with contextlib.suppress(FMIStepError):  # the run's reason is already recorded
         plant.terminate()
-    except FMIStepError:
-        pass  # the run's reason is already recorded
     return _assemble_trace(scenario, ctrl, params, rows, meas_rows, cmd_rows, sig_rows, dt, t0,
                            end_reason, detail, contact, wall_s)  # fmt: skip
 

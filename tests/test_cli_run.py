@@ -1,0 +1,238 @@
+"""``slopeland run`` and ``slopeland fmu check`` as a user runs them (subprocess): output, files, bad input.
+
+Bad input of every kind must give exactly one line on stderr, exit code 2 and no traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+import tomllib
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+from altplant import MAPPING, build_altplant, model_exchange_only, other_platform
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.plant import get_plant
+from slopeland.verification.runner import run_scenario
+from slopeland.verification.scenario import validate_scenario
+from slopeland.verification.trace import Trace
+
+TESTS_DIR = Path(__file__).resolve().parent
+_SCRIPT = Path(sys.executable).parent / "slopeland"
+COMMAND = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "slopeland.verification.cli"]
+REQUIRED_KEYS = {"end_reason", "touchdown", "t_touchdown", "vz_touchdown", "vy_touchdown", "phi_touchdown_deg",
+                 "alpha_deg", "y_drift", "rmse_div", "rmse_y2", "steps", "wall_s"}  # fmt: skip
+
+
+def slopeland(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR)}  # user controllers "test_module:Class"
+    return subprocess.run([*COMMAND, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd,
+                          timeout=60, check=False)  # fmt: skip
+
+
+def strict_json(text: str) -> dict:
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c} in output"))
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    """The built-in FMUs, the alt plant, and broken FMUs made from them."""
+    d = tmp_path_factory.mktemp("fmus")
+    fmi2 = ensure_fmu(2)
+    good = fmi2.read_bytes()
+    (d / "text.fmu").write_text("this is not a zip archive\n")
+    (d / "truncated.fmu").write_bytes(good[: len(good) // 2])
+    with zipfile.ZipFile(d / "badxml.fmu", "w") as z:
+        z.writestr("modelDescription.xml", "<fmiModelDescription fmiVersion='2.0' <<")
+    with zipfile.ZipFile(fmi2) as zin, zipfile.ZipFile(d / "badbinary.fmu", "w") as zout:
+        for info in zin.infolist():
+            data = b"\x7fELF garbage" if info.filename.endswith(".so") else zin.read(info.filename)
+            zout.writestr(info.filename, data)
+    with zipfile.ZipFile(d / "nomd.fmu", "w") as z:
+        z.writestr("binaries/linux64/x.so", b"")
+    return {
+        "fmi3": ensure_fmu(3),
+        "fmi2": fmi2,
+        "alt": build_altplant(d / "alt"),
+        "text": d / "text.fmu",
+        "truncated": d / "truncated.fmu",
+        "badxml": d / "badxml.fmu",
+        "badbinary": d / "badbinary.fmu",
+        "nomd": d / "nomd.fmu",
+        "me": model_exchange_only(fmi2, d / "me.fmu"),
+        "darwin": other_platform(fmi2, d / "darwin.fmu"),
+        "darwin3": other_platform(ensure_fmu(3), d / "darwin3.fmu", "x86_64-windows"),
+    }
+
+
+def bad_map(tmp_path: Path) -> Path:
+    text = MAPPING.read_text().replace('Z = "pos_z"', 'Z = "altitude"').replace('u2 = "torque_Nm"', 'u2 = "vel_y"')
+    path = tmp_path / "bad_map.toml"
+    path.write_text(text)
+    return path
+
+
+# (id, argv builder, regex the one error line must match)
+BAD_INPUTS = [
+    ("non-zip", lambda f, t: ["run", "--plant", f["text"]], r"text\.fmu: not an FMU \(not a zip archive\)"),
+    ("truncated-zip", lambda f, t: ["run", "--plant", f["truncated"]], r"truncated\.fmu: not an FMU"),
+    ("bad-xml", lambda f, t: ["run", "--plant", f["badxml"]], r"badxml\.fmu: unreadable modelDescription\.xml"),
+    ("no-md", lambda f, t: ["run", "--plant", f["nomd"]], r"nomd\.fmu: not an FMU \(no modelDescription\.xml\)"),
+    ("bad-binary", lambda f, t: ["run", "--plant", f["badbinary"]], r"badbinary\.fmu: cannot load/instantiate"),
+    ("missing-fmu", lambda f, t: ["run", "--plant", t / "nope.fmu"], r"nope\.fmu: FMU file not found"),
+    ("me-only", lambda f, t: ["run", "--plant", f["me"]], r"me\.fmu: model exchange only; .*co-simulation"),
+    ("me-only-check", lambda f, t: ["fmu", "check", f["me"]], r"me\.fmu: model exchange only"),
+    ("other-platform", lambda f, t: ["run", "--plant", f["darwin"]],
+     r"darwin\.fmu: no binary for this platform \(binaries/linux64/Lander2D\.so\); it has: darwin64"),
+    ("other-platform-fmi3", lambda f, t: ["fmu", "check", f["darwin3"]],
+     r"darwin3\.fmu: no binary for this platform \(binaries/x86_64-linux/Lander2D\.so\); it has: x86_64-windows"),
+    ("map-absent", lambda f, t: ["run", "--plant", f["alt"], "--map", bad_map(t)],
+     r"does not fit the plant contract with mapping .*bad_map\.toml: u2 -> 'vel_y' has causality output, needs "
+     r"input; Z -> 'altitude' is not a variable of the FMU\. The FMU offers: thrust_N \(input\),"),
+    ("map-absent-check", lambda f, t: ["fmu", "check", f["alt"], "--map", bad_map(t)],
+     r"Z -> 'altitude' is not a variable of the FMU"),
+    ("no-map", lambda f, t: ["run", "--plant", f["alt"]], r"required contract variables not mapped: u1, u2, Y"),
+    ("missing-map", lambda f, t: ["run", "--plant", f["alt"], "--map", t / "none.toml"],
+     r"none\.toml: mapping file not found"),
+    ("h0-zero", lambda f, t: ["run", "--h0", "0"], r"command line: h0_m: must be in \(0, inf\) \(got 0\)"),
+    ("h0-negative", lambda f, t: ["run", "--h0", "-2"], r"h0_m: must be in \(0, inf\) \(got -2\)"),
+    ("m-zero-toml", lambda f, t: ["run", write(t, "[plant]\nm = 0\n")], r"sc\.toml: plant\.m: must be in \(0, inf\)"),
+    ("slope-89", lambda f, t: ["run", "--slope", "89"], r"slope_deg: must be in \(-89, 89\) \(got 89\)"),
+    ("slope-minus-90", lambda f, t: ["run", "--slope", "-90"], r"slope_deg: must be in \(-89, 89\) \(got -90\)"),
+    ("step-zero", lambda f, t: ["run", "--step", "0"], r"step_s: must be in \(0, inf\) \(got 0\)"),
+    ("setpoint-positive", lambda f, t: ["run", "--setpoint", "0.2"], r"setpoint_per_s: must be in \(-inf, 0\)"),
+    ("unknown-controller", lambda f, t: ["run", "--controller", "lqr"], r"unknown controller 'lqr' \(known: indi, pid"),
+    ("unknown-module", lambda f, t: ["run", "--controller", "no_such_mod:X"], r"cannot import module 'no_such_mod'"),
+    ("unknown-class", lambda f, t: ["run", "--controller", "test_cli_run:Nope"], r"has no class 'Nope'"),
+    ("unknown-key", lambda f, t: ["run", write(t, "slope = 20\n")], r"sc\.toml: slope: unknown key \(allowed:"),
+    ("unknown-ctrl-key", lambda f, t: ["run", write(t, '[controller]\nname = "indi"\nkp = 1\n')],
+     r"controller: unknown key 'kp' \(allowed: "),
+    ("toml-syntax", lambda f, t: ["run", write(t, "slope_deg = [\n")], r"sc\.toml: TOML syntax error"),
+    ("missing-scenario", lambda f, t: ["run", t / "absent.toml"], r"absent\.toml: file not found"),
+    ("unreachable-param", lambda f, t: ["run", write(t, "[plant]\ntau_u2 = 0.1\n"), "--plant", f["alt"],
+                                        "--map", MAPPING], r"no mapped parameter for tau_u2"),
+]  # fmt: skip
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "sc.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("argv", "match"), [b[1:] for b in BAD_INPUTS], ids=[b[0] for b in BAD_INPUTS])
+def test_bad_input_is_one_line_exit_2_no_traceback(fmus, tmp_path, argv, match):
+    proc = slopeland(*argv(fmus, tmp_path))
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("slopeland: error: ")
+    assert re.search(match, lines[0]), lines[0]
+
+
+def test_run_json_flags_and_saved_files(fmus, tmp_path):
+    out = tmp_path / "out"
+    proc = slopeland("run", "--controller", "indi", "--setpoint", "-0.2", "--slope", "20", "--plant", fmus["fmi2"],
+                     "--out", out, "--json")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout.strip().splitlines()) == 1
+    m = strict_json(proc.stdout)
+    assert set(m) >= REQUIRED_KEYS
+    assert m["end_reason"] == "touchdown" and m["touchdown"] is True and m["alpha_deg"] == pytest.approx(20.0)
+    # the same landing in this process (FMI 3 plant) agrees: the flags reached the scenario
+    ref = run_scenario(validate_scenario({"slope_deg": 20, "setpoint_per_s": -0.2}), get_plant(fmus["fmi3"]))
+    for key in REQUIRED_KEYS - {"wall_s"}:
+        assert m[key] == ref.metrics[key], key
+    assert strict_json((out / "metrics.json").read_text()) == m
+    trace = Trace.from_parquet(out / "trace.parquet")
+    assert len(trace) == m["steps"] + 1 and trace.metrics["t_touchdown"] == m["t_touchdown"]
+    header = (out / "trace.csv").read_text().splitlines()[0].split(",")
+    assert header == list(trace.columns)
+
+
+def test_run_json_time_limit_has_nulls(fmus):
+    proc = slopeland("run", "--json", "--duration", "0.3", "--plant", fmus["fmi3"])
+    assert proc.returncode == 0, proc.stderr
+    m = strict_json(proc.stdout)
+    assert m["end_reason"] == "time_limit" and m["steps"] == 30
+    for key in ("t_touchdown", "vz_touchdown", "vy_touchdown", "phi_touchdown_deg", "y_drift", "rmse_div",
+                "rmse_y2"):  # fmt: skip
+        assert m[key] is None, key
+
+
+def test_scenario_file_with_flag_overrides(fmus, tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_text('slope_deg = 30\nduration_s = 0.5\n[controller]\nname = "pid"\n')
+    proc = slopeland("run", path, "--slope", "10", "--json", "--plant", fmus["fmi3"])
+    assert proc.returncode == 0, proc.stderr
+    m = strict_json(proc.stdout)
+    assert m["alpha_deg"] == pytest.approx(10.0) and m["steps"] == 50
+
+
+def test_run_with_a_user_controller_class(fmus):
+    proc = slopeland("run", "--controller", "test_runner:MaxRoll", "--json", "--plant", fmus["fmi3"])
+    assert proc.returncode == 0, proc.stderr
+    assert strict_json(proc.stdout)["end_reason"] == "envelope"
+
+
+def test_run_alt_plant_through_its_mapping(fmus):
+    args = ["run", "--json", "--slope", "20", "--setpoint", "-0.2"]
+    alt = strict_json(slopeland(*args, "--plant", fmus["alt"], "--map", MAPPING).stdout)
+    ref = strict_json(slopeland(*args, "--plant", fmus["fmi3"]).stdout)
+    assert alt["end_reason"] == ref["end_reason"] == "touchdown"
+    assert abs(alt["vz_touchdown"] - ref["vz_touchdown"]) < 1e-3
+    assert abs(alt["vy_touchdown"] - ref["vy_touchdown"]) < 1e-3
+
+
+def test_human_summary(fmus):
+    proc = slopeland("run", "--slope", "10", "--plant", fmus["fmi3"])
+    assert proc.returncode == 0, proc.stderr
+    assert "end: touchdown" in proc.stdout and "scenario run: controller indi" in proc.stdout
+
+
+def test_fmu_check_prints_the_binding(fmus):
+    proc = slopeland("fmu", "check", fmus["alt"], "--map", MAPPING)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].endswith("FMI 2.0 co-simulation, model AltLander")
+    md = fmpy.read_model_description(str(fmus["alt"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    with open(MAPPING, "rb") as f:
+        mapping = tomllib.load(f)
+    assert len(lines) == 1 + len(mapping) + 3
+    for contract, entry in mapping.items():
+        name = entry if isinstance(entry, str) else entry["name"]
+        line = next(x for x in lines if x.split()[0] == contract)
+        assert f"<- {name} [vr {vr[name]}]" in line
+        assert ("(x 0.0174533 + 0)" in line) == isinstance(entry, dict)
+    assert any("computed by the runner" in x for x in lines)
+    assert any("touchdown: detected by the runner" in x for x in lines)
+
+
+def test_fmu_check_builtin_binds_every_contract_name_to_itself(fmus):
+    proc = slopeland("fmu", "check", fmus["fmi3"])
+    assert proc.returncode == 0, proc.stderr
+    md = fmpy.read_model_description(str(fmus["fmi3"]))
+    names = [v.name for v in md.modelVariables if v.causality in ("input", "parameter", "output")]
+    body = proc.stdout.splitlines()[1:]
+    assert sorted(x.split()[0] for x in body) == sorted(names)
+    assert not any("computed by the runner" in x for x in body)
+
+
+def test_run_help_is_fast():
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        proc = slopeland("run", "--help")
+        best = min(best, time.perf_counter() - t0)
+        assert proc.returncode == 0 and "--controller" in proc.stdout
+    assert best < 1.0

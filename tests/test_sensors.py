@@ -1,0 +1,187 @@
+"""Sensor layer: seeded determinism, noise/bias statistics in closed form, delay, decimation, dropouts, identity."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from slopeland.controller.base import Measurements
+from slopeland.errors import ConfigError
+from slopeland.verification.sensors import SensorLayer, is_ideal, validate_sensors
+
+DT_S = 0.01
+N = 40_000  # samples for the statistics; standard error of a std estimate ~ 1 / sqrt(2 N) = 0.35 %
+
+
+def run_layer(settings, truth, seed=0, step_s=DT_S):
+    """Feed per-step truth arrays (dict of name -> array) through a SensorLayer; return measured arrays."""
+    n = len(truth["div_L"])
+    layer = SensorLayer(validate_sensors(settings), step_s, n - 1, seed)
+    out = {k: np.empty(n) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha")}
+    m = Measurements()
+    args = [truth.get(k, np.zeros(n)) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega")]
+    h = truth.get("h", np.ones(n))
+    alpha = truth.get("alpha", 0.1)
+    for k in range(n):
+        layer.measure(k, *(a[k] for a in args), h[k], alpha, m)
+        for name in out:
+            out[name][k] = getattr(m, name)
+    return out
+
+
+def constant(value, n=N):
+    return {name: np.full(n, value) for name in ("div_L", "div_R", "ventral_flow", "phi", "omega")}
+
+
+def ramp(n=200, slope=1.0):
+    x = slope * np.arange(n) * DT_S
+    return {"div_L": x, "div_R": 2 * x, "ventral_flow": -x, "phi": 0.5 * x, "omega": 3 * x}
+
+
+def test_off_by_default_is_identity():
+    assert is_ideal(validate_sensors({}))
+    assert not is_ideal(validate_sensors({"div_bias_per_s": 0.01}))
+    rng = np.random.default_rng(1)
+    truth = {k: rng.normal(size=500) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega")}
+    truth["h"] = rng.uniform(0.5, 10.0, 500)
+    out = run_layer({}, truth)
+    for name in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h"):
+        np.testing.assert_array_equal(out[name], truth[name], err_msg=name)
+    assert np.all(out["alpha"] == 0.1)
+
+
+def test_same_seed_same_measurements_other_seed_different():
+    settings = {"div_noise_std_per_s": 0.05, "div_noise_prop": 0.1, "imu_omega_noise_std_dps": 1.0,
+                "dropout_prob": 0.2, "camera_rate_hz": 30.0}  # fmt: skip
+    truth = constant(0.3, 2000)
+    a, b, c = run_layer(settings, truth, 7), run_layer(settings, truth, 7), run_layer(settings, truth, 8)
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name])
+    assert not np.array_equal(a["div_L"], c["div_L"]) and not np.array_equal(a["omega"], c["omega"])
+
+
+@pytest.mark.parametrize(
+    ("key", "channels", "std"),
+    [
+        ("div_noise_std_per_s", ("div_L", "div_R"), 0.03),
+        ("ventral_noise_std_per_s", ("ventral_flow",), 0.02),
+        ("imu_phi_noise_std_deg", ("phi",), math.radians(0.5)),
+        ("imu_omega_noise_std_dps", ("omega",), math.radians(2.0)),
+    ],
+    ids=["div", "ventral", "imu-phi", "imu-omega"],
+)
+def test_additive_noise_has_the_set_std_and_zero_mean(key, channels, std):
+    value = {"imu_phi_noise_std_deg": 0.5, "imu_omega_noise_std_dps": 2.0}.get(key, std)
+    out = run_layer({key: value}, constant(0.25))
+    for name in channels:
+        e = out[name] - 0.25
+        assert np.std(e) == pytest.approx(std, rel=4 / math.sqrt(2 * N))
+        assert abs(np.mean(e)) < 4 * std / math.sqrt(N)
+    others = {"div_L", "div_R", "ventral_flow", "phi", "omega"} - set(channels)
+    for name in others:
+        np.testing.assert_array_equal(out[name], 0.25)
+
+
+def test_left_and_right_noise_are_independent():
+    out = run_layer({"div_noise_std_per_s": 0.1}, constant(0.0))
+    r = np.corrcoef(out["div_L"], out["div_R"])[0, 1]
+    assert abs(r) < 4 / math.sqrt(N)
+
+
+def test_proportional_noise_scales_with_the_value():
+    out = run_layer({"div_noise_prop": 0.1, "ventral_noise_prop": 0.2}, constant(-0.4))
+    assert np.std(out["div_L"]) == pytest.approx(0.1 * 0.4, rel=4 / math.sqrt(2 * N))
+    assert np.std(out["ventral_flow"]) == pytest.approx(0.2 * 0.4, rel=4 / math.sqrt(2 * N))
+    assert np.mean(out["div_R"]) == pytest.approx(-0.4, abs=4 * 0.04 / math.sqrt(N))
+    zero = run_layer({"div_noise_prop": 0.1}, constant(0.0, 100))
+    np.testing.assert_array_equal(zero["div_L"], 0.0)  # proportional: no noise on a zero value
+
+
+def test_biases_are_constant_offsets_in_their_units():
+    settings = {"div_bias_per_s": 0.02, "ventral_bias_per_s": -0.01, "imu_phi_bias_deg": 2.0,
+                "imu_omega_bias_dps": -3.0}  # fmt: skip
+    out = run_layer(settings, constant(0.1, 50))
+    np.testing.assert_allclose(out["div_L"], 0.12, rtol=1e-15)
+    np.testing.assert_allclose(out["div_R"], 0.12, rtol=1e-15)
+    np.testing.assert_allclose(out["ventral_flow"], 0.09, rtol=1e-15)
+    np.testing.assert_allclose(out["phi"], 0.1 + math.radians(2.0), rtol=1e-15)
+    np.testing.assert_allclose(out["omega"], 0.1 - math.radians(3.0), rtol=1e-15)
+
+
+@pytest.mark.parametrize("delay_s", [0.03, 0.025, 0.0037], ids=["whole", "half-sample", "fraction"])
+def test_pure_delay_shifts_a_ramp_by_the_delay(delay_s):
+    truth = ramp()
+    out = run_layer({"camera_delay_s": delay_s, "imu_delay_s": delay_s}, truth)
+    t = np.arange(200) * DT_S
+    late = t >= delay_s + DT_S  # before the delay has elapsed the first sample is held
+    for name, slope in (("div_L", 1), ("div_R", 2), ("ventral_flow", -1), ("phi", 0.5), ("omega", 3)):
+        # linear interpolation between samples is exact on a ramp: output = truth(t - delay)
+        np.testing.assert_allclose(out[name][late], slope * (t[late] - delay_s), atol=1e-12, err_msg=name)
+        np.testing.assert_array_equal(out[name][t < delay_s], truth[name][0])
+
+
+def test_decimation_holds_the_last_frame_between_frames():
+    truth = ramp(300)
+    out = run_layer({"camera_rate_hz": 20.0}, truth)  # a frame every 5 control steps
+    k = np.arange(300)
+    frame_k = 5 * (k // 5)
+    np.testing.assert_allclose(out["div_L"], truth["div_L"][frame_k], rtol=1e-15)
+    np.testing.assert_allclose(out["ventral_flow"], truth["ventral_flow"][frame_k], rtol=1e-15)
+    np.testing.assert_array_equal(out["phi"], truth["phi"])  # the IMU runs at the control rate
+
+
+def test_non_integer_frame_ratio_uses_frame_times():
+    truth = ramp(300)
+    out = run_layer({"camera_rate_hz": 30.0}, truth)  # frame j at t = j / 30 s, taken at the next control step
+    j = np.floor(np.arange(300) * DT_S * 30.0 + 1e-9)
+    k_frame = np.ceil(j / (30.0 * DT_S) - 1e-9).astype(int)
+    np.testing.assert_allclose(out["div_R"], truth["div_R"][k_frame], rtol=1e-15)
+    assert len(np.unique(out["div_R"])) == j[-1] + 1
+
+
+def test_dropouts_hold_the_previous_frame_at_the_set_rate():
+    n = 20_000
+    truth = {"div_L": np.arange(n, dtype=float), "div_R": np.zeros(n), "ventral_flow": np.zeros(n),
+             "phi": np.zeros(n), "omega": np.zeros(n)}  # fmt: skip
+    out = run_layer({"dropout_prob": 0.3}, truth)["div_L"]
+    fresh = out == truth["div_L"]
+    held = ~fresh
+    # every held value is the last fresh frame
+    last_fresh = np.maximum.accumulate(np.where(fresh, np.arange(n), 0))
+    np.testing.assert_array_equal(out, truth["div_L"][last_fresh])
+    assert fresh[0]  # the first frame is never dropped
+    assert held.mean() == pytest.approx(0.3, abs=4 * math.sqrt(0.3 * 0.7 / n))
+
+
+def test_height_and_slope_sources():
+    truth = constant(0.0, 10)
+    truth["h"] = np.linspace(1, 10, 10)
+    out = run_layer({"height_source": "scaled", "height_scale": 1.2, "slope_source": "assumed",
+                     "slope_assumed_deg": 15.0}, truth)  # fmt: skip
+    np.testing.assert_allclose(out["h"], 1.2 * truth["h"], rtol=1e-15)
+    np.testing.assert_array_equal(out["alpha"], math.radians(15.0))
+    default = run_layer({"height_scale": 1.2}, truth)  # scale without the "scaled" source: truth
+    np.testing.assert_array_equal(default["h"], truth["h"])
+
+
+@pytest.mark.parametrize(
+    ("table", "match"),
+    [
+        ({"div_noise": 0.1}, r"sensors\.div_noise: unknown key \(allowed: .*div_noise_std_per_s"),
+        ({"div_noise_std_per_s": -0.1}, r"sensors\.div_noise_std_per_s: must be >= 0 \(got -0\.1\)"),
+        ({"camera_delay_s": "x"}, r"sensors\.camera_delay_s: must be a finite number"),
+        ({"dropout_prob": 1.0}, r"sensors\.dropout_prob: must be in \[0, 1\)"),
+        ({"height_scale": 0.0}, r"sensors\.height_scale: must be > 0"),
+        ({"slope_assumed_deg": 89.0}, r"sensors\.slope_assumed_deg: must satisfy \|slope\| < 89"),
+        ({"height_source": "lidar"}, r"sensors\.height_source: must be one of truth, scaled"),
+        ({"imu_phi_noise_std_deg": math.inf}, r"sensors\.imu_phi_noise_std_deg: must be a finite number"),
+    ],
+    ids=["unknown", "negative", "type", "dropout", "height-scale", "slope", "choice", "inf"],
+)
+def test_bad_sensor_settings_are_named(table, match):
+    with pytest.raises(ConfigError, match=match):
+        validate_sensors(table, "s.toml")
+    with pytest.raises(ConfigError, match=r"^s\.toml: sensors\."):
+        validate_sensors(table, "s.toml")
