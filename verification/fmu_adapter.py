@@ -13,6 +13,7 @@ one thread only (the runner creates plants in the main thread of each process).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import itertools
 import logging
@@ -266,3 +267,8 @@ class FMUInstance:
         if self.initialized:
             self._lifecycle("terminate", self._fmu.terminate)
             self.initialized = False
+
+    def free(self) -> None:
+        """Free the FMU instance (after which this object is unusable); errors of a broken FMU are ignored."""
+        with contextlib.suppress(Exception):  # the instance is being discarded because it failed
+            self._fmu.freeInstance()

@@ -19,6 +19,12 @@ def _rmse(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else None
 
 
+def _extreme(x: np.ndarray, reduce) -> float | None:
+    """max/min over the finite samples (a run that ended non-finite keeps its last row), None when there are none."""
+    finite = x[np.isfinite(x)]
+    return float(reduce(finite)) if finite.size else None
+
+
 def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
@@ -54,10 +60,10 @@ def compute_metrics(
         "t_roll_engaged": t_roll,
         "h_roll_engaged_m": None,
         "t_drift_engaged": trace.events.get("drift_engaged"),
-        "max_abs_phi_deg": float(np.max(np.abs(c["phi_deg"]))) if len(t) else None,
-        "max_u1_N": float(np.max(c["u1"])) if len(t) else None,
-        "min_u1_N": float(np.min(c["u1"])) if len(t) else None,
-        "max_abs_u2_Nm": float(np.max(np.abs(c["u2"]))) if len(t) else None,
+        "max_abs_phi_deg": _extreme(np.abs(c["phi_deg"]), np.max),
+        "max_u1_N": _extreme(c["u1"], np.max),
+        "min_u1_N": _extreme(c["u1"], np.min),
+        "max_abs_u2_Nm": _extreme(np.abs(c["u2"]), np.max),
         "steps": max(0, len(t) - 1),
         "wall_s": wall_s,
     }

@@ -98,7 +98,8 @@ class Plant:
         try:
             self._instance.begin(fmu_params, t0)
         except FMUError:
-            self._instance = self._make_instance()  # an FMU left in error state by a failed run: start afresh
+            self._instance.free()  # an FMU left in error state by a failed run: start afresh
+            self._instance = self._make_instance()
             if self._direct:
                 self.values = self._instance.reals
                 self.values_np = np.frombuffer(self.values, dtype=np.float64)

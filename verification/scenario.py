@@ -218,6 +218,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         raise ConfigError(f"{_where(source, 'controller.name')}: must be a controller name or 'module:Class'")
     if "setpoint_per_s" in controller:
         raise ConfigError(f"{_where(source, 'controller.setpoint_per_s')}: set the setpoint at the top level")
+    _check_controller(source, name, controller, numbers["setpoint_per_s"])
     data = {
         **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
         "id": scenario_id,
@@ -241,6 +242,16 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         limits=_validate_limits(source, data["limits"]),
         data=data,
     )
+
+
+def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float) -> None:
+    """Configure the scenario's controller once, so bad settings are reported with the scenario's file."""
+    from slopeland.controller import make_controller
+
+    try:
+        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s})
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
 
 
 def _read_toml(path: Path) -> dict[str, Any]:

@@ -22,6 +22,7 @@ Events (time in s, or None when the event never happened): ``roll_engaged``, ``d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +31,23 @@ from typing import Any
 import numpy as np
 
 MetricValue = float | int | bool | str | None
+
+
+def _json_safe(value: Any) -> Any:
+    """Plain data with non-finite floats as None (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _json(value: Any) -> bytes:
+    import json
+
+    return json.dumps(_json_safe(value), allow_nan=False, default=str).encode()
 
 
 @dataclass
@@ -59,16 +77,14 @@ class Trace:
 
     def to_parquet(self, path: str | Path) -> None:
         """Write the columns to Parquet, with events, metrics and scenario as JSON file metadata."""
-        import json
-
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         table = pa.table(dict(self.columns))
         meta = {
-            b"slopeland.events": json.dumps(self.events).encode(),
-            b"slopeland.metrics": json.dumps(self.metrics).encode(),
-            b"slopeland.scenario": json.dumps(self.scenario, default=str).encode(),
+            b"slopeland.events": _json(self.events),
+            b"slopeland.metrics": _json(self.metrics),
+            b"slopeland.scenario": _json(self.scenario),
         }
         pq.write_table(table.replace_schema_metadata(meta), path)
 
