@@ -1,6 +1,8 @@
 """The metrics summary of one landing (what ``slopeland run --json`` prints and metric requirements check).
 
 Values that do not exist for a run (no touchdown, roll never engaged) are None, never NaN.
+``vz_touchdown``/``vy_touchdown`` are world-frame components; on a slope ``v_normal_touchdown`` (towards the
+terrain, negative) and ``v_tangential_touchdown`` (along the slope, positive uphill) say how the feet meet it.
 Touchdown values come from the plant's contact-instant outputs (exact instant located inside the FMU step) or,
 for plants without contact outputs, from the runner's interpolation between communication points.
 """
@@ -50,6 +52,8 @@ def compute_metrics(
         "t_touchdown": _finite_or_none(t_td),
         "vz_touchdown": None,
         "vy_touchdown": None,
+        "v_normal_touchdown": None,
+        "v_tangential_touchdown": None,
         "phi_touchdown_deg": None,
         "alpha_deg": alpha_deg,
         "roll_error_touchdown_deg": None,
@@ -71,6 +75,12 @@ def compute_metrics(
         metrics["h_roll_engaged_m"] = float(np.interp(t_roll, t, c["h"]))
     if contact is not None:
         phi_td_deg = math.degrees(contact["phi_contact"])
+        ca, sa = math.cos(params["alpha"]), math.sin(params["alpha"])
+        vY, vZ = contact["vY_contact"], contact["vZ_contact"]
+        metrics.update(
+            v_normal_touchdown=_finite_or_none(vZ * ca - vY * sa),  # along the terrain normal (< 0: towards it)
+            v_tangential_touchdown=_finite_or_none(vY * ca + vZ * sa),  # along the slope (> 0: uphill)
+        )
         metrics.update(
             vz_touchdown=_finite_or_none(contact["vZ_contact"]),
             vy_touchdown=_finite_or_none(contact["vY_contact"]),
