@@ -212,6 +212,10 @@ def test_events_and_metrics_agree_with_the_trace_columns(builtin):
     _, h_L, h_R, *_ = camera_geometry(c["Y"][-1], c["Z"][-1], c["phi"][-1], 0, 0, 0, alpha, 0.15)
     assert min(h_L, h_R) == pytest.approx(H_CONTACT_M, abs=1e-9)
     assert m["vz_touchdown"] == c["vZ"][-1] and m["vy_touchdown"] == c["vY"][-1]
+    # terrain frame: the normal speed is the rate of the height above the slope times cos(alpha)
+    assert m["v_normal_touchdown"] == pytest.approx(c["hdot"][-1] * math.cos(alpha), abs=1e-12)
+    speed = math.hypot(c["vY"][-1], c["vZ"][-1])
+    assert math.hypot(m["v_normal_touchdown"], m["v_tangential_touchdown"]) == pytest.approx(speed, rel=1e-12)
     assert m["phi_touchdown_deg"] == pytest.approx(math.degrees(c["phi"][-1]), rel=1e-12)
     assert m["alpha_deg"] == pytest.approx(20.0)
     assert m["roll_error_touchdown_deg"] == pytest.approx(m["phi_touchdown_deg"] - 20.0)
