@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from fmu_support import (
     CONTACT_OUTPUTS,
     FMI_VERSIONS,
@@ -28,6 +27,7 @@ from fmu_support import (
     open_lander,
     parameters,
 )
+from scipy.integrate import solve_ivp
 
 EXACT = 1e-10
 DEG = math.pi / 180.0

@@ -93,15 +93,25 @@ def test_failing_must_requirement_exits_1(tmp_path: Path) -> None:
         ("[[scenario]]\nid = 'x'\nslope_deg = 95.0\n", None, "slope_deg"),
         ("[[scenario]]\nid = 'x'\ncontroller = { name = 'indi', k9 = 1 }\n", None, "k9"),
         ("[[scenario]]\nid = 'x'\ncontroller = { name = 'nosuch' }\n", None, "nosuch"),
-        (FLAT, "[R-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='must'\napplies_to=['nosuchtag']\n"
-         "unit='m'\nmetric='y_drift'\nop='abs<='\nthreshold=1.0\n", "nosuchtag"),
-        (FLAT, "[R-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='must'\napplies_to=['all']\n"
-         "unit='m'\nformula='always (vzz <= 1)'\n", "vzz"),
+        (
+            FLAT,
+            "[R-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='must'\napplies_to=['nosuchtag']\n"
+            "unit='m'\nmetric='y_drift'\nop='abs<='\nthreshold=1.0\n",
+            "nosuchtag",
+        ),
+        (
+            FLAT,
+            "[R-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='must'\napplies_to=['all']\n"
+            "unit='m'\nformula='always (vzz <= 1)'\n",
+            "vzz",
+        ),
         (FLAT, "[R-1\n", "TOML"),
     ],
     ids=["slope-range", "unknown-controller-key", "unknown-controller", "unknown-tag", "unknown-signal", "toml"],
 )
-def test_bad_input_exits_2_with_one_line(tmp_path: Path, scenarios: str, requirements: str | None, message: str) -> None:
+def test_bad_input_exits_2_with_one_line(
+    tmp_path: Path, scenarios: str, requirements: str | None, message: str
+) -> None:
     extra: list[str] = []
     if requirements is not None:
         req = tmp_path / "reqs.toml"

@@ -103,7 +103,7 @@ class _DelayLine:
 
     def __init__(self, delay_s: float, step_s: float, n: int) -> None:
         lag = delay_s / step_s
-        self.lag = int(math.floor(lag))
+        self.lag = math.floor(lag)
         self.frac = lag - self.lag
         self.history = [0.0] * (n + 1)
 
