@@ -17,9 +17,7 @@ EXIT_BAD_INPUT = 2
 def _add_plant_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", metavar="FMU", type=Path, help="plant FMU (default: the built-in Lander2D)")
     p.add_argument("--map", metavar="FILE", type=Path, help="variable mapping TOML for an external plant FMU")
-    p.add_argument(
-        "--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)"
-    )
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,9 +27,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(
-        dest="fmu_command", required=True
-    )
+    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
     build = fmu.add_parser("build", help="build Lander2D.fmu (FMI 3.0) and Lander2D_fmi2.fmu (FMI 2.0)")
     build.add_argument("--out", type=Path, help="output folder (default $SLOPELAND_BUILD_DIR or build/fmus/)")
     build.add_argument("--force", action="store_true", help="rebuild even when the sources did not change")
@@ -52,31 +48,43 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, help="write trace.parquet, trace.csv and metrics.json here")
     run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     run.add_argument("--rrd", type=Path, metavar="PATH", help="write a Rerun recording of the landing")
+    run.add_argument("--campaign", metavar="SPEC", help="fly scenario --index of this campaign spec (file or name)")
+    run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
 
     verify = sub.add_parser("verify", help="verify landing requirements over a scenario set")
-    verify.add_argument(
-        "--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)"
-    )
-    verify.add_argument(
-        "--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)"
-    )
+    verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
+    verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
     _add_plant_options(verify)
     verify.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
-    verify.add_argument(
-        "--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)"
-    )
+    verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
+
+    camp = sub.add_parser("campaign", help="run a Monte Carlo campaign (dispersed landings) and summarise it")
+    camp.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
+    camp.add_argument("--out", type=Path, help="output folder (default out/campaign/<name>)")
+    where = camp.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=0, help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, tcp://HOST:PORT")
+    where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N workers")
+    where.add_argument("--serial", action="store_true", help="run in this process (not crash-safe, no time limit)")
+    camp.add_argument("--resume", action="store_true", help="continue the campaign already in --out")
+    camp.add_argument("--samples", type=int, help="override the spec's sample count (scenario k is unchanged)")
+    camp.add_argument("--timeout", type=float, metavar="S", help="per-scenario time limit [s] (default: the spec's)")
+    camp.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: spec or built-in)")
+    _add_plant_options(camp)
+    camp.add_argument("--no-plots", action="store_true", help="skip histograms and plots")
+    camp.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of kept scenarios")
+
+    paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
+    _add_plant_options(paper)
+    paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default out/paper)")
 
     view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
     view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
 
-    ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(
-        dest="ctrl_command", required=True
-    )
-    ctrl.add_parser(
-        "tune-pid", help="re-derive the PID baseline gains with python-control and print the report"
-    )
+    ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
+    ctrl.add_parser("tune-pid", help="re-derive the PID baseline gains with python-control and print the report")
     return parser
 
 
@@ -114,6 +122,18 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return verify_command(args, plant_path(args), sys.argv)
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from slopeland.verification.campaign import campaign_command
+
+    return campaign_command(args, plant_path(args), sys.argv)
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from slopeland.verification.paper import paper_command
+
+    return paper_command(args, plant_path(args))
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from slopeland.verification.recording import view
 
@@ -131,6 +151,8 @@ _COMMANDS = {
     "fmu": _cmd_fmu,
     "run": _cmd_run,
     "verify": _cmd_verify,
+    "paper": _cmd_paper,
+    "campaign": _cmd_campaign,
     "view": _cmd_view,
     "controller": _cmd_controller,
 }

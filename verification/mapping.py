@@ -106,13 +106,9 @@ class PlantBinding:
             conv = "" if b.is_identity() else f" (x {b.scale:g} + {b.offset:g})"
             lines.append(f"  {name:14s} <- {b.fmu_name} [vr {b.value_reference}]{conv}")
         if self.derived_geometry:
-            lines.append(
-                "  camera geometry and divergences: computed by the runner from the states (exact eq:height)"
-            )
+            lines.append("  camera geometry and divergences: computed by the runner from the states (exact eq:height)")
         if not self.has_contact:
-            lines.append(
-                "  touchdown: detected by the runner from the foot heights, interpolated between steps"
-            )
+            lines.append("  touchdown: detected by the runner from the foot heights, interpolated between steps")
         missing_applied = [n for n in APPLIED if n not in self.bindings]
         if missing_applied:
             lines.append(f"  {', '.join(missing_applied)}: not provided; taken equal to the commands")
@@ -167,9 +163,7 @@ def _parse_entry(source: str, contract: str, entry: Any) -> tuple[str, float, fl
     if isinstance(entry, Mapping):
         unknown = sorted(set(entry) - {"name", "scale", "offset"})
         if unknown or not isinstance(entry.get("name"), str):
-            raise ConfigError(
-                f'{source}: {contract}: expected "name" or {{ name = ..., scale = ..., offset = ... }}'
-            )
+            raise ConfigError(f'{source}: {contract}: expected "name" or {{ name = ..., scale = ..., offset = ... }}')
         scale, offset = entry.get("scale", 1.0), entry.get("offset", 0.0)
         for key, value in (("scale", scale), ("offset", offset)):
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -192,9 +186,7 @@ def load_mapping_file(path: str | Path) -> dict[str, tuple[str, float, float]]:
         raise ConfigError(f"{path}: TOML syntax error: {exc}") from None
     unknown = sorted(set(raw) - set(CONTRACT_NAMES))
     if unknown:
-        raise ConfigError(
-            f"{path}: unknown contract name '{unknown[0]}' (contract: {', '.join(CONTRACT_NAMES)})"
-        )
+        raise ConfigError(f"{path}: unknown contract name '{unknown[0]}' (contract: {', '.join(CONTRACT_NAMES)})")
     return {k: _parse_entry(str(path), k, v) for k, v in raw.items()}
 
 

@@ -10,9 +10,7 @@ from typing import TextIO
 class Progress:
     """Call :meth:`update` once per finished item; :meth:`close` ends the line."""
 
-    def __init__(
-        self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24
-    ) -> None:
+    def __init__(self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24) -> None:
         self.total = total
         self.label = label
         self.stream = stream if stream is not None else sys.stderr
@@ -30,9 +28,8 @@ class Progress:
         eta = (self.total - self.done) / rate if rate > 0 else 0.0
         filled = int(self.width * self.done / max(1, self.total))
         bar = "#" * filled + "-" * (self.width - filled)
-        line = (
-            f"[{bar}] {self.done}/{self.total} {self.label}, {self.failed} failed, "
-            f"{rate:.1f}/s, ETA {eta:.0f} s" + (f"  {note}" if note else "")
+        line = f"[{bar}] {self.done}/{self.total} {self.label}, {self.failed} failed, {rate:.1f}/s, ETA {eta:.0f} s" + (
+            f"  {note}" if note else ""
         )
         if self.tty:
             self.stream.write("\r" + line[:160].ljust(100))

@@ -44,9 +44,5 @@ class RunResults:
     def gating_failures(self) -> list[Verdict]:
         """Failed "must" verdicts on non-baseline scenarios: these set exit code 1."""
         return [
-            v
-            for s in self.scenarios
-            if not s.baseline
-            for v in s.verdicts
-            if v.severity == "must" and not v.passed
+            v for s in self.scenarios if not s.baseline for v in s.verdicts if v.severity == "must" and not v.passed
         ]

@@ -27,6 +27,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The scenario of a ``run``: the file's (if given) with flag overrides applied, then validated."""
     source = str(args.scenario) if args.scenario else "command line"
     raw: dict[str, Any] = dict(load_scenario(args.scenario).data) if args.scenario else {"id": "run"}
+    if getattr(args, "campaign", None) is not None or getattr(args, "index", None) is not None:
+        source, raw = _campaign_scenario(args)
     for flag, key in _FLAG_KEYS.items():
         value = getattr(args, flag)
         if value is not None:
@@ -38,6 +40,21 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         controller["name"] = args.controller
         raw["controller"] = controller
     return validate_scenario(raw, source)
+
+
+def _campaign_scenario(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """Scenario ``--index`` of ``--campaign`` as plain data (exactly what the campaign's worker flew)."""
+    from slopeland.errors import ConfigError
+    from slopeland.verification.campaign_spec import load_campaign
+
+    if args.campaign is None or args.index is None:
+        raise ConfigError("--campaign and --index go together (slopeland run --campaign SPEC --index K)")
+    if args.scenario:
+        raise ConfigError("give either a scenario file or --campaign SPEC --index K, not both")
+    spec = load_campaign(args.campaign)
+    if args.index < 0:
+        raise ConfigError(f"--index: must be >= 0 (got {args.index})")
+    return f"{spec.source} [scenario {args.index}]", spec.scenario_data(args.index)
 
 
 def json_metrics(metrics: dict[str, Any]) -> str:

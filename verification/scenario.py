@@ -108,8 +108,7 @@ class Scenario:
         params.update(
             alpha=alpha,
             Y0=self.Y0_m,
-            Z0=self.h0_m
-            + self.Y0_m * math.tan(alpha),  # h0 is measured from the terrain below the body centre
+            Z0=self.h0_m + self.Y0_m * math.tan(alpha),  # h0 is measured from the terrain below the body centre
             phi0=math.radians(self.phi0_deg),
             vY0=self.vY0_mps,
             vZ0=self.vZ0_mps,
@@ -152,14 +151,10 @@ def _table(source: str, key: str, value: Any) -> dict[str, Any]:
     return dict(value)
 
 
-def _reject_unknown(
-    source: str, prefix: str, keys: Mapping[str, Any], allowed: tuple[str, ...] | dict
-) -> None:
+def _reject_unknown(source: str, prefix: str, keys: Mapping[str, Any], allowed: tuple[str, ...] | dict) -> None:
     unknown = sorted(set(keys) - set(allowed))
     if unknown:
-        raise ConfigError(
-            f"{_where(source, prefix + unknown[0])}: unknown key (allowed: {', '.join(sorted(allowed))})"
-        )
+        raise ConfigError(f"{_where(source, prefix + unknown[0])}: unknown key (allowed: {', '.join(sorted(allowed))})")
 
 
 def _validate_plant(source: str, table: dict[str, Any]) -> dict[str, float]:

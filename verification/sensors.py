@@ -63,9 +63,7 @@ def validate_sensors(table: Mapping[str, Any], source: str = "") -> dict[str, An
     where = f"{source}: sensors." if source else "sensors."
     unknown = sorted(set(table) - set(_NUMERIC) - set(_CHOICES))
     if unknown:
-        raise ConfigError(
-            f"{where}{unknown[0]}: unknown key (allowed: {', '.join(sorted([*_NUMERIC, *_CHOICES]))})"
-        )
+        raise ConfigError(f"{where}{unknown[0]}: unknown key (allowed: {', '.join(sorted([*_NUMERIC, *_CHOICES]))})")
     out: dict[str, Any] = {}
     for key, default in _NUMERIC.items():
         value = table.get(key, default)
@@ -79,9 +77,7 @@ def validate_sensors(table: Mapping[str, Any], source: str = "") -> dict[str, An
     if out["height_scale"] <= 0.0:
         raise ConfigError(f"{where}height_scale: must be > 0 (got {out['height_scale']!r})")
     if abs(out["slope_assumed_deg"]) >= 89.0:
-        raise ConfigError(
-            f"{where}slope_assumed_deg: must satisfy |slope| < 89 (got {out['slope_assumed_deg']!r})"
-        )
+        raise ConfigError(f"{where}slope_assumed_deg: must satisfy |slope| < 89 (got {out['slope_assumed_deg']!r})")
     for key, choices in _CHOICES.items():
         value = table.get(key, choices[0])
         if value not in choices:

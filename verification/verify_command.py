@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import argparse
 import functools
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -133,16 +130,17 @@ def _run_all(tasks: list[Task], jobs: int) -> tuple[list[ScenarioResult], dict[s
         for task in tasks:
             collect(*verify_one(task))
     else:
-        context = multiprocessing.get_context("spawn")  # no fork of a parent that may hold threads
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-            futures = {pool.submit(verify_one, task): task for task in tasks}
-            for future in as_completed(futures):
-                task = futures[future]
-                try:
-                    collect(*future.result())
-                except BrokenProcessPool:
+        from slopeland.verification.executors import PebbleExecutor
+
+        # supervised workers: a crashing FMU fails its own scenario only, never the other in-flight ones
+        with PebbleExecutor(jobs) as pool:
+            for outcome in pool.run(verify_one, enumerate(tasks)):
+                if outcome.error is None:
+                    collect(*outcome.value)
+                else:
+                    task = tasks[outcome.index]
                     sid = task.scenario["id"]
-                    collect(ScenarioResult(sid, task.scenario, None, [], error="worker process crashed"), {})
+                    collect(ScenarioResult(sid, task.scenario, None, [], error=outcome.error), {})
     progress.close()
     order = [t.scenario["id"] for t in tasks]
     return [results[sid] for sid in order], totals

@@ -1,0 +1,92 @@
+"""Benchmark: campaign throughput per executor and the time of a 1,000-landing campaign.
+
+Throughput is measured on the default 100 Hz landing (flat terrain, setpoint -0.2 1/s, 10 m, ideal sensors:
+about 2,400 control steps, each a full sweep task: run, requirement monitors, a record back to the parent) in
+landings per second, after a warm-up batch that starts the workers and loads the FMU in each (so pool start-up
+is not counted). Speed-ups are relative to one local worker process. Target (issue 8): >= 1.7x with 2 workers
+on 2 cores. The 1,000-landing campaign is the built-in ``dispersed`` spec run end to end through the CLI
+(``slopeland campaign dispersed --jobs 2``: sweep, re-simulation of failures and worst cases, reports).
+
+Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--skip-1000]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.campaign import run_sweep
+from slopeland.verification.campaign_spec import load_campaign
+from slopeland.verification.executors import DaskExecutor, Executor, PebbleExecutor, SerialExecutor
+from slopeland.verification.verify_command import default_requirements_path
+
+NOMINAL = """
+[campaign]
+name = "nominal"
+samples = {samples}
+seed = 1
+
+[base]
+setpoint_per_s = -0.2
+h0_m = 10.0
+step_s = 0.01
+"""
+
+
+def throughput(executor: Executor, spec, fmu: Path, landings: int) -> float:
+    """Landings per second over ``landings`` scenarios, after a warm-up batch of one per worker."""
+    req = default_requirements_path()
+    sink: list = []
+    with executor:
+        run_sweep(spec, executor, range(executor.workers * 8), fmu, None, req, sink.append)  # warm-up
+        start = time.perf_counter()
+        run_sweep(spec, executor, range(100, 100 + landings), fmu, None, req, sink.append)
+        elapsed = time.perf_counter() - start
+    assert all(r["error"] is None for r in sink)
+    return landings / elapsed
+
+
+def campaign_1000(out: Path) -> float:
+    """Wall time of ``slopeland campaign dispersed --jobs 2`` (1,000 landings, end to end) [s]."""
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", "dispersed", "--out", str(out),
+           "--jobs", "2", "--no-rrd"]  # fmt: skip
+    start = time.perf_counter()
+    subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--landings", type=int, default=60, help="timed landings per executor (default 60)")
+    parser.add_argument("--skip-1000", action="store_true", help="skip the 1,000-landing campaign")
+    args = parser.parse_args()
+    fmu = ensure_fmu(3)
+    with tempfile.TemporaryDirectory() as tmp:
+        spec_path = Path(tmp) / "nominal.toml"
+        spec_path.write_text(textwrap.dedent(NOMINAL.format(samples=100 + args.landings)))
+        spec = load_campaign(spec_path)
+        rows = [
+            ("serial (in process)", 1, throughput(SerialExecutor(), spec, fmu, args.landings)),
+            ("processes, 1 worker", 1, throughput(PebbleExecutor(1, 60.0), spec, fmu, args.landings)),
+            ("processes, 2 workers", 2, throughput(PebbleExecutor(2, 60.0), spec, fmu, args.landings)),
+            ("Dask LocalCluster, 2 workers", 2, throughput(DaskExecutor(None, 2, 60.0), spec, fmu, args.landings)),
+        ]
+        one = rows[1][2]
+        print(f"default 100 Hz landing ({args.landings} timed landings each; {os.cpu_count()} cores)")
+        print(f"{'executor':30s} {'workers':>7} {'landings/s':>11} {'per core':>9} {'speed-up':>9}")
+        for name, workers, rate in rows:
+            print(f"{name:30s} {workers:>7d} {rate:>11.1f} {rate / workers:>9.1f} {rate / one:>8.2f}x")
+        if not args.skip_1000:
+            wall = campaign_1000(Path(tmp) / "dispersed")
+            print(f"\n1,000-landing campaign (slopeland campaign dispersed --jobs 2, end to end): {wall:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

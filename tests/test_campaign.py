@@ -1,0 +1,254 @@
+"""Campaigns end to end: identical results on every executor, faults contained, resume after SIGKILL, outputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.campaign import TIMING_FIELDS, run_sweep
+from slopeland.verification.campaign_spec import load_campaign
+from slopeland.verification.campaign_store import read_records
+from slopeland.verification.cli import main
+from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
+from slopeland.verification.plant import get_plant
+from slopeland.verification.run_command import scenario_from_args
+from slopeland.verification.runner import run_scenario
+from slopeland.verification.verify_command import default_requirements_path
+
+SMALL = """
+[campaign]
+name = "small"
+samples = {samples}
+seed = 11
+time_limit_s = 30.0
+
+[output]
+keep_worst = 1
+keep_failures = 2
+recordings = false
+
+[base]
+setpoint_per_s = -0.3
+duration_s = 20.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 10.0
+
+[[dispersion]]
+field = "h0_m"
+kind = "uniform"
+low = 2.0
+high = 4.0
+
+[[dispersion]]
+field = "plant.m"
+kind = "normal"
+apply = "factor"
+mean = 1.0
+std = 0.1
+
+[[dispersion]]
+field = "plant.tau_u1"
+kind = "uniform"
+low = 0.005
+high = 0.04
+
+[[dispersion]]
+field = "sensors.div_noise_std_per_s"
+kind = "choice"
+values = [0.0, 0.0, 0.02]
+
+[[dispersion]]
+field = "sensors.camera_delay_s"
+kind = "uniform"
+low = 0.0
+high = 0.05
+"""
+
+FAULTS = f"""
+[campaign]
+name = "faults"
+samples = 2
+seed = 5
+time_limit_s = 1.5
+
+[output]
+keep_worst = 1
+keep_failures = 1
+recordings = false
+
+[base]
+h0_m = 2.0
+duration_s = 1.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "plant.m"
+kind = "grid"
+values = [{MASS_OK}, {MASS_FMI_ERROR}, {MASS_SEGFAULT}, {MASS_HANG}, {MASS_ABORT}]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 5.0
+"""
+FAULT_ERRORS = {  # grid position -> how the record's error starts
+    0: None,
+    1: "FMI error: doStep at t = 0.05 s returned Error",
+    2: "worker crashed (signal 11, SIGSEGV)",
+    3: "timed out: exceeded the time limit of 1.5 s",
+    4: "worker crashed (signal 6, SIGABRT)",
+}
+
+
+def write_spec(folder: Path, text: str, name: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.toml"
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def comparable(records) -> dict[int, dict]:
+    """Records by index without the fields that measure the machine (wall_s)."""
+    out = {}
+    for r in records.values() if isinstance(records, dict) else records:
+        r = dict(r)
+        if r["metrics"] is not None:
+            r["metrics"] = {k: v for k, v in r["metrics"].items() if k not in TIMING_FIELDS}
+        out[r["index"]] = r
+    return out
+
+
+def sweep(spec, executor, fmu: Path, indices=None, close: bool = True) -> dict[int, dict]:
+    indices = list(range(spec.total) if indices is None else indices)
+    records: list[dict] = []
+    try:
+        run_sweep(spec, executor, indices, fmu, None, default_requirements_path(), records.append)
+    finally:
+        if close:
+            executor.close()
+    assert sorted(r["index"] for r in records) == indices
+    return comparable(records)
+
+
+@pytest.fixture(scope="module")
+def dask_executor():
+    executor = DaskExecutor(local_workers=2, timeout_s=2.0)  # one LocalCluster for the module
+    yield executor
+    executor.close()
+
+
+@pytest.fixture(scope="module")
+def fault_fmu(tmp_path_factory) -> Path:
+    return build_faultplant(tmp_path_factory.mktemp("faultplant"))
+
+
+@pytest.fixture(scope="module")
+def small_spec(tmp_path_factory):
+    return load_campaign(write_spec(tmp_path_factory.mktemp("spec"), SMALL.format(samples=12), "small"))
+
+
+@pytest.fixture(scope="module")
+def serial_records(small_spec):
+    return sweep(small_spec, SerialExecutor(), ensure_fmu(3))
+
+
+def test_results_are_identical_on_every_executor(small_spec, serial_records, dask_executor):
+    fmu = ensure_fmu(3)
+    assert {r["error"] for r in serial_records.values()} == {None}
+    assert sweep(small_spec, PebbleExecutor(2, timeout_s=60.0), fmu) == serial_records
+    assert sweep(small_spec, dask_executor, fmu, close=False) == serial_records
+
+
+@pytest.mark.parametrize("k", [0, 7], ids=str)
+def test_replay_command_reproduces_scenario_k(small_spec, serial_records, k):
+    args = main.__globals__["_parser"]().parse_args(["run", "--campaign", small_spec.source, "--index", str(k)])
+    trace = run_scenario(scenario_from_args(args), get_plant(ensure_fmu(3)))
+    metrics = {n: v for n, v in json.loads(json.dumps(trace.metrics)).items() if n not in TIMING_FIELDS}
+    assert {n: (None if v != v else v) for n, v in metrics.items()} == serial_records[k]["metrics"]
+
+
+def test_faulting_plant_errors_are_recorded_and_the_campaign_completes(tmp_path, fault_fmu):
+    spec = write_spec(tmp_path, FAULTS, "faults")
+    out = tmp_path / "out"
+    code = main(["campaign", str(spec), "--plant", str(fault_fmu), "--out", str(out), "--jobs", "2", "--no-plots"])
+    assert code == 1  # the completed landings do not meet the requirements in 1 s, and errored ones count
+    records = read_records(out / "results.jsonl")
+    assert sorted(records) == list(range(10))
+    for k, r in records.items():
+        expected = FAULT_ERRORS[k % 5]
+        if expected is None:
+            assert r["error"] is None and r["metrics"]["steps"] == 100
+        else:
+            assert r["error"].startswith(expected), r["error"]
+            assert (r["metrics"] is None) == (k % 5 != 1)  # an FMI error ends a run that did start
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["completed"], summary["errored"]) == (2, 8)
+    assert summary["error_kinds"] == {"FMI error": 2, "timed out": 2, "worker crashed": 4}
+    assert summary["resimulation_mismatches"] == []
+    replay = next(e["replay"] for e in summary["errors"] if e["index"] == 2)
+    assert replay.endswith(f"--index 2 --plant {fault_fmu}")
+    junit = ET.parse(out / "junit.xml").getroot()
+    assert len(junit) == 10 and int(junit.get("errors")) == 8 * 12
+
+
+def test_dask_contains_the_same_faults(tmp_path, fault_fmu, dask_executor):
+    spec = load_campaign(write_spec(tmp_path, FAULTS, "faults"))
+    on_dask = sweep(spec, dask_executor, fault_fmu, close=False)
+    for k, r in on_dask.items():
+        expected = FAULT_ERRORS[k % 5]
+        assert r["error"] is None if expected is None else r["error"].startswith(expected.replace("1.5", "2")), k
+    fine = [k for k in range(spec.total) if FAULT_ERRORS[k % 5] is None]
+    assert {k: on_dask[k] for k in fine} == sweep(spec, SerialExecutor(), fault_fmu, fine)
+
+
+def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
+    spec_path = write_spec(tmp_path, SMALL.format(samples=16), "resumable")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", str(spec_path), "--out", str(out),
+           "--jobs", "1", "--no-plots"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 60.0
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.exists() and results.read_bytes().count(b"\n") >= 4:
+                break
+            time.sleep(0.01)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its worker processes, mid-sweep
+        proc.wait()
+    before = read_records(results)
+    assert 4 <= len(before) < 16, "the campaign was not interrupted mid-way"
+    assert main(["campaign", str(spec_path), "--out", str(out), "--resume", "--jobs", "2", "--no-plots"]) in (0, 1)
+    lines = [json.loads(line) for line in results.read_text().splitlines()]
+    assert sorted(r["index"] for r in lines) == list(range(16))  # nothing run twice, nothing skipped
+    reference = sweep(load_campaign(spec_path), SerialExecutor(), ensure_fmu(3))
+    assert comparable(lines) == reference
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenarios"] == 16 and summary["resimulation_mismatches"] == []
+
+
+def test_resume_refuses_a_changed_campaign(tmp_path, small_spec):
+    out = tmp_path / "out"
+    spec_path = write_spec(tmp_path, SMALL.format(samples=2), "two")
+    assert main(["campaign", str(spec_path), "--out", str(out), "--serial", "--no-plots"]) in (0, 1)
+    write_spec(tmp_path, SMALL.format(samples=2).replace("seed = 11", "seed = 12"), "two")
+    assert main(["campaign", str(spec_path), "--out", str(out), "--resume", "--serial"]) == 2
+    assert main(["campaign", str(spec_path), "--out", str(out), "--serial"]) == 2  # results exist: no --resume

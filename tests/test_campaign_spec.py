@@ -1,0 +1,163 @@
+"""Campaign specs: deterministic scenario k (independent draws per field), grids, factors, validation."""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import textwrap
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slopeland.errors import ConfigError
+from slopeland.verification.campaign_spec import load_campaign, with_samples
+from slopeland.verification.run_command import scenario_from_args
+from slopeland.verification.runner import controller_for
+
+SPEC = """
+[campaign]
+name = "unit"
+samples = 6
+seed = 42
+
+[base]
+h0_m = 5.0
+controller = { name = "indi" }
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 30.0
+
+[[dispersion]]
+field = "plant.m"
+kind = "normal"
+apply = "factor"
+mean = 1.0
+std = 0.1
+
+[[dispersion]]
+field = "sensors.camera_delay_s"
+kind = "choice"
+values = [0.0, 0.033, 0.067]
+weights = [1, 1, 2]
+
+[[dispersion]]
+field = "setpoint_per_s"
+kind = "grid"
+values = [-0.1, -0.2]
+
+[[dispersion]]
+field = "controller.k1_per_s"
+kind = "grid"
+values = [1.0, 2.0, 3.0]
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "spec.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.fixture
+def spec(tmp_path):
+    return load_campaign(write(tmp_path, SPEC))
+
+
+def rng(seed: int, k: int, field: str) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, k, zlib.crc32(field.encode())]))
+
+
+def test_total_is_samples_times_grid_points(spec):
+    assert spec.grid_points == 6
+    assert spec.total == 36
+
+
+@pytest.mark.parametrize("k", [0, 1, 7, 35, 1000], ids=str)
+def test_draws_follow_the_documented_streams(spec, k):
+    values = spec.values(k)
+    assert values["slope_deg"] == rng(42, k, "slope_deg").uniform(0.0, 30.0)
+    assert values["plant.m"] == rng(42, k, "plant.m").normal(1.0, 0.1) * 0.7  # factor on the 0.7 kg default
+    choice = rng(42, k, "sensors.camera_delay_s").choice(3, p=np.array([1, 1, 2]) / 4)
+    assert values["sensors.camera_delay_s"] == [0.0, 0.033, 0.067][choice]
+
+
+def test_grid_points_cycle_in_product_order(spec):
+    expected = list(itertools.product([-0.1, -0.2], [1.0, 2.0, 3.0]))
+    for k in range(spec.total):
+        v = spec.values(k)
+        assert (v["setpoint_per_s"], v["controller.k1_per_s"]) == expected[k % 6]
+
+
+def test_scenario_k_is_the_same_whatever_the_sample_count_and_load(spec, tmp_path):
+    again = with_samples(load_campaign(write(tmp_path, SPEC, "copy.toml")), 1)
+    for k in (0, 5, 17):
+        a, b = spec.scenario_data(k), again.scenario_data(k)
+        assert a == b
+        assert a["seed"] == b["seed"]
+    assert len({spec.scenario_data(k)["seed"] for k in range(spec.total)}) == spec.total
+
+
+def test_removing_a_dispersion_leaves_the_other_draws_unchanged(tmp_path, spec):
+    text = SPEC.replace('[[dispersion]]\nfield = "plant.m"', '[[dispersion]]\nfield = "plant.Ixx"')
+    other = load_campaign(write(tmp_path, text, "other.toml"))
+    assert [other.values(k)["slope_deg"] for k in range(10)] == [spec.values(k)["slope_deg"] for k in range(10)]
+
+
+def test_plant_dispersion_leaves_the_controller_model_nominal(spec):
+    scenario = spec.scenario(3)
+    assert scenario.plant["m"] != 0.7
+    assert "m_kg" not in scenario.controller_settings
+    assert controller_for(scenario).config.m_kg == 0.7
+
+
+def test_also_gives_the_controller_the_same_value(tmp_path):
+    text = SPEC.replace('apply = "factor"\nmean', 'apply = "factor"\nalso = ["controller.m_kg"]\nmean')
+    spec = load_campaign(write(tmp_path, text))
+    scenario = spec.scenario(3)
+    assert controller_for(scenario).config.m_kg == scenario.plant["m"]
+
+
+def test_builtin_campaign_stays_inside_its_ranges():
+    spec = load_campaign("dispersed")
+    assert spec.total == 1000
+    draws = [spec.scenario(k) for k in range(200)]
+    assert all(0.0 <= s.slope_deg <= 30.0 and 2.0 <= s.h0_m <= 10.0 for s in draws)
+    assert all(0.005 <= s.plant["tau_u1"] <= 0.04 and 0.7 * 0.7 <= s.plant["m"] <= 1.3 * 0.7 for s in draws)
+    assert all(0.0 <= s.sensors["camera_delay_s"] <= 0.1 for s in draws)
+
+
+def test_run_replays_scenario_k(spec):
+    args = argparse.Namespace(scenario=None, campaign=spec.source, index=9, controller=None,
+                              **dict.fromkeys(("setpoint", "slope", "h0", "duration", "step", "seed")))  # fmt: skip
+    assert scenario_from_args(args).data == spec.scenario(9).data
+    args.slope = 3.0  # flags still override
+    assert scenario_from_args(args).slope_deg == 3.0
+
+
+BAD = {
+    "unknown-kind": ('kind = "uniform"\nlow', 'kind = "triangular"\nlow', "kind: must be one of"),
+    "missing-key": ("low = 0.0\nhigh = 30.0", "low = 0.0", "high: required for kind 'uniform'"),
+    "low-above-high": ("low = 0.0\nhigh = 30.0", "low = 40.0\nhigh = 30.0", "need low <= high"),
+    "bad-field": ('field = "slope_deg"', 'field = "slope"', "not a dispersible scenario key"),
+    "bad-table": ('field = "plant.m"', 'field = "vehicle.m"', "tables are plant, sensors"),
+    "unknown-plant-key": ('field = "plant.m"', 'field = "plant.mass"', "plant.mass: unknown key"),
+    "duplicate": ('field = "plant.m"', 'field = "slope_deg"', "dispersed twice"),
+    "negative-std": ("std = 0.1", "std = -0.1", "std: must be >= 0"),
+    "base-seed": ("h0_m = 5.0", "h0_m = 5.0\nseed = 3", "base.seed: set by the campaign"),
+    "unknown-key": ("seed = 42", "seed = 42\nsample = 3", "campaign.sample: unknown key"),
+    "weights": ("weights = [1, 1, 2]", "weights = [1, 2]", "weights: must be 3 numbers"),
+}
+
+
+@pytest.mark.parametrize(("old", "new", "message"), BAD.values(), ids=BAD.keys())
+def test_bad_specs_name_file_and_key(tmp_path, old, new, message):
+    assert old in SPEC
+    path = write(tmp_path, SPEC.replace(old, new, 1))
+    with pytest.raises(ConfigError, match=message) as info:
+        load_campaign(path)
+    assert str(path) in str(info.value)

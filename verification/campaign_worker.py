@@ -1,0 +1,67 @@
+"""The campaign's worker function: fly one scenario, check its requirements, return metrics and verdicts only.
+
+The task is plain data (scenario dict and paths), the result a JSON-ready dict (no trace), so it travels
+cheaply between processes and machines and is streamed to disk as one line. The plant FMU is extracted and
+instantiated once per worker process (``get_plant``) and reused for every scenario that process flies.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+from slopeland.errors import SlopelandError
+
+__all__ = ["SweepTask", "errored_record", "sweep_one"]
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """Everything a worker needs for scenario ``index`` (picklable; paths must exist on the worker)."""
+
+    index: int
+    scenario: dict[str, Any]
+    fmu_path: str
+    map_path: str | None
+    requirements_path: str
+
+
+@functools.lru_cache(maxsize=4)
+def _requirements(path: str):
+    from slopeland.verification.requirements import load_requirements
+
+    return load_requirements(path)
+
+
+def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
+    """The record of a scenario that did not complete (invalid, FMU error, crash, time limit)."""
+    return {"index": index, "id": scenario_id, "error": error, "metrics": None, "events": None, "verdicts": []}
+
+
+def sweep_one(task: SweepTask) -> dict[str, Any]:
+    """Fly scenario ``task.index``; never raises for a bad landing or a bad scenario (the record says why)."""
+    from slopeland.verification.plant import get_plant
+    from slopeland.verification.report_json import plain
+    from slopeland.verification.requirements import evaluate_all
+    from slopeland.verification.runner import run_scenario
+    from slopeland.verification.scenario import validate_scenario
+
+    sid = str(task.scenario.get("id", task.index))
+    try:
+        scenario = validate_scenario(task.scenario, f"scenario {task.index}")
+        trace = run_scenario(scenario, get_plant(task.fmu_path, task.map_path))
+        verdicts = evaluate_all(_requirements(task.requirements_path), trace, scenario.id, scenario.tags)
+    except SlopelandError as exc:
+        return errored_record(task.index, sid, str(exc))
+    error = None
+    if trace.metrics["end_reason"] == "fmi_error":
+        error = f"FMI error: {trace.metrics['end_detail']}"
+    return {
+        "index": task.index,
+        "id": sid,
+        "error": error,
+        "metrics": plain(trace.metrics),
+        "events": plain(trace.events),
+        "verdicts": [plain(v.to_dict()) for v in verdicts],
+    }
