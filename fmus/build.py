@@ -102,11 +102,7 @@ def _compile(fmi_version: int, out_so: Path) -> None:
 
 
 def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
-    md = (
-        modeldescription.model_description_fmi3()
-        if fmi_version == 3
-        else modeldescription.model_description_fmi2()
-    )
+    md = modeldescription.model_description_fmi3() if fmi_version == 3 else modeldescription.model_description_fmi2()
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", md)
         z.write(so_path, f"binaries/{_binary_dir(fmi_version)}/{MODEL_IDENTIFIER}.so")
@@ -158,9 +154,7 @@ def build_fmus(out_dir: Path | None = None, *, force: bool = False) -> dict[int,
     with _locked(out_dir):
         for version in (3, 2):
             path = out_dir / FMU_NAMES[version]
-            paths[version] = (
-                path if not force and _is_current(path, digest) else _build_one(version, out_dir, digest)
-            )
+            paths[version] = path if not force and _is_current(path, digest) else _build_one(version, out_dir, digest)
     return paths
 
 
