@@ -7,15 +7,12 @@ The other helpers make broken FMUs from a good one for the bad-input tests (ME-o
 
 from __future__ import annotations
 
-import os
-import platform
 import re
 import shutil
-import subprocess
 import zipfile
 from pathlib import Path
 
-import fmpy
+from fixture_fmu import build_fixture_fmu
 
 FIXTURE_DIR = Path(__file__).resolve().parent / "fixtures" / "altplant"
 SOURCE = FIXTURE_DIR / "altplant.c"
@@ -24,31 +21,13 @@ MAPPING = FIXTURE_DIR / "altplant_map.toml"
 MODEL_IDENTIFIER = "AltLander"
 
 
-def _fmi2_binary_dir() -> str:
-    return {"x86_64": "linux64", "aarch64": "aarch64-linux"}.get(platform.machine(), platform.machine() + "-linux")
-
-
 def build_altplant(out_dir: Path, nan_from_s: float | None = None) -> Path:
-    """Compile altplant.c with gcc against FMPy's FMI headers and zip ``out_dir/AltLander.fmu``; return its path.
+    """Build ``out_dir/AltLander.fmu``; return its path.
 
     ``nan_from_s``: build the fault-injection variant whose ``pos_z`` output is NaN from that time on.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
     defines = [] if nan_from_s is None else [f"-DALT_NAN_FROM_S={nan_from_s!r}"]
-    so_path = out_dir / f"{MODEL_IDENTIFIER}.so"
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    cmd = [os.environ.get("CC", "gcc"), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
-           f"-I{headers}", *defines, str(SOURCE), "-o", str(so_path), "-lm"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
-    fmu_path = out_dir / f"{MODEL_IDENTIFIER}.fmu"
-    with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(MODEL_DESCRIPTION, "modelDescription.xml")
-        z.write(so_path, f"binaries/{_fmi2_binary_dir()}/{MODEL_IDENTIFIER}.so")
-        z.write(SOURCE, "sources/altplant.c")
-    so_path.unlink()
-    return fmu_path
+    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, defines)
 
 
 def _rewrite(src: Path, dst: Path, edit) -> Path:

@@ -7,13 +7,9 @@ abort (m >= 4); below 1 kg it is an ordinary planar lander. See faultplant.c.
 
 from __future__ import annotations
 
-import os
-import platform
-import subprocess
-import zipfile
 from pathlib import Path
 
-import fmpy
+from fixture_fmu import build_fixture_fmu
 
 FIXTURE_DIR = Path(__file__).resolve().parent / "fixtures" / "faultplant"
 SOURCE = FIXTURE_DIR / "faultplant.c"
@@ -24,24 +20,6 @@ MODEL_IDENTIFIER = "FaultLander"
 MASS_OK, MASS_FMI_ERROR, MASS_SEGFAULT, MASS_HANG, MASS_ABORT = 0.7, 1.5, 2.5, 3.5, 4.5
 
 
-def _fmi2_binary_dir() -> str:
-    return {"x86_64": "linux64", "aarch64": "aarch64-linux"}.get(platform.machine(), platform.machine() + "-linux")
-
-
 def build_faultplant(out_dir: Path) -> Path:
-    """Compile faultplant.c with gcc against FMPy's FMI headers and zip ``out_dir/FaultLander.fmu``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    so_path = out_dir / f"{MODEL_IDENTIFIER}.so"
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    cmd = [os.environ.get("CC", "gcc"), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",
-           f"-I{headers}", str(SOURCE), "-o", str(so_path), "-lm"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
-    fmu_path = out_dir / f"{MODEL_IDENTIFIER}.fmu"
-    with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(MODEL_DESCRIPTION, "modelDescription.xml")
-        z.write(so_path, f"binaries/{_fmi2_binary_dir()}/{MODEL_IDENTIFIER}.so")
-        z.write(SOURCE, "sources/faultplant.c")
-    so_path.unlink()
-    return fmu_path
+    """Build ``out_dir/FaultLander.fmu``; return its path."""
+    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir)

@@ -270,7 +270,7 @@ class DaskExecutor(Executor):
                     n_workers=max(1, local_workers or os.cpu_count() or 1),
                     threads_per_worker=1,
                     processes=True,
-                    dashboard_address=None,
+                    dashboard_address=":0",  # any free port: never collide with another cluster
                     silence_logs=logging.ERROR,
                 )
                 self._client = Client(self._cluster)
@@ -307,7 +307,9 @@ class DaskExecutor(Executor):
             chunks[future.key] = [index for index, _ in chunk]
             queue.add(future)
 
-        for _ in range(2 * self.workers):  # chunks in flight: one running and one waiting per worker
+        # chunks in flight: one running and one waiting per worker; unsupervised, only the running one, so a
+        # worker that dies takes no other item with it
+        for _ in range(2 * self.workers if self.isolate else self.workers):
             submit_next()
         for future in queue:
             indices = chunks.pop(future.key)
