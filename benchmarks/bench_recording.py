@@ -49,7 +49,7 @@ def main() -> None:
     repeat = parser.parse_args().repeat
 
     start = time.perf_counter()
-    from slopeland.verification.recording import write_recording
+    from slopeland.verification.recording import record_trace
 
     print(f"import of the recording module (rerun): {1e3 * (time.perf_counter() - start):.0f} ms, once per process")
     plant = get_plant(ensure_fmu(3))
@@ -62,12 +62,10 @@ def main() -> None:
             trace = traces[0]
             stepping = min(t.metrics["wall_s"] for t in traces)
             verdicts = evaluate_all(requirements, trace, scenario.id, scenario.tags)
-            params = trace.scenario["plant_parameters"]
             path = Path(folder) / "bench.rrd"
 
-            def record(trace=trace, verdicts=verdicts, params=params, path=path) -> None:
-                write_recording(path, trace, verdicts, b_c_m=params["b_c"], h_contact_m=params["h_contact"],
-                                epsilon_y_per_s=trace.scenario["controller_resolved"]["epsilon_y_per_s"])  # fmt: skip
+            def record(trace=trace, verdicts=verdicts, path=path) -> None:
+                record_trace(path, trace, verdicts)
 
             record()  # warm-up: the first stream of a process starts rerun's threads
             recording = best_of_s(record, repeat)

@@ -7,7 +7,6 @@ instantiated once per worker process (``get_plant``) and reused for every scenar
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,13 +26,6 @@ class SweepTask:
     requirements_path: str
 
 
-@functools.lru_cache(maxsize=4)
-def _requirements(path: str):
-    from slopeland.verification.requirements import load_requirements
-
-    return load_requirements(path)
-
-
 def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
     """The record of a scenario that did not complete (invalid, FMU error, crash, time limit)."""
     return {"index": index, "id": scenario_id, "error": error, "metrics": None, "events": None, "verdicts": []}
@@ -41,26 +33,20 @@ def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
 
 def sweep_one(task: SweepTask) -> dict[str, Any]:
     """Fly scenario ``task.index``; never raises for a bad landing or a bad scenario (the record says why)."""
-    from slopeland.verification.plant import get_plant
+    from slopeland.verification.landing import fly_and_check, run_error
     from slopeland.verification.report_json import plain
-    from slopeland.verification.requirements import evaluate_all
-    from slopeland.verification.runner import run_scenario
     from slopeland.verification.scenario import validate_scenario
 
     sid = str(task.scenario.get("id", task.index))
     try:
         scenario = validate_scenario(task.scenario, f"scenario {task.index}")
-        trace = run_scenario(scenario, get_plant(task.fmu_path, task.map_path))
-        verdicts = evaluate_all(_requirements(task.requirements_path), trace, scenario.id, scenario.tags)
+        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements_path)
     except SlopelandError as exc:
         return errored_record(task.index, sid, str(exc))
-    error = None
-    if trace.metrics["end_reason"] == "fmi_error":
-        error = f"FMI error: {trace.metrics['end_detail']}"
     return {
         "index": task.index,
         "id": sid,
-        "error": error,
+        "error": run_error(trace),
         "metrics": plain(trace.metrics),
         "events": plain(trace.events),
         "verdicts": [plain(v.to_dict()) for v in verdicts],

@@ -86,6 +86,18 @@ def write_recording(
     return path
 
 
+def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = ()) -> Path:
+    """:func:`write_recording` with the geometry and threshold the runner stored with the trace.
+
+    The camera offset and contact height come from ``trace.scenario["plant_parameters"]``, the y2 band from the
+    controller's resolved ``epsilon_y_per_s`` (none for a controller without one).
+    """
+    params = trace.scenario["plant_parameters"]
+    epsilon = trace.scenario.get("controller_resolved", {}).get("epsilon_y_per_s")
+    return write_recording(path, trace, verdicts, b_c_m=params["b_c"], h_contact_m=params["h_contact"],
+                           epsilon_y_per_s=epsilon)  # fmt: skip
+
+
 def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
     """The two timelines for rows at times ``t_s`` [s] with trace row numbers ``steps``."""
     return [rr.TimeColumn(st.SIM_TIME, duration=t_s), rr.TimeColumn(st.STEP, sequence=steps)]

@@ -110,16 +110,9 @@ def run_command(args: argparse.Namespace, plant_path: Path) -> int:
     if args.out:
         save_trace(trace, args.out)
     if args.rrd:
-        from slopeland.verification.recording import write_recording
+        from slopeland.verification.recording import record_trace
 
-        params = trace.scenario["plant_parameters"]
-        write_recording(
-            args.rrd,
-            trace,
-            b_c_m=params["b_c"],
-            h_contact_m=params["h_contact"],
-            epsilon_y_per_s=trace.scenario["controller_resolved"].get("epsilon_y_per_s"),
-        )
+        record_trace(args.rrd, trace)
     if args.json:
         print(json_metrics(trace.metrics))
     else:

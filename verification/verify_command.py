@@ -10,7 +10,6 @@ non-baseline scenario, 1 when one fails (or such a scenario could not be run), 2
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import time
 from dataclasses import dataclass
@@ -47,53 +46,28 @@ class Task:
     recordings: bool
 
 
-@functools.lru_cache(maxsize=4)
-def _requirements(path: str):
-    from slopeland.verification.requirements import load_requirements
-
-    return load_requirements(path)
-
-
 def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
     """Fly one scenario, check its requirements, write its trace and recording; never raises for a bad landing."""
-    from slopeland.verification.plant import get_plant
-    from slopeland.verification.requirements import evaluate_all
-    from slopeland.verification.runner import run_scenario
+    from slopeland.verification.landing import fly_and_check, run_error
 
     scenario = validate_scenario(task.scenario, task.source)
     timings: dict[str, float] = {}
     out = Path(task.out_dir)
     try:
-        start = time.perf_counter()
-        trace = run_scenario(scenario, get_plant(task.fmu_path, task.map_path))
-        timings["simulation"] = time.perf_counter() - start
-        start = time.perf_counter()
-        verdicts = evaluate_all(_requirements(task.requirements_path), trace, scenario.id, scenario.tags)
-        timings["monitors"] = time.perf_counter() - start
+        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements_path, timings)
         start = time.perf_counter()
         (out / "traces").mkdir(parents=True, exist_ok=True)
         trace.to_parquet(out / "traces" / f"{scenario.id}.parquet")
         timings["traces"] = time.perf_counter() - start
         if task.recordings:
-            from slopeland.verification.recording import write_recording
+            from slopeland.verification.recording import record_trace
 
             start = time.perf_counter()
-            params = trace.scenario["plant_parameters"]
-            write_recording(
-                out / "recordings" / f"{scenario.id}.rrd",
-                trace,
-                verdicts,
-                b_c_m=params["b_c"],
-                h_contact_m=params["h_contact"],
-                epsilon_y_per_s=trace.scenario["controller_resolved"].get("epsilon_y_per_s"),
-            )
+            record_trace(out / "recordings" / f"{scenario.id}.rrd", trace, verdicts)
             timings["recordings"] = time.perf_counter() - start
     except SlopelandError as exc:
         return ScenarioResult(scenario.id, scenario.data, None, [], error=str(exc)), timings
-    if trace.metrics["end_reason"] == "fmi_error":
-        error = f"FMI error: {trace.metrics['end_detail']}"
-        return ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=error), timings
-    return ScenarioResult(scenario.id, trace.scenario, trace, verdicts), timings
+    return ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace)), timings
 
 
 def _preflight(scenarios: list[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
