@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import shlex
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -186,6 +187,8 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
     executor = make_executor(
         jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local, serial=args.serial, timeout_s=timeout_s
     )
+    if not executor.crash_safe:
+        print(f"note: the {executor.name} executor is not crash-safe and has no time limit", file=sys.stderr)
     sweep0 = time.perf_counter()
     progress = Progress(len(todo), label="landings")
     errored = 0

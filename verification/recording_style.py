@@ -59,7 +59,6 @@ class Plot:
 
 
 BLUE: Rgb = (31, 119, 180)
-ORANGE: Rgb = (255, 127, 14)
 GREEN: Rgb = (44, 160, 44)
 RED: Rgb = (214, 39, 40)
 PURPLE: Rgb = (148, 103, 189)
