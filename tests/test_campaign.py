@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -16,9 +17,11 @@ import pytest
 from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.bundle import FileBundle
 from slopeland.verification.campaign import TIMING_FIELDS, run_sweep
 from slopeland.verification.campaign_spec import load_campaign
 from slopeland.verification.campaign_store import read_records
+from slopeland.verification.campaign_worker import SweepTask, sweep_one
 from slopeland.verification.cli import main
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
 from slopeland.verification.plant import get_plant
@@ -174,6 +177,25 @@ def test_results_are_identical_on_every_executor(small_spec, serial_records, das
     assert {r["error"] for r in serial_records.values()} == {None}
     assert sweep(small_spec, PebbleExecutor(2, timeout_s=60.0), fmu) == serial_records
     assert sweep(small_spec, dask_executor, fmu, close=False) == serial_records
+
+
+def test_shipped_files_replace_paths_the_workers_cannot_see(small_spec, serial_records, dask_executor, tmp_path):
+    """A remote cluster's view: the task paths do not exist on the workers, the inputs travel as bytes."""
+    fmu = tmp_path / "Lander2D.fmu"
+    fmu.write_bytes(ensure_fmu(3).read_bytes())
+    reqs = tmp_path / "reqs"
+    reqs.mkdir()
+    for spec_file in default_requirements_path().glob("*.toml"):
+        (reqs / spec_file.name).write_bytes(spec_file.read_bytes())
+    files = FileBundle.collect(fmu, None, reqs)
+    fmu.unlink()
+    shutil.rmtree(reqs)
+    indices = [0, 5, 11]
+    tasks = [(k, SweepTask(k, small_spec.scenario_data(k), str(fmu), None, str(reqs), files)) for k in indices]
+    records = [outcome.value for outcome in dask_executor.run(sweep_one, tasks)]
+    assert all(outcome_error is None for outcome_error in (r["error"] for r in records))
+    got = comparable([{**r, "values": small_spec.values(r["index"])} for r in records])
+    assert got == {k: serial_records[k] for k in indices}
 
 
 @pytest.mark.parametrize("k", [0, 7], ids=str)

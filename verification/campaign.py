@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.verification.bundle import FileBundle
 from slopeland.verification.campaign_spec import CampaignSpec, load_campaign, with_samples
 from slopeland.verification.campaign_store import CampaignStore
 from slopeland.verification.campaign_worker import SweepTask, errored_record, sweep_one
@@ -48,16 +49,22 @@ def replay_command(spec_path: str | Path, index: int, plant: Path | None = None,
     return shlex.join(words)
 
 
-def _tasks(spec: CampaignSpec, indices: Iterable[int], fmu: Path, mapping: Path | None, req: Path):
+def _tasks(spec: CampaignSpec, indices: Iterable[int], fmu: Path, mapping: Path | None, req: Path,
+           files: FileBundle | None):  # fmt: skip
     for k in indices:
-        yield k, SweepTask(k, spec.scenario_data(k), str(fmu), str(mapping) if mapping else None, str(req))
+        yield k, SweepTask(k, spec.scenario_data(k), str(fmu), str(mapping) if mapping else None, str(req), files)
 
 
 def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], fmu_path: Path,
               map_path: Path | None, requirements_path: Path,
-              on_record: Callable[[dict[str, Any]], None]) -> None:  # fmt: skip
-    """Fly ``indices`` of ``spec`` on ``executor``; call ``on_record`` with each record as it completes."""
-    for outcome in executor.run(sweep_one, _tasks(spec, indices, fmu_path, map_path, requirements_path)):
+              on_record: Callable[[dict[str, Any]], None], *, ship_files: bool = False) -> None:  # fmt: skip
+    """Fly ``indices`` of ``spec`` on ``executor``; call ``on_record`` with each record as it completes.
+
+    ``ship_files``: send the FMU, mapping and requirement files with the tasks (workers on other machines).
+    """
+    files = FileBundle.collect(fmu_path, map_path, requirements_path) if ship_files else None
+    tasks = _tasks(spec, indices, fmu_path, map_path, requirements_path, files)
+    for outcome in executor.run(sweep_one, tasks):
         k = outcome.index
         record = outcome.value if outcome.error is None else errored_record(k, spec.scenario_id(k), outcome.error)
         record["values"] = spec.values(k)
@@ -202,7 +209,8 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
 
     try:
         with executor:
-            run_sweep(spec, executor, todo, fmu_path, args.map, req_path, on_record)
+            # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
+            run_sweep(spec, executor, todo, fmu_path, args.map, req_path, on_record, ship_files=bool(args.scheduler))
     finally:
         progress.close()
         store.close()

@@ -11,19 +11,31 @@ from dataclasses import dataclass
 from typing import Any
 
 from slopeland.errors import SlopelandError
+from slopeland.verification.bundle import FileBundle
 
 __all__ = ["SweepTask", "errored_record", "sweep_one"]
 
 
 @dataclass(frozen=True)
 class SweepTask:
-    """Everything a worker needs for scenario ``index`` (picklable; paths must exist on the worker)."""
+    """Everything a worker needs for scenario ``index`` (picklable).
+
+    Without ``files`` the paths must exist on the worker; with them (remote clusters) the worker writes the
+    bundled files once to a local cache and uses those instead of the paths.
+    """
 
     index: int
     scenario: dict[str, Any]
     fmu_path: str
     map_path: str | None
     requirements_path: str
+    files: FileBundle | None = None
+
+    def local_paths(self) -> tuple[str, str | None, str]:
+        """(FMU, mapping, requirements) paths on this worker."""
+        if self.files is None:
+            return self.fmu_path, self.map_path, self.requirements_path
+        return self.files.materialize()
 
 
 def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
@@ -40,7 +52,7 @@ def sweep_one(task: SweepTask) -> dict[str, Any]:
     sid = str(task.scenario.get("id", task.index))
     try:
         scenario = validate_scenario(task.scenario, f"scenario {task.index}")
-        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements_path)
+        trace, verdicts = fly_and_check(scenario, *task.local_paths())
     except SlopelandError as exc:
         return errored_record(task.index, sid, str(exc))
     return {
