@@ -311,3 +311,16 @@ def test_unknown_signal_and_tag_against_the_run(tmp_path: Path) -> None:
     tagged = load_one(tmp_path, COMMON.replace('["all"]', '["slopped"]') + METRIC)
     with pytest.raises(SpecError, match=r"\[LND-X-001\]: unknown tag 'slopped' in applies_to \(did you mean"):
         rq.check_against([tagged], SIGNALS, TAGS)
+
+
+def test_check_summary_states_the_formal_check_in_one_line(tmp_path):
+    spec = tmp_path / "r.toml"
+    spec.write_text(
+        "[M-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='must'\napplies_to=['all']\nunit='m/s'\n"
+        "metric='vz_touchdown'\nop='abs<='\nthreshold=0.5\n"
+        "[T-1]\ntitle='t'\ntext='t'\nrationale='r'\nseverity='should'\napplies_to=['all']\nunit='N'\n"
+        "formula='always (u1 <= 8)'\nfrom='roll_engaged'\nto='touchdown'\n"
+    )
+    metric, temporal = rq.load_requirements(spec)
+    assert metric.check_summary == "|vz_touchdown| <= 0.5"
+    assert temporal.check_summary == "always (u1 <= 8) on [roll_engaged, touchdown]"

@@ -122,6 +122,11 @@ class MetricCheck:
     op: str  # "<=" | ">=" | "abs<="
     threshold: float
 
+    def summary(self) -> str:
+        """One line, e.g. ``|vz_touchdown| <= 0.5``."""
+        shown = f"|{self.metric}|" if self.op == "abs<=" else self.metric
+        return f"{shown} {self.op.removeprefix('abs')} {_fmt(self.threshold)}"
+
     def assess(self, trace: Trace, unit: str) -> Assessment:
         source = METRICS[self.metric]
         value = trace.metrics.get(self.metric)
@@ -133,8 +138,7 @@ class MetricCheck:
         if not math.isfinite(value):
             return Assessment(None, None, f"{self.metric} = {value} is not finite")
         margin = _MARGINS[self.op](value, self.threshold)
-        shown = f"|{self.metric}|" if self.op == "abs<=" else self.metric
-        limit = f"{shown} {self.op.removeprefix('abs')} {_fmt(self.threshold)} {unit}"
+        limit = f"{self.summary()} {unit}"
         at = trace.events.get(source.at) if source.at else None
         return Assessment(margin, at, f"{self.metric} = {_fmt(value)} {unit}, limit {limit}")
 
@@ -146,6 +150,10 @@ class TemporalCheck:
     formula: Formula
     start: str = "start"
     end: str = "end"
+
+    def summary(self) -> str:
+        """One line: the formula and its window, e.g. ``always (abs(u2) <= 0.2) on [start, end]``."""
+        return f"{self.formula.text} on [{self.start}, {self.end}]"
 
     def assess(self, trace: Trace, unit: str) -> Assessment:
         events = (self.start, self.end)
@@ -186,6 +194,11 @@ class Requirement:
     unit: str
     check: MetricCheck | TemporalCheck
     source: str  # the file it was loaded from
+
+    @property
+    def check_summary(self) -> str:
+        """The formal check in one line (reports show it beside the requirement text)."""
+        return self.check.summary()
 
 
 def load_requirements(path: str | Path) -> list[Requirement]:
