@@ -272,10 +272,11 @@ def test_sensor_layer_in_the_loop_is_seeded(builtin):
 
 
 # ---------------------------------------------------------------- the independent alt plant through its mapping
+@pytest.mark.parametrize("step_s", [0.01, 0.02], ids=["100Hz", "50Hz"])
 @pytest.mark.parametrize("controller", ["indi", "pid"])
 @pytest.mark.parametrize("slope_deg", [0.0, 20.0], ids=["flat", "slope20"])
-def test_alt_plant_lands_like_the_builtin_plant(builtin, alt, slope_deg, controller):
-    sc = landing(slope_deg, controller)
+def test_alt_plant_lands_like_the_builtin_plant(builtin, alt, slope_deg, controller, step_s):
+    sc = landing(slope_deg, controller, step_s=step_s)
     ref, other = run_scenario(sc, builtin[3]), run_scenario(sc, alt)
     r, o = ref.metrics, other.metrics
     assert r["end_reason"] == o["end_reason"] == "touchdown"

@@ -6,9 +6,10 @@ contract row: nothing is computed per step. For an external plant, missing piece
 - camera geometry and divergences from the states with the exact `eq:height` geometry and the scenario's
   b_c and slope, when the FMU does not provide all of them (the camera model of the sensor layer);
 - applied inputs taken equal to the commands when the FMU does not report them;
-- touchdown from the foot heights when the FMU has no ``contact`` output: the instant is interpolated linearly
-  between the two communication points around the crossing, and the final row is replaced by the interpolated
-  contact-instant values (the vehicle rests where its foot touched).
+- touchdown from the foot heights when the FMU has no ``contact`` output: between the two communication points
+  around the crossing, positions and heights are interpolated by cubic Hermite with their rates (velocities
+  linearly), the instant is where the interpolated lower foot meets the terrain, and the final row is replaced by
+  the interpolated contact-instant values (the vehicle rests where its foot touched).
 """
 
 from __future__ import annotations
@@ -32,6 +33,11 @@ from slopeland.verification.mapping import (
 
 IDX = {name: i for i, name in enumerate(REAL_OUTPUTS)}
 _N = len(REAL_OUTPUTS)
+#: (value, its time derivative) pairs of the contract row, interpolated by cubic Hermite around a touchdown
+_HERMITE_PAIRS = tuple(
+    (IDX[x], IDX[dx])
+    for x, dx in (("Y", "vY"), ("Z", "vZ"), ("phi", "omega"), ("h", "hdot"), ("h_L", "hdot_L"), ("h_R", "hdot_R"))
+)
 
 
 def camera_geometry(Y: float, Z: float, phi: float, vY: float, vZ: float, omega: float, alpha: float,
@@ -73,7 +79,7 @@ class Plant:
         self.b_c = 0.0
         self.h_contact = 0.0
         self._u = (0.0, 0.0)
-        self._prev: list[float] | None = None
+        self._prev: tuple[float, list[float]] | None = None
         self.t_contact: float | None = None
 
     def _make_instance(self) -> FMUInstance:
@@ -152,17 +158,49 @@ class Plant:
         vals = self.values
         gap = min(vals[IDX["h_L"]], vals[IDX["h_R"]]) - self.h_contact
         if not gap <= 0.0:  # above the terrain, or NaN (non-finite outputs are the runner's stop, not a touchdown)
-            self._prev = [t, gap, *vals]
+            self._prev = (t, list(vals))
             return False
         if self._prev is None:  # on the ground from the start
             self.t_contact = t
             return True
-        t0, gap0, *row0 = self._prev
-        frac = gap0 / (gap0 - gap)
-        interpolated = [a + frac * (b - a) for a, b in zip(row0, vals, strict=True)]
-        vals[:] = interpolated
+        t0, row0 = self._prev
+        row1 = list(vals)
+        frac = self._contact_fraction(row0, row1, t - t0)
+        vals[:] = self._interpolate(row0, row1, t - t0, frac)
         self.t_contact = t0 + frac * (t - t0)
         return True
+
+    def _interpolate(self, row0: list[float], row1: list[float], dt_s: float, s: float) -> list[float]:
+        """The contract row at fraction ``s`` of a communication step of ``dt_s`` seconds.
+
+        Cubic Hermite for the values whose rate is in the row (positions with their velocities, heights with
+        their rates), linear for the rest; geometry the runner derives is recomputed from the interpolated states.
+        """
+        row = [a + s * (b - a) for a, b in zip(row0, row1, strict=True)]
+        h00, h10 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2
+        h01, h11 = s * s * (3 - 2 * s), s * s * (s - 1)
+        for i, i_rate in _HERMITE_PAIRS:
+            row[i] = h00 * row0[i] + h10 * dt_s * row0[i_rate] + h01 * row1[i] + h11 * dt_s * row1[i_rate]
+        if self._geometry_missing:
+            geom = camera_geometry(*(row[i] for i in self._states_idx), self.alpha, self.b_c)
+            for name, value in zip(GEOMETRY, geom, strict=True):
+                if name in self._geometry_missing:
+                    row[IDX[name]] = value
+        return row
+
+    def _contact_fraction(self, row0: list[float], row1: list[float], dt_s: float) -> float:
+        """Fraction of the step at which the interpolated lower foot reaches the terrain (bisection; gap(0) > 0 >=
+        gap(1), so the root is bracketed)."""
+        lo, hi = 0.0, 1.0
+        iL, iR, hc = IDX["h_L"], IDX["h_R"], self.h_contact
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            row = self._interpolate(row0, row1, dt_s, mid)
+            if min(row[iL], row[iR]) - hc > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        return hi
 
     def contact_values(self) -> dict[str, float]:
         """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them, else interpolated."""
