@@ -66,14 +66,20 @@ def sources_hash() -> str:
     return digest.hexdigest()
 
 
-def _binary_dir(fmi_version: int) -> str:
+def platform_binary_dir(fmi_version: int) -> str:
+    """The ``binaries/`` folder FMPy loads an FMI ``fmi_version`` binary from on this machine (Linux names)."""
     machine = platform.machine()
-    if platform.system() != "Linux" or machine not in _BINARY_DIRS:
+    known = _BINARY_DIRS.get(machine)
+    return known[fmi_version] if known else f"{machine}-linux"
+
+
+def _binary_dir(fmi_version: int) -> str:
+    if platform.system() != "Linux" or platform.machine() not in _BINARY_DIRS:
         raise FMUError(
-            f"building the Lander2D binary is supported on Linux x86_64/aarch64, not {platform.system()} {machine}; "
-            "compile the FMU's sources/ folder with your FMI tool instead"
+            f"building the Lander2D binary is supported on Linux x86_64/aarch64, not {platform.system()} "
+            f"{platform.machine()}; compile the FMU's sources/ folder with your FMI tool instead"
         )
-    return _BINARY_DIRS[machine][fmi_version]
+    return platform_binary_dir(fmi_version)
 
 
 def _compile(fmi_version: int, out_so: Path) -> None:

@@ -38,6 +38,13 @@ def _log_categories(parent: ET.Element) -> None:
     ET.SubElement(cats, "Category", name="logStatusError", description="Errors and warnings")
 
 
+def _common_sections(root: ET.Element) -> None:
+    """Unit definitions, log categories and the default experiment (same for FMI 2 and FMI 3)."""
+    _unit_definitions(root)
+    _log_categories(root)
+    ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime="60", stepSize="0.01")
+
+
 def _variability(v: Variable) -> str:
     if v.causality == "parameter":
         return "fixed"
@@ -81,9 +88,7 @@ def model_description_fmi3() -> str:
         hasEventMode="false",
         providesIntermediateUpdate="false",
     )
-    _unit_definitions(root)
-    _log_categories(root)
-    ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime="60", stepSize="0.01")
+    _common_sections(root)
     mv = ET.SubElement(root, "ModelVariables")
     ET.SubElement(
         mv,
@@ -140,9 +145,7 @@ def model_description_fmi2() -> str:
     files = ET.SubElement(cs, "SourceFiles")
     for name in C_SOURCES[2]:
         ET.SubElement(files, "File", name=name)
-    _unit_definitions(root)
-    _log_categories(root)
-    ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime="60", stepSize="0.01")
+    _common_sections(root)
     mv = ET.SubElement(root, "ModelVariables")
     for v in VARIABLES:
         sv = ET.SubElement(

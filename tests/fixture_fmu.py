@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import platform
 import subprocess
 import zipfile
 from collections.abc import Sequence
@@ -11,13 +10,10 @@ from pathlib import Path
 
 import fmpy
 
+from slopeland.fmus.build import platform_binary_dir
+
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 SHARED_SOURCES = (FIXTURES / "fmi2_unsupported.inc",)
-
-
-def fmi2_binary_dir() -> str:
-    """The platform folder FMPy loads FMI 2 binaries from on this machine."""
-    return {"x86_64": "linux64", "aarch64": "aarch64-linux"}.get(platform.machine(), platform.machine() + "-linux")
 
 
 def build_fixture_fmu(
@@ -35,7 +31,7 @@ def build_fixture_fmu(
     fmu_path = out_dir / f"{model_identifier}.fmu"
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(model_description, "modelDescription.xml")
-        z.write(so_path, f"binaries/{fmi2_binary_dir()}/{model_identifier}.so")
+        z.write(so_path, f"binaries/{platform_binary_dir(2)}/{model_identifier}.so")
         for file in (source, *SHARED_SOURCES):
             z.write(file, f"sources/{file.name}")
     so_path.unlink()

@@ -135,7 +135,7 @@ def _resimulate(spec: CampaignSpec, indices: list[int], out: Path, fmu_path: Pat
 
 def _mismatches(records: Mapping[int, Mapping[str, Any]], kept: list[ScenarioResult], indices: list[int]) -> list[int]:
     """Indices whose re-simulation disagrees with the sweep (metrics or verdicts; timings excluded)."""
-    from slopeland.verification.report_json import plain
+    from slopeland.verification.jsondata import plain
 
     bad = []
     for k, result in zip(indices, kept, strict=True):
@@ -157,8 +157,9 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
         write_campaign_html,
         write_histograms,
     )
+    from slopeland.verification.jsondata import dumps
     from slopeland.verification.progress import Progress
-    from slopeland.verification.report_json import collect_provenance, plain, sha256_file, write_results_json
+    from slopeland.verification.report_json import collect_provenance, sha256_file, write_results_json
     from slopeland.verification.report_junit import write_junit
     from slopeland.verification.report_model import exit_code
     from slopeland.verification.reports import write_reports
@@ -256,7 +257,7 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
         **summary,
         "provenance": provenance,
     }
-    (out / "summary.json").write_text(json.dumps(plain(summary_doc), indent=2, allow_nan=False) + "\n")
+    (out / "summary.json").write_text(dumps(summary_doc, indent=2) + "\n")
     print(_summary_text(summary, sweep_s, len(todo), executor))
     print(f"outputs: {out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
           + (f"; failures and worst cases in {out}/report/" if kept else ""))  # fmt: skip

@@ -17,7 +17,6 @@ causality or a non-co-simulation FMU give one error listing what is missing and 
 from __future__ import annotations
 
 import math
-import platform
 import tomllib
 import zipfile
 from collections.abc import Mapping
@@ -26,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import ConfigError, FMUError
+from slopeland.fmus.build import platform_binary_dir
 from slopeland.fmus.variables import VARIABLES
 
 INPUTS = ("u1", "u2")
@@ -115,13 +115,6 @@ class PlantBinding:
         return "\n".join(lines)
 
 
-def _platform_dir(fmi_version: int) -> str:
-    machine = platform.machine()
-    if fmi_version == 2:
-        return {"x86_64": "linux64", "aarch64": "aarch64-linux"}.get(machine, machine + "-linux")
-    return f"{machine}-linux"
-
-
 def _read_description(fmu_path: Path):
     from fmpy import read_model_description
 
@@ -143,7 +136,7 @@ def _read_description(fmu_path: Path):
     if version == 0:
         raise FMUError(f"{fmu_path}: FMI {md.fmiVersion} is not supported (FMI 2.0 or 3.0 co-simulation)")
     ident = md.coSimulation.modelIdentifier
-    binary = f"binaries/{_platform_dir(version)}/{ident}.so"
+    binary = f"binaries/{platform_binary_dir(version)}/{ident}.so"
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         raise FMUError(

@@ -60,16 +60,12 @@ class Plant:
         self.binding = binding
         b = binding.bindings
         self._read_names = binding.real_outputs
-        self._instance = self._make_instance()
-        self.values = (ctypes.c_double * _N)()  # the contract row of the last read, in REAL_OUTPUTS order
-        self.values_np = np.frombuffer(self.values, dtype=np.float64)
         real_contact = "contact" in b and not b["contact"].boolean
         self._direct = (
             len(self._read_names) == _N and all(b[n].is_identity() for n in self._read_names) and not real_contact
         )
-        if self._direct:  # built-in plant: the FMU buffer is the contract row
-            self.values = self._instance.reals
-            self.values_np = np.frombuffer(self.values, dtype=np.float64)
+        self._own_row = (ctypes.c_double * _N)()
+        self._start_instance()
         self._conv = [(IDX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
         self._states_idx = [IDX[n] for n in STATES]
         self._geometry_missing = [n for n in GEOMETRY if n not in b]
@@ -81,6 +77,13 @@ class Plant:
         self._u = (0.0, 0.0)
         self._prev: tuple[float, list[float]] | None = None
         self.t_contact: float | None = None
+
+    def _start_instance(self) -> None:
+        """Instantiate the FMU and bind :attr:`values`, the contract row of the last read (REAL_OUTPUTS order):
+        the FMU's own read buffer for the built-in plant, else a row this object fills."""
+        self._instance = self._make_instance()
+        self.values = self._instance.reals if self._direct else self._own_row
+        self.values_np = np.frombuffer(self.values, dtype=np.float64)
 
     def _make_instance(self) -> FMUInstance:
         b = self.binding.bindings
@@ -105,10 +108,7 @@ class Plant:
             self._instance.begin(fmu_params, t0)
         except FMUError:
             self._instance.free()  # an FMU left in error state by a failed run: start afresh
-            self._instance = self._make_instance()
-            if self._direct:
-                self.values = self._instance.reals
-                self.values_np = np.frombuffer(self.values, dtype=np.float64)
+            self._start_instance()
             self._instance.begin(fmu_params, t0)
 
     def end_initialization(self) -> None:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
-import json
-import math
 import platform
 import subprocess
 from collections.abc import Mapping, Sequence
@@ -14,8 +12,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from slopeland.verification.jsondata import dumps
 from slopeland.verification.report_model import build_view, summarize
 from slopeland.verification.results import RunResults
 
@@ -68,25 +65,8 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
             for s in view.scenarios
         ],
     }
-    Path(path).write_text(json.dumps(plain(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    Path(path).write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
     return Path(path)
-
-
-def plain(value: Any) -> Any:
-    """``value`` as JSON-ready data (mappings, sequences, numpy values); non-finite floats -> None."""
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, list | tuple | set | frozenset):
-        return [plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return plain(value.item())
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if value is None or isinstance(value, bool | int | str):
-        return value
-    return str(value)
 
 
 def collect_provenance(

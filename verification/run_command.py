@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
+from slopeland.verification.jsondata import dumps
 from slopeland.verification.scenario import Scenario, load_scenario, validate_scenario
 from slopeland.verification.trace import Trace
 
@@ -59,8 +58,7 @@ def _campaign_scenario(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
 
 def json_metrics(metrics: dict[str, Any]) -> str:
     """One JSON object; non-finite floats become null (never NaN)."""
-    clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}
-    return json.dumps(clean, allow_nan=False)
+    return dumps(metrics)
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:

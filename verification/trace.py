@@ -22,7 +22,6 @@ Events (time in s, or None when the event never happened): ``roll_engaged``, ``d
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,24 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.verification.jsondata import dumps
+
 MetricValue = float | int | bool | str | None
-
-
-def _json_safe(value: Any) -> Any:
-    """Plain data with non-finite floats as None (JSON has no NaN)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
-def _json(value: Any) -> bytes:
-    import json
-
-    return json.dumps(_json_safe(value), allow_nan=False, default=str).encode()
 
 
 @dataclass
@@ -82,9 +66,9 @@ class Trace:
 
         table = pa.table(dict(self.columns))
         meta = {
-            b"slopeland.events": _json(self.events),
-            b"slopeland.metrics": _json(self.metrics),
-            b"slopeland.scenario": _json(self.scenario),
+            b"slopeland.events": dumps(self.events).encode(),
+            b"slopeland.metrics": dumps(self.metrics).encode(),
+            b"slopeland.scenario": dumps(self.scenario).encode(),
         }
         pq.write_table(table.replace_schema_metadata(meta), path)
 
