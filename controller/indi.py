@@ -6,7 +6,7 @@ from typing import ClassVar
 
 from .config import IndiConfig
 from .filters import make_filter
-from .stepper import LandingController
+from .stepper import LandingController, StepInputs
 
 
 class IndiController(LandingController):
@@ -32,24 +32,12 @@ class IndiController(LandingController):
         self._input_filter1.reset(self._u1_N)
         self._input_filter2.reset(self._u2_Nm)
 
-    def _increments(
-        self,
-        dt_s: float,
-        y1: float,
-        y2: float,
-        y1_dot: float,
-        y2_dot: float,
-        a1_N: float,
-        a2_Nm: float,
-        g1: float,
-        g2: float,
-        roll: bool,
-    ) -> tuple[float, float, float, float, tuple[float, ...]]:
+    def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[float, ...]]:
         cfg = self.config
-        u1_fs = self._input_filter1.update(a1_N, dt_s)[0]
-        u2_fs = self._input_filter2.update(a2_Nm, dt_s)[0]
-        nu1 = cfg.k1_per_s * (cfg.setpoint_per_s - y1)
-        nu2 = -cfg.k2_per_s * y2
-        du1 = (nu1 - y1_dot) / g1  # eq:delta_virtual_in2
-        du2 = (nu2 - y2_dot) / g2  # eq:delta_virtual_in2
+        u1_fs = self._input_filter1.update(x.a1_N, x.dt_s)[0]
+        u2_fs = self._input_filter2.update(x.a2_Nm, x.dt_s)[0]
+        nu1 = cfg.k1_per_s * (cfg.setpoint_per_s - x.y1)
+        nu2 = -cfg.k2_per_s * x.y2
+        du1 = (nu1 - x.y1_dot) / x.g1  # eq:delta_virtual_in2
+        du2 = (nu2 - x.y2_dot) / x.g2  # eq:delta_virtual_in2
         return u1_fs, du1, u2_fs, du2, (nu1, nu2, u1_fs, u2_fs)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from .config import PidConfig
-from .stepper import LandingController
+from .stepper import LandingController, StepInputs
 
 
 class IncrementalPid:
@@ -57,24 +57,12 @@ class PidController(LandingController):
         self._pid1.reset()
         self._pid2.reset()
 
-    def _increments(
-        self,
-        dt_s: float,
-        y1: float,
-        y2: float,
-        y1_dot: float,
-        y2_dot: float,
-        a1_N: float,
-        a2_Nm: float,
-        g1: float,
-        g2: float,
-        roll: bool,
-    ) -> tuple[float, float, float, float, tuple[float, ...]]:
-        e1 = self.config.setpoint_per_s - y1
-        e2 = -y2
-        p1, i1, d1 = self._pid1.increment(e1, -y1_dot, dt_s)
-        if roll:
-            p2, i2, d2 = self._pid2.increment(e2, -y2_dot, dt_s)
+    def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[float, ...]]:
+        e1 = self.config.setpoint_per_s - x.y1
+        e2 = -x.y2
+        p1, i1, d1 = self._pid1.increment(e1, -x.y1_dot, x.dt_s)
+        if x.roll:
+            p2, i2, d2 = self._pid2.increment(e2, -x.y2_dot, x.dt_s)
         else:
             self._pid2.reset()
             p2 = i2 = d2 = 0.0

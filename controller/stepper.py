@@ -1,8 +1,8 @@
 """The per-step frame INDI and PID share: outputs, derivative estimates, engagement, allocation, limits.
 
 A subclass supplies only its control law (:meth:`LandingController._increments`): the base input and the
-increment of each channel. Everything else (the order of stages, the actuator model, the touchdown strategy,
-saturation, attitude hold, the signal record) is here, once.
+increment of each channel, from the step's :class:`StepInputs`. Everything else (the order of stages, the
+actuator model, the touchdown strategy, saturation, attitude hold, the signal record) is here, once.
 """
 
 from __future__ import annotations
@@ -31,12 +31,30 @@ COMMON_SIGNALS = (
     "du1",
     "du2",
     "du1_drift",
+    "u1_demand_N",
+    "u2_demand_Nm",
     "u1_saturated",
     "u2_saturated",
     "roll_engaged",
     "drift_engaged",
     "attitude_hold_active",
 )
+
+
+class StepInputs:
+    """What a control law sees in one step (one object per controller, refilled every step).
+
+    ``y*`` outputs [1/s] and ``y*_dot`` their derivative estimates [1/s^2]; ``a1_N``, ``a2_Nm`` the actuator
+    model's outputs under the last saturated commands; ``g1``, ``g2`` the control effectiveness; ``roll``
+    whether roll control is engaged; ``dt_s`` the control period.
+    """
+
+    __slots__ = ("a1_N", "a2_Nm", "dt_s", "g1", "g2", "roll", "y1", "y1_dot", "y2", "y2_dot")
+
+    def __init__(self) -> None:
+        self.dt_s = self.y1 = self.y2 = self.y1_dot = self.y2_dot = 0.0
+        self.a1_N = self.a2_Nm = self.g1 = self.g2 = 0.0
+        self.roll = False
 
 
 class LandingController:
@@ -46,6 +64,7 @@ class LandingController:
     the last (saturated) command -> engagement -> effectiveness (`eq:y1_derivative`, `eq:y3`) -> the law's
     increments -> drift allocation (`eq:control_input3`) -> saturation. The control period is the difference
     of successive ``t_s`` values (no ``step_s`` setting); a step at the reset time uses the reset state.
+    ``u1_demand_N``/``u2_demand_Nm`` record the commands before saturation (what the law asked for).
     """
 
     config_type: ClassVar[type[CommonConfig]] = CommonConfig
@@ -53,6 +72,7 @@ class LandingController:
 
     def __init__(self) -> None:
         self.signal_names: tuple[str, ...] = COMMON_SIGNALS + self.law_signals
+        self._inputs = StepInputs()
         self.configure({})
 
     def configure(self, settings: Mapping[str, Any]) -> None:
@@ -85,6 +105,34 @@ class LandingController:
 
     def step(self, t_s: float, measurements: Measurements) -> tuple[float, float]:
         """Commands (u1 [N], u2 [N.m]) for the period starting at ``t_s``."""
+        cfg = self.config
+        m = measurements
+        x = self._sense(t_s, m)
+        y3, y3_dot = self._y3
+        base1, du1, base2, du2, law_values = self._increments(x)
+        nu3 = -cfg.k3_per_s * y3  # eq:virtual_in3
+        if self._engagement.drift:
+            du1_total, du1_drift = allocate_thrust(
+                cfg.drift_compensation, du1, x.g1, nu3 - y3_dot, self._g3, cfg.drift_weight
+            )
+        else:
+            du1_total, du1_drift = du1, 0.0
+        u1_raw = base1 + du1_total  # eq:control_input / eq:control_input3
+        hold = not x.roll and cfg.attitude_hold
+        u2_raw = self._roll_demand(x.roll, hold, base2 + du2, m)
+        u1 = clamp(u1_raw, cfg.u1_min_N, cfg.u1_max_N)
+        u2 = clamp(u2_raw, -cfg.u2_max_Nm, cfg.u2_max_Nm)
+        self._u1_N, self._u2_Nm = u1, u2
+        self._signals = (
+            x.y1, x.y2, y3, x.y1_dot, x.y2_dot, y3_dot, nu3, x.g1, x.g2, self._g3,
+            du1, du2 if x.roll else 0.0, du1_drift, u1_raw, u2_raw,
+            float(u1 != u1_raw), float(u2 != u2_raw), float(x.roll), float(self._engagement.drift), float(hold),
+            *law_values,
+        )  # fmt: skip
+        return u1, u2
+
+    def _sense(self, t_s: float, m: Measurements) -> StepInputs:
+        """Outputs, derivative estimates, actuator model, engagement and effectiveness of this step."""
         if self._t_prev_s is None:
             raise RuntimeError("controller: reset() must be called before step()")
         dt_s = t_s - self._t_prev_s
@@ -92,63 +140,30 @@ class LandingController:
             raise ValueError(f"controller: time went backwards (t = {t_s!r} s after {self._t_prev_s!r} s)")
         self._t_prev_s = t_s
         cfg = self.config
-        m = measurements
+        x = self._inputs
         f1, f2, f3 = self._output_filters
         y1, y2, y3 = outputs(m)
-        y1_dot = f1.update(y1, dt_s)[1]
-        y2_dot = f2.update(y2, dt_s)[1]
-        y3_dot = f3.update(y3, dt_s)[1]
-        a1 = self._actuator1.advance(self._u1_N, dt_s)
-        a2 = self._actuator2.advance(self._u2_Nm, dt_s)
-        engagement = self._engagement
-        engagement.update(y2, m.phi)
-        roll, drift = engagement.roll, engagement.drift
+        x.dt_s, x.y1, x.y2 = dt_s, y1, y2
+        x.y1_dot = f1.update(y1, dt_s)[1]
+        x.y2_dot = f2.update(y2, dt_s)[1]
+        self._y3 = (y3, f3.update(y3, dt_s)[1])
+        x.a1_N = self._actuator1.advance(self._u1_N, dt_s)
+        x.a2_Nm = self._actuator2.advance(self._u2_Nm, dt_s)
+        self._engagement.update(y2, m.phi)
+        x.roll = self._engagement.roll
         h_m = m.h if m.h > cfg.h_min_m else cfg.h_min_m
-        g1, g2, g3 = effectiveness(self._exact, m.phi, m.alpha, h_m, cfg.m_kg, cfg.Ixx_kgm2, cfg.b_c_m)
+        x.g1, x.g2, self._g3 = effectiveness(self._exact, m.phi, m.alpha, h_m, cfg.m_kg, cfg.Ixx_kgm2, cfg.b_c_m)
+        return x
 
-        base1, du1, base2, du2, law_values = self._increments(dt_s, y1, y2, y1_dot, y2_dot, a1, a2, g1, g2, roll)
-
-        nu3 = -cfg.k3_per_s * y3  # eq:virtual_in3
-        if drift:
-            du1_total, du1_drift = allocate_thrust(cfg.drift_compensation, du1, g1, nu3 - y3_dot, g3, cfg.drift_weight)
-        else:
-            du1_total, du1_drift = du1, 0.0
-        u1_raw = base1 + du1_total  # eq:control_input / eq:control_input3
-        u1 = clamp(u1_raw, cfg.u1_min_N, cfg.u1_max_N)
-        hold = not roll and cfg.attitude_hold
+    def _roll_demand(self, roll: bool, hold: bool, law_u2_Nm: float, m: Measurements) -> float:
+        """The roll moment asked for before saturation: the law once engaged, else attitude hold or 0."""
+        cfg = self.config
         if roll:
-            u2_raw = base2 + du2  # eq:control_input
-        elif hold:
-            u2_raw = attitude_hold_Nm(
-                m.phi, m.omega, cfg.attitude_hold_kp_per_s2, cfg.attitude_hold_kd_per_s, cfg.Ixx_kgm2
-            )
-        else:
-            u2_raw = 0.0
-        u2 = clamp(u2_raw, -cfg.u2_max_Nm, cfg.u2_max_Nm)
-        self._u1_N, self._u2_Nm = u1, u2
-
-        self._signals = (
-            y1,
-            y2,
-            y3,
-            y1_dot,
-            y2_dot,
-            y3_dot,
-            nu3,
-            g1,
-            g2,
-            g3,
-            du1,
-            du2 if roll else 0.0,
-            du1_drift,
-            float(u1 != u1_raw),
-            float(u2 != u2_raw),
-            float(roll),
-            float(drift),
-            float(hold),
-            *law_values,
-        )
-        return u1, u2
+            return law_u2_Nm  # eq:control_input
+        if hold:
+            return attitude_hold_Nm(m.phi, m.omega, cfg.attitude_hold_kp_per_s2, cfg.attitude_hold_kd_per_s,
+                                    cfg.Ixx_kgm2)  # fmt: skip
+        return 0.0
 
     def signal_values(self) -> tuple[float, ...]:
         """Signals of the last step, aligned with :attr:`signal_names`."""
@@ -162,22 +177,10 @@ class LandingController:
     def _reset_law(self) -> None:
         """Clear the law's own state (``self._u1_N`` / ``self._u2_Nm`` already hold the reset commands)."""
 
-    def _increments(
-        self,
-        dt_s: float,
-        y1: float,
-        y2: float,
-        y1_dot: float,
-        y2_dot: float,
-        a1_N: float,
-        a2_Nm: float,
-        g1: float,
-        g2: float,
-        roll: bool,
-    ) -> tuple[float, float, float, float, tuple[float, ...]]:
+    def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[float, ...]]:
         """(base1 [N], du1 [N], base2 [N.m], du2 [N.m], law signal values); u = base + du before limits.
 
-        a1_N, a2_Nm: the actuator model's outputs under the last saturated commands (``self._u1_N``,
+        ``x.a1_N``, ``x.a2_Nm``: the actuator model's outputs under the last saturated commands (``self._u1_N``,
         ``self._u2_Nm`` still hold those commands).
         """
         raise NotImplementedError
