@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign import run_sweep
-from slopeland.verification.campaign_spec import load_campaign
+from slopeland.verification.campaign.command import run_sweep
+from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.executors import DaskExecutor, Executor, PebbleExecutor, SerialExecutor
-from slopeland.verification.verify_command import default_requirements_path
+from slopeland.verification.verify import default_requirements_path
 
 NOMINAL = """
 [campaign]

@@ -30,11 +30,11 @@ from fmpy.fmi3 import FMU3Slave
 from slopeland.controller import make_controller
 from slopeland.controller.base import Measurements
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.mapping import REAL_OUTPUTS
-from slopeland.verification.plant import get_plant
-from slopeland.verification.runner import run_scenario
-from slopeland.verification.scenario import validate_scenario
-from slopeland.verification.sensors import SensorLayer
+from slopeland.verification.cosim.mapping import REAL_OUTPUTS
+from slopeland.verification.cosim.plant import get_plant
+from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.cosim.scenario import validate_scenario
+from slopeland.verification.cosim.sensors import SensorLayer
 
 STEP_S, N_BARE = 0.01, 3000  # 30 s at 100 Hz
 HOVER_N = 0.7 * 3.721  # keeps the bare loop's plant flying (a landed plant steps for free)

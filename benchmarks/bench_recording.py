@@ -17,11 +17,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.plant import get_plant
-from slopeland.verification.requirements import evaluate_all, load_requirements
-from slopeland.verification.runner import run_scenario
-from slopeland.verification.scenario import validate_scenario
-from slopeland.verification.verify_command import default_requirements_path
+from slopeland.verification.cosim.plant import get_plant
+from slopeland.verification.monitors.requirements import evaluate_all, load_requirements
+from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.cosim.scenario import validate_scenario
+from slopeland.verification.verify import default_requirements_path
 
 SENSORS = {"div_noise_std_per_s": 0.005, "camera_rate_hz": 50.0}
 #: name -> scenario overrides (with the sensor layer on, the measured series are recorded as well)
@@ -49,7 +49,7 @@ def main() -> None:
     repeat = parser.parse_args().repeat
 
     start = time.perf_counter()
-    from slopeland.verification.recording import record_trace
+    from slopeland.verification.recording.writer import record_trace
 
     print(f"import of the recording module (rerun): {1e3 * (time.perf_counter() - start):.0f} ms, once per process")
     plant = get_plant(ensure_fmu(3))

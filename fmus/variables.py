@@ -2,7 +2,7 @@
 
 This table is the Python-side source of truth; the model descriptions are generated from it and a test checks
 that the value references and defaults agree with the C model (``src/lander2d.h``, ``model_set_defaults``).
-External plant FMUs are mapped onto the same contract names (see ``slopeland.verification.mapping``).
+External plant FMUs are mapped onto the same contract names (see ``slopeland.verification.cosim.mapping``).
 """
 
 from __future__ import annotations

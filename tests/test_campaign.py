@@ -17,17 +17,17 @@ import pytest
 from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.bundle import FileBundle
-from slopeland.verification.campaign import TIMING_FIELDS, run_sweep
-from slopeland.verification.campaign_spec import load_campaign
-from slopeland.verification.campaign_store import read_records
-from slopeland.verification.campaign_worker import SweepTask, sweep_one
+from slopeland.verification.campaign.bundle import FileBundle
+from slopeland.verification.campaign.command import TIMING_FIELDS, run_sweep
+from slopeland.verification.campaign.spec import load_campaign
+from slopeland.verification.campaign.store import read_records
+from slopeland.verification.campaign.worker import SweepTask, sweep_one
 from slopeland.verification.cli import main
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
-from slopeland.verification.plant import get_plant
-from slopeland.verification.run_command import scenario_from_args
-from slopeland.verification.runner import run_scenario
-from slopeland.verification.verify_command import default_requirements_path
+from slopeland.verification.cosim.plant import get_plant
+from slopeland.verification.run import scenario_from_args
+from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.verify import default_requirements_path
 
 SMALL = """
 [campaign]

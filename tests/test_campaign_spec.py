@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign_spec import load_campaign, with_samples
-from slopeland.verification.run_command import scenario_from_args
-from slopeland.verification.runner import controller_for
+from slopeland.verification.campaign.spec import load_campaign, with_samples
+from slopeland.verification.run import scenario_from_args
+from slopeland.verification.cosim.runner import controller_for
 
 SPEC = """
 [campaign]

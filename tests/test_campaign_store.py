@@ -7,7 +7,7 @@ import json
 import pytest
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign_store import CampaignStore, read_records
+from slopeland.verification.campaign.store import CampaignStore, read_records
 
 MANIFEST = {"spec_identity": "abc", "fmu_sha256": "f", "map_sha256": None, "requirements_sha256": "r"}
 

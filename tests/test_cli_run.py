@@ -20,10 +20,10 @@ import pytest
 from altplant import MAPPING, build_altplant, model_exchange_only, other_platform
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.plant import get_plant
-from slopeland.verification.runner import run_scenario
-from slopeland.verification.scenario import validate_scenario
-from slopeland.verification.trace import Trace
+from slopeland.verification.cosim.plant import get_plant
+from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.cosim.scenario import validate_scenario
+from slopeland.verification.cosim.trace import Trace
 
 TESTS_DIR = Path(__file__).resolve().parent
 _SCRIPT = Path(sys.executable).parent / "slopeland"

@@ -1,4 +1,4 @@
-"""A non-editable install must carry the C sources and the default requirement and scenario files."""
+"""A non-editable install must carry every module (stage subpackages included), the C sources and the data files."""
 
 from __future__ import annotations
 
@@ -42,5 +42,5 @@ def test_wheel_ships_the_default_requirement_and_scenario_files(wheel_names: set
 def test_wheel_has_the_console_script_and_every_module(wheel_names: set[str]) -> None:
     assert any(n.endswith("entry_points.txt") for n in wheel_names)
     for folder, package in (("controller", "controller"), ("verification", "verification"), ("fmus", "fmus")):
-        for module in (REPO / folder).glob("*.py"):
-            assert f"slopeland/{package}/{module.name}" in wheel_names
+        for module in (REPO / folder).rglob("*.py"):
+            assert f"slopeland/{package}/{module.relative_to(REPO / folder).as_posix()}" in wheel_names

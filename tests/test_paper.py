@@ -16,7 +16,7 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.paper import (
+from slopeland.verification.paper.command import (
     PaperRuns,
     check_paper_set,
     default_paper_scenarios_path,
@@ -25,13 +25,13 @@ from slopeland.verification.paper import (
     run_paper,
     slope_id,
 )
-from slopeland.verification.paper_claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
-from slopeland.verification.paper_reference import SETPOINTS_PER_S, SLOPES_DEG, TABLE1_RMSE_DIV, TABLE2
-from slopeland.verification.paper_tables import markdown_report, table1_rows, table2_rows
-from slopeland.verification.results import ScenarioResult
-from slopeland.verification.scenario import load_scenario_set, validate_scenario
-from slopeland.verification.trace import Trace
-from slopeland.verification.verify_command import default_scenarios_path
+from slopeland.verification.paper.claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
+from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, TABLE1_RMSE_DIV, TABLE2
+from slopeland.verification.paper.tables import markdown_report, table1_rows, table2_rows
+from slopeland.verification.monitors.results import ScenarioResult
+from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.verify import default_scenarios_path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md"
 VERDICTS = {"holds": True, "does not hold": False}

@@ -9,7 +9,7 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.fmus.variables import PARAMETER_DEFAULTS
-from slopeland.verification.scenario import load_scenario, load_scenario_set, validate_scenario
+from slopeland.verification.cosim.scenario import load_scenario, load_scenario_set, validate_scenario
 
 
 def write(tmp_path: Path, text: str, name: str = "sc.toml") -> Path:

@@ -9,7 +9,7 @@ import pytest
 
 from slopeland.controller.base import Measurements
 from slopeland.errors import ConfigError
-from slopeland.verification.sensors import SensorLayer, is_ideal, validate_sensors
+from slopeland.verification.cosim.sensors import SensorLayer, is_ideal, validate_sensors
 
 DT_S = 0.01
 N = 40_000  # samples for the statistics; standard error of a std estimate ~ 1 / sqrt(2 N) = 0.35 %

@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from slopeland.errors import SpecError
-from slopeland.verification.stl import parse, sample_step
+from slopeland.verification.monitors.stl import parse, sample_step
 
 rtamt = pytest.importorskip("rtamt")
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from slopeland.verification.wilson import Z_95, wilson_interval
+from slopeland.verification.campaign.wilson import Z_95, wilson_interval
 
 NEWCOMBE = [  # (successes, trials, lower, upper), Newcombe, Stat. Med. 17:857-872 (1998), Table I
     (81, 263, 0.2553, 0.3662),

@@ -95,7 +95,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
         for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
             print(f"FMI {version}.0: {path}")
         return 0
-    from slopeland.verification.mapping import bind_plant
+    from slopeland.verification.cosim.mapping import bind_plant
 
     print(bind_plant(args.path, args.map).describe())
     return 0
@@ -111,31 +111,31 @@ def plant_path(args: argparse.Namespace) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from slopeland.verification.run_command import run_command
+    from slopeland.verification.run import run_command
 
     return run_command(args, plant_path(args))
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from slopeland.verification.verify_command import verify_command
+    from slopeland.verification.verify import verify_command
 
     return verify_command(args, plant_path(args), sys.argv)
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from slopeland.verification.campaign import campaign_command
+    from slopeland.verification.campaign.command import campaign_command
 
     return campaign_command(args, plant_path(args), sys.argv)
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from slopeland.verification.paper import paper_command
+    from slopeland.verification.paper.command import paper_command
 
     return paper_command(args, plant_path(args))
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from slopeland.verification.recording import view
+    from slopeland.verification.recording.writer import view
 
     return view(list(args.paths))
 

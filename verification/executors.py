@@ -70,8 +70,8 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None) -> st
     return f"{type(exc).__name__}: {exc}"
 
 
-PRELOAD = ("numpy", "fmpy", "slopeland.verification.campaign_worker", "slopeland.verification.runner",
-           "slopeland.verification.requirements", "slopeland.verification.verify_command")  # fmt: skip
+PRELOAD = ("numpy", "fmpy", "slopeland.verification.campaign.worker", "slopeland.verification.cosim.runner",
+           "slopeland.verification.monitors.requirements", "slopeland.verification.verify")  # fmt: skip
 """Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds."""
 
 

@@ -1,0 +1,409 @@
+"""Monte Carlo campaign specs as data: a base scenario, dispersions per field, a sample count and a seed.
+
+A spec is a TOML file (format: docs/campaigns.md)::
+
+    [campaign]
+    name = "dispersed"        # scenario ids are "<name>-<k:05d>"
+    samples = 1000            # scenarios per grid point (total = samples x grid points)
+    seed = 20261201
+    time_limit_s = 60.0       # wall-clock limit per scenario (a hung FMU is killed after it)
+
+    [base]                    # one scenario, exactly as in a scenario file
+    setpoint_per_s = -0.2
+    controller = { name = "indi" }
+
+    [[dispersion]]
+    field = "plant.m"         # top-level key, or plant. / sensors. / controller. / limits. + key
+    kind = "normal"           # uniform (low, high) | normal (mean, std, [min, max]) | choice (values, [weights])
+    mean = 1.0                #   | grid (values)
+    std = 0.1
+    apply = "factor"          # "value" (default): the draw is the value; "factor": nominal value x draw
+    also = []                 # more fields that receive the same final value (e.g. "controller.m_kg")
+
+Determinism: the draw of dispersion ``field`` for scenario k comes from
+``numpy.random.default_rng(SeedSequence([seed, k, crc32(field)]))``, and the sensor-layer seed of scenario k
+from ``SeedSequence([seed, k, crc32("seed")])``: scenario k is the same on every machine, whichever executor
+runs it, in whatever order, and whatever the sample count (a larger campaign extends a smaller one). Grid fields
+form a Cartesian product (``itertools.product`` order, last field fastest); scenario k sits on grid point
+``k % G`` (G grid points), so every block of G consecutive indices covers the grid once.
+
+A dispersed plant parameter changes the plant only: the controller keeps its own nominal model (its
+``controller`` settings) unless the dispersion names controller fields in ``also``.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slopeland.errors import ConfigError
+from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FIELDS, Scenario, validate_scenario
+
+__all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
+
+KINDS = {
+    "uniform": (("low", "high"), ()),
+    "normal": (("mean", "std"), ("min", "max")),
+    "choice": (("values",), ("weights",)),
+    "grid": (("values",), ()),
+}
+"""kind -> (required keys, optional keys)."""
+_COMMON_KEYS = ("field", "kind", "apply", "also")
+_TABLES = ("plant", "sensors", "controller", "limits")
+_NOT_DISPERSIBLE = ("id", "description", "seed", "tags", *_TABLES)
+_CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
+_OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
+
+
+def _seed_of(*entropy: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(e) for e in entropy])
+
+
+def _field_key(field: str) -> int:
+    return zlib.crc32(field.encode("utf-8"))
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """One dispersed field: how its value for scenario k is drawn (or, for a grid, chosen)."""
+
+    field: str
+    kind: str
+    params: Mapping[str, Any]
+    apply: str = "value"
+    also: tuple[str, ...] = ()
+
+    def draw(self, seed: int, k: int) -> Any:
+        """The raw draw for scenario ``k`` (before ``apply``); grid dispersions are chosen by the spec, not here."""
+        rng = np.random.default_rng(_seed_of(seed, k, _field_key(self.field)))
+        p = self.params
+        if self.kind == "uniform":
+            return float(rng.uniform(p["low"], p["high"]))
+        if self.kind == "normal":
+            value = float(rng.normal(p["mean"], p["std"]))
+            lo, hi = p.get("min", -math.inf), p.get("max", math.inf)
+            return min(max(value, lo), hi)
+        if self.kind == "choice":
+            values = p["values"]
+            weights = p.get("weights")
+            probs = None if weights is None else np.asarray(weights, dtype=float) / float(sum(weights))
+            return values[int(rng.choice(len(values), p=probs))]
+        raise AssertionError(f"draw() is not defined for kind {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign: scenario k is :meth:`scenario_data` (k), a pure function of the spec and k."""
+
+    name: str
+    description: str
+    source: str
+    base: Mapping[str, Any]
+    dispersions: tuple[Dispersion, ...]
+    samples: int
+    seed: int
+    time_limit_s: float
+    requirements: str | None
+    keep_worst: int
+    keep_failures: int
+    recordings: bool
+    nominals: Mapping[str, float]
+    """Nominal (base) value of every ``apply = "factor"`` field."""
+
+    @property
+    def grid(self) -> tuple[Dispersion, ...]:
+        return tuple(d for d in self.dispersions if d.kind == "grid")
+
+    @property
+    def grid_points(self) -> int:
+        """Number of grid points G (1 without grid dispersions)."""
+        return math.prod(len(d.params["values"]) for d in self.grid)
+
+    @property
+    def total(self) -> int:
+        """Number of scenarios: samples x grid points."""
+        return self.samples * self.grid_points
+
+    def scenario_id(self, k: int) -> str:
+        return f"{self.name}-{k:05d}"
+
+    def values(self, k: int) -> dict[str, Any]:
+        """The final value of every dispersed field (and its ``also`` fields) in scenario ``k``."""
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ConfigError(f"{self.source}: scenario index must be an integer >= 0 (got {k!r})")
+        grid = self.grid
+        point: dict[str, Any] = {}
+        if grid:
+            combos = itertools.product(*(d.params["values"] for d in grid))
+            chosen = next(itertools.islice(combos, k % self.grid_points, None))
+            point = {d.field: v for d, v in zip(grid, chosen, strict=True)}
+        out: dict[str, Any] = {}
+        for d in self.dispersions:
+            raw = point[d.field] if d.kind == "grid" else d.draw(self.seed, k)
+            value = raw * self.nominals[d.field] if d.apply == "factor" else raw
+            for target in (d.field, *d.also):
+                out[target] = value
+        return out
+
+    def sensor_seed(self, k: int) -> int:
+        """Seed of scenario k's sensor layer."""
+        return int(_seed_of(self.seed, k, _field_key("seed")).generate_state(1, dtype=np.uint32)[0])
+
+    def scenario_data(self, k: int) -> dict[str, Any]:
+        """Scenario k as plain data (the base with the dispersed values set), not yet validated."""
+        data = copy.deepcopy(dict(self.base))
+        for field, value in self.values(k).items():
+            _set_field(data, field, value)
+        data["id"] = self.scenario_id(k)
+        data["seed"] = self.sensor_seed(k)
+        data["description"] = f"campaign {self.name}, scenario {k}"
+        return data
+
+    def scenario(self, k: int) -> Scenario:
+        """Scenario k, validated (raises ConfigError naming the campaign and index)."""
+        return validate_scenario(self.scenario_data(k), f"{self.source} [scenario {k}]")
+
+    def identity(self) -> str:
+        """SHA-256 of everything that decides scenario k (base, dispersions, seed, name; not ``samples``)."""
+        doc = {
+            "name": self.name,
+            "seed": self.seed,
+            "base": self.base,
+            "dispersions": [
+                {"field": d.field, "kind": d.kind, "params": dict(d.params), "apply": d.apply, "also": list(d.also)}
+                for d in self.dispersions
+            ],
+        }
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def builtin_campaigns_dir() -> Path:
+    """The folder of the built-in campaign specs (``requirements/campaigns``)."""
+    import slopeland.requirements
+
+    return Path(slopeland.requirements.__file__).resolve().parent / "campaigns"
+
+
+def resolve_spec_path(spec: str | Path) -> Path:
+    """``spec`` as a file path, or the name of a built-in campaign (``dispersed``)."""
+    path = Path(spec)
+    if path.exists():
+        return path
+    builtin = builtin_campaigns_dir() / f"{spec}.toml"
+    if path.suffix == "" and builtin.exists():
+        return builtin
+    names = ", ".join(sorted(p.stem for p in builtin_campaigns_dir().glob("*.toml")))
+    raise ConfigError(f"{spec}: campaign spec not found (a TOML file, or a built-in campaign: {names})")
+
+
+def load_campaign(path: str | Path) -> CampaignSpec:
+    """Load and validate a campaign spec (errors name the file and key)."""
+    path = resolve_spec_path(path)
+    src = str(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{src}: TOML syntax error: {exc}") from None
+    _unknown(src, "", raw, ("campaign", "output", "base", "dispersion"))
+    camp = _table(src, "campaign", raw.get("campaign", {}))
+    _unknown(src, "campaign.", camp, _CAMPAIGN_KEYS)
+    output = _table(src, "output", raw.get("output", {}))
+    _unknown(src, "output.", output, _OUTPUT_KEYS)
+    base = _table(src, "base", raw.get("base", {}))
+    for key in ("id", "seed"):
+        if key in base:
+            raise ConfigError(f"{src}: base.{key}: set by the campaign per scenario (use campaign.seed)")
+    name = camp.get("name", path.stem)
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_." for c in name):
+        raise ConfigError(f"{src}: campaign.name: must be a non-empty string of [A-Za-z0-9._-] (got {name!r})")
+    description = camp.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{src}: campaign.description: must be a string")
+    requirements = camp.get("requirements")
+    if requirements is not None:
+        if not isinstance(requirements, str):
+            raise ConfigError(f"{src}: campaign.requirements: must be a path (string)")
+        requirements = str((path.parent / requirements).resolve())
+    recordings = output.get("recordings", True)
+    if not isinstance(recordings, bool):
+        raise ConfigError(f"{src}: output.recordings: must be true or false (got {recordings!r})")
+    entries = raw.get("dispersion", [])
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise ConfigError(f"{src}: dispersion: must be an array of tables ([[dispersion]])")
+    dispersions = tuple(_dispersion(src, i, e) for i, e in enumerate(entries))
+    seen: set[str] = set()
+    for i, d in enumerate(dispersions):
+        for target in (d.field, *d.also):
+            if target in seen:
+                raise ConfigError(f"{src}: dispersion #{i + 1}: field {target!r} is dispersed twice")
+            seen.add(target)
+    base_scenario = validate_scenario(base, f"{src} [base]")
+    nominals: dict[str, float] = {}
+    for i, d in enumerate(dispersions):
+        if d.apply == "factor":
+            try:
+                nominals[d.field] = _nominal(base_scenario, d.field)
+            except ConfigError as exc:
+                raise ConfigError(f"{src}: dispersion #{i + 1}: {d.field}: {exc}") from None
+    spec = CampaignSpec(
+        name=name,
+        description=description,
+        source=src,
+        base=base,
+        dispersions=dispersions,
+        samples=_int(src, "campaign.samples", camp.get("samples", 100), 1),
+        seed=_int(src, "campaign.seed", camp.get("seed", 0), 0),
+        time_limit_s=_positive(src, "campaign.time_limit_s", camp.get("time_limit_s", 120.0)),
+        requirements=requirements,
+        keep_worst=_int(src, "output.keep_worst", output.get("keep_worst", 3), 0),
+        keep_failures=_int(src, "output.keep_failures", output.get("keep_failures", 20), 0),
+        recordings=recordings,
+        nominals=nominals,
+    )
+    spec.scenario(0)  # field paths and value types are checked on a real draw
+    return spec
+
+
+def with_samples(spec: CampaignSpec, samples: int) -> CampaignSpec:
+    """The same campaign with another sample count (scenario k is unchanged)."""
+    from dataclasses import replace
+
+    return replace(spec, samples=_int(spec.source, "samples", samples, 1))
+
+
+# ----------------------------------------------------------------------------------------------- helpers
+def _nominal(scenario: Scenario, field: str) -> float:
+    table, _, key = field.partition(".")
+    if not key:
+        value = getattr(scenario, field)
+    elif table == "plant":
+        if key not in PLANT_OVERRIDABLE:
+            raise ConfigError(f"plant.{key}: unknown key (allowed: {', '.join(PLANT_OVERRIDABLE)})")
+        value = scenario.plant_parameters().get(key)
+    elif table == "sensors":
+        value = scenario.sensors.get(key)
+    elif table == "limits":
+        value = scenario.limits.get(key)
+    else:
+        from slopeland.verification.cosim.runner import controller_for
+
+        value = getattr(getattr(controller_for(scenario), "config", None), key, None)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError('no numeric nominal value to scale (apply = "factor")')
+    return float(value)
+
+
+def _set_field(data: dict[str, Any], field: str, value: Any) -> None:
+    table, _, key = field.partition(".")
+    if key:
+        data[table] = {**data.get(table, {}), key: value}
+    else:
+        data[field] = value
+
+
+def _check_field(where: str, field: Any) -> str:
+    if not isinstance(field, str) or not field:
+        raise ConfigError(f"{where}: field: must be a string such as 'slope_deg' or 'plant.m' (got {field!r})")
+    table, dot, key = field.partition(".")
+    if dot:
+        if table not in _TABLES or not key or "." in key:
+            raise ConfigError(f"{where}: field {field!r}: tables are {', '.join(_TABLES)} (e.g. 'plant.m')")
+        return field
+    allowed = [f for f in SCENARIO_FIELDS if f not in _NOT_DISPERSIBLE]
+    if field not in allowed:
+        raise ConfigError(f"{where}: field {field!r}: not a dispersible scenario key (allowed: {', '.join(allowed)})")
+    return field
+
+
+def _dispersion(src: str, i: int, entry: Mapping[str, Any]) -> Dispersion:
+    where = f"{src}: dispersion #{i + 1}"
+    field = _check_field(where, entry.get("field"))
+    where = f"{where} ({field})"
+    kind = entry.get("kind")
+    if kind not in KINDS:
+        raise ConfigError(f"{where}: kind: must be one of {', '.join(KINDS)} (got {kind!r})")
+    required, optional = KINDS[kind]
+    _unknown(where, "", entry, (*_COMMON_KEYS, *required, *optional))
+    for key in required:
+        if key not in entry:
+            raise ConfigError(f"{where}: {key}: required for kind {kind!r}")
+    apply = entry.get("apply", "value")
+    if apply not in ("value", "factor"):
+        raise ConfigError(f"{where}: apply: must be 'value' or 'factor' (got {apply!r})")
+    also = entry.get("also", [])
+    if not isinstance(also, list):
+        raise ConfigError(f"{where}: also: must be a list of fields")
+    also = tuple(_check_field(f"{where}: also", a) for a in also)
+    params: dict[str, Any] = {}
+    for key in (*required, *optional):
+        if key in entry:
+            params[key] = entry[key] if key in ("values", "weights") else _finite(where, key, entry[key])
+    if kind == "uniform" and not params["low"] <= params["high"]:
+        raise ConfigError(f"{where}: need low <= high (got {params['low']:g} > {params['high']:g})")
+    if kind == "normal":
+        if params["std"] < 0:
+            raise ConfigError(f"{where}: std: must be >= 0 (got {params['std']:g})")
+        if params.get("min", -math.inf) > params.get("max", math.inf):
+            raise ConfigError(f"{where}: need min <= max")
+    if kind in ("choice", "grid"):
+        values = params["values"]
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}: values: must be a non-empty list")
+        if any(isinstance(v, Mapping | list) for v in values):
+            raise ConfigError(f"{where}: values: must be numbers or strings")
+        weights = params.get("weights")
+        if weights is not None and (
+            not isinstance(weights, list)
+            or len(weights) != len(values)
+            or any(isinstance(w, bool) or not isinstance(w, int | float) or not w >= 0 for w in weights)
+            or not sum(weights) > 0
+        ):
+            raise ConfigError(f"{where}: weights: must be {len(values)} numbers >= 0 with a positive sum")
+    if apply == "factor" and kind in ("choice", "grid") and not all(_is_number(v) for v in params["values"]):
+        raise ConfigError(f'{where}: apply = "factor" needs numeric values')
+    return Dispersion(field, kind, params, apply, also)
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float)
+
+
+def _finite(where: str, key: str, value: Any) -> float:
+    if not _is_number(value) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key}: must be a finite number (got {value!r})")
+    return float(value)
+
+
+def _int(src: str, key: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{src}: {key}: must be an integer >= {minimum} (got {value!r})")
+    return value
+
+
+def _positive(src: str, key: str, value: Any) -> float:
+    if not _is_number(value) or not math.isfinite(value) or not value > 0:
+        raise ConfigError(f"{src}: {key}: must be a number > 0 (got {value!r})")
+    return float(value)
+
+
+def _table(src: str, key: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{src}: {key}: must be a table")
+    return dict(value)
+
+
+def _unknown(src: str, prefix: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ConfigError(f"{src}: {prefix}{unknown[0]}: unknown key (allowed: {', '.join(allowed)})")

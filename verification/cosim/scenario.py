@@ -1,0 +1,305 @@
+"""Scenarios as data: TOML files or plain dicts with the same structure, validated into :class:`Scenario`.
+
+Top-level keys carry their unit in the name (see ``SCENARIO_FIELDS``); tables ``[plant]`` (contract parameter
+overrides, SI), ``[sensors]`` (see ``slopeland.verification.cosim.sensors``), ``[controller]`` (``name`` plus the
+controller's own settings, including its own model parameters, kept separate from the plant's so mismatch can be
+studied) and ``[limits]`` (stop conditions). Every field is validated with a message naming the file, key and
+allowed range; unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slopeland.errors import ConfigError
+from slopeland.fmus.variables import PARAMETER_DEFAULTS
+
+#: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields (None = unbounded).
+_NUMBER_FIELDS: dict[str, tuple[float, float | None, float | None]] = {
+    "setpoint_per_s": (-0.2, None, 0.0),
+    "slope_deg": (0.0, -89.0, 89.0),
+    "h0_m": (10.0, 0.0, None),
+    "Y0_m": (0.0, None, None),
+    "phi0_deg": (0.0, -90.0, 90.0),
+    "vY0_mps": (0.0, None, None),
+    "vZ0_mps": (0.0, None, None),
+    "omega0_dps": (0.0, None, None),
+    "step_s": (0.01, 0.0, None),
+    "duration_s": (120.0, 0.0, None),
+}
+SCENARIO_FIELDS = (
+    *_NUMBER_FIELDS,
+    "id",
+    "description",
+    "seed",
+    "tags",
+    "plant",
+    "sensors",
+    "controller",
+    "limits",
+)
+
+#: Plant contract parameters a scenario may override in [plant] (initial state and slope come from the top level).
+PLANT_OVERRIDABLE = (
+    "m",
+    "Ixx",
+    "g",
+    "b_c",
+    "tau_u1",
+    "tau_u2",
+    "u1_max",
+    "u2_max",
+    "h_contact",
+    "internal_step",
+)
+_PLANT_FROM_TOP = ("alpha", "Y0", "Z0", "phi0", "vY0", "vZ0", "omega0")
+
+_LIMIT_FIELDS: dict[str, float] = {
+    "max_abs_phi_deg": 90.0,  # envelope: |phi| beyond this ends the run (end_reason "envelope")
+    "max_abs_drift_m": 1000.0,  # envelope: |Y - Y0| beyond this ends the run
+    "max_height_m": 1000.0,  # envelope: h above this ends the run (flying away)
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``data`` is the plain-dict form (picklable; what workers receive)."""
+
+    id: str
+    setpoint_per_s: float
+    slope_deg: float
+    h0_m: float
+    Y0_m: float
+    phi0_deg: float
+    vY0_mps: float
+    vZ0_mps: float
+    omega0_dps: float
+    step_s: float
+    duration_s: float
+    seed: int
+    tags: tuple[str, ...]
+    description: str
+    plant: dict[str, float]
+    sensors: dict[str, Any]
+    controller_name: str
+    controller_settings: dict[str, Any]
+    limits: dict[str, float]
+    data: dict[str, Any] = field(repr=False, compare=False)
+
+    @property
+    def alpha_rad(self) -> float:
+        return math.radians(self.slope_deg)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods in ``duration_s`` (the time limit)."""
+        return max(1, math.ceil(self.duration_s / self.step_s - 1e-9))
+
+    def plant_parameters(self) -> dict[str, float]:
+        """Every contract parameter (SI) for this scenario: defaults, [plant] overrides, initial state."""
+        alpha = self.alpha_rad
+        params = dict(PARAMETER_DEFAULTS)
+        params.update(self.plant)
+        params.update(
+            alpha=alpha,
+            Y0=self.Y0_m,
+            Z0=self.h0_m + self.Y0_m * math.tan(alpha),  # h0 is measured from the terrain below the body centre
+            phi0=math.radians(self.phi0_deg),
+            vY0=self.vY0_mps,
+            vZ0=self.vZ0_mps,
+            omega0=math.radians(self.omega0_dps),
+        )
+        return params
+
+    def oracle_summary(self) -> str:
+        """One line saying which inputs the controller receives from plant truth (the paper's assumptions)."""
+        h_src = self.sensors.get("height_source", "truth")
+        a_src = self.sensors.get("slope_source", "truth")
+        return f"height source: {h_src}; slope source: {a_src}"
+
+
+def _where(source: str, key: str) -> str:
+    return f"{source}: {key}" if source else key
+
+
+def _number(source: str, key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{_where(source, key)}: must be a number (got {value!r})")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{_where(source, key)}: must be finite (got {value!r})")
+    return value
+
+
+def _check_range(source: str, key: str, value: float, lo: float | None, hi: float | None) -> None:
+    if (lo is not None and not value > lo) or (hi is not None and not value < hi):
+        lo_s = "-inf" if lo is None else f"{lo:g}"
+        hi_s = "inf" if hi is None else f"{hi:g}"
+        raise ConfigError(f"{_where(source, key)}: must be in ({lo_s}, {hi_s}) (got {value:g})")
+
+
+def _table(source: str, key: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{_where(source, key)}: must be a table (got {value!r})")
+    return dict(value)
+
+
+def _reject_unknown(source: str, prefix: str, keys: Mapping[str, Any], allowed: tuple[str, ...] | dict) -> None:
+    unknown = sorted(set(keys) - set(allowed))
+    if unknown:
+        raise ConfigError(f"{_where(source, prefix + unknown[0])}: unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _validate_plant(source: str, table: dict[str, Any]) -> dict[str, float]:
+    for key in table:
+        if key in _PLANT_FROM_TOP:
+            raise ConfigError(
+                f"{_where(source, 'plant.' + key)}: set the initial state and slope with the top-level keys "
+                "(slope_deg, h0_m, Y0_m, phi0_deg, vY0_mps, vZ0_mps, omega0_dps)"
+            )
+    _reject_unknown(source, "plant.", table, PLANT_OVERRIDABLE)
+    plant = {k: _number(source, "plant." + k, v) for k, v in table.items()}
+    for key in ("m", "Ixx", "internal_step", "h_contact", "u1_max"):
+        if key in plant:
+            _check_range(source, "plant." + key, plant[key], 0.0, None)
+    for key in ("b_c", "tau_u1", "tau_u2", "u2_max", "g"):
+        if key in plant and plant[key] < 0.0:
+            raise ConfigError(f"{_where(source, 'plant.' + key)}: must be >= 0 (got {plant[key]:g})")
+    return plant
+
+
+def _validate_limits(source: str, table: dict[str, Any]) -> dict[str, float]:
+    _reject_unknown(source, "limits.", table, _LIMIT_FIELDS)
+    limits = dict(_LIMIT_FIELDS)
+    for key, value in table.items():
+        limits[key] = _number(source, "limits." + key, value)
+        _check_range(source, "limits." + key, limits[key], 0.0, None)
+    return limits
+
+
+def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
+    """Validate a scenario dict (from TOML or Python) into a :class:`Scenario`; ``source`` names it in errors."""
+    from slopeland.verification.cosim.sensors import validate_sensors
+
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{source or 'scenario'}: must be a table (got {type(raw).__name__})")
+    _reject_unknown(source, "", raw, SCENARIO_FIELDS)
+    numbers: dict[str, float] = {}
+    for key, (default, lo, hi) in _NUMBER_FIELDS.items():
+        numbers[key] = _number(source, key, raw.get(key, default))
+        _check_range(source, key, numbers[key], lo, hi)
+    scenario_id = raw.get("id", "scenario")
+    if not isinstance(scenario_id, str) or not scenario_id.strip():
+        raise ConfigError(f"{_where(source, 'id')}: must be a non-empty string (got {scenario_id!r})")
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{_where(source, 'seed')}: must be an integer >= 0 (got {seed!r})")
+    tags = raw.get("tags", [])
+    if not isinstance(tags, list | tuple) or not all(isinstance(t, str) for t in tags):
+        raise ConfigError(f"{_where(source, 'tags')}: must be a list of strings (got {tags!r})")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{_where(source, 'description')}: must be a string")
+    controller = _table(source, "controller", raw.get("controller"))
+    name = controller.pop("name", "indi")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{_where(source, 'controller.name')}: must be a controller name or 'module:Class'")
+    if "setpoint_per_s" in controller:
+        raise ConfigError(f"{_where(source, 'controller.setpoint_per_s')}: set the setpoint at the top level")
+    _check_controller(source, name, controller, numbers["setpoint_per_s"])
+    data = {
+        **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
+        "id": scenario_id,
+        "seed": seed,
+        "tags": list(tags),
+        "plant": dict(_table(source, "plant", raw.get("plant"))),
+        "sensors": dict(_table(source, "sensors", raw.get("sensors"))),
+        "controller": {"name": name, **controller},
+        "limits": dict(_table(source, "limits", raw.get("limits"))),
+    }
+    return Scenario(
+        id=scenario_id,
+        **numbers,
+        seed=seed,
+        tags=tuple(tags),
+        description=description,
+        plant=_validate_plant(source, data["plant"]),
+        sensors=validate_sensors(data["sensors"], source),
+        controller_name=name,
+        controller_settings=controller,
+        limits=_validate_limits(source, data["limits"]),
+        data=data,
+    )
+
+
+def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float) -> None:
+    """Configure the scenario's controller once, so bad settings are reported with the scenario's file."""
+    from slopeland.controller import make_controller
+
+    try:
+        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s})
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: TOML syntax error: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load one scenario from a TOML file (top-level keys are the scenario)."""
+    path = Path(path)
+    raw = _read_toml(path)
+    raw.setdefault("id", path.stem)
+    return validate_scenario(raw, str(path))
+
+
+def load_scenario_set(path: str | Path) -> list[Scenario]:
+    """Load a scenario set: a TOML file with ``[defaults]`` (optional) and an array of ``[[scenario]]`` tables.
+
+    Each scenario is its defaults deep-merged with its own keys (tables merge key by key). IDs must be unique.
+    """
+    path = Path(path)
+    raw = _read_toml(path)
+    _reject_unknown(str(path), "", raw, ("defaults", "scenario"))
+    defaults = _table(str(path), "defaults", raw.get("defaults"))
+    entries = raw.get("scenario", [])
+    if not isinstance(entries, list) or not entries:
+        raise ConfigError(f"{path}: needs at least one [[scenario]] table")
+    scenarios: list[Scenario] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(entries):
+        merged = merge_tables(defaults, entry)
+        sid = merged.get("id")
+        where = f"{path} [[scenario]] #{i + 1}" + (f" ({sid})" if isinstance(sid, str) else "")
+        if sid is None:
+            raise ConfigError(f"{where}: id is required in a scenario set")
+        if sid in seen:
+            raise ConfigError(f"{where}: duplicate scenario id {sid!r}")
+        seen.add(sid)
+        scenarios.append(validate_scenario(merged, where))
+    return scenarios
+
+
+def merge_tables(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep-merge two plain-data tables (override wins; nested tables merge key by key)."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge_tables(out[key], value)
+        else:
+            out[key] = value
+    return out

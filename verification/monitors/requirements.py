@@ -1,0 +1,365 @@
+"""Requirements as data: load TOML specs, validate them, and check them on a trace (one Verdict each).
+
+A spec file holds one table per requirement, named by its stable ID::
+
+    [LND-TD-001]
+    title = "Soft touchdown: vertical speed"
+    text = "The vertical speed at touchdown shall not exceed 0.5 m/s."
+    rationale = "..."
+    severity = "must"            # "must" gates a run, "should" is reported
+    applies_to = ["all"]         # scenario tags, any of them; "all" = every scenario
+    unit = "m/s"
+    metric = "vz_touchdown"      # metric check: a scalar of trace.metrics ...
+    op = "abs<="                 # ... compared with "<=", ">=" or "abs<=" ...
+    threshold = 0.5              # ... this number, in ``unit``
+
+or, for a temporal check, ``formula = "always (abs(u2) <= 0.2)"`` (STL, see :mod:`.stl`) with an optional
+window ``from = "start"|"roll_engaged"|"drift_engaged"|"touchdown"`` and
+``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"``; its margin is the robustness at the window start.
+Nothing passes vacuously: a missing event, an empty window, a metric that is None or a non-finite robustness
+fails with margin None and a reason.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from slopeland.errors import SpecError
+from slopeland.verification.monitors.stl import Formula, parse, sample_step
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.verdict import Verdict
+
+__all__ = [
+    "METRICS",
+    "MetricCheck",
+    "Requirement",
+    "TemporalCheck",
+    "applicable",
+    "check_against",
+    "evaluate",
+    "evaluate_all",
+    "load_requirements",
+]
+
+
+class MetricSource(NamedTuple):
+    """What a runner metric depends on: the events it needs, and the event whose time it is taken at."""
+
+    needs: tuple[str, ...]
+    at: str | None
+
+
+_TD = MetricSource(("touchdown",), "touchdown")
+_ROLL = MetricSource(("roll_engaged",), "roll_engaged")
+#: The numeric metrics of ``trace.metrics`` a metric check may name (the runner's contract).
+METRICS: dict[str, MetricSource] = {
+    "t_touchdown": _TD,
+    "vz_touchdown": _TD,
+    "vy_touchdown": _TD,
+    "v_normal_touchdown": _TD,
+    "v_tangential_touchdown": _TD,
+    "phi_touchdown_deg": _TD,
+    "roll_error_touchdown_deg": _TD,
+    "other_foot_gap_m": _TD,
+    "y_drift": _TD,
+    "rmse_div": MetricSource(("touchdown",), None),
+    "rmse_y2": MetricSource(("roll_engaged", "touchdown"), None),
+    "t_roll_engaged": _ROLL,
+    "h_roll_engaged_m": _ROLL,
+    "alpha_deg": MetricSource((), None),
+    "max_abs_phi_deg": MetricSource((), None),
+    "max_u1_N": MetricSource((), None),
+    "min_u1_N": MetricSource((), None),
+    "max_abs_u2_Nm": MetricSource((), None),
+    "t_drift_engaged": MetricSource(("drift_engaged",), "drift_engaged"),
+    "steps": MetricSource((), None),
+    "wall_s": MetricSource((), None),
+}
+
+_MARGINS = {
+    "<=": lambda value, limit: limit - value,
+    ">=": lambda value, limit: value - limit,
+    "abs<=": lambda value, limit: limit - abs(value),
+}
+WINDOW_STARTS = ("start", "roll_engaged", "drift_engaged", "touchdown")
+WINDOW_ENDS = ("roll_engaged", "drift_engaged", "touchdown", "end")
+_TRACE_ENDS = ("start", "end")
+SEVERITIES = ("must", "should")
+ALL_TAGS = "all"
+
+_ID = re.compile(r"[A-Z][A-Z0-9]*(-[A-Z0-9]+)+")
+_COMMON = ("title", "text", "rationale", "severity", "applies_to", "unit")
+_TEMPORAL = ("formula", "from", "to")
+_METRIC = ("metric", "op", "threshold")
+
+
+class Assessment(NamedTuple):
+    """The outcome of one check: margin (None = not evaluable), time of the worst value, one-line reason."""
+
+    margin: float | None
+    t_worst_s: float | None
+    reason: str
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.4g}"
+
+
+@dataclass(frozen=True)
+class MetricCheck:
+    """``metric`` (a scalar of ``trace.metrics``) compared with ``threshold`` by ``op``."""
+
+    metric: str
+    op: str  # "<=" | ">=" | "abs<="
+    threshold: float
+
+    def summary(self) -> str:
+        """One line, e.g. ``|vz_touchdown| <= 0.5``."""
+        shown = f"|{self.metric}|" if self.op == "abs<=" else self.metric
+        return f"{shown} {self.op.removeprefix('abs')} {_fmt(self.threshold)}"
+
+    def assess(self, trace: Trace, unit: str) -> Assessment:
+        source = METRICS[self.metric]
+        value = trace.metrics.get(self.metric)
+        if value is None:
+            missing = [event for event in source.needs if trace.events.get(event) is None]
+            why = f"no {missing[0]}: event never happened" if missing else "not computed by the runner"
+            return Assessment(None, None, f"{self.metric} undefined, {why}")
+        value = float(value)
+        if not math.isfinite(value):
+            return Assessment(None, None, f"{self.metric} = {value} is not finite")
+        margin = _MARGINS[self.op](value, self.threshold)
+        limit = f"{self.summary()} {unit}"
+        at = trace.events.get(source.at) if source.at else None
+        return Assessment(margin, at, f"{self.metric} = {_fmt(value)} {unit}, limit {limit}")
+
+
+@dataclass(frozen=True)
+class TemporalCheck:
+    """An STL ``formula`` evaluated on the trace window between two events, taken at the window start."""
+
+    formula: Formula
+    start: str = "start"
+    end: str = "end"
+
+    def summary(self) -> str:
+        """One line: the formula and its window, e.g. ``always (abs(u2) <= 0.2) on [start, end]``."""
+        return f"{self.formula.text} on [{self.start}, {self.end}]"
+
+    def assess(self, trace: Trace, unit: str) -> Assessment:
+        events = (self.start, self.end)
+        times = [None if event in _TRACE_ENDS else trace.events.get(event) for event in events]
+        for event, t_event in zip(events, times, strict=True):
+            if event not in _TRACE_ENDS and t_event is None:
+                return Assessment(None, None, f"no {event}: event never happened")
+        window = trace.window(*times)
+        if len(window) == 0:
+            return Assessment(None, None, f"empty window from {self.start} to {self.end}")
+        t = window.t
+        span = f"[{t[0]:.3f}, {t[-1]:.3f}] s"
+        for name in self.formula.signals:
+            column = window.columns.get(name)
+            if column is not None and not np.isfinite(column).all():
+                t_bad = float(t[np.argmin(np.isfinite(column))])
+                return Assessment(None, t_bad, f"non-finite {name} at t = {t_bad:.3f} s in window {span}")
+        evaluation = self.formula.evaluate(window.columns, sample_step(trace.t))
+        robustness = float(evaluation.robustness[0])
+        if not math.isfinite(robustness):
+            why = "no sample inside the formula's time bounds" if math.isinf(robustness) else "undefined"
+            return Assessment(None, None, f"robustness {robustness} ({why}) in window {span}")
+        t_worst = evaluation.worst_time(0)
+        reason = f"robustness {robustness:+.4g} {unit} over {span}, worst at t = {t_worst:.3f} s"
+        return Assessment(robustness, t_worst, reason)
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One requirement: identity and plain-language text, where it applies, and its formal check."""
+
+    id: str
+    title: str
+    text: str
+    rationale: str
+    severity: str  # "must" | "should"
+    applies_to: tuple[str, ...]
+    unit: str
+    check: MetricCheck | TemporalCheck
+    source: str  # the file it was loaded from
+
+    @property
+    def check_summary(self) -> str:
+        """The formal check in one line (reports show it beside the requirement text)."""
+        return self.check.summary()
+
+
+def load_requirements(path: str | Path) -> list[Requirement]:
+    """All requirements of a TOML file, or of every ``*.toml`` in a directory (sorted by file name)."""
+    path = Path(path)
+    files = sorted(path.glob("*.toml")) if path.is_dir() else [path]
+    if not files:
+        raise SpecError(f"{path}: no *.toml requirement files")
+    requirements: list[Requirement] = []
+    seen: dict[str, str] = {}
+    for file in files:
+        for requirement in _load_file(file):
+            if requirement.id in seen:
+                raise SpecError(f"{file} [{requirement.id}]: duplicate ID (first defined in {seen[requirement.id]})")
+            seen[requirement.id] = str(file)
+            requirements.append(requirement)
+    return requirements
+
+
+def check_against(requirements: Iterable[Requirement], known_signals: set[str], known_tags: set[str]) -> None:
+    """Raise :class:`SpecError` for a signal not in ``known_signals`` or a tag not in ``known_tags``.
+
+    The runner calls this before running, with the trace's column names and the scenario set's tags.
+    """
+    for requirement in requirements:
+        where = f"{requirement.source} [{requirement.id}]"
+        for tag in requirement.applies_to:
+            if tag != ALL_TAGS and tag not in known_tags:
+                raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{_suggest(tag, known_tags)}")
+        if isinstance(requirement.check, TemporalCheck):
+            formula = requirement.check.formula
+            for name, pos in formula.signals.items():
+                if name not in known_signals:
+                    raise SpecError(
+                        f"{where}: unknown signal '{name}' in formula '{formula.text}' at position {pos}"
+                        f"{_suggest(name, known_signals)}"
+                    )
+
+
+def applicable(requirement: Requirement, tags: Iterable[str]) -> bool:
+    """True when the requirement applies to a scenario with these tags ("all", or any tag in common)."""
+    return ALL_TAGS in requirement.applies_to or not set(requirement.applies_to).isdisjoint(tags)
+
+
+def evaluate(requirement: Requirement, trace: Trace, scenario_id: str) -> Verdict:
+    """Check one requirement on one trace (a formula signal missing from the trace raises SpecError)."""
+    try:
+        margin, t_worst_s, reason = requirement.check.assess(trace, requirement.unit)
+    except SpecError as error:
+        raise SpecError(f"{requirement.source} [{requirement.id}]: {error}") from None
+    return Verdict(
+        requirement_id=requirement.id,
+        scenario_id=scenario_id,
+        passed=margin is not None and margin >= 0.0,
+        margin=margin,
+        unit=requirement.unit,
+        t_worst_s=t_worst_s,
+        reason=reason,
+        severity=requirement.severity,
+    )
+
+
+def evaluate_all(
+    requirements: Iterable[Requirement], trace: Trace, scenario_id: str, tags: Iterable[str]
+) -> list[Verdict]:
+    """Verdicts of the requirements that apply to a scenario with ``tags``, in spec order."""
+    tags = tuple(tags)
+    return [evaluate(r, trace, scenario_id) for r in requirements if applicable(r, tags)]
+
+
+def _suggest(name: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _load_file(file: Path) -> list[Requirement]:
+    try:
+        tables = tomllib.loads(file.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise SpecError(f"{file}: TOML syntax error: {error}") from None
+    except OSError as error:
+        raise SpecError(f"{file}: cannot read: {error.strerror}") from None
+    return [_requirement(file, key, table) for key, table in tables.items()]
+
+
+def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
+    where = f"{file} [{req_id}]"
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: expected a requirement table, got a {type(table).__name__}")
+    if not _ID.fullmatch(req_id):
+        raise SpecError(f"{where}: ID must be upper-case words joined by '-', e.g. 'LND-TD-001'")
+    unknown = sorted(set(table) - {*_COMMON, *_TEMPORAL, *_METRIC})
+    if unknown:
+        allowed = ", ".join((*_COMMON, *_TEMPORAL, *_METRIC))
+        raise SpecError(f"{where}: unknown field '{unknown[0]}' (allowed: {allowed})")
+    missing = [key for key in _COMMON if key not in table]
+    if missing:
+        raise SpecError(f"{where}: missing field '{missing[0]}'")
+    if ("formula" in table) == ("metric" in table):
+        raise SpecError(f"{where}: needs exactly one of 'formula' (temporal check) or 'metric' (metric check)")
+    severity = _string(table, "severity", where)
+    if severity not in SEVERITIES:
+        raise SpecError(f"{where}: severity must be 'must' or 'should', got '{severity}'")
+    return Requirement(
+        id=req_id,
+        title=_string(table, "title", where),
+        text=_string(table, "text", where),
+        rationale=_string(table, "rationale", where),
+        severity=severity,
+        applies_to=_tags(table, where),
+        unit=_string(table, "unit", where),
+        check=_temporal(table, where) if "formula" in table else _metric(table, where),
+        source=str(file),
+    )
+
+
+def _temporal(table: Mapping[str, Any], where: str) -> TemporalCheck:
+    _forbid(table, _METRIC, "metric", where)
+    try:
+        formula = parse(_string(table, "formula", where))
+    except SpecError as error:
+        raise SpecError(f"{where}: {error}") from None
+    start = _choice(table, "from", WINDOW_STARTS, "start", where)
+    end = _choice(table, "to", WINDOW_ENDS, "end", where)
+    return TemporalCheck(formula, start, end)
+
+
+def _metric(table: Mapping[str, Any], where: str) -> MetricCheck:
+    _forbid(table, _TEMPORAL, "temporal", where)
+    metric = _string(table, "metric", where)
+    if metric not in METRICS:
+        raise SpecError(f"{where}: unknown metric '{metric}'{_suggest(metric, METRICS)}")
+    op = _choice(table, "op", tuple(_MARGINS), None, where)
+    threshold = table.get("threshold")
+    if isinstance(threshold, bool) or not isinstance(threshold, int | float) or not math.isfinite(threshold):
+        raise SpecError(f"{where}: field 'threshold' must be a finite number, got {threshold!r}")
+    return MetricCheck(metric, op, float(threshold))
+
+
+def _forbid(table: Mapping[str, Any], keys: tuple[str, ...], kind: str, where: str) -> None:
+    for key in keys:
+        if key in table:
+            raise SpecError(f"{where}: field '{key}' belongs to {kind} checks")
+
+
+def _string(table: Mapping[str, Any], key: str, where: str) -> str:
+    value = table.get(key)
+    if not isinstance(value, str) or not value.strip():
+        raise SpecError(f"{where}: field '{key}' must be a non-empty string, got {value!r}")
+    return value.strip()
+
+
+def _choice(table: Mapping[str, Any], key: str, choices: tuple[str, ...], default: str | None, where: str) -> str:
+    value = table.get(key, default)
+    if value not in choices:
+        raise SpecError(f"{where}: field '{key}' must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def _tags(table: Mapping[str, Any], where: str) -> tuple[str, ...]:
+    tags = table["applies_to"]
+    if not isinstance(tags, list) or not tags or not all(isinstance(tag, str) and tag for tag in tags):
+        raise SpecError(f"{where}: field 'applies_to' must be a non-empty list of tags, got {tags!r}")
+    return tuple(tags)

@@ -1,0 +1,134 @@
+"""What a recording plots and how it looks: entity paths, plot series, colours, sizes; declared once as data.
+
+Plain data only (no rerun import): :mod:`slopeland.verification.recording.writer` turns it into static Rerun styling.
+A plot series names a *signal*: a trace column, a derived signal (``recording.DERIVED``) or an epsilon_y band.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Rgb = tuple[int, int, int]
+
+APPLICATION_ID = "slopeland"
+SIM_TIME = "sim_time"
+STEP = "step"
+
+PLOTS_ROOT = "/plots"
+WORLD = "/world"
+EVENTS_ROOT = "/events"
+RUN_EVENTS = f"{EVENTS_ROOT}/run"
+VERDICT_EVENTS = f"{EVENTS_ROOT}/verdicts"
+
+TERRAIN = f"{WORLD}/terrain"
+TRAJECTORY = f"{WORLD}/trajectory"
+SITE = f"{WORLD}/intended_site"
+TOUCHDOWN = f"{WORLD}/touchdown"
+CAMERA_RAYS = f"{WORLD}/camera_rays"
+LANDER = f"{WORLD}/lander"
+BODY = f"{LANDER}/body"
+CAMERAS = f"{LANDER}/cameras"
+LEGS = f"{LANDER}/legs"
+THRUST = f"{LANDER}/thrust"
+
+EPS_UPPER = "epsilon_y_upper"
+EPS_LOWER = "epsilon_y_lower"
+
+
+@dataclass(frozen=True)
+class Series:
+    """One line of a plot: the signal it draws, its legend name and colour."""
+
+    signal: str
+    name: str
+    color: Rgb
+    width: float = 1.5
+
+
+@dataclass(frozen=True)
+class Plot:
+    """One time-series view: entity ``/plots/<key>`` holding all its series as one multi-scalar."""
+
+    key: str
+    title: str
+    series: tuple[Series, ...]
+
+    @property
+    def entity(self) -> str:
+        return f"{PLOTS_ROOT}/{self.key}"
+
+
+BLUE: Rgb = (31, 119, 180)
+GREEN: Rgb = (44, 160, 44)
+RED: Rgb = (214, 39, 40)
+PURPLE: Rgb = (148, 103, 189)
+GREY: Rgb = (127, 127, 127)
+LIGHT_BLUE: Rgb = (130, 180, 220)
+LIGHT_RED: Rgb = (240, 150, 150)
+
+#: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), then the flow observables.
+#: (Plain ASCII where the viewer's font lacks a glyph: it has no combining dot for ḣ.)
+PLOTS: tuple[Plot, ...] = (
+    Plot("h", "height h [m]", (Series("h", "h", BLUE),)),
+    Plot("hdot", "vertical speed dh/dt [m/s]", (Series("hdot", "dh/dt", BLUE),)),
+    Plot("y1", "mean divergence y1 [1/s]", (Series("y1", "y1", BLUE), Series("setpoint", "θ*", GREY))),
+    Plot(
+        "y2",
+        "divergence difference y2 [1/s]",
+        (
+            Series("y2", "y2", BLUE),
+            Series(EPS_UPPER, "+ε_y", GREY, 1.0),
+            Series(EPS_LOWER, "−ε_y", GREY, 1.0),
+        ),
+    ),
+    Plot("phi", "roll φ and slope α [deg]", (Series("phi_deg", "φ", BLUE), Series("alpha_deg", "α", GREY))),
+    Plot(
+        "u1",
+        "thrust u1 [N]",
+        (Series("u1", "u1 commanded", LIGHT_BLUE), Series("u1_applied", "u1 applied", BLUE)),
+    ),
+    Plot(
+        "u2",
+        "moment u2 [N·m]",
+        (Series("u2", "u2 commanded", LIGHT_BLUE), Series("u2_applied", "u2 applied", BLUE)),
+    ),
+    Plot(
+        "ventral_flow",
+        "ventral flow ϑ_y [1/s]",
+        (Series("ventral_flow", "ϑ_y", GREEN), Series("meas_ventral_flow", "ϑ_y measured", PURPLE)),
+    ),
+    Plot(
+        "divergence",
+        "local divergences ϑ_L, ϑ_R [1/s]",
+        (
+            Series("div_L", "ϑ_L", BLUE),
+            Series("div_R", "ϑ_R", RED),
+            Series("meas_div_L", "ϑ_L measured", LIGHT_BLUE, 1.0),
+            Series("meas_div_R", "ϑ_R measured", LIGHT_RED, 1.0),
+        ),
+    ),
+)
+
+#: Measured signals and the truth they measure: a measured series is plotted only when it differs.
+MEASURED_OF: dict[str, str] = {
+    "meas_div_L": "div_L",
+    "meas_div_R": "div_R",
+    "meas_ventral_flow": "ventral_flow",
+}
+
+# Scene styling. Radii are in UI points (size independent of the zoom and of the lander's size).
+TERRAIN_COLOR: Rgb = (139, 90, 43)
+TRAJECTORY_COLOR: Rgb = (120, 120, 120)
+BODY_COLOR: Rgb = (70, 70, 70)
+CAMERA_COLOR: Rgb = (31, 119, 180)
+RAY_COLOR: Rgb = (160, 200, 235)
+THRUST_COLOR: Rgb = (255, 127, 14)
+SITE_COLOR: Rgb = (44, 160, 44)
+TOUCHDOWN_COLOR: Rgb = (214, 39, 40)
+LINE_UI_POINTS = 1.5
+MARKER_UI_POINTS = 5.0
+
+BODY_HALF_HEIGHT_OF_B_C = 0.25  # body box half height, as a fraction of b_c
+THRUST_MAX_LENGTH_OF_B_C = 3.0  # thrust arrow length at the largest applied thrust, in units of b_c
+TERRAIN_MARGIN_OF_SPAN = 0.2  # terrain extends this fraction of the flown Y span beyond it on each side
+TERRAIN_MARGIN_OF_B_C = 4.0  # ... and at least this many b_c

@@ -1,0 +1,89 @@
+"""JUnit XML for CI: one ``<testsuite>`` per scenario, one ``<testcase>`` per (requirement, scenario).
+
+A suite per scenario keeps a scenario's properties (key, tags, baseline) in one place and groups what one
+simulation showed. Test cases: ``classname`` = scenario id, ``name`` = requirement id, ``time`` = 0 (monitors
+are not timed per verdict; the suite's ``time`` is the scenario's ``wall_s`` metric when known).
+FAIL -> ``<failure>`` (``type`` = severity), ERR -> ``<error>``, n/a -> ``<skipped>``. Baseline failures are
+failures too; the suite's ``baseline`` property says they do not set the exit code.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from slopeland.verification.reports.model import ERR, FAIL, NA, ReportView, build_view, where_text
+from slopeland.verification.monitors.results import RunResults, ScenarioResult
+from slopeland.verification.monitors.verdict import Verdict
+
+_COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
+"""Count attribute -> child element of a test case that it counts."""
+
+
+def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = ()) -> Path:
+    """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a)."""
+    view = build_view(results, requirements_meta)
+    root = ET.Element("testsuites", name="slopeland verify")
+    for s in view.scenarios:
+        root.append(_suite(view, s))
+    _set_counts(root, root.iter("testcase"))
+    root.set("time", f"{sum(float(suite.get('time', 0)) for suite in root):.3f}")
+    tree = ET.ElementTree(root)
+    ET.indent(tree)
+    tree.write(path, encoding="utf-8", xml_declaration=True)
+    return Path(path)
+
+
+def _suite(view: ReportView, s: ScenarioResult) -> ET.Element:
+    suite = ET.Element("testsuite", name=s.scenario_id)
+    props = ET.SubElement(suite, "properties")
+    for name, value in (
+        ("key", view.keys[s.scenario_id]),
+        ("tags", ",".join(s.tags)),
+        ("baseline", "true" if s.baseline else "false"),
+    ):
+        ET.SubElement(props, "property", name=name, value=value)
+    wall = s.trace.metrics.get("wall_s") if s.trace is not None else None
+    suite.set("time", f"{wall or 0.0:.3f}")
+    for r in view.requirements:
+        cell = view.cell(r.id, s.scenario_id)
+        case = ET.SubElement(suite, "testcase", classname=s.scenario_id, name=r.id, time="0")
+        if cell.status == FAIL and cell.verdict is not None:
+            v = cell.verdict
+            failure = ET.SubElement(case, "failure", message=failure_message(v), type=v.severity)
+            failure.text = _failure_details(v, s.baseline)
+        elif cell.status == ERR:
+            ET.SubElement(case, "error", message=f"scenario did not complete: {s.error}", type="ScenarioError")
+        elif cell.status == NA:
+            ET.SubElement(case, "skipped", message="not applicable to this scenario")
+    _set_counts(suite, suite.iter("testcase"))
+    return suite
+
+
+def _set_counts(element: ET.Element, test_cases: Iterable[ET.Element]) -> None:
+    """Set the tests/failures/errors/skipped attributes of ``element`` from ``test_cases``."""
+    cases = list(test_cases)
+    element.set("tests", str(len(cases)))
+    for attribute, child in _COUNTS.items():
+        element.set(attribute, str(sum(case.find(child) is not None for case in cases)))
+
+
+def failure_message(v: Verdict) -> str:
+    """``margin -0.3 1/s at t = 4.21 s: <reason>``."""
+    return f"{where_text(v)}: {v.reason}"
+
+
+def _failure_details(v: Verdict, baseline: bool) -> str:
+    fields = {
+        "requirement": v.requirement_id,
+        "scenario": v.scenario_id,
+        "severity": v.severity,
+        "margin": v.margin,
+        "unit": v.unit,
+        "t_worst_s": v.t_worst_s,
+        "baseline": str(baseline).lower(),
+        "reason": v.reason,
+    }
+    return "\n".join(f"{k}: {value}" for k, value in fields.items())

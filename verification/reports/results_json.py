@@ -1,0 +1,117 @@
+"""``results.json``: the whole run as plain data (schema: docs/reports.md), and its provenance."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import platform
+import subprocess
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from slopeland.verification.jsondata import dumps
+from slopeland.verification.reports.model import build_view, summarize
+from slopeland.verification.monitors.results import RunResults
+
+SCHEMA_VERSION = "1.0"
+"""Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
+
+PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
+"""Distributions whose versions provenance records."""
+
+_REPO_DIR = Path(__file__).resolve().parent
+
+
+def write_results_json(path: str | Path, results: RunResults, requirements_meta: Sequence[Any]) -> Path:
+    """Write ``results`` as JSON; NaN and infinities become null, numpy values plain numbers."""
+    view = build_view(results, requirements_meta)
+    summary = summarize(results, view)
+    doc = {
+        "schema_version": SCHEMA_VERSION,
+        "provenance": results.provenance,
+        "timings_s": results.timings_s,
+        "summary": {
+            "exit_code": summary.exit_code,
+            "counts": {
+                "scenarios": summary.scenarios,
+                "baseline_scenarios": summary.baseline_scenarios,
+                "errored_scenarios": len(summary.errored_scenarios),
+                "requirements": len(view.requirements),
+                "cells": dict(summary.counts),
+                "gating_failures": len(summary.gating_failures),
+            },
+            "gating_failures": [
+                {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id} for v in summary.gating_failures
+            ],
+            "errored_gating_scenarios": list(summary.errored_gating_scenarios),
+        },
+        "requirements": [asdict(r) for r in view.requirements],
+        "scenarios": [
+            {
+                "id": s.scenario_id,
+                "key": view.keys[s.scenario_id],
+                "tags": list(s.tags),
+                "baseline": s.baseline,
+                "scenario": s.scenario,
+                "error": s.error,
+                "metrics": None if s.trace is None else s.trace.metrics,
+                "events": None if s.trace is None else s.trace.events,
+                "cells": {r.id: view.cell(r.id, s.scenario_id).status for r in view.requirements},
+                "verdicts": [v.to_dict() for v in s.verdicts],
+            }
+            for s in view.scenarios
+        ],
+    }
+    Path(path).write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
+    return Path(path)
+
+
+def collect_provenance(
+    argv: Sequence[str], fmu_path: str | Path | None, *, seeds: Mapping[str, int] | None = None
+) -> dict[str, Any]:
+    """Where a run came from: git commit and dirty flag, package versions, platform, FMU hash, seeds, argv."""
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain") if commit is not None else None
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "git_commit": commit,
+        "git_dirty": None if status is None else bool(status),
+        "packages": {name: _version(name) for name in PACKAGES},
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "fmu_path": None if fmu_path is None else str(fmu_path),
+        "fmu_sha256": None if fmu_path is None else sha256_file(fmu_path),
+        "seeds": dict(seeds or {}),
+        "command_line": list(argv),
+        "timestamp_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _git(*args: str) -> str | None:
+    """Output of a read-only git command in the source tree, or None without git or outside a repository."""
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(_REPO_DIR), *args], capture_output=True, text=True, timeout=5, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip()
+
+
+def _version(name: str) -> str | None:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return None

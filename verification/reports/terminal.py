@@ -1,0 +1,104 @@
+"""The terminal verdict table: requirements as rows, scenarios as short-keyed columns wrapped to the width."""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+from collections.abc import Sequence
+from typing import Any
+
+from slopeland.verification.reports.model import (
+    ERR,
+    FAIL,
+    NA,
+    PASS,
+    ReportView,
+    build_view,
+    exit_meaning,
+    summarize,
+)
+from slopeland.verification.monitors.results import RunResults
+
+_COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", ERR: "\033[33m", NA: "\033[2m"}
+_RESET = "\033[0m"
+_GAP = "  "
+
+
+def verdict_table(
+    results: RunResults,
+    requirements_meta: Sequence[Any],
+    *,
+    width: int = 120,
+    colour: bool | None = None,
+) -> str:
+    """The verdict table, scenario legend and summary as text no wider than ``width`` (when labels allow).
+
+    Columns are keyed ``S01``, ``S02``... (legend below the table; ``*`` marks baseline scenarios, which do
+    not set the exit code) and wrap into blocks when they do not fit. ``colour=None`` colours only on a TTY.
+    """
+    if colour is None:
+        colour = sys.stdout.isatty()
+    view = build_view(results, requirements_meta)
+    return "\n".join([*_table(view, width, colour), "", *_legend(view), "", *_summary(results, view, width)])
+
+
+def _column_key(view: ReportView, scenario_id: str, baseline: bool) -> str:
+    return view.keys[scenario_id] + ("*" if baseline else "")
+
+
+def _table(view: ReportView, width: int, colour: bool) -> list[str]:
+    labels = [(r.id, r.severity, r.unit) for r in view.requirements]
+    header_label = ("requirement", "sev", "unit")
+    widths = [max(len(row[i]) for row in [header_label, *labels]) for i in range(3)]
+
+    def label(parts: tuple[str, str, str]) -> str:
+        return " ".join(p.ljust(w) for p, w in zip(parts, widths, strict=True)) + " |"
+
+    cell_w = max([len(c.text) for c in view.cells.values()] + [len(k) + 1 for k in view.keys.values()])
+    per_block = max(1, (width - len(label(header_label))) // (cell_w + len(_GAP)))
+    scenarios = list(view.scenarios)
+    lines: list[str] = []
+    for start in range(0, len(scenarios), per_block):
+        block = scenarios[start : start + per_block]
+        heads = [_column_key(view, s.scenario_id, s.baseline).ljust(cell_w) for s in block]
+        if lines:
+            lines.append("")
+        lines.append(label(header_label) + _GAP + _GAP.join(heads).rstrip())
+        for r, parts in zip(view.requirements, labels, strict=True):
+            cells = [view.cell(r.id, s.scenario_id) for s in block]
+            texts = [_paint(c.text.ljust(cell_w), c.status, colour) for c in cells]
+            lines.append((label(parts) + _GAP + _GAP.join(texts)).rstrip())
+    return lines
+
+
+def _paint(text: str, status: str, colour: bool) -> str:
+    return f"{_COLOURS[status]}{text}{_RESET}" if colour else text
+
+
+def _legend(view: ReportView) -> list[str]:
+    lines = ["Scenarios (* = baseline: verified and reported, not gating):"]
+    for s in view.scenarios:
+        key = _column_key(view, s.scenario_id, s.baseline)
+        note = f"  ERROR: {s.error}" if s.error is not None else ""
+        tags = f" [{', '.join(s.tags)}]" if s.tags else ""
+        lines.append(f"  {key:<5} {s.scenario_id}{tags}{note}")
+    return lines
+
+
+def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
+    summary = summarize(results, view)
+    counts = ", ".join(f"{n} {status}" for status, n in summary.counts.items())
+    failing: dict[str, list[str]] = {r.id: [] for r in view.requirements}
+    for v in summary.gating_failures:
+        failing[v.requirement_id].append(view.keys[v.scenario_id])
+    gating = [f"{req} fails on {', '.join(keys)}" for req, keys in failing.items() if keys]
+    if summary.errored_gating_scenarios:
+        gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
+    lines = textwrap.wrap(f"Gating: {'; '.join(gating)}", width, subsequent_indent="  ") if gating else []
+    n_gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
+    lines.append(
+        f"Summary: {counts} over {summary.scenarios} scenarios ({summary.baseline_scenarios} baseline, "
+        f"{len(summary.errored_scenarios)} errored); {n_gating} gating"
+    )
+    lines.append(f"Exit {summary.exit_code}: {exit_meaning(summary.exit_code)}")
+    return lines

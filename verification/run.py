@@ -1,0 +1,120 @@
+"""``slopeland run``: fly one landing from a scenario file and/or flags, print its summary, save its trace."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from slopeland.verification.jsondata import dumps
+from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
+from slopeland.verification.cosim.trace import Trace
+
+#: Flags of ``slopeland run`` that override scenario keys.
+_FLAG_KEYS = {
+    "setpoint": "setpoint_per_s",
+    "slope": "slope_deg",
+    "h0": "h0_m",
+    "duration": "duration_s",
+    "step": "step_s",
+    "seed": "seed",
+}
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario of a ``run``: the file's (if given) with flag overrides applied, then validated."""
+    source = str(args.scenario) if args.scenario else "command line"
+    raw: dict[str, Any] = dict(load_scenario(args.scenario).data) if args.scenario else {"id": "run"}
+    if getattr(args, "campaign", None) is not None or getattr(args, "index", None) is not None:
+        source, raw = _campaign_scenario(args)
+    for flag, key in _FLAG_KEYS.items():
+        value = getattr(args, flag)
+        if value is not None:
+            raw[key] = value
+    if args.controller:
+        controller = dict(raw.get("controller", {}))
+        if controller.get("name", args.controller) != args.controller:
+            controller = {}  # another controller's settings do not apply
+        controller["name"] = args.controller
+        raw["controller"] = controller
+    return validate_scenario(raw, source)
+
+
+def _campaign_scenario(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """Scenario ``--index`` of ``--campaign`` as plain data (exactly what the campaign's worker flew)."""
+    from slopeland.errors import ConfigError
+    from slopeland.verification.campaign.spec import load_campaign
+
+    if args.campaign is None or args.index is None:
+        raise ConfigError("--campaign and --index go together (slopeland run --campaign SPEC --index K)")
+    if args.scenario:
+        raise ConfigError("give either a scenario file or --campaign SPEC --index K, not both")
+    spec = load_campaign(args.campaign)
+    if args.index < 0:
+        raise ConfigError(f"--index: must be >= 0 (got {args.index})")
+    return f"{spec.source} [scenario {args.index}]", spec.scenario_data(args.index)
+
+
+def json_metrics(metrics: dict[str, Any]) -> str:
+    """One JSON object; non-finite floats become null (never NaN)."""
+    return dumps(metrics)
+
+
+def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}{unit}"
+    return f"{value}{unit}"
+
+
+def summary_text(trace: Trace, plant: Path) -> str:
+    """The human summary of one landing."""
+    m = trace.metrics
+    s = trace.scenario
+    lines = [
+        f"scenario {s['id']}: controller {s['controller']['name']}, setpoint {s.get('setpoint_per_s', -0.2)} 1/s, "
+        f"slope {m['alpha_deg']:.1f} deg, plant {plant.name}",
+        f"  {s['oracle']}",
+        f"  end: {m['end_reason']}" + (f" ({m['end_detail']})" if m.get("end_detail") else ""),
+        f"  touchdown at t = {_fmt(m['t_touchdown'], ' s')}: vz {_fmt(m['vz_touchdown'], ' m/s')}, "
+        f"vy {_fmt(m['vy_touchdown'], ' m/s')}, phi {_fmt(m['phi_touchdown_deg'], ' deg', 2)} "
+        f"(error {_fmt(m['roll_error_touchdown_deg'], ' deg', 2)}), other foot {_fmt(m['other_foot_gap_m'], ' m')}",
+        f"  drift {_fmt(m['y_drift'], ' m')}; RMSE y1 {_fmt(m['rmse_div'], ' 1/s', 4)}, "
+        f"y2 {_fmt(m['rmse_y2'], ' 1/s', 4)}; roll engaged at t = {_fmt(m['t_roll_engaged'], ' s')} "
+        f"(h = {_fmt(m['h_roll_engaged_m'], ' m')})",
+        f"  {m['steps']} steps in {m['wall_s'] * 1e3:.1f} ms",
+    ]
+    return "\n".join(lines)
+
+
+def save_trace(trace: Trace, out_dir: Path) -> None:
+    """Write trace.parquet, trace.csv and metrics.json into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trace.to_parquet(out_dir / "trace.parquet")
+    trace.to_csv(out_dir / "trace.csv")
+    (out_dir / "metrics.json").write_text(json_metrics(trace.metrics) + "\n")
+
+
+def run_command(args: argparse.Namespace, plant_path: Path) -> int:
+    """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input."""
+    from slopeland.verification.cosim.plant import get_plant
+    from slopeland.verification.cosim.runner import run_scenario
+
+    scenario = scenario_from_args(args)
+    plant = get_plant(plant_path, args.map)
+    trace = run_scenario(scenario, plant)
+    if args.out:
+        save_trace(trace, args.out)
+    if args.rrd:
+        from slopeland.verification.recording.writer import record_trace
+
+        record_trace(args.rrd, trace)
+    if args.json:
+        print(json_metrics(trace.metrics))
+    else:
+        print(summary_text(trace, plant_path))
+        if args.out:
+            print(f"  trace written to {args.out}/", file=sys.stdout)
+    return 0
