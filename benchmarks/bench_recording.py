@@ -18,9 +18,9 @@ from pathlib import Path
 
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.plant import get_plant
-from slopeland.verification.monitors.requirements import evaluate_all, load_requirements
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
+from slopeland.verification.monitors.requirements import evaluate_all, load_requirements
 from slopeland.verification.verify import default_requirements_path
 
 SENSORS = {"div_noise_std_per_s": 0.005, "camera_rate_hz": 50.0}

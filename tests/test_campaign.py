@@ -23,10 +23,10 @@ from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.campaign.store import read_records
 from slopeland.verification.campaign.worker import SweepTask, sweep_one
 from slopeland.verification.cli import main
-from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
 from slopeland.verification.cosim.plant import get_plant
-from slopeland.verification.run import scenario_from_args
 from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
+from slopeland.verification.run import scenario_from_args
 from slopeland.verification.verify import default_requirements_path
 
 SMALL = """

@@ -13,8 +13,8 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.spec import load_campaign, with_samples
-from slopeland.verification.run import scenario_from_args
 from slopeland.verification.cosim.runner import controller_for
+from slopeland.verification.run import scenario_from_args
 
 SPEC = """
 [campaign]

@@ -16,6 +16,10 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.results import ScenarioResult
+from slopeland.verification.paper.claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
 from slopeland.verification.paper.command import (
     PaperRuns,
     check_paper_set,
@@ -25,12 +29,8 @@ from slopeland.verification.paper.command import (
     run_paper,
     slope_id,
 )
-from slopeland.verification.paper.claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
 from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, TABLE1_RMSE_DIV, TABLE2
 from slopeland.verification.paper.tables import markdown_report, table1_rows, table2_rows
-from slopeland.verification.monitors.results import ScenarioResult
-from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
-from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.verify import default_scenarios_path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md"

@@ -17,9 +17,9 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from slopeland.verification.recording import writer as recording
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.recording import writer as recording
 
 B_C_M = 0.5
 H_CONTACT_M = 0.3

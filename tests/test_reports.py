@@ -11,15 +11,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from slopeland.verification.reports.plots import PANELS, panel_of, plot_signals
-from slopeland.verification.reports.results_json import collect_provenance, write_results_json
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.results import RunResults, ScenarioResult
+from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.reports import exit_code, write_reports
 from slopeland.verification.reports.junit import write_junit
 from slopeland.verification.reports.model import build_view, format_margin
+from slopeland.verification.reports.plots import PANELS, panel_of, plot_signals
+from slopeland.verification.reports.results_json import collect_provenance, write_results_json
 from slopeland.verification.reports.terminal import verdict_table
-from slopeland.verification.reports import exit_code, write_reports
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.monitors.verdict import Verdict
 
 THETA = -0.2  # divergence setpoint [1/s]
 H0 = 3.0  # initial height [m]

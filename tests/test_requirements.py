@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from slopeland.errors import SpecError
+from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors import requirements as rq
 from slopeland.verification.monitors.stl import parse
-from slopeland.verification.cosim.trace import Trace
 
 DEFAULT_SET = Path(__file__).resolve().parents[1] / "requirements"
 TAGS = {"paper", "horizontal", "sloped", "indi", "pid", "baseline", "sensing", "noise", "delay", "drift_off"}

@@ -19,10 +19,10 @@ from slopeland.errors import ConfigError, FMUError
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.mapping import bind_plant
 from slopeland.verification.cosim.plant import camera_geometry, get_plant
-from slopeland.verification.run import json_metrics
 from slopeland.verification.cosim.runner import END_REASONS, run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.run import json_metrics
 
 U2_MAX_NM, IXX_KGM2, M_KG, G_MPS2, H_CONTACT_M = 0.2, 0.01, 0.7, 3.721, 0.1  # contract defaults
 

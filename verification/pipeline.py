@@ -31,8 +31,8 @@ def fly_and_check(
     ``timings`` (if given) receives the seconds spent in ``simulation`` and ``monitors``.
     """
     from slopeland.verification.cosim.plant import get_plant
-    from slopeland.verification.monitors.requirements import evaluate_all
     from slopeland.verification.cosim.runner import run_scenario
+    from slopeland.verification.monitors.requirements import evaluate_all
 
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.jsondata import dumps
 from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.jsondata import dumps
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import SlopelandError
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.cosim.scenario import Scenario, load_scenario_set, validate_scenario
+from slopeland.verification.monitors.results import RunResults, ScenarioResult
 
 
 def default_requirements_path() -> Path:
@@ -73,8 +73,8 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
 def _preflight(scenarios: list[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
     """Check specs, controllers and plant binding before anything flies (raises SlopelandError)."""
     from slopeland.verification.cosim.mapping import REAL_OUTPUTS, bind_plant
-    from slopeland.verification.monitors.requirements import check_against
     from slopeland.verification.cosim.runner import MEASUREMENT_COLUMNS, check_parameters_reachable, controller_for
+    from slopeland.verification.monitors.requirements import check_against
 
     binding = bind_plant(fmu_path, map_path)
     signals = {"t", *REAL_OUTPUTS, "contact", "setpoint", "alpha", *MEASUREMENT_COLUMNS, "u1", "u2"}
@@ -122,10 +122,10 @@ def _run_all(tasks: list[Task], jobs: int) -> tuple[list[ScenarioResult], dict[s
 
 def verify_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
+    from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.reports import exit_code, write_reports
     from slopeland.verification.reports.results_json import collect_provenance
     from slopeland.verification.reports.terminal import verdict_table
-    from slopeland.verification.reports import exit_code, write_reports
-    from slopeland.verification.monitors.requirements import load_requirements
 
     wall0 = time.perf_counter()
     req_path = args.requirements or default_requirements_path()

@@ -158,12 +158,12 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
         write_histograms,
     )
     from slopeland.verification.jsondata import dumps
+    from slopeland.verification.monitors.requirements import load_requirements
     from slopeland.verification.progress import Progress
-    from slopeland.verification.reports.results_json import collect_provenance, sha256_file, write_results_json
+    from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.junit import write_junit
     from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports import write_reports
-    from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.reports.results_json import collect_provenance, sha256_file, write_results_json
     from slopeland.verification.verify import default_requirements_path
 
     wall0 = time.perf_counter()

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.reports.model import RequirementInfo, safe_name
 from slopeland.verification.campaign.wilson import wilson_interval
+from slopeland.verification.reports.model import RequirementInfo, safe_name
 
 __all__ = ["select_kept", "summarize_records", "write_campaign_html", "write_histograms"]
 

@@ -45,9 +45,9 @@ def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
 
 def sweep_one(task: SweepTask) -> dict[str, Any]:
     """Fly scenario ``task.index``; never raises for a bad landing or a bad scenario (the record says why)."""
+    from slopeland.verification.cosim.scenario import validate_scenario
     from slopeland.verification.jsondata import plain
     from slopeland.verification.pipeline import fly_and_check, run_error
-    from slopeland.verification.cosim.scenario import validate_scenario
 
     sid = str(task.scenario.get("id", task.index))
     try:

@@ -34,8 +34,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from slopeland.errors import SpecError
-from slopeland.verification.monitors.stl import Formula, parse, sample_step
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.stl import Formula, parse, sample_step
 from slopeland.verification.monitors.verdict import Verdict
 
 __all__ = [

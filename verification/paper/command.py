@@ -20,10 +20,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from slopeland.errors import ConfigError
-from slopeland.verification.paper.reference import CONTROLLERS, SETPOINTS_PER_S, SLOPE_SETPOINT_PER_S, SLOPES_DEG
-from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.cosim.scenario import Scenario, load_scenario_set
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.results import ScenarioResult
+from slopeland.verification.paper.reference import CONTROLLERS, SETPOINTS_PER_S, SLOPE_SETPOINT_PER_S, SLOPES_DEG
 
 if TYPE_CHECKING:
     from slopeland.verification.monitors.requirements import Requirement

@@ -20,8 +20,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG
 
 if TYPE_CHECKING:
     from slopeland.verification.paper.command import PaperRuns

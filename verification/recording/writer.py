@@ -29,10 +29,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slopeland.verification.recording import scene
-from slopeland.verification.recording import style as st
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.recording import scene
+from slopeland.verification.recording import style as st
 
 #: Plot signals computed when the trace lacks them: name -> (input columns, function of those columns).
 #: y1/y2 from the measured divergences cover controllers that do not expose them (`eq:output` of the paper).

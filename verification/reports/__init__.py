@@ -7,12 +7,12 @@ from pathlib import Path
 from time import perf_counter
 from typing import Any
 
-from slopeland.verification.reports.plots import ScenarioPlotter
+from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.html import write_html
-from slopeland.verification.reports.results_json import write_results_json
 from slopeland.verification.reports.junit import write_junit
 from slopeland.verification.reports.model import RequirementInfo, build_view, exit_code, safe_name
-from slopeland.verification.monitors.results import RunResults
+from slopeland.verification.reports.plots import ScenarioPlotter
+from slopeland.verification.reports.results_json import write_results_json
 
 __all__ = ["exit_code", "write_plots", "write_reports"]
 

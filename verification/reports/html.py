@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.verification.monitors.results import RunResults, ScenarioResult
+from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import (
     ERR,
     FAIL,
@@ -29,8 +31,6 @@ from slopeland.verification.reports.model import (
     summarize,
     where_text,
 )
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.monitors.verdict import Verdict
 
 _CSS = """
 body { font: 14px/1.45 system-ui, sans-serif; margin: 1.5em auto; max-width: 1400px; color: #222; }

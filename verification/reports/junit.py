@@ -14,9 +14,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.reports.model import ERR, FAIL, NA, ReportView, build_view, where_text
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.reports.model import ERR, FAIL, NA, ReportView, build_view, where_text
 
 _COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
 """Count attribute -> child element of a test case that it counts."""

@@ -17,9 +17,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.reports.model import mentioned_signal
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.reports.model import mentioned_signal
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.verification.jsondata import dumps
-from slopeland.verification.reports.model import build_view, summarize
 from slopeland.verification.monitors.results import RunResults
+from slopeland.verification.reports.model import build_view, summarize
 
 SCHEMA_VERSION = "1.0"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning."""

@@ -7,6 +7,7 @@ import textwrap
 from collections.abc import Sequence
 from typing import Any
 
+from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import (
     ERR,
     FAIL,
@@ -17,7 +18,6 @@ from slopeland.verification.reports.model import (
     exit_meaning,
     summarize,
 )
-from slopeland.verification.monitors.results import RunResults
 
 _COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", ERR: "\033[33m", NA: "\033[2m"}
 _RESET = "\033[0m"
