@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.command import run_sweep
+from slopeland.verification.campaign.command import RunInputs, run_sweep
 from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.executors import DaskExecutor, Executor, PebbleExecutor, SerialExecutor
-from slopeland.verification.verify import default_requirements_path
+from slopeland.verification.pipeline import default_requirements_path
 
 NOMINAL = """
 [campaign]
@@ -42,12 +42,12 @@ step_s = 0.01
 
 def throughput(executor: Executor, spec, fmu: Path, landings: int) -> float:
     """Landings per second over ``landings`` scenarios, after a warm-up batch of one per worker."""
-    req = default_requirements_path()
+    inputs = RunInputs(fmu, None, default_requirements_path())
     sink: list = []
     with executor:
-        run_sweep(spec, executor, range(executor.workers * 8), fmu, None, req, sink.append)  # warm-up
+        run_sweep(spec, executor, range(executor.workers * 8), inputs, sink.append)  # warm-up
         start = time.perf_counter()
-        run_sweep(spec, executor, range(100, 100 + landings), fmu, None, req, sink.append)
+        run_sweep(spec, executor, range(100, 100 + landings), inputs, sink.append)
         elapsed = time.perf_counter() - start
     assert all(r["error"] is None for r in sink)
     return landings / elapsed

@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -139,8 +140,9 @@ def fmi_stage_us(plant, scenario, trace, repeat: int) -> float:
 
 def _measurements(trace) -> list[Measurements]:
     c = trace.columns
-    cols = [c[f"meas_{n}"].tolist() for n in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha")]
-    return [Measurements(*row) for row in zip(*cols, strict=True)]
+    names = ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha")
+    cols = [c[f"meas_{n}"].tolist() for n in names]
+    return [Measurements(**dict(zip(names, row, strict=True))) for row in zip(*cols, strict=True)]
 
 
 def controller_stage_us(scenario, trace, repeat: int) -> float:
@@ -164,15 +166,15 @@ def controller_stage_us(scenario, trace, repeat: int) -> float:
 
 def sensor_stage_us(scenario, trace, repeat: int) -> float:
     c = trace.columns
-    rows = list(zip(*(c[n].tolist() for n in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h")), strict=True))
-    alpha = scenario.alpha_rad
+    rows = np.column_stack([c[n] for n in REAL_OUTPUTS]).tolist()  # contract rows, as the plant delivers them
     m = Measurements()
 
     def one() -> float:
-        layer = SensorLayer(scenario.sensors, scenario.step_s, scenario.n_steps, scenario.seed)
+        layer = SensorLayer(scenario.sensors, scenario.step_s, scenario.n_steps, scenario.seed,
+                            alpha_rad=scenario.alpha_rad)  # fmt: skip
         t0 = time.perf_counter()
         for k, r in enumerate(rows):
-            layer.measure(k, *r, alpha, m)
+            layer.measure(k, r, m)
         return (time.perf_counter() - t0) / len(rows) * 1e6
 
     return median_of(one, repeat)

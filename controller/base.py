@@ -32,6 +32,7 @@ class Measurements:
 
     def __init__(
         self,
+        *,
         div_L: float = 0.0,
         div_R: float = 0.0,
         ventral_flow: float = 0.0,

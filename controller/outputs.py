@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .base import Measurements
 
 
+def divergence_outputs(div_L: Any, div_R: Any) -> tuple[Any, Any]:
+    """(y1, y2): mean and difference of the local divergences (`eq:output`); floats or numpy arrays alike.
+
+    The one place slopeland computes them: the controllers (:func:`outputs`) and the trace's derived columns.
+    """
+    return 0.5 * (div_R + div_L), div_R - div_L
+
+
 def outputs(m: Measurements) -> tuple[float, float, float]:
     """(y1, y2, y3) [1/s]: mean and difference of the divergences (`eq:output`), ventral flow (`eq:y3`)."""
-    return 0.5 * (m.div_R + m.div_L), m.div_R - m.div_L, m.ventral_flow
+    y1, y2 = divergence_outputs(m.div_L, m.div_R)
+    return y1, y2, m.ventral_flow
 
 
 def thrust_factor(exact: bool, phi_rad: float, alpha_rad: float) -> float:
@@ -24,7 +34,7 @@ def thrust_factor(exact: bool, phi_rad: float, alpha_rad: float) -> float:
 
 
 def effectiveness(
-    exact: bool, phi_rad: float, alpha_rad: float, h_m: float, m_kg: float, Ixx_kgm2: float, b_c_m: float
+    exact: bool, phi_rad: float, alpha_rad: float, h_m: float, *, m_kg: float, Ixx_kgm2: float, b_c_m: float
 ) -> tuple[float, float, float]:
     """(g1, g2, g3): d(y1_dot)/du1 [1/(N.s^2)], d(y2_dot)/du2 [1/(N.m.s^2)], d(y3_dot)/du1 [1/(N.s^2)].
 

@@ -152,7 +152,9 @@ class LandingController:
         self._engagement.update(y2, m.phi)
         x.roll = self._engagement.roll
         h_m = m.h if m.h > cfg.h_min_m else cfg.h_min_m
-        x.g1, x.g2, self._g3 = effectiveness(self._exact, m.phi, m.alpha, h_m, cfg.m_kg, cfg.Ixx_kgm2, cfg.b_c_m)
+        x.g1, x.g2, self._g3 = effectiveness(
+            self._exact, m.phi, m.alpha, h_m, m_kg=cfg.m_kg, Ixx_kgm2=cfg.Ixx_kgm2, b_c_m=cfg.b_c_m
+        )
         return x
 
     def _roll_demand(self, roll: bool, hold: bool, law_u2_Nm: float, m: Measurements) -> float:

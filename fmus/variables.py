@@ -27,6 +27,10 @@ class Variable:
     discrete: bool = False
     boolean: bool = False
     display_deg: bool = False
+    gt: float | None = None
+    """Parameters: exclusive lower bound (the C model refuses values at or below it)."""
+    ge: float | None = None
+    """Parameters: inclusive lower bound."""
 
 
 UNITS: dict[str, dict[str, int]] = {
@@ -51,8 +55,9 @@ def _in(name: str, vr: int, unit: str, desc: str) -> Variable:
     return Variable(name, vr, "input", unit, desc, start=0.0)
 
 
-def _par(name: str, vr: int, unit: str, desc: str, start: float, deg: bool = False) -> Variable:
-    return Variable(name, vr, "parameter", unit, desc, start=start, display_deg=deg)
+def _par(name: str, vr: int, unit: str, desc: str, start: float, deg: bool = False, *,
+         gt: float | None = None, ge: float | None = None) -> Variable:  # fmt: skip
+    return Variable(name, vr, "parameter", unit, desc, start=start, display_deg=deg, gt=gt, ge=ge)
 
 
 def _out(name: str, vr: int, unit: str, desc: str, discrete: bool = False, deg: bool = False) -> Variable:
@@ -62,10 +67,10 @@ def _out(name: str, vr: int, unit: str, desc: str, discrete: bool = False, deg: 
 VARIABLES: tuple[Variable, ...] = (
     _in("u1", 1, "N", "Thrust command along the body z axis (saturated to [0, u1_max])"),
     _in("u2", 2, "N.m", "Roll moment command (saturated to [-u2_max, u2_max])"),
-    _par("m", 10, "kg", "Vehicle mass", 0.7),
-    _par("Ixx", 11, "kg.m2", "Moment of inertia about the body x axis", 0.01),
-    _par("g", 12, "m/s2", "Gravitational acceleration (Mars)", 3.721),
-    _par("b_c", 13, "m", "Distance of each camera from the body centre along the body axis", 0.15),
+    _par("m", 10, "kg", "Vehicle mass", 0.7, gt=0.0),
+    _par("Ixx", 11, "kg.m2", "Moment of inertia about the body x axis", 0.01, gt=0.0),
+    _par("g", 12, "m/s2", "Gravitational acceleration (Mars)", 3.721, ge=0.0),
+    _par("b_c", 13, "m", "Distance of each camera from the body centre along the body axis", 0.15, ge=0.0),
     _par("alpha", 14, "rad", "Terrain inclination (alpha > 0 raises the terrain towards +Y)", 0.0, deg=True),
     _par("Y0", 15, "m", "Initial lateral position of the body centre", 0.0),
     _par("Z0", 16, "m", "Initial altitude of the body centre (terrain passes through the origin)", 10.0),
@@ -73,12 +78,12 @@ VARIABLES: tuple[Variable, ...] = (
     _par("vY0", 18, "m/s", "Initial lateral velocity", 0.0),
     _par("vZ0", 19, "m/s", "Initial vertical velocity", 0.0),
     _par("omega0", 20, "rad/s", "Initial roll rate", 0.0, deg=True),
-    _par("tau_u1", 21, "s", "Thrust actuator first-order lag time constant (0 = ideal)", 0.0),
-    _par("tau_u2", 22, "s", "Roll-moment actuator first-order lag time constant (0 = ideal)", 0.0),
-    _par("u1_max", 23, "N", "Thrust saturation", 8.0),
-    _par("u2_max", 24, "N.m", "Roll-moment saturation (symmetric)", 0.2),
-    _par("h_contact", 25, "m", "Camera-to-foot height: touchdown when min(h_L, h_R) = h_contact", 0.1),
-    _par("internal_step", 26, "s", "Largest fixed RK4 step inside doStep", 1e-3),
+    _par("tau_u1", 21, "s", "Thrust actuator first-order lag time constant (0 = ideal)", 0.0, ge=0.0),
+    _par("tau_u2", 22, "s", "Roll-moment actuator first-order lag time constant (0 = ideal)", 0.0, ge=0.0),
+    _par("u1_max", 23, "N", "Thrust saturation", 8.0, gt=0.0),
+    _par("u2_max", 24, "N.m", "Roll-moment saturation (symmetric)", 0.2, ge=0.0),
+    _par("h_contact", 25, "m", "Camera-to-foot height: touchdown when min(h_L, h_R) = h_contact", 0.1, gt=0.0),
+    _par("internal_step", 26, "s", "Largest fixed RK4 step inside doStep", 1e-3, gt=0.0),
     _out("Y", 30, "m", "Lateral position of the body centre"),
     _out("Z", 31, "m", "Altitude of the body centre"),
     _out("phi", 32, "rad", "Roll angle", deg=True),

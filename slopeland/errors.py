@@ -1,8 +1,15 @@
-"""Project exceptions. Each mixes in a built-in so callers can catch either (python-control style).
+"""Project exceptions and exit codes. Each exception mixes in a built-in so callers can catch either.
 
-The CLI turns any :class:`SlopelandError` into one line on stderr and exit code 2 (bad input);
+The CLI turns any :class:`SlopelandError` into one line on stderr and exit code :data:`EXIT_BAD_INPUT`;
 nothing else in the code base prints tracebacks for user mistakes.
 """
+
+EXIT_OK = 0
+"""Every "must" requirement holds on every non-baseline scenario (or a command succeeded)."""
+EXIT_FAILED = 1
+"""A "must" requirement fails, or could not be shown (errored run), on a non-baseline scenario."""
+EXIT_BAD_INPUT = 2
+"""Bad input: files, FMUs, mappings, scenarios, specs or values (one line on stderr)."""
 
 
 class SlopelandError(Exception):
@@ -15,6 +22,10 @@ class ConfigError(SlopelandError, ValueError):
 
 class FMUError(SlopelandError, RuntimeError):
     """An FMU cannot be built, loaded, checked against the plant contract, or stepped."""
+
+
+class FMIStepError(FMUError):
+    """An FMI call returned Discard, Error or Fatal (or the FMU asked to terminate) during a run."""
 
 
 class SpecError(SlopelandError, ValueError):

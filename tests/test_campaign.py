@@ -18,7 +18,7 @@ from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGF
 
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.campaign.bundle import FileBundle
-from slopeland.verification.campaign.command import TIMING_FIELDS, run_sweep
+from slopeland.verification.campaign.command import TIMING_FIELDS, RunInputs, run_sweep
 from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.campaign.store import read_records
 from slopeland.verification.campaign.worker import SweepTask, sweep_one
@@ -26,8 +26,8 @@ from slopeland.verification.cli import main
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
-from slopeland.verification.run import scenario_from_args
-from slopeland.verification.verify import default_requirements_path
+from slopeland.verification.pipeline import default_requirements_path
+from slopeland.verification.run import RunOptions, scenario_from_args
 
 SMALL = """
 [campaign]
@@ -142,7 +142,7 @@ def sweep(spec, executor, fmu: Path, indices=None, close: bool = True) -> dict[i
     indices = list(range(spec.total) if indices is None else indices)
     records: list[dict] = []
     try:
-        run_sweep(spec, executor, indices, fmu, None, default_requirements_path(), records.append)
+        run_sweep(spec, executor, indices, RunInputs(fmu, None, default_requirements_path()), records.append)
     finally:
         if close:
             executor.close()
@@ -200,8 +200,7 @@ def test_shipped_files_replace_paths_the_workers_cannot_see(small_spec, serial_r
 
 @pytest.mark.parametrize("k", [0, 7], ids=str)
 def test_replay_command_reproduces_scenario_k(small_spec, serial_records, k):
-    args = main.__globals__["_parser"]().parse_args(["run", "--campaign", small_spec.source, "--index", str(k)])
-    trace = run_scenario(scenario_from_args(args), get_plant(ensure_fmu(3)))
+    trace = run_scenario(scenario_from_args(RunOptions(campaign=small_spec.source, index=k)), get_plant(ensure_fmu(3)))
     metrics = {n: v for n, v in json.loads(json.dumps(trace.metrics)).items() if n not in TIMING_FIELDS}
     assert {n: (None if v != v else v) for n, v in metrics.items()} == serial_records[k]["metrics"]
 

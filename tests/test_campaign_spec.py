@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import textwrap
 import zlib
@@ -14,7 +13,7 @@ import pytest
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.spec import load_campaign, with_samples
 from slopeland.verification.cosim.runner import controller_for
-from slopeland.verification.run import scenario_from_args
+from slopeland.verification.run import RunOptions, scenario_from_args
 
 SPEC = """
 [campaign]
@@ -132,10 +131,9 @@ def test_builtin_campaign_stays_inside_its_ranges():
 
 
 def test_run_replays_scenario_k(spec):
-    args = argparse.Namespace(scenario=None, campaign=spec.source, index=9, controller=None,
-                              **dict.fromkeys(("setpoint", "slope", "h0", "duration", "step", "seed")))  # fmt: skip
+    args = RunOptions(campaign=spec.source, index=9)
     assert scenario_from_args(args).data == spec.scenario(9).data
-    args.slope = 3.0  # flags still override
+    args = RunOptions(campaign=spec.source, index=9, slope=3.0)  # flags still override
     assert scenario_from_args(args).slope_deg == 3.0
 
 

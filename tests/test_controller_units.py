@@ -31,11 +31,11 @@ def test_thrust_factor_paper_vs_exact_at_30_deg():
 
 def test_effectiveness_closed_forms():
     phi, alpha, h, m, ixx, b = 0.2, 0.3, 2.0, 0.7, 0.01, 0.15
-    g1, g2, g3 = effectiveness(False, phi, alpha, h, m, ixx, b)
+    g1, g2, g3 = effectiveness(False, phi, alpha, h, m_kg=m, Ixx_kgm2=ixx, b_c_m=b)
     assert g1 == pytest.approx((1 + phi * math.tan(alpha)) / (m * h))
     assert g2 == pytest.approx(2 * b / (ixx * h))
     assert g3 == pytest.approx(-math.sin(phi) / (m * h))
-    e1, e2, _ = effectiveness(True, phi, alpha, h, m, ixx, b)
+    e1, e2, _ = effectiveness(True, phi, alpha, h, m_kg=m, Ixx_kgm2=ixx, b_c_m=b)
     c = math.cos(phi - alpha) / math.cos(alpha)
     assert (e1, e2) == pytest.approx((c / (m * h), 2 * b * c / (ixx * h)))
 

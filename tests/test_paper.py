@@ -20,18 +20,18 @@ from slopeland.verification.cosim.scenario import load_scenario_set, validate_sc
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.paper.claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
-from slopeland.verification.paper.command import (
-    PaperRuns,
-    check_paper_set,
-    default_paper_scenarios_path,
+from slopeland.verification.paper.command import paper_report
+from slopeland.verification.paper.reference import (
+    SETPOINTS_PER_S,
+    SLOPES_DEG,
+    TABLE1_RMSE_DIV,
+    TABLE2,
     flat_id,
-    paper_report,
-    run_paper,
     slope_id,
 )
-from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, TABLE1_RMSE_DIV, TABLE2
+from slopeland.verification.paper.runs import PaperRuns, check_paper_set, default_paper_scenarios_path, run_paper
 from slopeland.verification.paper.tables import markdown_report, table1_rows, table2_rows
-from slopeland.verification.verify import default_scenarios_path
+from slopeland.verification.pipeline import default_scenarios_path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md"
 VERDICTS = {"holds": True, "does not hold": False}

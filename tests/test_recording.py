@@ -19,6 +19,7 @@ import rerun as rr
 
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.recording import viewer
 from slopeland.verification.recording import writer as recording
 
 B_C_M = 0.5
@@ -321,7 +322,7 @@ def test_view_without_display_says_how(monkeypatch: pytest.MonkeyPatch, capsys, 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr(sys, "platform", "linux")
-    assert recording.view([rrd]) == 0
+    assert viewer.view([rrd]) == 0
     (line,) = capsys.readouterr().out.splitlines()
     assert f"rerun {rrd}" in line and "--serve-web" in line
 
@@ -330,10 +331,10 @@ def test_view_with_display_opens_the_viewer_on_all_files(monkeypatch: pytest.Mon
     calls = []
     monkeypatch.setenv("DISPLAY", ":0")
     monkeypatch.setattr(subprocess, "call", lambda argv: calls.append(argv) or 0)
-    assert recording.view([rrd, rrd]) == 0
+    assert viewer.view([rrd, rrd]) == 0
     assert calls == [[sys.executable, "-m", "rerun_cli", str(rrd), str(rrd)]]
 
 
 def test_view_of_a_missing_file_is_one_line_and_exit_2(capsys, tmp_path: Path) -> None:
-    assert recording.view([tmp_path / "nope.rrd"]) == 2
+    assert viewer.view([tmp_path / "nope.rrd"]) == 2
     assert capsys.readouterr().err.count("\n") == 1

@@ -241,21 +241,21 @@ def test_applicable_and_evaluate_all(tmp_path: Path) -> None:
         (COMMON + METRIC + "threshold = 1\n", r"TOML syntax error"),
         (COMMON.replace('rationale = "r"\n', "") + METRIC, r"\[LND-X-001\]: missing field 'rationale'"),
         (COMMON + METRIC + 'owner = "me"\n', r"\[LND-X-001\]: unknown field 'owner'"),
-        (COMMON.replace('"must"', '"may"') + METRIC, r"\[LND-X-001\]: severity must be 'must' or 'should'"),
+        (COMMON.replace('"must"', '"may"') + METRIC, r"\[LND-X-001\]: severity: must be one of must, should"),
         (COMMON + 'formula = "always (u1 >= )"\n', r"\[LND-X-001\]: formula 'always \(u1 >= \)': expected"),
         (COMMON, r"\[LND-X-001\]: needs exactly one of 'formula'"),
         (COMMON + METRIC + 'formula = "u1 >= 0"\n', r"needs exactly one of 'formula'"),
         (COMMON + METRIC + 'from = "start"\n', r"field 'from' belongs to temporal checks"),
         (COMMON + 'formula = "u1 >= 0"\nop = "<="\n', r"field 'op' belongs to metric checks"),
-        (COMMON + 'formula = "u1 >= 0"\nfrom = "landing"\n', r"field 'from' must be one of start, "),
+        (COMMON + 'formula = "u1 >= 0"\nfrom = "landing"\n', r"from: must be one of start, "),
         (
             COMMON + METRIC.replace("vz_touchdown", "vz_touchdwn"),
-            r"unknown metric 'vz_touchdwn' \(did you mean",
+            r"metric: unknown metric 'vz_touchdwn' \(did you mean",
         ),
-        (COMMON + METRIC.replace('"abs<="', '"<"'), r"field 'op' must be one of <=, >=, abs<="),
-        (COMMON + METRIC.replace("0.5", '"0.5"'), r"field 'threshold' must be a finite number"),
-        (COMMON.replace('["all"]', "[]") + METRIC, r"field 'applies_to' must be a non-empty list"),
-        (COMMON.replace('"t"', "3") + METRIC, r"field 'title' must be a non-empty string, got 3"),
+        (COMMON + METRIC.replace('"abs<="', '"<"'), r"op: must be one of <=, >=, abs<="),
+        (COMMON + METRIC.replace("0.5", '"0.5"'), r"threshold: must be a finite number"),
+        (COMMON.replace('["all"]', "[]") + METRIC, r"applies_to: must be a non-empty list"),
+        (COMMON.replace('"t"', "3") + METRIC, r"title: must be a non-empty string \(got 3\)"),
     ],
     ids=[
         "toml-syntax",
@@ -297,7 +297,7 @@ def test_duplicate_id_across_files(tmp_path: Path) -> None:
 
 
 def test_missing_file_and_empty_directory(tmp_path: Path) -> None:
-    with pytest.raises(SpecError, match=r"nope.toml: cannot read"):
+    with pytest.raises(SpecError, match=r"nope.toml: file not found"):
         rq.load_requirements(tmp_path / "nope.toml")
     with pytest.raises(SpecError, match=r"no \*.toml requirement files"):
         rq.load_requirements(tmp_path)

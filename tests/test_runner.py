@@ -209,7 +209,7 @@ def test_events_and_metrics_agree_with_the_trace_columns(builtin):
     assert t[-2] < t_td <= t[-1]
     # the contact state rests where the lower foot touched: exact eq:height geometry gives h_contact
     alpha = math.radians(20.0)
-    _, h_L, h_R, *_ = camera_geometry(c["Y"][-1], c["Z"][-1], c["phi"][-1], 0, 0, 0, alpha, 0.15)
+    _, h_L, h_R, *_ = camera_geometry((c["Y"][-1], c["Z"][-1], c["phi"][-1], 0, 0, 0), alpha, 0.15)
     assert min(h_L, h_R) == pytest.approx(H_CONTACT_M, abs=1e-9)
     assert m["vz_touchdown"] == c["vZ"][-1] and m["vy_touchdown"] == c["vY"][-1]
     # terrain frame: the normal speed is the rate of the height above the slope times cos(alpha)
@@ -299,7 +299,7 @@ def test_alt_plant_receives_scenario_parameters_in_its_units(alt):
     c = tr.columns
     assert c["Z"][0] == 7.0 and c["phi"][0] == pytest.approx(math.radians(12.0), rel=1e-15)
     assert c["omega"][0] == pytest.approx(math.radians(-30.0), rel=1e-15)
-    geometry = camera_geometry(*(c[n][5] for n in ("Y", "Z", "phi", "vY", "vZ", "omega")), 0.0, 0.15)
+    geometry = camera_geometry([c[n][5] for n in ("Y", "Z", "phi", "vY", "vZ", "omega")], 0.0, 0.15)
     names = ("h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R", "div_L", "div_R", "ventral_flow")
     assert tuple(c[n][5] for n in names) == geometry  # derived by the runner with the exact eq:height
 

@@ -9,6 +9,7 @@ import pytest
 
 from slopeland.controller.base import Measurements
 from slopeland.errors import ConfigError
+from slopeland.verification.cosim.mapping import ROW_INDEX
 from slopeland.verification.cosim.sensors import SensorLayer, is_ideal, validate_sensors
 
 DT_S = 0.01
@@ -18,14 +19,15 @@ N = 40_000  # samples for the statistics; standard error of a std estimate ~ 1 /
 def run_layer(settings, truth, seed=0, step_s=DT_S):
     """Feed per-step truth arrays (dict of name -> array) through a SensorLayer; return measured arrays."""
     n = len(truth["div_L"])
-    layer = SensorLayer(validate_sensors(settings), step_s, n - 1, seed)
+    layer = SensorLayer(validate_sensors(settings), step_s, n - 1, seed, alpha_rad=truth.get("alpha", 0.1))
     out = {k: np.empty(n) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha")}
     m = Measurements()
-    args = [truth.get(k, np.zeros(n)) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega")]
-    h = truth.get("h", np.ones(n))
-    alpha = truth.get("alpha", 0.1)
+    rows = np.zeros((n, len(ROW_INDEX)))  # contract rows, as the plant delivers them
+    for name in ("div_L", "div_R", "ventral_flow", "phi", "omega"):
+        rows[:, ROW_INDEX[name]] = truth.get(name, np.zeros(n))
+    rows[:, ROW_INDEX["h"]] = truth.get("h", np.ones(n))
     for k in range(n):
-        layer.measure(k, *(a[k] for a in args), h[k], alpha, m)
+        layer.measure(k, rows[k], m)
         for name in out:
             out[name][k] = getattr(m, name)
     return out

@@ -1,7 +1,8 @@
 """The ``slopeland`` command line: one argparse ``main()``, lazy imports per command, thin delegation.
 
-Bad input of any kind (files, FMUs, mappings, scenarios, specs, values) ends with one line on stderr naming
-what is wrong and exit code 2, never a traceback.
+Each command turns its flags into the typed options of the command function it calls (no argparse Namespace
+past this module). Bad input of any kind (files, FMUs, mappings, scenarios, specs, values) ends with one line
+on stderr naming what is wrong and exit code 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-EXIT_BAD_INPUT = 2
+from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
 
 
 def _add_plant_options(p: argparse.ArgumentParser) -> None:
@@ -20,13 +21,7 @@ def _add_plant_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)")
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="slopeland",
-        description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
+def _add_fmu(sub: argparse._SubParsersAction) -> None:
     fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
     build = fmu.add_parser("build", help="build Lander2D.fmu (FMI 3.0) and Lander2D_fmi2.fmu (FMI 2.0)")
     build.add_argument("--out", type=Path, help="output folder (default $SLOPELAND_BUILD_DIR or build/fmus/)")
@@ -35,6 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("path", type=Path, metavar="PATH")
     check.add_argument("--map", metavar="FILE", type=Path)
 
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="fly one landing and print its summary")
     run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
     run.add_argument("--controller", help="indi, pid, or module:Class")
@@ -51,6 +48,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--campaign", metavar="SPEC", help="fly scenario --index of this campaign spec (file or name)")
     run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
 
+
+def _add_verify(sub: argparse._SubParsersAction) -> None:
     verify = sub.add_parser("verify", help="verify landing requirements over a scenario set")
     verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
     verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
@@ -60,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
 
+
+def _add_campaign(sub: argparse._SubParsersAction) -> None:
     camp = sub.add_parser("campaign", help="run a Monte Carlo campaign (dispersed landings) and summarise it")
     camp.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
     camp.add_argument("--out", type=Path, help="output folder (default out/campaign/<name>)")
@@ -76,29 +77,25 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--no-plots", action="store_true", help="skip histograms and plots")
     camp.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of kept scenarios")
 
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slopeland",
+        description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_fmu(sub)
+    _add_run(sub)
+    _add_verify(sub)
+    _add_campaign(sub)
     paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
     _add_plant_options(paper)
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default out/paper)")
-
     view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
     view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
-
     ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
     ctrl.add_parser("tune-pid", help="re-derive the PID baseline gains with python-control and print the report")
     return parser
-
-
-def _cmd_fmu(args: argparse.Namespace) -> int:
-    if args.fmu_command == "build":
-        from slopeland.fmus.build import build_fmus
-
-        for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
-            print(f"FMI {version}.0: {path}")
-        return 0
-    from slopeland.verification.cosim.mapping import bind_plant
-
-    print(bind_plant(args.path, args.map).describe())
-    return 0
 
 
 def plant_path(args: argparse.Namespace) -> Path:
@@ -110,41 +107,67 @@ def plant_path(args: argparse.Namespace) -> Path:
     return ensure_fmu(args.fmi)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from slopeland.verification.run import run_command
+def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
+    if args.fmu_command == "build":
+        from slopeland.fmus.build import build_fmus
 
-    return run_command(args, plant_path(args))
+        for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
+            print(f"FMI {version}.0: {path}")
+        return EXIT_OK
+    from slopeland.verification.cosim.mapping import bind_plant
 
-
-def _cmd_verify(args: argparse.Namespace) -> int:
-    from slopeland.verification.verify import verify_command
-
-    return verify_command(args, plant_path(args), sys.argv)
-
-
-def _cmd_campaign(args: argparse.Namespace) -> int:
-    from slopeland.verification.campaign.command import campaign_command
-
-    return campaign_command(args, plant_path(args), sys.argv)
+    print(bind_plant(args.path, args.map).describe())
+    return EXIT_OK
 
 
-def _cmd_paper(args: argparse.Namespace) -> int:
+def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.run import RunOptions, run_command
+
+    flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
+             "out", "json", "rrd")  # fmt: skip
+    opts = RunOptions(map_path=args.map, **{name: getattr(args, name) for name in flags})
+    return run_command(opts, plant_path(args))
+
+
+def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.verify import VerifyOptions, verify_command
+
+    opts = VerifyOptions(
+        requirements=args.requirements, scenarios=args.scenarios, map_path=args.map, jobs=args.jobs, out=args.out,
+        plots=not args.no_plots, recordings=not args.no_rrd,
+    )  # fmt: skip
+    return verify_command(opts, plant_path(args), argv)
+
+
+def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.campaign.command import CampaignOptions, campaign_command
+
+    opts = CampaignOptions(
+        spec=args.spec, out=args.out, jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local,
+        serial=args.serial, resume=args.resume, samples=args.samples, timeout_s=args.timeout,
+        requirements=args.requirements, plant=args.plant, map_path=args.map, fmi=args.fmi,
+        plots=not args.no_plots, recordings=not args.no_rrd,
+    )  # fmt: skip
+    return campaign_command(opts, plant_path(args), argv)
+
+
+def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.paper.command import paper_command
 
-    return paper_command(args, plant_path(args))
+    return paper_command(args.out, plant_path(args), args.map)
 
 
-def _cmd_view(args: argparse.Namespace) -> int:
-    from slopeland.verification.recording.writer import view
+def _cmd_view(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.recording.viewer import view
 
     return view(list(args.paths))
 
 
-def _cmd_controller(args: argparse.Namespace) -> int:
+def _cmd_controller(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.controller.pid_tuning import tuning_report
 
     print(tuning_report())
-    return 0
+    return EXIT_OK
 
 
 _COMMANDS = {
@@ -159,12 +182,13 @@ _COMMANDS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``slopeland`` console script."""
+    """Entry point of the ``slopeland`` console script; ``argv`` defaults to the process's arguments."""
     from slopeland.errors import SlopelandError
 
-    args = _parser().parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    args = _parser().parse_args(words)
     try:
-        return _COMMANDS[args.command](args)
+        return _COMMANDS[args.command](args, ["slopeland", *words])
     except SlopelandError as exc:
         print(f"slopeland: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -173,7 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
-        return 0
+        return EXIT_OK
 
 
 if __name__ == "__main__":

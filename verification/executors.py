@@ -71,7 +71,7 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None) -> st
 
 
 PRELOAD = ("numpy", "fmpy", "slopeland.verification.campaign.worker", "slopeland.verification.cosim.runner",
-           "slopeland.verification.monitors.requirements", "slopeland.verification.verify")  # fmt: skip
+           "slopeland.verification.monitors.requirements", "slopeland.verification.pipeline")  # fmt: skip
 """Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds."""
 
 

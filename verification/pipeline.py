@@ -1,14 +1,53 @@
-"""Fly one scenario and check its requirements: the unit of work of `verify`, campaigns and `paper`."""
+"""Fly one scenario and check it: the unit of work every command shares (verify, campaigns, paper).
+
+- :func:`preflight` checks everything before the first landing flies: the plant binding, each scenario's
+  parameters against it, the controllers' signals and the requirement specs' signals and tags (bad input
+  raises :class:`~slopeland.errors.SlopelandError`: exit code 2, nothing run);
+- :func:`fly_and_check` runs one landing on the process's plant instance and evaluates the requirements that
+  apply to it;
+- :class:`Task` / :func:`verify_one` are the picklable unit a worker process runs (trace and recording written
+  by the worker), and :func:`run_tasks` runs many on an executor, a crash or hang costing its own scenario only.
+"""
 
 from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from slopeland.verification.cosim.scenario import Scenario
+from slopeland.errors import SlopelandError
+from slopeland.verification.cosim.scenario import Scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.executors import Executor
+from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
+
+__all__ = [
+    "Task",
+    "cached_requirements",
+    "default_requirements_path",
+    "default_scenarios_path",
+    "fly_and_check",
+    "preflight",
+    "run_error",
+    "run_tasks",
+    "verify_one",
+]
+
+
+def default_requirements_path() -> Path:
+    """The built-in requirement specs (``requirements/*.toml`` shipped in the package)."""
+    import slopeland.requirements
+
+    return Path(slopeland.requirements.__file__).resolve().parent
+
+
+def default_scenarios_path() -> Path:
+    """The built-in scenario set (``requirements/scenarios/default.toml``)."""
+    return default_requirements_path() / "scenarios" / "default.toml"
 
 
 @functools.lru_cache(maxsize=4)
@@ -17,6 +56,22 @@ def cached_requirements(path: str) -> list:
     from slopeland.verification.monitors.requirements import load_requirements
 
     return load_requirements(path)
+
+
+def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
+    """Check specs, controllers and plant binding before anything flies (raises SlopelandError)."""
+    from slopeland.verification.cosim.mapping import bind_plant
+    from slopeland.verification.cosim.runner import check_parameters_reachable, controller_for
+    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
+    from slopeland.verification.monitors.requirements import check_against
+
+    binding = bind_plant(fmu_path, map_path)
+    signals = set(STANDARD_SIGNALS)
+    scenarios = list(scenarios)
+    for scenario in scenarios:
+        signals |= set(controller_for(scenario).signal_names)
+        check_parameters_reachable(scenario, binding)
+    check_against(requirements, signals, {tag for s in scenarios for tag in s.tags})
 
 
 def fly_and_check(
@@ -49,3 +104,70 @@ def run_error(trace: Trace) -> str | None:
     if trace.metrics["end_reason"] == "fmi_error":
         return f"FMI error: {trace.metrics['end_detail']}"
     return None
+
+
+@dataclass(frozen=True)
+class Task:
+    """Everything a worker needs, as plain data (picklable for spawned processes).
+
+    ``out_dir``: where the worker writes ``traces/<id>.parquet`` (and ``recordings/<id>.rrd`` when
+    ``recordings``); None writes nothing.
+    """
+
+    scenario: dict[str, Any]
+    source: str
+    fmu_path: str
+    map_path: str | None
+    requirements_path: str
+    out_dir: str | None = None
+    recordings: bool = False
+
+
+def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
+    """Fly one scenario, check its requirements, write its trace and recording; never raises for a bad landing."""
+    scenario = validate_scenario(task.scenario, task.source)
+    timings: dict[str, float] = {}
+    try:
+        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements_path, timings)
+        if task.out_dir is not None:
+            _write_outputs(Path(task.out_dir), trace, verdicts, task.recordings, timings)
+    except SlopelandError as exc:
+        return ScenarioResult(scenario.id, scenario.data, None, [], error=str(exc)), timings
+    return ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace)), timings
+
+
+def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], recordings: bool,
+                   timings: dict[str, float]) -> None:  # fmt: skip
+    start = time.perf_counter()
+    (out / "traces").mkdir(parents=True, exist_ok=True)
+    trace.to_parquet(out / "traces" / f"{trace.info.scenario_id}.parquet")
+    timings["traces"] = time.perf_counter() - start
+    if recordings:
+        from slopeland.verification.recording import record_trace
+
+        start = time.perf_counter()
+        record_trace(out / "recordings" / f"{trace.info.scenario_id}.rrd", trace, verdicts)
+        timings["recordings"] = time.perf_counter() - start
+
+
+def run_tasks(
+    tasks: list[Task],
+    executor: Executor,
+    on_result: Callable[[ScenarioResult, dict[str, float]], None] | None = None,
+) -> list[ScenarioResult]:
+    """Run :func:`verify_one` for every task on ``executor``; results in task order.
+
+    A task whose worker crashed, hung past the time limit or raised becomes an errored
+    :class:`ScenarioResult` with the reason; ``on_result`` is called as each one finishes.
+    """
+    results: dict[int, ScenarioResult] = {}
+    for outcome in executor.run(verify_one, enumerate(tasks)):
+        if outcome.error is None:
+            result, timings = outcome.value
+        else:
+            data = tasks[outcome.index].scenario
+            result, timings = ScenarioResult(str(data.get("id")), data, None, [], error=outcome.error), {}
+        results[outcome.index] = result
+        if on_result is not None:
+            on_result(result, timings)
+    return [results[i] for i in range(len(tasks))]

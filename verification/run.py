@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,11 +22,31 @@ _FLAG_KEYS = {
 }
 
 
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
+@dataclass(frozen=True)
+class RunOptions:
+    """What ``slopeland run`` was asked to do (the CLI's flags, typed); None = not given."""
+
+    scenario: Path | None = None
+    controller: str | None = None
+    setpoint: float | None = None
+    slope: float | None = None
+    h0: float | None = None
+    duration: float | None = None
+    step: float | None = None
+    seed: int | None = None
+    campaign: str | None = None
+    index: int | None = None
+    map_path: Path | None = None
+    out: Path | None = None
+    json: bool = False
+    rrd: Path | None = None
+
+
+def scenario_from_args(args: RunOptions) -> Scenario:
     """The scenario of a ``run``: the file's (if given) with flag overrides applied, then validated."""
     source = str(args.scenario) if args.scenario else "command line"
     raw: dict[str, Any] = dict(load_scenario(args.scenario).data) if args.scenario else {"id": "run"}
-    if getattr(args, "campaign", None) is not None or getattr(args, "index", None) is not None:
+    if args.campaign is not None or args.index is not None:
         source, raw = _campaign_scenario(args)
     for flag, key in _FLAG_KEYS.items():
         value = getattr(args, flag)
@@ -41,7 +61,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return validate_scenario(raw, source)
 
 
-def _campaign_scenario(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+def _campaign_scenario(args: RunOptions) -> tuple[str, dict[str, Any]]:
     """Scenario ``--index`` of ``--campaign`` as plain data (exactly what the campaign's worker flew)."""
     from slopeland.errors import ConfigError
     from slopeland.verification.campaign.spec import load_campaign
@@ -72,11 +92,11 @@ def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:
 def summary_text(trace: Trace, plant: Path) -> str:
     """The human summary of one landing."""
     m = trace.metrics
-    s = trace.scenario
+    info = trace.info
     lines = [
-        f"scenario {s['id']}: controller {s['controller']['name']}, setpoint {s.get('setpoint_per_s', -0.2)} 1/s, "
+        f"scenario {info.scenario_id}: controller {info.controller_name}, setpoint {info.setpoint_per_s:g} 1/s, "
         f"slope {m['alpha_deg']:.1f} deg, plant {plant.name}",
-        f"  {s['oracle']}",
+        f"  {info.oracle}",
         f"  end: {m['end_reason']}" + (f" ({m['end_detail']})" if m.get("end_detail") else ""),
         f"  touchdown at t = {_fmt(m['t_touchdown'], ' s')}: vz {_fmt(m['vz_touchdown'], ' m/s')}, "
         f"vy {_fmt(m['vy_touchdown'], ' m/s')}, phi {_fmt(m['phi_touchdown_deg'], ' deg', 2)} "
@@ -97,24 +117,24 @@ def save_trace(trace: Trace, out_dir: Path) -> None:
     (out_dir / "metrics.json").write_text(json_metrics(trace.metrics) + "\n")
 
 
-def run_command(args: argparse.Namespace, plant_path: Path) -> int:
+def run_command(opts: RunOptions, plant_path: Path) -> int:
     """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input."""
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
 
-    scenario = scenario_from_args(args)
-    plant = get_plant(plant_path, args.map)
+    scenario = scenario_from_args(opts)
+    plant = get_plant(plant_path, opts.map_path)
     trace = run_scenario(scenario, plant)
-    if args.out:
-        save_trace(trace, args.out)
-    if args.rrd:
-        from slopeland.verification.recording.writer import record_trace
+    if opts.out:
+        save_trace(trace, opts.out)
+    if opts.rrd:
+        from slopeland.verification.recording import record_trace
 
-        record_trace(args.rrd, trace)
-    if args.json:
+        record_trace(opts.rrd, trace)
+    if opts.json:
         print(json_metrics(trace.metrics))
     else:
         print(summary_text(trace, plant_path))
-        if args.out:
-            print(f"  trace written to {args.out}/", file=sys.stdout)
+        if opts.out:
+            print(f"  trace written to {opts.out}/", file=sys.stdout)
     return 0

@@ -1,23 +1,30 @@
 """``slopeland campaign``: a Monte Carlo campaign, swept on an executor, streamed to disk, summarised.
 
-Stages: preflight (spec, requirements, plant binding, controllers: bad input ends with exit code 2 before
-anything flies) -> sweep (workers return metrics and verdicts only; each record is appended to
-``results.jsonl`` as it arrives, so a killed campaign resumes with ``--resume``) -> re-simulation of the failures
-and worst margins by index, locally, with traces, plots and recordings (``report/``) -> summary (pass rates
-with Wilson 95 % intervals, margin histograms, worst scenarios with their replay commands) and the JUnit /
-JSON outputs of ``slopeland verify`` over every scenario. Exit code as ``slopeland verify``: 0 when every must
-requirement holds on every scenario (all of which completed), 1 otherwise, 2 on bad input.
+Stages (each a function below):
+
+1. :func:`prepare` - spec, requirements, plant binding, controllers (bad input ends with exit code 2 before
+   anything flies), the output store opened fresh or resumed;
+2. :func:`sweep` - workers return metrics and verdicts only; each record is appended to ``results.jsonl`` as it
+   arrives, so a killed campaign resumes with ``--resume``;
+3. :func:`resimulate` - the failures and worst margins flown again by index, locally, with traces, plots and
+   recordings (``report/``);
+4. :func:`write_outputs` - summary (pass rates with Wilson 95 % intervals, margin histograms, worst scenarios
+   with their replay commands), ``campaign.html``, ``summary.json`` and the JUnit / JSON outputs of
+   ``slopeland verify`` over every scenario.
+
+Exit code as ``slopeland verify``: 0 when every must requirement holds on every scenario (all of which
+completed), 1 otherwise, 2 on bad input.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shlex
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,11 +36,53 @@ from slopeland.verification.campaign.store import CampaignStore
 from slopeland.verification.campaign.worker import SweepTask, errored_record, sweep_one
 from slopeland.verification.executors import Executor, PebbleExecutor, make_executor
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
+from slopeland.verification.pipeline import Task, default_requirements_path
 
-__all__ = ["campaign_command", "records_to_results", "replay_command", "run_sweep"]
+__all__ = [
+    "CampaignOptions",
+    "RunInputs",
+    "campaign_command",
+    "records_to_results",
+    "replay_command",
+    "run_sweep",
+]
 
 TIMING_FIELDS = ("wall_s",)
 """Metrics that measure the machine, not the landing (excluded when runs are compared)."""
+
+
+@dataclass(frozen=True)
+class CampaignOptions:
+    """What ``slopeland campaign`` was asked to do (the CLI's flags, typed); None = not given."""
+
+    spec: str
+    out: Path | None = None
+    jobs: int = 0
+    scheduler: str | None = None
+    dask_local: int | None = None
+    serial: bool = False
+    resume: bool = False
+    samples: int | None = None
+    timeout_s: float | None = None
+    requirements: Path | None = None
+    plant: Path | None = None
+    map_path: Path | None = None
+    fmi: int = 3
+    plots: bool = True
+    recordings: bool = True
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """The files every landing of a campaign needs: plant FMU, optional mapping, requirement specs."""
+
+    fmu_path: Path
+    map_path: Path | None
+    requirements_path: Path
+
+    @property
+    def map_str(self) -> str | None:
+        return str(self.map_path) if self.map_path else None
 
 
 def replay_command(spec_path: str | Path, index: int, plant: Path | None = None, mapping: Path | None = None,
@@ -49,21 +98,15 @@ def replay_command(spec_path: str | Path, index: int, plant: Path | None = None,
     return shlex.join(words)
 
 
-def _tasks(spec: CampaignSpec, indices: Iterable[int], fmu: Path, mapping: Path | None, req: Path,
-           files: FileBundle | None):  # fmt: skip
-    for k in indices:
-        yield k, SweepTask(k, spec.scenario_data(k), str(fmu), str(mapping) if mapping else None, str(req), files)
-
-
-def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], fmu_path: Path,
-              map_path: Path | None, requirements_path: Path,
+def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], inputs: RunInputs,
               on_record: Callable[[dict[str, Any]], None], *, ship_files: bool = False) -> None:  # fmt: skip
     """Fly ``indices`` of ``spec`` on ``executor``; call ``on_record`` with each record as it completes.
 
     ``ship_files``: send the FMU, mapping and requirement files with the tasks (workers on other machines).
     """
-    files = FileBundle.collect(fmu_path, map_path, requirements_path) if ship_files else None
-    tasks = _tasks(spec, indices, fmu_path, map_path, requirements_path, files)
+    files = FileBundle.collect(inputs.fmu_path, inputs.map_path, inputs.requirements_path) if ship_files else None
+    fmu, req = str(inputs.fmu_path), str(inputs.requirements_path)
+    tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, req, files)) for k in indices)
     for outcome in executor.run(sweep_one, tasks):
         k = outcome.index
         record = outcome.value if outcome.error is None else errored_record(k, spec.scenario_id(k), outcome.error)
@@ -87,6 +130,25 @@ def records_to_results(records: Iterable[Mapping[str, Any]], spec: CampaignSpec)
     return RunResults(out)
 
 
+# ------------------------------------------------------------------------------------------------ 1. prepare
+@dataclass
+class Prepared:
+    """A campaign ready to sweep: the spec, its requirements and inputs, the opened store and the work left."""
+
+    spec: CampaignSpec
+    requirements: list
+    inputs: RunInputs
+    out: Path
+    timeout_s: float
+    store: CampaignStore
+    manifest: dict[str, Any]
+    done: dict[int, dict[str, Any]]
+
+    @property
+    def todo(self) -> list[int]:
+        return [k for k in range(self.spec.total) if k not in self.done]
+
+
 def _requirements_sha(path: Path) -> str:
     from slopeland.verification.reports.results_json import sha256_file
 
@@ -94,9 +156,9 @@ def _requirements_sha(path: Path) -> str:
     return json.dumps({f.relative_to(path).as_posix() if path.is_dir() else f.name: sha256_file(f) for f in files})
 
 
-def _preflight(spec: CampaignSpec, requirements: list, fmu_path: Path, map_path: Path | None) -> None:
+def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> None:
     from slopeland.errors import ConfigError
-    from slopeland.verification.verify import _preflight as verify_preflight
+    from slopeland.verification.pipeline import preflight
 
     scenarios = []
     for k in range(min(spec.total, 64)):  # enough draws to meet every controller of a choice dispersion
@@ -106,75 +168,22 @@ def _preflight(spec: CampaignSpec, requirements: list, fmu_path: Path, map_path:
             continue  # an invalid draw is that scenario's error, recorded in the sweep
     if not scenarios:
         spec.scenario(0)  # raises with the reason
-    verify_preflight(scenarios, requirements, fmu_path, map_path)
+    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
 
 
-def _resimulate(spec: CampaignSpec, indices: list[int], out: Path, fmu_path: Path, map_path: Path | None,
-                req_path: Path, recordings: bool, jobs: int, timeout_s: float) -> list[ScenarioResult]:  # fmt: skip
-    """Fly the kept scenarios again, locally, writing traces and recordings; crashes are contained as in the sweep."""
-    from slopeland.verification.verify import Task, verify_one
-
-    if not indices:
-        return []
-    tasks = [
-        (k, Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(fmu_path),
-                 str(map_path) if map_path else None, str(req_path), str(out), recordings))
-        for k in indices
-    ]  # fmt: skip
-    results: dict[int, ScenarioResult] = {}
-    with PebbleExecutor(min(jobs, len(tasks)), timeout_s) as pool:
-        for outcome in pool.run(verify_one, tasks):
-            k = outcome.index
-            if outcome.error is None:
-                results[k] = outcome.value[0]
-            else:
-                data = spec.scenario_data(k)
-                results[k] = ScenarioResult(data["id"], data, None, [], error=outcome.error)
-    return [results[k] for k in indices]
-
-
-def _mismatches(records: Mapping[int, Mapping[str, Any]], kept: list[ScenarioResult], indices: list[int]) -> list[int]:
-    """Indices whose re-simulation disagrees with the sweep (metrics or verdicts; timings excluded)."""
-    from slopeland.verification.jsondata import plain
-
-    bad = []
-    for k, result in zip(indices, kept, strict=True):
-        if result.trace is None:
-            continue
-        sweep = records[k]
-        metrics = {n: v for n, v in plain(result.trace.metrics).items() if n not in TIMING_FIELDS}
-        expected = {n: v for n, v in (sweep["metrics"] or {}).items() if n not in TIMING_FIELDS}
-        if metrics != expected or [plain(v.to_dict()) for v in result.verdicts] != sweep["verdicts"]:
-            bad.append(k)
-    return bad
-
-
-def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) -> int:
-    """Run (or resume) a campaign and write every output; return the exit code."""
-    from slopeland.verification.campaign.summary import (
-        select_kept,
-        summarize_records,
-        write_campaign_html,
-        write_histograms,
-    )
-    from slopeland.verification.jsondata import dumps
+def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:
+    """Load and check everything, open the store (fresh or resumed); raises SlopelandError on bad input."""
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.progress import Progress
-    from slopeland.verification.reports import write_reports
-    from slopeland.verification.reports.junit import write_junit
-    from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports.results_json import collect_provenance, sha256_file, write_results_json
-    from slopeland.verification.verify import default_requirements_path
+    from slopeland.verification.reports.results_json import sha256_file
 
-    wall0 = time.perf_counter()
-    spec = load_campaign(args.spec)
-    if args.samples:
-        spec = with_samples(spec, args.samples)
-    req_path = Path(args.requirements or spec.requirements or default_requirements_path())
-    requirements = load_requirements(req_path)
-    _preflight(spec, requirements, fmu_path, args.map)
-    timeout_s = args.timeout if args.timeout else spec.time_limit_s
-    out = Path(args.out or Path("out/campaign") / spec.name)
+    spec = load_campaign(opts.spec)
+    if opts.samples:
+        spec = with_samples(spec, opts.samples)
+    inputs = RunInputs(fmu_path, opts.map_path,
+                       Path(opts.requirements or spec.requirements or default_requirements_path()))  # fmt: skip
+    requirements = load_requirements(inputs.requirements_path)
+    _preflight(spec, requirements, inputs)
+    out = Path(opts.out or Path("out/campaign") / spec.name)
     store = CampaignStore(out)
     manifest = {
         "name": spec.name,
@@ -185,83 +194,156 @@ def campaign_command(args: argparse.Namespace, fmu_path: Path, argv: list[str]) 
         "total": spec.total,
         "fmu_path": str(fmu_path),
         "fmu_sha256": sha256_file(fmu_path),
-        "map_sha256": sha256_file(args.map) if args.map else None,
-        "requirements_sha256": _requirements_sha(req_path),
+        "map_sha256": sha256_file(opts.map_path) if opts.map_path else None,
+        "requirements_sha256": _requirements_sha(inputs.requirements_path),
     }
-    done = store.open(manifest, resume=args.resume)
-    todo = [k for k in range(spec.total) if k not in done]
-    stale = sorted(k for k in done if k >= spec.total)
-    print(f"campaign {spec.name}: {spec.total} scenarios, {len(done) - len(stale)} already done, {len(todo)} to run")
-    executor = make_executor(
-        jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local, serial=args.serial, timeout_s=timeout_s
-    )
+    done = store.open(manifest, resume=opts.resume)
+    timeout_s = opts.timeout_s if opts.timeout_s else spec.time_limit_s
+    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done)
+
+
+# ------------------------------------------------------------------------------------------------ 2. sweep
+def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
+    """Fly every scenario not yet done, streaming records to the store; return the sweep's wall time [s]."""
+    from slopeland.verification.progress import Progress
+
+    todo = prep.todo
+    stale = sorted(k for k in prep.done if k >= prep.spec.total)
+    print(f"campaign {prep.spec.name}: {prep.spec.total} scenarios, {len(prep.done) - len(stale)} already done, "
+          f"{len(todo)} to run")  # fmt: skip
     if not executor.crash_safe:
         print(f"note: the {executor.name} executor is not crash-safe and has no time limit", file=sys.stderr)
-    sweep0 = time.perf_counter()
+    start = time.perf_counter()
     progress = Progress(len(todo), label="landings")
     errored = 0
 
     def on_record(record: dict[str, Any]) -> None:
         nonlocal errored
-        store.append(record)
+        prep.store.append(record)
         errored += record["error"] is not None
         failed = record["error"] is not None or any(not v["passed"] for v in record["verdicts"])
         progress.update(failed, f"{errored} errored" if errored else "")
 
     try:
         with executor:
-            # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
-            run_sweep(spec, executor, todo, fmu_path, args.map, req_path, on_record, ship_files=bool(args.scheduler))
+            run_sweep(prep.spec, executor, todo, prep.inputs, on_record, ship_files=ship_files)
     finally:
         progress.close()
-        store.close()
-    sweep_s = time.perf_counter() - sweep0
-    by_index = {k: r for k, r in store.records().items() if k < spec.total}
-    records = [by_index[k] for k in sorted(by_index)]
+        prep.store.close()
+    return time.perf_counter() - start
 
-    def replay(k: int) -> str:
-        return replay_command(spec.source, k, args.plant, args.map, args.fmi)
 
-    summary = summarize_records(records, requirements, replay, worst_n=max(spec.keep_worst, 5))
-    kept_idx = select_kept(records, spec.keep_worst, spec.keep_failures)
-    resim0 = time.perf_counter()
-    jobs = args.jobs or os.cpu_count() or 1  # re-simulation runs here, where the report is written
-    kept = _resimulate(
-        spec, kept_idx, out / "report", fmu_path, args.map, req_path, spec.recordings and not args.no_rrd, jobs,
-        timeout_s,
-    )  # fmt: skip
-    summary["resimulated"] = kept_idx
-    summary["resimulation_mismatches"] = _mismatches(by_index, kept, kept_idx)
-    resim_s = time.perf_counter() - resim0
+# ------------------------------------------------------------------------------------------------ 3. re-simulate
+def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int) -> list[ScenarioResult]:
+    """Fly the kept scenarios again, locally, writing traces and recordings; crashes are contained as in the sweep."""
+    from slopeland.verification.pipeline import run_tasks
 
-    provenance = collect_provenance(argv, fmu_path, seeds={"campaign": spec.seed})
-    report_link = None
+    if not indices:
+        return []
+    spec, inputs = prep.spec, prep.inputs
+    tasks = [Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(inputs.fmu_path), inputs.map_str,
+                  str(inputs.requirements_path), str(prep.out / "report"), recordings) for k in indices]  # fmt: skip
+    with PebbleExecutor(min(jobs, len(tasks)), prep.timeout_s) as pool:
+        return run_tasks(tasks, pool)
+
+
+def _mismatches(records: Mapping[int, Mapping[str, Any]], kept: list[ScenarioResult], indices: list[int]) -> list[int]:
+    """Indices whose re-simulation disagrees with the sweep (metrics or verdicts; timings excluded)."""
+    from slopeland.verification.jsondata import plain
+
+    bad = []
+    for k, result in zip(indices, kept, strict=True):
+        if result.trace is None:
+            continue
+        sweep_record = records[k]
+        metrics = {n: v for n, v in plain(result.trace.metrics).items() if n not in TIMING_FIELDS}
+        expected = {n: v for n, v in (sweep_record["metrics"] or {}).items() if n not in TIMING_FIELDS}
+        if metrics != expected or [plain(v.to_dict()) for v in result.verdicts] != sweep_record["verdicts"]:
+            bad.append(k)
+    return bad
+
+
+# ------------------------------------------------------------------------------------------------ 4. outputs
+def write_outputs(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResult],
+                  summary: dict[str, Any], provenance: dict[str, Any]) -> RunResults:  # fmt: skip
+    """The re-simulated report, JUnit, results.json and the histograms over every record."""
+    from slopeland.verification.campaign.report import write_histograms
+    from slopeland.verification.reports import write_reports
+    from slopeland.verification.reports.junit import write_junit
+    from slopeland.verification.reports.results_json import write_results_json
+
+    out = prep.out
     if kept:
-        kept_results = RunResults(kept, provenance=provenance)
-        write_reports(out / "report", kept_results, requirements, plots=not args.no_plots)
-        report_link = "report/report.html"
-    results = records_to_results(records, spec)
+        write_reports(out / "report", RunResults(kept, provenance=provenance), prep.requirements, plots=opts.plots)
+    records = _records(prep)
+    results = records_to_results(records, prep.spec)
     results.provenance = provenance
+    write_junit(out / "junit.xml", results, prep.requirements)
+    write_results_json(out / "results.json", results, prep.requirements)
+    summary["histograms"] = {} if not opts.plots else write_histograms(out / "histograms", records, summary)
+    return results
+
+
+def _records(prep: Prepared) -> list[dict[str, Any]]:
+    by_index = {k: r for k, r in prep.store.records().items() if k < prep.spec.total}
+    return [by_index[k] for k in sorted(by_index)]
+
+
+def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> int:
+    """Run (or resume) a campaign and write every output; return the exit code."""
+    from slopeland.verification.campaign.summary import select_kept, summarize_records
+    from slopeland.verification.reports.model import exit_code
+    from slopeland.verification.reports.results_json import collect_provenance
+
+    wall0 = time.perf_counter()
+    prep = prepare(opts, fmu_path)
+    flown = len(prep.todo)
+    executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
+                             serial=opts.serial, timeout_s=prep.timeout_s)  # fmt: skip
+    # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
+    sweep_s = sweep(prep, executor, ship_files=bool(opts.scheduler))
+    records = _records(prep)
+    summary = summarize_records(records, prep.requirements,
+                                lambda k: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi),
+                                worst_n=max(prep.spec.keep_worst, 5))  # fmt: skip
+    kept_idx = select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
+    resim0 = time.perf_counter()
+    kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1)
+    summary["resimulated"] = kept_idx
+    summary["resimulation_mismatches"] = _mismatches({r["index"]: r for r in records}, kept, kept_idx)
+    resim_s = time.perf_counter() - resim0
+    provenance = collect_provenance(argv, fmu_path, seeds={"campaign": prep.spec.seed})
+    results = write_outputs(prep, opts, kept, summary, provenance)
     results.timings_s.update(sweep=sweep_s, resimulation=resim_s)
-    write_junit(out / "junit.xml", results, requirements)
-    write_results_json(out / "results.json", results, requirements)
-    histograms = {} if args.no_plots else write_histograms(out / "histograms", records, summary)
-    meta = {"name": spec.name, "description": spec.description, "executor": executor.name,
+    timings_s = {"sweep": sweep_s, "resimulation": resim_s, "total": time.perf_counter() - wall0}
+    report_link = "report/report.html" if kept else None
+    _write_summary(prep, executor, summary, provenance, timings_s, flown, report_link=report_link)
+    print(_summary_text(summary, sweep_s, flown, executor))
+    print(f"outputs: {prep.out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
+          + (f"; failures and worst cases in {prep.out}/report/" if kept else ""))  # fmt: skip
+    return exit_code(results)
+
+
+def _write_summary(prep: Prepared, executor: Executor, summary: dict[str, Any], provenance: dict[str, Any],
+                   timings_s: dict[str, float], flown: int, *, report_link: str | None) -> None:  # fmt: skip
+    """``campaign.html`` and ``summary.json``."""
+    from slopeland.verification.campaign.report import write_campaign_html
+    from slopeland.verification.jsondata import dumps
+
+    histograms = summary.pop("histograms")
+    meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor.name,
             "workers": executor.workers}  # fmt: skip
-    write_campaign_html(out / "campaign.html", summary, meta, histograms, report_link)
-    summary_doc = {
-        "campaign": manifest,
-        "executor": {"name": executor.name, "workers": executor.workers, "time_limit_s": timeout_s},
-        "timings_s": {"sweep": sweep_s, "resimulation": resim_s, "total": time.perf_counter() - wall0},
-        "throughput_landings_per_s": len(todo) / sweep_s if sweep_s > 0 and todo else None,
+    write_campaign_html(prep.out / "campaign.html", summary, meta, histograms, report_link)
+    sweep_s = timings_s["sweep"]
+    doc = {
+        "campaign": prep.manifest,
+        "executor": {"name": executor.name, "workers": executor.workers, "time_limit_s": prep.timeout_s},
+        "timings_s": timings_s,
+        "throughput_landings_per_s": flown / sweep_s if sweep_s > 0 and flown else None,
         **summary,
         "provenance": provenance,
     }
-    (out / "summary.json").write_text(dumps(summary_doc, indent=2) + "\n")
-    print(_summary_text(summary, sweep_s, len(todo), executor))
-    print(f"outputs: {out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
-          + (f"; failures and worst cases in {out}/report/" if kept else ""))  # fmt: skip
-    return exit_code(results)
+    (prep.out / "summary.json").write_text(dumps(doc, indent=2) + "\n")
 
 
 def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, executor: Executor) -> str:

@@ -38,7 +38,7 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
+import re
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -49,6 +49,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError
 from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FIELDS, Scenario, validate_scenario
+from slopeland.verification.validation import Fields, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
 
@@ -64,6 +65,7 @@ _TABLES = ("plant", "sensors", "controller", "limits")
 _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
+_NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
 def _seed_of(*entropy: int) -> np.random.SeedSequence:
@@ -211,34 +213,64 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     """Load and validate a campaign spec (errors name the file and key)."""
     path = resolve_spec_path(path)
     src = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{src}: TOML syntax error: {exc}") from None
-    _unknown(src, "", raw, ("campaign", "output", "base", "dispersion"))
-    camp = _table(src, "campaign", raw.get("campaign", {}))
-    _unknown(src, "campaign.", camp, _CAMPAIGN_KEYS)
-    output = _table(src, "output", raw.get("output", {}))
-    _unknown(src, "output.", output, _OUTPUT_KEYS)
-    base = _table(src, "base", raw.get("base", {}))
+    raw = read_toml(path)
+    fields = Fields(src)
+    fields.unknown(raw, ("campaign", "output", "base", "dispersion"), sort_allowed=False)
+    camp = fields.table("campaign", raw.get("campaign", {}))
+    fields.sub("campaign.").unknown(camp, _CAMPAIGN_KEYS, sort_allowed=False)
+    output = fields.table("output", raw.get("output", {}))
+    fields.sub("output.").unknown(output, _OUTPUT_KEYS, sort_allowed=False)
+    base = fields.table("base", raw.get("base", {}))
     for key in ("id", "seed"):
         if key in base:
-            raise ConfigError(f"{src}: base.{key}: set by the campaign per scenario (use campaign.seed)")
+            raise fields.fail(f"base.{key}", "set by the campaign per scenario (use campaign.seed)")
+    dispersions = _dispersions(src, raw.get("dispersion", []))
+    spec = CampaignSpec(
+        source=src,
+        base=base,
+        dispersions=dispersions,
+        nominals=_nominals(src, validate_scenario(base, f"{src} [base]"), dispersions),
+        **_campaign_settings(fields.sub("campaign."), camp, path),
+        **_output_settings(fields.sub("output."), output),
+    )
+    spec.scenario(0)  # field paths and value types are checked on a real draw
+    return spec
+
+
+def _campaign_settings(fields: Fields, camp: Mapping[str, Any], path: Path) -> dict[str, Any]:
+    """The [campaign] table: name, description, samples, seed, time limit, requirement path."""
     name = camp.get("name", path.stem)
-    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_." for c in name):
-        raise ConfigError(f"{src}: campaign.name: must be a non-empty string of [A-Za-z0-9._-] (got {name!r})")
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or set(name) <= {"."}:
+        raise fields.fail("name", f"must be a non-empty string of [A-Za-z0-9._-], not only dots (got {name!r})")
     description = camp.get("description", "")
     if not isinstance(description, str):
-        raise ConfigError(f"{src}: campaign.description: must be a string")
+        raise fields.fail("description", "must be a string")
     requirements = camp.get("requirements")
     if requirements is not None:
         if not isinstance(requirements, str):
-            raise ConfigError(f"{src}: campaign.requirements: must be a path (string)")
+            raise fields.fail("requirements", "must be a path (string)")
         requirements = str((path.parent / requirements).resolve())
-    recordings = output.get("recordings", True)
-    if not isinstance(recordings, bool):
-        raise ConfigError(f"{src}: output.recordings: must be true or false (got {recordings!r})")
-    entries = raw.get("dispersion", [])
+    return {
+        "name": name,
+        "description": description,
+        "samples": fields.integer("samples", camp.get("samples", 100), ge=1),
+        "seed": fields.integer("seed", camp.get("seed", 0), ge=0),
+        "time_limit_s": fields.number("time_limit_s", camp.get("time_limit_s", 120.0), gt=0.0),
+        "requirements": requirements,
+    }
+
+
+def _output_settings(fields: Fields, output: Mapping[str, Any]) -> dict[str, Any]:
+    """The [output] table: what the re-simulation keeps."""
+    return {
+        "keep_worst": fields.integer("keep_worst", output.get("keep_worst", 3), ge=0),
+        "keep_failures": fields.integer("keep_failures", output.get("keep_failures", 20), ge=0),
+        "recordings": fields.boolean("recordings", output.get("recordings", True)),
+    }
+
+
+def _dispersions(src: str, entries: Any) -> tuple[Dispersion, ...]:
+    """The [[dispersion]] array, each validated; no field dispersed twice."""
     if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
         raise ConfigError(f"{src}: dispersion: must be an array of tables ([[dispersion]])")
     dispersions = tuple(_dispersion(src, i, e) for i, e in enumerate(entries))
@@ -248,38 +280,26 @@ def load_campaign(path: str | Path) -> CampaignSpec:
             if target in seen:
                 raise ConfigError(f"{src}: dispersion #{i + 1}: field {target!r} is dispersed twice")
             seen.add(target)
-    base_scenario = validate_scenario(base, f"{src} [base]")
+    return dispersions
+
+
+def _nominals(src: str, base: Scenario, dispersions: tuple[Dispersion, ...]) -> dict[str, float]:
+    """The base value of every ``apply = "factor"`` field."""
     nominals: dict[str, float] = {}
     for i, d in enumerate(dispersions):
         if d.apply == "factor":
             try:
-                nominals[d.field] = _nominal(base_scenario, d.field)
+                nominals[d.field] = _nominal(base, d.field)
             except ConfigError as exc:
                 raise ConfigError(f"{src}: dispersion #{i + 1}: {d.field}: {exc}") from None
-    spec = CampaignSpec(
-        name=name,
-        description=description,
-        source=src,
-        base=base,
-        dispersions=dispersions,
-        samples=_int(src, "campaign.samples", camp.get("samples", 100), 1),
-        seed=_int(src, "campaign.seed", camp.get("seed", 0), 0),
-        time_limit_s=_positive(src, "campaign.time_limit_s", camp.get("time_limit_s", 120.0)),
-        requirements=requirements,
-        keep_worst=_int(src, "output.keep_worst", output.get("keep_worst", 3), 0),
-        keep_failures=_int(src, "output.keep_failures", output.get("keep_failures", 20), 0),
-        recordings=recordings,
-        nominals=nominals,
-    )
-    spec.scenario(0)  # field paths and value types are checked on a real draw
-    return spec
+    return nominals
 
 
 def with_samples(spec: CampaignSpec, samples: int) -> CampaignSpec:
     """The same campaign with another sample count (scenario k is unchanged)."""
     from dataclasses import replace
 
-    return replace(spec, samples=_int(spec.source, "samples", samples, 1))
+    return replace(spec, samples=Fields(spec.source).integer("samples", samples, ge=1))
 
 
 # ----------------------------------------------------------------------------------------------- helpers
@@ -329,81 +349,49 @@ def _check_field(where: str, field: Any) -> str:
 def _dispersion(src: str, i: int, entry: Mapping[str, Any]) -> Dispersion:
     where = f"{src}: dispersion #{i + 1}"
     field = _check_field(where, entry.get("field"))
-    where = f"{where} ({field})"
-    kind = entry.get("kind")
-    if kind not in KINDS:
-        raise ConfigError(f"{where}: kind: must be one of {', '.join(KINDS)} (got {kind!r})")
+    fields = Fields(f"{where} ({field})")
+    kind = fields.choice("kind", entry.get("kind"), KINDS)
     required, optional = KINDS[kind]
-    _unknown(where, "", entry, (*_COMMON_KEYS, *required, *optional))
+    fields.unknown(entry, (*_COMMON_KEYS, *required, *optional), sort_allowed=False)
     for key in required:
         if key not in entry:
-            raise ConfigError(f"{where}: {key}: required for kind {kind!r}")
-    apply = entry.get("apply", "value")
-    if apply not in ("value", "factor"):
-        raise ConfigError(f"{where}: apply: must be 'value' or 'factor' (got {apply!r})")
+            raise fields.fail(key, f"required for kind {kind!r}")
+    apply = fields.choice("apply", entry.get("apply", "value"), ("value", "factor"))
     also = entry.get("also", [])
     if not isinstance(also, list):
-        raise ConfigError(f"{where}: also: must be a list of fields")
-    also = tuple(_check_field(f"{where}: also", a) for a in also)
-    params: dict[str, Any] = {}
-    for key in (*required, *optional):
-        if key in entry:
-            params[key] = entry[key] if key in ("values", "weights") else _finite(where, key, entry[key])
+        raise fields.fail("also", "must be a list of fields")
+    also = tuple(_check_field(f"{fields.where}: also", a) for a in also)
+    params = {
+        key: entry[key] if key in ("values", "weights") else fields.number(key, entry[key])
+        for key in (*required, *optional)
+        if key in entry
+    }
+    _check_params(fields, kind, params)
+    if apply == "factor" and kind in ("choice", "grid") and not all(is_number(v) for v in params["values"]):
+        raise ConfigError(f'{fields.where}: apply = "factor" needs numeric values')
+    return Dispersion(field, kind, params, apply, also)
+
+
+def _check_params(fields: Fields, kind: str, params: Mapping[str, Any]) -> None:
+    """Consistency of one dispersion's parameters (ranges, value lists, weights)."""
+    where = fields.where
     if kind == "uniform" and not params["low"] <= params["high"]:
         raise ConfigError(f"{where}: need low <= high (got {params['low']:g} > {params['high']:g})")
     if kind == "normal":
-        if params["std"] < 0:
-            raise ConfigError(f"{where}: std: must be >= 0 (got {params['std']:g})")
+        fields.number("std", params["std"], ge=0.0)
         if params.get("min", -math.inf) > params.get("max", math.inf):
             raise ConfigError(f"{where}: need min <= max")
     if kind in ("choice", "grid"):
         values = params["values"]
         if not isinstance(values, list) or not values:
-            raise ConfigError(f"{where}: values: must be a non-empty list")
+            raise fields.fail("values", "must be a non-empty list")
         if any(isinstance(v, Mapping | list) for v in values):
-            raise ConfigError(f"{where}: values: must be numbers or strings")
+            raise fields.fail("values", "must be numbers or strings")
         weights = params.get("weights")
         if weights is not None and (
             not isinstance(weights, list)
             or len(weights) != len(values)
-            or any(isinstance(w, bool) or not isinstance(w, int | float) or not w >= 0 for w in weights)
+            or any(not is_number(w) or not w >= 0 for w in weights)
             or not sum(weights) > 0
         ):
-            raise ConfigError(f"{where}: weights: must be {len(values)} numbers >= 0 with a positive sum")
-    if apply == "factor" and kind in ("choice", "grid") and not all(_is_number(v) for v in params["values"]):
-        raise ConfigError(f'{where}: apply = "factor" needs numeric values')
-    return Dispersion(field, kind, params, apply, also)
-
-
-def _is_number(value: Any) -> bool:
-    return not isinstance(value, bool) and isinstance(value, int | float)
-
-
-def _finite(where: str, key: str, value: Any) -> float:
-    if not _is_number(value) or not math.isfinite(value):
-        raise ConfigError(f"{where}: {key}: must be a finite number (got {value!r})")
-    return float(value)
-
-
-def _int(src: str, key: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{src}: {key}: must be an integer >= {minimum} (got {value!r})")
-    return value
-
-
-def _positive(src: str, key: str, value: Any) -> float:
-    if not _is_number(value) or not math.isfinite(value) or not value > 0:
-        raise ConfigError(f"{src}: {key}: must be a number > 0 (got {value!r})")
-    return float(value)
-
-
-def _table(src: str, key: str, value: Any) -> dict[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{src}: {key}: must be a table")
-    return dict(value)
-
-
-def _unknown(src: str, prefix: str, table: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
-    unknown = sorted(set(table) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{src}: {prefix}{unknown[0]}: unknown key (allowed: {', '.join(allowed)})")
+            raise fields.fail("weights", f"must be {len(values)} numbers >= 0 with a positive sum")

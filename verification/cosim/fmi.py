@@ -21,14 +21,9 @@ import shutil
 import weakref
 from pathlib import Path
 
-from slopeland.errors import FMUError
+from slopeland.errors import FMIStepError, FMUError
 
 log = logging.getLogger("slopeland.fmu")
-
-
-class FMIStepError(FMUError):
-    """An FMI call returned Discard, Error or Fatal (or the FMU asked to terminate) during a run."""
-
 
 _EXTRACTED: dict[tuple[str, int, int], str] = {}
 

@@ -16,17 +16,17 @@ causality or a non-co-simulation FMU give one error listing what is missing and 
 
 from __future__ import annotations
 
-import math
-import tomllib
+import difflib
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.errors import ConfigError, FMUError
+from slopeland.errors import FMUError
 from slopeland.fmus.build import platform_binary_dir
 from slopeland.fmus.variables import VARIABLES
+from slopeland.verification.validation import Fields, read_toml
 
 INPUTS = ("u1", "u2")
 STATES = ("Y", "Z", "phi", "vY", "vZ", "omega")
@@ -43,6 +43,8 @@ CONTACT_VALUES = (
 )
 #: Every Real output of the contract, in trace order.
 REAL_OUTPUTS = (*STATES, *GEOMETRY, *APPLIED)
+#: Position of each Real output in a contract row (the plant's read buffer, a trace's plant columns).
+ROW_INDEX = {name: i for i, name in enumerate(REAL_OUTPUTS)}
 PARAMETERS = tuple(v.name for v in VARIABLES if v.causality == "parameter")
 CONTRACT_NAMES = (*INPUTS, *REAL_OUTPUTS, *CONTACT_VALUES, "contact", *PARAMETERS)
 
@@ -150,37 +152,31 @@ def _read_description(fmu_path: Path):
     return md, version
 
 
-def _parse_entry(source: str, contract: str, entry: Any) -> tuple[str, float, float]:
+def _parse_entry(fields: Fields, contract: str, entry: Any) -> tuple[str, float, float]:
     if isinstance(entry, str):
         return entry, 1.0, 0.0
-    if isinstance(entry, Mapping):
-        unknown = sorted(set(entry) - {"name", "scale", "offset"})
-        if unknown or not isinstance(entry.get("name"), str):
-            raise ConfigError(f'{source}: {contract}: expected "name" or {{ name = ..., scale = ..., offset = ... }}')
-        scale, offset = entry.get("scale", 1.0), entry.get("offset", 0.0)
-        for key, value in (("scale", scale), ("offset", offset)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigError(f"{source}: {contract}.{key}: must be a finite number (got {value!r})")
-        if scale == 0:
-            raise ConfigError(f"{source}: {contract}.scale: must not be 0")
-        return entry["name"], float(scale), float(offset)
-    raise ConfigError(f"{source}: {contract}: expected a variable name or a table (got {entry!r})")
+    if not isinstance(entry, Mapping):
+        raise fields.fail(contract, f"expected a variable name or a table (got {entry!r})")
+    if set(entry) - {"name", "scale", "offset"} or not isinstance(entry.get("name"), str):
+        raise fields.fail(contract, 'expected "name" or { name = ..., scale = ..., offset = ... }')
+    entry_fields = fields.sub(f"{contract}.")
+    scale = entry_fields.number("scale", entry.get("scale", 1.0))
+    offset = entry_fields.number("offset", entry.get("offset", 0.0))
+    if scale == 0:
+        raise entry_fields.fail("scale", "must not be 0")
+    return entry["name"], scale, offset
 
 
 def load_mapping_file(path: str | Path) -> dict[str, tuple[str, float, float]]:
     """Read a mapping TOML file into {contract name: (fmu name, scale, offset)}."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: mapping file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: TOML syntax error: {exc}") from None
+    raw = read_toml(path, kind="mapping file")
+    fields = Fields(str(path))
     unknown = sorted(set(raw) - set(CONTRACT_NAMES))
     if unknown:
-        raise ConfigError(f"{path}: unknown contract name '{unknown[0]}' (contract: {', '.join(CONTRACT_NAMES)})")
-    return {k: _parse_entry(str(path), k, v) for k, v in raw.items()}
+        close = difflib.get_close_matches(unknown[0], CONTRACT_NAMES, n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise fields.fail(unknown[0], f"unknown contract name ({hint}contract: {', '.join(CONTRACT_NAMES)})")
+    return {k: _parse_entry(fields, k, v) for k, v in raw.items()}
 
 
 def _role(contract: str) -> str:

@@ -31,6 +31,11 @@ def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
+TOUCHDOWN_METRICS = ("vz_touchdown", "vy_touchdown", "v_normal_touchdown", "v_tangential_touchdown",
+                     "phi_touchdown_deg")  # fmt: skip
+"""Metrics of the touchdown state, None until there is one (in the order the summary lists them)."""
+
+
 def compute_metrics(
     trace: Trace,
     params: dict[str, float],
@@ -41,57 +46,56 @@ def compute_metrics(
 ) -> dict[str, MetricValue]:
     """Compute the metrics summary; ``contact`` holds the touchdown instant and state (None: no touchdown)."""
     c = trace.columns
-    t = c["t"]
-    alpha_deg = math.degrees(params["alpha"])
-    t_td = contact["t_contact"] if contact else None
     t_roll = trace.events.get("roll_engaged")
     metrics: dict[str, Any] = {
         "end_reason": end_reason,
         "end_detail": detail or None,
         "touchdown": contact is not None,
-        "t_touchdown": _finite_or_none(t_td),
-        "vz_touchdown": None,
-        "vy_touchdown": None,
-        "v_normal_touchdown": None,
-        "v_tangential_touchdown": None,
-        "phi_touchdown_deg": None,
-        "alpha_deg": alpha_deg,
+        "t_touchdown": _finite_or_none(contact["t_contact"]) if contact else None,
+        **dict.fromkeys(TOUCHDOWN_METRICS),
+        "alpha_deg": math.degrees(params["alpha"]),
         "roll_error_touchdown_deg": None,
         "other_foot_gap_m": None,
         "y_drift": None,
         "rmse_div": None,
         "rmse_y2": None,
         "t_roll_engaged": t_roll,
-        "h_roll_engaged_m": None,
+        "h_roll_engaged_m": None if t_roll is None else float(np.interp(t_roll, c["t"], c["h"])),
         "t_drift_engaged": trace.events.get("drift_engaged"),
         "max_abs_phi_deg": _extreme(np.abs(c["phi_deg"]), np.max),
         "max_u1_N": _extreme(c["u1"], np.max),
         "min_u1_N": _extreme(c["u1"], np.min),
         "max_abs_u2_Nm": _extreme(np.abs(c["u2"]), np.max),
-        "steps": max(0, len(t) - 1),
+        "steps": max(0, len(c["t"]) - 1),
         "wall_s": wall_s,
     }
-    if t_roll is not None:
-        metrics["h_roll_engaged_m"] = float(np.interp(t_roll, t, c["h"]))
     if contact is not None:
-        phi_td_deg = math.degrees(contact["phi_contact"])
-        ca, sa = math.cos(params["alpha"]), math.sin(params["alpha"])
-        vY, vZ = contact["vY_contact"], contact["vZ_contact"]
-        metrics.update(
-            v_normal_touchdown=_finite_or_none(vZ * ca - vY * sa),  # along the terrain normal (< 0: towards it)
-            v_tangential_touchdown=_finite_or_none(vY * ca + vZ * sa),  # along the slope (> 0: uphill)
-        )
-        metrics.update(
-            vz_touchdown=_finite_or_none(contact["vZ_contact"]),
-            vy_touchdown=_finite_or_none(contact["vY_contact"]),
-            phi_touchdown_deg=_finite_or_none(phi_td_deg),
-            roll_error_touchdown_deg=_finite_or_none(phi_td_deg - alpha_deg),
-            other_foot_gap_m=_finite_or_none(max(c["h_L"][-1], c["h_R"][-1]) - params["h_contact"]),
-            y_drift=_finite_or_none(contact["Y_contact"] - c["Y"][0]),
-        )
-        before = t < t_td
-        metrics["rmse_div"] = _rmse(c["track_error"][before])
-        if t_roll is not None and "y2" in c:
-            window = before & (t >= t_roll)
-            metrics["rmse_y2"] = _rmse(c["y2"][window])
+        metrics.update(_touchdown_metrics(trace, params, contact))
     return metrics
+
+
+def _touchdown_metrics(trace: Trace, params: dict[str, float], contact: dict[str, float]) -> dict[str, Any]:
+    """The touchdown state in world and terrain frames, alignment, foot gap, drift, and the tracking RMSEs."""
+    c = trace.columns
+    t = c["t"]
+    alpha_deg = math.degrees(params["alpha"])
+    phi_td_deg = math.degrees(contact["phi_contact"])
+    ca, sa = math.cos(params["alpha"]), math.sin(params["alpha"])
+    vY, vZ = contact["vY_contact"], contact["vZ_contact"]
+    before = t < contact["t_contact"]
+    t_roll = trace.events.get("roll_engaged")
+    rmse_y2 = None
+    if t_roll is not None and "y2" in c:
+        rmse_y2 = _rmse(c["y2"][before & (t >= t_roll)])
+    return {
+        "vz_touchdown": _finite_or_none(vZ),
+        "vy_touchdown": _finite_or_none(vY),
+        "v_normal_touchdown": _finite_or_none(vZ * ca - vY * sa),  # along the terrain normal (< 0: towards it)
+        "v_tangential_touchdown": _finite_or_none(vY * ca + vZ * sa),  # along the slope (> 0: uphill)
+        "phi_touchdown_deg": _finite_or_none(phi_td_deg),
+        "roll_error_touchdown_deg": _finite_or_none(phi_td_deg - alpha_deg),
+        "other_foot_gap_m": _finite_or_none(max(c["h_L"][-1], c["h_R"][-1]) - params["h_contact"]),
+        "y_drift": _finite_or_none(contact["Y_contact"] - c["Y"][0]),
+        "rmse_div": _rmse(c["track_error"][before]),
+        "rmse_y2": rmse_y2,
+    }

@@ -6,16 +6,14 @@ contract row: nothing is computed per step. For an external plant, missing piece
 - camera geometry and divergences from the states with the exact `eq:height` geometry and the scenario's
   b_c and slope, when the FMU does not provide all of them (the camera model of the sensor layer);
 - applied inputs taken equal to the commands when the FMU does not report them;
-- touchdown from the foot heights when the FMU has no ``contact`` output: between the two communication points
-  around the crossing, positions and heights are interpolated by cubic Hermite with their rates (velocities
-  linearly), the instant is where the interpolated lower foot meets the terrain, and the final row is replaced by
-  the interpolated contact-instant values (the vehicle rests where its foot touched).
+- touchdown from the foot heights when the FMU has no ``contact`` output (:mod:`.touchdown`).
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -26,23 +24,21 @@ from slopeland.verification.cosim.mapping import (
     CONTACT_VALUES,
     GEOMETRY,
     REAL_OUTPUTS,
+    ROW_INDEX,
     STATES,
     PlantBinding,
     bind_plant,
 )
+from slopeland.verification.cosim.touchdown import TouchdownLocator
 
-IDX = {name: i for i, name in enumerate(REAL_OUTPUTS)}
+IDX = ROW_INDEX
 _N = len(REAL_OUTPUTS)
-#: (value, its time derivative) pairs of the contract row, interpolated by cubic Hermite around a touchdown
-_HERMITE_PAIRS = tuple(
-    (IDX[x], IDX[dx])
-    for x, dx in (("Y", "vY"), ("Z", "vZ"), ("phi", "omega"), ("h", "hdot"), ("h_L", "hdot_L"), ("h_R", "hdot_R"))
-)
 
 
-def camera_geometry(Y: float, Z: float, phi: float, vY: float, vZ: float, omega: float, alpha: float,
-                    b_c: float) -> tuple[float, ...]:  # fmt: skip
-    """Exact `eq:height` geometry and ideal divergences: (h, h_L, h_R, hdot, hdot_L, hdot_R, div_L, div_R, ventral)."""
+def camera_geometry(states: Sequence[float], alpha: float, b_c: float) -> tuple[float, ...]:
+    """Exact `eq:height` geometry and ideal divergences of the states (Y, Z, phi, vY, vZ, omega):
+    (h, h_L, h_R, hdot, hdot_L, hdot_R, div_L, div_R, ventral)."""
+    Y, Z, phi, vY, vZ, omega = states
     ta = math.tan(alpha)
     h = Z - Y * ta
     dh = b_c * math.sin(phi) - b_c * math.cos(phi) * ta
@@ -73,10 +69,8 @@ class Plant:
         self._contact_vrs = [b[n].value_reference for n in CONTACT_VALUES if n in b]
         self.alpha = 0.0
         self.b_c = 0.0
-        self.h_contact = 0.0
         self._u = (0.0, 0.0)
-        self._prev: tuple[float, list[float]] | None = None
-        self.t_contact: float | None = None
+        self._locator = TouchdownLocator(self._refill_geometry if self._geometry_missing else None)
 
     def _start_instance(self) -> None:
         """Instantiate the FMU and bind :attr:`values`, the contract row of the last read (REAL_OUTPUTS order):
@@ -101,9 +95,8 @@ class Plant:
         """Start a run: set the mappable contract parameters (SI) and enter initialisation mode."""
         b = self.binding.bindings
         fmu_params = {b[n].value_reference: b[n].to_fmu(v) for n, v in parameters.items() if n in b}
-        self.alpha, self.b_c, self.h_contact = alpha, b_c, h_contact
-        self._prev = None
-        self.t_contact = None
+        self.alpha, self.b_c = alpha, b_c
+        self._locator.start(h_contact)
         try:
             self._instance.begin(fmu_params, t0)
         except FMUError:
@@ -133,74 +126,29 @@ class Plant:
         inst = self._instance
         inst.read()
         if self._direct:
-            return bool(inst.bools[0]) if self.binding.has_contact else self._detect_contact(t)
+            return bool(inst.bools[0]) if self.binding.has_contact else self._locator.check(t, self.values)
         self._fill_from_fmu()
         if self.binding.has_contact:
             b = self.binding.bindings["contact"]
             return bool(inst.bools[0]) if b.boolean else inst.reals[len(self._read_names)] * b.scale + b.offset > 0.5
-        return self._detect_contact(t)
+        return self._locator.check(t, self.values)
 
     def _fill_from_fmu(self) -> None:
         raw, vals = self._instance.reals, self.values
         for i_contract, i_raw, scale, offset in self._conv:
             vals[i_contract] = raw[i_raw] * scale + offset
         if self._geometry_missing:
-            s = [vals[i] for i in self._states_idx]
-            geom = camera_geometry(*s, self.alpha, self.b_c)
-            for name, value in zip(GEOMETRY, geom, strict=True):
-                if name in self._geometry_missing:
-                    vals[IDX[name]] = value
+            self._refill_geometry(vals)
         for name, u in zip(("u1_applied", "u2_applied"), self._u, strict=True):
             if name in self._applied_missing:
                 vals[IDX[name]] = u
 
-    def _detect_contact(self, t: float) -> bool:
-        vals = self.values
-        gap = min(vals[IDX["h_L"]], vals[IDX["h_R"]]) - self.h_contact
-        if not gap <= 0.0:  # above the terrain, or NaN (non-finite outputs are the runner's stop, not a touchdown)
-            self._prev = (t, list(vals))
-            return False
-        if self._prev is None:  # on the ground from the start
-            self.t_contact = t
-            return True
-        t0, row0 = self._prev
-        row1 = list(vals)
-        frac = self._contact_fraction(row0, row1, t - t0)
-        vals[:] = self._interpolate(row0, row1, t - t0, frac)
-        self.t_contact = t0 + frac * (t - t0)
-        return True
-
-    def _interpolate(self, row0: list[float], row1: list[float], dt_s: float, s: float) -> list[float]:
-        """The contract row at fraction ``s`` of a communication step of ``dt_s`` seconds.
-
-        Cubic Hermite for the values whose rate is in the row (positions with their velocities, heights with
-        their rates), linear for the rest; geometry the runner derives is recomputed from the interpolated states.
-        """
-        row = [a + s * (b - a) for a, b in zip(row0, row1, strict=True)]
-        h00, h10 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2
-        h01, h11 = s * s * (3 - 2 * s), s * s * (s - 1)
-        for i, i_rate in _HERMITE_PAIRS:
-            row[i] = h00 * row0[i] + h10 * dt_s * row0[i_rate] + h01 * row1[i] + h11 * dt_s * row1[i_rate]
-        if self._geometry_missing:
-            geom = camera_geometry(*(row[i] for i in self._states_idx), self.alpha, self.b_c)
-            for name, value in zip(GEOMETRY, geom, strict=True):
-                if name in self._geometry_missing:
-                    row[IDX[name]] = value
-        return row
-
-    def _contact_fraction(self, row0: list[float], row1: list[float], dt_s: float) -> float:
-        """Fraction of the step at which the interpolated lower foot reaches the terrain (bisection; gap(0) > 0 >=
-        gap(1), so the root is bracketed)."""
-        lo, hi = 0.0, 1.0
-        iL, iR, hc = IDX["h_L"], IDX["h_R"], self.h_contact
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            row = self._interpolate(row0, row1, dt_s, mid)
-            if min(row[iL], row[iR]) - hc > 0.0:
-                lo = mid
-            else:
-                hi = mid
-        return hi
+    def _refill_geometry(self, row: list[float]) -> None:
+        """Camera geometry and divergences the FMU lacks, from the row's states (exact `eq:height`)."""
+        geom = camera_geometry([row[i] for i in self._states_idx], self.alpha, self.b_c)
+        for name, value in zip(GEOMETRY, geom, strict=True):
+            if name in self._geometry_missing:
+                row[IDX[name]] = value
 
     def contact_values(self) -> dict[str, float]:
         """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them, else interpolated."""
@@ -209,7 +157,7 @@ class Plant:
             raw = self._instance.get_reals(self._contact_vrs)
             return {n: b[n].scale * v + b[n].offset for n, v in zip(CONTACT_VALUES, raw, strict=True)}
         vals = self.values
-        t_c = self.t_contact
+        t_c = self._locator.t_contact
         return {
             "t_contact": float("nan") if t_c is None else t_c,
             **{f"{n}_contact": vals[IDX[n]] for n in STATES},

@@ -13,31 +13,22 @@ import contextlib
 import dataclasses
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from slopeland.controller import make_controller
 from slopeland.controller.base import Controller, Measurements
-from slopeland.errors import ConfigError
-from slopeland.verification.cosim.fmi import FMIStepError
-from slopeland.verification.cosim.mapping import REAL_OUTPUTS, PlantBinding
+from slopeland.errors import ConfigError, FMIStepError
+from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
-from slopeland.verification.cosim.plant import IDX, Plant
+from slopeland.verification.cosim.plant import Plant
 from slopeland.verification.cosim.scenario import Scenario
-from slopeland.verification.cosim.sensors import SensorLayer, is_ideal
-from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.cosim.sensors import make_sensing
+from slopeland.verification.cosim.trace import MEASUREMENT_COLUMNS, Trace, derived_columns
 
 END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
-MEASUREMENT_COLUMNS = (
-    "meas_div_L",
-    "meas_div_R",
-    "meas_ventral_flow",
-    "meas_phi",
-    "meas_omega",
-    "meas_h",
-    "meas_alpha",
-)
 _TOP_TO_PARAMS = {
     "slope_deg": ("alpha", "Z0"),
     "h0_m": ("Z0",),
@@ -47,6 +38,7 @@ _TOP_TO_PARAMS = {
     "vZ0_mps": ("vZ0",),
     "omega0_dps": ("omega0",),
 }
+_I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
 def controller_for(scenario: Scenario) -> Controller:
@@ -84,98 +76,115 @@ def controller_settings(ctrl: Controller) -> dict[str, Any]:
     return dataclasses.asdict(config) if dataclasses.is_dataclass(config) else {}
 
 
+class RowRecorder:
+    """The rows of one run as they are produced: plant outputs, measurements, commands, controller signals."""
+
+    def __init__(self, n_max: int) -> None:
+        self.plant = np.empty((n_max + 1, len(REAL_OUTPUTS)))
+        self._rows: list[tuple[float, ...]] = []
+        self._signals: list[tuple[float, ...]] = []
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def record(self, plant_row: np.ndarray, m: Measurements, u1: float, u2: float,
+               signals: tuple[float, ...]) -> None:  # fmt: skip
+        """Row k = len(self): the plant outputs read at t_k, what the controller got and what it returned."""
+        self.plant[len(self._rows)] = plant_row
+        self._rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha, u1, u2))
+        self._signals.append(signals)
+
+    def plant_columns(self) -> dict[str, np.ndarray]:
+        """The plant outputs (contract order)."""
+        return {name: self.plant[: len(self), i].copy() for i, name in enumerate(REAL_OUTPUTS)}
+
+    def io_columns(self) -> dict[str, np.ndarray]:
+        """The measurements the controller got and the commands it returned."""
+        rows = np.array(self._rows, dtype=float).reshape(len(self), len(MEASUREMENT_COLUMNS) + 2)
+        cols = {c.name: rows[:, i] for i, c in enumerate(MEASUREMENT_COLUMNS)}
+        cols["u1"], cols["u2"] = rows[:, -2], rows[:, -1]
+        return cols
+
+    def signal_columns(self, signal_names: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """The controller's signals, in ``signal_names`` order."""
+        signals = np.array(self._signals, dtype=float).reshape(len(self), len(signal_names))
+        return {name: signals[:, i] for i, name in enumerate(signal_names)}
+
+
+@dataclasses.dataclass
+class _End:
+    """Why and how a run ended."""
+
+    reason: str = "time_limit"
+    detail: str = ""
+    touchdown: bool = False
+
+
 def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None = None) -> Trace:
     """Fly one landing; return its trace (columns, events, metrics). Never raises for a failed landing."""
     ctrl = controller if controller is not None else controller_for(scenario)
     params = scenario.plant_parameters()
     check_parameters_reachable(scenario, plant.binding)
-    fmu_params = {n: v for n, v in params.items() if plant.binding.has(n)}
-    n_max, dt, t0 = scenario.n_steps, scenario.step_s, 0.0
-    sensors = None if is_ideal(scenario.sensors) else SensorLayer(scenario.sensors, dt, n_max, scenario.seed)
-    lim = scenario.limits
-    phi_lim = math.radians(lim["max_abs_phi_deg"])
-    drift_lim, h_lim = lim["max_abs_drift_m"], lim["max_height_m"]
-
-    rows = np.empty((n_max + 1, len(REAL_OUTPUTS)))
-    meas_rows: list[tuple[float, ...]] = []
-    cmd_rows: list[tuple[float, float]] = []
-    sig_rows: list[tuple[float, ...]] = []
-    m = Measurements()
-    vals = plant.values
-    iY, iphi, ih = IDX["Y"], IDX["phi"], IDX["h"]
-    iL, iR, iV, iom = IDX["div_L"], IDX["div_R"], IDX["ventral_flow"], IDX["omega"]
-    end_reason, detail, touchdown = "time_limit", "", False
-    k = 0
+    recorder = RowRecorder(scenario.n_steps)
+    end = _End()
     wall0 = time.perf_counter()
     try:
-        plant.begin(fmu_params, params["alpha"], params["b_c"], params["h_contact"], t0)
-        touchdown = plant.read(t0)
-        vals = plant.values
-        Y0 = vals[iY]
-        alpha = params["alpha"]
-        _measure(sensors, 0, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
-        ctrl.reset(t0, m)
-        u1, u2 = ctrl.step(t0, m)
-        finite = math.isfinite(u1) and math.isfinite(u2)
-        if finite:  # checked before the FMU sees them: a non-finite command is the controller's failure
-            plant.set_inputs(u1, u2)
-        plant.end_initialization()
-        touchdown = plant.read(t0)
-        rows[0] = plant.values_np
-        meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
-        cmd_rows.append((u1, u2))
-        sig_rows.append(ctrl.signal_values())
-        if not (finite or touchdown):
-            end_reason, detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t0:g} s"
-        while finite and not touchdown and k < n_max:
-            plant.do_step(t0 + k * dt, dt)
-            k += 1
-            t = t0 + k * dt
-            touchdown = plant.read(t)
-            rows[k] = plant.values_np
-            phi, h, Y = vals[iphi], vals[ih], vals[iY]
-            if not (abs(phi) <= phi_lim and abs(Y - Y0) <= drift_lim and h <= h_lim):
-                end_reason, detail = _envelope_reason(phi, h, Y - Y0, lim)
-                _measure(sensors, k, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
-                meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
-                cmd_rows.append((u1, u2))
-                sig_rows.append(ctrl.signal_values())
-                break
-            _measure(sensors, k, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
-            u1, u2 = ctrl.step(t, m)
-            meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
-            cmd_rows.append((u1, u2))
-            sig_rows.append(ctrl.signal_values())
-            if not touchdown:
-                if not (math.isfinite(u1) and math.isfinite(u2)):
-                    end_reason, detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t:g} s"
-                    break
-                plant.set_inputs(u1, u2)
-        if touchdown:
-            end_reason = "touchdown"
+        _fly(scenario, plant, ctrl, params, recorder, end)
     except FMIStepError as exc:
-        end_reason, detail = "fmi_error", str(exc)
+        end.reason, end.detail = "fmi_error", str(exc)
     wall_s = time.perf_counter() - wall0
-    contact = plant.contact_values() if touchdown else None
+    contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded
         plant.terminate()
-    return _assemble_trace(scenario, ctrl, params, rows, meas_rows, cmd_rows, sig_rows, dt, t0,
-                           end_reason, detail, contact, wall_s)  # fmt: skip
+    return _assemble_trace(scenario, ctrl, params, recorder, end, contact, wall_s)
 
 
-def _measure(sensors: SensorLayer | None, k: int, vals: Any, alpha: float, m: Measurements,
-             iL: int, iR: int, iV: int, iphi: int, iom: int, ih: int) -> None:  # fmt: skip
-    """Fill the controller's measurements of step k from the plant row (ideal or through the sensor layer)."""
-    if sensors is None:
-        m.div_L = vals[iL]
-        m.div_R = vals[iR]
-        m.ventral_flow = vals[iV]
-        m.phi = vals[iphi]
-        m.omega = vals[iom]
-        m.h = vals[ih]
-        m.alpha = alpha
-    else:
-        sensors.measure(k, vals[iL], vals[iR], vals[iV], vals[iphi], vals[iom], vals[ih], alpha, m)
+def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str, float],
+         recorder: RowRecorder, end: _End) -> None:  # fmt: skip
+    """The master loop: initialise, then read -> envelope -> measure -> control -> set -> doStep until a stop."""
+    n_max, dt, t0 = scenario.n_steps, scenario.step_s, 0.0
+    alpha = params["alpha"]
+    sensing = make_sensing(scenario.sensors, dt, n_max, scenario.seed, alpha)
+    lim = scenario.limits
+    phi_lim, drift_lim, h_lim = math.radians(lim["max_abs_phi_deg"]), lim["max_abs_drift_m"], lim["max_height_m"]
+    fmu_params = {n: v for n, v in params.items() if plant.binding.has(n)}
+    m = Measurements()
+    plant.begin(fmu_params, alpha, params["b_c"], params["h_contact"], t0)
+    end.touchdown = plant.read(t0)
+    vals, row = plant.values, plant.values_np
+    Y0 = vals[_I_Y]
+    sensing.measure(0, vals, m)
+    ctrl.reset(t0, m)
+    u1, u2 = ctrl.step(t0, m)
+    finite = math.isfinite(u1) and math.isfinite(u2)
+    if finite:  # checked before the FMU sees them: a non-finite command is the controller's failure
+        plant.set_inputs(u1, u2)
+    plant.end_initialization()
+    end.touchdown = plant.read(t0)
+    recorder.record(row, m, u1, u2, ctrl.signal_values())
+    if not (finite or end.touchdown):
+        end.reason, end.detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t0:g} s"
+    k = 0
+    while finite and not end.touchdown and k < n_max:
+        plant.do_step(t0 + k * dt, dt)
+        k += 1
+        t = t0 + k * dt
+        end.touchdown = plant.read(t)
+        phi, h, Y = vals[_I_PHI], vals[_I_H], vals[_I_Y]
+        sensing.measure(k, vals, m)
+        if not (abs(phi) <= phi_lim and abs(Y - Y0) <= drift_lim and h <= h_lim):
+            end.reason, end.detail = _envelope_reason(phi, h, Y - Y0, lim)
+            recorder.record(row, m, u1, u2, ctrl.signal_values())
+            return
+        u1, u2 = ctrl.step(t, m)
+        recorder.record(row, m, u1, u2, ctrl.signal_values())
+        if not end.touchdown:
+            if not (math.isfinite(u1) and math.isfinite(u2)):
+                end.reason, end.detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t:g} s"
+                return
+            plant.set_inputs(u1, u2)
+    if end.touchdown:
+        end.reason = "touchdown"
 
 
 def _envelope_reason(phi: float, h: float, drift: float, lim: dict[str, float]) -> tuple[str, str]:
@@ -195,45 +204,20 @@ def _first_time(t: np.ndarray, flag: np.ndarray | None) -> float | None:
     return float(t[on[0]]) if on.size else None
 
 
-def _assemble_trace(
-    scenario: Scenario,
-    ctrl: Controller,
-    params: dict[str, float],
-    rows: np.ndarray,
-    meas_rows: list[tuple[float, ...]],
-    cmd_rows: list[tuple[float, float]],
-    sig_rows: list[tuple[float, ...]],
-    dt: float,
-    t0: float,
-    end_reason: str,
-    detail: str,
-    contact: dict[str, float] | None,
-    wall_s: float,
-) -> Trace:
-    n = len(cmd_rows)
-    t = t0 + np.arange(n) * dt
-    cols: dict[str, np.ndarray] = {"t": t}
-    cols.update({name: rows[:n, i].copy() for i, name in enumerate(REAL_OUTPUTS)})
+def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float], recorder: RowRecorder,
+                    end: _End, contact: dict[str, float] | None, wall_s: float) -> Trace:  # fmt: skip
+    """The trace of the recorded rows: standard columns, the controller's signals, derived columns, events."""
+    n = len(recorder)
+    t = np.arange(n) * scenario.step_s
     contact_col = np.zeros(n)
     if contact is not None and n:
         contact_col[-1] = 1.0
-    cols["contact"] = contact_col
-    cols["setpoint"] = np.full(n, scenario.setpoint_per_s)
-    cols["alpha"] = np.full(n, params["alpha"])
-    meas = np.array(meas_rows, dtype=float).reshape(n, len(MEASUREMENT_COLUMNS))
-    cols.update({name: meas[:, i] for i, name in enumerate(MEASUREMENT_COLUMNS)})
-    cmds = np.array(cmd_rows, dtype=float).reshape(n, 2)
-    cols["u1"], cols["u2"] = cmds[:, 0], cmds[:, 1]
-    names = tuple(ctrl.signal_names)
-    sigs = np.array(sig_rows, dtype=float).reshape(n, len(names))
-    for i, name in enumerate(names):
-        if name not in cols:  # a user's controller cannot shadow the standard columns
-            cols[name] = sigs[:, i]
-    y1 = cols["y1"] if "y1" in names else 0.5 * (cols["meas_div_R"] + cols["meas_div_L"])  # eq:output
-    cols["phi_deg"] = np.degrees(cols["phi"])
-    cols["alpha_deg"] = np.degrees(cols["alpha"])
-    cols["roll_error_deg"] = cols["phi_deg"] - cols["alpha_deg"]
-    cols["track_error"] = y1 - cols["setpoint"]
+    cols: dict[str, np.ndarray] = {"t": t, **recorder.plant_columns(), "contact": contact_col}
+    cols |= {"setpoint": np.full(n, scenario.setpoint_per_s), "alpha": np.full(n, params["alpha"])}
+    cols |= recorder.io_columns()
+    for name, column in recorder.signal_columns(tuple(ctrl.signal_names)).items():
+        cols.setdefault(name, column)  # a user's controller cannot shadow the standard columns
+    cols |= derived_columns(cols)
     events = {
         "roll_engaged": _first_time(t, cols.get("roll_engaged")),
         "drift_engaged": _first_time(t, cols.get("drift_engaged")),
@@ -245,5 +229,5 @@ def _assemble_trace(
     data["oracle"] = scenario.oracle_summary()
     data["controller_resolved"] = controller_settings(ctrl)
     trace = Trace(cols, events, {}, data)
-    trace.metrics = compute_metrics(trace, params, end_reason, detail, contact, wall_s)
+    trace.metrics = compute_metrics(trace, params, end.reason, end.detail, contact, wall_s)
     return trace

@@ -10,27 +10,28 @@ allowed range; unknown keys are errors.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.fmus.variables import PARAMETER_DEFAULTS
+from slopeland.fmus.variables import BY_NAME, PARAMETER_DEFAULTS
+from slopeland.verification.validation import Fields, read_toml
 
-#: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields (None = unbounded).
-_NUMBER_FIELDS: dict[str, tuple[float, float | None, float | None]] = {
-    "setpoint_per_s": (-0.2, None, 0.0),
+_INF = math.inf
+#: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields.
+_NUMBER_FIELDS: dict[str, tuple[float, float, float]] = {
+    "setpoint_per_s": (-0.2, -_INF, 0.0),
     "slope_deg": (0.0, -89.0, 89.0),
-    "h0_m": (10.0, 0.0, None),
-    "Y0_m": (0.0, None, None),
+    "h0_m": (10.0, 0.0, _INF),
+    "Y0_m": (0.0, -_INF, _INF),
     "phi0_deg": (0.0, -90.0, 90.0),
-    "vY0_mps": (0.0, None, None),
-    "vZ0_mps": (0.0, None, None),
-    "omega0_dps": (0.0, None, None),
-    "step_s": (0.01, 0.0, None),
-    "duration_s": (120.0, 0.0, None),
+    "vY0_mps": (0.0, -_INF, _INF),
+    "vZ0_mps": (0.0, -_INF, _INF),
+    "omega0_dps": (0.0, -_INF, _INF),
+    "step_s": (0.01, 0.0, _INF),
+    "duration_s": (120.0, 0.0, _INF),
 }
 SCENARIO_FIELDS = (
     *_NUMBER_FIELDS,
@@ -123,64 +124,29 @@ class Scenario:
         return f"height source: {h_src}; slope source: {a_src}"
 
 
-def _where(source: str, key: str) -> str:
-    return f"{source}: {key}" if source else key
-
-
-def _number(source: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{_where(source, key)}: must be a number (got {value!r})")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{_where(source, key)}: must be finite (got {value!r})")
-    return value
-
-
-def _check_range(source: str, key: str, value: float, lo: float | None, hi: float | None) -> None:
-    if (lo is not None and not value > lo) or (hi is not None and not value < hi):
-        lo_s = "-inf" if lo is None else f"{lo:g}"
-        hi_s = "inf" if hi is None else f"{hi:g}"
-        raise ConfigError(f"{_where(source, key)}: must be in ({lo_s}, {hi_s}) (got {value:g})")
-
-
-def _table(source: str, key: str, value: Any) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{_where(source, key)}: must be a table (got {value!r})")
-    return dict(value)
-
-
-def _reject_unknown(source: str, prefix: str, keys: Mapping[str, Any], allowed: tuple[str, ...] | dict) -> None:
-    unknown = sorted(set(keys) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{_where(source, prefix + unknown[0])}: unknown key (allowed: {', '.join(sorted(allowed))})")
-
-
-def _validate_plant(source: str, table: dict[str, Any]) -> dict[str, float]:
+def _validate_plant(fields: Fields, table: dict[str, Any]) -> dict[str, float]:
+    """[plant] overrides within the contract's parameter bounds (declared in ``fmus/variables.py``)."""
     for key in table:
         if key in _PLANT_FROM_TOP:
-            raise ConfigError(
-                f"{_where(source, 'plant.' + key)}: set the initial state and slope with the top-level keys "
-                "(slope_deg, h0_m, Y0_m, phi0_deg, vY0_mps, vZ0_mps, omega0_dps)"
+            raise fields.fail(
+                key,
+                "set the initial state and slope with the top-level keys "
+                "(slope_deg, h0_m, Y0_m, phi0_deg, vY0_mps, vZ0_mps, omega0_dps)",
             )
-    _reject_unknown(source, "plant.", table, PLANT_OVERRIDABLE)
-    plant = {k: _number(source, "plant." + k, v) for k, v in table.items()}
-    for key in ("m", "Ixx", "internal_step", "h_contact", "u1_max"):
-        if key in plant:
-            _check_range(source, "plant." + key, plant[key], 0.0, None)
-    for key in ("b_c", "tau_u1", "tau_u2", "u2_max", "g"):
-        if key in plant and plant[key] < 0.0:
-            raise ConfigError(f"{_where(source, 'plant.' + key)}: must be >= 0 (got {plant[key]:g})")
+    fields.unknown(table, PLANT_OVERRIDABLE)
+    plant = {}
+    for key, value in table.items():
+        var = BY_NAME[key]
+        upper = math.inf if var.gt is not None else None  # "(0, inf)": an open interval, as the FMU refuses 0
+        plant[key] = fields.number(key, value, gt=var.gt, ge=var.ge, lt=upper)
     return plant
 
 
-def _validate_limits(source: str, table: dict[str, Any]) -> dict[str, float]:
-    _reject_unknown(source, "limits.", table, _LIMIT_FIELDS)
+def _validate_limits(fields: Fields, table: dict[str, Any]) -> dict[str, float]:
+    fields.unknown(table, _LIMIT_FIELDS)
     limits = dict(_LIMIT_FIELDS)
     for key, value in table.items():
-        limits[key] = _number(source, "limits." + key, value)
-        _check_range(source, "limits." + key, limits[key], 0.0, None)
+        limits[key] = fields.number(key, value, gt=0.0, lt=math.inf)
     return limits
 
 
@@ -190,39 +156,35 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
 
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{source or 'scenario'}: must be a table (got {type(raw).__name__})")
-    _reject_unknown(source, "", raw, SCENARIO_FIELDS)
-    numbers: dict[str, float] = {}
-    for key, (default, lo, hi) in _NUMBER_FIELDS.items():
-        numbers[key] = _number(source, key, raw.get(key, default))
-        _check_range(source, key, numbers[key], lo, hi)
-    scenario_id = raw.get("id", "scenario")
-    if not isinstance(scenario_id, str) or not scenario_id.strip():
-        raise ConfigError(f"{_where(source, 'id')}: must be a non-empty string (got {scenario_id!r})")
-    seed = raw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"{_where(source, 'seed')}: must be an integer >= 0 (got {seed!r})")
-    tags = raw.get("tags", [])
-    if not isinstance(tags, list | tuple) or not all(isinstance(t, str) for t in tags):
-        raise ConfigError(f"{_where(source, 'tags')}: must be a list of strings (got {tags!r})")
+    fields = Fields(source)
+    fields.unknown(raw, SCENARIO_FIELDS)
+    numbers = {
+        key: fields.number(key, raw.get(key, default), gt=lo, lt=hi)
+        for key, (default, lo, hi) in _NUMBER_FIELDS.items()
+    }
+    scenario_id = fields.string("id", raw.get("id", "scenario"))
+    seed = fields.integer("seed", raw.get("seed", 0), ge=0)
+    tags = fields.strings("tags", raw.get("tags", []))
     description = raw.get("description", "")
     if not isinstance(description, str):
-        raise ConfigError(f"{_where(source, 'description')}: must be a string")
-    controller = _table(source, "controller", raw.get("controller"))
+        raise fields.fail("description", "must be a string")
+    controller = fields.table("controller", raw.get("controller"))
     name = controller.pop("name", "indi")
     if not isinstance(name, str) or not name:
-        raise ConfigError(f"{_where(source, 'controller.name')}: must be a controller name or 'module:Class'")
+        raise fields.fail("controller.name", "must be a controller name or 'module:Class'")
     if "setpoint_per_s" in controller:
-        raise ConfigError(f"{_where(source, 'controller.setpoint_per_s')}: set the setpoint at the top level")
+        raise fields.fail("controller.setpoint_per_s", "set the setpoint at the top level")
     _check_controller(source, name, controller, numbers["setpoint_per_s"])
+    tables = {key: fields.table(key, raw.get(key)) for key in ("plant", "sensors", "limits")}
     data = {
         **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
         "id": scenario_id,
         "seed": seed,
-        "tags": list(tags),
-        "plant": dict(_table(source, "plant", raw.get("plant"))),
-        "sensors": dict(_table(source, "sensors", raw.get("sensors"))),
+        "tags": tags,
+        "plant": tables["plant"],
+        "sensors": tables["sensors"],
         "controller": {"name": name, **controller},
-        "limits": dict(_table(source, "limits", raw.get("limits"))),
+        "limits": tables["limits"],
     }
     return Scenario(
         id=scenario_id,
@@ -230,11 +192,11 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         seed=seed,
         tags=tuple(tags),
         description=description,
-        plant=_validate_plant(source, data["plant"]),
-        sensors=validate_sensors(data["sensors"], source),
+        plant=_validate_plant(fields.sub("plant."), tables["plant"]),
+        sensors=validate_sensors(tables["sensors"], source),
         controller_name=name,
         controller_settings=controller,
-        limits=_validate_limits(source, data["limits"]),
+        limits=_validate_limits(fields.sub("limits."), tables["limits"]),
         data=data,
     )
 
@@ -249,20 +211,10 @@ def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint
         raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: TOML syntax error: {exc}") from None
-
-
 def load_scenario(path: str | Path) -> Scenario:
     """Load one scenario from a TOML file (top-level keys are the scenario)."""
     path = Path(path)
-    raw = _read_toml(path)
+    raw = read_toml(path)
     raw.setdefault("id", path.stem)
     return validate_scenario(raw, str(path))
 
@@ -273,9 +225,10 @@ def load_scenario_set(path: str | Path) -> list[Scenario]:
     Each scenario is its defaults deep-merged with its own keys (tables merge key by key). IDs must be unique.
     """
     path = Path(path)
-    raw = _read_toml(path)
-    _reject_unknown(str(path), "", raw, ("defaults", "scenario"))
-    defaults = _table(str(path), "defaults", raw.get("defaults"))
+    raw = read_toml(path)
+    fields = Fields(str(path))
+    fields.unknown(raw, ("defaults", "scenario"))
+    defaults = fields.table("defaults", raw.get("defaults"))
     entries = raw.get("scenario", [])
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{path}: needs at least one [[scenario]] table")

@@ -22,13 +22,14 @@ same scenario and seed give the same measurements on every machine.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from slopeland.controller.base import Measurements
-from slopeland.errors import ConfigError
+from slopeland.verification.cosim.mapping import ROW_INDEX
+from slopeland.verification.validation import Fields
 
 _NUMERIC: dict[str, float] = {
     "div_noise_std_per_s": 0.0,
@@ -56,33 +57,23 @@ _SIGNED = {
     "slope_assumed_deg",
 }
 _CHOICES = {"height_source": ("truth", "scaled"), "slope_source": ("truth", "assumed")}
+_DIV_L, _DIV_R, _VENTRAL = ROW_INDEX["div_L"], ROW_INDEX["div_R"], ROW_INDEX["ventral_flow"]
+_PHI, _OMEGA, _H = ROW_INDEX["phi"], ROW_INDEX["omega"], ROW_INDEX["h"]
 
 
 def validate_sensors(table: Mapping[str, Any], source: str = "") -> dict[str, Any]:
     """Validate a ``[sensors]`` table; return the complete settings (defaults filled in)."""
-    where = f"{source}: sensors." if source else "sensors."
-    unknown = sorted(set(table) - set(_NUMERIC) - set(_CHOICES))
-    if unknown:
-        raise ConfigError(f"{where}{unknown[0]}: unknown key (allowed: {', '.join(sorted([*_NUMERIC, *_CHOICES]))})")
+    fields = Fields(source, "sensors.")
+    fields.unknown(table, [*_NUMERIC, *_CHOICES])
     out: dict[str, Any] = {}
     for key, default in _NUMERIC.items():
-        value = table.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ConfigError(f"{where}{key}: must be a finite number (got {value!r})")
-        if key not in _SIGNED and value < 0:
-            raise ConfigError(f"{where}{key}: must be >= 0 (got {value!r})")
-        out[key] = float(value)
-    if out["dropout_prob"] >= 1.0:
-        raise ConfigError(f"{where}dropout_prob: must be in [0, 1) (got {out['dropout_prob']!r})")
-    if out["height_scale"] <= 0.0:
-        raise ConfigError(f"{where}height_scale: must be > 0 (got {out['height_scale']!r})")
+        out[key] = fields.number(key, table.get(key, default), ge=None if key in _SIGNED else 0.0)
+    out["dropout_prob"] = fields.number("dropout_prob", out["dropout_prob"], ge=0.0, lt=1.0)
+    out["height_scale"] = fields.number("height_scale", out["height_scale"], gt=0.0)
     if abs(out["slope_assumed_deg"]) >= 89.0:
-        raise ConfigError(f"{where}slope_assumed_deg: must satisfy |slope| < 89 (got {out['slope_assumed_deg']!r})")
+        raise fields.fail("slope_assumed_deg", f"must satisfy |slope| < 89 (got {out['slope_assumed_deg']!r})")
     for key, choices in _CHOICES.items():
-        value = table.get(key, choices[0])
-        if value not in choices:
-            raise ConfigError(f"{where}{key}: must be one of {', '.join(choices)} (got {value!r})")
-        out[key] = value
+        out[key] = fields.choice(key, table.get(key, choices[0]), choices)
     return out
 
 
@@ -112,10 +103,30 @@ class _DelayLine:
         return h[i] if self.frac == 0.0 else h[i] + self.frac * (h[i - 1] - h[i])
 
 
-class SensorLayer:
-    """Turns plant truth at step k into the controller's :class:`Measurements` (in place)."""
+class IdealSensing:
+    """The paper's ideal sensing: every measurement is plant truth (the slope source is the scenario's slope)."""
 
-    def __init__(self, settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int) -> None:
+    __slots__ = ("alpha",)
+
+    def __init__(self, alpha_rad: float) -> None:
+        self.alpha = alpha_rad
+
+    def measure(self, k: int, row: Sequence[float], m: Measurements) -> None:
+        """Fill ``m`` with step k's truth from the contract row ``row``."""
+        m.div_L = row[_DIV_L]
+        m.div_R = row[_DIV_R]
+        m.ventral_flow = row[_VENTRAL]
+        m.phi = row[_PHI]
+        m.omega = row[_OMEGA]
+        m.h = row[_H]
+        m.alpha = self.alpha
+
+
+class SensorLayer:
+    """Turns plant truth at step k (a contract row) into the controller's :class:`Measurements` (in place)."""
+
+    def __init__(self, settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int, *,
+                 alpha_rad: float = 0.0) -> None:  # fmt: skip
         s = dict(settings)
         self.s = s
         n = n_steps + 1
@@ -140,25 +151,14 @@ class SensorLayer:
         self.phi_bias = math.radians(s["imu_phi_bias_deg"])
         self.omega_bias = math.radians(s["imu_omega_bias_dps"])
         self.height_scale = s["height_scale"] if s["height_source"] == "scaled" else 1.0
-        self.alpha_assumed = math.radians(s["slope_assumed_deg"]) if s["slope_source"] == "assumed" else None
+        self.alpha = alpha_rad if s["slope_source"] == "truth" else math.radians(s["slope_assumed_deg"])
         self.frame = (0.0, 0.0, 0.0)
 
-    def measure(
-        self,
-        k: int,
-        div_L: float,
-        div_R: float,
-        ventral_flow: float,
-        phi: float,
-        omega: float,
-        h: float,
-        alpha: float,
-        m: Measurements,
-    ) -> None:
-        """Fill ``m`` with the measurements of control step k from the truth values of that step."""
-        dL = self.cam_delay[0].push(k, div_L)
-        dR = self.cam_delay[1].push(k, div_R)
-        dV = self.cam_delay[2].push(k, ventral_flow)
+    def measure(self, k: int, row: Sequence[float], m: Measurements) -> None:
+        """Fill ``m`` with the measurements of control step k from the truth of that step (a contract row)."""
+        dL = self.cam_delay[0].push(k, row[_DIV_L])
+        dR = self.cam_delay[1].push(k, row[_DIV_R])
+        dV = self.cam_delay[2].push(k, row[_VENTRAL])
         new_frame = k == 0 or self.frame_index[k] != self.frame_index[k - 1]
         if new_frame and (k == 0 or not self.dropped[k]):
             self.frame = (
@@ -167,7 +167,15 @@ class SensorLayer:
                 dV * self.prop_V[k] + self.noise_V[k] + self.ventral_bias,
             )
         m.div_L, m.div_R, m.ventral_flow = self.frame
-        m.phi = self.imu_delay[0].push(k, phi) + self.phi_bias + self.noise_phi[k]
-        m.omega = self.imu_delay[1].push(k, omega) + self.omega_bias + self.noise_omega[k]
-        m.h = h * self.height_scale
-        m.alpha = alpha if self.alpha_assumed is None else self.alpha_assumed
+        m.phi = self.imu_delay[0].push(k, row[_PHI]) + self.phi_bias + self.noise_phi[k]
+        m.omega = self.imu_delay[1].push(k, row[_OMEGA]) + self.omega_bias + self.noise_omega[k]
+        m.h = row[_H] * self.height_scale
+        m.alpha = self.alpha
+
+
+def make_sensing(settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int,
+                 alpha_rad: float) -> IdealSensing | SensorLayer:  # fmt: skip
+    """The measurement source of a run: ideal (truth) when the settings change nothing, else the sensor layer."""
+    if is_ideal(settings):
+        return IdealSensing(alpha_rad)
+    return SensorLayer(settings, step_s, n_steps, seed, alpha_rad=alpha_rad)

@@ -1,27 +1,23 @@
-"""The trace of one landing: named numpy columns sampled at the control period, events and metrics.
+"""The trace of one landing: named numpy columns sampled at the control period, events, metrics, run info.
 
 Row k holds everything known at t_k = t0 + k * step_s: the plant outputs read after the doStep that ended at
 t_k (row 0: after initialisation), the measurements the controller received (after the sensor layer), the
 controller's internal signals and the commands it returned (applied over [t_k, t_k+1)).
 
-Standard columns (all float64, booleans as 0.0/1.0):
-- time: ``t`` [s]
-- plant truth: ``Y`` ``Z`` [m], ``phi`` [rad], ``vY`` ``vZ`` [m/s], ``omega`` [rad/s], ``h`` ``h_L`` ``h_R`` [m],
-  ``hdot`` ``hdot_L`` ``hdot_R`` [m/s], ``div_L`` ``div_R`` ``ventral_flow`` [1/s],
-  ``u1_applied`` [N], ``u2_applied`` [N.m], ``contact`` [0/1]
-- scenario constants as columns: ``setpoint`` (theta*) [1/s], ``alpha`` [rad]
-- measurements given to the controller: ``meas_div_L`` ``meas_div_R`` ``meas_ventral_flow`` [1/s],
-  ``meas_phi`` [rad], ``meas_omega`` [rad/s], ``meas_h`` [m] (height source), ``meas_alpha`` [rad] (slope source)
-- commands: ``u1`` [N], ``u2`` [N.m] (as returned by the controller)
-- controller signals: whatever the controller lists in ``signal_names`` (INDI: ``y1`` ``y2`` ``y3`` ``nu1`` ...)
-- derived, for requirements: ``phi_deg`` ``alpha_deg`` [deg], ``roll_error_deg`` (phi - alpha) [deg],
-  ``track_error`` (y1 - setpoint) [1/s]
+The standard columns are declared once, here (:data:`COLUMNS`: name, unit, meaning); the runner assembles
+them, the preflight checks requirement formulas against them (:data:`STANDARD_SIGNALS`), plots and recordings
+read them. All are float64 (booleans as 0.0/1.0). Beside them the trace holds the controller's own signals
+(whatever it lists in ``signal_names``; INDI: ``y1 y2 y3 nu1 ...``); a controller cannot shadow a standard
+column. :func:`derived_columns` computes the derived ones from the others.
 
-Events (time in s, or None when the event never happened): ``roll_engaged``, ``drift_engaged``, ``touchdown``, ``end``.
+Events (time in s, or None when the event never happened): ``roll_engaged``, ``drift_engaged``, ``touchdown``,
+``end``.
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,12 +25,123 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.controller.outputs import divergence_outputs
+from slopeland.fmus.variables import BY_NAME
+from slopeland.verification.cosim.mapping import REAL_OUTPUTS
 from slopeland.verification.jsondata import dumps
 
 MetricValue = float | int | bool | str | None
 
 
-@dataclass
+@dataclass(frozen=True)
+class Column:
+    """One standard trace column: its name, unit and meaning (the group says where it comes from)."""
+
+    name: str
+    unit: str
+    meaning: str
+    group: str  # "time" | "plant" | "scenario" | "measurement" | "command" | "derived"
+
+
+MEASUREMENT_COLUMNS: tuple[Column, ...] = (
+    Column("meas_div_L", "1/s", "left local divergence given to the controller", "measurement"),
+    Column("meas_div_R", "1/s", "right local divergence given to the controller", "measurement"),
+    Column("meas_ventral_flow", "1/s", "ventral flow given to the controller", "measurement"),
+    Column("meas_phi", "rad", "IMU roll angle given to the controller", "measurement"),
+    Column("meas_omega", "rad/s", "IMU roll rate given to the controller", "measurement"),
+    Column("meas_h", "m", "height source given to the controller (oracle)", "measurement"),
+    Column("meas_alpha", "rad", "slope source given to the controller (oracle)", "measurement"),
+)
+DERIVED_COLUMNS: tuple[Column, ...] = (
+    Column("phi_deg", "deg", "roll angle phi in degrees", "derived"),
+    Column("alpha_deg", "deg", "terrain slope alpha in degrees", "derived"),
+    Column("roll_error_deg", "deg", "roll alignment error phi - alpha", "derived"),
+    Column("track_error", "1/s", "divergence tracking error y1 - setpoint", "derived"),
+    Column("y1", "1/s", "mean measured divergence (eq:output), unless the controller reports its own", "derived"),
+    Column("y2", "1/s", "measured divergence difference (eq:output), unless the controller reports its own", "derived"),
+)
+COLUMNS: tuple[Column, ...] = (
+    Column("t", "s", "time", "time"),
+    *(Column(n, BY_NAME[n].unit, BY_NAME[n].description, "plant") for n in REAL_OUTPUTS),
+    Column("contact", "", "1 on the touchdown row", "plant"),
+    Column("setpoint", "1/s", "divergence setpoint theta*", "scenario"),
+    Column("alpha", "rad", "terrain slope", "scenario"),
+    *MEASUREMENT_COLUMNS,
+    Column("u1", "N", "thrust command returned by the controller", "command"),
+    Column("u2", "N.m", "roll moment command returned by the controller", "command"),
+    *DERIVED_COLUMNS,
+)
+UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS}
+"""Unit of every standard column."""
+STANDARD_SIGNALS: frozenset[str] = frozenset(c.name for c in COLUMNS)
+"""Every standard column name: the signals a requirement formula may use beside the controller's own."""
+
+
+def derived_columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The derived columns of :data:`DERIVED_COLUMNS` that ``columns`` lacks and whose inputs it has.
+
+    y1, y2 are `eq:output` of the measured divergences (a controller's own y1, y2 take precedence).
+    """
+    cols = dict(columns)
+    if ("y1" not in cols or "y2" not in cols) and "meas_div_L" in cols and "meas_div_R" in cols:
+        y1, y2 = divergence_outputs(cols["meas_div_L"], cols["meas_div_R"])
+        cols.setdefault("y1", y1)
+        cols.setdefault("y2", y2)
+    for deg, rad in (("phi_deg", "phi"), ("alpha_deg", "alpha")):
+        if deg not in cols and rad in cols:
+            cols[deg] = np.degrees(cols[rad])
+    if "roll_error_deg" not in cols and "phi_deg" in cols and "alpha_deg" in cols:
+        cols["roll_error_deg"] = cols["phi_deg"] - cols["alpha_deg"]
+    if "track_error" not in cols and "y1" in cols and "setpoint" in cols:
+        cols["track_error"] = cols["y1"] - cols["setpoint"]
+    return {k: v for k, v in cols.items() if k not in columns}
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a landing was, typed: read from the trace's scenario data (which results.json and Parquet store)."""
+
+    scenario_id: str
+    tags: tuple[str, ...]
+    controller_name: str
+    setpoint_per_s: float
+    alpha_rad: float
+    plant_parameters: Mapping[str, float] = field(repr=False)
+    controller_resolved: Mapping[str, Any] = field(repr=False)
+    oracle: str = ""
+
+    @classmethod
+    def from_data(cls, data: Mapping[str, Any]) -> RunInfo:
+        controller = data.get("controller") or {}
+        return cls(
+            scenario_id=str(data.get("id", "")),
+            tags=tuple(data.get("tags", ())),
+            controller_name=str(controller.get("name", "")),
+            setpoint_per_s=float(data.get("setpoint_per_s", -0.2)),
+            alpha_rad=math.radians(float(data.get("slope_deg", 0.0))),
+            plant_parameters=dict(data.get("plant_parameters") or {}),
+            controller_resolved=dict(data.get("controller_resolved") or {}),
+            oracle=str(data.get("oracle", "")),
+        )
+
+    @property
+    def epsilon_y_per_s(self) -> float | None:
+        """The controller's roll-engagement threshold on |y2| (None for a controller without one)."""
+        value = self.controller_resolved.get("epsilon_y_per_s")
+        return None if value is None else float(value)
+
+    @property
+    def b_c_m(self) -> float:
+        """The plant's camera offset from the body centre [m]."""
+        return float(self.plant_parameters["b_c"])
+
+    @property
+    def h_contact_m(self) -> float:
+        """The plant's camera-to-foot height [m]."""
+        return float(self.plant_parameters["h_contact"])
+
+
+@dataclass(eq=False)
 class Trace:
     """Columns of one run (equal length, ``t`` first), its events and its metrics summary."""
 
@@ -42,6 +149,11 @@ class Trace:
     events: dict[str, float | None] = field(default_factory=dict)
     metrics: dict[str, MetricValue] = field(default_factory=dict)
     scenario: Mapping[str, Any] = field(default_factory=dict)
+
+    @functools.cached_property
+    def info(self) -> RunInfo:
+        """The scenario data as a typed :class:`RunInfo`."""
+        return RunInfo.from_data(self.scenario)
 
     @property
     def t(self) -> np.ndarray:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import difflib
 import math
 import re
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +36,7 @@ from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.stl import Formula, parse, sample_step
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.validation import Fields, read_toml
 
 __all__ = [
     "METRICS",
@@ -275,12 +275,7 @@ def _suggest(name: str, known: Iterable[str]) -> str:
 
 
 def _load_file(file: Path) -> list[Requirement]:
-    try:
-        tables = tomllib.loads(file.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as error:
-        raise SpecError(f"{file}: TOML syntax error: {error}") from None
-    except OSError as error:
-        raise SpecError(f"{file}: cannot read: {error.strerror}") from None
+    tables = read_toml(file, SpecError)
     return [_requirement(file, key, table) for key, table in tables.items()]
 
 
@@ -299,67 +294,44 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         raise SpecError(f"{where}: missing field '{missing[0]}'")
     if ("formula" in table) == ("metric" in table):
         raise SpecError(f"{where}: needs exactly one of 'formula' (temporal check) or 'metric' (metric check)")
-    severity = _string(table, "severity", where)
-    if severity not in SEVERITIES:
-        raise SpecError(f"{where}: severity must be 'must' or 'should', got '{severity}'")
+    fields = Fields(where, error=SpecError)
+    tags = table["applies_to"]
+    if not isinstance(tags, list) or not tags or not all(isinstance(tag, str) and tag for tag in tags):
+        raise fields.fail("applies_to", f"must be a non-empty list of tags (got {tags!r})")
     return Requirement(
         id=req_id,
-        title=_string(table, "title", where),
-        text=_string(table, "text", where),
-        rationale=_string(table, "rationale", where),
-        severity=severity,
-        applies_to=_tags(table, where),
-        unit=_string(table, "unit", where),
-        check=_temporal(table, where) if "formula" in table else _metric(table, where),
+        title=fields.string("title", table["title"]).strip(),
+        text=fields.string("text", table["text"]).strip(),
+        rationale=fields.string("rationale", table["rationale"]).strip(),
+        severity=fields.choice("severity", table["severity"], SEVERITIES),
+        applies_to=tuple(tags),
+        unit=fields.string("unit", table["unit"]).strip(),
+        check=_temporal(table, fields) if "formula" in table else _metric(table, fields),
         source=str(file),
     )
 
 
-def _temporal(table: Mapping[str, Any], where: str) -> TemporalCheck:
-    _forbid(table, _METRIC, "metric", where)
+def _temporal(table: Mapping[str, Any], fields: Fields) -> TemporalCheck:
+    _forbid(table, _METRIC, "metric", fields.where)
     try:
-        formula = parse(_string(table, "formula", where))
+        formula = parse(fields.string("formula", table["formula"]).strip())
     except SpecError as error:
-        raise SpecError(f"{where}: {error}") from None
-    start = _choice(table, "from", WINDOW_STARTS, "start", where)
-    end = _choice(table, "to", WINDOW_ENDS, "end", where)
+        raise SpecError(f"{fields.where}: {error}") from None
+    start = fields.choice("from", table.get("from", "start"), WINDOW_STARTS)
+    end = fields.choice("to", table.get("to", "end"), WINDOW_ENDS)
     return TemporalCheck(formula, start, end)
 
 
-def _metric(table: Mapping[str, Any], where: str) -> MetricCheck:
-    _forbid(table, _TEMPORAL, "temporal", where)
-    metric = _string(table, "metric", where)
+def _metric(table: Mapping[str, Any], fields: Fields) -> MetricCheck:
+    _forbid(table, _TEMPORAL, "temporal", fields.where)
+    metric = fields.string("metric", table["metric"]).strip()
     if metric not in METRICS:
-        raise SpecError(f"{where}: unknown metric '{metric}'{_suggest(metric, METRICS)}")
-    op = _choice(table, "op", tuple(_MARGINS), None, where)
-    threshold = table.get("threshold")
-    if isinstance(threshold, bool) or not isinstance(threshold, int | float) or not math.isfinite(threshold):
-        raise SpecError(f"{where}: field 'threshold' must be a finite number, got {threshold!r}")
-    return MetricCheck(metric, op, float(threshold))
+        raise fields.fail("metric", f"unknown metric '{metric}'{_suggest(metric, METRICS)}")
+    op = fields.choice("op", table.get("op"), tuple(_MARGINS))
+    return MetricCheck(metric, op, fields.number("threshold", table.get("threshold")))
 
 
 def _forbid(table: Mapping[str, Any], keys: tuple[str, ...], kind: str, where: str) -> None:
     for key in keys:
         if key in table:
             raise SpecError(f"{where}: field '{key}' belongs to {kind} checks")
-
-
-def _string(table: Mapping[str, Any], key: str, where: str) -> str:
-    value = table.get(key)
-    if not isinstance(value, str) or not value.strip():
-        raise SpecError(f"{where}: field '{key}' must be a non-empty string, got {value!r}")
-    return value.strip()
-
-
-def _choice(table: Mapping[str, Any], key: str, choices: tuple[str, ...], default: str | None, where: str) -> str:
-    value = table.get(key, default)
-    if value not in choices:
-        raise SpecError(f"{where}: field '{key}' must be one of {', '.join(choices)}; got {value!r}")
-    return value
-
-
-def _tags(table: Mapping[str, Any], where: str) -> tuple[str, ...]:
-    tags = table["applies_to"]
-    if not isinstance(tags, list) or not tags or not all(isinstance(tag, str) and tag for tag in tags):
-        raise SpecError(f"{where}: field 'applies_to' must be a non-empty list of tags, got {tags!r}")
-    return tuple(tags)

@@ -12,14 +12,12 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from slopeland.verification.paper.reference import CONTROLLERS, SETPOINTS_PER_S, SLOPES_DEG
-
-if TYPE_CHECKING:
-    from slopeland.verification.paper.command import PaperRuns
+from slopeland.verification.paper.reference import CONTROLLERS, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
+from slopeland.verification.paper.runs import PaperRuns
 
 __all__ = ["CLAIMS", "DECAY_FINAL_FRACTION", "DECAY_RATIO_TOL", "DECAY_RESIDUAL_FRACTION", "Claim", "evaluate_claims"]
 
@@ -67,7 +65,6 @@ def _seq(values: Sequence[float | None], spec: str = ".4f") -> str:
 
 
 def _indi_better(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import flat_id
 
     indi = [runs.metric(flat_id(sp, "indi"), "rmse_div") for sp in SETPOINTS_PER_S]
     pid = [runs.metric(flat_id(sp, "pid"), "rmse_div") for sp in SETPOINTS_PER_S]
@@ -82,7 +79,6 @@ def _indi_better(runs: PaperRuns) -> Claim:
 
 
 def _rmse_grows(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import flat_id
 
     values = {c: [runs.metric(flat_id(sp, c), "rmse_div") for sp in SETPOINTS_PER_S] for c in CONTROLLERS}
     return Claim(
@@ -149,7 +145,6 @@ def _decay_claim(claim_id: str, statement: str, where: str, ids: Sequence[str], 
 
 
 def _decay_horizontal(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import flat_id
 
     return _decay_claim(
         "decay-together-horizontal",
@@ -162,7 +157,6 @@ def _decay_horizontal(runs: PaperRuns) -> Claim:
 
 
 def _decay_sloped(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     return _decay_claim(
         "decay-together-sloped",
@@ -175,7 +169,6 @@ def _decay_sloped(runs: PaperRuns) -> Claim:
 
 
 def _roll_aligns(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     ids = [slope_id(a, "indi") for a in SLOPES_DEG]
     err = [runs.metric(sid, "roll_error_touchdown_deg") for sid in ids]
@@ -193,7 +186,6 @@ def _roll_aligns(runs: PaperRuns) -> Claim:
 
 
 def _indi_drifts_less(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     indi = [runs.metric(slope_id(a, "indi"), "y_drift") for a in SLOPES_DEG]
     pid = [runs.metric(slope_id(a, "pid"), "y_drift") for a in SLOPES_DEG]
@@ -208,7 +200,6 @@ def _indi_drifts_less(runs: PaperRuns) -> Claim:
 
 
 def _indi_y2_better(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     indi = [runs.metric(slope_id(a, "indi"), "rmse_y2") for a in SLOPES_DEG]
     pid = [runs.metric(slope_id(a, "pid"), "rmse_y2") for a in SLOPES_DEG]
@@ -223,7 +214,6 @@ def _indi_y2_better(runs: PaperRuns) -> Claim:
 
 
 def _compensation_reduces(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     on = [runs.metric(slope_id(a, "indi"), "y_drift") for a in SLOPES_DEG]
     off = [runs.metric(slope_id(a, "indi", drift_off=True), "y_drift") for a in SLOPES_DEG]
@@ -238,7 +228,6 @@ def _compensation_reduces(runs: PaperRuns) -> Claim:
 
 
 def _drift_off_grows(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     off = [runs.metric(slope_id(a, "indi", drift_off=True), "y_drift") for a in SLOPES_DEG]
     return Claim(
@@ -252,7 +241,6 @@ def _drift_off_grows(runs: PaperRuns) -> Claim:
 
 
 def _soft_touchdown_sloped(runs: PaperRuns) -> Claim:
-    from slopeland.verification.paper.command import slope_id
 
     ids = [slope_id(a, "indi") for a in SLOPES_DEG]
     vz = [runs.metric(sid, "vz_touchdown") for sid in ids]

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -21,10 +20,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG
-
-if TYPE_CHECKING:
-    from slopeland.verification.paper.command import PaperRuns
+from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
+from slopeland.verification.paper.runs import PaperRuns
 
 #: Interval between vehicle snapshots in Fig. 4 [s].
 SNAPSHOT_S = 1.0
@@ -44,7 +41,6 @@ def _missing(ax: Axes, label: str) -> None:
 
 def fig2_horizontal(runs: PaperRuns, path: Path) -> Path:
     """Fig. 2 layout: h, hdot, y1, u1 for the three setpoints on horizontal terrain (INDI)."""
-    from slopeland.verification.paper.command import flat_id
 
     fig = Figure(figsize=(15, 3.6), layout="constrained")
     axes = fig.subplots(1, 4)
@@ -70,7 +66,6 @@ def fig2_horizontal(runs: PaperRuns, path: Path) -> Path:
 
 def fig3_slopes(runs: PaperRuns, path: Path) -> Path:
     """Fig. 3 layout: h, phi, y2, u1, u2 (rows) for slopes 10/20/30 deg (columns), INDI at -0.2 1/s."""
-    from slopeland.verification.paper.command import slope_id
 
     rows = (("h", "h [m]"), ("phi_deg", "phi [deg]"), ("y2", "y2 [1/s]"), ("u1", "u1 [N]"), ("u2", "u2 [N.m]"))
     fig = Figure(figsize=(13, 11), layout="constrained")
@@ -90,7 +85,7 @@ def fig3_slopes(runs: PaperRuns, path: Path) -> Path:
             if signal == "phi_deg":
                 ax.axhline(slope, color="k", ls="--", lw=0.8, label="alpha")
             if signal == "y2":
-                eps = trace.scenario.get("controller_resolved", {}).get("epsilon_y_per_s")
+                eps = trace.info.epsilon_y_per_s
                 if eps is not None:
                     ax.axhspan(-eps, eps, color="0.85", label="|y2| <= epsilon_y")
             t_roll = trace.events.get("roll_engaged")
@@ -139,7 +134,6 @@ def _sites(ax: Axes, trace: Trace, alpha: float, color: str, labels: bool) -> No
 
 def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
     """Fig. 4 layout: (Y, Z) trajectories with snapshots for the three slopes, plus the uncompensated landings."""
-    from slopeland.verification.paper.command import slope_id
 
     fig = Figure(figsize=(16, 6.5), layout="constrained")
     axes = fig.subplots(1, 4, gridspec_kw={"width_ratios": [1, 1, 1, 1.6]})
@@ -153,7 +147,7 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
             _missing(ax, f"{slope:g} deg")
             continue
         c = trace.columns
-        b_c = float(trace.scenario["plant_parameters"]["b_c"])
+        b_c = trace.info.b_c_m
         Y0, Z0 = float(c["Y"][0]), float(c["Z"][0])
         _terrain(ax, alpha, Y0 - 2.5, Y0 + 2.5)
         ax.plot(c["Y"], c["Z"], color="0.5", lw=0.8, zorder=2)
@@ -180,7 +174,7 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
         ax.plot(c["Y"], c["Z"], color=COLORS[j], lw=1.2, label=label)
         idx = _snapshots(trace)
         ax.plot(c["Y"][idx], c["Z"][idx], "o", color=COLORS[j], ms=3)
-        b_c = float(trace.scenario["plant_parameters"]["b_c"])
+        b_c = trace.info.b_c_m
         _body(ax, float(c["Y"][-1]), float(c["Z"][-1]), float(c["phi"][-1]), b_c, COLORS[j], scale=20.0)
         _sites(ax, trace, alpha, COLORS[j], labels=j == 0)
     pad = 0.05 * (y_max - y_min) + 1.0

@@ -1,4 +1,6 @@
-"""The seed paper's published numbers (Ho & Zhou, IAC 2025), in one place; nothing else in slopeland repeats them.
+"""The seed paper's published numbers (Ho & Zhou, IAC 2025) and the ids of its experiments, in one place.
+
+Nothing else in slopeland repeats them.
 
 Tables 1 and 2 are copied digit for digit. The paper prints no numbers for Fig. 4's uncompensated landings;
 :data:`FIG4_DRIFT_OFF_APPROX_M` is read off the axis ticks of its rightmost panels (``anime_x_comp``: the
@@ -40,3 +42,13 @@ TABLE2: dict[str, dict[str, tuple[float, ...]]] = {
 
 #: Fig. 4 (rightmost), INDI without drift compensation: lateral drift at touchdown [m], read off the axes (approx.).
 FIG4_DRIFT_OFF_APPROX_M: tuple[float, ...] = (-16.0, -98.0, -238.0)
+
+
+def flat_id(setpoint_per_s: float, controller: str) -> str:
+    """ID of the horizontal-terrain landing at this setpoint (Table 1 / Fig. 2) in ``scenarios/paper.toml``."""
+    return f"paper-flat-sp{abs(setpoint_per_s):g}-{controller}"
+
+
+def slope_id(slope_deg: float, controller: str, drift_off: bool = False) -> str:
+    """ID of the sloped landing (Table 2 / Fig. 3; ``drift_off``: Fig. 4 rightmost) in ``scenarios/paper.toml``."""
+    return f"paper-slope{slope_deg:g}-{controller}" + ("-driftoff" if drift_off else "")

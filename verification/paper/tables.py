@@ -9,7 +9,7 @@ paper does not report are the runner's touchdown metrics: ``vz_touchdown`` (worl
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from slopeland.verification.paper.reference import (
     CONTROLLERS,
@@ -18,10 +18,10 @@ from slopeland.verification.paper.reference import (
     SLOPES_DEG,
     TABLE1_RMSE_DIV,
     TABLE2,
+    flat_id,
+    slope_id,
 )
-
-if TYPE_CHECKING:
-    from slopeland.verification.paper.command import PaperRuns
+from slopeland.verification.paper.runs import PaperRuns
 
 Row = dict[str, Any]
 _EXTRA = ("vz_touchdown", "vy_touchdown", "t_touchdown")
@@ -37,7 +37,6 @@ def _diff(ours: float | None, paper: float) -> float | None:
 
 def table1_rows(runs: PaperRuns) -> list[Row]:
     """Table 1: RMSE of divergence tracking on horizontal terrain, per controller and setpoint."""
-    from slopeland.verification.paper.command import flat_id
 
     rows = []
     for controller in CONTROLLERS:
@@ -52,7 +51,6 @@ def table1_rows(runs: PaperRuns) -> list[Row]:
 
 def table2_rows(runs: PaperRuns) -> list[Row]:
     """Table 2: RMSE of y2, final roll angle and lateral drift on slopes at -0.2 1/s, per controller and slope."""
-    from slopeland.verification.paper.command import slope_id
 
     rows = []
     for controller in CONTROLLERS:
@@ -70,7 +68,6 @@ def table2_rows(runs: PaperRuns) -> list[Row]:
 
 def fig4_rows(runs: PaperRuns) -> list[Row]:
     """Fig. 4: INDI drift with the paper's compensation and without it, per slope (paper values approximate)."""
-    from slopeland.verification.paper.command import slope_id
 
     rows = []
     for i, slope in enumerate(SLOPES_DEG):

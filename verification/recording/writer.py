@@ -18,30 +18,17 @@ This module imports rerun at module level: import it lazily (the CLI does).
 from __future__ import annotations
 
 import dataclasses
-import os
-import shlex
-import subprocess
-import sys
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.cosim.trace import Trace, derived_columns
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.recording import scene
 from slopeland.verification.recording import style as st
-
-#: Plot signals computed when the trace lacks them: name -> (input columns, function of those columns).
-#: y1/y2 from the measured divergences cover controllers that do not expose them (`eq:output` of the paper).
-DERIVED: dict[str, tuple[tuple[str, ...], Callable[..., np.ndarray]]] = {
-    "phi_deg": (("phi",), np.degrees),
-    "alpha_deg": (("alpha",), np.degrees),
-    "y1": (("meas_div_L", "meas_div_R"), lambda div_L, div_R: 0.5 * (div_R + div_L)),
-    "y2": (("meas_div_L", "meas_div_R"), lambda div_L, div_R: div_R - div_L),
-}
 
 #: A text-log entry: (time [s], text, level).
 TextEvent = tuple[float, str, str]
@@ -66,7 +53,7 @@ def write_recording(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     columns, t = trace.columns, trace.t
-    scenario_id = str(trace.scenario["id"])
+    scenario_id = trace.info.scenario_id
     signals = plot_signals(columns, epsilon_y_per_s)
     plots = present_plots(signals)
     rec = rr.RecordingStream(application_id, recording_id=scenario_id)
@@ -89,13 +76,12 @@ def write_recording(
 def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = ()) -> Path:
     """:func:`write_recording` with the geometry and threshold the runner stored with the trace.
 
-    The camera offset and contact height come from ``trace.scenario["plant_parameters"]``, the y2 band from the
-    controller's resolved ``epsilon_y_per_s`` (none for a controller without one).
+    The camera offset and contact height come from the trace's plant parameters (``trace.info``), the y2 band
+    from the controller's resolved ``epsilon_y_per_s`` (none for a controller without one).
     """
-    params = trace.scenario["plant_parameters"]
-    epsilon = trace.scenario.get("controller_resolved", {}).get("epsilon_y_per_s")
-    return write_recording(path, trace, verdicts, b_c_m=params["b_c"], h_contact_m=params["h_contact"],
-                           epsilon_y_per_s=epsilon)  # fmt: skip
+    info = trace.info
+    return write_recording(path, trace, verdicts, b_c_m=info.b_c_m, h_contact_m=info.h_contact_m,
+                           epsilon_y_per_s=info.epsilon_y_per_s)  # fmt: skip
 
 
 def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
@@ -105,10 +91,7 @@ def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
 
 def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | None) -> dict[str, np.ndarray]:
     """Trace columns plus derived signals and the epsilon_y band, minus measurements equal to their truth."""
-    signals = dict(columns)
-    for name, (inputs, derive) in DERIVED.items():
-        if name not in signals and all(i in signals for i in inputs):
-            signals[name] = derive(*(signals[i] for i in inputs))
+    signals = dict(columns) | derived_columns(columns)
     for measured, truth in st.MEASURED_OF.items():
         if measured in signals and np.array_equal(signals[measured], signals.get(truth), equal_nan=True):
             del signals[measured]
@@ -236,30 +219,3 @@ def blueprint(plots: Sequence[st.Plot]) -> rrb.Blueprint:
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline=st.SIM_TIME, state="collapsed"),
     )
-
-
-def has_display() -> bool:
-    """True when a viewer window can open: macOS/Windows, or an X11/Wayland display is set."""
-    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def view(paths: Sequence[str | Path]) -> int:
-    """Open recordings in the Rerun viewer (blocks until it closes); without a display say how, and return 0.
-
-    Returns the viewer's exit code, or 2 (one line on stderr) when no path is given or a file does not exist.
-    """
-    missing = [str(p) for p in paths if not Path(p).is_file()]
-    if not paths or missing:
-        print(f"slopeland view: no such recording: {' '.join(missing) or '(none given)'}", file=sys.stderr)
-        return 2
-    files = shlex.join(str(p) for p in paths)
-    if not has_display():
-        print(
-            f"no display: copy the files to a machine with one and run `rerun {files}`, "
-            f"or serve them from here with `rerun --serve-web {files}` and open the printed URL"
-        )
-        return 0
-    try:
-        return subprocess.call([sys.executable, "-m", "rerun_cli", *map(str, paths)])
-    except KeyboardInterrupt:
-        return 130

@@ -14,15 +14,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from slopeland.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
-
-EXIT_OK = 0
-"""Every "must" requirement holds on every non-baseline scenario."""
-EXIT_FAILED = 1
-"""A "must" requirement fails, or could not be shown (errored run), on a non-baseline scenario."""
-EXIT_BAD_INPUT = 2
-"""Bad input (set by the CLI before any report exists)."""
 
 PASS, FAIL, ERR, NA = "PASS", "FAIL", "ERR", "n/a"
 

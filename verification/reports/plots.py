@@ -17,7 +17,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.cosim.trace import Trace, derived_columns
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import mentioned_signal
 
@@ -76,15 +76,8 @@ MAX_LISTED = 14
 
 
 def plot_signals(trace: Trace) -> dict[str, np.ndarray]:
-    """The columns the panels draw; y1/y2 from ``meas_div_L/R`` and degrees from radians if missing."""
-    cols = dict(trace.columns)
-    if "meas_div_L" in cols and "meas_div_R" in cols:
-        cols.setdefault("y1", 0.5 * (cols["meas_div_L"] + cols["meas_div_R"]))
-        cols.setdefault("y2", cols["meas_div_R"] - cols["meas_div_L"])
-    for deg, rad in (("phi_deg", "phi"), ("alpha_deg", "alpha")):
-        if rad in cols:
-            cols.setdefault(deg, np.degrees(cols[rad]))
-    return cols
+    """The columns the panels draw: the trace's, plus the derived ones it lacks (:func:`derived_columns`)."""
+    return dict(trace.columns) | derived_columns(trace.columns)
 
 
 def panel_of(verdict: Verdict, hint: str = "") -> int | None:
@@ -156,9 +149,7 @@ class ScenarioPlotter:
                 else:
                     line.set_data([], [])
         self._set_events(trace.events)
-        eps = (trace.scenario.get("controller_resolved") or trace.scenario.get("controller") or {}).get(
-            "epsilon_y_per_s"
-        )
+        eps = trace.info.epsilon_y_per_s
         for line, sign in zip(self._band, (1, -1), strict=True):
             line.set_visible(eps is not None)
             line.set_ydata([sign * (eps or 0.0)] * 2)
@@ -166,7 +157,7 @@ class ScenarioPlotter:
         transient = self._mark(failed, cols, hints or {})
         legends = [self._legend(ax) for ax in self._axes]
         self._info.set_text(_info_text(trace, failed))
-        self._title.set_text(f"{trace.scenario.get('id', '')}   end: {trace.metrics.get('end_reason')}")
+        self._title.set_text(f"{trace.info.scenario_id}   end: {trace.metrics.get('end_reason')}")
         for ax in self._axes:
             ax.relim(visible_only=True)
             ax.autoscale_view()
@@ -225,19 +216,3 @@ def _num(value: object) -> str:
     if value is None:
         return "n/a"
     return f"{value:.3g}" if isinstance(value, float | int) and not isinstance(value, bool) else str(value)
-
-
-def plot_scenario(
-    trace: Trace,
-    path: str | Path,
-    verdicts: Iterable[Verdict] = (),
-    *,
-    hints: Mapping[str, str] | None = None,
-    plotter: ScenarioPlotter | None = None,
-) -> Path:
-    """Write the scenario PNG of ``trace`` to ``path``; pass one ``plotter`` to reuse its figure across calls.
-
-    ``hints`` maps requirement ids to text naming their signal (the check summary) for placing verdict
-    markers; without one, the verdict's reason is searched.
-    """
-    return (plotter or ScenarioPlotter()).plot(trace, path, verdicts, hints)

@@ -1,0 +1,118 @@
+"""The paper's experiments flown through the verify pipeline: :class:`PaperRuns` and :func:`run_paper`.
+
+The experiments are the scenario set ``requirements/scenarios/paper.toml``; :func:`check_paper_set` makes sure it
+holds every experiment the tables and figures need, configured as its id says. Each one flies through the same
+unit as ``slopeland verify`` (:func:`~slopeland.verification.pipeline.verify_one`: runner, requirement monitors,
+Parquet trace) on supervised worker processes.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from slopeland.errors import ConfigError
+from slopeland.verification.cosim.scenario import Scenario, load_scenario_set
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.results import ScenarioResult
+from slopeland.verification.paper.reference import (
+    CONTROLLERS,
+    SETPOINTS_PER_S,
+    SLOPE_SETPOINT_PER_S,
+    SLOPES_DEG,
+    flat_id,
+    slope_id,
+)
+from slopeland.verification.pipeline import default_requirements_path
+
+if TYPE_CHECKING:
+    from slopeland.verification.monitors.requirements import Requirement
+
+__all__ = ["PaperRuns", "check_paper_set", "default_paper_scenarios_path", "run_paper"]
+
+
+def default_paper_scenarios_path() -> Path:
+    """The built-in paper scenario set (``requirements/scenarios/paper.toml``)."""
+    return default_requirements_path() / "scenarios" / "paper.toml"
+
+
+def _expected() -> dict[str, tuple[float, float, str, str]]:
+    """Scenario ID -> (setpoint, slope, controller, drift compensation) of every experiment the paper reports."""
+    out = {flat_id(sp, c): (sp, 0.0, c, "paper") for c in CONTROLLERS for sp in SETPOINTS_PER_S}
+    out |= {slope_id(a, c): (SLOPE_SETPOINT_PER_S, a, c, "paper") for c in CONTROLLERS for a in SLOPES_DEG}
+    out |= {slope_id(a, "indi", True): (SLOPE_SETPOINT_PER_S, a, "indi", "off") for a in SLOPES_DEG}
+    return out
+
+
+def check_paper_set(scenarios: list[Scenario], source: str) -> None:
+    """Raise ConfigError unless the set holds every paper experiment, each configured as its ID says."""
+    by_id = {s.id: s for s in scenarios}
+    for sid, (setpoint, slope, controller, drift) in _expected().items():
+        s = by_id.get(sid)
+        if s is None:
+            raise ConfigError(f"{source}: paper experiment {sid!r} is missing")
+        got = (s.setpoint_per_s, s.slope_deg, s.controller_name, s.controller_settings.get("drift_compensation"))
+        want = (setpoint, slope, controller, None if drift == "paper" else drift)
+        if got != want:
+            raise ConfigError(
+                f"{source} ({sid}): expected setpoint, slope, controller, drift_compensation = {want}, got {got}"
+            )
+
+
+@dataclass
+class PaperRuns:
+    """The paper experiments' results by scenario ID, and the requirements they were checked against."""
+
+    results: dict[str, ScenarioResult]
+    requirements: list[Requirement] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    def result(self, scenario_id: str) -> ScenarioResult:
+        return self.results[scenario_id]
+
+    def trace(self, scenario_id: str) -> Trace | None:
+        return self.results[scenario_id].trace
+
+    def metric(self, scenario_id: str, name: str) -> float | None:
+        """A metric of one landing (None when the run errored or the metric is undefined)."""
+        trace = self.trace(scenario_id)
+        value = None if trace is None else trace.metrics.get(name)
+        return None if value is None else float(value)
+
+    def failed_requirements(self, scenario_id: str) -> list[str]:
+        """IDs of the requirements that failed on this landing (an errored run lists ``run``)."""
+        result = self.results[scenario_id]
+        failed = [v.requirement_id for v in result.verdicts if not v.passed]
+        return ["run", *failed] if result.error else failed
+
+    def passed(self, scenario_id: str, requirement_id: str) -> bool:
+        """True when the requirement was checked on this landing and held."""
+        verdicts = [v for v in self.results[scenario_id].verdicts if v.requirement_id == requirement_id]
+        return bool(verdicts) and all(v.passed for v in verdicts)
+
+
+def run_paper(
+    fmu_path: str | Path,
+    out_dir: str | Path,
+    scenarios_path: str | Path | None = None,
+    map_path: str | Path | None = None,
+) -> PaperRuns:
+    """Fly every paper experiment like ``slopeland verify`` does (traces into ``out_dir/traces``)."""
+    from slopeland.verification.executors import PebbleExecutor
+    from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.pipeline import Task, run_tasks
+
+    wall0 = time.perf_counter()
+    path = Path(scenarios_path) if scenarios_path else default_paper_scenarios_path()
+    scenarios = load_scenario_set(path)
+    check_paper_set(scenarios, str(path))
+    req_path = default_requirements_path()
+    tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, str(req_path),
+                  str(out_dir)) for s in scenarios]  # fmt: skip
+    with PebbleExecutor(min(os.cpu_count() or 1, len(tasks))) as pool:
+        results = run_tasks(tasks, pool)
+    by_id = {s.id: r for s, r in zip(scenarios, results, strict=True)}
+    return PaperRuns(by_id, load_requirements(req_path), time.perf_counter() - wall0)

@@ -1,0 +1,182 @@
+"""The one validation helper every loader uses: read a TOML file, reject unknown keys, check typed values.
+
+Every message names where the value came from (file, table, key) and what was wrong, in one line::
+
+    scenario.toml: plant.m: must be in (0, inf) (got 0)
+
+:func:`read_toml` is the single reading path for input files: a regular file only (not a directory, FIFO or
+device), at most :data:`MAX_INPUT_BYTES`, UTF-8 text, TOML with the line of a syntax error. :class:`Fields`
+checks the values of one table; its error class is chosen by the caller (``ConfigError`` for scenarios,
+mappings and campaign specs, ``SpecError`` for requirement specs).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import stat
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from slopeland.errors import ConfigError, SlopelandError
+
+__all__ = ["MAX_INPUT_BYTES", "Fields", "interval_text", "read_text", "read_toml"]
+
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+"""Largest input text file read (4 MiB; override with ``SLOPELAND_MAX_INPUT_BYTES``)."""
+
+
+def _limit_bytes() -> int:
+    value = os.environ.get("SLOPELAND_MAX_INPUT_BYTES")
+    return int(value) if value and value.isdigit() else MAX_INPUT_BYTES
+
+
+def read_text(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> str:
+    """The UTF-8 text of a regular file of bounded size; ``error`` names the file (a ``kind``) and the problem."""
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: {kind} not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{path}: is a directory, expected a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: not a regular file (a FIFO, socket or device cannot be read as input)")
+    limit = _limit_bytes()
+    if st.st_size > limit:
+        raise error(f"{path}: {st.st_size} bytes, larger than the {limit}-byte input limit")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
+    if len(data) > limit:
+        raise error(f"{path}: larger than the {limit}-byte input limit")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") from None
+
+
+def read_toml(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> dict[str, Any]:
+    """Parse a TOML input file read by :func:`read_text`; a syntax error names the file and its line."""
+    text = read_text(path, error, kind)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: TOML syntax error: {exc}") from None
+
+
+def _fmt(bound: float) -> str:
+    return "inf" if bound == math.inf else "-inf" if bound == -math.inf else f"{bound:g}"
+
+
+def interval_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
+    """``> 0`` for one bound, ``(0, inf)`` / ``[0, 1)`` for two."""
+    lower = (gt, "(", ">") if gt is not None else (ge, "[", ">=") if ge is not None else None
+    upper = (lt, ")", "<") if lt is not None else (le, "]", "<=") if le is not None else None
+    if lower and upper:
+        return f"in {lower[1]}{_fmt(lower[0])}, {_fmt(upper[0])}{upper[1]}"
+    bound = lower or upper
+    return f"{bound[2]} {_fmt(bound[0])}" if bound else "a number"
+
+
+def _within(value: float, gt: float | None, ge: float | None, lt: float | None, le: float | None) -> bool:
+    return (
+        (gt is None or value > gt)
+        and (ge is None or value >= ge)
+        and (lt is None or value < lt)
+        and (le is None or value <= le)
+    )
+
+
+def is_number(value: Any) -> bool:
+    """True for int and float values, not for bool."""
+    return not isinstance(value, bool) and isinstance(value, int | float)
+
+
+class Fields:
+    """Checks the values of one table; every message starts with ``where`` (file, table) and the key.
+
+    ``where`` may be empty (values from the command line or Python); ``prefix`` is put before each key
+    (``"plant."``); ``error`` is the exception class raised.
+    """
+
+    def __init__(self, where: str = "", prefix: str = "", error: type[SlopelandError] = ConfigError) -> None:
+        self.where = where
+        self.prefix = prefix
+        self.error = error
+
+    def sub(self, prefix: str) -> Fields:
+        """The same checks for the keys of a nested table (``prefix`` such as ``"plant."``)."""
+        return Fields(self.where, self.prefix + prefix, self.error)
+
+    def name(self, key: str) -> str:
+        """``where: prefix+key`` as the messages spell it."""
+        full = self.prefix + key
+        return f"{self.where}: {full}" if self.where else full
+
+    def fail(self, key: str, problem: str) -> SlopelandError:
+        """The error for ``key`` (to raise)."""
+        return self.error(f"{self.name(key)}: {problem}")
+
+    def unknown(self, table: Mapping[str, Any], allowed: Iterable[str], *, sort_allowed: bool = True) -> None:
+        """Raise for the first key of ``table`` not in ``allowed`` (listing the allowed ones)."""
+        allowed = list(allowed)
+        extra = sorted(set(table) - set(allowed))
+        if extra:
+            shown = sorted(allowed) if sort_allowed else allowed
+            raise self.fail(str(extra[0]), f"unknown key (allowed: {', '.join(shown)})")
+
+    def number(self, key: str, value: Any, *, gt: float | None = None, ge: float | None = None,
+               lt: float | None = None, le: float | None = None, unit: str = "") -> float:  # fmt: skip
+        """A finite float within the bounds (ints accepted); ``unit`` is shown in the range message."""
+        if not is_number(value) or not math.isfinite(value):
+            raise self.fail(key, f"must be a finite number (got {value!r})")
+        value = float(value)
+        if not _within(value, gt, ge, lt, le):
+            shown = f"{value:g}" + (f" {unit}" if unit else "")
+            raise self.fail(key, f"must be {interval_text(gt, ge, lt, le)} (got {shown})")
+        return value
+
+    def integer(self, key: str, value: Any, *, ge: int | None = None, le: int | None = None) -> int:
+        """An int (not bool) within the bounds."""
+        if isinstance(value, bool) or not isinstance(value, int) or not _within(value, None, ge, None, le):
+            bound = f" {interval_text(None, ge, None, le)}" if ge is not None or le is not None else ""
+            raise self.fail(key, f"must be an integer{bound} (got {value!r})")
+        return value
+
+    def string(self, key: str, value: Any) -> str:
+        """A non-empty string."""
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(key, f"must be a non-empty string (got {value!r})")
+        return value
+
+    def boolean(self, key: str, value: Any) -> bool:
+        if not isinstance(value, bool):
+            raise self.fail(key, f"must be true or false (got {value!r})")
+        return value
+
+    def choice(self, key: str, value: Any, choices: Iterable[Any]) -> Any:
+        choices = tuple(choices)
+        if value not in choices:
+            raise self.fail(key, f"must be one of {', '.join(map(str, choices))} (got {value!r})")
+        return value
+
+    def table(self, key: str, value: Any) -> dict[str, Any]:
+        """A mapping (None = empty)."""
+        if value is None:
+            return {}
+        if not isinstance(value, Mapping):
+            raise self.fail(key, f"must be a table (got {value!r})")
+        return dict(value)
+
+    def strings(self, key: str, value: Any) -> list[str]:
+        """A list of strings."""
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            raise self.fail(key, f"must be a list of strings (got {value!r})")
+        return list(value)
