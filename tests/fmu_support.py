@@ -185,7 +185,7 @@ def open_lander(version: int, instance_name: str = "lander", fmu: ExtractedFMU |
 # ---- the paper's equations, independent of the C model ----
 
 
-def observations(p: dict[str, float], Y, Z, phi, vY, vZ, omega) -> dict[str, np.ndarray]:
+def observations(p: dict[str, float], *, Y, Z, phi, vY, vZ, omega) -> dict[str, np.ndarray]:
     """Heights, their rates, local divergences and ventral flow (exact eq:height, eq:observation(2))."""
     b, ta = p["b_c"], math.tan(p["alpha"])
     h = Z - Y * ta

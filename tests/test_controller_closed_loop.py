@@ -17,7 +17,7 @@ TOUCHDOWN_M = 0.1
 class ReferencePlant:
     """2D lander: Ydd = -(u1/m) sin(phi), Zdd = (u1/m) cos(phi) - g, phidd = u2/Ixx; RK4; exact cameras."""
 
-    def __init__(self, alpha_deg=0.0, h0_m=10.0, phi0_rad=0.0, omega0_rad_s=0.0, m=0.7, ixx=0.01, b_c=0.15):
+    def __init__(self, alpha_deg=0.0, h0_m=10.0, phi0_rad=0.0, omega0_rad_s=0.0, *, m=0.7, ixx=0.01, b_c=0.15):
         self.alpha = math.radians(alpha_deg)
         self.m, self.ixx, self.b_c, self.g = m, ixx, b_c, 3.721
         self.x = [0.0, h0_m, phi0_rad, 0.0, 0.0, omega0_rad_s]  # Y, Z, phi, vY, vZ, omega

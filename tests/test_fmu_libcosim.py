@@ -9,6 +9,10 @@ from __future__ import annotations
 import math
 
 import pytest
+
+pytest.importorskip(
+    "libcosimpy", reason="libcosimpy (the independent libcosim master) is not installed here", exc_type=ImportError
+)
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver

@@ -126,7 +126,7 @@ def test_flow_outputs_match_the_formulas_at_init_and_after_steps(version, state)
         lander.step(0.01, 37)
         reported = dict(zip(STATE_OUTPUTS, lander.get(*STATE_OUTPUTS), strict=True))
         after_steps = lander.get(*FLOW_OUTPUTS)
-    from_parameters = observations(p, p["Y0"], p["Z0"], p["phi0"], p["vY0"], p["vZ0"], p["omega0"])
+    from_parameters = observations(p, Y=p["Y0"], Z=p["Z0"], phi=p["phi0"], vY=p["vY0"], vZ=p["vZ0"], omega=p["omega0"])
     from_state = observations(p, **reported)
     for measured, expected in ((at_init_mode, from_parameters), (at_start, from_parameters), (after_steps, from_state)):
         np.testing.assert_allclose(measured, [expected[k] for k in FLOW_OUTPUTS], rtol=1e-13, atol=1e-14)

@@ -11,7 +11,11 @@ from numpy.testing import assert_allclose
 from slopeland.errors import SpecError
 from slopeland.verification.monitors.stl import parse, sample_step
 
-rtamt = pytest.importorskip("rtamt")
+try:
+    import rtamt
+except ImportError:  # installed only on some platforms/Pythons (it fails to import on Python >= 3.12)
+    rtamt = None
+needs_rtamt = pytest.mark.skipif(rtamt is None, reason="rtamt (the independent STL oracle) is not installed here")
 
 DT = 0.1
 N = 240
@@ -90,6 +94,7 @@ FORMULAS = [
 ]
 
 
+@needs_rtamt
 @pytest.mark.parametrize("columns", [_random_columns(), _structured_columns()], ids=["random", "structured"])
 @pytest.mark.parametrize("formula", FORMULAS)
 def test_robustness_signal_matches_rtamt(formula: str, columns: dict[str, np.ndarray]) -> None:
@@ -98,6 +103,7 @@ def test_robustness_signal_matches_rtamt(formula: str, columns: dict[str, np.nda
     assert_allclose(actual, expected, rtol=1e-12, atol=1e-12)
 
 
+@needs_rtamt
 @pytest.mark.parametrize(
     ("ours", "theirs"),
     [("-x >= y", "0 - x >= y"), ("-(x + y) <= -0.5", "0 - (x + y) <= -0.5")],

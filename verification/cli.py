@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
+
+AddParser = Callable[..., argparse.ArgumentParser]
+"""``add_parser`` of the sub-command action: adds one command's parser."""
 
 
 def _add_plant_options(p: argparse.ArgumentParser) -> None:
@@ -21,8 +24,8 @@ def _add_plant_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=3, help="FMI version of the built-in plant (default 3)")
 
 
-def _add_fmu(sub: argparse._SubParsersAction) -> None:
-    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
+def _add_fmu(add: AddParser) -> None:
+    fmu = add("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
     build = fmu.add_parser("build", help="build Lander2D.fmu (FMI 3.0) and Lander2D_fmi2.fmu (FMI 2.0)")
     build.add_argument("--out", type=Path, help="output folder (default $SLOPELAND_BUILD_DIR or build/fmus/)")
     build.add_argument("--force", action="store_true", help="rebuild even when the sources did not change")
@@ -31,8 +34,8 @@ def _add_fmu(sub: argparse._SubParsersAction) -> None:
     check.add_argument("--map", metavar="FILE", type=Path)
 
 
-def _add_run(sub: argparse._SubParsersAction) -> None:
-    run = sub.add_parser("run", help="fly one landing and print its summary")
+def _add_run(add: AddParser) -> None:
+    run = add("run", help="fly one landing and print its summary")
     run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
     run.add_argument("--controller", help="indi, pid, or module:Class")
     run.add_argument("--setpoint", type=float, help="divergence setpoint theta* [1/s], negative")
@@ -49,8 +52,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
 
 
-def _add_verify(sub: argparse._SubParsersAction) -> None:
-    verify = sub.add_parser("verify", help="verify landing requirements over a scenario set")
+def _add_verify(add: AddParser) -> None:
+    verify = add("verify", help="verify landing requirements over a scenario set")
     verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
     verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
     _add_plant_options(verify)
@@ -60,8 +63,8 @@ def _add_verify(sub: argparse._SubParsersAction) -> None:
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
 
 
-def _add_campaign(sub: argparse._SubParsersAction) -> None:
-    camp = sub.add_parser("campaign", help="run a Monte Carlo campaign (dispersed landings) and summarise it")
+def _add_campaign(add: AddParser) -> None:
+    camp = add("campaign", help="run a Monte Carlo campaign (dispersed landings) and summarise it")
     camp.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
     camp.add_argument("--out", type=Path, help="output folder (default out/campaign/<name>)")
     where = camp.add_mutually_exclusive_group()
@@ -84,10 +87,8 @@ def _parser() -> argparse.ArgumentParser:
         description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    _add_fmu(sub)
-    _add_run(sub)
-    _add_verify(sub)
-    _add_campaign(sub)
+    for add_command in (_add_fmu, _add_run, _add_verify, _add_campaign):
+        add_command(sub.add_parser)
     paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
     _add_plant_options(paper)
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default out/paper)")

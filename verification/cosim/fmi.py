@@ -19,6 +19,7 @@ import itertools
 import logging
 import shutil
 import weakref
+from dataclasses import dataclass
 from pathlib import Path
 
 from slopeland.errors import FMIStepError, FMUError
@@ -83,26 +84,34 @@ def _unchecked(dll: ctypes.CDLL, name: str):
     return function
 
 
+@dataclass(frozen=True)
+class FMUIdentity:
+    """Which FMU to load: its archive, FMI version, model identifier and instantiation token (FMI 2: GUID)."""
+
+    path: Path
+    fmi_version: int
+    model_identifier: str
+    token: str
+
+
 class FMUInstance:
     """One instantiated FMU. ``read_vrs``/``bool_vrs`` are read by :meth:`read` into :attr:`reals`/:attr:`bools`."""
 
     def __init__(
         self,
-        fmu_path: Path,
-        fmi_version: int,
-        model_identifier: str,
-        token: str,
+        fmu: FMUIdentity,
         input_vrs: tuple[int, int],
         read_vrs: tuple[int, ...],
         bool_vrs: tuple[int, ...] = (),
         instance_name: str = "plant",
     ) -> None:
+        fmu_path, fmi_version = fmu.path, fmu.fmi_version
         self.fmu_path = fmu_path
         self.fmi_version = fmi_version
         self.messages: list[str] = []
         unzip = extract_once(fmu_path)
         try:
-            self._load(unzip, model_identifier, token, instance_name)
+            self._load(unzip, fmu.model_identifier, fmu.token, instance_name)
         except FMUError:
             raise
         except Exception as exc:  # OSError from dlopen, FMPy's bare Exception on instantiate

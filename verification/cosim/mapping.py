@@ -26,6 +26,7 @@ from typing import Any
 from slopeland.errors import FMUError
 from slopeland.fmus.build import platform_binary_dir
 from slopeland.fmus.variables import VARIABLES
+from slopeland.verification.cosim.fmi import FMUIdentity
 from slopeland.verification.validation import Fields, read_toml
 
 INPUTS = ("u1", "u2")
@@ -83,6 +84,11 @@ class PlantBinding:
 
     def has(self, contract: str) -> bool:
         return contract in self.bindings
+
+    @property
+    def identity(self) -> FMUIdentity:
+        """What the FMI adapter needs to load this FMU."""
+        return FMUIdentity(self.fmu_path, self.fmi_version, self.model_identifier, self.token)
 
     @property
     def real_outputs(self) -> tuple[str, ...]:

@@ -85,10 +85,7 @@ class Plant:
         reads = tuple(b[n].value_reference for n in self._read_names)
         if "contact" in b and not b["contact"].boolean:
             reads = (*reads, b["contact"].value_reference)
-        return FMUInstance(
-            self.binding.fmu_path, self.binding.fmi_version, self.binding.model_identifier, self.binding.token,
-            (b["u1"].value_reference, b["u2"].value_reference), reads, bool_vrs,
-        )  # fmt: skip
+        return FMUInstance(self.binding.identity, (b["u1"].value_reference, b["u2"].value_reference), reads, bool_vrs)
 
     # ---------------------------------------------------------------- lifecycle
     def begin(self, parameters: dict[str, float], alpha: float, b_c: float, h_contact: float, t0: float) -> None:

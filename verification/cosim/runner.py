@@ -113,11 +113,13 @@ class RowRecorder:
 
 @dataclasses.dataclass
 class _End:
-    """Why and how a run ended."""
+    """How a run ended: the reason, the touchdown state (None: no touchdown), the wall time of the loop."""
 
     reason: str = "time_limit"
     detail: str = ""
     touchdown: bool = False
+    contact: dict[str, float] | None = None
+    wall_s: float = 0.0
 
 
 def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None = None) -> Trace:
@@ -132,11 +134,11 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         _fly(scenario, plant, ctrl, params, recorder, end)
     except FMIStepError as exc:
         end.reason, end.detail = "fmi_error", str(exc)
-    wall_s = time.perf_counter() - wall0
-    contact = plant.contact_values() if end.touchdown else None
+    end.wall_s = time.perf_counter() - wall0
+    end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded
         plant.terminate()
-    return _assemble_trace(scenario, ctrl, params, recorder, end, contact, wall_s)
+    return _assemble_trace(scenario, ctrl, params, recorder, end)
 
 
 def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str, float],
@@ -205,9 +207,9 @@ def _first_time(t: np.ndarray, flag: np.ndarray | None) -> float | None:
 
 
 def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float], recorder: RowRecorder,
-                    end: _End, contact: dict[str, float] | None, wall_s: float) -> Trace:  # fmt: skip
+                    end: _End) -> Trace:  # fmt: skip
     """The trace of the recorded rows: standard columns, the controller's signals, derived columns, events."""
-    n = len(recorder)
+    n, contact = len(recorder), end.contact
     t = np.arange(n) * scenario.step_s
     contact_col = np.zeros(n)
     if contact is not None and n:
@@ -229,5 +231,5 @@ def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, floa
     data["oracle"] = scenario.oracle_summary()
     data["controller_resolved"] = controller_settings(ctrl)
     trace = Trace(cols, events, {}, data)
-    trace.metrics = compute_metrics(trace, params, end.reason, end.detail, contact, wall_s)
+    trace.metrics = compute_metrics(trace, params, end.reason, end.detail, contact, end.wall_s)
     return trace

@@ -98,8 +98,9 @@ def fig3_slopes(runs: PaperRuns, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _body(ax: Axes, Y: float, Z: float, phi: float, b_c: float, color: str, scale: float = 1.0) -> None:
+def _body(ax: Axes, pose: tuple[float, float, float], b_c: float, color: str, scale: float = 1.0) -> None:
     """The vehicle: bar between the cameras (R at +b_c along the body axis), camera dots, a thrust tick."""
+    Y, Z, phi = pose
     half = scale * b_c
     dy, dz = half * math.cos(phi), half * math.sin(phi)
     ax.plot([Y - dy, Y + dy], [Z - dz, Z + dz], color=color, lw=2.5, solid_capstyle="butt", zorder=3)
@@ -152,7 +153,7 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
         _terrain(ax, alpha, Y0 - 2.5, Y0 + 2.5)
         ax.plot(c["Y"], c["Z"], color="0.5", lw=0.8, zorder=2)
         for k in _snapshots(trace):
-            _body(ax, float(c["Y"][k]), float(c["Z"][k]), float(c["phi"][k]), b_c, COLORS[j])
+            _body(ax, (float(c["Y"][k]), float(c["Z"][k]), float(c["phi"][k])), b_c, COLORS[j])
         _sites(ax, trace, alpha, COLORS[j], labels=j == 0)
         ax.set_xlim(Y0 - 2.5, Y0 + 2.5)
         ax.set_ylim(Y0 * math.tan(alpha) - 1.5 - 2.5 * math.tan(alpha), Z0 + 1.0)
@@ -175,7 +176,7 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
         idx = _snapshots(trace)
         ax.plot(c["Y"][idx], c["Z"][idx], "o", color=COLORS[j], ms=3)
         b_c = trace.info.b_c_m
-        _body(ax, float(c["Y"][-1]), float(c["Z"][-1]), float(c["phi"][-1]), b_c, COLORS[j], scale=20.0)
+        _body(ax, (float(c["Y"][-1]), float(c["Z"][-1]), float(c["phi"][-1])), b_c, COLORS[j], scale=20.0)
         _sites(ax, trace, alpha, COLORS[j], labels=j == 0)
     pad = 0.05 * (y_max - y_min) + 1.0
     for j, slope in enumerate(SLOPES_DEG):

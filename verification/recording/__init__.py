@@ -12,8 +12,6 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["record_trace", "view", "write_recording"]
-
 
 def __getattr__(name: str) -> Any:
     if name in ("record_trace", "write_recording"):

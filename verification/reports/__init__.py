@@ -1,4 +1,9 @@
-"""One entry point writing every report file of a run into a directory, and the run's exit code."""
+"""Stage: reports of a run; this module is the one entry point writing them all, and the run's exit code.
+
+- :mod:`.model` the view every report formats (rows, cells, summary, exit code); :mod:`.terminal` the verdict
+  table; :mod:`.junit` JUnit XML; :mod:`.results_json` results.json with provenance; :mod:`.html` the
+  traceability report; :mod:`.plots` per-scenario PNG plots.
+"""
 
 from __future__ import annotations
 

@@ -1,0 +1,146 @@
+"""The code's shape, measured: stage subpackages with one-way dependencies, short functions, no private imports.
+
+- ``verification/`` holds at most 10 modules at its top level; the rest live in stage subpackages.
+- Dependencies point one way (function-level imports included): utilities <- cosim <- monitors <-
+  reports / recording <- pipeline <- campaign / paper <- the commands (run, verify, falsify) <- cli; siblings
+  of one level do not import each other.
+- No function is longer than 60 lines (``end_lineno - lineno + 1``, docstring included).
+- No module imports a private name (``_x``) of another module, or reads one off an imported module.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = {"controller": "slopeland.controller", "verification": "slopeland.verification",
+            "fmus": "slopeland.fmus", "slopeland": "slopeland"}  # fmt: skip
+MAX_FUNCTION_LINES = 60
+MAX_TOP_LEVEL_MODULES = 10
+
+#: Stage of each part of slopeland.verification; a module may import only parts of a lower stage (or its own part).
+STAGES: dict[str, int] = {
+    "jsondata": 0,
+    "validation": 0,
+    "executors": 0,
+    "progress": 0,
+    "cosim": 1,
+    "monitors": 2,
+    "reports": 3,
+    "recording": 3,
+    "pipeline": 4,
+    "campaign": 5,
+    "paper": 5,
+    "falsify": 6,
+    "run": 6,
+    "verify": 6,
+    "cli": 7,
+}
+
+
+def _modules() -> list[tuple[str, Path]]:
+    """(dotted module name, path) of every project module."""
+    out = []
+    for folder, package in PACKAGES.items():
+        for path in sorted((REPO / folder).rglob("*.py")):
+            rel = path.relative_to(REPO / folder).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            out.append((".".join([package, *parts]), path))
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(tree: ast.AST, module: str) -> list[tuple[str, list[str], int]]:
+    """(imported module, imported names, line) for every import statement, wherever it is in the module."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, [], node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module != "__future__":
+            base = node.module or ""
+            if node.level:
+                parent = module.split(".")[: -node.level] if not module.endswith("__init__") else module.split(".")
+                base = ".".join([*parent, *([base] if base else [])])
+            found.append((base, [alias.name for alias in node.names], node.lineno))
+    return found
+
+
+def _part(module: str) -> str | None:
+    """The slopeland.verification part (top-level module or subpackage) a module belongs to."""
+    prefix = "slopeland.verification."
+    return module[len(prefix) :].split(".")[0] if module.startswith(prefix) else None
+
+
+def test_verification_top_level_is_a_handful_of_modules() -> None:
+    top = sorted(p.name for p in (REPO / "verification").glob("*.py") if p.name != "__init__.py")
+    assert len(top) <= MAX_TOP_LEVEL_MODULES, top
+    assert set(p.removesuffix(".py") for p in top) <= set(STAGES), "every top-level module has a stage"
+    subpackages = {p.name for p in (REPO / "verification").iterdir() if (p / "__init__.py").is_file()}
+    assert subpackages <= set(STAGES), subpackages
+
+
+@pytest.mark.parametrize(
+    ("module", "path"), [m for m in MODULES if _part(m[0])], ids=[m[0] for m in MODULES if _part(m[0])]
+)
+def test_dependencies_point_one_way(module: str, path: Path) -> None:
+    own = _part(module)
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for imported, names, line in _imports(tree, module):
+        targets = [imported] if _part(imported) else [f"{imported}.{n}" for n in names if _part(f"{imported}.{n}")]
+        for target in targets:
+            part = _part(target)
+            if part is None or part == own:
+                continue
+            assert STAGES[part] < STAGES[own], f"{path.name}:{line}: {own} (stage {STAGES[own]}) imports {part}"
+
+
+@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m[0] for m in MODULES])
+def test_no_function_over_60_lines(module: str, path: Path) -> None:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    long = [
+        f"{node.name} ({node.end_lineno - node.lineno + 1} lines, line {node.lineno})"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+        and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES
+    ]
+    assert not long, f"{path.relative_to(REPO)}: {', '.join(long)}"
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m[0] for m in MODULES])
+def test_no_private_name_of_another_module_is_used(module: str, path: Path) -> None:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    problems = [f"line {line}: from {imported} import {n}" for imported, names, line in _imports(tree, module)
+                for n in names if _private(n)]  # fmt: skip
+    aliases = {alias.asname or alias.name.split(".")[0] for node in ast.walk(tree)
+               if isinstance(node, ast.Import) for alias in node.names}  # fmt: skip
+    aliases |= {alias.asname or alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+                and node.module and node.module.startswith("slopeland") for alias in node.names}  # fmt: skip
+    problems += [
+        f"line {node.lineno}: {node.value.id}.{node.attr}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
+        and _private(node.attr)
+    ]  # fmt: skip
+    assert not problems, f"{path.relative_to(REPO)}: {'; '.join(problems)}"
+
+
+def test_the_checks_see_violations(tmp_path: Path) -> None:
+    """The measures themselves can fail: a long function, a private import and an upward import are caught."""
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES))
+    tree = ast.parse(f"def f():\n{body}\n")
+    (node,) = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]
+    assert node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES
+    imports = _imports(ast.parse("from slopeland.verification.pipeline import _x\n"), "slopeland.verification.cosim.a")
+    assert imports == [("slopeland.verification.pipeline", ["_x"], 1)] and _private("_x")
+    assert STAGES[_part(imports[0][0])] > STAGES["cosim"]
+    rel = _imports(ast.parse("from ..monitors import stl\n"), "slopeland.verification.cosim.runner")
+    assert rel[0][0] == "slopeland.verification.monitors"
