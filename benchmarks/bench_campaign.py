@@ -42,7 +42,7 @@ step_s = 0.01
 
 def throughput(executor: Executor, spec, fmu: Path, landings: int) -> float:
     """Landings per second over ``landings`` scenarios, after a warm-up batch of one per worker."""
-    inputs = RunInputs(fmu, None, default_requirements_path())
+    inputs = RunInputs(fmu, None, (str(default_requirements_path()),))
     sink: list = []
     with executor:
         run_sweep(spec, executor, range(executor.workers * 8), inputs, sink.append)  # warm-up

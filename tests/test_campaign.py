@@ -142,7 +142,7 @@ def sweep(spec, executor, fmu: Path, indices=None, close: bool = True) -> dict[i
     indices = list(range(spec.total) if indices is None else indices)
     records: list[dict] = []
     try:
-        run_sweep(spec, executor, indices, RunInputs(fmu, None, default_requirements_path()), records.append)
+        run_sweep(spec, executor, indices, RunInputs(fmu, None, (str(default_requirements_path()),)), records.append)
     finally:
         if close:
             executor.close()
@@ -187,11 +187,11 @@ def test_shipped_files_replace_paths_the_workers_cannot_see(small_spec, serial_r
     reqs.mkdir()
     for spec_file in default_requirements_path().glob("*.toml"):
         (reqs / spec_file.name).write_bytes(spec_file.read_bytes())
-    files = FileBundle.collect(fmu, None, reqs)
+    files = FileBundle.collect(fmu, None, (str(reqs),))
     fmu.unlink()
     shutil.rmtree(reqs)
     indices = [0, 5, 11]
-    tasks = [(k, SweepTask(k, small_spec.scenario_data(k), str(fmu), None, str(reqs), files)) for k in indices]
+    tasks = [(k, SweepTask(k, small_spec.scenario_data(k), str(fmu), None, (str(reqs),), files)) for k in indices]
     records = [outcome.value for outcome in dask_executor.run(sweep_one, tasks)]
     assert all(outcome_error is None for outcome_error in (r["error"] for r in records))
     got = comparable([{**r, "values": small_spec.values(r["index"])} for r in records])

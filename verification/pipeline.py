@@ -22,6 +22,7 @@ from slopeland.errors import SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.executors import Executor
+from slopeland.verification.monitors.requirements import RequirementSources, as_sources, default_requirements_path
 from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 
@@ -38,24 +39,17 @@ __all__ = [
 ]
 
 
-def default_requirements_path() -> Path:
-    """The built-in requirement specs (``requirements/*.toml`` shipped in the package)."""
-    import slopeland.requirements
-
-    return Path(slopeland.requirements.__file__).resolve().parent
-
-
 def default_scenarios_path() -> Path:
     """The built-in scenario set (``requirements/scenarios/default.toml``)."""
     return default_requirements_path() / "scenarios" / "default.toml"
 
 
 @functools.lru_cache(maxsize=4)
-def cached_requirements(path: str) -> list:
-    """The requirement specs at ``path``, loaded once per process."""
+def cached_requirements(sources: RequirementSources) -> list:
+    """The requirement specs of ``sources``, loaded once per process."""
     from slopeland.verification.monitors.requirements import load_requirements
 
-    return load_requirements(path)
+    return load_requirements(sources)
 
 
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
@@ -78,7 +72,7 @@ def fly_and_check(
     scenario: Scenario,
     fmu_path: str | Path,
     map_path: str | Path | None,
-    requirements_path: str | Path,
+    requirements: str | Path | RequirementSources,
     timings: dict[str, float] | None = None,
 ) -> tuple[Trace, list[Verdict]]:
     """Run the landing on the process's plant instance and evaluate the requirements that apply to it.
@@ -92,7 +86,7 @@ def fly_and_check(
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))
     middle = time.perf_counter()
-    verdicts = evaluate_all(cached_requirements(str(requirements_path)), trace, scenario.id, scenario.tags)
+    verdicts = evaluate_all(cached_requirements(as_sources(requirements)), trace, scenario.id, scenario.tags)
     if timings is not None:
         timings["simulation"] = middle - start
         timings["monitors"] = time.perf_counter() - middle
@@ -118,7 +112,7 @@ class Task:
     source: str
     fmu_path: str
     map_path: str | None
-    requirements_path: str
+    requirements: RequirementSources
     out_dir: str | None = None
     recordings: bool = False
 
@@ -128,7 +122,7 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
     scenario = validate_scenario(task.scenario, task.source)
     timings: dict[str, float] = {}
     try:
-        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements_path, timings)
+        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements, timings)
         if task.out_dir is not None:
             _write_outputs(Path(task.out_dir), trace, verdicts, task.recordings, timings)
     except SlopelandError as exc:

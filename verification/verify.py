@@ -14,8 +14,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from slopeland.verification.monitors.requirements import BUILTIN, as_sources
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.pipeline import Task, default_requirements_path, default_scenarios_path
+from slopeland.verification.pipeline import Task, default_scenarios_path
 
 __all__ = ["VerifyOptions", "verify_command"]
 
@@ -43,15 +44,15 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     from slopeland.verification.reports.terminal import verdict_table
 
     wall0 = time.perf_counter()
-    req_path = opts.requirements or default_requirements_path()
-    requirements = load_requirements(req_path)
+    sources = as_sources(opts.requirements or BUILTIN)
+    requirements = load_requirements(sources)
     scenario_path = opts.scenarios or default_scenarios_path()
     scenarios = load_scenario_set(scenario_path)
     preflight(scenarios, requirements, fmu_path, opts.map_path)
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     map_path = str(opts.map_path) if opts.map_path else None
-    tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, str(req_path), str(out),
+    tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
                   opts.recordings) for s in scenarios]  # fmt: skip
     jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
     scenario_results, totals = _fly_all(tasks, jobs)

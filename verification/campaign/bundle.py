@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slopeland.errors import ConfigError
+from slopeland.verification.monitors.requirements import RequirementSources, requirement_files
 
 
 @dataclass(frozen=True)
@@ -25,14 +26,19 @@ class FileBundle:
     requirements: tuple[tuple[str, bytes], ...]
 
     @classmethod
-    def collect(cls, fmu_path: Path, map_path: Path | None, requirements_path: Path) -> FileBundle:
-        """Read the files a sweep needs (``requirements_path``: a TOML file or a folder of them)."""
-        req_files = sorted(requirements_path.glob("*.toml")) if requirements_path.is_dir() else [requirements_path]
+    def collect(cls, fmu_path: Path, map_path: Path | None, requirements: RequirementSources) -> FileBundle:
+        """Read the files a sweep needs (``requirements``: the requirement sources, see :func:`requirement_files`).
+
+        Requirement files are renamed ``<position>-<name>`` so that files of the same name from two folders do not
+        collide and the folder they are written to loads them in the same order.
+        """
+        req_files = requirement_files(requirements)
+        width = len(str(len(req_files)))
         try:
             return cls(
                 (fmu_path.name, fmu_path.read_bytes()),
                 (map_path.name, map_path.read_bytes()) if map_path else None,
-                tuple((f.name, f.read_bytes()) for f in req_files),
+                tuple((f"{i:0{width}d}-{f.name}", f.read_bytes()) for i, f in enumerate(req_files)),
             )
         except OSError as exc:
             raise ConfigError(f"cannot read a campaign input file: {exc}") from None
@@ -43,7 +49,7 @@ class FileBundle:
             sha.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
         return sha.hexdigest()
 
-    def materialize(self, root: Path | None = None) -> tuple[str, str | None, str]:
+    def materialize(self, root: Path | None = None) -> tuple[str, str | None, RequirementSources]:
         """Write the files under ``root`` (default: the temp folder) once; return (fmu, mapping, requirements)."""
         folder = (root or Path(tempfile.gettempdir()) / "slopeland-bundles") / self.digest()
         req_dir = folder / "requirements"
@@ -53,7 +59,7 @@ class FileBundle:
             *((req_dir / name, data) for name, data in self.requirements),
         ):
             _write_once(path, data)
-        return str(folder / self.fmu[0]), str(folder / self.mapping[0]) if self.mapping else None, str(req_dir)
+        return str(folder / self.fmu[0]), str(folder / self.mapping[0]) if self.mapping else None, (str(req_dir),)
 
 
 def _write_once(path: Path, data: bytes) -> None:

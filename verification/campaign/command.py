@@ -35,8 +35,9 @@ from slopeland.verification.campaign.spec import CampaignSpec, load_campaign, wi
 from slopeland.verification.campaign.store import CampaignStore
 from slopeland.verification.campaign.worker import SweepTask, errored_record, sweep_one
 from slopeland.verification.executors import Executor, PebbleExecutor, make_executor
+from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources, requirement_files
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.pipeline import Task, default_requirements_path
+from slopeland.verification.pipeline import Task
 
 __all__ = [
     "CampaignOptions",
@@ -74,11 +75,11 @@ class CampaignOptions:
 
 @dataclass(frozen=True)
 class RunInputs:
-    """The files every landing of a campaign needs: plant FMU, optional mapping, requirement specs."""
+    """The files every landing of a campaign needs: plant FMU, optional mapping, requirement sources."""
 
     fmu_path: Path
     map_path: Path | None
-    requirements_path: Path
+    requirements: RequirementSources
 
     @property
     def map_str(self) -> str | None:
@@ -104,9 +105,9 @@ def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], in
 
     ``ship_files``: send the FMU, mapping and requirement files with the tasks (workers on other machines).
     """
-    files = FileBundle.collect(inputs.fmu_path, inputs.map_path, inputs.requirements_path) if ship_files else None
-    fmu, req = str(inputs.fmu_path), str(inputs.requirements_path)
-    tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, req, files)) for k in indices)
+    files = FileBundle.collect(inputs.fmu_path, inputs.map_path, inputs.requirements) if ship_files else None
+    fmu = str(inputs.fmu_path)
+    tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, inputs.requirements, files)) for k in indices)
     for outcome in executor.run(sweep_one, tasks):
         k = outcome.index
         record = outcome.value if outcome.error is None else errored_record(k, spec.scenario_id(k), outcome.error)
@@ -149,11 +150,15 @@ class Prepared:
         return [k for k in range(self.spec.total) if k not in self.done]
 
 
-def _requirements_sha(path: Path) -> str:
+def _requirements_sha(sources: RequirementSources) -> str:
+    """SHA-256 of every requirement file by file name, in load order (where the files live does not matter)."""
     from slopeland.verification.reports.results_json import sha256_file
 
-    files = sorted(path.rglob("*.toml")) if path.is_dir() else [path]
-    return json.dumps({f.relative_to(path).as_posix() if path.is_dir() else f.name: sha256_file(f) for f in files})
+    hashes: dict[str, str] = {}
+    for f in requirement_files(sources):
+        name = f.name if f.name not in hashes else f"{f.name}#{len(hashes)}"
+        hashes[name] = sha256_file(f)
+    return json.dumps(hashes)
 
 
 def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> None:
@@ -179,9 +184,8 @@ def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:
     spec = load_campaign(opts.spec)
     if opts.samples:
         spec = with_samples(spec, opts.samples)
-    inputs = RunInputs(fmu_path, opts.map_path,
-                       Path(opts.requirements or spec.requirements or default_requirements_path()))  # fmt: skip
-    requirements = load_requirements(inputs.requirements_path)
+    inputs = RunInputs(fmu_path, opts.map_path, as_sources(opts.requirements or spec.requirements or BUILTIN))
+    requirements = load_requirements(inputs.requirements)
     _preflight(spec, requirements, inputs)
     out = Path(opts.out or Path("out/campaign") / spec.name)
     store = CampaignStore(out)
@@ -195,7 +199,7 @@ def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:
         "fmu_path": str(fmu_path),
         "fmu_sha256": sha256_file(fmu_path),
         "map_sha256": sha256_file(opts.map_path) if opts.map_path else None,
-        "requirements_sha256": _requirements_sha(inputs.requirements_path),
+        "requirements_sha256": _requirements_sha(inputs.requirements),
     }
     done = store.open(manifest, resume=opts.resume)
     timeout_s = opts.timeout_s if opts.timeout_s else spec.time_limit_s
@@ -242,7 +246,7 @@ def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int) 
         return []
     spec, inputs = prep.spec, prep.inputs
     tasks = [Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(inputs.fmu_path), inputs.map_str,
-                  str(inputs.requirements_path), str(prep.out / "report"), recordings) for k in indices]  # fmt: skip
+                  inputs.requirements, str(prep.out / "report"), recordings) for k in indices]  # fmt: skip
     with PebbleExecutor(min(jobs, len(tasks)), prep.timeout_s) as pool:
         return run_tasks(tasks, pool)
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from slopeland.errors import SlopelandError
 from slopeland.verification.campaign.bundle import FileBundle
+from slopeland.verification.monitors.requirements import RequirementSources
 
 __all__ = ["SweepTask", "errored_record", "sweep_one"]
 
@@ -28,13 +29,13 @@ class SweepTask:
     scenario: dict[str, Any]
     fmu_path: str
     map_path: str | None
-    requirements_path: str
+    requirements: RequirementSources
     files: FileBundle | None = None
 
-    def local_paths(self) -> tuple[str, str | None, str]:
-        """(FMU, mapping, requirements) paths on this worker."""
+    def local_paths(self) -> tuple[str, str | None, RequirementSources]:
+        """(FMU, mapping, requirement sources) on this worker."""
         if self.files is None:
-            return self.fmu_path, self.map_path, self.requirements_path
+            return self.fmu_path, self.map_path, self.requirements
         return self.files.materialize()
 
 

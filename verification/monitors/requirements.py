@@ -25,7 +25,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -39,15 +39,19 @@ from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.validation import Fields, read_toml
 
 __all__ = [
+    "BUILTIN",
     "METRICS",
     "MetricCheck",
     "Requirement",
     "TemporalCheck",
     "applicable",
+    "as_sources",
     "check_against",
+    "default_requirements_path",
     "evaluate",
     "evaluate_all",
     "load_requirements",
+    "requirement_files",
 ]
 
 
@@ -201,15 +205,47 @@ class Requirement:
         return self.check.summary()
 
 
-def load_requirements(path: str | Path) -> list[Requirement]:
-    """All requirements of a TOML file, or of every ``*.toml`` in a directory (sorted by file name)."""
-    path = Path(path)
-    files = sorted(path.glob("*.toml")) if path.is_dir() else [path]
-    if not files:
-        raise SpecError(f"{path}: no *.toml requirement files")
+BUILTIN = "builtin"
+"""The source token naming the requirement specs shipped with slopeland (``requirements/*.toml``)."""
+
+RequirementSources = tuple[str, ...]
+"""Where requirements come from: files, folders of ``*.toml`` files and :data:`BUILTIN`, in load order."""
+
+
+def default_requirements_path() -> Path:
+    """The built-in requirement specs (``requirements/*.toml`` shipped in the package)."""
+    import slopeland.requirements
+
+    return Path(slopeland.requirements.__file__).resolve().parent
+
+
+def as_sources(sources: str | Path | Sequence[str | Path]) -> RequirementSources:
+    """One source or several as a :data:`RequirementSources` tuple (plain strings: picklable, hashable)."""
+    if isinstance(sources, str | Path):
+        return (str(sources),)
+    return tuple(str(s) for s in sources)
+
+
+def requirement_files(sources: str | Path | Sequence[str | Path]) -> list[Path]:
+    """The requirement files of the sources in load order: a folder's ``*.toml`` sorted by name, then the next."""
+    files: list[Path] = []
+    for source in as_sources(sources):
+        path = default_requirements_path() if source == BUILTIN else Path(source)
+        found = sorted(path.glob("*.toml")) if path.is_dir() else [path]
+        if not found:
+            raise SpecError(f"{path}: no *.toml requirement files")
+        files += found
+    return files
+
+
+def load_requirements(sources: str | Path | Sequence[str | Path]) -> list[Requirement]:
+    """All requirements of the sources (a TOML file, a folder of them, ``builtin``, or a sequence of these).
+
+    IDs must be unique across all of them.
+    """
     requirements: list[Requirement] = []
     seen: dict[str, str] = {}
-    for file in files:
+    for file in requirement_files(sources):
         for requirement in _load_file(file):
             if requirement.id in seen:
                 raise SpecError(f"{file} [{requirement.id}]: duplicate ID (first defined in {seen[requirement.id]})")

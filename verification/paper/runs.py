@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from slopeland.errors import ConfigError
 from slopeland.verification.cosim.scenario import Scenario, load_scenario_set
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.requirements import BUILTIN, as_sources, default_requirements_path
 from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.paper.reference import (
     CONTROLLERS,
@@ -26,7 +27,6 @@ from slopeland.verification.paper.reference import (
     flat_id,
     slope_id,
 )
-from slopeland.verification.pipeline import default_requirements_path
 
 if TYPE_CHECKING:
     from slopeland.verification.monitors.requirements import Requirement
@@ -109,10 +109,10 @@ def run_paper(
     path = Path(scenarios_path) if scenarios_path else default_paper_scenarios_path()
     scenarios = load_scenario_set(path)
     check_paper_set(scenarios, str(path))
-    req_path = default_requirements_path()
-    tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, str(req_path),
+    sources = as_sources(BUILTIN)
+    tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
                   str(out_dir)) for s in scenarios]  # fmt: skip
     with PebbleExecutor(min(os.cpu_count() or 1, len(tasks))) as pool:
         results = run_tasks(tasks, pool)
     by_id = {s.id: r for s, r in zip(scenarios, results, strict=True)}
-    return PaperRuns(by_id, load_requirements(req_path), time.perf_counter() - wall0)
+    return PaperRuns(by_id, load_requirements(sources), time.perf_counter() - wall0)
