@@ -171,6 +171,10 @@ class LandingController:
         """Signals of the last step, aligned with :attr:`signal_names`."""
         return self._signals
 
+    def initial_command(self) -> tuple[float, float]:
+        """The command the runner sets during initialisation: the thrust assumed at reset, no roll moment."""
+        return self.config.u1_reset_N, 0.0
+
     # --- the control law (subclasses) ---
 
     def _configure_law(self) -> None:

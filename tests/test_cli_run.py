@@ -20,6 +20,7 @@ import pytest
 from altplant import MAPPING, build_altplant, model_exchange_only, other_platform
 
 from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.cosim.mapping import CONTRACT_NAMES
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
@@ -118,7 +119,7 @@ BAD_INPUTS = [
     ("toml-syntax", lambda f, t: ["run", write(t, "slope_deg = [\n")], r"sc\.toml: TOML syntax error"),
     ("missing-scenario", lambda f, t: ["run", t / "absent.toml"], r"absent\.toml: file not found"),
     ("unreachable-param", lambda f, t: ["run", write(t, "[plant]\ntau_u2 = 0.1\n"), "--plant", f["alt"],
-                                        "--map", MAPPING], r"no mapped parameter for tau_u2"),
+                                        "--map", MAPPING], r"cannot take plant\.tau_u2 \(needs tau_u2\)"),
 ]  # fmt: skip
 
 
@@ -130,9 +131,12 @@ def write(tmp_path: Path, text: str) -> Path:
 
 @pytest.mark.parametrize(("argv", "match"), [b[1:] for b in BAD_INPUTS], ids=[b[0] for b in BAD_INPUTS])
 def test_bad_input_is_one_line_exit_2_no_traceback(fmus, tmp_path, argv, match):
-    proc = slopeland(*argv(fmus, tmp_path))
+    words = argv(fmus, tmp_path)
+    proc = slopeland(*words)
     assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    assert "Traceback" not in proc.stderr
+    # `fmu check` prints its contract table (ending in the problem list) before the one error line
+    assert proc.stdout == "" or (words[:2] == ["fmu", "check"] and "problems:" in proc.stdout), proc.stdout
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("slopeland: error: ")
@@ -208,14 +212,17 @@ def test_fmu_check_prints_the_binding(fmus):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     with open(MAPPING, "rb") as f:
         mapping = tomllib.load(f)
-    assert len(lines) == 1 + len(mapping) + 3
+    rows = {x.split()[0]: x for x in lines[1:-1]}
+    assert sorted(rows) == sorted(CONTRACT_NAMES) and lines[-1] == "contract satisfied"
     for contract, entry in mapping.items():
         name = entry if isinstance(entry, str) else entry["name"]
-        line = next(x for x in lines if x.split()[0] == contract)
-        assert f"<- {name} [vr {vr[name]}]" in line
-        assert ("(x 0.0174533 + 0)" in line) == isinstance(entry, dict)
-    assert any("computed by the runner" in x for x in lines)
-    assert any("touchdown: detected by the runner" in x for x in lines)
+        assert f"<- {name} [vr {vr[name]}]" in rows[contract]
+        assert ("(x 0.0174533 + 0)" in rows[contract]) == isinstance(entry, dict)
+        assert f"unit {md_units(md)[name]}" in rows[contract] and "automatic" not in rows[contract]
+    unbound = [n for n in CONTRACT_NAMES if n not in mapping]
+    assert all("not bound: " in rows[n] for n in unbound)
+    assert "computed from the states" in rows["div_L"] and "touchdown detected" in rows["contact"]
+    assert "scenario keys plant.tau_u1 will be refused" in rows["tau_u1"]
 
 
 def test_fmu_check_builtin_binds_every_contract_name_to_itself(fmus):
@@ -223,9 +230,15 @@ def test_fmu_check_builtin_binds_every_contract_name_to_itself(fmus):
     assert proc.returncode == 0, proc.stderr
     md = fmpy.read_model_description(str(fmus["fmi3"]))
     names = [v.name for v in md.modelVariables if v.causality in ("input", "parameter", "output")]
-    body = proc.stdout.splitlines()[1:]
-    assert sorted(x.split()[0] for x in body) == sorted(names)
-    assert not any("computed by the runner" in x for x in body)
+    body = proc.stdout.splitlines()[1:-1]
+    assert sorted(x.split()[0] for x in body) == sorted(names) == sorted(CONTRACT_NAMES)
+    assert all(f"<- {x.split()[0]} [vr " in x and x.endswith(", automatic") for x in body)
+    assert proc.stdout.splitlines()[-1] == "contract satisfied"
+
+
+def md_units(md) -> dict[str, str]:
+    """Variable name -> declared unit (independent of slopeland's own reading)."""
+    return {v.name: v.unit or (v.declaredType.unit if v.declaredType else None) for v in md.modelVariables}
 
 
 def test_run_help_is_fast():

@@ -21,7 +21,7 @@ SIGNALS = {
     *("t", "Y", "Z", "phi", "vY", "vZ", "omega", "h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R"),
     *("div_L", "div_R", "ventral_flow", "u1_applied", "u2_applied", "contact", "setpoint", "alpha"),
     *("meas_div_L", "meas_div_R", "meas_ventral_flow", "meas_phi", "meas_omega", "meas_h", "meas_alpha"),
-    *("u1", "u2", "phi_deg", "alpha_deg", "roll_error_deg", "track_error"),
+    *("u1", "u2", "phi_deg", "alpha_deg", "roll_error_deg", "track_error", "u1_demand", "u2_demand"),
     # controller signals
     *("y1", "y2", "y3", "y1_dot", "y2_dot", "nu1", "nu2", "nu3", "du1", "du2", "du1_drift"),
     *("roll_engaged", "drift_engaged"),
@@ -48,6 +48,8 @@ def landing_trace(n: int = 300, dt: float = 0.05) -> Trace:
         "setpoint": np.full(n, -0.2),
         "u1": 2.6 + 0.5 * np.sin(t),
         "u2": 0.15 * np.sin(0.5 * t),
+        "u1_demand": 2.6 + 0.5 * np.sin(t),
+        "u2_demand": 0.25 * np.sin(0.5 * t),  # beyond the 0.21 N.m band for part of each period
         "alpha_deg": np.full(n, 20.0),
         "phi_deg": np.where(rolling, 20.0 * (1.0 - np.exp(-(t - 10.0) / 0.7)) + 0.5, 0.0),
         "h": 10.0 * np.exp(-0.2 * t) + 0.2,
@@ -98,7 +100,7 @@ def test_default_set_loads_and_knows_its_signals_and_tags() -> None:
     ids = [r.id for r in requirements]
     assert len(ids) == len(set(ids)) >= 11
     kinds = {type(r.check) for r in requirements}
-    assert kinds == {rq.MetricCheck, rq.TemporalCheck}
+    assert kinds == {rq.MetricCheck, rq.TemporalCheck, rq.DurationCheck}
     assert all(r.rationale and r.text for r in requirements)
 
 
@@ -137,6 +139,50 @@ def test_default_set_is_fast_on_a_long_trace() -> None:
     verdicts = rq.evaluate_all(requirements, trace, "long", ["sloped"])
     assert time.perf_counter() - start < 0.1
     assert len(verdicts) == len(requirements)
+
+
+# ---- duration checks and required signals ---------------------------------------------------------------
+
+DURATION = 'unit = "s"\ncondition = "abs(u2_demand) <= 0.21"\nmax_violation_s = 0.5\n'
+
+
+def test_duration_check_counts_the_samples_where_the_condition_fails(tmp_path: Path) -> None:
+    trace = landing_trace()
+    requirement = load_one(tmp_path, COMMON.replace('unit = "m/s"\n', "") + DURATION)
+    verdict = rq.evaluate(requirement, trace, "s1")
+    u2, dt = trace.columns["u2_demand"], 0.05
+    violated_s = np.count_nonzero(np.abs(u2) > 0.21) * dt  # computed here, independently of the monitor
+    assert violated_s > 0.5 and not verdict.passed
+    assert verdict.margin == pytest.approx(0.5 - violated_s, abs=1e-12)
+    assert verdict.t_worst_s == pytest.approx(trace.t[np.argmax(np.abs(u2))])
+    assert "time where not (abs(u2_demand) <= 0.21) <= 0.5 s" in requirement.check_summary
+
+
+def test_duration_check_passes_a_short_excursion_and_windows_it(tmp_path: Path) -> None:
+    trace = landing_trace()
+    body = COMMON.replace('unit = "m/s"\n', "") + DURATION.replace("0.5\n", "5.0\n") + 'to = "roll_engaged"\n'
+    verdict = rq.evaluate(load_one(tmp_path, body), trace, "s1")
+    t, u2 = trace.t, trace.columns["u2_demand"]
+    inside = t <= 10.0 + 1e-12
+    expected = 5.0 - np.count_nonzero(np.abs(u2[inside]) > 0.21) * 0.05
+    assert verdict.passed and verdict.margin == pytest.approx(expected, abs=1e-12)
+
+
+def test_controller_signals_are_what_only_a_controller_provides() -> None:
+    by_id = {r.id: r for r in rq.load_requirements(DEFAULT_SET)}
+    assert by_id["LND-ATT-002"].controller_signals == {"roll_engaged"}  # formula h * roll_engaged
+    assert by_id["LND-ACT-001"].controller_signals == frozenset()  # u1_demand is a standard (derived) column
+    assert by_id["LND-TD-001"].controller_signals == frozenset()
+
+
+def test_a_missing_controller_signal_makes_the_verdict_unverifiable() -> None:
+    trace = landing_trace()
+    del trace.columns["roll_engaged"]
+    trace = Trace(trace.columns, trace.events, trace.metrics, {"id": "x", "controller": {"name": "mine:Hover"}})
+    (requirement,) = [r for r in rq.load_requirements(DEFAULT_SET) if r.id == "LND-ATT-002"]
+    verdict = rq.evaluate(requirement, trace, "x")
+    assert verdict.unverifiable and not verdict.passed and verdict.margin is None
+    assert verdict.reason == "controller mine:Hover has no signal roll_engaged"
 
 
 # ---- verdicts ------------------------------------------------------------------------------------------
@@ -215,10 +261,12 @@ def test_non_finite_signal_fails(tmp_path: Path) -> None:
     assert verdict.reason.startswith("non-finite u1 at t = 2.000 s")
 
 
-def test_signal_missing_from_trace_raises_naming_the_requirement(tmp_path: Path) -> None:
+def test_signal_missing_from_trace_is_unverifiable_naming_it(tmp_path: Path) -> None:
+    """A non-standard signal the trace lacks is the controller's to provide: the verdict says so, no crash
+    (a typo is caught before any run by check_against: test_unknown_signal_and_tag_against_the_run)."""
     requirement = load_one(tmp_path, COMMON + 'formula = "always (vzz <= 1)"\n')
-    with pytest.raises(SpecError, match=r"spec.toml \[LND-X-001\]: formula .* unknown signal 'vzz'"):
-        rq.evaluate(requirement, landing_trace(), "s1")
+    verdict = rq.evaluate(requirement, landing_trace(), "s1")
+    assert verdict.unverifiable and not verdict.passed and "has no signal vzz" in verdict.reason
 
 
 def test_applicable_and_evaluate_all(tmp_path: Path) -> None:

@@ -305,7 +305,7 @@ def test_alt_plant_receives_scenario_parameters_in_its_units(alt):
 
 
 def test_scenario_parameter_the_mapping_cannot_reach_is_an_error(alt):
-    with pytest.raises(ConfigError, match=r"plant AltLander.fmu has no mapped parameter for tau_u1"):
+    with pytest.raises(ConfigError, match=r"plant AltLander.fmu cannot take plant.tau_u1 \(needs tau_u1\)"):
         run_scenario(scenario(plant={"tau_u1": 0.05}), alt)
     run_scenario(scenario(duration_s=0.05, plant={"b_c": 0.2, "h_contact": 0.2}), alt)  # the runner's own
 

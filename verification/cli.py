@@ -115,9 +115,13 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
         for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
             print(f"FMI {version}.0: {path}")
         return EXIT_OK
-    from slopeland.verification.cosim.mapping import bind_plant
+    from slopeland.errors import FMUError
+    from slopeland.verification.cosim.check import check_report
 
-    print(bind_plant(args.path, args.map).describe())
+    text, problems = check_report(args.path, args.map)
+    print(text)
+    if problems:
+        raise FMUError(f"{args.path}: not usable as a plant: {'; '.join(problems)}")
     return EXIT_OK
 
 

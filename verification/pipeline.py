@@ -53,13 +53,19 @@ def cached_requirements(sources: RequirementSources) -> list:
 
 
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
-    """Check specs, controllers and plant binding before anything flies (raises SlopelandError)."""
+    """Check specs, controllers and plant binding before anything flies (raises SlopelandError).
+
+    The FMU is loaded, instantiated and initialised once in a child process (:func:`probe_fmu`), so an FMU no
+    landing could use is bad input (exit 2), not an error in every scenario.
+    """
     from slopeland.verification.cosim.mapping import bind_plant
+    from slopeland.verification.cosim.probe import probe_fmu
     from slopeland.verification.cosim.runner import check_parameters_reachable, controller_for
     from slopeland.verification.cosim.trace import STANDARD_SIGNALS
     from slopeland.verification.monitors.requirements import check_against
 
     binding = bind_plant(fmu_path, map_path)
+    probe_fmu(binding)
     signals = set(STANDARD_SIGNALS)
     scenarios = list(scenarios)
     for scenario in scenarios:

@@ -121,8 +121,10 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
     """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input."""
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
+    from slopeland.verification.pipeline import preflight
 
     scenario = scenario_from_args(opts)
+    preflight([scenario], [], plant_path, opts.map_path)
     plant = get_plant(plant_path, opts.map_path)
     trace = run_scenario(scenario, plant)
     if opts.out:

@@ -17,6 +17,7 @@ causality or a non-co-simulation FMU give one error listing what is missing and 
 from __future__ import annotations
 
 import difflib
+import math
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -25,8 +26,9 @@ from typing import Any
 
 from slopeland.errors import FMUError
 from slopeland.fmus.build import platform_binary_dir
-from slopeland.fmus.variables import VARIABLES
+from slopeland.fmus.variables import BY_NAME, VARIABLES
 from slopeland.verification.cosim.fmi import FMUIdentity
+from slopeland.verification.cosim.units import KNOWN_UNITS, Unit, fmu_units, resolve_unit
 from slopeland.verification.validation import Fields, read_toml
 
 INPUTS = ("u1", "u2")
@@ -55,7 +57,11 @@ _CAUSALITY = {"input": {"input"}, "parameter": {"parameter"}}
 
 @dataclass(frozen=True)
 class Binding:
-    """One contract name bound to one FMU variable: contract = fmu * scale + offset."""
+    """One contract name bound to one FMU variable: contract = fmu * scale + offset.
+
+    ``automatic``: bound because the FMU has a variable of the contract's name (no mapping entry);
+    ``unit``: the FMU variable's unit as declared (or as the mapping states it), None when it declares none.
+    """
 
     contract: str
     fmu_name: str
@@ -63,6 +69,8 @@ class Binding:
     scale: float = 1.0
     offset: float = 0.0
     boolean: bool = False
+    automatic: bool = False
+    unit: str | None = None
 
     def to_fmu(self, contract_value: float) -> float:
         return (contract_value - self.offset) / self.scale
@@ -73,7 +81,7 @@ class Binding:
 
 @dataclass(frozen=True)
 class PlantBinding:
-    """The checked binding of one FMU to the plant contract."""
+    """The checked binding of one FMU to the plant contract (``notes``: warnings such as undeclared units)."""
 
     fmu_path: Path
     fmi_version: int
@@ -81,6 +89,7 @@ class PlantBinding:
     token: str
     bindings: dict[str, Binding]
     offered: tuple[str, ...] = field(repr=False)
+    notes: tuple[str, ...] = ()
 
     def has(self, contract: str) -> bool:
         return contract in self.bindings
@@ -104,23 +113,13 @@ class PlantBinding:
     def has_contact(self) -> bool:
         return "contact" in self.bindings
 
-    def describe(self) -> str:
-        """Multi-line human summary of the binding (for ``slopeland fmu check``)."""
-        lines = [f"{self.fmu_path}: FMI {self.fmi_version}.0 co-simulation, model {self.model_identifier}"]
-        for name in CONTRACT_NAMES:
-            b = self.bindings.get(name)
-            if b is None:
-                continue
-            conv = "" if b.is_identity() else f" (x {b.scale:g} + {b.offset:g})"
-            lines.append(f"  {name:14s} <- {b.fmu_name} [vr {b.value_reference}]{conv}")
-        if self.derived_geometry:
-            lines.append("  camera geometry and divergences: computed by the runner from the states (exact eq:height)")
-        if not self.has_contact:
-            lines.append("  touchdown: detected by the runner from the foot heights, interpolated between steps")
-        missing_applied = [n for n in APPLIED if n not in self.bindings]
-        if missing_applied:
-            lines.append(f"  {', '.join(missing_applied)}: not provided; taken equal to the commands")
-        return "\n".join(lines)
+    @property
+    def runner_parameters(self) -> set[str]:
+        """Contract parameters the runner honours itself when the plant lacks them: the slope and the camera
+        offset when it models the terrain alone (no geometry output and no contact from the FMU), the contact
+        height when it locates the touchdown."""
+        terrain = {"alpha", "b_c"} if not any(n in self.bindings for n in (*GEOMETRY, "contact")) else set()
+        return terrain | ({"h_contact"} if not self.has_contact else set())
 
 
 def _read_description(fmu_path: Path):
@@ -158,23 +157,47 @@ def _read_description(fmu_path: Path):
     return md, version
 
 
-def _parse_entry(fields: Fields, contract: str, entry: Any) -> tuple[str, float, float]:
+@dataclass(frozen=True)
+class MappingEntry:
+    """One line of a mapping file: the FMU variable for a contract name, its conversion, or an opt-out.
+
+    ``scale``/``offset``/``unit`` are None when the file does not state them; ``name`` is None for ``x = false``
+    (the contract name is not bound even when the FMU has a variable of that name).
+    """
+
+    name: str | None
+    scale: float | None = None
+    offset: float | None = None
+    unit: str | None = None
+
+
+_ENTRY_KEYS = ("name", "scale", "offset", "unit")
+
+
+def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
+    if entry is False:
+        return MappingEntry(None)
     if isinstance(entry, str):
-        return entry, 1.0, 0.0
+        return MappingEntry(entry)
     if not isinstance(entry, Mapping):
-        raise fields.fail(contract, f"expected a variable name or a table (got {entry!r})")
-    if set(entry) - {"name", "scale", "offset"} or not isinstance(entry.get("name"), str):
-        raise fields.fail(contract, 'expected "name" or { name = ..., scale = ..., offset = ... }')
+        raise fields.fail(contract, f"expected a variable name, a table or false (got {entry!r})")
+    extra = sorted(set(entry) - set(_ENTRY_KEYS))
+    if extra or not isinstance(entry.get("name"), str):
+        what = f"unknown key '{extra[0]}'; " if extra else ""
+        raise fields.fail(
+            contract, f'{what}expected "name", false or {{ name = ..., scale = ..., offset = ..., unit = ... }}'
+        )
     entry_fields = fields.sub(f"{contract}.")
-    scale = entry_fields.number("scale", entry.get("scale", 1.0))
-    offset = entry_fields.number("offset", entry.get("offset", 0.0))
+    scale = None if "scale" not in entry else entry_fields.number("scale", entry["scale"])
     if scale == 0:
         raise entry_fields.fail("scale", "must not be 0")
-    return entry["name"], scale, offset
+    offset = None if "offset" not in entry else entry_fields.number("offset", entry["offset"])
+    unit = None if "unit" not in entry else entry_fields.string("unit", entry["unit"])
+    return MappingEntry(entry["name"], scale, offset, unit)
 
 
-def load_mapping_file(path: str | Path) -> dict[str, tuple[str, float, float]]:
-    """Read a mapping TOML file into {contract name: (fmu name, scale, offset)}."""
+def load_mapping_file(path: str | Path) -> dict[str, MappingEntry]:
+    """Read a mapping TOML file into {contract name: entry}."""
     raw = read_toml(path, kind="mapping file")
     fields = Fields(str(path))
     unknown = sorted(set(raw) - set(CONTRACT_NAMES))
@@ -193,48 +216,145 @@ def _role(contract: str) -> str:
     return "output"
 
 
+def _type_problem(contract: str, var: Any) -> str | None:
+    """Why ``var`` cannot play ``contract`` (causality, type), or None."""
+    allowed = _CAUSALITY.get(_role(contract), _READABLE)
+    if var.causality not in allowed:
+        return f"{contract} -> '{var.name}' has causality {var.causality}, needs {'/'.join(sorted(allowed))}"
+    is_bool = var.type == "Boolean"
+    if is_bool and contract != "contact":
+        return f"{contract} -> '{var.name}' is Boolean, needs a Real/Float64 variable"
+    if not is_bool and var.type not in ("Real", "Float64"):
+        return f"{contract} -> '{var.name}' has type {var.type}, needs Real/Float64"
+    return None
+
+
+def declared_unit(var: Any) -> str | None:
+    """The unit an FMU variable declares (its own or its declared type's), None when none."""
+    unit = var.unit or (var.declaredType.unit if var.declaredType is not None else None)
+    return unit or None
+
+
+def _conversion(
+    contract: str, var: Any, entry: MappingEntry, units: Mapping[str, Unit]
+) -> tuple[float, float, str | None]:
+    """(scale, offset, note) converting ``var`` into the contract's unit; raises ValueError(problem) when refused.
+
+    The FMU's unit is the one the mapping states, else the one it declares. Its conversion factor to the
+    contract's unit comes from the base-unit exponents and factors; a stated scale/offset must equal it.
+    """
+    where = f"{contract} -> '{var.name}'"
+    declared, stated = declared_unit(var), entry.unit
+    contract_unit = KNOWN_UNITS[BY_NAME[contract].unit or "1"]
+    if stated is not None and declared is not None:
+        a, b = resolve_unit(stated, units), resolve_unit(declared, units)
+        if a is None or b is None or a.exponents != b.exponents or not _close(a.factor, b.factor):
+            raise ValueError(f"{where}: the mapping says unit '{stated}' but the FMU declares '{declared}'")
+    name = stated or declared
+    scale, offset = entry.scale, entry.offset
+    if name is None:
+        note = f"{where}: no unit declared; taken as {contract_unit.name}" + (f" x {scale:g}" if scale else "")
+        return (1.0 if scale is None else scale), (0.0 if offset is None else offset), note
+    unit = resolve_unit(name, units)
+    if unit is None:
+        raise ValueError(f"{where}: unknown unit '{name}' (define it in the FMU or use a known one)")
+    if not unit.converts_to(contract_unit):
+        raise ValueError(f"{where}: unit '{name}' ({unit.dimension()}) does not convert to the contract's "
+                         f"'{contract_unit.name}' ({contract_unit.dimension()})")  # fmt: skip
+    factor, shift = unit.conversion_to(contract_unit)
+    if stated is not None and scale is None and offset is None:
+        return factor, shift, None  # the mapping states the unit: slopeland derives the factor
+    given = (1.0 if scale is None else scale, 0.0 if offset is None else offset)
+    if not (_close(given[0], factor) and _close(given[1], shift)):
+        raise ValueError(f"{where}: declared unit '{name}' needs scale {factor!r}, offset {shift!r} to give "
+                         f"{contract_unit.name}, the mapping has scale {given[0]!r}, offset {given[1]!r} "
+                         f"(set them, or state unit = \"{name}\")")  # fmt: skip
+    return given[0], given[1], None
+
+
+def _close(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _requested(
+    mapping: Mapping[str, MappingEntry], variables: Mapping[str, Any]
+) -> dict[str, tuple[MappingEntry, bool]]:
+    """Contract name -> (entry, automatic): the mapping's entries, plus every contract name the FMU has itself."""
+    out = {name: (entry, False) for name, entry in mapping.items() if entry.name is not None}
+    for name in CONTRACT_NAMES:
+        var = variables.get(name)
+        if name not in mapping and var is not None and _type_problem(name, var) is None:
+            out[name] = (MappingEntry(name), True)
+    return out
+
+
 def bind_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> PlantBinding:
     """Check an FMU (and optional mapping file) against the plant contract; raise FMUError listing problems."""
-    fmu_path = Path(fmu_path)
-    md, version = _read_description(fmu_path)
-    variables = {v.name: v for v in md.modelVariables}
-    offered = tuple(f"{v.name} ({v.causality})" for v in md.modelVariables)
-    if mapping_path is not None:
-        requested = load_mapping_file(mapping_path)
-    else:
-        requested = {name: (name, 1.0, 0.0) for name in CONTRACT_NAMES if name in variables}
-    problems: list[str] = []
-    bindings: dict[str, Binding] = {}
-    for contract, (fmu_name, scale, offset) in requested.items():
-        var = variables.get(fmu_name)
-        role = _role(contract)
-        if var is None:
-            problems.append(f"{contract} -> '{fmu_name}' is not a variable of the FMU")
-            continue
-        allowed = _CAUSALITY.get(role, _READABLE)
-        if var.causality not in allowed:
-            problems.append(
-                f"{contract} -> '{fmu_name}' has causality {var.causality}, needs {'/'.join(sorted(allowed))}"
-            )
-            continue
-        is_bool = var.type == "Boolean"
-        if is_bool and contract != "contact":
-            problems.append(f"{contract} -> '{fmu_name}' is Boolean, needs a Real/Float64 variable")
-            continue
-        if not is_bool and var.type not in ("Real", "Float64"):
-            problems.append(f"{contract} -> '{fmu_name}' has type {var.type}, needs Real/Float64")
-            continue
-        bindings[contract] = Binding(contract, fmu_name, var.valueReference, scale, offset, is_bool)
-    missing = [n for n in (*INPUTS, *STATES) if n not in bindings and n not in requested]
-    if missing:
-        problems.append(f"required contract variables not mapped: {', '.join(missing)}")
+    binding, problems = inspect_binding(fmu_path, mapping_path)
     if problems:
         raise FMUError(
             f"{fmu_path}: does not fit the plant contract"
             + (f" with mapping {mapping_path}" if mapping_path else "")
             + ": "
             + "; ".join(problems)
-            + f". The FMU offers: {', '.join(offered)}"
+            + f". The FMU offers: {', '.join(binding.offered)}"
         )
-    return PlantBinding(fmu_path, version, md.coSimulation.modelIdentifier,
-                        md.instantiationToken if version == 3 else md.guid, bindings, offered)  # fmt: skip
+    return binding
+
+
+def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None) -> tuple[PlantBinding, list[str]]:
+    """The binding of an FMU (and optional mapping) to the contract, and every problem found (empty: usable).
+
+    Bad files (no FMU, unreadable mapping) still raise; contract problems are returned so ``fmu check`` can
+    show the whole table beside them.
+    """
+    fmu_path = Path(fmu_path)
+    md, version = _read_description(fmu_path)
+    variables = {v.name: v for v in md.modelVariables}
+    mapping = load_mapping_file(mapping_path) if mapping_path is not None else {}
+    units = fmu_units(md)
+    problems: list[str] = []
+    notes: list[str] = []
+    bindings: dict[str, Binding] = {}
+    for contract, (entry, automatic) in _requested(mapping, variables).items():
+        var = variables.get(entry.name)
+        problem = (
+            f"{contract} -> '{entry.name}' is not a variable of the FMU"
+            if var is None
+            else _type_problem(contract, var)
+        )
+        if problem is None and var.type != "Boolean":
+            try:
+                scale, offset, note = _conversion(contract, var, entry, units)
+            except ValueError as exc:
+                problem = str(exc)
+        elif problem is None:
+            scale, offset, note = 1.0, 0.0, None
+        if problem is not None:
+            problems.append(problem)
+            continue
+        notes += [note] if note else []
+        unit = entry.unit or declared_unit(var)
+        bindings[contract] = Binding(contract, var.name, var.valueReference, scale, offset, var.type == "Boolean",
+                                     automatic, unit)  # fmt: skip
+    problems += _duplicates(bindings)
+    missing = [n for n in (*INPUTS, *STATES) if n not in bindings and n not in mapping]
+    if missing:
+        problems.append(f"required contract variables not mapped: {', '.join(missing)}")
+    offered = tuple(f"{v.name} ({v.causality})" for v in md.modelVariables)
+    token = md.instantiationToken if version == 3 else md.guid
+    return PlantBinding(
+        fmu_path, version, md.coSimulation.modelIdentifier, token, bindings, offered, tuple(notes)
+    ), problems
+
+
+def _duplicates(bindings: Mapping[str, Binding]) -> list[str]:
+    """One problem per FMU variable bound to more than one contract name."""
+    by_variable: dict[int, list[str]] = {}
+    for b in bindings.values():
+        by_variable.setdefault(b.value_reference, []).append(b.contract)
+    return [
+        f"{' and '.join(names)} -> '{bindings[names[0]].fmu_name}': one FMU variable cannot play two contract roles"
+        for names in by_variable.values()
+        if len(names) > 1
+    ]

@@ -71,6 +71,7 @@ class Plant:
         self.b_c = 0.0
         self._u = (0.0, 0.0)
         self._locator = TouchdownLocator(self._refill_geometry if self._geometry_missing else None)
+        self._t_read = 0.0
 
     def _start_instance(self) -> None:
         """Instantiate the FMU and bind :attr:`values`, the contract row of the last read (REAL_OUTPUTS order):
@@ -122,6 +123,7 @@ class Plant:
         """Read the outputs at time ``t`` into :attr:`values`; return True from touchdown on."""
         inst = self._instance
         inst.read()
+        self._t_read = t
         if self._direct:
             return bool(inst.bools[0]) if self.binding.has_contact else self._locator.check(t, self.values)
         self._fill_from_fmu()
@@ -148,13 +150,14 @@ class Plant:
                 row[IDX[name]] = value
 
     def contact_values(self) -> dict[str, float]:
-        """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them, else interpolated."""
+        """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them all; else the
+        interpolated contact (runner-detected touchdown) or the touchdown row (FMU contact flag only)."""
         if self.binding.has_contact and len(self._contact_vrs) == len(CONTACT_VALUES):
             b = self.binding.bindings
             raw = self._instance.get_reals(self._contact_vrs)
             return {n: b[n].scale * v + b[n].offset for n, v in zip(CONTACT_VALUES, raw, strict=True)}
         vals = self.values
-        t_c = self._locator.t_contact
+        t_c = self._t_read if self.binding.has_contact else self._locator.t_contact
         return {
             "t_contact": float("nan") if t_c is None else t_c,
             **{f"{n}_contact": vals[IDX[n]] for n in STATES},

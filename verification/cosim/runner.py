@@ -1,10 +1,15 @@
 """The co-simulation master: steps a plant FMU and a controller component together at a fixed communication step.
 
+Start-up, as the FMI standard intends: parameters, the controller's nominal command (:func:`initial_command`) set
+during initialisation, exit initialisation, read the outputs (outputs read inside initialisation are not trusted:
+many FMUs compute them only on leaving it), reset the controller on them and compute its first command, set it.
+Lagged actuators therefore start at the nominal command and move to the first command with their own lag (a
+start-up transient of one time constant; none for ideal actuators).
+
 Per control period k (t_k = t0 + k * step_s, never accumulated): read the plant outputs, pass them through the
-sensor layer, call the controller, set u1/u2, doStep(t_k, step_s). The controller's first command is set during
-initialisation, so lagged actuators start at it. Stop conditions: touchdown, time limit, non-finite values,
-leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`). Whatever was computed before a stop is
-kept in the trace.
+sensor layer, call the controller, set u1/u2, doStep(t_k, step_s). Stop conditions: touchdown, time limit,
+non-finite values, leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`). Whatever was
+computed before a stop is kept in the trace.
 """
 
 from __future__ import annotations
@@ -24,20 +29,11 @@ from slopeland.errors import ConfigError, FMIStepError
 from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
 from slopeland.verification.cosim.plant import Plant
-from slopeland.verification.cosim.scenario import Scenario
+from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY, Scenario
 from slopeland.verification.cosim.sensors import make_sensing
 from slopeland.verification.cosim.trace import MEASUREMENT_COLUMNS, Trace, derived_columns
 
 END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
-_TOP_TO_PARAMS = {
-    "slope_deg": ("alpha", "Z0"),
-    "h0_m": ("Z0",),
-    "Y0_m": ("Y0", "Z0"),
-    "phi0_deg": ("phi0",),
-    "vY0_mps": ("vY0",),
-    "vZ0_mps": ("vZ0",),
-    "omega0_dps": ("omega0",),
-}
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
@@ -48,26 +44,30 @@ def controller_for(scenario: Scenario) -> Controller:
 
 
 def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
-    """Raise ConfigError when the scenario explicitly sets a contract parameter the plant cannot take.
-
-    Slope, camera offset and contact height need no plant parameter when the runner computes the camera
-    geometry or the touchdown itself (plants without divergence or contact outputs).
-    """
-    explicit = set(scenario.plant)
-    for key, names in _TOP_TO_PARAMS.items():
-        if key in scenario.data:
-            explicit.update(names)
-    handled_by_runner = set()
-    if binding.derived_geometry or not binding.has_contact:
-        handled_by_runner.update({"alpha", "b_c"})
-    if not binding.has_contact:
-        handled_by_runner.add("h_contact")
-    unreachable = sorted(n for n in explicit if not binding.has(n) and n not in handled_by_runner)
-    if unreachable:
+    """Raise ConfigError naming the scenario keys the user wrote that need a parameter the plant lacks."""
+    handled = binding.runner_parameters
+    refused = {
+        key: missing
+        for key in scenario.explicit_keys()
+        if (missing := [n for n in PARAMETERS_OF_KEY[key] if not binding.has(n) and n not in handled])
+    }
+    if refused:
+        detail = "; ".join(f"{key} (needs {', '.join(names)})" for key, names in refused.items())
         raise ConfigError(
-            f"scenario {scenario.id}: the plant {binding.fmu_path.name} has no mapped parameter for "
-            f"{', '.join(unreachable)} (set by the scenario); add them to the mapping file or remove them"
+            f"scenario {scenario.id}: the plant {binding.fmu_path.name} cannot take {detail}: it has no such "
+            "parameter; map it in the mapping file or remove the key"
         )
+
+
+def initial_command(ctrl: Controller, params: Mapping[str, float]) -> tuple[float, float]:
+    """The command set during initialisation: the controller's ``initial_command()`` when it has one (ours: the
+    thrust assumed at reset, ``u1_initial_N`` or the model's hover thrust, and no roll moment), else the plant's
+    hover thrust m g and no roll moment."""
+    own = getattr(ctrl, "initial_command", None)
+    if own is not None:
+        u1, u2 = own()
+        return float(u1), float(u2)
+    return params["m"] * params["g"], 0.0
 
 
 def controller_settings(ctrl: Controller) -> dict[str, Any]:
@@ -152,19 +152,19 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
     fmu_params = {n: v for n, v in params.items() if plant.binding.has(n)}
     m = Measurements()
     plant.begin(fmu_params, alpha, params["b_c"], params["h_contact"], t0)
+    plant.set_inputs(*initial_command(ctrl, params))
+    plant.end_initialization()
     end.touchdown = plant.read(t0)
     vals, row = plant.values, plant.values_np
     Y0 = vals[_I_Y]
     sensing.measure(0, vals, m)
     ctrl.reset(t0, m)
     u1, u2 = ctrl.step(t0, m)
+    recorder.record(row, m, u1, u2, ctrl.signal_values())
     finite = math.isfinite(u1) and math.isfinite(u2)
     if finite:  # checked before the FMU sees them: a non-finite command is the controller's failure
         plant.set_inputs(u1, u2)
-    plant.end_initialization()
-    end.touchdown = plant.read(t0)
-    recorder.record(row, m, u1, u2, ctrl.signal_values())
-    if not (finite or end.touchdown):
+    elif not end.touchdown:
         end.reason, end.detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t0:g} s"
     k = 0
     while finite and not end.touchdown and k < n_max:

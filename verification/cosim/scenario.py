@@ -59,6 +59,17 @@ PLANT_OVERRIDABLE = (
     "internal_step",
 )
 _PLANT_FROM_TOP = ("alpha", "Y0", "Z0", "phi0", "vY0", "vZ0", "omega0")
+#: Scenario key -> the contract parameters it sets (``plant.<name>`` keys set the parameter of that name).
+PARAMETERS_OF_KEY: dict[str, tuple[str, ...]] = {
+    "slope_deg": ("alpha", "Z0"),
+    "h0_m": ("Z0",),
+    "Y0_m": ("Y0", "Z0"),
+    "phi0_deg": ("phi0",),
+    "vY0_mps": ("vY0",),
+    "vZ0_mps": ("vZ0",),
+    "omega0_dps": ("omega0",),
+    **{f"plant.{name}": (name,) for name in PLANT_OVERRIDABLE},
+}
 
 _LIMIT_FIELDS: dict[str, float] = {
     "max_abs_phi_deg": 90.0,  # envelope: |phi| beyond this ends the run (end_reason "envelope")
@@ -116,6 +127,10 @@ class Scenario:
             omega0=math.radians(self.omega0_dps),
         )
         return params
+
+    def explicit_keys(self) -> list[str]:
+        """The scenario keys this scenario sets itself (``plant.<name>`` for [plant] overrides), in key order."""
+        return [k for k in PARAMETERS_OF_KEY if k in self.data or k.removeprefix("plant.") in self.plant]
 
     def oracle_summary(self) -> str:
         """One line saying which inputs the controller receives from plant truth (the paper's assumptions)."""

@@ -59,7 +59,11 @@ DERIVED_COLUMNS: tuple[Column, ...] = (
     Column("track_error", "1/s", "divergence tracking error y1 - setpoint", "derived"),
     Column("y1", "1/s", "mean measured divergence (eq:output), unless the controller reports its own", "derived"),
     Column("y2", "1/s", "measured divergence difference (eq:output), unless the controller reports its own", "derived"),
+    Column("u1_demand", "N", "thrust asked for before the controller's own saturation, else u1", "derived"),
+    Column("u2_demand", "N.m", "roll moment asked for before the controller's saturation, else u2", "derived"),
 )
+#: Derived column -> (the controller signal it takes when present, the standard column otherwise).
+DEMAND_SOURCES = {"u1_demand": ("u1_demand_N", "u1"), "u2_demand": ("u2_demand_Nm", "u2")}
 COLUMNS: tuple[Column, ...] = (
     Column("t", "s", "time", "time"),
     *(Column(n, BY_NAME[n].unit, BY_NAME[n].description, "plant") for n in REAL_OUTPUTS),
@@ -94,6 +98,10 @@ def derived_columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         cols["roll_error_deg"] = cols["phi_deg"] - cols["alpha_deg"]
     if "track_error" not in cols and "y1" in cols and "setpoint" in cols:
         cols["track_error"] = cols["y1"] - cols["setpoint"]
+    for name, (signal, command) in DEMAND_SOURCES.items():
+        source = signal if signal in cols else command
+        if name not in cols and source in cols:
+            cols[name] = cols[source]
     return {k: v for k, v in cols.items() if k not in columns}
 
 

@@ -15,9 +15,16 @@ A spec file holds one table per requirement, named by its stable ID::
 
 or, for a temporal check, ``formula = "always (abs(u2) <= 0.2)"`` (STL, see :mod:`.stl`) with an optional
 window ``from = "start"|"roll_engaged"|"drift_engaged"|"touchdown"`` and
-``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"``; its margin is the robustness at the window start.
+``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"``; its margin is the robustness at the window start;
+or, for a duration check, ``condition = "abs(u2_demand) <= 0.21"`` with ``max_violation_s = 0.5``: the total
+time in the window during which the condition does not hold may be at most that long (margin in seconds).
 Nothing passes vacuously: a missing event, an empty window, a metric that is None or a non-finite robustness
 fails with margin None and a reason.
+
+A requirement needs the signals its check reads: the trace's standard columns, and controller signals (those
+outside :data:`~slopeland.verification.cosim.trace.STANDARD_SIGNALS`, and the 0/1 signals behind the events
+``roll_engaged``/``drift_engaged`` it refers to). On a scenario whose controller lacks one, its verdict is
+*unverifiable* with that reason, never n/a (which means "does not apply by its tags").
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from slopeland.errors import SpecError
-from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.cosim.trace import STANDARD_SIGNALS, Trace
 from slopeland.verification.monitors.stl import Formula, parse, sample_step
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.validation import Fields, read_toml
@@ -41,6 +48,7 @@ from slopeland.verification.validation import Fields, read_toml
 __all__ = [
     "BUILTIN",
     "METRICS",
+    "DurationCheck",
     "MetricCheck",
     "Requirement",
     "TemporalCheck",
@@ -103,7 +111,11 @@ ALL_TAGS = "all"
 _ID = re.compile(r"[A-Z][A-Z0-9]*(-[A-Z0-9]+)+")
 _COMMON = ("title", "text", "rationale", "severity", "applies_to", "unit")
 _TEMPORAL = ("formula", "from", "to")
+_DURATION = ("condition", "max_violation_s", "from", "to")
 _METRIC = ("metric", "op", "threshold")
+_CHECK_KEYS = ("formula", "condition", "metric")
+#: Events a controller provides through a 0/1 signal of the same name (the first sample where it is 1).
+EVENT_SIGNALS = {"roll_engaged": "roll_engaged", "drift_engaged": "drift_engaged"}
 
 
 class Assessment(NamedTuple):
@@ -130,6 +142,9 @@ class MetricCheck:
         """One line, e.g. ``|vz_touchdown| <= 0.5``."""
         shown = f"|{self.metric}|" if self.op == "abs<=" else self.metric
         return f"{shown} {self.op.removeprefix('abs')} {_fmt(self.threshold)}"
+
+    def signals(self) -> set[str]:
+        return _event_signals(*METRICS[self.metric].needs)
 
     def assess(self, trace: Trace, unit: str) -> Assessment:
         source = METRICS[self.metric]
@@ -159,22 +174,14 @@ class TemporalCheck:
         """One line: the formula and its window, e.g. ``always (abs(u2) <= 0.2) on [start, end]``."""
         return f"{self.formula.text} on [{self.start}, {self.end}]"
 
+    def signals(self) -> set[str]:
+        return set(self.formula.signals) | _event_signals(self.start, self.end)
+
     def assess(self, trace: Trace, unit: str) -> Assessment:
-        events = (self.start, self.end)
-        times = [None if event in _TRACE_ENDS else trace.events.get(event) for event in events]
-        for event, t_event in zip(events, times, strict=True):
-            if event not in _TRACE_ENDS and t_event is None:
-                return Assessment(None, None, f"no {event}: event never happened")
-        window = trace.window(*times)
-        if len(window) == 0:
-            return Assessment(None, None, f"empty window from {self.start} to {self.end}")
-        t = window.t
-        span = f"[{t[0]:.3f}, {t[-1]:.3f}] s"
-        for name in self.formula.signals:
-            column = window.columns.get(name)
-            if column is not None and not np.isfinite(column).all():
-                t_bad = float(t[np.argmin(np.isfinite(column))])
-                return Assessment(None, t_bad, f"non-finite {name} at t = {t_bad:.3f} s in window {span}")
+        window = _window(trace, self.formula, self.start, self.end)
+        if isinstance(window, Assessment):
+            return window
+        window, span = window
         evaluation = self.formula.evaluate(window.columns, sample_step(trace.t))
         robustness = float(evaluation.robustness[0])
         if not math.isfinite(robustness):
@@ -183,6 +190,68 @@ class TemporalCheck:
         t_worst = evaluation.worst_time(0)
         reason = f"robustness {robustness:+.4g} {unit} over {span}, worst at t = {t_worst:.3f} s"
         return Assessment(robustness, t_worst, reason)
+
+
+@dataclass(frozen=True)
+class DurationCheck:
+    """A pointwise ``condition`` may fail for at most ``max_violation_s`` in total over the window.
+
+    Each sample whose condition robustness is negative counts one sample step; the margin is
+    ``max_violation_s`` minus that total [s]; the worst time is the sample of the lowest robustness.
+    """
+
+    condition: Formula
+    max_violation_s: float
+    start: str = "start"
+    end: str = "end"
+
+    def summary(self) -> str:
+        """One line, e.g. ``time where not (abs(u2_demand) <= 0.21) <= 0.5 s on [start, end]``."""
+        return f"time where not ({self.condition.text}) <= {_fmt(self.max_violation_s)} s on [{self.start}, {self.end}]"
+
+    def signals(self) -> set[str]:
+        return set(self.condition.signals) | _event_signals(self.start, self.end)
+
+    def assess(self, trace: Trace, unit: str) -> Assessment:
+        window = _window(trace, self.condition, self.start, self.end)
+        if isinstance(window, Assessment):
+            return window
+        window, span = window
+        dt = sample_step(trace.t) or 0.0
+        evaluation = self.condition.evaluate(window.columns, dt)
+        robustness = evaluation.robustness
+        if not np.isfinite(robustness).all():
+            return Assessment(None, None, f"condition robustness not finite in window {span}")
+        violated_s = float(np.count_nonzero(robustness < 0.0)) * dt
+        k_worst = int(np.argmin(robustness))
+        t_worst = float(window.t[k_worst])
+        reason = (f"condition false for {violated_s:.4g} s in total over {span} (at most "
+                  f"{_fmt(self.max_violation_s)} s), worst at t = {t_worst:.3f} s "
+                  f"(robustness {float(robustness[k_worst]):+.4g})")  # fmt: skip
+        return Assessment(self.max_violation_s - violated_s, t_worst, reason)
+
+
+def _event_signals(*events: str) -> set[str]:
+    return {EVENT_SIGNALS[e] for e in events if e in EVENT_SIGNALS}
+
+
+def _window(trace: Trace, formula: Formula, start: str, end: str) -> tuple[Trace, str] | Assessment:
+    """The trace between two events and its span text, or the Assessment saying why there is none."""
+    times = [None if event in _TRACE_ENDS else trace.events.get(event) for event in (start, end)]
+    for event, t_event in zip((start, end), times, strict=True):
+        if event not in _TRACE_ENDS and t_event is None:
+            return Assessment(None, None, f"no {event}: event never happened")
+    window = trace.window(*times)
+    if len(window) == 0:
+        return Assessment(None, None, f"empty window from {start} to {end}")
+    t = window.t
+    span = f"[{t[0]:.3f}, {t[-1]:.3f}] s"
+    for name in formula.signals:
+        column = window.columns.get(name)
+        if column is not None and not np.isfinite(column).all():
+            t_bad = float(t[np.argmin(np.isfinite(column))])
+            return Assessment(None, t_bad, f"non-finite {name} at t = {t_bad:.3f} s in window {span}")
+    return window, span
 
 
 @dataclass(frozen=True)
@@ -196,13 +265,18 @@ class Requirement:
     severity: str  # "must" | "should"
     applies_to: tuple[str, ...]
     unit: str
-    check: MetricCheck | TemporalCheck
+    check: MetricCheck | TemporalCheck | DurationCheck
     source: str  # the file it was loaded from
 
     @property
     def check_summary(self) -> str:
         """The formal check in one line (reports show it beside the requirement text)."""
         return self.check.summary()
+
+    @property
+    def controller_signals(self) -> frozenset[str]:
+        """The signals its check needs that only a controller can provide (not standard trace columns)."""
+        return frozenset(self.check.signals() - STANDARD_SIGNALS)
 
 
 BUILTIN = "builtin"
@@ -264,8 +338,8 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
         for tag in requirement.applies_to:
             if tag != ALL_TAGS and tag not in known_tags:
                 raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{_suggest(tag, known_tags)}")
-        if isinstance(requirement.check, TemporalCheck):
-            formula = requirement.check.formula
+        formula = getattr(requirement.check, "formula", None) or getattr(requirement.check, "condition", None)
+        if formula is not None:
             for name, pos in formula.signals.items():
                 if name not in known_signals:
                     raise SpecError(
@@ -280,7 +354,12 @@ def applicable(requirement: Requirement, tags: Iterable[str]) -> bool:
 
 
 def evaluate(requirement: Requirement, trace: Trace, scenario_id: str) -> Verdict:
-    """Check one requirement on one trace (a formula signal missing from the trace raises SpecError)."""
+    """Check one requirement on one trace: unverifiable when the trace lacks a controller signal it needs."""
+    missing = sorted(requirement.controller_signals - set(trace.columns))
+    if missing:
+        reason = f"controller {trace.info.controller_name or '?'} has no signal {', '.join(missing)}"
+        return Verdict(requirement.id, scenario_id, False, None, requirement.unit, None, reason,
+                       requirement.severity, unverifiable=True)  # fmt: skip
     try:
         margin, t_worst_s, reason = requirement.check.assess(trace, requirement.unit)
     except SpecError as error:
@@ -321,15 +400,16 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         raise SpecError(f"{where}: expected a requirement table, got a {type(table).__name__}")
     if not _ID.fullmatch(req_id):
         raise SpecError(f"{where}: ID must be upper-case words joined by '-', e.g. 'LND-TD-001'")
-    unknown = sorted(set(table) - {*_COMMON, *_TEMPORAL, *_METRIC})
+    allowed = dict.fromkeys((*_COMMON, *_TEMPORAL, *_DURATION, *_METRIC))
+    unknown = sorted(set(table) - set(allowed))
     if unknown:
-        allowed = ", ".join((*_COMMON, *_TEMPORAL, *_METRIC))
-        raise SpecError(f"{where}: unknown field '{unknown[0]}' (allowed: {allowed})")
+        raise SpecError(f"{where}: unknown field '{unknown[0]}' (allowed: {', '.join(allowed)})")
     missing = [key for key in _COMMON if key not in table]
     if missing:
         raise SpecError(f"{where}: missing field '{missing[0]}'")
-    if ("formula" in table) == ("metric" in table):
-        raise SpecError(f"{where}: needs exactly one of 'formula' (temporal check) or 'metric' (metric check)")
+    if sum(key in table for key in _CHECK_KEYS) != 1:
+        raise SpecError(f"{where}: needs exactly one of 'formula' (temporal check), 'condition' (duration check) "
+                        "or 'metric' (metric check)")  # fmt: skip
     fields = Fields(where, error=SpecError)
     tags = table["applies_to"]
     if not isinstance(tags, list) or not tags or not all(isinstance(tag, str) and tag for tag in tags):
@@ -342,29 +422,48 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         severity=fields.choice("severity", table["severity"], SEVERITIES),
         applies_to=tuple(tags),
         unit=fields.string("unit", table["unit"]).strip(),
-        check=_temporal(table, fields) if "formula" in table else _metric(table, fields),
+        check=_CHECK_PARSERS[next(key for key in _CHECK_KEYS if key in table)](table, fields),
         source=str(file),
     )
 
 
-def _temporal(table: Mapping[str, Any], fields: Fields) -> TemporalCheck:
-    _forbid(table, _METRIC, "metric", fields.where)
+def _formula(table: Mapping[str, Any], key: str, fields: Fields) -> Formula:
     try:
-        formula = parse(fields.string("formula", table["formula"]).strip())
+        return parse(fields.string(key, table[key]).strip())
     except SpecError as error:
         raise SpecError(f"{fields.where}: {error}") from None
-    start = fields.choice("from", table.get("from", "start"), WINDOW_STARTS)
-    end = fields.choice("to", table.get("to", "end"), WINDOW_ENDS)
-    return TemporalCheck(formula, start, end)
+
+
+def _window_events(table: Mapping[str, Any], fields: Fields) -> tuple[str, str]:
+    return (fields.choice("from", table.get("from", "start"), WINDOW_STARTS),
+            fields.choice("to", table.get("to", "end"), WINDOW_ENDS))  # fmt: skip
+
+
+def _temporal(table: Mapping[str, Any], fields: Fields) -> TemporalCheck:
+    _forbid(table, _METRIC, "metric", fields.where)
+    _forbid(table, ("max_violation_s",), "duration", fields.where)
+    return TemporalCheck(_formula(table, "formula", fields), *_window_events(table, fields))
+
+
+def _duration(table: Mapping[str, Any], fields: Fields) -> DurationCheck:
+    _forbid(table, _METRIC, "metric", fields.where)
+    if "max_violation_s" not in table:
+        raise SpecError(f"{fields.where}: a duration check needs 'max_violation_s'")
+    limit = fields.number("max_violation_s", table["max_violation_s"], ge=0.0)
+    return DurationCheck(_formula(table, "condition", fields), limit, *_window_events(table, fields))
 
 
 def _metric(table: Mapping[str, Any], fields: Fields) -> MetricCheck:
     _forbid(table, _TEMPORAL, "temporal", fields.where)
+    _forbid(table, _DURATION, "duration", fields.where)
     metric = fields.string("metric", table["metric"]).strip()
     if metric not in METRICS:
         raise fields.fail("metric", f"unknown metric '{metric}'{_suggest(metric, METRICS)}")
     op = fields.choice("op", table.get("op"), tuple(_MARGINS))
     return MetricCheck(metric, op, fields.number("threshold", table.get("threshold")))
+
+
+_CHECK_PARSERS = {"formula": _temporal, "condition": _duration, "metric": _metric}
 
 
 def _forbid(table: Mapping[str, Any], keys: tuple[str, ...], kind: str, where: str) -> None:

@@ -14,6 +14,8 @@ class Verdict:
     to violation, negative = violated by that much, None = could not be evaluated (e.g. the event it refers to
     never happened), which always counts as failed with ``reason`` saying why.
     ``t_worst_s`` is the trace time of the worst (smallest-margin) value, when it has one.
+    ``unverifiable`` marks a requirement that could not be checked because the scenario's controller lacks a
+    signal it needs (``reason`` names it); it counts as failed, and reports show it apart from FAIL.
     """
 
     requirement_id: str
@@ -24,6 +26,7 @@ class Verdict:
     t_worst_s: float | None
     reason: str
     severity: str  # "must" | "should"
+    unverifiable: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form for JSON."""

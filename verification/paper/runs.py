@@ -103,13 +103,14 @@ def run_paper(
     """Fly every paper experiment like ``slopeland verify`` does (traces into ``out_dir/traces``)."""
     from slopeland.verification.executors import PebbleExecutor
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.pipeline import Task, run_tasks
+    from slopeland.verification.pipeline import Task, preflight, run_tasks
 
     wall0 = time.perf_counter()
     path = Path(scenarios_path) if scenarios_path else default_paper_scenarios_path()
     scenarios = load_scenario_set(path)
     check_paper_set(scenarios, str(path))
     sources = as_sources(BUILTIN)
+    preflight(scenarios, load_requirements(sources), Path(fmu_path), Path(map_path) if map_path else None)
     tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
                   str(out_dir)) for s in scenarios]  # fmt: skip
     with PebbleExecutor(min(os.cpu_count() or 1, len(tasks))) as pool:

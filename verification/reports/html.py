@@ -21,12 +21,14 @@ from slopeland.verification.reports.model import (
     FAIL,
     NA,
     PASS,
+    UNVERIFIABLE,
     ReportView,
     RequirementInfo,
     Summary,
     build_view,
     exit_meaning,
     mentioned_signal,
+    not_exercised,
     safe_name,
     summarize,
     where_text,
@@ -39,14 +41,14 @@ table { border-collapse: collapse; margin: 0.4em 0 1em; }
 th, td { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top; }
 th { background: #f2f2f2; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.PASS { background: #e3f6e3; } td.FAIL { background: #fbe0e0; font-weight: 600; }
-td.ERR { background: #fff1c9; } td.na { color: #999; }
+td.ERR { background: #fff1c9; } td.UNV { background: #f0dcf5; } td.na { color: #999; }
 td.cell { white-space: nowrap; font-family: monospace; }
 .exit0 { color: #17671a; } .exit1 { color: #a61b1b; }
 .baseline { color: #666; font-style: italic; }
 img { max-width: 100%; border: 1px solid #ddd; }
 code, pre { background: #f6f6f6; padding: 0 3px; }
 """
-_STATUS_CLASS = {PASS: "PASS", FAIL: "FAIL", ERR: "ERR", NA: "na"}
+_STATUS_CLASS = {PASS: "PASS", FAIL: "FAIL", UNVERIFIABLE: "UNV", ERR: "ERR", NA: "na"}
 
 
 def write_html(
@@ -102,6 +104,9 @@ def _summary(summary: Summary, view: ReportView) -> list[str]:
     ]
     if gating:
         lines += ["<p>Gating failures (must, non-baseline):</p><ul>", *gating, "</ul>"]
+    for kind, ids in not_exercised(view).items():
+        if ids:
+            lines.append(f"<p class='exit1'>Not exercised ({kind}): {escape(', '.join(ids))}</p>")
     return lines
 
 

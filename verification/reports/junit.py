@@ -3,8 +3,9 @@
 A suite per scenario keeps a scenario's properties (key, tags, baseline) in one place and groups what one
 simulation showed. Test cases: ``classname`` = scenario id, ``name`` = requirement id, ``time`` = 0 (monitors
 are not timed per verdict; the suite's ``time`` is the scenario's ``wall_s`` metric when known).
-FAIL -> ``<failure>`` (``type`` = severity), ERR -> ``<error>``, n/a -> ``<skipped>``. Baseline failures are
-failures too; the suite's ``baseline`` property says they do not set the exit code.
+FAIL -> ``<failure>`` (``type`` = severity), unverifiable -> ``<error>`` (``type`` = Unverifiable), ERR ->
+``<error>``, n/a -> ``<skipped>``. Baseline failures are failures too; the suite's ``baseline`` property says they
+do not set the exit code. Requirements and scenarios no pair exercises are listed as properties of the root.
 """
 
 from __future__ import annotations
@@ -16,7 +17,16 @@ from typing import Any
 
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.reports.model import ERR, FAIL, NA, ReportView, build_view, where_text
+from slopeland.verification.reports.model import (
+    ERR,
+    FAIL,
+    NA,
+    UNVERIFIABLE,
+    ReportView,
+    build_view,
+    not_exercised,
+    where_text,
+)
 
 _COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
 """Count attribute -> child element of a test case that it counts."""
@@ -26,10 +36,15 @@ def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequen
     """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a)."""
     view = build_view(results, requirements_meta)
     root = ET.Element("testsuites", name="slopeland verify")
+    idle = not_exercised(view)
+    if any(idle.values()):
+        props = ET.SubElement(root, "properties")
+        for kind, ids in idle.items():
+            ET.SubElement(props, "property", name=f"not_exercised_{kind}", value=",".join(ids))
     for s in view.scenarios:
         root.append(_suite(view, s))
     _set_counts(root, root.iter("testcase"))
-    root.set("time", f"{sum(float(suite.get('time', 0)) for suite in root):.3f}")
+    root.set("time", f"{sum(float(suite.get('time', 0)) for suite in root.iter('testsuite')):.3f}")
     tree = ET.ElementTree(root)
     ET.indent(tree)
     tree.write(path, encoding="utf-8", xml_declaration=True)
@@ -54,6 +69,8 @@ def _suite(view: ReportView, s: ScenarioResult) -> ET.Element:
             v = cell.verdict
             failure = ET.SubElement(case, "failure", message=failure_message(v), type=v.severity)
             failure.text = _failure_details(v, s.baseline)
+        elif cell.status == UNVERIFIABLE and cell.verdict is not None:
+            ET.SubElement(case, "error", message=f"unverifiable: {cell.verdict.reason}", type="Unverifiable")
         elif cell.status == ERR:
             ET.SubElement(case, "error", message=f"scenario did not complete: {s.error}", type="ScenarioError")
         elif cell.status == NA:

@@ -1,9 +1,11 @@
 """The view of a run that every report formats: requirement rows, scenario keys, cells, summary, exit code.
 
 Cells are decided here once, so the terminal table, JUnit, HTML and JSON always agree: ``PASS``/``FAIL``
-when the scenario has a verdict for the requirement, ``ERR`` for every requirement of a scenario whose run
-errored (verdicts of a partial run are not trusted), ``n/a`` when a completed scenario has no verdict for it
-(the requirement does not apply there).
+when the scenario has a verdict for the requirement, ``unverifiable`` when the scenario's controller lacks a
+signal the requirement needs (it gates like ERR when the requirement is a "must" on a non-baseline scenario),
+``ERR`` for every requirement of a scenario whose run errored (verdicts of a partial run are not trusted),
+``n/a`` when a completed scenario has no verdict for it (the requirement does not apply by its tags).
+A requirement no scenario exercises, and a scenario no requirement applies to, are listed as *not exercised*.
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ from slopeland.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 
-PASS, FAIL, ERR, NA = "PASS", "FAIL", "ERR", "n/a"
+PASS, FAIL, ERR, NA, UNVERIFIABLE = "PASS", "FAIL", "ERR", "n/a", "unverifiable"
+STATUSES = (PASS, FAIL, UNVERIFIABLE, ERR, NA)
+"""Every cell status, in the order reports count them."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +76,8 @@ class Cell(NamedTuple):
 
     @property
     def text(self) -> str:
-        """``"PASS +0.12"``, ``"FAIL -0.30"``, ``"FAIL"`` (margin not evaluable), ``"ERR"`` or ``"n/a"``."""
+        """``"PASS +0.12"``, ``"FAIL -0.30"``, ``"FAIL"`` (margin not evaluable), ``"unverifiable"``, ``"ERR"``,
+        ``"n/a"``."""
         if self.verdict is None or self.verdict.margin is None:
             return self.status
         return f"{self.status} {format_margin(self.verdict.margin)}"
@@ -113,7 +118,7 @@ class ReportView:
 
     def counts(self) -> dict[str, int]:
         """Number of cells per status."""
-        counts = dict.fromkeys((PASS, FAIL, ERR, NA), 0)
+        counts = dict.fromkeys(STATUSES, 0)
         for cell in self.cells.values():
             counts[cell.status] += 1
         return counts
@@ -140,8 +145,18 @@ def build_view(results: RunResults, requirements_meta: Sequence[Any]) -> ReportV
             elif v is None:
                 cells[r.id, s.scenario_id] = Cell(NA, None)
             else:
-                cells[r.id, s.scenario_id] = Cell(PASS if v.passed else FAIL, v)
+                cells[r.id, s.scenario_id] = Cell(UNVERIFIABLE if v.unverifiable else PASS if v.passed else FAIL, v)
     return ReportView(tuple(reqs), tuple(results.scenarios), keys, cells)
+
+
+def not_exercised(view: ReportView) -> dict[str, list[str]]:
+    """Requirements no scenario's tags select, and scenarios no requirement applies to (errored ones excluded)."""
+    completed = [s for s in view.scenarios if s.error is None]
+    requirements = [r.id for r in view.requirements
+                    if completed and all(view.cell(r.id, s.scenario_id).status == NA for s in completed)]  # fmt: skip
+    scenarios = [s.scenario_id for s in completed if all(view.cell(r.id, s.scenario_id).status == NA
+                                                           for r in view.requirements)]  # fmt: skip
+    return {"requirements": requirements, "scenarios": scenarios}
 
 
 def errored_gating_scenarios(results: RunResults) -> list[str]:

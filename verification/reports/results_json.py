@@ -14,7 +14,7 @@ from typing import Any
 
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.reports.model import build_view, summarize
+from slopeland.verification.reports.model import build_view, not_exercised, summarize
 
 SCHEMA_VERSION = "1.0"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
@@ -47,6 +47,7 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
                 {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id} for v in summary.gating_failures
             ],
             "errored_gating_scenarios": list(summary.errored_gating_scenarios),
+            "not_exercised": not_exercised(view),
         },
         "requirements": [asdict(r) for r in view.requirements],
         "scenarios": [

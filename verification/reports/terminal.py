@@ -13,13 +13,15 @@ from slopeland.verification.reports.model import (
     FAIL,
     NA,
     PASS,
+    UNVERIFIABLE,
     ReportView,
     build_view,
     exit_meaning,
+    not_exercised,
     summarize,
 )
 
-_COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", ERR: "\033[33m", NA: "\033[2m"}
+_COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", UNVERIFIABLE: "\033[35m", ERR: "\033[33m", NA: "\033[2m"}
 _RESET = "\033[0m"
 _GAP = "  "
 
@@ -96,6 +98,10 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
         gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
     lines = textwrap.wrap(f"Gating: {'; '.join(gating)}", width, subsequent_indent="  ") if gating else []
     n_gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
+    idle = not_exercised(view)
+    for kind, ids in idle.items():
+        if ids:
+            lines.append(f"Not exercised ({kind}): {', '.join(ids)}")
     lines.append(
         f"Summary: {counts} over {summary.scenarios} scenarios ({summary.baseline_scenarios} baseline, "
         f"{len(summary.errored_scenarios)} errored); {n_gating} gating"
