@@ -21,12 +21,20 @@ MAPPING = FIXTURE_DIR / "altplant_map.toml"
 MODEL_IDENTIFIER = "AltLander"
 
 
-def build_altplant(out_dir: Path, nan_from_s: float | None = None) -> Path:
+#: ``init_outputs`` modes of AltLander: outputs read during initialisation.
+FROM_PARAMETERS, STALE_DEFAULTS, ZEROS = 0, 1, 2
+
+
+def build_altplant(out_dir: Path, nan_from_s: float | None = None, *, init_outputs: int = FROM_PARAMETERS,
+                   omit_do_step: bool = False) -> Path:  # fmt: skip
     """Build ``out_dir/AltLander.fmu``; return its path.
 
-    ``nan_from_s``: build the fault-injection variant whose ``pos_z`` output is NaN from that time on.
+    ``nan_from_s``: the fault-injection variant whose ``pos_z`` output is NaN from that time on;
+    ``init_outputs``: what its outputs read during initialisation (computed only on leaving it for
+    STALE_DEFAULTS and ZEROS); ``omit_do_step``: a binary without fmi2DoStep (cannot be loaded).
     """
     defines = [] if nan_from_s is None else [f"-DALT_NAN_FROM_S={nan_from_s!r}"]
+    defines += [f"-DALT_INIT_OUTPUTS={init_outputs}"] + (["-DALT_OMIT_DOSTEP"] if omit_do_step else [])
     return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, defines)
 
 
@@ -71,3 +79,39 @@ def other_platform(src: Path, dst: Path, platform_dir: str = "darwin64") -> Path
 def copy_fmu(src: Path, dst: Path) -> Path:
     shutil.copyfile(src, dst)
     return dst
+
+
+def with_model_description(src: Path, dst: Path, edit_text) -> Path:
+    """A copy of ``src`` whose modelDescription.xml text is ``edit_text(text)``."""
+
+    def edit(name: str, data: bytes):
+        return (name, edit_text(data.decode()).encode()) if name == "modelDescription.xml" else (name, data)
+
+    return _rewrite(src, dst, edit)
+
+
+def corrupt_binary(src: Path, dst: Path) -> Path:
+    """A copy of ``src`` whose binary member's stored bytes are damaged (its CRC-32 no longer matches)."""
+    shutil.copyfile(src, dst)
+    with zipfile.ZipFile(dst) as z:
+        info = next(i for i in z.infolist() if i.filename.startswith("binaries/"))
+    with open(dst, "r+b") as f:
+        f.seek(info.header_offset + 26)
+        name_len, extra_len = (int.from_bytes(f.read(2), "little") for _ in range(2))
+        data_at = info.header_offset + 30 + name_len + extra_len
+        f.seek(data_at + info.compress_size // 2)
+        chunk = f.read(16)
+        f.seek(data_at + info.compress_size // 2)
+        f.write(bytes(b ^ 0xFF for b in chunk))
+    return dst
+
+
+def wrong_elf_class(src: Path, dst: Path) -> Path:
+    """A copy of ``src`` whose shared library claims to be 32-bit (ELF class byte flipped): dlopen refuses it."""
+
+    def edit(name: str, data: bytes):
+        if name.startswith("binaries/") and data[:4] == b"\x7fELF":
+            return name, data[:4] + bytes([1 if data[4] == 2 else 2]) + data[5:]
+        return name, data
+
+    return _rewrite(src, dst, edit)

@@ -121,7 +121,8 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     text, problems = check_report(args.path, args.map)
     print(text)
     if problems:
-        raise FMUError(f"{args.path}: not usable as a plant: {'; '.join(problems)}")
+        detail = "; ".join(p.removeprefix(f"{args.path}: ") for p in problems)
+        raise FMUError(f"{args.path}: not usable as a plant: {detail}")
     return EXIT_OK
 
 

@@ -66,12 +66,35 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
 
     binding = bind_plant(fmu_path, map_path)
     probe_fmu(binding)
-    signals = set(STANDARD_SIGNALS)
+    signals = set(STANDARD_SIGNALS) | known_controller_signals()
     scenarios = list(scenarios)
     for scenario in scenarios:
         signals |= set(controller_for(scenario).signal_names)
         check_parameters_reachable(scenario, binding)
     check_against(requirements, signals, {tag for s in scenarios for tag in s.tags})
+
+
+def known_controller_signals() -> set[str]:
+    """The signals of every built-in controller: a requirement may name one even when the scenarios' own
+    controllers lack it (those scenarios then get it as unverifiable); any other name is a typo."""
+    from slopeland.controller import CONTROLLERS
+
+    return {name for cls in CONTROLLERS.values() for name in cls().signal_names}
+
+
+def check_pairs(requirements: list, scenarios: Iterable[Scenario], sources: Iterable[str] = ()) -> None:
+    """Refuse a run in which no requirement applies to any scenario (nothing would be verified)."""
+    from slopeland.errors import SpecError
+    from slopeland.verification.monitors.requirements import applicable
+
+    scenarios = list(scenarios)
+    if not requirements:
+        raise SpecError(f"{', '.join(sources) or 'requirements'}: no requirements to verify (empty)")
+    if not any(applicable(r, s.tags) for r in requirements for s in scenarios):
+        raise SpecError(
+            f"nothing to verify: {len(requirements)} requirement(s) x {len(scenarios)} scenario(s) give no "
+            "(requirement, scenario) pair (no requirement applies to any scenario's tags)"
+        )
 
 
 def fly_and_check(

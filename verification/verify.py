@@ -38,7 +38,7 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.pipeline import preflight
+    from slopeland.verification.pipeline import check_pairs, preflight
     from slopeland.verification.reports import exit_code, write_reports
     from slopeland.verification.reports.results_json import collect_provenance
     from slopeland.verification.reports.terminal import verdict_table
@@ -49,6 +49,7 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     scenario_path = opts.scenarios or default_scenarios_path()
     scenarios = load_scenario_set(scenario_path)
     preflight(scenarios, requirements, fmu_path, opts.map_path)
+    check_pairs(requirements, scenarios, sources)
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     map_path = str(opts.map_path) if opts.map_path else None

@@ -163,7 +163,7 @@ def _requirements_sha(sources: RequirementSources) -> str:
 
 def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> None:
     from slopeland.errors import ConfigError
-    from slopeland.verification.pipeline import preflight
+    from slopeland.verification.pipeline import check_pairs, preflight
 
     scenarios = []
     for k in range(min(spec.total, 64)):  # enough draws to meet every controller of a choice dispersion
@@ -174,6 +174,7 @@ def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> Non
     if not scenarios:
         spec.scenario(0)  # raises with the reason
     preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
+    check_pairs(requirements, scenarios, inputs.requirements)
 
 
 def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:

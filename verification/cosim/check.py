@@ -28,10 +28,10 @@ __all__ = ["check_report"]
 _RUNNER_DOES = {
     **dict.fromkeys(GEOMETRY, "computed from the states with the exact eq:height camera geometry"),
     **dict.fromkeys(APPLIED, "taken equal to the commands"),
-    "contact": "touchdown detected from the foot heights and located between steps (cubic Hermite)",
-    "alpha": "the runner models the terrain (no geometry or contact output from the FMU)",
-    "b_c": "the runner models the cameras (no geometry or contact output from the FMU)",
-    "h_contact": "the runner detects the touchdown",
+    "contact": "touchdown detected from the foot heights, located between steps by cubic Hermite",
+    "alpha": "it models the terrain: the FMU has no geometry or contact output",
+    "b_c": "it models the cameras: the FMU has no geometry or contact output",
+    "h_contact": "it locates the touchdown",
 }
 
 
