@@ -9,6 +9,9 @@ The runner (``slopeland.verification``) calls, per landing:
    [t_s, t_s + step_s); after each step ``signal_values()`` returns the internal signals of that step, in the
    order of ``signal_names`` (plain floats; mode flags as 0.0/1.0).
 
+Optional: a class attribute ``event_names`` (e.g. ``("final_phase",)``) names signals that are 0/1 flags; the
+trace event of each is the first time its signal is 1 (``roll_engaged`` and ``drift_engaged`` always are).
+
 A controller knows nothing of FMUs, files or logging; it is deterministic and cheap per step (plain floats,
 no per-step numpy on scalars). The runner reuses one :class:`Measurements` object and mutates it in place.
 """
@@ -26,9 +29,12 @@ class Measurements:
     (`eq:observation2`) [1/s]. IMU: ``phi`` [rad], ``omega`` [rad/s].
     Oracle inputs the paper's INDI assumes known (filled from plant truth by default; the scenario says so):
     ``h`` height source [m] (body centre above terrain), ``alpha`` slope source [rad].
+    Camera frame: ``frame_time_s`` the instant the held camera values were captured [s] (the step's own time
+    with ideal sensing; earlier by the camera delay, and held between frames, with a real camera) and
+    ``new_frame`` whether this step brought a new frame (True every step with ideal sensing).
     """
 
-    __slots__ = ("alpha", "div_L", "div_R", "h", "omega", "phi", "ventral_flow")
+    __slots__ = ("alpha", "div_L", "div_R", "frame_time_s", "h", "new_frame", "omega", "phi", "ventral_flow")
 
     def __init__(
         self,
@@ -39,6 +45,8 @@ class Measurements:
         omega: float = 0.0,
         h: float = 1.0,
         alpha: float = 0.0,
+        frame_time_s: float = 0.0,
+        new_frame: bool = True,
     ) -> None:
         self.div_L = div_L
         self.div_R = div_R
@@ -47,6 +55,8 @@ class Measurements:
         self.omega = omega
         self.h = h
         self.alpha = alpha
+        self.frame_time_s = frame_time_s
+        self.new_frame = new_frame
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{name}={getattr(self, name)!r}" for name in self.__slots__)

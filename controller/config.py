@@ -78,6 +78,9 @@ class CommonConfig:
     m_kg: float = setting(0.7, "Mass of the controller's model [kg].", gt=0.0)
     Ixx_kgm2: float = setting(0.01, "Roll moment of inertia of the controller's model [kg.m^2].", gt=0.0)
     b_c_m: float = setting(0.15, "Distance camera to body centre of the controller's model [m].", gt=0.0)
+    h_contact_m: float = setting(
+        0.1, "Camera-to-foot height of the controller's model [m]: contact when a camera is this high.", gt=0.0
+    )
     g_mps2: float = setting(3.721, "Gravity of the controller's model [m/s^2] (Mars).", gt=0.0)
     tau_u1_s: float = setting(
         0.0, "Thrust actuator time constant of the controller's model [s]; 0 = ideal (INDI only).", ge=0.0

@@ -113,7 +113,7 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         vals = plant.values
         Y0 = vals[iY]
         alpha = params["alpha"]
-        _measure(sensors, 0, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
+        _measure(sensors, 0, t0, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
         ctrl.reset(t0, m)
         u1, u2 = ctrl.step(t0, m)
         finite = math.isfinite(u1) and math.isfinite(u2)
@@ -136,12 +136,12 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
             phi, h, Y = vals[iphi], vals[ih], vals[iY]
             if not (abs(phi) <= phi_lim and abs(Y - Y0) <= drift_lim and h <= h_lim):
                 end_reason, detail = _envelope_reason(phi, h, Y - Y0, lim)
-                _measure(sensors, k, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
+                _measure(sensors, k, t, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
                 meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
                 cmd_rows.append((u1, u2))
                 sig_rows.append(ctrl.signal_values())
                 break
-            _measure(sensors, k, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
+            _measure(sensors, k, t, vals, alpha, m, iL, iR, iV, iphi, iom, ih)
             u1, u2 = ctrl.step(t, m)
             meas_rows.append((m.div_L, m.div_R, m.ventral_flow, m.phi, m.omega, m.h, m.alpha))
             cmd_rows.append((u1, u2))
@@ -163,10 +163,12 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
                            end_reason, detail, contact, wall_s)  # fmt: skip
 
 
-def _measure(sensors: SensorLayer | None, k: int, vals: Any, alpha: float, m: Measurements,
+def _measure(sensors: SensorLayer | None, k: int, t: float, vals: Any, alpha: float, m: Measurements,
              iL: int, iR: int, iV: int, iphi: int, iom: int, ih: int) -> None:  # fmt: skip
-    """Fill the controller's measurements of step k from the plant row (ideal or through the sensor layer)."""
+    """Fill the controller's measurements of step k (time t) from the plant row (ideal or through the sensors)."""
     if sensors is None:
+        m.frame_time_s = t
+        m.new_frame = True
         m.div_L = vals[iL]
         m.div_R = vals[iR]
         m.ventral_flow = vals[iV]
@@ -240,6 +242,9 @@ def _assemble_trace(
         "touchdown": contact["t_contact"] if contact else None,
         "end": float(t[-1]) if n else None,
     }
+    for name in getattr(ctrl, "event_names", ()):  # controller-declared events: first time their 0/1 signal is 1
+        if name not in events:
+            events[name] = _first_time(t, cols.get(name))
     data = dict(scenario.data)
     data["plant_parameters"] = dict(params)
     data["oracle"] = scenario.oracle_summary()

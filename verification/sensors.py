@@ -9,6 +9,8 @@ Cameras (applied to div_L, div_R and ventral flow; L and R noise independent):
 - ``camera_rate_hz``: frame rate (0 = a frame every control step); between frames the last frame is held;
 - ``camera_delay_s``: pure delay of the frames (linear interpolation between control samples);
 - ``dropout_prob``: probability that a frame is lost (the previous frame is held).
+Each measurement carries the held frame's capture time (``frame_time_s`` = frame step time - camera delay) and
+whether the step brought a new frame (``new_frame``).
 IMU: ``imu_phi_noise_std_deg``, ``imu_omega_noise_std_dps``, ``imu_phi_bias_deg``, ``imu_omega_bias_dps``,
 ``imu_delay_s``.
 Oracle inputs of the paper's INDI (shown in reports): ``height_source`` = "truth" (default) or "scaled"
@@ -142,6 +144,9 @@ class SensorLayer:
         self.height_scale = s["height_scale"] if s["height_source"] == "scaled" else 1.0
         self.alpha_assumed = math.radians(s["slope_assumed_deg"]) if s["slope_source"] == "assumed" else None
         self.frame = (0.0, 0.0, 0.0)
+        self.step_s = step_s
+        self.cam_delay_s = s["camera_delay_s"]
+        self.frame_time_s = 0.0
 
     def measure(
         self,
@@ -160,13 +165,17 @@ class SensorLayer:
         dR = self.cam_delay[1].push(k, div_R)
         dV = self.cam_delay[2].push(k, ventral_flow)
         new_frame = k == 0 or self.frame_index[k] != self.frame_index[k - 1]
-        if new_frame and (k == 0 or not self.dropped[k]):
+        fresh = new_frame and (k == 0 or not self.dropped[k])
+        if fresh:
+            # capture instant of the delayed samples (the delay line holds the first sample before t = delay)
+            self.frame_time_s = max(0.0, k * self.step_s - self.cam_delay_s)
             self.frame = (
                 dL * self.prop_L[k] + self.noise_L[k] + self.div_bias,
                 dR * self.prop_R[k] + self.noise_R[k] + self.div_bias,
                 dV * self.prop_V[k] + self.noise_V[k] + self.ventral_bias,
             )
         m.div_L, m.div_R, m.ventral_flow = self.frame
+        m.frame_time_s, m.new_frame = self.frame_time_s, fresh
         m.phi = self.imu_delay[0].push(k, phi) + self.phi_bias + self.noise_phi[k]
         m.omega = self.imu_delay[1].push(k, omega) + self.omega_bias + self.noise_omega[k]
         m.h = h * self.height_scale
