@@ -13,8 +13,9 @@ from typing import Any
 from slopeland.errors import ConfigError
 
 from .base import Controller, Measurements
-from .config import CommonConfig, IndiConfig, PidConfig
+from .config import CommonConfig, IndiConfig, IndiSoftConfig, PidConfig
 from .indi import IndiController
+from .indi_soft import IndiSoftController
 from .pid import PidController
 
 __all__ = [
@@ -23,13 +24,19 @@ __all__ = [
     "Controller",
     "IndiConfig",
     "IndiController",
+    "IndiSoftConfig",
+    "IndiSoftController",
     "Measurements",
     "PidConfig",
     "PidController",
     "make_controller",
 ]
 
-CONTROLLERS: dict[str, type[Controller]] = {"indi": IndiController, "pid": PidController}
+CONTROLLERS: dict[str, type[Controller]] = {
+    "indi": IndiController,
+    "pid": PidController,
+    "indi-soft": IndiSoftController,
+}
 
 
 def _import_class(spec: str) -> type:
@@ -45,7 +52,7 @@ def _import_class(spec: str) -> type:
 
 
 def make_controller(name: str, settings: Mapping[str, Any]) -> Controller:
-    """A configured controller: a registry name (``"indi"``, ``"pid"``) or ``"module:Class"``."""
+    """A configured controller: a registry name (``"indi"``, ``"pid"``, ``"indi-soft"``) or ``"module:Class"``."""
     if ":" in name:
         cls = _import_class(name)
     elif name in CONTROLLERS:

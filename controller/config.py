@@ -204,3 +204,85 @@ class PidConfig(CommonConfig):
     kp2_Nms: float = setting(0.363, "Roll PID proportional gain on e2 = -y2 [N.m.s].", ge=0.0)
     ki2_Nm: float = setting(3.65, "Roll PID integral gain [N.m].", ge=0.0)
     kd2_Nms2: float = setting(0.0, "Roll PID derivative gain (on -y2_dot) [N.m.s^2].", ge=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class IndiSoftConfig(CommonConfig):
+    """``indi-soft``: INDI divergence descent on late-frame Kalman estimates, then the final touchdown manoeuvre.
+
+    Of the common settings, ``epsilon_y_per_s`` is not used (roll engages by the manoeuvre's timing, not on
+    |y2|) and ``drift_compensation`` must stay "off" (drift is compensated through the attitude, not the thrust);
+    ``derivative``/``derivative_cutoff_hz`` only shape the recorded raw ``y*_dot`` signals. The attitude loop
+    (``attitude_hold_*``) runs from the start and tracks the lateral guidance's tilt.
+    """
+
+    effectiveness: str = setting(
+        "exact",
+        "Thrust factor in the control effectiveness: 'paper' = 1 + phi*tan(alpha) (small angle), "
+        "'exact' = cos(phi - alpha)/cos(alpha) (the estimator's model).",
+        choices=("paper", "exact"),
+    )
+    drift_compensation: str = setting(
+        "off", "Thrust-channel drift term: only 'off' (indi-soft steers drift through the attitude).", choices=("off",)
+    )
+    attitude_hold: bool = setting(True, "Attitude loop active before the roll manoeuvre (tracks the lateral tilt).")
+    attitude_hold_kp_per_s2: float = setting(
+        36.0,
+        "Attitude-loop stiffness [1/s^2]: u2 = -Ixx*(kp*(phi - phi_cmd) + kd*omega), limited to u2_max_Nm.",
+        gt=0.0,
+    )
+    attitude_hold_kd_per_s: float = setting(12.0, "Attitude-loop damping [1/s] (critically damped at 6 rad/s).", gt=0.0)
+    k1_per_s: float = setting(1.0, "Divergence-tracking gain k1 in nu1 = k1*(theta* - y1) [1/s] (descent).", gt=0.0)
+    final_height_m: float = setting(
+        1.0, "The final phase begins when the height source reads at most this [m].", gt=0.0, le=2.0
+    )
+    final_speed_mps: float = setting(
+        0.2, "World vertical descent speed v_f of the final phase [m/s] (about the touchdown speed).", gt=0.0
+    )
+    k_vz_per_s: float = setting(2.0, "Final-phase vertical speed gain: Zddot* = k*(-v_f - vZ) [1/s].", gt=0.0)
+    lateral_kp_per_s2: float = setting(
+        0.5, "Lateral guidance stiffness: Yddot* = a_ref + kp*(Y_ref - Y) + kd*(v_ref - vY) [1/s^2].", gt=0.0
+    )
+    lateral_kd_per_s: float = setting(1.4, "Lateral guidance damping [1/s].", gt=0.0)
+    tilt_max_deg: float = setting(
+        8.0, "Largest roll the lateral guidance commands [deg] (LND-ATT-001 allows |alpha| + 10).", gt=0.0, lt=10.0
+    )
+    roll_torque_fraction: float = setting(
+        0.8,
+        "Planned bang-bang roll moment as a fraction of u2_max_Nm (the rest is left to the tracking feedback).",
+        gt=0.0,
+        le=1.0,
+    )
+    roll_kp_per_s2: float = setting(100.0, "Roll-manoeuvre tracking stiffness [1/s^2].", gt=0.0)
+    roll_kd_per_s: float = setting(20.0, "Roll-manoeuvre tracking damping [1/s].", gt=0.0)
+    build_time_s: float = setting(
+        1.0, "Duration of the uphill-speed build before the roll [s] (pre-compensation of g*tan(alpha)).", gt=0.0
+    )
+    hold_time_s: float = setting(
+        0.06, "Planned time aligned with the slope before contact [s] (timing margin of the roll).", ge=0.0
+    )
+    k_vz_terminal_per_s: float = setting(
+        6.0, "Vertical speed gain during the roll and the hold (terminal law) [1/s].", gt=0.0
+    )
+    terminal_speed_min_mps: float = setting(0.1, "Slowest descent speed the terminal law may ask for [m/s].", gt=0.0)
+    terminal_speed_max_mps: float = setting(
+        0.28, "Fastest descent speed the terminal law may ask for [m/s] (below the 0.3 m/s strict limit).", gt=0.0
+    )
+    terminal_min_s: float = setting(
+        0.05, "Shortest time to contact the terminal law plans with [s] (bounds its gain near contact).", gt=0.0
+    )
+    contact_watchdog_s: float = setting(
+        0.1, "No contact this long after the planned contact: descend relative to the terrain instead [s].", ge=0.0
+    )
+    clearance_m: float = setting(
+        0.02, "Least planned height of the lower foot above the terrain during the roll [m].", ge=0.0
+    )
+    div_noise_per_s: float = setting(
+        0.07, "Estimator: assumed white noise of each local divergence per frame [1/s].", gt=0.0
+    )
+    ventral_noise_per_s: float = setting(0.07, "Estimator: assumed white noise of the ventral flow [1/s].", gt=0.0)
+    flow_noise_prop: float = setting(0.1, "Estimator: assumed proportional noise of the flows [-].", ge=0.0)
+    accel_psd_m2ps3: float = setting(0.02, "Estimator: white acceleration noise of the model (PSD) [m^2/s^3].", gt=0.0)
+    bias_psd_m2ps5: float = setting(
+        0.05, "Estimator: random-walk PSD of the model acceleration bias [m^2/s^5].", gt=0.0
+    )

@@ -9,6 +9,11 @@ from .filters import make_filter
 from .stepper import LandingController, StepInputs
 
 
+def indi_increment(nu: float, y_dot: float, g: float) -> float:
+    """The INDI control increment du = (nu - y_dot)/g (`eq:delta_virtual_in2`, `eq:INDIcontrolOutputIncre`)."""
+    return (nu - y_dot) / g
+
+
 class IndiController(LandingController):
     """Thrust from y1, roll moment from y2, incrementally around the synchronised modelled inputs.
 
@@ -38,6 +43,6 @@ class IndiController(LandingController):
         u2_fs = self._input_filter2.update(x.a2_Nm, x.dt_s)[0]
         nu1 = cfg.k1_per_s * (cfg.setpoint_per_s - x.y1)
         nu2 = -cfg.k2_per_s * x.y2
-        du1 = (nu1 - x.y1_dot) / x.g1  # eq:delta_virtual_in2
-        du2 = (nu2 - x.y2_dot) / x.g2  # eq:delta_virtual_in2
+        du1 = indi_increment(nu1, x.y1_dot, x.g1)
+        du2 = indi_increment(nu2, x.y2_dot, x.g2)
         return u1_fs, du1, u2_fs, du2, (nu1, nu2, u1_fs, u2_fs)
