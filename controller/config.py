@@ -211,7 +211,8 @@ class IndiSoftConfig(CommonConfig):
     """``indi-soft``: INDI divergence descent on late-frame Kalman estimates, then the final touchdown manoeuvre.
 
     Of the common settings, ``epsilon_y_per_s`` is not used (roll engages by the manoeuvre's timing, not on
-    |y2|) and ``drift_compensation`` must stay "off" (drift is compensated through the attitude, not the thrust);
+    |y2|), ``drift_compensation`` must stay "off" (drift is compensated through the attitude, not the thrust) and
+    so ``k3_per_s``, ``drift_min_abs_sin_phi``, ``drift_weight`` are not used either;
     ``derivative``/``derivative_cutoff_hz`` only shape the recorded raw ``y*_dot`` signals. The attitude loop
     (``attitude_hold_*``) runs from the start and tracks the lateral guidance's tilt.
     """
