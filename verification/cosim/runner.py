@@ -226,6 +226,8 @@ def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, floa
         "touchdown": contact["t_contact"] if contact else None,
         "end": float(t[-1]) if n else None,
     }
+    for name in getattr(ctrl, "event_names", ()):  # controller-declared events: first time their 0/1 signal is 1
+        events.setdefault(name, _first_time(t, cols.get(name)))
     data = dict(scenario.data)
     data["plant_parameters"] = dict(params)
     data["oracle"] = scenario.oracle_summary()

@@ -9,6 +9,8 @@ Cameras (applied to div_L, div_R and ventral flow; L and R noise independent):
 - ``camera_rate_hz``: frame rate (0 = a frame every control step); between frames the last frame is held;
 - ``camera_delay_s``: pure delay of the frames (linear interpolation between control samples);
 - ``dropout_prob``: probability that a frame is lost (the previous frame is held).
+Each measurement carries the held frame's capture time (``frame_time_s`` = frame step time - camera delay) and
+whether the step brought a new frame (``new_frame``).
 IMU: ``imu_phi_noise_std_deg``, ``imu_omega_noise_std_dps``, ``imu_phi_bias_deg``, ``imu_omega_bias_dps``,
 ``imu_delay_s``.
 Oracle inputs of the paper's INDI (shown in reports): ``height_source`` = "truth" (default) or "scaled"
@@ -104,15 +106,19 @@ class _DelayLine:
 
 
 class IdealSensing:
-    """The paper's ideal sensing: every measurement is plant truth (the slope source is the scenario's slope)."""
+    """The paper's ideal sensing: every measurement is plant truth (the slope source is the scenario's slope);
+    every step is a new camera frame captured at the step's own time."""
 
-    __slots__ = ("alpha",)
+    __slots__ = ("alpha", "step_s")
 
-    def __init__(self, alpha_rad: float) -> None:
+    def __init__(self, alpha_rad: float, step_s: float) -> None:
         self.alpha = alpha_rad
+        self.step_s = step_s
 
     def measure(self, k: int, row: Sequence[float], m: Measurements) -> None:
         """Fill ``m`` with step k's truth from the contract row ``row``."""
+        m.frame_time_s = k * self.step_s
+        m.new_frame = True
         m.div_L = row[_DIV_L]
         m.div_R = row[_DIV_R]
         m.ventral_flow = row[_VENTRAL]
@@ -153,6 +159,9 @@ class SensorLayer:
         self.height_scale = s["height_scale"] if s["height_source"] == "scaled" else 1.0
         self.alpha = alpha_rad if s["slope_source"] == "truth" else math.radians(s["slope_assumed_deg"])
         self.frame = (0.0, 0.0, 0.0)
+        self.step_s = step_s
+        self.cam_delay_s = s["camera_delay_s"]
+        self.frame_time_s = 0.0
 
     def measure(self, k: int, row: Sequence[float], m: Measurements) -> None:
         """Fill ``m`` with the measurements of control step k from the truth of that step (a contract row)."""
@@ -160,13 +169,17 @@ class SensorLayer:
         dR = self.cam_delay[1].push(k, row[_DIV_R])
         dV = self.cam_delay[2].push(k, row[_VENTRAL])
         new_frame = k == 0 or self.frame_index[k] != self.frame_index[k - 1]
-        if new_frame and (k == 0 or not self.dropped[k]):
+        fresh = new_frame and (k == 0 or not self.dropped[k])
+        if fresh:
+            # capture instant of the delayed samples (the delay line holds the first sample before t = delay)
+            self.frame_time_s = max(0.0, k * self.step_s - self.cam_delay_s)
             self.frame = (
                 dL * self.prop_L[k] + self.noise_L[k] + self.div_bias,
                 dR * self.prop_R[k] + self.noise_R[k] + self.div_bias,
                 dV * self.prop_V[k] + self.noise_V[k] + self.ventral_bias,
             )
         m.div_L, m.div_R, m.ventral_flow = self.frame
+        m.frame_time_s, m.new_frame = self.frame_time_s, fresh
         m.phi = self.imu_delay[0].push(k, row[_PHI]) + self.phi_bias + self.noise_phi[k]
         m.omega = self.imu_delay[1].push(k, row[_OMEGA]) + self.omega_bias + self.noise_omega[k]
         m.h = row[_H] * self.height_scale
@@ -177,5 +190,5 @@ def make_sensing(settings: Mapping[str, Any], step_s: float, n_steps: int, seed:
                  alpha_rad: float) -> IdealSensing | SensorLayer:  # fmt: skip
     """The measurement source of a run: ideal (truth) when the settings change nothing, else the sensor layer."""
     if is_ideal(settings):
-        return IdealSensing(alpha_rad)
+        return IdealSensing(alpha_rad, step_s)
     return SensorLayer(settings, step_s, n_steps, seed, alpha_rad=alpha_rad)
