@@ -7,7 +7,9 @@ implementing :class:`~slopeland.controller.base.Controller`). See docs/controlle
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+import sys
+from collections.abc import Mapping, Sequence
+from types import ModuleType
 from typing import Any
 
 from slopeland.errors import ConfigError
@@ -39,22 +41,43 @@ CONTROLLERS: dict[str, type[Controller]] = {
 }
 
 
-def _import_class(spec: str) -> type:
+def _import_module(module_name: str, search_dirs: Sequence[str]) -> ModuleType:
+    """Import ``module_name`` from ``sys.path``, else from the first of ``search_dirs`` that has it."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name.split(".")[0] or not search_dirs:
+            raise
+    added = [d for d in search_dirs if d not in sys.path]
+    sys.path[:0] = added
+    try:
+        return importlib.import_module(module_name)
+    finally:
+        for d in added:
+            sys.path.remove(d)
+
+
+def _import_class(spec: str, search_dirs: Sequence[str] = ()) -> type:
     module_name, _, class_name = spec.partition(":")
     try:
-        module = importlib.import_module(module_name)
+        module = _import_module(module_name, search_dirs)
     except ImportError as exc:
-        raise ConfigError(f"controller: cannot import module {module_name!r} for {spec!r} ({exc})") from exc
+        where = f"; searched sys.path and {', '.join(search_dirs)}" if search_dirs else ""
+        raise ConfigError(f"controller: cannot import module {module_name!r} for {spec!r} ({exc}{where})") from exc
     cls = getattr(module, class_name, None)
     if not isinstance(cls, type):
         raise ConfigError(f"controller: module {module_name!r} has no class {class_name!r}")
     return cls
 
 
-def make_controller(name: str, settings: Mapping[str, Any]) -> Controller:
-    """A configured controller: a registry name (``"indi"``, ``"pid"``, ``"indi-soft"``) or ``"module:Class"``."""
+def make_controller(name: str, settings: Mapping[str, Any], search_dirs: Sequence[str] = ()) -> Controller:
+    """A configured controller: a registry name (``"indi"``, ``"pid"``, ``"indi-soft"``) or ``"module:Class"``.
+
+    A ``module:Class`` module is imported from ``sys.path``, else from ``search_dirs`` (the runner passes the
+    working directory and the scenario file's folder), so a user's controller file needs no PYTHONPATH.
+    """
     if ":" in name:
-        cls = _import_class(name)
+        cls = _import_class(name, search_dirs)
     elif name in CONTROLLERS:
         cls = CONTROLLERS[name]
     else:

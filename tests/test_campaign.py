@@ -26,6 +26,7 @@ from slopeland.verification.cli import main
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
+from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
 from slopeland.verification.pipeline import default_requirements_path
 from slopeland.verification.run import RunOptions, scenario_from_args
 
@@ -226,7 +227,7 @@ def test_faulting_plant_errors_are_recorded_and_the_campaign_completes(tmp_path,
     replay = next(e["replay"] for e in summary["errors"] if e["index"] == 2)
     assert replay.endswith(f"--index 2 --plant {fault_fmu}")
     junit = ET.parse(out / "junit.xml").getroot()
-    assert len(junit) == 10 and int(junit.get("errors")) == 8 * 12
+    assert len(junit) == 10 and int(junit.get("errors")) == 8 * len(load_requirements(BUILTIN))
 
 
 def test_dask_contains_the_same_faults(tmp_path, fault_fmu, dask_executor):

@@ -240,3 +240,67 @@ def test_declared_events_and_roll_moment_limit_in_the_law():
     assert isinstance(ctrl, IndiSoftController)
     assert "final_phase" in ctrl.event_names and "final_phase" in ctrl.signal_names
     assert "roll_engaged" in ctrl.signal_names
+
+
+# ---------------------------------------------------------------- the API additions leave indi and pid untouched
+def test_indi_and_pid_default_scenarios_ignore_the_frame_stamps(plant, monkeypatch):
+    """Bit-identical metrics whatever the new Measurements fields say: every indi/pid scenario of the default set
+    flies once as is and once with ``frame_time_s`` and ``new_frame`` scrambled after the sensor layer."""
+    from slopeland.verification.cosim import runner
+    from slopeland.verification.cosim.scenario import load_scenario_set
+    from slopeland.verification.pipeline import default_scenarios_path
+
+    def scrambled(*args, **kwargs):
+        sensing = make_sensing(*args, **kwargs)
+
+        class Scrambled:
+            def measure(self, k, row, m):
+                sensing.measure(k, row, m)
+                m.frame_time_s, m.new_frame = -1e9 * (k + 1), not m.new_frame
+
+        return Scrambled()
+
+    make_sensing = runner.make_sensing
+    scenarios = [s for s in load_scenario_set(default_scenarios_path()) if s.controller_name in ("indi", "pid")]
+    assert len(scenarios) == 16
+    plain = {s.id: run_scenario(s, plant).metrics for s in scenarios}
+    monkeypatch.setattr(runner, "make_sensing", scrambled)
+    for s in scenarios:
+        other = run_scenario(s, plant).metrics
+        assert {k: v for k, v in other.items() if k != "wall_s"} == {
+            k: v for k, v in plain[s.id].items() if k != "wall_s"
+        }, s.id
+
+
+SOFT_COUNTERPARTS = {
+    "soft-flat-sp0.1": "paper-flat-sp0.1-indi",
+    "soft-flat-sp0.2": "paper-flat-sp0.2-indi",
+    "soft-flat-sp0.3": "paper-flat-sp0.3-indi",
+    "soft-slope10": "paper-slope10-indi",
+    "soft-slope20": "paper-slope20-indi",
+    "soft-slope30": "paper-slope30-indi",
+    "soft-sense-noise-slope20": "sense-noise-slope20-indi",
+    "soft-sense-delay-slope20": "sense-delay-slope20-indi",
+    "soft-sense-noise-delay-flat": "sense-noise-delay-flat-indi",
+}
+
+
+def test_soft_scenarios_are_their_indi_counterparts_with_the_other_controller():
+    from slopeland.verification.cosim.scenario import load_scenario_set
+    from slopeland.verification.monitors.requirements import BUILTIN, applicable, load_requirements
+    from slopeland.verification.pipeline import default_scenarios_path
+
+    by_id = {s.id: s for s in load_scenario_set(default_scenarios_path())}
+    soft_ids = [sid for sid in by_id if sid.startswith("soft-")]
+    assert soft_ids == list(SOFT_COUNTERPARTS)  # appended after the existing ones, in this order
+    assert list(by_id).index(soft_ids[0]) == len(by_id) - len(soft_ids)
+    requirements = load_requirements(BUILTIN)
+    for soft_id, indi_id in SOFT_COUNTERPARTS.items():
+        soft, indi = by_id[soft_id], by_id[indi_id]
+        assert soft.tags == tuple("indi-soft" if t == "indi" else t for t in indi.tags)
+        assert soft.controller_name == "indi-soft" and indi.controller_name == "indi"
+        keys = ("setpoint_per_s", "slope_deg", "h0_m", "step_s", "duration_s", "seed", "sensors", "plant", "limits")
+        assert [getattr(soft, k) for k in keys] == [getattr(indi, k) for k in keys], soft_id
+        assert [r.id for r in requirements if applicable(r, soft.tags)] == [
+            r.id for r in requirements if applicable(r, indi.tags)
+        ]

@@ -55,7 +55,7 @@ def landing_trace(n: int = 300, dt: float = 0.05) -> Trace:
         "h": 10.0 * np.exp(-0.2 * t) + 0.2,
         "roll_engaged": rolling.astype(float),
     }
-    events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "touchdown": 14.0, "end": float(t[-1])}
+    events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "touchdown": 14.0, "descent_end": 14.0, "end": float(t[-1])}
     metrics = {
         "touchdown": True,
         "t_touchdown": 14.0,

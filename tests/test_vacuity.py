@@ -12,6 +12,7 @@ from functools import cache
 
 import pytest
 
+from slopeland.controller import IndiController
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.scenario import validate_scenario
 from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
@@ -35,7 +36,25 @@ CASES: dict[str, tuple[dict, str]] = {
     "LND-ACT-002": (NOISY, "noise-driven roll demands beyond 0.21 N.m"),
     "LND-ATT-001": ({"phi0_deg": 15.0}, "starts 15 deg off a flat terrain"),
     "LND-ATT-002": (NOISY, "noise on y2 engages roll at the top of the descent"),
+    "LND-FP-001": ({"controller": {"name": "test_vacuity:EarlyFinalPhase"}}, "declares its final phase at 10 m"),
+    "STR-TD-001": (SLOPE20, "touchdown at about 1.6 m/s"),
+    "STR-TD-002": (SLOPE20, "sliding down the slope at touchdown"),
+    "STR-TD-003": (NO_ROLL, "level attitude on a 20 deg slope"),
+    "STR-DRF-001": ({"slope_deg": 20.0, "controller": {"name": "indi", "drift_compensation": "off"}}, "slides ~37 m"),
 }
+
+
+class EarlyFinalPhase(IndiController):
+    """The paper's INDI that declares its final phase from the first step (excusing itself from tracking)."""
+
+    event_names = ("roll_engaged", "drift_engaged", "final_phase")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signal_names = (*self.signal_names, "final_phase")
+
+    def signal_values(self) -> tuple[float, ...]:
+        return (*super().signal_values(), 1.0)
 
 
 @cache

@@ -371,6 +371,11 @@ def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, execut
             f"{row['id']:<14} {row['severity']:<6} {row['passed']:>5}/{row['scenarios']:<5} {rate_s:>7}  "
             f"[{100 * lo:5.1f}, {100 * hi:5.1f}] %  {worst_s}"
         )
+    for name, group in summary.get("groups", {}).items():
+        lo, hi = group["wilson95"]
+        lines.append(f"jointly, all of {name}: {group['passed']}/{group['scenarios']} "
+                     f"({100 * group['pass_rate']:.1f} %, Wilson 95 % [{100 * lo:.1f}, {100 * hi:.1f}] %; "
+                     "errored and not evaluable count as failures)")  # fmt: skip
     if summary["errors"]:
         lines.append("errored: " + ", ".join(f"{k} {n}" for k, n in summary["error_kinds"].items()))
         first = summary["errors"][0]

@@ -107,6 +107,11 @@ def _head(summary: Mapping[str, Any], meta: Mapping[str, Any], report_link: str 
         f"Every must requirement held on {must['passed']} of {must['scenarios']} completed scenarios "
         f"({_pct(must['pass_rate'])}, Wilson 95 % [{_pct(must['wilson95'][0])}, {_pct(must['wilson95'][1])}]).</p>",
     ]
+    for name, group in summary.get("groups", {}).items():
+        lo, hi = group["wilson95"]
+        parts.append(f"<p>Jointly, all of <code>{e(name)}</code>: {group['passed']} of {group['scenarios']} "
+                     f"({_pct(group['pass_rate'])}, Wilson 95 % [{_pct(lo)}, {_pct(hi)}]; errored and "
+                     "not-evaluable landings count as failures).</p>")  # fmt: skip
     if report_link:
         parts.append(f"<p>Failures and worst cases with traces and plots: <a href='{e(report_link)}'>report</a>.</p>")
     return parts

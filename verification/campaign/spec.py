@@ -48,7 +48,13 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FIELDS, Scenario, validate_scenario
+from slopeland.verification.cosim.scenario import (
+    PLANT_OVERRIDABLE,
+    SCENARIO_FIELDS,
+    Scenario,
+    validate_scenario,
+    with_controller_dir,
+)
 from slopeland.verification.validation import Fields, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
@@ -62,7 +68,7 @@ KINDS = {
 """kind -> (required keys, optional keys)."""
 _COMMON_KEYS = ("field", "kind", "apply", "also")
 _TABLES = ("plant", "sensors", "controller", "limits")
-_NOT_DISPERSIBLE = ("id", "description", "seed", "tags", *_TABLES)
+_NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
@@ -220,7 +226,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     fields.sub("campaign.").unknown(camp, _CAMPAIGN_KEYS, sort_allowed=False)
     output = fields.table("output", raw.get("output", {}))
     fields.sub("output.").unknown(output, _OUTPUT_KEYS, sort_allowed=False)
-    base = fields.table("base", raw.get("base", {}))
+    base = with_controller_dir(fields.table("base", raw.get("base", {})), path)
     for key in ("id", "seed"):
         if key in base:
             raise fields.fail(f"base.{key}", "set by the campaign per scenario (use campaign.seed)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,7 @@ def summarize_records(
             "wilson95": list(wilson_interval(all_must, len(completed))),
         },
         "requirements": [_requirement_row(info, completed, len(errored), replay, worst_n) for info in infos],
+        "groups": group_pass_rates(records, requirements_meta),
         "error_kinds": dict(sorted(reasons.items())),
         "errors": [
             {"index": r["index"], "id": r["id"], "error": r["error"], "replay": replay(r["index"])} for r in errored
@@ -92,6 +94,32 @@ def _requirement_row(info: RequirementInfo, completed: Sequence[Mapping[str, Any
             for r, v in worst
         ],
     }
+
+
+def group_pass_rates(records: Sequence[Mapping[str, Any]], requirements_meta: Sequence[Any]) -> dict[str, Any]:
+    """Joint pass rate of each requirement group (the requirement file's name, e.g. ``landing``, ``strict``) and of
+    its "must" requirements: a landing counts as passed only when it completed and every verdict of the group
+    passed; errored and not-evaluable landings count as failures (Wilson 95 % intervals)."""
+    groups: dict[str, list[str]] = {}
+    for req in requirements_meta:
+        source = getattr(req, "source", None)
+        if source:
+            groups.setdefault(Path(source).stem, []).append(req)
+    out: dict[str, Any] = {}
+    for name, reqs in groups.items():
+        for label, members in ((name, reqs), (f"{name} (must)", [r for r in reqs if r.severity == "must"])):
+            ids = {r.id for r in members}
+            if not ids:
+                continue
+            passed = sum(
+                r.get("error") is None and all(v["passed"] for v in r["verdicts"] if v["requirement_id"] in ids)
+                for r in records
+            )
+            n = len(records)
+            rate = passed / n if n else None
+            out[label] = {"requirements": sorted(ids), "passed": passed, "scenarios": n, "pass_rate": rate,
+                          "wilson95": list(wilson_interval(passed, n))}  # fmt: skip
+    return out
 
 
 def _error_kind(error: str) -> str:

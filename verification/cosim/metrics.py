@@ -59,6 +59,7 @@ def compute_metrics(
         "y_drift": None,
         "rmse_div": None,
         "rmse_y2": None,
+        **_descent_metrics(trace),
         "t_roll_engaged": t_roll,
         "h_roll_engaged_m": None if t_roll is None else float(np.interp(t_roll, c["t"], c["h"])),
         "t_drift_engaged": trace.events.get("drift_engaged"),
@@ -72,6 +73,18 @@ def compute_metrics(
     if contact is not None:
         metrics.update(_touchdown_metrics(trace, params, contact))
     return metrics
+
+
+def _descent_metrics(trace: Trace) -> dict[str, float | None]:
+    """Tracking over the descent (start to ``descent_end``) and the true height where the descent ends."""
+    t_end = trace.events.get("descent_end")
+    if t_end is None:
+        return {"rmse_div_descent": None, "h_descent_end_m": None}
+    c = trace.columns
+    return {
+        "rmse_div_descent": _rmse(c["track_error"][c["t"] < t_end]),
+        "h_descent_end_m": float(np.interp(t_end, c["t"], c["h"])),
+    }
 
 
 def _touchdown_metrics(trace: Trace, params: dict[str, float], contact: dict[str, float]) -> dict[str, Any]:

@@ -40,7 +40,7 @@ _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 def controller_for(scenario: Scenario) -> Controller:
     """The scenario's controller, configured with its settings and the scenario setpoint."""
     settings = {**scenario.controller_settings, "setpoint_per_s": scenario.setpoint_per_s}
-    return make_controller(scenario.controller_name, settings)
+    return make_controller(scenario.controller_name, settings, scenario.controller_search_dirs)
 
 
 def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
@@ -228,6 +228,8 @@ def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, floa
     }
     for name in getattr(ctrl, "event_names", ()):  # controller-declared events: first time their 0/1 signal is 1
         events.setdefault(name, _first_time(t, cols.get(name)))
+    final_phase = events.get("final_phase")
+    events["descent_end"] = final_phase if final_phase is not None else events["touchdown"]
     data = dict(scenario.data)
     data["plant_parameters"] = dict(params)
     data["oracle"] = scenario.oracle_summary()

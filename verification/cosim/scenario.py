@@ -10,6 +10,7 @@ allowed range; unknown keys are errors.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,7 @@ SCENARIO_FIELDS = (
     "description",
     "seed",
     "tags",
+    "controller_dir",
     "plant",
     "sensors",
     "controller",
@@ -102,6 +104,14 @@ class Scenario:
     controller_settings: dict[str, Any]
     limits: dict[str, float]
     data: dict[str, Any] = field(repr=False, compare=False)
+    controller_dir: str = ""
+    """Folder searched for a ``module:Class`` controller's module (the loader sets the scenario file's folder)."""
+
+    @property
+    def controller_search_dirs(self) -> tuple[str, ...]:
+        """Where a ``module:Class`` controller is looked for beyond ``sys.path``: the working directory and
+        ``controller_dir``."""
+        return tuple(dict.fromkeys(d for d in (os.getcwd(), self.controller_dir) if d))
 
     @property
     def alpha_rad(self) -> float:
@@ -189,7 +199,8 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         raise fields.fail("controller.name", "must be a controller name or 'module:Class'")
     if "setpoint_per_s" in controller:
         raise fields.fail("controller.setpoint_per_s", "set the setpoint at the top level")
-    _check_controller(source, name, controller, numbers["setpoint_per_s"])
+    controller_dir = fields.string("controller_dir", raw["controller_dir"]) if "controller_dir" in raw else ""
+    _check_controller(source, name, controller, numbers["setpoint_per_s"], (os.getcwd(), controller_dir))
     tables = {key: fields.table(key, raw.get(key)) for key in ("plant", "sensors", "limits")}
     data = {
         **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
@@ -213,15 +224,17 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         controller_settings=controller,
         limits=_validate_limits(fields.sub("limits."), tables["limits"]),
         data=data,
+        controller_dir=controller_dir,
     )
 
 
-def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float) -> None:
+def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float,
+                      search_dirs: tuple[str, ...]) -> None:  # fmt: skip
     """Configure the scenario's controller once, so bad settings are reported with the scenario's file."""
     from slopeland.controller import make_controller
 
     try:
-        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s})
+        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s}, [d for d in search_dirs if d])
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
 
@@ -229,9 +242,21 @@ def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint
 def load_scenario(path: str | Path) -> Scenario:
     """Load one scenario from a TOML file (top-level keys are the scenario)."""
     path = Path(path)
-    raw = read_toml(path)
+    raw = with_controller_dir(read_toml(path), path)
     raw.setdefault("id", path.stem)
     return validate_scenario(raw, str(path))
+
+
+def with_controller_dir(raw: dict[str, Any], path: Path) -> dict[str, Any]:
+    """``raw`` with ``controller_dir`` resolved against the folder of ``path``, the file it came from; set to that
+    folder when the scenario names a ``module:Class`` controller and no folder."""
+    controller = raw.get("controller")
+    user_class = isinstance(controller, Mapping) and ":" in str(controller.get("name", ""))
+    folder = path.resolve().parent
+    given = raw.get("controller_dir")
+    if isinstance(given, str) and given:
+        return {**raw, "controller_dir": str((folder / given).resolve())}
+    return {**raw, "controller_dir": str(folder)} if user_class and given is None else raw
 
 
 def load_scenario_set(path: str | Path) -> list[Scenario]:
@@ -250,7 +275,7 @@ def load_scenario_set(path: str | Path) -> list[Scenario]:
     scenarios: list[Scenario] = []
     seen: set[str] = set()
     for i, entry in enumerate(entries):
-        merged = merge_tables(defaults, entry)
+        merged = with_controller_dir(merge_tables(defaults, entry), path)
         sid = merged.get("id")
         where = f"{path} [[scenario]] #{i + 1}" + (f" ({sid})" if isinstance(sid, str) else "")
         if sid is None:

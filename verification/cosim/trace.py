@@ -11,7 +11,9 @@ read them. All are float64 (booleans as 0.0/1.0). Beside them the trace holds th
 column. :func:`derived_columns` computes the derived ones from the others.
 
 Events (time in s, or None when the event never happened): ``roll_engaged``, ``drift_engaged``, ``touchdown``,
-``end``.
+``end``, any event the controller declares in ``event_names`` (the first sample where its 0/1 signal is 1, e.g.
+``final_phase``), and ``descent_end``: the controller's ``final_phase`` when it declared and reached one, else
+``touchdown`` (the end of the divergence-tracking descent that the tracking requirements judge).
 """
 
 from __future__ import annotations

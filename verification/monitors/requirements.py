@@ -85,6 +85,8 @@ METRICS: dict[str, MetricSource] = {
     "y_drift": _TD,
     "rmse_div": MetricSource(("touchdown",), None),
     "rmse_y2": MetricSource(("roll_engaged", "touchdown"), None),
+    "rmse_div_descent": MetricSource(("descent_end",), None),
+    "h_descent_end_m": MetricSource(("descent_end",), "descent_end"),
     "t_roll_engaged": _ROLL,
     "h_roll_engaged_m": _ROLL,
     "alpha_deg": MetricSource((), None),
@@ -102,8 +104,8 @@ _MARGINS = {
     ">=": lambda value, limit: value - limit,
     "abs<=": lambda value, limit: limit - abs(value),
 }
-WINDOW_STARTS = ("start", "roll_engaged", "drift_engaged", "touchdown")
-WINDOW_ENDS = ("roll_engaged", "drift_engaged", "touchdown", "end")
+WINDOW_STARTS = ("start", "roll_engaged", "drift_engaged", "descent_end", "touchdown")
+WINDOW_ENDS = ("roll_engaged", "drift_engaged", "descent_end", "touchdown", "end")
 _TRACE_ENDS = ("start", "end")
 SEVERITIES = ("must", "should")
 ALL_TAGS = "all"
