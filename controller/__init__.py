@@ -54,8 +54,16 @@ def make_controller(name: str, settings: Mapping[str, Any]) -> Controller:
         raise ConfigError(
             f"controller: unknown controller {name!r} (known: {', '.join(CONTROLLERS)}, or 'module:Class')"
         )
-    controller = cls()
+    try:
+        controller = cls()
+    except Exception as exc:  # a user's class: its failure is a bad controller, named, not a traceback
+        raise ConfigError(f"controller: {name!r}() raised {type(exc).__name__}: {exc}") from None
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: {name!r} does not implement the Controller protocol")
-    controller.configure(settings)
+    try:
+        controller.configure(settings)
+    except ConfigError:
+        raise
+    except Exception as exc:
+        raise ConfigError(f"controller: {name!r}.configure() raised {type(exc).__name__}: {exc}") from None
     return controller

@@ -28,5 +28,9 @@ class FMIStepError(FMUError):
     """An FMI call returned Discard, Error or Fatal (or the FMU asked to terminate) during a run."""
 
 
+class ControllerError(SlopelandError, RuntimeError):
+    """A controller raised or returned a bad value during a landing (that scenario is reported as errored)."""
+
+
 class SpecError(SlopelandError, ValueError):
     """A requirement spec is malformed (TOML syntax, formula, unknown signal, duplicate ID, unknown tag)."""

@@ -27,6 +27,7 @@ STAGES: dict[str, int] = {
     "validation": 0,
     "executors": 0,
     "progress": 0,
+    "outdir": 0,
     "cosim": 1,
     "monitors": 2,
     "reports": 3,

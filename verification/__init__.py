@@ -1,6 +1,6 @@
 """slopeland's verification side, as stages. Dependencies point one way (tests/test_layout.py measures it)::
 
-    utilities (jsondata, validation, executors, progress)
+    utilities (jsondata, validation, executors, progress, outdir)
       <- cosim      co-simulation: scenario, sensors, fmi (FMU adapter), mapping, plant, touchdown, runner, trace,
                     metrics
       <- monitors   STL and metric checks: stl, requirements, verdict, results

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
+from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 
 AddParser = Callable[..., argparse.ArgumentParser]
 """``add_parser`` of the sub-command action: adds one command's parser."""
@@ -50,6 +51,12 @@ def _add_run(add: AddParser) -> None:
     run.add_argument("--rrd", type=Path, metavar="PATH", help="write a Rerun recording of the landing")
     run.add_argument("--campaign", metavar="SPEC", help="fly scenario --index of this campaign spec (file or name)")
     run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
+    _add_timeout(run)
+
+
+def _add_timeout(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--timeout", type=float, metavar="S", default=DEFAULT_TIME_LIMIT_S,
+                   help=f"wall-clock limit per scenario [s] (default {DEFAULT_TIME_LIMIT_S:g})")  # fmt: skip
 
 
 def _add_verify(add: AddParser) -> None:
@@ -57,7 +64,8 @@ def _add_verify(add: AddParser) -> None:
     verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
     verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
     _add_plant_options(verify)
-    verify.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
+    verify.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    _add_timeout(verify)
     verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
@@ -68,11 +76,13 @@ def _add_campaign(add: AddParser) -> None:
     camp.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
     camp.add_argument("--out", type=Path, help="output folder (default out/campaign/<name>)")
     where = camp.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=0, help="local worker processes (default: one per core)")
+    where.add_argument("--jobs", type=int, help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, tcp://HOST:PORT")
     where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N workers")
     where.add_argument("--serial", action="store_true", help="run in this process (not crash-safe, no time limit)")
     camp.add_argument("--resume", action="store_true", help="continue the campaign already in --out")
+    camp.add_argument("--retry-errors", action="store_true",
+                      help="with --resume: run errored scenarios again (crashes, time limits, FMI errors)")  # fmt: skip
     camp.add_argument("--samples", type=int, help="override the spec's sample count (scenario k is unchanged)")
     camp.add_argument("--timeout", type=float, metavar="S", help="per-scenario time limit [s] (default: the spec's)")
     camp.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: spec or built-in)")
@@ -108,6 +118,27 @@ def plant_path(args: argparse.Namespace) -> Path:
     return ensure_fmu(args.fmi)
 
 
+def check_values(args: argparse.Namespace) -> None:
+    """Every numeric flag within its range (raises ConfigError, one line): counts >= 1, ``--index`` >= 0,
+    time limits finite and > 0, a ``--scheduler`` address of the form PROTOCOL://HOST:PORT."""
+    from slopeland.verification.validation import Fields
+
+    fields = Fields()
+    for flag in ("jobs", "dask_local", "samples"):
+        if getattr(args, flag, None) is not None:
+            fields.integer(f"--{flag.replace('_', '-')}", getattr(args, flag), ge=1)
+    if getattr(args, "index", None) is not None:
+        fields.integer("--index", args.index, ge=0)
+    if getattr(args, "timeout", None) is not None:
+        fields.number("--timeout", args.timeout, gt=0.0, unit="s")
+    if getattr(args, "scheduler", None) is not None:
+        from slopeland.verification.executors import check_scheduler_address
+
+        check_scheduler_address(args.scheduler)
+    if getattr(args, "retry_errors", False) and not args.resume:
+        raise fields.fail("--retry-errors", "goes with --resume (it retries the errored scenarios of a campaign)")
+
+
 def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     if args.fmu_command == "build":
         from slopeland.fmus.build import build_fmus
@@ -126,7 +157,7 @@ def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
 
     flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
              "out", "json", "rrd")  # fmt: skip
-    opts = RunOptions(map_path=args.map, **{name: getattr(args, name) for name in flags})
+    opts = RunOptions(map_path=args.map, timeout_s=args.timeout, **{name: getattr(args, name) for name in flags})
     return run_command(opts, plant_path(args))
 
 
@@ -134,8 +165,8 @@ def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.verify import VerifyOptions, verify_command
 
     opts = VerifyOptions(
-        requirements=args.requirements, scenarios=args.scenarios, map_path=args.map, jobs=args.jobs, out=args.out,
-        plots=not args.no_plots, recordings=not args.no_rrd,
+        requirements=args.requirements, scenarios=args.scenarios, map_path=args.map, jobs=args.jobs or 0,
+        out=args.out, plots=not args.no_plots, recordings=not args.no_rrd, timeout_s=args.timeout,
     )  # fmt: skip
     return verify_command(opts, plant_path(args), argv)
 
@@ -144,8 +175,9 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.campaign.command import CampaignOptions, campaign_command
 
     opts = CampaignOptions(
-        spec=args.spec, out=args.out, jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local,
-        serial=args.serial, resume=args.resume, samples=args.samples, timeout_s=args.timeout,
+        spec=args.spec, out=args.out, jobs=args.jobs or 0, scheduler=args.scheduler, dask_local=args.dask_local,
+        serial=args.serial, resume=args.resume, retry_errors=args.retry_errors, samples=args.samples,
+        timeout_s=args.timeout,
         requirements=args.requirements, plant=args.plant, map_path=args.map, fmi=args.fmi,
         plots=not args.no_plots, recordings=not args.no_rrd,
     )  # fmt: skip
@@ -189,13 +221,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(words)
     try:
+        check_values(args)
         return _COMMANDS[args.command](args, ["slopeland", *words])
     except SlopelandError as exc:
         print(f"slopeland: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("slopeland: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Interrupted (SIGINT/SIGTERM) carries its signal; a bare Ctrl-C is SIGINT
+        name, code = getattr(exc, "signal_name", "SIGINT"), getattr(exc, "exit_code", 130)
+        print(f"slopeland: interrupted ({name})", file=sys.stderr)
+        return code
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
         return EXIT_OK

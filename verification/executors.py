@@ -16,23 +16,50 @@
   reported (``KilledWorker``) as errored.
 
 Every executor yields :class:`Outcome` objects (``index``, ``value`` or ``error``) in completion order; the
-values themselves do not depend on the executor (the function is the same pure function of its item).
+values themselves do not depend on the executor (the function is the same pure function of its item). An item
+whose worker was killed from outside (SIGKILL or SIGTERM that slopeland did not send: the out-of-memory killer,
+another user's ``kill``) has ``retry`` set: it says nothing about the item, and ``campaign --resume`` runs it again.
+
+Interrupts: inside :func:`stop_on_signals`, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread
+(wherever it waits for workers); leaving an executor's ``with`` block stops its workers, and the command writes
+what finished, marked partial, then exits 130 (SIGINT) or 143 (SIGTERM). Pool workers ignore SIGINT (a Ctrl-C
+reaches the whole process group; only the main process decides).
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
+import shutil
 import signal
+import tempfile
+import threading
+import urllib.parse
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from slopeland.errors import ConfigError
+from slopeland.errors import ConfigError, SlopelandError
 
-__all__ = ["DaskExecutor", "Executor", "Outcome", "PebbleExecutor", "SerialExecutor", "make_executor"]
+__all__ = [
+    "DEFAULT_TIME_LIMIT_S",
+    "DaskExecutor",
+    "Executor",
+    "Interrupted",
+    "Outcome",
+    "PebbleExecutor",
+    "SerialExecutor",
+    "check_scheduler_address",
+    "make_executor",
+    "scratch_folder",
+    "stop_on_signals",
+]
+
+DEFAULT_TIME_LIMIT_S = 300.0
+"""Wall-clock limit per scenario of ``run``, ``verify`` and ``paper`` [s] (``--timeout`` changes it)."""
 
 Item = tuple[int, Any]
 """An item to run: its index and the (picklable) argument of the function."""
@@ -45,6 +72,62 @@ class Outcome:
     index: int
     value: Any = None
     error: str | None = None
+    retry: bool = False
+    """The worker was killed from outside (not the item's fault): worth running again."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM reached the main process: the run stops its workers and keeps what finished."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def signal_name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number: 130 for SIGINT, 143 for SIGTERM (what a shell reports)."""
+        return 128 + self.signum
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread; the old handlers return after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    old = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, previous in old.items():
+            signal.signal(signum, previous)
+
+
+_OUTSIDE_SIGNALS = (signal.SIGKILL, signal.SIGTERM)
+"""Signals a worker dies of when killed from outside: slopeland's own SIGTERMs (time limit, stop) are never
+reported as a crash (a time limit is a timeout; after a stop, outcomes are no longer read)."""
+
+
+def killed_from_outside(exc: BaseException) -> bool:
+    """True when a worker died of SIGKILL/SIGTERM it was not sent by slopeland (OOM killer, another process)."""
+    import pebble
+
+    return isinstance(exc, pebble.ProcessExpired) and exc.exitcode is not None and -exc.exitcode in _OUTSIDE_SIGNALS
+
+
+def _signal_text(signum: int) -> str:
+    try:
+        return f"signal {signum}, {signal.Signals(signum).name}"
+    except ValueError:
+        return f"signal {signum}, unknown signal"
 
 
 def describe_exception(exc: BaseException, timeout_s: float | None = None) -> str:
@@ -54,19 +137,19 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None) -> st
     if isinstance(exc, TimeoutError | concurrent.futures.TimeoutError):
         limit = f" of {timeout_s:g} s" if timeout_s is not None else ""
         return f"timed out: exceeded the time limit{limit} (worker killed)"
+    if killed_from_outside(exc):
+        return f"worker killed from outside ({_signal_text(-exc.exitcode)}: out of memory, or another process)"
     if isinstance(exc, pebble.ProcessExpired):
         code = exc.exitcode
         if code is not None and code < 0:
-            try:
-                name = signal.Signals(-code).name
-            except ValueError:
-                name = "unknown signal"
-            return f"worker crashed (signal {-code}, {name})"
+            return f"worker crashed ({_signal_text(-code)})"
         return f"worker crashed (exit code {code})"
     if type(exc).__name__ == "KilledWorker":
         return f"worker crashed (Dask KilledWorker: {exc})"
     if isinstance(exc, concurrent.futures.CancelledError):
         return "cancelled"
+    if isinstance(exc, SlopelandError):  # says what went wrong itself (controller, FMU, scenario)
+        return str(exc)
     return f"{type(exc).__name__}: {exc}"
 
 
@@ -84,6 +167,27 @@ def worker_context(name: str | None = None) -> multiprocessing.context.BaseConte
     if name == "forkserver":
         context.set_forkserver_preload(list(PRELOAD))
     return context
+
+
+_SCRATCH: list[str] = []
+"""The scratch folder of the executor whose item this process runs (set in each worker at its start)."""
+
+
+def scratch_folder() -> str | None:
+    """The folder the workers of the current executor share for files made once per run (extracted FMUs).
+
+    Each executor creates one in TMPDIR (``slopeland-run-*``) and removes it when it closes; None outside one.
+    """
+    return _SCRATCH[-1] if _SCRATCH else None
+
+
+def _use_scratch(folder: str) -> None:
+    """Worker initializer: this process's items share ``folder``."""
+    _SCRATCH[:] = [folder]
+
+
+def _new_scratch() -> str:
+    return tempfile.mkdtemp(prefix="slopeland-run-")
 
 
 class Executor:
@@ -112,14 +216,22 @@ class SerialExecutor(Executor):
     name = "serial"
     crash_safe = False
 
+    def __init__(self) -> None:
+        self._scratch = _new_scratch()
+
     def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
         for index, item in items:
+            _SCRATCH.append(self._scratch)
             try:
-                value = fn(item)
+                outcome = Outcome(index, fn(item))
             except Exception as exc:  # an item's failure is its outcome, never the run's
-                yield Outcome(index, error=describe_exception(exc))
-            else:
-                yield Outcome(index, value)
+                outcome = Outcome(index, error=describe_exception(exc))
+            finally:
+                _SCRATCH.pop()
+            yield outcome
+
+    def close(self) -> None:
+        shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 def _killable(fn: Callable[[Any], Any], item: Any) -> Any:
@@ -130,7 +242,12 @@ def _killable(fn: Callable[[Any], Any], item: Any) -> Any:
     workers hold nothing that needs a clean exit (results travel only when an item returns).
     """
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # pebble's workers ignore it too; only the main process decides
     return fn(item)
+
+
+def _failed(index: int, exc: BaseException, timeout_s: float | None) -> Outcome:
+    return Outcome(index, error=describe_exception(exc, timeout_s), retry=killed_from_outside(exc))
 
 
 class PebbleExecutor(Executor):
@@ -144,7 +261,9 @@ class PebbleExecutor(Executor):
 
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.timeout_s = timeout_s
-        self._pool = pebble.ProcessPool(max_workers=self.workers, max_tasks=0, context=worker_context(context))
+        self._scratch = _new_scratch()
+        self._pool = pebble.ProcessPool(max_workers=self.workers, max_tasks=0, initializer=_use_scratch,
+                                        initargs=(self._scratch,), context=worker_context(context))  # fmt: skip
         self._closed = False
 
     def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
@@ -168,27 +287,37 @@ class PebbleExecutor(Executor):
                 try:
                     yield Outcome(index, future.result())
                 except Exception as exc:
-                    yield Outcome(index, error=describe_exception(exc, self.timeout_s))
+                    yield _failed(index, exc, self.timeout_s)
 
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            self._pool.stop()
-            self._pool.join()
+            try:
+                self._pool.stop()
+                self._pool.join()
+            finally:
+                shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 # ------------------------------------------------------------------------------------------------- Dask
 _WORKER_POOL: Any = None
 """The one-process pebble pool of this Dask worker (created on its first item)."""
+_WORKER_SCRATCH: list[str] = []
 
 
 def _worker_pool() -> Any:
     """This Dask worker's one-process pebble pool, started (with its fork server) on first use."""
     global _WORKER_POOL
     if _WORKER_POOL is None:
+        import atexit
+
         import pebble
 
-        _WORKER_POOL = pebble.ProcessPool(max_workers=1, max_tasks=0, context=worker_context())
+        scratch = _new_scratch()
+        atexit.register(shutil.rmtree, scratch, True)  # this Dask worker's files, removed when it exits
+        _WORKER_SCRATCH[:] = [scratch]
+        _WORKER_POOL = pebble.ProcessPool(max_workers=1, max_tasks=0, initializer=_use_scratch,
+                                          initargs=(scratch,), context=worker_context())  # fmt: skip
         _WORKER_POOL.schedule(os.getpid).result()  # the child is up: the first item does not pay the start-up
     return _WORKER_POOL
 
@@ -196,6 +325,18 @@ def _worker_pool() -> Any:
 def _start_worker_pool() -> None:
     if not multiprocessing.current_process().daemon:
         _worker_pool()
+
+
+def _stop_worker_pool() -> None:
+    """Stop this Dask worker's pool and remove its scratch folder (a LocalCluster's workers may not run atexit)."""
+    global _WORKER_POOL
+    if _WORKER_POOL is not None:
+        _WORKER_POOL.stop()
+        _WORKER_POOL.join()
+        _WORKER_POOL = None
+    for folder in _WORKER_SCRATCH:
+        shutil.rmtree(folder, ignore_errors=True)
+    _WORKER_SCRATCH.clear()
 
 
 def _supervised(fn: Callable[[Any], Any], items: list[Item], timeout_s: float | None,
@@ -221,7 +362,7 @@ def _supervised(fn: Callable[[Any], Any], items: list[Item], timeout_s: float | 
         try:
             out.append((index, "ok", future.result()))
         except Exception as exc:
-            out.append((index, "error", describe_exception(exc, timeout_s)))
+            out.append((index, "retry" if killed_from_outside(exc) else "error", describe_exception(exc, timeout_s)))
     return out
 
 
@@ -264,7 +405,7 @@ class DaskExecutor(Executor):
         self._cluster = None
         try:
             if address:
-                self._client = Client(address, timeout="20s")
+                self._client = Client(check_scheduler_address(address), timeout="20s")
             else:
                 self._cluster = LocalCluster(
                     n_workers=max(1, local_workers or os.cpu_count() or 1),
@@ -274,7 +415,7 @@ class DaskExecutor(Executor):
                     silence_logs=logging.ERROR,
                 )
                 self._client = Client(self._cluster)
-        except OSError as exc:
+        except (OSError, ValueError, TypeError) as exc:
             self._config.__exit__(None, None, None)
             raise ConfigError(f"cannot connect to the Dask scheduler {address}: {exc}") from None
         self.workers = max(1, sum(self._client.nthreads().values()))
@@ -320,18 +461,42 @@ class DaskExecutor(Executor):
             future.release()
             submit_next()
             for index, status, value in results:
-                yield Outcome(index, value) if status == "ok" else Outcome(index, error=value)
+                yield Outcome(index, value) if status == "ok" else Outcome(index, error=value, retry=status == "retry")
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
         try:
+            if self._cluster is not None and self.isolate:  # our own workers: leave nothing in TMPDIR
+                with contextlib.suppress(Exception):
+                    self._client.run(_stop_worker_pool)
             self._client.close()
             if self._cluster is not None:
                 self._cluster.close()
         finally:
             self._config.__exit__(None, None, None)
+
+
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address ``[tcp://]HOST:PORT`` (also tls, ws, wss, ucx); raise ConfigError otherwise."""
+    text = address if "://" in address else f"tcp://{address}"
+    problem = ""
+    try:
+        parts = urllib.parse.urlsplit(text)
+        port = parts.port
+    except ValueError as exc:
+        parts, port, problem = None, None, str(exc)
+    if parts is not None and parts.scheme not in _SCHEMES:
+        problem = f"unknown protocol {parts.scheme!r} (use {', '.join(_SCHEMES)})"
+    elif parts is not None and (not parts.hostname or port is None or parts.path not in ("", "/") or parts.query):
+        problem = "expected PROTOCOL://HOST:PORT"
+    if problem:
+        raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address: {problem} (e.g. tcp://host:8786)")
+    return text
 
 
 def make_executor(*, jobs: int | None = None, scheduler: str | None = None, dask_local: int | None = None,

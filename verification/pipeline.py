@@ -132,15 +132,18 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
 
 def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], recordings: bool,
                    timings: dict[str, float]) -> None:  # fmt: skip
+    from slopeland.verification.outdir import inside
+
     start = time.perf_counter()
+    sid = trace.info.scenario_id
     (out / "traces").mkdir(parents=True, exist_ok=True)
-    trace.to_parquet(out / "traces" / f"{trace.info.scenario_id}.parquet")
+    trace.to_parquet(inside(out, "traces", f"{sid}.parquet"))
     timings["traces"] = time.perf_counter() - start
     if recordings:
         from slopeland.verification.recording import record_trace
 
         start = time.perf_counter()
-        record_trace(out / "recordings" / f"{trace.info.scenario_id}.rrd", trace, verdicts)
+        record_trace(inside(out, "recordings", f"{sid}.rrd"), trace, verdicts)
         timings["recordings"] = time.perf_counter() - start
 
 

@@ -1,4 +1,10 @@
-"""``slopeland run``: fly one landing from a scenario file and/or flags, print its summary, save its trace."""
+"""``slopeland run``: fly one landing from a scenario file and/or flags, print its summary, save its trace.
+
+The scenario, plant binding and output paths are checked in this process (bad input: exit code 2, nothing
+flown); the landing itself flies in a supervised child process with a wall-clock limit (``--timeout``, default
+:data:`~slopeland.verification.executors.DEFAULT_TIME_LIMIT_S`), so a crashing or hanging FMU or a failing
+controller ends the command with one line and exit code 1, never a dead or stuck terminal.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from slopeland.errors import SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 from slopeland.verification.jsondata import dumps
 
 #: Flags of ``slopeland run`` that override scenario keys.
@@ -40,6 +48,7 @@ class RunOptions:
     out: Path | None = None
     json: bool = False
     rrd: Path | None = None
+    timeout_s: float = DEFAULT_TIME_LIMIT_S
 
 
 def scenario_from_args(args: RunOptions) -> Scenario:
@@ -117,14 +126,54 @@ def save_trace(trace: Trace, out_dir: Path) -> None:
     (out_dir / "metrics.json").write_text(json_metrics(trace.metrics) + "\n")
 
 
-def run_command(opts: RunOptions, plant_path: Path) -> int:
-    """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input."""
+def _fly_child(job: tuple[dict[str, Any], str, str, str | None]) -> Trace | SlopelandError:
+    """In the supervised child: validate the scenario again, bind and instantiate the plant, fly. An FMU that
+    cannot be loaded or instantiated is bad input (returned, not raised, so the parent knows it apart)."""
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
 
+    data, source, fmu_path, map_path = job
+    try:
+        plant = get_plant(fmu_path, map_path)
+    except SlopelandError as exc:
+        return exc
+    return run_scenario(validate_scenario(data, source), plant)
+
+
+def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, timeout_s: float) -> Trace | str:
+    """The landing flown in a supervised child process: its trace, or why it has none (crash, time limit,
+    controller error); raises SlopelandError when the FMU cannot be loaded (bad input)."""
+    from slopeland.verification.executors import PebbleExecutor
+
+    job = (scenario.data, f"scenario {scenario.id}", str(plant_path), str(map_path) if map_path else None)
+    with PebbleExecutor(1, timeout_s) as pool:
+        (outcome,) = pool.run(_fly_child, [(0, job)])
+    if isinstance(outcome.value, SlopelandError):
+        raise outcome.value
+    return outcome.value if outcome.error is None else outcome.error
+
+
+def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> None:
+    """Plant binding, parameters and output paths, before anything flies (raises SlopelandError)."""
+    from slopeland.verification.cosim.mapping import bind_plant
+    from slopeland.verification.cosim.runner import check_parameters_reachable
+    from slopeland.verification.outdir import prepare_file, prepare_folder
+
+    check_parameters_reachable(scenario, bind_plant(plant_path, opts.map_path))
+    if opts.out:
+        prepare_folder(opts.out, "--out")
+    if opts.rrd:
+        prepare_file(opts.rrd, "--rrd")
+
+
+def run_command(opts: RunOptions, plant_path: Path) -> int:
+    """Run one landing; exit 0 when it flew (whatever its outcome), 1 when it could not, 2 on bad input."""
     scenario = scenario_from_args(opts)
-    plant = get_plant(plant_path, opts.map_path)
-    trace = run_scenario(scenario, plant)
+    _check_inputs(opts, scenario, plant_path)
+    trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s)
+    if isinstance(trace, str):
+        print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
+        return 1
     if opts.out:
         save_trace(trace, opts.out)
     if opts.rrd:

@@ -22,15 +22,27 @@ from typing import Any
 
 from slopeland.errors import ConfigError, SlopelandError
 
-__all__ = ["MAX_INPUT_BYTES", "Fields", "interval_text", "read_text", "read_toml"]
+__all__ = ["MAX_INPUT_BYTES", "Fields", "env_limit", "interval_text", "read_text", "read_toml"]
 
 MAX_INPUT_BYTES = 4 * 1024 * 1024
 """Largest input text file read (4 MiB; override with ``SLOPELAND_MAX_INPUT_BYTES``)."""
 
 
+def env_limit(name: str, default: int) -> int:
+    """A size limit: the environment variable ``name`` (a positive integer) if set, else ``default``.
+
+    Every limit of docs/security.md is read through here, when it is checked (not at import).
+    """
+    value = os.environ.get(name, "").strip()
+    if not value:
+        return default
+    if not value.isdigit() or int(value) < 1:
+        raise ConfigError(f"{name}: must be a positive integer (got {value!r})")
+    return int(value)
+
+
 def _limit_bytes() -> int:
-    value = os.environ.get("SLOPELAND_MAX_INPUT_BYTES")
-    return int(value) if value and value.isdigit() else MAX_INPUT_BYTES
+    return env_limit("SLOPELAND_MAX_INPUT_BYTES", MAX_INPUT_BYTES)
 
 
 def read_text(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> str:

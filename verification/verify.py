@@ -3,17 +3,24 @@
 Stages: load (requirements, scenario set) -> :func:`~slopeland.verification.pipeline.preflight` (bad input
 ends with exit code 2 and nothing run) -> fly (:func:`~slopeland.verification.pipeline.run_tasks` on a
 :class:`~slopeland.verification.executors.PebbleExecutor`, also for ``--jobs 1``: a crashing FMU or a raising
-controller costs its own scenario, an ERR cell) -> reports. Exit code: 0 when every "must" requirement holds on
-every non-baseline scenario, 1 when one fails (or such a scenario could not be run), 2 on bad input.
+controller costs its own scenario, an ERR cell; a scenario running past ``--timeout`` is killed, an ERR cell too)
+-> reports. Exit code: 0 when every "must" requirement holds on every non-baseline scenario, 1 when one fails (or
+such a scenario could not be run), 2 on bad input.
+
+The output folder is owned by this run while it writes (:func:`~slopeland.verification.outdir.owned_folder`: a
+second run into it stops with the holder's pid and command). SIGINT/SIGTERM stop the workers; the reports of the
+scenarios that finished are written, marked partial, and the exit code is 130/143.
 """
 
 from __future__ import annotations
 
 import os
+import shlex
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, Interrupted
 from slopeland.verification.monitors.requirements import BUILTIN, as_sources
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.pipeline import Task, default_scenarios_path
@@ -32,12 +39,14 @@ class VerifyOptions:
     out: Path = Path("out/verify")
     plots: bool = True
     recordings: bool = True
+    timeout_s: float = DEFAULT_TIME_LIMIT_S
 
 
 def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.outdir import owned_folder
     from slopeland.verification.pipeline import preflight
     from slopeland.verification.reports import exit_code, write_reports
     from slopeland.verification.reports.results_json import collect_provenance
@@ -49,44 +58,57 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     scenario_path = opts.scenarios or default_scenarios_path()
     scenarios = load_scenario_set(scenario_path)
     preflight(scenarios, requirements, fmu_path, opts.map_path)
-    out = Path(opts.out)
-    out.mkdir(parents=True, exist_ok=True)
-    map_path = str(opts.map_path) if opts.map_path else None
-    tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
-                  opts.recordings) for s in scenarios]  # fmt: skip
-    jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
-    scenario_results, totals = _fly_all(tasks, jobs)
-    results = RunResults(scenario_results)
-    results.provenance = collect_provenance(argv, fmu_path, seeds={s.id: s.seed for s in scenarios})
-    results.timings_s.update({f"{k}_cpu": v for k, v in totals.items()})
-    results.timings_s["campaign_wall"] = time.perf_counter() - wall0
-    paths = write_reports(out, results, requirements, plots=opts.plots)
+    with owned_folder(opts.out, command=shlex.join(argv)) as out:
+        map_path = str(opts.map_path) if opts.map_path else None
+        tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
+                      opts.recordings) for s in scenarios]  # fmt: skip
+        jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
+        scenario_results, totals, interrupted = _fly_all(tasks, jobs, opts.timeout_s)
+        results = RunResults(scenario_results)
+        if interrupted is not None:
+            results.partial = (f"interrupted by {interrupted.signal_name} after {len(scenario_results)} of "
+                               f"{len(tasks)} scenarios; the reports cover the finished ones")  # fmt: skip
+        results.provenance = collect_provenance(argv, fmu_path, seeds={s.id: s.seed for s in scenarios})
+        results.timings_s.update({f"{k}_cpu": v for k, v in totals.items()})
+        results.timings_s["campaign_wall"] = time.perf_counter() - wall0
+        paths = write_reports(out, results, requirements, plots=opts.plots)
     results.timings_s["total_wall"] = time.perf_counter() - wall0
     print(verdict_table(results, requirements))
     print(_timing_line(results.timings_s, jobs))
     print(f"reports: {paths['html']}, {paths['junit']}, {paths['json']}; traces and recordings in {out}/")
+    if interrupted is not None:
+        print(f"PARTIAL: {results.partial}")
+        return interrupted.exit_code
     return exit_code(results)
 
 
-def _fly_all(tasks: list[Task], jobs: int) -> tuple[list[ScenarioResult], dict[str, float]]:
-    """Every task on ``jobs`` supervised workers, with a progress line; results in task order, CPU totals."""
-    from slopeland.verification.executors import PebbleExecutor
+def _fly_all(tasks: list[Task], jobs: int, timeout_s: float,
+             ) -> tuple[list[ScenarioResult], dict[str, float], Interrupted | None]:  # fmt: skip
+    """Every task on ``jobs`` supervised workers, with a progress line: results in task order, CPU totals, and
+    the interrupt that stopped the run early (then the results are those that finished)."""
+    from slopeland.verification.executors import PebbleExecutor, stop_on_signals
     from slopeland.verification.pipeline import run_tasks
     from slopeland.verification.progress import Progress
 
     progress = Progress(len(tasks))
     totals: dict[str, float] = {}
+    finished: list[ScenarioResult] = []
 
     def collect(result: ScenarioResult, timings: dict[str, float]) -> None:
+        finished.append(result)
         for key, value in timings.items():
             totals[key] = totals.get(key, 0.0) + value
         failed = result.error is not None or any(not v.passed for v in result.verdicts)
         progress.update(failed, result.scenario_id)
 
-    with PebbleExecutor(jobs) as pool:
-        results = run_tasks(tasks, pool, collect)
-    progress.close()
-    return results, totals
+    try:
+        with stop_on_signals(), PebbleExecutor(jobs, timeout_s) as pool:
+            return run_tasks(tasks, pool, collect), totals, None
+    except Interrupted as exc:
+        order = {task.scenario["id"]: i for i, task in enumerate(tasks)}
+        return sorted(finished, key=lambda r: order[r.scenario_id]), totals, exc
+    finally:
+        progress.close()
 
 
 def _timing_line(t: dict[str, float], jobs: int) -> str:

@@ -14,17 +14,23 @@ Stages (each a function below):
 
 Exit code as ``slopeland verify``: 0 when every must requirement holds on every scenario (all of which
 completed), 1 otherwise, 2 on bad input.
+
+The output folder is owned by one campaign at a time (:func:`~slopeland.verification.outdir.owned_folder`).
+SIGINT/SIGTERM stop the workers; what finished is already in ``results.jsonl``, the summary and reports are
+written from it marked partial (``"partial": true``, no re-simulation) and the exit code is 130/143; ``--resume``
+continues.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +40,7 @@ from slopeland.verification.campaign.bundle import FileBundle
 from slopeland.verification.campaign.spec import CampaignSpec, load_campaign, with_samples
 from slopeland.verification.campaign.store import CampaignStore
 from slopeland.verification.campaign.worker import SweepTask, errored_record, sweep_one
-from slopeland.verification.executors import Executor, PebbleExecutor, make_executor
+from slopeland.verification.executors import Executor, Interrupted, PebbleExecutor, make_executor, stop_on_signals
 from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources, requirement_files
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.pipeline import Task
@@ -63,6 +69,7 @@ class CampaignOptions:
     dask_local: int | None = None
     serial: bool = False
     resume: bool = False
+    retry_errors: bool = False
     samples: int | None = None
     timeout_s: float | None = None
     requirements: Path | None = None
@@ -110,7 +117,10 @@ def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], in
     tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, inputs.requirements, files)) for k in indices)
     for outcome in executor.run(sweep_one, tasks):
         k = outcome.index
-        record = outcome.value if outcome.error is None else errored_record(k, spec.scenario_id(k), outcome.error)
+        if outcome.error is None:
+            record = outcome.value
+        else:
+            record = errored_record(k, spec.scenario_id(k), outcome.error, retry=outcome.retry)
         record["values"] = spec.values(k)
         on_record(record)
 
@@ -144,6 +154,8 @@ class Prepared:
     store: CampaignStore
     manifest: dict[str, Any]
     done: dict[int, dict[str, Any]]
+    owner: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
+    """Holds the output folder's lock (:func:`~slopeland.verification.outdir.owned_folder`) until closed."""
 
     @property
     def todo(self) -> list[int]:
@@ -176,39 +188,68 @@ def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> Non
     preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
 
 
-def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:
-    """Load and check everything, open the store (fresh or resumed); raises SlopelandError on bad input."""
-    from slopeland.verification.monitors.requirements import load_requirements
+def _manifest(spec: CampaignSpec, inputs: RunInputs) -> dict[str, Any]:
+    """What the campaign in the folder is (a resume must match it)."""
     from slopeland.verification.reports.results_json import sha256_file
 
-    spec = load_campaign(opts.spec)
-    if opts.samples:
-        spec = with_samples(spec, opts.samples)
-    inputs = RunInputs(fmu_path, opts.map_path, as_sources(opts.requirements or spec.requirements or BUILTIN))
-    requirements = load_requirements(inputs.requirements)
-    _preflight(spec, requirements, inputs)
-    out = Path(opts.out or Path("out/campaign") / spec.name)
-    store = CampaignStore(out)
-    manifest = {
+    return {
         "name": spec.name,
         "spec_path": str(Path(spec.source).resolve()),
         "spec_identity": spec.identity(),
         "seed": spec.seed,
         "samples": spec.samples,
         "total": spec.total,
-        "fmu_path": str(fmu_path),
-        "fmu_sha256": sha256_file(fmu_path),
-        "map_sha256": sha256_file(opts.map_path) if opts.map_path else None,
+        "fmu_path": str(inputs.fmu_path),
+        "fmu_sha256": sha256_file(inputs.fmu_path),
+        "map_sha256": sha256_file(inputs.map_path) if inputs.map_path else None,
         "requirements_sha256": _requirements_sha(inputs.requirements),
     }
-    done = store.open(manifest, resume=opts.resume)
-    timeout_s = opts.timeout_s if opts.timeout_s else spec.time_limit_s
-    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done)
+
+
+def _shown(indices: list[int]) -> str:
+    return ", ".join(map(str, indices[:5])) + (", ..." if len(indices) > 5 else "")
+
+
+def _report_repairs(store: CampaignStore) -> None:
+    """One line each for duplicated indices found and scenarios a resume runs again."""
+    if store.duplicates:
+        print(f"note: {store.results_path}: {len(store.duplicates)} indices appeared more than once "
+              f"({_shown(store.duplicates)}); kept one record of each", file=sys.stderr)  # fmt: skip
+    if store.retried:
+        print(f"note: running {len(store.retried)} recorded scenarios again ({_shown(store.retried)})",
+              file=sys.stderr)  # fmt: skip
+
+
+def prepare(opts: CampaignOptions, fmu_path: Path, command: str = "slopeland campaign") -> Prepared:
+    """Load and check everything, own the output folder, open the store (fresh or resumed); raises
+    SlopelandError on bad input (also when another run holds the folder). Close ``owner`` when done."""
+    from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.outdir import owned_folder
+
+    spec = load_campaign(opts.spec)
+    if opts.samples is not None:
+        spec = with_samples(spec, opts.samples)
+    inputs = RunInputs(fmu_path, opts.map_path, as_sources(opts.requirements or spec.requirements or BUILTIN))
+    requirements = load_requirements(inputs.requirements)
+    _preflight(spec, requirements, inputs)
+    owner = contextlib.ExitStack()
+    try:
+        out = owner.enter_context(owned_folder(opts.out or Path("out/campaign") / spec.name, command))
+        store = CampaignStore(out)
+        manifest = _manifest(spec, inputs)
+        done = store.open(manifest, resume=opts.resume, retry_errors=opts.retry_errors)
+    except BaseException:
+        owner.close()
+        raise
+    _report_repairs(store)
+    timeout_s = opts.timeout_s if opts.timeout_s is not None else spec.time_limit_s
+    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done, owner)
 
 
 # ------------------------------------------------------------------------------------------------ 2. sweep
-def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
-    """Fly every scenario not yet done, streaming records to the store; return the sweep's wall time [s]."""
+def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> tuple[float, Interrupted | None]:
+    """Fly every scenario not yet done, streaming records to the store; return the sweep's wall time [s] and the
+    interrupt that stopped it early (None when it ran to the end)."""
     from slopeland.verification.progress import Progress
 
     todo = prep.todo
@@ -228,13 +269,16 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
         failed = record["error"] is not None or any(not v["passed"] for v in record["verdicts"])
         progress.update(failed, f"{errored} errored" if errored else "")
 
+    interrupted = None
     try:
         with executor:
             run_sweep(prep.spec, executor, todo, prep.inputs, on_record, ship_files=ship_files)
+    except Interrupted as exc:
+        interrupted = exc
     finally:
         progress.close()
         prep.store.close()
-    return time.perf_counter() - start
+    return time.perf_counter() - start, interrupted
 
 
 # ------------------------------------------------------------------------------------------------ 3. re-simulate
@@ -282,6 +326,7 @@ def write_outputs(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResu
     records = _records(prep)
     results = records_to_results(records, prep.spec)
     results.provenance = provenance
+    results.partial = summary.get("partial_reason")
     write_junit(out / "junit.xml", results, prep.requirements)
     write_results_json(out / "results.json", results, prep.requirements)
     summary["histograms"] = {} if not opts.plots else write_histograms(out / "histograms", records, summary)
@@ -295,53 +340,81 @@ def _records(prep: Prepared) -> list[dict[str, Any]]:
 
 def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run (or resume) a campaign and write every output; return the exit code."""
-    from slopeland.verification.campaign.summary import select_kept, summarize_records
-    from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports.results_json import collect_provenance
-
     wall0 = time.perf_counter()
-    prep = prepare(opts, fmu_path)
-    flown = len(prep.todo)
+    with stop_on_signals():
+        prep = prepare(opts, fmu_path, shlex.join(argv))
+        with prep.owner:
+            return _run(prep, opts, argv, wall0)
+
+
+Swept = tuple[dict[str, Any], list[ScenarioResult], dict[str, float], Interrupted | None]
+"""summary, re-simulated results, timings [s], the interrupt that stopped the campaign early (or None)."""
+
+
+def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
+    """Sweep, summarise the records, re-simulate the kept ones (skipped after an interrupt)."""
+    from slopeland.verification.campaign.summary import select_kept, summarize_records
+
     executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
                              serial=opts.serial, timeout_s=prep.timeout_s)  # fmt: skip
     # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
-    sweep_s = sweep(prep, executor, ship_files=bool(opts.scheduler))
+    sweep_s, interrupted = sweep(prep, executor, ship_files=bool(opts.scheduler))
     records = _records(prep)
     summary = summarize_records(records, prep.requirements,
                                 lambda k: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi),
                                 worst_n=max(prep.spec.keep_worst, 5))  # fmt: skip
-    kept_idx = select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
+    summary["executor"] = {"name": executor.name, "workers": executor.workers}
+    kept_idx = [] if interrupted else select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
     resim0 = time.perf_counter()
-    kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1)
+    try:
+        kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1)
+    except Interrupted as exc:
+        kept, kept_idx, interrupted = [], [], exc
     summary["resimulated"] = kept_idx
     summary["resimulation_mismatches"] = _mismatches({r["index"]: r for r in records}, kept, kept_idx)
-    resim_s = time.perf_counter() - resim0
-    provenance = collect_provenance(argv, fmu_path, seeds={"campaign": prep.spec.seed})
+    summary["partial"] = interrupted is not None
+    summary["partial_reason"] = None if interrupted is None else (
+        f"interrupted by {interrupted.signal_name} with {len(records)} of {prep.spec.total} scenarios done; "
+        "continue with --resume")  # fmt: skip
+    return summary, kept, {"sweep": sweep_s, "resimulation": time.perf_counter() - resim0}, interrupted
+
+
+def _run(prep: Prepared, opts: CampaignOptions, argv: list[str], wall0: float) -> int:
+    from slopeland.verification.reports.model import exit_code
+    from slopeland.verification.reports.results_json import collect_provenance
+
+    flown = len(prep.todo)
+    summary, kept, timings_s, interrupted = _sweep_and_resimulate(prep, opts)
+    provenance = collect_provenance(argv, prep.inputs.fmu_path, seeds={"campaign": prep.spec.seed})
     results = write_outputs(prep, opts, kept, summary, provenance)
-    results.timings_s.update(sweep=sweep_s, resimulation=resim_s)
-    timings_s = {"sweep": sweep_s, "resimulation": resim_s, "total": time.perf_counter() - wall0}
+    results.timings_s.update(timings_s)
+    timings_s["total"] = time.perf_counter() - wall0
     report_link = "report/report.html" if kept else None
+    executor = summary.pop("executor")
     _write_summary(prep, executor, summary, provenance, timings_s, flown, report_link=report_link)
-    print(_summary_text(summary, sweep_s, flown, executor))
+    print(_summary_text(summary, timings_s["sweep"], flown, executor))
     print(f"outputs: {prep.out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
           + (f"; failures and worst cases in {prep.out}/report/" if kept else ""))  # fmt: skip
+    if interrupted is not None:
+        print(f"PARTIAL: {summary['partial_reason']}")
+        return interrupted.exit_code
     return exit_code(results)
 
 
-def _write_summary(prep: Prepared, executor: Executor, summary: dict[str, Any], provenance: dict[str, Any],
+def _write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[str, Any], provenance: dict[str, Any],
                    timings_s: dict[str, float], flown: int, *, report_link: str | None) -> None:  # fmt: skip
-    """``campaign.html`` and ``summary.json``."""
+    """``campaign.html`` and ``summary.json``; ``executor``: its name and number of workers."""
     from slopeland.verification.campaign.report import write_campaign_html
     from slopeland.verification.jsondata import dumps
 
     histograms = summary.pop("histograms")
-    meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor.name,
-            "workers": executor.workers}  # fmt: skip
+    meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor["name"],
+            "workers": executor["workers"], "partial": summary.get("partial_reason")}  # fmt: skip
     write_campaign_html(prep.out / "campaign.html", summary, meta, histograms, report_link)
     sweep_s = timings_s["sweep"]
     doc = {
         "campaign": prep.manifest,
-        "executor": {"name": executor.name, "workers": executor.workers, "time_limit_s": prep.timeout_s},
+        "executor": {**executor, "time_limit_s": prep.timeout_s},
         "timings_s": timings_s,
         "throughput_landings_per_s": flown / sweep_s if sweep_s > 0 and flown else None,
         **summary,
@@ -350,11 +423,11 @@ def _write_summary(prep: Prepared, executor: Executor, summary: dict[str, Any], 
     (prep.out / "summary.json").write_text(dumps(doc, indent=2) + "\n")
 
 
-def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, executor: Executor) -> str:
+def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, executor: Mapping[str, Any]) -> str:
     rate = f"{flown / sweep_s:.1f} landings/s" if sweep_s > 0 and flown else "nothing to fly"
     lines = [
         f"\n{summary['scenarios']} scenarios ({summary['completed']} completed, {summary['errored']} errored); "
-        f"sweep {sweep_s:.1f} s on {executor.workers} {executor.name} worker(s), {rate}",
+        f"sweep {sweep_s:.1f} s on {executor['workers']} {executor['name']} worker(s), {rate}",
         f"{'requirement':<14} {'sev':<6} {'passed':>11} {'rate':>7}  {'Wilson 95 %':<17} worst (index, margin)",
     ]
     for row in summary["requirements"]:

@@ -102,6 +102,7 @@ def _head(summary: Mapping[str, Any], meta: Mapping[str, Any], report_link: str 
         f"<title>campaign {e(str(meta['name']))}</title>",
         _STYLE + "</head><body>",
         f"<h1>Campaign {e(str(meta['name']))}</h1>",
+        *_partial(meta.get("partial")),
         f"<p>{e(str(meta.get('description', '')))}</p>",
         f"<p>{summary['scenarios']} scenarios: {summary['completed']} completed, {summary['errored']} errored. "
         f"Every must requirement held on {must['passed']} of {must['scenarios']} completed scenarios "
@@ -110,6 +111,11 @@ def _head(summary: Mapping[str, Any], meta: Mapping[str, Any], report_link: str 
     if report_link:
         parts.append(f"<p>Failures and worst cases with traces and plots: <a href='{e(report_link)}'>report</a>.</p>")
     return parts
+
+
+def _partial(reason: str | None) -> list[str]:
+    """The partial-run line (an interrupted campaign), or nothing."""
+    return [f"<p style='background:#fff1c9'><strong>PARTIAL</strong>: {html.escape(reason)}.</p>"] if reason else []
 
 
 def _pass_rates(summary: Mapping[str, Any]) -> list[str]:

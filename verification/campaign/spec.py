@@ -49,7 +49,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError
 from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FIELDS, Scenario, validate_scenario
-from slopeland.verification.validation import Fields, is_number, read_toml
+from slopeland.verification.validation import Fields, env_limit, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
 
@@ -66,6 +66,9 @@ _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
+MAX_SCENARIOS = 10_000_000
+"""Most scenarios one campaign may hold, samples x grid points (override with ``SLOPELAND_MAX_SCENARIOS``):
+checked before the index lists of the sweep are built."""
 
 
 def _seed_of(*entropy: int) -> np.random.SeedSequence:
@@ -233,8 +236,19 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         **_campaign_settings(fields.sub("campaign."), camp, path),
         **_output_settings(fields.sub("output."), output),
     )
+    _check_total(spec)
     spec.scenario(0)  # field paths and value types are checked on a real draw
     return spec
+
+
+def _check_total(spec: CampaignSpec) -> None:
+    """samples x grid points within :data:`MAX_SCENARIOS`."""
+    limit = env_limit("SLOPELAND_MAX_SCENARIOS", MAX_SCENARIOS)
+    if spec.total > limit:
+        raise ConfigError(
+            f"{spec.source}: samples x grid points = {spec.samples} x {spec.grid_points} = {spec.total} "
+            f"scenarios, more than the limit of {limit} (SLOPELAND_MAX_SCENARIOS)"
+        )
 
 
 def _campaign_settings(fields: Fields, camp: Mapping[str, Any], path: Path) -> dict[str, Any]:
@@ -299,7 +313,9 @@ def with_samples(spec: CampaignSpec, samples: int) -> CampaignSpec:
     """The same campaign with another sample count (scenario k is unchanged)."""
     from dataclasses import replace
 
-    return replace(spec, samples=Fields(spec.source).integer("samples", samples, ge=1))
+    spec = replace(spec, samples=Fields().integer("--samples", samples, ge=1))
+    _check_total(spec)
+    return spec
 
 
 # ----------------------------------------------------------------------------------------------- helpers

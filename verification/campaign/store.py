@@ -4,7 +4,14 @@ Each finished scenario is one JSON line, written and flushed to the operating sy
 a campaign killed at any moment (SIGKILL included) loses nothing already finished; lines are also fsync'd at
 least every ``fsync_interval_s`` and on close, which bounds what a power cut can lose. On ``--resume`` the file is
 read back: a half-written last line (no newline, or not valid JSON) is cut off, the indices present are done,
-and a repeated index keeps its first record, so nothing is run twice or skipped.
+and a repeated index keeps one record (the first complete one), so nothing is run twice or skipped; the repeats
+are reported (:attr:`CampaignStore.duplicates`) and the file is rewritten (atomically) with one record per index.
+
+Which records a resume runs again: a record marked ``"retry": true`` (its worker was killed from outside, by the
+out-of-memory killer or another process: it says nothing about the scenario) always; with ``retry_errors`` every
+errored record (time limits, crashes such as SIGSEGV/SIGABRT, FMI errors), which otherwise stay recorded.
+The folder is owned by one campaign at a time (the command holds
+:func:`~slopeland.verification.outdir.owned_folder` around the store).
 """
 
 from __future__ import annotations
@@ -18,21 +25,32 @@ from typing import Any
 
 from slopeland.errors import ConfigError
 
-__all__ = ["MANIFEST_FORMAT", "CampaignStore", "read_records"]
+__all__ = ["MANIFEST_FORMAT", "CampaignStore", "read_records", "scan_records"]
 
 MANIFEST_FORMAT = "slopeland-campaign/1"
 _MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requirements_sha256")
 """Manifest fields a resumed campaign must share with the one on disk."""
 
 
-def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[str, Any]]:
-    """The records of a results file by index; ``repair`` truncates a half-written last line off the file."""
+def _keeps(old: Mapping[str, Any], new: Mapping[str, Any]) -> bool:
+    """True when ``old`` stays the record of its index though ``new`` repeats it (a retried record yields)."""
+    return not old.get("retry") or bool(new.get("retry"))
+
+
+def scan_records(path: str | Path, *, repair: bool = False) -> tuple[dict[int, dict[str, Any]], list[int]]:
+    """(records by index, indices that appear more than once) of a results file; ``repair`` truncates a
+    half-written last line off the file. A repeated index keeps its first record, unless that one is marked
+    ``retry`` and a later one is not."""
     path = Path(path)
     if not path.exists():
-        return {}
-    data = path.read_bytes()
+        return {}, []
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     end = data.rfind(b"\n") + 1  # after the last newline: a line cut off mid-write (it is dropped)
     records: dict[int, dict[str, Any]] = {}
+    repeated: set[int] = set()
     for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
         if not line.strip():
             continue
@@ -41,11 +59,34 @@ def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[st
             index = int(record["index"])
         except (ValueError, KeyError, TypeError) as exc:
             raise ConfigError(f"{path}: line {number}: not a campaign record ({exc})") from None
-        records.setdefault(index, record)
+        if index in records:
+            repeated.add(index)
+            if _keeps(records[index], record):
+                continue
+        records[index] = record
     if repair and end < len(data):
         with open(path, "r+b") as f:
             f.truncate(end)
-    return records
+    return records, sorted(repeated)
+
+
+def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[str, Any]]:
+    """The records of a results file by index (see :func:`scan_records`)."""
+    return scan_records(path, repair=repair)[0]
+
+
+def _line(record: Mapping[str, Any]) -> bytes:
+    return json.dumps(record, allow_nan=False, separators=(",", ":")).encode("utf-8") + b"\n"
+
+
+def _rewrite(path: Path, records: Mapping[int, Mapping[str, Any]]) -> None:
+    """Replace the results file by ``records`` (index order), atomically and durably."""
+    tmp = path.with_suffix(".jsonl.tmp")
+    with open(tmp, "wb") as f:
+        f.writelines(_line(records[k]) for k in sorted(records))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
 
 
 class CampaignStore:
@@ -58,8 +99,35 @@ class CampaignStore:
         self.fsync_interval_s = fsync_interval_s
         self._file = None
         self._last_sync = 0.0
+        self.duplicates: list[int] = []
+        """Indices that appeared more than once in the file a resume read (one record of each was kept)."""
+        self.retried: list[int] = []
+        """Indices a resume runs again (killed from outside, or errored with ``retry_errors``)."""
 
-    def open(self, manifest: Mapping[str, Any], resume: bool) -> dict[int, dict[str, Any]]:
+    def _resume(self, manifest: Mapping[str, Any], retry_errors: bool) -> dict[int, dict[str, Any]]:
+        """The records a resume keeps (the manifests agree); the file is rewritten when it changes."""
+        from slopeland.verification.validation import read_text
+
+        try:
+            old = json.loads(read_text(self.manifest_path, kind="campaign manifest"))
+        except ValueError as exc:
+            raise ConfigError(f"{self.manifest_path}: not a campaign manifest ({exc})") from None
+        for key in _MUST_MATCH:
+            if old.get(key) != manifest.get(key):
+                raise ConfigError(
+                    f"{self.manifest_path}: cannot resume: {key} differs from this campaign's "
+                    f"({old.get(key)!r} on disk, {manifest.get(key)!r} now); use another --out"
+                )
+        records, self.duplicates = scan_records(self.results_path, repair=True)
+        self.retried = sorted(
+            k for k, r in records.items() if r.get("retry") or (retry_errors and r.get("error") is not None)
+        )
+        kept = {k: r for k, r in records.items() if k not in set(self.retried)}
+        if self.duplicates or self.retried:
+            _rewrite(self.results_path, kept)
+        return kept
+
+    def open(self, manifest: Mapping[str, Any], resume: bool, retry_errors: bool = False) -> dict[int, dict[str, Any]]:
         """Start or resume; return the records already on disk (empty for a fresh campaign).
 
         A fresh start refuses a folder that already holds results; a resume refuses one whose manifest
@@ -70,14 +138,7 @@ class CampaignStore:
         has_results = self.results_path.exists() and self.results_path.stat().st_size > 0
         records: dict[int, dict[str, Any]] = {}
         if resume and self.manifest_path.exists():
-            old = json.loads(self.manifest_path.read_text(encoding="utf-8"))
-            for key in _MUST_MATCH:
-                if old.get(key) != manifest.get(key):
-                    raise ConfigError(
-                        f"{self.manifest_path}: cannot resume: {key} differs from this campaign's "
-                        f"({old.get(key)!r} on disk, {manifest.get(key)!r} now); use another --out"
-                    )
-            records = read_records(self.results_path, repair=True)
+            records = self._resume(manifest, retry_errors)
         elif has_results and not resume:
             raise ConfigError(
                 f"{self.out_dir}: already holds campaign results; continue it with --resume or choose another --out"
@@ -95,8 +156,7 @@ class CampaignStore:
         """Write one record as one line and hand it to the OS now (fsync at most every fsync_interval_s)."""
         if self._file is None:
             raise RuntimeError("CampaignStore.append before open")
-        line = json.dumps(record, allow_nan=False, separators=(",", ":")).encode("utf-8") + b"\n"
-        self._file.write(line)
+        self._file.write(_line(record))
         self._file.flush()
         now = time.monotonic()
         if now - self._last_sync >= self.fsync_interval_s:
@@ -111,5 +171,5 @@ class CampaignStore:
             self._file = None
 
     def records(self) -> dict[int, dict[str, Any]]:
-        """Every record on disk by index (first record wins)."""
+        """Every record on disk by index (one per index, see :func:`scan_records`)."""
         return read_records(self.results_path)

@@ -39,9 +39,11 @@ class SweepTask:
         return self.files.materialize()
 
 
-def errored_record(index: int, scenario_id: str, error: str) -> dict[str, Any]:
-    """The record of a scenario that did not complete (invalid, FMU error, crash, time limit)."""
-    return {"index": index, "id": scenario_id, "error": error, "metrics": None, "events": None, "verdicts": []}
+def errored_record(index: int, scenario_id: str, error: str, *, retry: bool = False) -> dict[str, Any]:
+    """The record of a scenario that did not complete (invalid, FMU error, crash, time limit); ``retry`` marks
+    one whose worker was killed from outside (``--resume`` runs it again)."""
+    record = {"index": index, "id": scenario_id, "error": error, "metrics": None, "events": None, "verdicts": []}
+    return record | {"retry": True} if retry else record
 
 
 def sweep_one(task: SweepTask) -> dict[str, Any]:

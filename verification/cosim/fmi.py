@@ -5,19 +5,18 @@ are FMPy's raw ctypes functions with buffers allocated once, because FMPy's Pyth
 model. Every FMI status passes :meth:`FMUInstance._check`: Warning is logged, Discard/Error/Fatal raise
 :class:`FMIStepError` with the FMU's own log messages, so a run ends with a clear reason and never hangs.
 
-FMUs are extracted once per process (cached by path, size and mtime) and an instance is reused across runs
-(``reset`` + re-initialisation). FMPy changes the working directory while loading a binary: load FMUs from
+FMUs are extracted once per content hash and run, into the scratch folder the workers of an executor share
+(:mod:`.archive`, bounded before extraction), and an instance is reused across runs (``reset`` +
+re-initialisation). FMPy changes the working directory while loading a binary: load FMUs from
 one thread only (the runner creates plants in the main thread of each process).
 """
 
 from __future__ import annotations
 
-import atexit
 import contextlib
 import ctypes
 import itertools
 import logging
-import shutil
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,29 +25,13 @@ from slopeland.errors import FMIStepError, FMUError
 
 log = logging.getLogger("slopeland.fmu")
 
-_EXTRACTED: dict[tuple[str, int, int], str] = {}
-
-
-def _cleanup() -> None:
-    for directory in _EXTRACTED.values():
-        shutil.rmtree(directory, ignore_errors=True)
-
-
-atexit.register(_cleanup)
-
 
 def extract_once(fmu_path: Path) -> str:
-    """Extract an FMU into a temporary folder once per process; return the folder."""
-    from fmpy import extract
+    """The FMU's extracted folder: checked against the archive limits and extracted once per content and run
+    (:func:`~slopeland.verification.cosim.archive.extract_shared`)."""
+    from slopeland.verification.cosim.archive import extract_shared
 
-    st = fmu_path.stat()
-    key = (str(fmu_path.resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _EXTRACTED:
-        try:
-            _EXTRACTED[key] = extract(str(fmu_path))
-        except Exception as exc:  # zipfile/OSError subclasses and FMPy's bare Exceptions
-            raise FMUError(f"{fmu_path}: cannot extract FMU: {exc}") from None
-    return _EXTRACTED[key]
+    return str(extract_shared(fmu_path))
 
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

@@ -17,7 +17,6 @@ causality or a non-co-simulation FMU give one error listing what is missing and 
 from __future__ import annotations
 
 import difflib
-import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,23 +125,16 @@ class PlantBinding:
 def _read_description(fmu_path: Path):
     from fmpy import read_model_description
 
-    if not fmu_path.is_file():
-        raise FMUError(f"{fmu_path}: FMU file not found")
-    if not zipfile.is_zipfile(fmu_path):
-        raise FMUError(f"{fmu_path}: not an FMU (not a zip archive)")
-    with zipfile.ZipFile(fmu_path) as z:
-        names = set(z.namelist())
-    if "modelDescription.xml" not in names:
-        raise FMUError(f"{fmu_path}: not an FMU (no modelDescription.xml)")
+    from slopeland.verification.cosim.archive import check_archive, fmi_version, one_line
+
+    names = check_archive(fmu_path)  # a regular file, a zip within the size limits, with a modelDescription.xml
+    version = fmi_version(fmu_path)
     try:
         md = read_model_description(str(fmu_path), validate=False)
     except Exception as exc:  # FMPy raises bare Exceptions for malformed XML
-        raise FMUError(f"{fmu_path}: unreadable modelDescription.xml: {exc}") from None
+        raise FMUError(f"{fmu_path}: unreadable modelDescription.xml: {one_line(exc)}") from None
     if md.coSimulation is None:
         raise FMUError(f"{fmu_path}: model exchange only; slopeland needs a co-simulation FMU")
-    version = 3 if md.fmiVersion.startswith("3") else 2 if md.fmiVersion.startswith("2") else 0
-    if version == 0:
-        raise FMUError(f"{fmu_path}: FMI {md.fmiVersion} is not supported (FMI 2.0 or 3.0 co-simulation)")
     ident = md.coSimulation.modelIdentifier
     binary = f"binaries/{platform_binary_dir(version)}/{ident}.so"
     if binary not in names:
@@ -163,7 +155,12 @@ def _parse_entry(fields: Fields, contract: str, entry: Any) -> tuple[str, float,
         return entry, 1.0, 0.0
     if not isinstance(entry, Mapping):
         raise fields.fail(contract, f"expected a variable name or a table (got {entry!r})")
-    if set(entry) - {"name", "scale", "offset"} or not isinstance(entry.get("name"), str):
+    extra = sorted(set(entry) - {"name", "scale", "offset"})
+    if extra:
+        close = difflib.get_close_matches(extra[0], ("name", "scale", "offset"), n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise fields.fail(f"{contract}.{extra[0]}", f"unknown key ({hint}allowed: name, scale, offset)")
+    if not isinstance(entry.get("name"), str):
         raise fields.fail(contract, 'expected "name" or { name = ..., scale = ..., offset = ... }')
     entry_fields = fields.sub(f"{contract}.")
     scale = entry_fields.number("scale", entry.get("scale", 1.0))

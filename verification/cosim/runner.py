@@ -5,6 +5,11 @@ sensor layer, call the controller, set u1/u2, doStep(t_k, step_s). The controlle
 initialisation, so lagged actuators start at it. Stop conditions: touchdown, time limit, non-finite values,
 leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`). Whatever was computed before a stop is
 kept in the trace.
+
+A user's controller (``module:Class``) runs behind :class:`CheckedController`: an exception it raises, commands
+that are not two numbers, or signal values that do not match its ``signal_names`` end the landing with
+:class:`~slopeland.errors.ControllerError` (the scenario is errored, with the reason); the built-in controllers
+run unwrapped.
 """
 
 from __future__ import annotations
@@ -18,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.controller import make_controller
+from slopeland.controller import CONTROLLERS, make_controller
 from slopeland.controller.base import Controller, Measurements
-from slopeland.errors import ConfigError, FMIStepError
+from slopeland.errors import ConfigError, ControllerError, FMIStepError
 from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
 from slopeland.verification.cosim.plant import Plant
@@ -42,9 +47,70 @@ _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
 def controller_for(scenario: Scenario) -> Controller:
-    """The scenario's controller, configured with its settings and the scenario setpoint."""
+    """The scenario's controller, configured with its settings and the scenario setpoint (user classes checked)."""
     settings = {**scenario.controller_settings, "setpoint_per_s": scenario.setpoint_per_s}
-    return make_controller(scenario.controller_name, settings)
+    return checked(make_controller(scenario.controller_name, settings), scenario.controller_name)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
+
+
+class CheckedController:
+    """A user's controller whose every call is checked; a failure raises ControllerError naming call and time."""
+
+    def __init__(self, inner: Controller, name: str) -> None:
+        self.inner = inner
+        self.name = name
+        names = getattr(inner, "signal_names", None)
+        if not isinstance(names, tuple | list) or not all(isinstance(n, str) and n for n in names):
+            raise ConfigError(f"controller {name!r}: signal_names must be a tuple of signal names (got {names!r})")
+        self.signal_names = tuple(names)
+        self.config = getattr(inner, "config", None)
+
+    def _fail(self, call: str, t_s: float, problem: str) -> ControllerError:
+        return ControllerError(f"controller {self.name!r}: {call} at t = {t_s:g} s {problem}")
+
+    def configure(self, settings: Mapping[str, Any]) -> None:
+        self.inner.configure(settings)
+
+    def reset(self, t0_s: float, measurements: Measurements) -> None:
+        self._t = t0_s
+        try:
+            self.inner.reset(t0_s, measurements)
+        except Exception as exc:
+            raise self._fail("reset()", t0_s, f"raised {type(exc).__name__}: {exc}") from None
+
+    def step(self, t_s: float, measurements: Measurements) -> tuple[float, float]:
+        self._t = t_s
+        try:
+            out = self.inner.step(t_s, measurements)
+        except Exception as exc:
+            raise self._fail("step()", t_s, f"raised {type(exc).__name__}: {exc}") from None
+        if not isinstance(out, tuple | list) or len(out) != 2 or not all(_is_number(u) for u in out):
+            raise self._fail("step()", t_s, f"returned {out!r:.80}, expected a tuple (u1_N, u2_Nm) of two numbers")
+        return float(out[0]), float(out[1])
+
+    def signal_values(self) -> tuple[float, ...]:
+        try:
+            values = self.inner.signal_values()
+        except Exception as exc:
+            raise self._fail("signal_values()", self._t, f"raised {type(exc).__name__}: {exc}") from None
+        if not isinstance(values, tuple | list) or len(values) != len(self.signal_names):
+            size = len(values) if isinstance(values, tuple | list) else type(values).__name__
+            raise self._fail(
+                "signal_values()", self._t, f"returned {size} values for {len(self.signal_names)} signal_names"
+            )
+        if not all(_is_number(v) for v in values):
+            raise self._fail("signal_values()", self._t, f"returned {values!r:.80}, expected numbers")
+        return tuple(values)
+
+
+def checked(ctrl: Controller, name: str | None = None) -> Controller:
+    """``ctrl`` itself for a built-in controller, else wrapped in :class:`CheckedController`."""
+    if type(ctrl) in CONTROLLERS.values() or isinstance(ctrl, CheckedController):
+        return ctrl
+    return CheckedController(ctrl, name or f"{type(ctrl).__module__}:{type(ctrl).__qualname__}")
 
 
 def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
@@ -124,7 +190,7 @@ class _End:
 
 def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None = None) -> Trace:
     """Fly one landing; return its trace (columns, events, metrics). Never raises for a failed landing."""
-    ctrl = controller if controller is not None else controller_for(scenario)
+    ctrl = checked(controller) if controller is not None else controller_for(scenario)
     params = scenario.plant_parameters()
     check_parameters_reachable(scenario, plant.binding)
     recorder = RowRecorder(scenario.n_steps)
@@ -134,6 +200,10 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         _fly(scenario, plant, ctrl, params, recorder, end)
     except FMIStepError as exc:
         end.reason, end.detail = "fmi_error", str(exc)
+    except ControllerError:
+        with contextlib.suppress(FMIStepError):
+            plant.terminate()
+        raise
     end.wall_s = time.perf_counter() - wall0
     end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded

@@ -17,7 +17,7 @@ from typing import Any
 
 from slopeland.errors import ConfigError
 from slopeland.fmus.variables import BY_NAME, PARAMETER_DEFAULTS
-from slopeland.verification.validation import Fields, read_toml
+from slopeland.verification.validation import Fields, env_limit, read_toml
 
 _INF = math.inf
 #: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields.
@@ -59,6 +59,12 @@ PLANT_OVERRIDABLE = (
     "internal_step",
 )
 _PLANT_FROM_TOP = ("alpha", "Y0", "Z0", "phi0", "vY0", "vZ0", "omega0")
+
+MAX_STEPS = 10_000_000
+"""Most control steps (trace rows) one scenario may ask for, ``duration_s / step_s`` (override with
+``SLOPELAND_MAX_STEPS``): checked before anything is allocated (10 million rows are ~4 GB of trace)."""
+MAX_ID_BYTES = 200
+"""Longest scenario id (UTF-8 bytes); ids name files (``traces/<id>.parquet``), which allow 255 bytes."""
 
 _LIMIT_FIELDS: dict[str, float] = {
     "max_abs_phi_deg": 90.0,  # envelope: |phi| beyond this ends the run (end_reason "envelope")
@@ -162,7 +168,8 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         key: fields.number(key, raw.get(key, default), gt=lo, lt=hi)
         for key, (default, lo, hi) in _NUMBER_FIELDS.items()
     }
-    scenario_id = fields.string("id", raw.get("id", "scenario"))
+    scenario_id = _scenario_id(fields, raw.get("id", "scenario"))
+    _check_steps(fields, numbers["duration_s"], numbers["step_s"])
     seed = fields.integer("seed", raw.get("seed", 0), ge=0)
     tags = fields.strings("tags", raw.get("tags", []))
     description = raw.get("description", "")
@@ -199,6 +206,34 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         limits=_validate_limits(fields.sub("limits."), tables["limits"]),
         data=data,
     )
+
+
+def _scenario_id(fields: Fields, value: Any) -> str:
+    """A non-empty id usable as one file name: no '/', '\\', control characters, not only dots, bounded length."""
+    sid = fields.string("id", value)
+    if (
+        any(c in "/\\" or ord(c) < 32 or ord(c) == 127 for c in sid)
+        or set(sid) <= {"."}
+        or len(sid.encode("utf-8")) > MAX_ID_BYTES
+    ):
+        raise fields.fail(
+            "id",
+            f"must be a name without '/', '\\', control characters or only dots, at most {MAX_ID_BYTES} bytes "
+            f"(it names the scenario's trace and recording files; got {sid!r})",
+        )
+    return sid
+
+
+def _check_steps(fields: Fields, duration_s: float, step_s: float) -> None:
+    """``duration_s / step_s`` control steps within :data:`MAX_STEPS` (before any array is allocated)."""
+    limit = env_limit("SLOPELAND_MAX_STEPS", MAX_STEPS)
+    steps = duration_s / step_s
+    if steps > limit:
+        raise fields.fail(
+            "duration_s",
+            f"duration_s / step_s = {duration_s:g} / {step_s:g} = {steps:.4g} control steps, more than the limit "
+            f"of {limit} (SLOPELAND_MAX_STEPS); shorten duration_s or lengthen step_s",
+        )
 
 
 def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float) -> None:

@@ -34,7 +34,7 @@ import numpy as np
 
 from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.monitors.stl import Formula, parse, sample_step
+from slopeland.verification.monitors.stl import Formula, parse, quoted, sample_step
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.validation import Fields, read_toml
 
@@ -179,7 +179,9 @@ class TemporalCheck:
         robustness = float(evaluation.robustness[0])
         if not math.isfinite(robustness):
             why = "no sample inside the formula's time bounds" if math.isinf(robustness) else "undefined"
-            return Assessment(None, None, f"robustness {robustness} ({why}) in window {span}")
+            return Assessment(
+                None, None, f"robustness {robustness} ({evaluation.arithmetic_note or why}) in window {span}"
+            )
         t_worst = evaluation.worst_time(0)
         reason = f"robustness {robustness:+.4g} {unit} over {span}, worst at t = {t_worst:.3f} s"
         return Assessment(robustness, t_worst, reason)
@@ -269,7 +271,7 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
             for name, pos in formula.signals.items():
                 if name not in known_signals:
                     raise SpecError(
-                        f"{where}: unknown signal '{name}' in formula '{formula.text}' at position {pos}"
+                        f"{where}: unknown signal '{name}' in formula {quoted(formula.text)} at position {pos}"
                         f"{_suggest(name, known_signals)}"
                     )
 
@@ -349,8 +351,9 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
 
 def _temporal(table: Mapping[str, Any], fields: Fields) -> TemporalCheck:
     _forbid(table, _METRIC, "metric", fields.where)
+    text = fields.string("formula", table["formula"]).strip()  # its own error names the field once
     try:
-        formula = parse(fields.string("formula", table["formula"]).strip())
+        formula = parse(text)
     except SpecError as error:
         raise SpecError(f"{fields.where}: {error}") from None
     start = fields.choice("from", table.get("from", "start"), WINDOW_STARTS)

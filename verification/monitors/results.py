@@ -40,6 +40,8 @@ class RunResults:
     scenarios: list[ScenarioResult]
     provenance: dict[str, Any] = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
+    partial: str | None = None
+    """Why the run covers only some scenarios (an interrupt), or None when it is complete."""
 
     def gating_failures(self) -> list[Verdict]:
         """Failed "must" verdicts on non-baseline scenarios: these set exit code 1."""

@@ -14,6 +14,12 @@ Quantitative semantics on the samples k = 0..n-1 (RTAMT's discrete-time offline 
 min of f over samples k+a..k+b, ``eventually`` the max, ``f until[a:b] g`` the max over j in k+a..k+b of
 min(g[j], min f[k..j-1]). Windows are truncated at the end of the trace; an empty window gives +inf (always)
 or -inf (eventually, until). Bounds must be whole multiples of the sample step. Input signals must be finite.
+
+Size: chains of one operator (``a and b and ...``, ``x + y + ...``) are built in a loop and evaluated over an
+explicit post-order stack, so their length is bounded only by the input file size; nesting (parentheses,
+``abs``, ``not``, ``always``, ``eventually``, unary minus inside one another) is limited to
+:data:`MAX_NESTING` levels, beyond which the parse fails with a clear error (the recursive-descent parser uses
+about 14 Python frames per level).
 """
 
 from __future__ import annotations
@@ -27,7 +33,10 @@ from scipy.ndimage import minimum_filter1d
 
 from slopeland.errors import SpecError
 
-__all__ = ["Evaluation", "Formula", "parse", "sample_step"]
+__all__ = ["MAX_NESTING", "Evaluation", "Formula", "parse", "quoted", "sample_step"]
+
+MAX_NESTING = 50
+"""Deepest nesting of parentheses, ``abs``, ``not``, ``always``, ``eventually`` and unary minus in a formula."""
 
 
 @dataclass(frozen=True)
@@ -110,6 +119,14 @@ _COMPARISONS = {"<", "<=", ">", ">=", "==", "!=="}
 _MISSPELT = {"!=": "'!==' (RTAMT's not-equal)", "=": "'=='"}
 
 
+def quoted(text: str, limit: int = 160) -> str:
+    """``'text'`` for error messages, shortened in the middle past ``limit`` characters (positions still count
+    in the full text)."""
+    if len(text) > limit:
+        text = f"{text[: limit // 2]} ... {text[-limit // 4 :]}"
+    return f"'{text}'"
+
+
 @dataclass(frozen=True)
 class _Token:
     kind: str  # "num" | "name" | "op" | "end"
@@ -124,10 +141,20 @@ class _Parser:
         self.text = text
         self.tokens = self._tokenize(text)
         self.i = 0
+        self.depth = 0
+
+    def nested(self, pos: int) -> None:
+        """One level deeper (a parenthesis or prefix operator at ``pos``); raise past :data:`MAX_NESTING`."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise self.fail(
+                f"nested deeper than {MAX_NESTING} levels (parentheses, abs, not, always, eventually, unary minus)",
+                pos,
+            )
 
     def fail(self, message: str, pos: int) -> SpecError:
         where = "end of formula" if pos >= len(self.text) else f"position {pos}"
-        return SpecError(f"formula '{self.text}': {message} at {where}")
+        return SpecError(f"formula {quoted(self.text)}: {message} at {where}")
 
     def _tokenize(self, text: str) -> list[_Token]:
         tokens, pos = [], 0
@@ -227,9 +254,11 @@ class _Parser:
         token = self.accept("not", "always", "eventually")
         if token is None:
             return self.comparison()
+        self.nested(token.pos)
         bounds = None if token.text == "not" else self.bounds()
         pos = self.peek.pos
         operand = self.formula(self.prefix(), pos)
+        self.depth -= 1
         return Not(operand) if token.text == "not" else Temporal(token.text, operand, bounds)
 
     def bounds(self) -> Bounds | None:
@@ -286,22 +315,29 @@ class _Parser:
         token = self.accept("-")
         if token is None:
             return self.primary()
+        self.nested(token.pos)
         pos = self.peek.pos
-        return Unary("-", self.term(self.unary(), pos))
+        node = Unary("-", self.term(self.unary(), pos))
+        self.depth -= 1
+        return node
 
     def primary(self) -> Node | Term:
         token = self.take()
         if token.kind == "num":
             return Const(float(token.text))
         if token.text == "(":
+            self.nested(token.pos)
             node = self.implies()
             self.expect(")")
+            self.depth -= 1
             return node
         if token.text == "abs":
+            self.nested(token.pos)
             self.expect("(")
             pos = self.peek.pos
             node = Unary("abs", self.term(self.implies(), pos))
             self.expect(")")
+            self.depth -= 1
             return node
         if token.kind == "name" and token.text not in _KEYWORDS:
             return Signal(token.text, token.pos)
@@ -317,11 +353,25 @@ def _children(node: Node | Term) -> tuple[Node | Term, ...]:
     return ()
 
 
-def _signal_positions(node: Node | Term, found: dict[str, int]) -> dict[str, int]:
-    if isinstance(node, Signal):
-        found[node.name] = min(found.get(node.name, node.pos), node.pos)
-    for child in _children(node):
-        _signal_positions(child, found)
+def _post_order(root: Node | Term) -> list[Node | Term]:
+    """Every node of the tree under ``root``, children before parents (an explicit stack: no recursion limit)."""
+    order: list[Node | Term] = []
+    stack: list[tuple[Node | Term, bool]] = [(root, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if expanded:
+            order.append(node)
+        else:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(_children(node)))
+    return order
+
+
+def _signal_positions(root: Node | Term) -> dict[str, int]:
+    found: dict[str, int] = {}
+    for node in _post_order(root):
+        if isinstance(node, Signal):
+            found[node.name] = min(found.get(node.name, node.pos), node.pos)
     return found
 
 
@@ -330,7 +380,7 @@ class Formula:
     """A parsed STL formula: its text, AST root and the signals it reads (name -> first character offset)."""
 
     text: str
-    root: Node
+    root: Node = field(compare=False, repr=False)  # the text decides it (and a deep tree must not be walked)
     signals: dict[str, int] = field(compare=False, hash=False)
 
     def evaluate(self, columns: Mapping[str, np.ndarray], dt_s: float | None = None) -> Evaluation:
@@ -342,7 +392,7 @@ class Formula:
 def parse(text: str) -> Formula:
     """Parse ``text``; raises :class:`SpecError` naming the formula and the position of the problem."""
     root = _Parser(text).parse()
-    return Formula(text, root, _signal_positions(root, {}))
+    return Formula(text, root, _signal_positions(root))
 
 
 def sample_step(t: np.ndarray) -> float | None:
@@ -408,7 +458,11 @@ class Evaluation:
         self._columns = columns
         self._dt_s = dt_s
         self._values: dict[int, np.ndarray] = {}
-        with np.errstate(divide="ignore", invalid="ignore"):
+        self.arithmetic_note: str | None = None
+        """Where arithmetic first made a value non-finite (division by zero, overflow), or None."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for node in _post_order(formula.root):  # children first: value() never recurses
+                self.value(node)
             self.robustness = self.value(formula.root)
 
     def worst_time(self, k: int = 0) -> float:
@@ -465,7 +519,7 @@ class Evaluation:
         count = bound_s / self._dt_s
         if abs(count - round(count)) > 1e-6 * max(1.0, count):
             raise SpecError(
-                f"formula '{self.formula.text}': bound {bound_s:g} s is not a multiple of the sample step "
+                f"formula {quoted(self.formula.text)}: bound {bound_s:g} s is not a multiple of the sample step "
                 f"{self._dt_s:g} s"
             )
         return round(count)
@@ -481,11 +535,11 @@ class Evaluation:
         n = len(self.t)
         match node:
             case Const():
-                return np.full(n, node.value)
+                return np.broadcast_to(np.float64(node.value), (n,))
             case Signal():
                 if node.name not in self._columns:
                     raise SpecError(
-                        f"formula '{self.formula.text}': unknown signal '{node.name}' at position {node.pos}"
+                        f"formula {quoted(self.formula.text)}: unknown signal '{node.name}' at position {node.pos}"
                     )
                 return np.asarray(self._columns[node.name], dtype=float)
             case Unary(op="-"):
@@ -493,7 +547,7 @@ class Evaluation:
             case Unary(op="abs"):
                 return np.abs(self.value(node.operand))
             case Arith():
-                return _ARITH[node.op](self.value(node.left), self.value(node.right))
+                return self._arith(node)
             case Compare(op="<" | "<="):
                 return self.value(node.right) - self.value(node.left)
             case Compare(op=">" | ">="):
@@ -514,6 +568,18 @@ class Evaluation:
             case Until():
                 return self._until(node)
         raise TypeError(f"unknown STL node {node!r}")
+
+    def _arith(self, node: Arith) -> np.ndarray:
+        """``left op right``; the first sample where finite operands give a non-finite value is noted."""
+        left, right = self.value(node.left), self.value(node.right)
+        out = _ARITH[node.op](left, right)
+        if self.arithmetic_note is None:
+            bad = ~np.isfinite(out) & np.isfinite(left) & np.isfinite(right)
+            if bad.any():
+                k = int(np.argmax(bad))
+                what = "division by zero" if node.op == "/" and right[k] == 0 else f"overflow in '{node.op}'"
+                self.arithmetic_note = f"{what} at t = {self.t[k]:.3f} s"
+        return out
 
     def _temporal(self, node: Temporal) -> np.ndarray:
         x = self.value(node.operand)

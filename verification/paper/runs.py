@@ -101,7 +101,7 @@ def run_paper(
     map_path: str | Path | None = None,
 ) -> PaperRuns:
     """Fly every paper experiment like ``slopeland verify`` does (traces into ``out_dir/traces``)."""
-    from slopeland.verification.executors import PebbleExecutor
+    from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, PebbleExecutor
     from slopeland.verification.monitors.requirements import load_requirements
     from slopeland.verification.pipeline import Task, run_tasks
 
@@ -112,7 +112,7 @@ def run_paper(
     sources = as_sources(BUILTIN)
     tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
                   str(out_dir)) for s in scenarios]  # fmt: skip
-    with PebbleExecutor(min(os.cpu_count() or 1, len(tasks))) as pool:
+    with PebbleExecutor(min(os.cpu_count() or 1, len(tasks)), DEFAULT_TIME_LIMIT_S) as pool:
         results = run_tasks(tasks, pool)
     by_id = {s.id: r for s, r in zip(scenarios, results, strict=True)}
     return PaperRuns(by_id, load_requirements(sources), time.perf_counter() - wall0)

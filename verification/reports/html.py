@@ -42,6 +42,7 @@ td.PASS { background: #e3f6e3; } td.FAIL { background: #fbe0e0; font-weight: 600
 td.ERR { background: #fff1c9; } td.na { color: #999; }
 td.cell { white-space: nowrap; font-family: monospace; }
 .exit0 { color: #17671a; } .exit1 { color: #a61b1b; }
+.partial { background: #fff1c9; padding: 4px; }
 .baseline { color: #666; font-style: italic; }
 img { max-width: 100%; border: 1px solid #ddd; }
 code, pre { background: #f6f6f6; padding: 0 3px; }
@@ -59,8 +60,12 @@ def write_html(
     path = Path(path)
     view = build_view(results, requirements_meta)
     images = {sid: Path(os.path.relpath(p, path.parent)).as_posix() for sid, p in plot_paths.items()}
+    partial = (
+        [f"<p class='partial'><strong>PARTIAL</strong>: {escape(results.partial)}.</p>"] if results.partial else []
+    )
     body = [
         "<h1>slopeland verify</h1>",
+        *partial,
         *_summary(summarize(results, view), view),
         *_matrix(view),
         *_failures(view, images),

@@ -31,6 +31,8 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
     summary = summarize(results, view)
     doc = {
         "schema_version": SCHEMA_VERSION,
+        "partial": results.partial is not None,
+        "partial_reason": results.partial,
         "provenance": results.provenance,
         "timings_s": results.timings_s,
         "summary": {
