@@ -244,7 +244,10 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", str(spec_path), "--out", str(out),
            "--jobs", "1", "--no-plots"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    tmpdir = tmp_path / "tmp"  # what the SIGKILLed run cannot clean up stays here
+    tmpdir.mkdir()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            env={**os.environ, "TMPDIR": str(tmpdir)})  # fmt: skip
     results = out / "results.jsonl"
     deadline = time.monotonic() + 60.0
     try:

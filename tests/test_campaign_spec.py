@@ -159,3 +159,18 @@ def test_bad_specs_name_file_and_key(tmp_path, old, new, message):
     with pytest.raises(ConfigError, match=message) as info:
         load_campaign(path)
     assert str(path) in str(info.value)
+
+
+def test_the_scenario_count_is_bounded(tmp_path, spec, monkeypatch):
+    huge = write(tmp_path, SPEC.replace("samples = 6", "samples = 1000000000000"), "huge.toml")
+    message = r"huge\.toml: samples x grid points = 1000000000000 x 6 = 6000000000000 scenarios, more than the limit"
+    with pytest.raises(ConfigError, match=message + r" of 10000000 \(SLOPELAND_MAX_SCENARIOS\)"):
+        load_campaign(huge)
+    with pytest.raises(ConfigError, match="more than the limit of 10000000"):
+        with_samples(spec, 2_000_000)
+    with pytest.raises(ConfigError, match=r"^--samples: must be an integer >= 1 \(got 0\)"):
+        with_samples(spec, 0)
+    monkeypatch.setenv("SLOPELAND_MAX_SCENARIOS", "12")
+    assert with_samples(spec, 2).total == 12
+    with pytest.raises(ConfigError, match="more than the limit of 12"):
+        with_samples(spec, 3)

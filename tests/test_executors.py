@@ -10,7 +10,17 @@ import time
 import cloudpickle
 import pytest
 
-from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor, make_executor
+from slopeland.errors import ConfigError
+from slopeland.verification.executors import (
+    DaskExecutor,
+    Interrupted,
+    PebbleExecutor,
+    SerialExecutor,
+    check_scheduler_address,
+    make_executor,
+    scratch_folder,
+    stop_on_signals,
+)
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # Dask workers cannot import this test module
 
@@ -26,6 +36,10 @@ def job(item):
             time.sleep(0.01)
     if item == "raise":
         raise ValueError("bad item")
+    if item == "oom":  # what the out-of-memory killer does
+        os.kill(os.getpid(), signal.SIGKILL)
+    if item == "scratch":
+        return scratch_folder()
     return item * item
 
 
@@ -71,3 +85,56 @@ def test_dask_records_a_task_that_kills_its_worker_once_as_errored():
 def test_make_executor_refuses_two_choices():
     with pytest.raises(ValueError, match="choose one of"):
         make_executor(serial=True, dask_local=2)
+
+
+def test_a_worker_killed_from_outside_is_marked_for_a_retry_and_a_crash_is_not():
+    with PebbleExecutor(1, timeout_s=30.0) as pool:
+        got = {o.index: o for o in pool.run(job, enumerate(["oom", "segv", 3]))}
+    assert got[0].error == "worker killed from outside (signal 9, SIGKILL: out of memory, or another process)"
+    assert got[0].retry and not got[1].retry and not got[2].retry and got[2].value == 9
+
+
+def test_workers_share_a_scratch_folder_removed_at_close():
+    with PebbleExecutor(2) as pool:
+        folders = {o.value for o in pool.run(job, enumerate(["scratch"] * 4))}
+    (folder,) = folders
+    assert os.path.basename(folder).startswith("slopeland-run-") and not os.path.exists(folder)
+    with SerialExecutor() as serial:
+        ((_, folder),) = [(o.index, o.value) for o in serial.run(job, [(0, "scratch")])]
+        assert os.path.isdir(folder) and scratch_folder() is None  # only while an item runs
+    assert not os.path.exists(folder)
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_and_sigterm_raise_interrupted_inside_and_not_after(signum, code):
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Interrupted) as caught, stop_on_signals():
+        os.kill(os.getpid(), signum)
+        time.sleep(5)  # pragma: no cover (the handler raises first)
+    assert caught.value.exit_code == code and caught.value.signal_name == signal.Signals(signum).name
+    assert isinstance(caught.value, KeyboardInterrupt) and not isinstance(caught.value, Exception)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.parametrize(
+    ("address", "expected"),
+    [("tcp://10.0.0.5:8786", "tcp://10.0.0.5:8786"), ("sched:8786", "tcp://sched:8786"), ("tls://[::1]:1", None)],
+)
+def test_scheduler_addresses_that_dask_understands_pass(address, expected):
+    assert check_scheduler_address(address) == (expected or address)
+
+
+@pytest.mark.parametrize(
+    ("address", "problem"),
+    [
+        ("tcp://host", "expected PROTOCOL://HOST:PORT"),
+        ("host:99999", "Port out of range"),
+        ("host:port", "Port could not be cast"),
+        ("http://host:80", "unknown protocol 'http'"),
+        ("tcp://host:1/path", "expected PROTOCOL://HOST:PORT"),
+        ("tcp://:8786", "expected PROTOCOL://HOST:PORT"),
+    ],
+)
+def test_malformed_scheduler_addresses_are_one_error(address, problem):
+    with pytest.raises(ConfigError, match=rf"^--scheduler: '{address}' is not a Dask scheduler address: .*{problem}"):
+        check_scheduler_address(address)

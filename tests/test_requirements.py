@@ -196,6 +196,20 @@ def test_formula_bounds_beyond_the_window_fail_instead_of_passing(tmp_path: Path
     assert "no sample inside the formula's time bounds" in verdict.reason
 
 
+def test_division_by_zero_is_named_as_such(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + 'formula = "always (u1 / 0 <= 1)"\n')
+    verdict = rq.evaluate(requirement, landing_trace(), "s1")  # u1 > 0: u1 / 0 = +inf, robustness -inf
+    assert (verdict.passed, verdict.margin) == (False, None)
+    assert verdict.reason.startswith("robustness -inf (division by zero at t = 0.000 s) in window")
+
+
+def test_an_empty_formula_names_the_field_once(tmp_path: Path) -> None:
+    with pytest.raises(SpecError) as caught:
+        load_one(tmp_path, COMMON + 'formula = " "\n')
+    message = str(caught.value)
+    assert message == f"{tmp_path / 'spec.toml'} [LND-X-001]: formula: must be a non-empty string (got ' ')"
+
+
 def test_event_window_margin_is_robustness_at_window_start(tmp_path: Path) -> None:
     body = COMMON + 'formula = "always (phi_deg <= 21)"\nfrom = "roll_engaged"\nto = "touchdown"\n'
     trace = landing_trace()

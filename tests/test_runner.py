@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from altplant import MAPPING, build_altplant
 
-from slopeland.errors import ConfigError, FMUError
+from slopeland.errors import ConfigError, ControllerError, FMUError
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.mapping import bind_plant
 from slopeland.verification.cosim.plant import camera_geometry, get_plant
-from slopeland.verification.cosim.runner import END_REASONS, run_scenario
+from slopeland.verification.cosim.runner import END_REASONS, controller_for, run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.run import json_metrics
@@ -69,6 +69,32 @@ class OverThrust(_Open):
     u1_N = 30.0  # above u1_max = 8 N: the alt plant clips it and warns once
 
 
+class RaisesAtThree(_Open):
+    """A user's controller with a bug: step 3 divides by zero."""
+
+    def step(self, t_s, measurements):
+        super().step(t_s, measurements)
+        return self.u1_N / (3 - self.k), 0.0
+
+
+class ReturnsOneNumber(_Open):
+    def step(self, t_s, measurements):
+        return 1.0
+
+
+class ReturnsText(_Open):
+    def step(self, t_s, measurements):
+        return ("1.0", "0.0")
+
+
+class ShortSignals(_Open):
+    signal_names = ("k", "extra")
+
+
+class SignalNamesNotATuple(_Open):
+    signal_names = "k"
+
+
 # ---------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
 def builtin():
@@ -101,6 +127,27 @@ def assert_same_trace(a: Trace, b: Trace) -> None:
     assert {k: v for k, v in a.metrics.items() if k != "wall_s"} == {
         k: v for k, v in b.metrics.items() if k != "wall_s"
     }
+
+
+# ---------------------------------------------------------------- user controllers that fail
+@pytest.mark.parametrize(
+    ("cls", "message"),
+    [
+        ("RaisesAtThree", r"step\(\) at t = 0\.03 s raised ZeroDivisionError: float division by zero$"),
+        ("ReturnsOneNumber", r"step\(\) at t = 0 s returned 1\.0, expected a tuple \(u1_N, u2_Nm\) of two numbers"),
+        ("ReturnsText", r"step\(\) at t = 0 s returned \('1\.0', '0\.0'\), expected a tuple"),
+        ("ShortSignals", r"signal_values\(\) at t = 0 s returned 1 values for 2 signal_names"),
+    ],
+)
+def test_a_failing_user_controller_ends_its_landing_with_one_named_error(builtin, cls, message):
+    with pytest.raises(ControllerError, match=rf"^controller 'test_runner:{cls}': {message}"):
+        run_scenario(scenario(controller={"name": f"test_runner:{cls}"}), builtin[3])
+    assert run_scenario(scenario(duration_s=0.2), builtin[3]).metrics["steps"] == 20  # the plant is fine after
+
+
+def test_bad_signal_names_are_bad_input_when_the_controller_is_made():
+    with pytest.raises(ConfigError, match=r"signal_names must be a tuple of signal names \(got 'k'\)"):
+        controller_for(scenario(controller={"name": "test_runner:SignalNamesNotATuple"}))
 
 
 # ---------------------------------------------------------------- FMI versions and reuse

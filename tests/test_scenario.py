@@ -9,7 +9,7 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.fmus.variables import PARAMETER_DEFAULTS
-from slopeland.verification.cosim.scenario import load_scenario, load_scenario_set, validate_scenario
+from slopeland.verification.cosim.scenario import MAX_STEPS, load_scenario, load_scenario_set, validate_scenario
 
 
 def write(tmp_path: Path, text: str, name: str = "sc.toml") -> Path:
@@ -172,3 +172,27 @@ def test_scenario_data_is_plain_and_round_trips():
     sc = validate_scenario({"id": "x", "slope_deg": 15, "controller": {"name": "pid"}})
     again = validate_scenario(sc.data)
     assert again == sc
+
+
+@pytest.mark.parametrize(
+    "sid", ["/tmp/x", "../../../../tmp/x", "a/b", "..", "...", "a\\b", "tab\there", "x" * 201, "é" * 101]
+)
+def test_ids_that_cannot_be_one_file_name_are_refused(sid):
+    with pytest.raises(ConfigError, match=r"^case\.toml: id: must be a name without '/', '\\', control characters"):
+        validate_scenario({"id": sid}, "case.toml")
+
+
+@pytest.mark.parametrize("sid", ["flat-indi", "slope 20, PID", "a.b", "..x", "x" * 200, "é" * 100, "Größe"])
+def test_ordinary_ids_are_kept_as_written(sid):
+    assert validate_scenario({"id": sid}).id == sid
+
+
+def test_the_step_count_is_bounded_before_anything_is_allocated(monkeypatch):
+    assert validate_scenario({"duration_s": 100.0, "step_s": 1e-5}).n_steps == MAX_STEPS  # exactly at the limit
+    for raw in ({"duration_s": 100.0, "step_s": 9.99e-6}, {"duration_s": 1e300}, {"step_s": 1e-300}):
+        with pytest.raises(ConfigError, match=r"^s: duration_s: duration_s / step_s = .* control steps, more than "
+                                              r"the limit of 10000000 \(SLOPELAND_MAX_STEPS\); shorten"):  # fmt: skip
+            validate_scenario(raw, "s")
+    monkeypatch.setenv("SLOPELAND_MAX_STEPS", "1000")
+    with pytest.raises(ConfigError, match="more than the limit of 1000"):
+        validate_scenario({"duration_s": 10.01, "step_s": 0.01})

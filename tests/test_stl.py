@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from slopeland.errors import SpecError
-from slopeland.verification.monitors.stl import parse, sample_step
+from slopeland.verification.monitors.stl import MAX_NESTING, parse, sample_step
 
 try:
     import rtamt
@@ -229,3 +229,39 @@ def test_long_windows_are_fast() -> None:
 def test_parse_errors_name_formula_and_position(formula: str, message: str) -> None:
     with pytest.raises(SpecError, match=rf"^formula '{re.escape(formula)}': .*{message}"):
         parse(formula)
+
+
+def test_a_thousand_term_and_chain_parses_and_evaluates_without_recursion() -> None:
+    columns = _random_columns()
+    thresholds = np.linspace(-3.0, -1.0, 1000)
+    text = " and ".join(f"x >= {c:.6f}" for c in thresholds)
+    evaluation = parse(text).evaluate(columns)
+    expected = np.min([columns["x"] - float(f"{c:.6f}") for c in thresholds], axis=0)  # min over the terms
+    assert_allclose(evaluation.robustness, expected, rtol=0, atol=1e-12)
+    k = int(np.argmin(columns["x"]))
+    assert evaluation.worst_index(k) == k
+    long_sum = parse(" + ".join(["x"] * 3000) + " >= 0").evaluate(columns).robustness
+    assert_allclose(long_sum, 3000 * columns["x"], rtol=1e-12)
+
+
+def test_nesting_to_the_limit_works_and_past_it_is_a_clear_error() -> None:
+    columns = _random_columns()
+    deep = "(" * MAX_NESTING + "x >= 0" + ")" * MAX_NESTING
+    assert_allclose(parse(deep).evaluate(columns).robustness, columns["x"])
+    prefix = "not " * MAX_NESTING + "(x >= 0)"  # the parenthesis is one level more: MAX_NESTING + 1
+    with pytest.raises(SpecError, match=rf"nested deeper than {MAX_NESTING} levels .* at position {4 * MAX_NESTING}$"):
+        parse(prefix)
+    hundred = "(" * 100 + "x >= 0" + ")" * 100
+    with pytest.raises(SpecError, match=rf"nested deeper than {MAX_NESTING} levels") as caught:
+        parse(hundred)
+    assert "..." in str(caught.value) and len(str(caught.value)) < 400  # the formula is shortened in the message
+    assert_allclose(parse("-" * 30 + "x >= 0").evaluate(columns).robustness, columns["x"])  # 30 minus signs: even
+
+
+def test_arithmetic_that_leaves_the_reals_is_noted() -> None:
+    columns = _ramp()
+    evaluation = parse("always (x / (x - 2) <= 100)").evaluate(columns)  # x = 2 at t = 2.0 s
+    assert evaluation.arithmetic_note == "division by zero at t = 2.000 s"
+    overflow = parse("always (x * 1e308 >= 0)").evaluate(columns)  # the largest double is 1.797e308
+    assert overflow.arithmetic_note == "overflow in '*' at t = 1.800 s"
+    assert parse("always (x <= 9)").evaluate(columns).arithmetic_note is None

@@ -401,6 +401,8 @@ class DaskExecutor(Executor):
             settings["distributed.worker.daemon"] = False  # a worker may then start its supervised child
         else:  # a worker holds only the task it runs, so a dying worker takes no queued task down with it
             settings["distributed.scheduler.worker-saturation"] = 1.0
+        self._scratch = _new_scratch()
+        settings["temporary-directory"] = self._scratch  # a LocalCluster's dask-scratch-space, removed at close
         self._config = dask.config.set(settings)
         self._cluster = None
         try:
@@ -417,6 +419,7 @@ class DaskExecutor(Executor):
                 self._client = Client(self._cluster)
         except (OSError, ValueError, TypeError) as exc:
             self._config.__exit__(None, None, None)
+            shutil.rmtree(self._scratch, ignore_errors=True)
             raise ConfigError(f"cannot connect to the Dask scheduler {address}: {exc}") from None
         self.workers = max(1, sum(self._client.nthreads().values()))
         if isolate:  # start every worker's supervised child now, in parallel, not on its first item
@@ -476,6 +479,7 @@ class DaskExecutor(Executor):
                 self._cluster.close()
         finally:
             self._config.__exit__(None, None, None)
+            shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 _SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")

@@ -146,7 +146,9 @@ def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, 
     from slopeland.verification.executors import PebbleExecutor
 
     job = (scenario.data, f"scenario {scenario.id}", str(plant_path), str(map_path) if map_path else None)
-    with PebbleExecutor(1, timeout_s) as pool:
+    # "fork": pebble starts a pool's first workers before its threads, so this one child (never replaced) is a
+    # copy of this single-threaded process with everything imported: no fork server to start (~1.5 s)
+    with PebbleExecutor(1, timeout_s, context="fork") as pool:
         (outcome,) = pool.run(_fly_child, [(0, job)])
     if isinstance(outcome.value, SlopelandError):
         raise outcome.value
@@ -156,10 +158,11 @@ def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, 
 def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> None:
     """Plant binding, parameters and output paths, before anything flies (raises SlopelandError)."""
     from slopeland.verification.cosim.mapping import bind_plant
-    from slopeland.verification.cosim.runner import check_parameters_reachable
+    from slopeland.verification.cosim.runner import check_parameters_reachable, controller_for
     from slopeland.verification.outdir import prepare_file, prepare_folder
 
     check_parameters_reachable(scenario, bind_plant(plant_path, opts.map_path))
+    controller_for(scenario)  # a user's controller class is made (and its signal names checked) once here
     if opts.out:
         prepare_folder(opts.out, "--out")
     if opts.rrd:
