@@ -114,7 +114,7 @@ def one_error_line(proc: subprocess.CompletedProcess, pattern: str, code: int = 
     assert TRACEBACK not in proc.stderr, proc.stderr
     lines = proc.stderr.splitlines()
     assert proc.returncode == code and len(lines) == 1, (proc.returncode, proc.stderr)
-    assert lines[0].startswith("slopeland: error: ") and re.search(pattern, lines[0]), lines[0]
+    assert re.match(r"slopeland( \w+)?: error: ", lines[0]) and re.search(pattern, lines[0]), lines[0]
     return lines[0]
 
 
@@ -243,6 +243,10 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
                           r"--out \S*out: exists and is not a folder"),
     "rrd-is-a-folder": (lambda b: ["run", "--duration", "0.1", "--rrd", b.write("rec/x", "") and "rec"],
                         r"--rrd rec: is a folder; give a file name"),
+    "out-is-a-file-paper": (lambda b: ["paper", "--out", b.write("out", "")], r"--out \S*out: exists and is not"),
+    "out-is-a-file-fmu-build": (lambda b: ["fmu", "build", "--out", b.write("out", "")], r"--out \S*out: exists"),
+    "flag-type": (lambda b: ["verify", "--jobs", "many"],
+                  r"^slopeland verify: error: argument --jobs: invalid int value: 'many' \(see slopeland verify"),
     # user controllers that are broken before they fly
     "controller-signal-names": (lambda b: ["run", "--controller", "test_runner:SignalNamesNotATuple"],
                                 r"signal_names must be a tuple of signal names"),
@@ -383,6 +387,18 @@ def test_a_second_run_into_a_held_folder_stops_and_sigkill_releases_it(box, faul
                     outputs=("out",))  # fmt: skip
     assert third.returncode in (0, 1) and TRACEBACK not in third.stderr, third.stderr
     assert [s["id"] for s in _results(box.root / "out")["scenarios"]] == ["fine"]
+
+
+def test_a_campaign_into_a_folder_another_run_holds_stops_before_touching_it(box):
+    from slopeland.verification.outdir import owned_folder
+
+    spec = box.write("c.toml", SPEC.format(samples=2, base=""))
+    with owned_folder(box.root / "out", command="slopeland campaign c.toml --resume"):
+        before = (box.root / "out" / ".slopeland.lock").read_text()
+        proc = box.run("campaign", spec, "--out", "out", "--resume", outputs=("out",))
+        one_error_line(proc, rf"out: in use by another slopeland run \(pid {os.getpid()}, 'slopeland campaign c\.toml")
+        assert sorted(p.name for p in (box.root / "out").iterdir()) == [".slopeland.lock"]
+        assert (box.root / "out" / ".slopeland.lock").read_text() == before
 
 
 # ------------------------------------------------------------------------------------------------ campaign store

@@ -1,8 +1,10 @@
 """The ``slopeland`` command line: one argparse ``main()``, lazy imports per command, thin delegation.
 
 Each command turns its flags into the typed options of the command function it calls (no argparse Namespace
-past this module). Bad input of any kind (files, FMUs, mappings, scenarios, specs, values) ends with one line
-on stderr naming what is wrong and exit code 2, never a traceback.
+past this module). Bad input of any kind (files, FMUs, mappings, scenarios, specs, values, flags) ends with one
+line on stderr naming what is wrong and exit code 2, never a traceback. SIGINT and SIGTERM end any command
+the same way (workers stopped, temporary folders removed, exit 130 / 143); ``verify`` and ``campaign`` first
+write the reports of what finished, marked partial.
 """
 
 from __future__ import annotations
@@ -11,9 +13,18 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its own errors on one line too (no usage block), exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 AddParser = Callable[..., argparse.ArgumentParser]
 """``add_parser`` of the sub-command action: adds one command's parser."""
@@ -92,7 +103,7 @@ def _add_campaign(add: AddParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="slopeland",
         description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
     )
@@ -142,6 +153,10 @@ def check_values(args: argparse.Namespace) -> None:
 def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     if args.fmu_command == "build":
         from slopeland.fmus.build import build_fmus
+        from slopeland.verification.outdir import prepare_folder
+
+        if args.out is not None:
+            prepare_folder(args.out)
 
         for version, path in sorted(build_fmus(args.out, force=args.force).items(), reverse=True):
             print(f"FMI {version}.0: {path}")
@@ -220,9 +235,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     words = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(words)
+    from slopeland.verification.executors import stop_on_signals
+
     try:
         check_values(args)
-        return _COMMANDS[args.command](args, ["slopeland", *words])
+        with stop_on_signals():  # SIGTERM unwinds like Ctrl-C: workers stopped, scratch folders removed
+            return _COMMANDS[args.command](args, ["slopeland", *words])
     except SlopelandError as exc:
         print(f"slopeland: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

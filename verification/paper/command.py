@@ -38,8 +38,9 @@ def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> in
     from slopeland.verification.paper.figures import write_figures
 
     wall0 = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from slopeland.verification.outdir import prepare_folder
+
+    out = prepare_folder(out)
     runs = run_paper(fmu_path, out, map_path=map_path)
     report = paper_report(runs)
     markdown = markdown_report(report)
