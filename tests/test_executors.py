@@ -138,3 +138,25 @@ def test_scheduler_addresses_that_dask_understands_pass(address, expected):
 def test_malformed_scheduler_addresses_are_one_error(address, problem):
     with pytest.raises(ConfigError, match=rf"^--scheduler: '{address}' is not a Dask scheduler address: .*{problem}"):
         check_scheduler_address(address)
+
+
+INTERRUPTED_START = """
+import os, signal, sys, threading, time
+from slopeland.verification.executors import Interrupted, PebbleExecutor, stop_on_signals
+
+threading.Timer(float(sys.argv[1]), os.kill, (os.getpid(), signal.SIGINT)).start()  # while the fork server starts
+try:
+    with stop_on_signals(), PebbleExecutor(1) as pool:
+        list(pool.run(time.sleep, [(0, 60)]))
+except Interrupted as exc:
+    print(exc.exit_code)
+"""
+
+
+@pytest.mark.parametrize("delay_s", [0.05, 0.4])
+def test_an_interrupt_while_workers_start_waits_for_them_and_leaves_nothing(delay_s):
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-c", INTERRUPTED_START, str(delay_s)], capture_output=True, text=True,
+                          timeout=60, check=False)  # fmt: skip
+    assert proc.stdout.strip() == "130" and proc.stderr == "", proc.stderr

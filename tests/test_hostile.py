@@ -492,6 +492,18 @@ def test_sigint_during_verify_writes_the_partial_reports_and_exits_130(box, faul
     box.assert_contained(before, ("out",))
 
 
+def test_sigterm_before_any_scenario_finished_still_writes_empty_partial_reports(box, fault_fmu):
+    scenarios = box.write("set.toml", _set(("hang", MASS_HANG, "indi")))
+    before = _listing(box.root)
+    proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--out", "out", "--no-plots")
+    stdout, stderr = _interrupt_when(proc, _holder(box.root / "out"), signal.SIGTERM)  # workers may be starting
+    assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
+    results = _results(box.root / "out")
+    assert results["partial"] is True and results["scenarios"] == []
+    assert "PARTIAL: interrupted by SIGTERM after 0 of 1 scenarios" in stdout
+    box.assert_contained(before, ("out",))
+
+
 def test_sigterm_during_a_campaign_writes_a_partial_summary_and_resume_completes_it(box):
     spec = box.write("c.toml", SPEC.format(samples=40, base=""))
     before = _listing(box.root)

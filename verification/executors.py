@@ -93,6 +93,28 @@ class Interrupted(KeyboardInterrupt):
         return 128 + self.signum
 
 
+_DEFERRING: list[bool] = []
+_PENDING: list[int] = []
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Inside :func:`stop_on_signals`, hold an interrupt back until the block ends (then raise it).
+
+    Used while pool workers start: a worker whose start is interrupted is unknown to its pool, outlives it and
+    fails noisily (a traceback from the fork server); the signal waits the second a start takes.
+    """
+    _DEFERRING.append(True)
+    try:
+        yield
+    finally:
+        _DEFERRING.pop()
+        if not _DEFERRING and _PENDING:
+            signum = _PENDING[0]
+            _PENDING.clear()
+            raise Interrupted(signum)
+
+
 @contextlib.contextmanager
 def stop_on_signals() -> Iterator[None]:
     """Inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread; the old handlers return after."""
@@ -101,6 +123,9 @@ def stop_on_signals() -> Iterator[None]:
         return
 
     def handler(signum: int, frame: object) -> None:
+        if _DEFERRING:
+            _PENDING.append(signum)
+            return
         raise Interrupted(signum)
 
     old = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
@@ -217,9 +242,11 @@ class SerialExecutor(Executor):
     crash_safe = False
 
     def __init__(self) -> None:
-        self._scratch = _new_scratch()
+        self._scratch: str | None = None
 
     def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
+        if self._scratch is None:
+            self._scratch = _new_scratch()
         for index, item in items:
             _SCRATCH.append(self._scratch)
             try:
@@ -231,7 +258,8 @@ class SerialExecutor(Executor):
             yield outcome
 
     def close(self) -> None:
-        shutil.rmtree(self._scratch, ignore_errors=True)
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 def _killable(fn: Callable[[Any], Any], item: Any) -> Any:
@@ -261,10 +289,16 @@ class PebbleExecutor(Executor):
 
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.timeout_s = timeout_s
-        self._scratch = _new_scratch()
-        self._pool = pebble.ProcessPool(max_workers=self.workers, max_tasks=0, initializer=_use_scratch,
-                                        initargs=(self._scratch,), context=worker_context(context))  # fmt: skip
         self._closed = False
+        try:
+            with _signals_deferred():  # scratch folder and workers exist completely, or not at all
+                self._scratch = _new_scratch()
+                self._pool = pebble.ProcessPool(max_workers=self.workers, max_tasks=0, initializer=_use_scratch,
+                                                initargs=(self._scratch,), context=worker_context(context))  # fmt: skip
+                self._pool.schedule(os.getpid)  # starts every worker now
+        except BaseException:  # the deferred interrupt: nothing may outlive this executor
+            self.close()
+            raise
 
     def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
         window = 4 * self.workers  # items in flight: enough to keep workers busy, little lost work on a kill
@@ -293,10 +327,12 @@ class PebbleExecutor(Executor):
         if not self._closed:
             self._closed = True
             try:
-                self._pool.stop()
-                self._pool.join()
+                if hasattr(self, "_pool"):  # (an interrupted __init__ may not have made it)
+                    self._pool.stop()
+                    self._pool.join()
             finally:
-                shutil.rmtree(self._scratch, ignore_errors=True)
+                if hasattr(self, "_scratch"):
+                    shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 # ------------------------------------------------------------------------------------------------- Dask

@@ -357,8 +357,9 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
 
     executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
                              serial=opts.serial, timeout_s=prep.timeout_s)  # fmt: skip
-    # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
-    sweep_s, interrupted = sweep(prep, executor, ship_files=bool(opts.scheduler))
+    with executor:  # closed whatever happens (sweep closes it too, once it is done)
+        # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
+        sweep_s, interrupted = sweep(prep, executor, ship_files=bool(opts.scheduler))
     records = _records(prep)
     summary = summarize_records(records, prep.requirements,
                                 lambda k: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi),

@@ -54,7 +54,7 @@ def _table(view: ReportView, width: int, colour: bool) -> list[str]:
     def label(parts: tuple[str, str, str]) -> str:
         return " ".join(p.ljust(w) for p, w in zip(parts, widths, strict=True)) + " |"
 
-    cell_w = max([len(c.text) for c in view.cells.values()] + [len(k) + 1 for k in view.keys.values()])
+    cell_w = max([len(c.text) for c in view.cells.values()] + [len(k) + 1 for k in view.keys.values()], default=4)
     per_block = max(1, (width - len(label(header_label))) // (cell_w + len(_GAP)))
     scenarios = list(view.scenarios)
     lines: list[str] = []
