@@ -325,7 +325,7 @@ def test_verify_contains_a_segfault_in_a_set_of_one_scenario(box, fault_fmu):
 CONTROLLER_FAULTS = {
     "RaisesAtThree": r"step\(\) at t = 0\.03 s raised ZeroDivisionError: float division by zero",
     "ReturnsOneNumber": r"step\(\) at t = 0 s returned 1\.0, expected a tuple \(u1_N, u2_Nm\) of two numbers",
-    "ShortSignals": r"signal_values\(\) at t = 0 s returned 1 values for 2 signal_names",
+    "ShortSignals": r"signal_values\(\) at t = 0 s returned 1 values for 2 signal_names \(numbers\)",
 }
 
 

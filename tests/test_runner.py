@@ -95,6 +95,16 @@ class SignalNamesNotATuple(_Open):
     signal_names = "k"
 
 
+class ArrayHover(_Open):
+    """_Open with numpy arrays for its commands and signals (accepted: two numbers and one number)."""
+
+    def step(self, t_s, measurements):
+        return np.array(super().step(t_s, measurements))
+
+    def signal_values(self):
+        return np.array(super().signal_values())
+
+
 # ---------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
 def builtin():
@@ -136,13 +146,19 @@ def assert_same_trace(a: Trace, b: Trace) -> None:
         ("RaisesAtThree", r"step\(\) at t = 0\.03 s raised ZeroDivisionError: float division by zero$"),
         ("ReturnsOneNumber", r"step\(\) at t = 0 s returned 1\.0, expected a tuple \(u1_N, u2_Nm\) of two numbers"),
         ("ReturnsText", r"step\(\) at t = 0 s returned \('1\.0', '0\.0'\), expected a tuple"),
-        ("ShortSignals", r"signal_values\(\) at t = 0 s returned 1 values for 2 signal_names"),
+        ("ShortSignals", r"signal_values\(\) at t = 0 s returned 1 values for 2 signal_names \(numbers\)"),
     ],
 )
 def test_a_failing_user_controller_ends_its_landing_with_one_named_error(builtin, cls, message):
     with pytest.raises(ControllerError, match=rf"^controller 'test_runner:{cls}': {message}"):
         run_scenario(scenario(controller={"name": f"test_runner:{cls}"}), builtin[3])
     assert run_scenario(scenario(duration_s=0.2), builtin[3]).metrics["steps"] == 20  # the plant is fine after
+
+
+def test_arrays_of_numbers_are_accepted_as_commands_and_signals(builtin):
+    plain = run_scenario(scenario(duration_s=0.5, controller={"name": "test_runner:_Open"}), builtin[3])
+    arrays = run_scenario(scenario(duration_s=0.5, controller={"name": "test_runner:ArrayHover"}), builtin[3])
+    assert_same_trace(plain, arrays)
 
 
 def test_bad_signal_names_are_bad_input_when_the_controller_is_made():

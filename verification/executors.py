@@ -20,6 +20,9 @@ values themselves do not depend on the executor (the function is the same pure f
 whose worker was killed from outside (SIGKILL or SIGTERM that slopeland did not send: the out-of-memory killer,
 another user's ``kill``) has ``retry`` set: it says nothing about the item, and ``campaign --resume`` runs it again.
 
+Scratch: each executor creates one folder in TMPDIR (``slopeland-run-*``) that its workers share for files made
+once per run (:func:`scratch_folder`: the extracted FMU), and removes it when it closes.
+
 Interrupts: inside :func:`stop_on_signals`, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread
 (wherever it waits for workers); leaving an executor's ``with`` block stops its workers, and the command writes
 what finished, marked partial, then exits 130 (SIGINT) or 143 (SIGTERM). Pool workers ignore SIGINT (a Ctrl-C

@@ -347,8 +347,17 @@ def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> 
             return _run(prep, opts, argv, wall0)
 
 
-Swept = tuple[dict[str, Any], list[ScenarioResult], dict[str, float], Interrupted | None]
-"""summary, re-simulated results, timings [s], the interrupt that stopped the campaign early (or None)."""
+@dataclass
+class Swept:
+    """What the sweep and the re-simulation produced."""
+
+    summary: dict[str, Any]
+    kept: list[ScenarioResult]
+    timings_s: dict[str, float]
+    executor: dict[str, Any]
+    """The executor's name and number of workers."""
+    interrupted: Interrupted | None
+    """The interrupt that stopped the campaign early, or None."""
 
 
 def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
@@ -364,7 +373,6 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
     summary = summarize_records(records, prep.requirements,
                                 lambda k: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi),
                                 worst_n=max(prep.spec.keep_worst, 5))  # fmt: skip
-    summary["executor"] = {"name": executor.name, "workers": executor.workers}
     kept_idx = [] if interrupted else select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
     resim0 = time.perf_counter()
     try:
@@ -377,7 +385,8 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
     summary["partial_reason"] = None if interrupted is None else (
         f"interrupted by {interrupted.signal_name} with {len(records)} of {prep.spec.total} scenarios done; "
         "continue with --resume")  # fmt: skip
-    return summary, kept, {"sweep": sweep_s, "resimulation": time.perf_counter() - resim0}, interrupted
+    timings_s = {"sweep": sweep_s, "resimulation": time.perf_counter() - resim0}
+    return Swept(summary, kept, timings_s, {"name": executor.name, "workers": executor.workers}, interrupted)
 
 
 def _run(prep: Prepared, opts: CampaignOptions, argv: list[str], wall0: float) -> int:
@@ -385,20 +394,20 @@ def _run(prep: Prepared, opts: CampaignOptions, argv: list[str], wall0: float) -
     from slopeland.verification.reports.results_json import collect_provenance
 
     flown = len(prep.todo)
-    summary, kept, timings_s, interrupted = _sweep_and_resimulate(prep, opts)
+    swept = _sweep_and_resimulate(prep, opts)
+    summary, timings_s = swept.summary, swept.timings_s
     provenance = collect_provenance(argv, prep.inputs.fmu_path, seeds={"campaign": prep.spec.seed})
-    results = write_outputs(prep, opts, kept, summary, provenance)
+    results = write_outputs(prep, opts, swept.kept, summary, provenance)
     results.timings_s.update(timings_s)
     timings_s["total"] = time.perf_counter() - wall0
-    report_link = "report/report.html" if kept else None
-    executor = summary.pop("executor")
-    _write_summary(prep, executor, summary, provenance, timings_s, flown, report_link=report_link)
-    print(_summary_text(summary, timings_s["sweep"], flown, executor))
+    report_link = "report/report.html" if swept.kept else None
+    _write_summary(prep, swept.executor, summary, provenance, timings_s, flown, report_link=report_link)
+    print(_summary_text(summary, timings_s["sweep"], flown, swept.executor))
     print(f"outputs: {prep.out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
-          + (f"; failures and worst cases in {prep.out}/report/" if kept else ""))  # fmt: skip
-    if interrupted is not None:
+          + (f"; failures and worst cases in {prep.out}/report/" if swept.kept else ""))  # fmt: skip
+    if swept.interrupted is not None:
         print(f"PARTIAL: {summary['partial_reason']}")
-        return interrupted.exit_code
+        return swept.interrupted.exit_code
     return exit_code(results)
 
 

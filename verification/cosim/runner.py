@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import numbers
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -52,8 +53,15 @@ def controller_for(scenario: Scenario) -> Controller:
     return checked(make_controller(scenario.controller_name, settings), scenario.controller_name)
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
+def _numbers(value: Any, count: int) -> tuple[float, ...] | None:
+    """``value`` as ``count`` real numbers (a tuple, list or array of them), else None."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        return None
+    if len(items) != count or not all(isinstance(v, numbers.Real) for v in items):
+        return None
+    return items
 
 
 class CheckedController:
@@ -87,23 +95,23 @@ class CheckedController:
             out = self.inner.step(t_s, measurements)
         except Exception as exc:
             raise self._fail("step()", t_s, f"raised {type(exc).__name__}: {exc}") from None
-        if not isinstance(out, tuple | list) or len(out) != 2 or not all(_is_number(u) for u in out):
+        commands = None if isinstance(out, str | bytes) else _numbers(out, 2)
+        if commands is None:
             raise self._fail("step()", t_s, f"returned {out!r:.80}, expected a tuple (u1_N, u2_Nm) of two numbers")
-        return float(out[0]), float(out[1])
+        return float(commands[0]), float(commands[1])
 
     def signal_values(self) -> tuple[float, ...]:
         try:
             values = self.inner.signal_values()
         except Exception as exc:
             raise self._fail("signal_values()", self._t, f"raised {type(exc).__name__}: {exc}") from None
-        if not isinstance(values, tuple | list) or len(values) != len(self.signal_names):
-            size = len(values) if isinstance(values, tuple | list) else type(values).__name__
+        checked = None if isinstance(values, str | bytes) else _numbers(values, len(self.signal_names))
+        if checked is None:
+            size = f"{len(values)} values" if hasattr(values, "__len__") else repr(values)[:80]
             raise self._fail(
-                "signal_values()", self._t, f"returned {size} values for {len(self.signal_names)} signal_names"
+                "signal_values()", self._t, f"returned {size} for {len(self.signal_names)} signal_names (numbers)"
             )
-        if not all(_is_number(v) for v in values):
-            raise self._fail("signal_values()", self._t, f"returned {values!r:.80}, expected numbers")
-        return tuple(values)
+        return checked
 
 
 def checked(ctrl: Controller, name: str | None = None) -> Controller:
