@@ -51,12 +51,14 @@ class FileBundle:
 
     def materialize(self, root: Path | None = None) -> tuple[str, str | None, RequirementSources]:
         """Write the files under ``root`` (default: the temp folder) once; return (fmu, mapping, requirements)."""
+        from slopeland.verification.outdir import inside
+
         folder = (root or Path(tempfile.gettempdir()) / "slopeland-bundles") / self.digest()
         req_dir = folder / "requirements"
         for path, data in (
-            (folder / self.fmu[0], self.fmu[1]),
-            *([(folder / self.mapping[0], self.mapping[1])] if self.mapping else []),
-            *((req_dir / name, data) for name, data in self.requirements),
+            (inside(folder, self.fmu[0]), self.fmu[1]),
+            *([(inside(folder, self.mapping[0]), self.mapping[1])] if self.mapping else []),
+            *((inside(req_dir, name), data) for name, data in self.requirements),
         ):
             _write_once(path, data)
         return str(folder / self.fmu[0]), str(folder / self.mapping[0]) if self.mapping else None, (str(req_dir),)
