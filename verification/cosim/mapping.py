@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,23 +124,16 @@ class PlantBinding:
 def _read_description(fmu_path: Path):
     from fmpy import read_model_description
 
-    if not fmu_path.is_file():
-        raise FMUError(f"{fmu_path}: FMU file not found")
-    if not zipfile.is_zipfile(fmu_path):
-        raise FMUError(f"{fmu_path}: not an FMU (not a zip archive)")
-    with zipfile.ZipFile(fmu_path) as z:
-        names = set(z.namelist())
-    if "modelDescription.xml" not in names:
-        raise FMUError(f"{fmu_path}: not an FMU (no modelDescription.xml)")
+    from slopeland.verification.cosim.archive import check_archive, fmi_version, one_line
+
+    names = check_archive(fmu_path)  # a regular file, a zip within the size limits, with a modelDescription.xml
+    version = fmi_version(fmu_path)
     try:
         md = read_model_description(str(fmu_path), validate=False)
     except Exception as exc:  # FMPy raises bare Exceptions for malformed XML
-        raise FMUError(f"{fmu_path}: unreadable modelDescription.xml: {exc}") from None
+        raise FMUError(f"{fmu_path}: unreadable modelDescription.xml: {one_line(exc)}") from None
     if md.coSimulation is None:
         raise FMUError(f"{fmu_path}: model exchange only; slopeland needs a co-simulation FMU")
-    version = 3 if md.fmiVersion.startswith("3") else 2 if md.fmiVersion.startswith("2") else 0
-    if version == 0:
-        raise FMUError(f"{fmu_path}: FMI {md.fmiVersion} is not supported (FMI 2.0 or 3.0 co-simulation)")
     ident = md.coSimulation.modelIdentifier
     binary = f"binaries/{platform_binary_dir(version)}/{ident}.so"
     if binary not in names:
@@ -182,11 +174,12 @@ def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
     if not isinstance(entry, Mapping):
         raise fields.fail(contract, f"expected a variable name, a table or false (got {entry!r})")
     extra = sorted(set(entry) - set(_ENTRY_KEYS))
-    if extra or not isinstance(entry.get("name"), str):
-        what = f"unknown key '{extra[0]}'; " if extra else ""
-        raise fields.fail(
-            contract, f'{what}expected "name", false or {{ name = ..., scale = ..., offset = ..., unit = ... }}'
-        )
+    if extra:
+        close = difflib.get_close_matches(extra[0], _ENTRY_KEYS, n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise fields.fail(f"{contract}.{extra[0]}", f"unknown key ({hint}allowed: {', '.join(_ENTRY_KEYS)})")
+    if not isinstance(entry.get("name"), str):
+        raise fields.fail(contract, 'expected "name", false or { name = ..., scale = ..., offset = ..., unit = ... }')
     entry_fields = fields.sub(f"{contract}.")
     scale = None if "scale" not in entry else entry_fields.number("scale", entry["scale"])
     if scale == 0:

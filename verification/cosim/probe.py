@@ -53,7 +53,8 @@ def probe_fmu(binding: PlantBinding, timeout_s: float = PROBE_TIMEOUT_S) -> None
     b = binding.bindings
     reads = tuple(x.value_reference for x in b.values() if not x.boolean and x.contract not in ("u1", "u2"))
     args = (binding.identity, (b["u1"].value_reference, b["u2"].value_reference), reads)
-    with PebbleExecutor(1, timeout_s) as pool:
+    # "fork": a copy of this process with everything imported (no fork server to start); it is never replaced
+    with PebbleExecutor(1, timeout_s, context="fork") as pool:
         (outcome,) = list(pool.run(_load_and_initialise, [(0, args)]))
     reason = outcome.error if outcome.error is not None else outcome.value
     if reason is not None:

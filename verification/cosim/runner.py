@@ -10,6 +10,11 @@ Per control period k (t_k = t0 + k * step_s, never accumulated): read the plant 
 sensor layer, call the controller, set u1/u2, doStep(t_k, step_s). Stop conditions: touchdown, time limit,
 non-finite values, leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`). Whatever was
 computed before a stop is kept in the trace.
+
+A user's controller (``module:Class``) runs behind :class:`CheckedController`: an exception it raises, commands
+that are not two numbers, or signal values that do not match its ``signal_names`` end the landing with
+:class:`~slopeland.errors.ControllerError` (the scenario is errored, with the reason); the built-in controllers
+run unwrapped.
 """
 
 from __future__ import annotations
@@ -17,15 +22,16 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import numbers
 import time
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from slopeland.controller import make_controller
+from slopeland.controller import CONTROLLERS, make_controller
 from slopeland.controller.base import Controller, Measurements
-from slopeland.errors import ConfigError, FMIStepError
+from slopeland.errors import ConfigError, ControllerError, FMIStepError
 from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
 from slopeland.verification.cosim.plant import Plant
@@ -38,9 +44,91 @@ _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
 def controller_for(scenario: Scenario) -> Controller:
-    """The scenario's controller, configured with its settings and the scenario setpoint."""
+    """The scenario's controller, configured with its settings and the scenario setpoint (user classes checked)."""
     settings = {**scenario.controller_settings, "setpoint_per_s": scenario.setpoint_per_s}
-    return make_controller(scenario.controller_name, settings, scenario.controller_search_dirs)
+    ctrl = make_controller(scenario.controller_name, settings, scenario.controller_search_dirs)
+    return checked(ctrl, scenario.controller_name)
+
+
+def _numbers(value: Any, count: int) -> tuple[float, ...] | None:
+    """``value`` as ``count`` real numbers (a tuple, list or array of them), else None."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        return None
+    if len(items) != count or not all(isinstance(v, numbers.Real) for v in items):
+        return None
+    return items
+
+
+class CheckedController:
+    """A user's controller whose every call is checked; a failure raises ControllerError naming call and time."""
+
+    def __init__(self, inner: Controller, name: str) -> None:
+        self.inner = inner
+        self.name = name
+        names = getattr(inner, "signal_names", None)
+        if not isinstance(names, tuple | list) or not all(isinstance(n, str) and n for n in names):
+            raise ConfigError(f"controller {name!r}: signal_names must be a tuple of signal names (got {names!r})")
+        self.signal_names = tuple(names)
+        self.config = getattr(inner, "config", None)
+        self.event_names = tuple(getattr(inner, "event_names", ()))
+        if hasattr(inner, "initial_command"):
+            self.initial_command = self._initial_command
+
+    def _fail(self, call: str, t_s: float, problem: str) -> ControllerError:
+        return ControllerError(f"controller {self.name!r}: {call} at t = {t_s:g} s {problem}")
+
+    def configure(self, settings: Mapping[str, Any]) -> None:
+        self.inner.configure(settings)
+
+    def _initial_command(self) -> tuple[float, float]:
+        try:
+            out = self.inner.initial_command()
+        except Exception as exc:
+            raise self._fail("initial_command()", 0.0, f"raised {type(exc).__name__}: {exc}") from None
+        commands = None if isinstance(out, str | bytes) else _numbers(out, 2)
+        if commands is None:
+            raise self._fail("initial_command()", 0.0, f"returned {out!r:.80}, expected (u1_N, u2_Nm)")
+        return float(commands[0]), float(commands[1])
+
+    def reset(self, t0_s: float, measurements: Measurements) -> None:
+        self._t = t0_s
+        try:
+            self.inner.reset(t0_s, measurements)
+        except Exception as exc:
+            raise self._fail("reset()", t0_s, f"raised {type(exc).__name__}: {exc}") from None
+
+    def step(self, t_s: float, measurements: Measurements) -> tuple[float, float]:
+        self._t = t_s
+        try:
+            out = self.inner.step(t_s, measurements)
+        except Exception as exc:
+            raise self._fail("step()", t_s, f"raised {type(exc).__name__}: {exc}") from None
+        commands = None if isinstance(out, str | bytes) else _numbers(out, 2)
+        if commands is None:
+            raise self._fail("step()", t_s, f"returned {out!r:.80}, expected a tuple (u1_N, u2_Nm) of two numbers")
+        return float(commands[0]), float(commands[1])
+
+    def signal_values(self) -> tuple[float, ...]:
+        try:
+            values = self.inner.signal_values()
+        except Exception as exc:
+            raise self._fail("signal_values()", self._t, f"raised {type(exc).__name__}: {exc}") from None
+        checked = None if isinstance(values, str | bytes) else _numbers(values, len(self.signal_names))
+        if checked is None:
+            size = f"{len(values)} values" if hasattr(values, "__len__") else repr(values)[:80]
+            raise self._fail(
+                "signal_values()", self._t, f"returned {size} for {len(self.signal_names)} signal_names (numbers)"
+            )
+        return checked
+
+
+def checked(ctrl: Controller, name: str | None = None) -> Controller:
+    """``ctrl`` itself for a built-in controller, else wrapped in :class:`CheckedController`."""
+    if type(ctrl) in CONTROLLERS.values() or isinstance(ctrl, CheckedController):
+        return ctrl
+    return CheckedController(ctrl, name or f"{type(ctrl).__module__}:{type(ctrl).__qualname__}")
 
 
 def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
@@ -124,7 +212,7 @@ class _End:
 
 def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None = None) -> Trace:
     """Fly one landing; return its trace (columns, events, metrics). Never raises for a failed landing."""
-    ctrl = controller if controller is not None else controller_for(scenario)
+    ctrl = checked(controller) if controller is not None else controller_for(scenario)
     params = scenario.plant_parameters()
     check_parameters_reachable(scenario, plant.binding)
     recorder = RowRecorder(scenario.n_steps)
@@ -134,6 +222,10 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         _fly(scenario, plant, ctrl, params, recorder, end)
     except FMIStepError as exc:
         end.reason, end.detail = "fmi_error", str(exc)
+    except ControllerError:
+        with contextlib.suppress(FMIStepError):
+            plant.terminate()
+        raise
     end.wall_s = time.perf_counter() - wall0
     end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded

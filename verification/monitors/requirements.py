@@ -41,7 +41,7 @@ import numpy as np
 
 from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import STANDARD_SIGNALS, Trace
-from slopeland.verification.monitors.stl import Formula, parse, sample_step
+from slopeland.verification.monitors.stl import Formula, parse, quoted, sample_step
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.validation import Fields, read_toml
 
@@ -188,7 +188,9 @@ class TemporalCheck:
         robustness = float(evaluation.robustness[0])
         if not math.isfinite(robustness):
             why = "no sample inside the formula's time bounds" if math.isinf(robustness) else "undefined"
-            return Assessment(None, None, f"robustness {robustness} ({why}) in window {span}")
+            return Assessment(
+                None, None, f"robustness {robustness} ({evaluation.arithmetic_note or why}) in window {span}"
+            )
         t_worst = evaluation.worst_time(0)
         reason = f"robustness {robustness:+.4g} {unit} over {span}, worst at t = {t_worst:.3f} s"
         return Assessment(robustness, t_worst, reason)
@@ -345,7 +347,7 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
             for name, pos in formula.signals.items():
                 if name not in known_signals:
                     raise SpecError(
-                        f"{where}: unknown signal '{name}' in formula '{formula.text}' at position {pos}"
+                        f"{where}: unknown signal '{name}' in formula {quoted(formula.text)} at position {pos}"
                         f"{_suggest(name, known_signals)}"
                     )
 
@@ -430,8 +432,9 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
 
 
 def _formula(table: Mapping[str, Any], key: str, fields: Fields) -> Formula:
+    text = fields.string(key, table[key]).strip()  # its own error names the field once
     try:
-        return parse(fields.string(key, table[key]).strip())
+        return parse(text)
     except SpecError as error:
         raise SpecError(f"{fields.where}: {error}") from None
 
