@@ -226,7 +226,8 @@ def test_faulting_plant_errors_are_recorded_and_the_campaign_completes(tmp_path,
     replay = next(e["replay"] for e in summary["errors"] if e["index"] == 2)
     assert replay.endswith(f"--index 2 --plant {fault_fmu}")
     junit = ET.parse(out / "junit.xml").getroot()
-    assert len(junit) == 10 and int(junit.get("errors")) == 8 * 12
+    must = sum(r["severity"] == "must" for r in json.loads((out / "results.json").read_text())["requirements"])
+    assert len(junit) == 10 and int(junit.get("errors")) == 8 * must  # the errored runs' gating cells
 
 
 def test_dask_contains_the_same_faults(tmp_path, fault_fmu, dask_executor):

@@ -37,6 +37,7 @@ STAGES: dict[str, int] = {
     "falsify": 6,
     "run": 6,
     "verify": 6,
+    "compare": 6,
     "cli": 7,
 }
 

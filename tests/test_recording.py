@@ -165,10 +165,13 @@ def expected_plots(c: dict[str, np.ndarray]) -> dict[str, list[np.ndarray]]:
     eps = np.full(len(c["t"]), EPSILON_Y)
     return {
         "/plots/h": [c["h"]],
-        "/plots/hdot": [c["hdot"]],
+        "/plots/hdot": [c["vZ"], c["hdot"]],
         "/plots/y1": [c["y1"], c["setpoint"]],
         "/plots/y2": [c["y2"], eps, -eps],
+        "/plots/drift": [c["Y"] - c["Y"][0]],
+        "/plots/vY": [c["vY"]],
         "/plots/phi": [np.degrees(c["phi"]), np.degrees(c["alpha"])],
+        "/plots/roll_error": [np.degrees(c["phi"] - c["alpha"])],
         "/plots/u1": [c["u1"], c["u1_applied"]],
         "/plots/u2": [c["u2"], c["u2_applied"]],
         "/plots/ventral_flow": [c["ventral_flow"]],
@@ -259,6 +262,9 @@ def test_static_scene_terrain_site_and_touchdown(rrd: Path, trace: Trace) -> Non
     np.testing.assert_allclose(terrain[:, 1], terrain[:, 0] * tan_a, rtol=1e-6)
     trajectory = np.array(read_static(rrd, "/world/trajectory", "LineStrips2D:strips")[0])
     np.testing.assert_allclose(trajectory, np.column_stack([Y, trace.columns["Z"]]), atol=1e-5)
+    t_s, _, path = read_rows(rrd, "/world/path", "Points2D:positions")  # grows with time: one point per row
+    np.testing.assert_allclose(t_s, trace.t, atol=1e-9)
+    np.testing.assert_allclose(np.array(path)[:, 0], np.column_stack([Y, trace.columns["Z"]]), atol=1e-5)
     np.testing.assert_allclose(read_static(rrd, "/world/intended_site", "Points2D:positions"), [[Y[0], Y[0] * tan_a]])
     assert read_static(rrd, "/world", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
     t_s, _, touchdown = read_rows(rrd, "/world/touchdown", "Points2D:positions")

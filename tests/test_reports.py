@@ -217,18 +217,63 @@ def test_exit_code(changes, expected):
     assert exit_code(results) == expected
 
 
-def test_junit_parses_and_counts(tmp_path):
-    path = write_junit(tmp_path / "junit.xml", _run(), REQS)
-    root = ET.parse(path).getroot()
-    assert root.tag == "testsuites"
-    totals = {
-        "tests": len(EXPECTED),
-        "failures": _count("FAIL"),
-        "errors": _count("ERR"),
-        "skipped": _count("n/a"),
-    }
+BASELINE_KEYS = {"S03"}  # pid_slope_20
+SEVERITY = {r.id: r.severity for r in REQS}
+
+
+def _junit(tmp_path, strict: bool) -> dict[str, ET.Element]:
+    path = write_junit(tmp_path / "junit.xml", _run(), REQS, strict=strict)
+    return {s.get("name"): s for s in ET.parse(path).getroot().findall("testsuite")}
+
+
+def _child(case: ET.Element) -> str | None:
+    found = [c.tag for c in case if c.tag in ("failure", "error", "skipped")]
+    assert len(found) <= 1
+    return found[0] if found else None
+
+
+def test_junit_strict_writes_every_fail_and_err(tmp_path):
+    root = ET.parse(write_junit(tmp_path / "j.xml", _run(), REQS, strict=True)).getroot()
+    totals = {"tests": len(EXPECTED), "failures": _count("FAIL"), "errors": _count("ERR"), "skipped": _count("n/a")}
     assert {k: int(root.get(k)) for k in totals} == totals
-    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    keys = {"indi_flat": "S01", "indi_slope_20": "S02", "pid_slope_20": "S03", "indi_slope_30": "S04"}
+    element = {"FAIL": "failure", "ERR": "error", "n/a": "skipped", "PASS": None}
+    for name, suite in _junit(tmp_path, strict=True).items():
+        for case in suite.findall("testcase"):
+            assert _child(case) == element[EXPECTED[case.get("name"), keys[name]]]
+
+
+def test_junit_fails_only_what_gates(tmp_path):
+    """Gating = a must requirement on a non-baseline scenario; other FAIL/ERR cells pass with properties."""
+    suites = _junit(tmp_path, strict=False)
+    keys = {"indi_flat": "S01", "indi_slope_20": "S02", "pid_slope_20": "S03", "indi_slope_30": "S04"}
+    seen = {"failure": 0, "error": 0}
+    for name, suite in suites.items():
+        for case in suite.findall("testcase"):
+            status = EXPECTED[case.get("name"), keys[name]]
+            gating = SEVERITY[case.get("name")] == "must" and keys[name] not in BASELINE_KEYS
+            props = {p.get("name"): p.get("value") for p in case.findall("properties/property")}
+            if status in ("FAIL", "ERR") and gating:
+                assert _child(case) == ("failure" if status == "FAIL" else "error")
+                seen[_child(case)] += 1
+                assert props["gating"] == "true"
+            elif status in ("FAIL", "ERR"):
+                assert _child(case) is None, (name, case.get("name"))
+                assert props["gating"] == "false" and props["verdict"] == status
+            elif status == "n/a":
+                assert _child(case) == "skipped"
+            else:
+                assert _child(case) is None and props["gating"] == "false"
+    assert seen == {"failure": 1, "error": 2}  # R-VZ on S02; R-TRACK and R-VZ of the errored S04
+    roll = suites["indi_slope_20"].find("testcase[@name='R-ROLL']")
+    props = {p.get("name"): p.get("value") for p in roll.findall("properties/property")}
+    assert float(props["margin"]) == -2.0 and props["severity"] == "should"
+    root = ET.parse(tmp_path / "junit.xml").getroot()
+    assert int(root.get("failures")) == 1 and int(root.get("errors")) == 2
+
+
+def test_junit_parses_and_counts(tmp_path):
+    suites = _junit(tmp_path, strict=True)
     assert list(suites) == ["indi_flat", "indi_slope_20", "pid_slope_20", "indi_slope_30"]
     baseline = {name: s.find("properties/property[@name='baseline']").get("value") for name, s in suites.items()}
     assert baseline == {
@@ -261,7 +306,7 @@ def test_results_json_round_trips_without_nan(tmp_path):
     results.scenarios[0].verdicts.append(_verdict(REQS[2], "indi_flat", math.inf))
     path = write_results_json(tmp_path / "results.json", results, REQS)
     doc = json.loads(path.read_text(), parse_constant=_reject_constant)
-    assert doc["schema_version"] == "1.0"
+    assert doc["schema_version"] == "1.1" and doc["kind"] == "verify"
     assert doc["summary"]["exit_code"] == 1
     assert doc["summary"]["gating_failures"] == [{"requirement_id": "R-VZ", "scenario_id": "indi_slope_20"}]
     assert doc["summary"]["errored_gating_scenarios"] == ["indi_slope_30"]
@@ -298,15 +343,15 @@ def test_write_reports_outputs(tmp_path):
     doc = json.loads(paths["json"].read_text())
     assert "plots" in doc["timings_s"]
     html = paths["html"].read_text()
-    failures = html[html.index("id='failures'") : html.index("id='requirements'")]
+    failures = html[html.index("id='failed-requirements'") : html.index("id='scenarios'")]
     for reason in (VZ_REASON, ROLL_REASON, PID_REASON):
         assert reason.replace("<", "&lt;") in failures
     assert ERROR in html
     assert f"vZ = {THETA * H0 * math.exp(THETA * 9.5):.6g}" in html  # signal value at t_worst_s
-    assert "<img src='plots/S02_indi_slope_20.png'" in html
     assert (tmp_path / "out" / "plots" / "S02_indi_slope_20.png").is_file()
+    assert "src='plots/" not in html and html.count("<img src='data:image/png;base64,") == 3  # inlined, one each
     assert re.search(r"Exit 1</strong>", html)
-    assert html.count("id='fail-") == _count("FAIL")
+    assert html.count("id='fail-") == _count("FAIL") + _count("ERR")
 
 
 def test_verdict_table_layout():
@@ -368,11 +413,12 @@ def test_plot_signals_recompute_outputs_from_divergences():
 @pytest.mark.parametrize(
     ("hint", "reason", "panel_signal"),
     [
-        ("at touchdown abs(roll_error_deg) <= 3", "", "phi_deg"),
+        ("at touchdown abs(roll_error_deg) <= 3", "", "roll_error_deg"),
         ("", "u2 saturated for 0.4 s", "u2"),
         ("always abs(track_error) <= 0.05", "u1 high", "y1"),
         ("", "lateral drift too large", None),
-        ("", "vz_touchdown = -0.8 m/s, limit |vz_touchdown| <= 0.5 m/s", "hdot"),
+        ("", "vz_touchdown = -0.8 m/s, limit |vz_touchdown| <= 0.5 m/s", "vZ"),
+        ("", "lateral drift y_drift = 0.7 m", "drift_m"),
     ],
 )
 def test_panel_of(hint, reason, panel_signal):

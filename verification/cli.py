@@ -34,6 +34,12 @@ def _add_fmu(add: AddParser) -> None:
     check.add_argument("--map", metavar="FILE", type=Path)
 
 
+def _add_requirements(p: argparse.ArgumentParser, default: str = "built-in") -> None:
+    p.add_argument("--requirements", action="append", metavar="PATH",
+                   help=f"requirement specs: a TOML file, a folder of them, or 'builtin'; repeat to combine "
+                        f"(default: {default})")  # fmt: skip
+
+
 def _add_run(add: AddParser) -> None:
     run = add("run", help="fly one landing and print its summary")
     run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
@@ -50,17 +56,35 @@ def _add_run(add: AddParser) -> None:
     run.add_argument("--rrd", type=Path, metavar="PATH", help="write a Rerun recording of the landing")
     run.add_argument("--campaign", metavar="SPEC", help="fly scenario --index of this campaign spec (file or name)")
     run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
+    run.add_argument("--check", action="store_true", help="evaluate the requirements on the run, print the verdicts")
+    _add_requirements(run)
 
 
 def _add_verify(add: AddParser) -> None:
     verify = add("verify", help="verify landing requirements over a scenario set")
-    verify.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: built-in)")
+    _add_requirements(verify)
     verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
+    verify.add_argument("--only", action="append", metavar="REQ-ID[,..]", help="verify only these requirements")
+    verify.add_argument("--tags", action="append", metavar="TAG[,..]", help="only scenarios with any of these tags")
+    verify.add_argument("-k", dest="keyword", metavar="EXPR",
+                        help="only scenarios whose id matches: words (substrings) with and, or, not, ( )")  # fmt: skip
     _add_plant_options(verify)
     verify.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
     verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
+    verify.add_argument("--against", type=Path, metavar="RESULTS", help="compare with this results.json; exit with it")
+    verify.add_argument("--junit-strict", action="store_true", help="JUnit: every FAIL a failure, every ERR an error")
+    verify.add_argument("--overwrite", action="store_true", help="write into a non-empty --out without a manifest")
+
+
+def _add_compare(add: AddParser) -> None:
+    cmp = add("compare", help="compare two runs (results.json or a campaign's summary.json)")
+    cmp.add_argument("base", type=Path, metavar="BASE")
+    cmp.add_argument("new", type=Path, metavar="NEW")
+    cmp.add_argument("--out", type=Path, help="write compare.json and compare.html here")
+    cmp.add_argument("--tolerance", type=float, metavar="X",
+                     help="margin tolerance as a fraction of each requirement's threshold (default 0.05)")  # fmt: skip
 
 
 def _add_campaign(add: AddParser) -> None:
@@ -75,7 +99,8 @@ def _add_campaign(add: AddParser) -> None:
     camp.add_argument("--resume", action="store_true", help="continue the campaign already in --out")
     camp.add_argument("--samples", type=int, help="override the spec's sample count (scenario k is unchanged)")
     camp.add_argument("--timeout", type=float, metavar="S", help="per-scenario time limit [s] (default: the spec's)")
-    camp.add_argument("--requirements", type=Path, metavar="DIR", help="requirement specs (default: spec or built-in)")
+    _add_requirements(camp, "the spec's, else built-in")
+    camp.add_argument("--junit-strict", action="store_true", help="JUnit: every FAIL a failure, every ERR an error")
     _add_plant_options(camp)
     camp.add_argument("--no-plots", action="store_true", help="skip histograms and plots")
     camp.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of kept scenarios")
@@ -87,7 +112,7 @@ def _parser() -> argparse.ArgumentParser:
         description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add_command in (_add_fmu, _add_run, _add_verify, _add_campaign):
+    for add_command in (_add_fmu, _add_run, _add_verify, _add_compare, _add_campaign):
         add_command(sub.add_parser)
     paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
     _add_plant_options(paper)
@@ -125,17 +150,21 @@ def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.run import RunOptions, run_command
 
     flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
-             "out", "json", "rrd")  # fmt: skip
-    opts = RunOptions(map_path=args.map, **{name: getattr(args, name) for name in flags})
+             "out", "json", "rrd", "check")  # fmt: skip
+    opts = RunOptions(map_path=args.map, requirements=tuple(args.requirements or ()),
+                      **{name: getattr(args, name) for name in flags})  # fmt: skip
     return run_command(opts, plant_path(args))
 
 
 def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.monitors.selection import Selection, split_list
     from slopeland.verification.verify import VerifyOptions, verify_command
 
+    selection = Selection(split_list(args.only), split_list(args.tags), args.keyword)
     opts = VerifyOptions(
-        requirements=args.requirements, scenarios=args.scenarios, map_path=args.map, jobs=args.jobs, out=args.out,
-        plots=not args.no_plots, recordings=not args.no_rrd,
+        requirements=tuple(args.requirements or ()), scenarios=args.scenarios, map_path=args.map, jobs=args.jobs,
+        out=args.out, plots=not args.no_plots, recordings=not args.no_rrd, selection=selection, against=args.against,
+        junit_strict=args.junit_strict, overwrite=args.overwrite, plant=args.plant, fmi=args.fmi,
     )  # fmt: skip
     return verify_command(opts, plant_path(args), argv)
 
@@ -146,10 +175,16 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
     opts = CampaignOptions(
         spec=args.spec, out=args.out, jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local,
         serial=args.serial, resume=args.resume, samples=args.samples, timeout_s=args.timeout,
-        requirements=args.requirements, plant=args.plant, map_path=args.map, fmi=args.fmi,
-        plots=not args.no_plots, recordings=not args.no_rrd,
+        requirements=tuple(args.requirements or ()), plant=args.plant, map_path=args.map, fmi=args.fmi,
+        plots=not args.no_plots, recordings=not args.no_rrd, junit_strict=args.junit_strict,
     )  # fmt: skip
     return campaign_command(opts, plant_path(args), argv)
+
+
+def _cmd_compare(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.compare import CompareOptions, compare_command
+
+    return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance))
 
 
 def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
@@ -175,6 +210,7 @@ _COMMANDS = {
     "fmu": _cmd_fmu,
     "run": _cmd_run,
     "verify": _cmd_verify,
+    "compare": _cmd_compare,
     "paper": _cmd_paper,
     "campaign": _cmd_campaign,
     "view": _cmd_view,

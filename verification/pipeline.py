@@ -52,8 +52,12 @@ def cached_requirements(sources: RequirementSources) -> list:
     return load_requirements(sources)
 
 
-def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None) -> None:
-    """Check specs, controllers and plant binding before anything flies (raises SlopelandError)."""
+def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None, *,
+              check_tags: bool = True) -> None:  # fmt: skip
+    """Check specs, controllers and plant binding before anything flies (raises SlopelandError).
+
+    ``check_tags=False`` accepts requirement tags no scenario has (one run checked alone: they do not apply).
+    """
     from slopeland.verification.cosim.mapping import bind_plant
     from slopeland.verification.cosim.runner import check_parameters_reachable, controller_for
     from slopeland.verification.cosim.trace import STANDARD_SIGNALS
@@ -65,7 +69,10 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     for scenario in scenarios:
         signals |= set(controller_for(scenario).signal_names)
         check_parameters_reachable(scenario, binding)
-    check_against(requirements, signals, {tag for s in scenarios for tag in s.tags})
+    tags = {tag for s in scenarios for tag in s.tags}
+    if not check_tags:
+        tags |= {tag for r in requirements for tag in r.applies_to}
+    check_against(requirements, signals, tags)
 
 
 def fly_and_check(
@@ -74,10 +81,12 @@ def fly_and_check(
     map_path: str | Path | None,
     requirements: str | Path | RequirementSources,
     timings: dict[str, float] | None = None,
+    only: tuple[str, ...] = (),
 ) -> tuple[Trace, list[Verdict]]:
     """Run the landing on the process's plant instance and evaluate the requirements that apply to it.
 
-    ``timings`` (if given) receives the seconds spent in ``simulation`` and ``monitors``.
+    ``timings`` (if given) receives the seconds spent in ``simulation`` and ``monitors``; ``only`` (if not
+    empty) restricts the requirements to these IDs.
     """
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
@@ -86,7 +95,8 @@ def fly_and_check(
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))
     middle = time.perf_counter()
-    verdicts = evaluate_all(cached_requirements(as_sources(requirements)), trace, scenario.id, scenario.tags)
+    specs = [r for r in cached_requirements(as_sources(requirements)) if not only or r.id in only]
+    verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
     if timings is not None:
         timings["simulation"] = middle - start
         timings["monitors"] = time.perf_counter() - middle
@@ -105,7 +115,7 @@ class Task:
     """Everything a worker needs, as plain data (picklable for spawned processes).
 
     ``out_dir``: where the worker writes ``traces/<id>.parquet`` (and ``recordings/<id>.rrd`` when
-    ``recordings``); None writes nothing.
+    ``recordings``); None writes nothing. ``only``: the requirement IDs to check (empty: all of them).
     """
 
     scenario: dict[str, Any]
@@ -115,6 +125,9 @@ class Task:
     requirements: RequirementSources
     out_dir: str | None = None
     recordings: bool = False
+    only: tuple[str, ...] = ()
+    plot: str | None = None
+    """Where in ``out_dir`` the worker draws the scenario's plot (None: no plot; the reports draw it)."""
 
 
 def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
@@ -122,26 +135,44 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
     scenario = validate_scenario(task.scenario, task.source)
     timings: dict[str, float] = {}
     try:
-        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements, timings)
+        trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements, timings, task.only)
         if task.out_dir is not None:
-            _write_outputs(Path(task.out_dir), trace, verdicts, task.recordings, timings)
+            _write_outputs(Path(task.out_dir), trace, verdicts, task, timings)
     except SlopelandError as exc:
         return ScenarioResult(scenario.id, scenario.data, None, [], error=str(exc)), timings
     return ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace)), timings
 
 
-def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], recordings: bool,
+def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], task: Task,
                    timings: dict[str, float]) -> None:  # fmt: skip
     start = time.perf_counter()
     (out / "traces").mkdir(parents=True, exist_ok=True)
     trace.to_parquet(out / "traces" / f"{trace.info.scenario_id}.parquet")
     timings["traces"] = time.perf_counter() - start
-    if recordings:
+    requirements = cached_requirements(as_sources(task.requirements))
+    if task.recordings:
         from slopeland.verification.recording import record_trace
 
         start = time.perf_counter()
-        record_trace(out / "recordings" / f"{trace.info.scenario_id}.rrd", trace, verdicts)
+        record_trace(out / "recordings" / f"{trace.info.scenario_id}.rrd", trace, verdicts, requirements)
         timings["recordings"] = time.perf_counter() - start
+    if task.plot is not None and len(trace) > 1:
+        start = time.perf_counter()
+        (out / task.plot).parent.mkdir(parents=True, exist_ok=True)
+        plotter, hints, checks = _plotter(as_sources(task.requirements))
+        plotter.plot(trace, out / task.plot, verdicts, hints, checks)
+        timings["plots"] = time.perf_counter() - start
+
+
+@functools.lru_cache(maxsize=2)
+def _plotter(sources: RequirementSources) -> tuple[Any, dict[str, str], dict[str, list]]:
+    """This process's scenario plotter (its figure is drawn once) and the requirements' check summaries/signals."""
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.reports.plots import ScenarioPlotter
+
+    requirements = cached_requirements(sources)
+    hints = {r.id: r.check_summary for r in requirements}
+    return ScenarioPlotter(), hints, {r.id: checked_signals(r) for r in requirements}
 
 
 def run_tasks(

@@ -1,36 +1,73 @@
-"""A live progress line on stderr: done/total, failed, rate, ETA (redrawn in place on a terminal)."""
+"""A live progress line on stderr: done/total, failures by category, rate, ETA.
+
+On a terminal the line is redrawn in place; otherwise (a CI log, a pipe) it is written as plain lines, at
+most :data:`LINES_PER_S` a second (the last one always), so a 1,000-landing campaign writes a few dozen lines,
+not a thousand. Categories are counted apart (``must failed``, ``should failed``, ``errored``): a "should"
+failure never reads as a landing that failed its gate.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Sequence
 from typing import TextIO
+
+LINES_PER_S = 2.0
+"""Most lines a second when the stream is not a terminal."""
+REDRAWS_PER_S = 10.0
+"""Most redraws a second on a terminal."""
 
 
 class Progress:
-    """Call :meth:`update` once per finished item; :meth:`close` ends the line."""
+    """Call :meth:`update` once per finished item with one flag per category; :meth:`close` ends the line."""
 
-    def __init__(self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24) -> None:
+    def __init__(self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24,
+                 categories: Sequence[str] = ("failed",)) -> None:  # fmt: skip
         self.total = total
         self.label = label
         self.stream = stream if stream is not None else sys.stderr
         self.width = width
+        self.categories = tuple(categories)
+        self.counts = [0] * len(self.categories)
         self.done = 0
-        self.failed = 0
         self.start = time.perf_counter()
         self.tty = self.stream.isatty()
+        self._last_write = -float("inf")
+        self._pending = ""
 
-    def update(self, failed: bool = False, note: str = "") -> None:
+    @property
+    def failed(self) -> int:
+        """Items counted in the first category."""
+        return self.counts[0] if self.counts else 0
+
+    def update(self, flags: bool | Sequence[bool] = False, note: str = "") -> None:
+        """One more item done; ``flags`` says which categories it falls in (a bool: the first category)."""
+        flags = (flags,) if isinstance(flags, bool) else tuple(flags)
         self.done += 1
-        self.failed += int(failed)
-        elapsed = time.perf_counter() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
+        for i, flag in enumerate(flags[: len(self.counts)]):
+            self.counts[i] += int(bool(flag))
+        now = time.perf_counter()
+        line = self.line(now - self.start, note)
+        interval = 1.0 / (REDRAWS_PER_S if self.tty else LINES_PER_S)
+        if self.done < self.total and now - self._last_write < interval:
+            self._pending = line
+            return
+        self._write(line)
+        self._last_write = now
+
+    def line(self, elapsed_s: float, note: str = "") -> str:
+        """The progress line after ``elapsed_s`` seconds."""
+        rate = self.done / elapsed_s if elapsed_s > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else 0.0
         filled = int(self.width * self.done / max(1, self.total))
         bar = "#" * filled + "-" * (self.width - filled)
-        line = f"[{bar}] {self.done}/{self.total} {self.label}, {self.failed} failed, {rate:.1f}/s, ETA {eta:.0f} s" + (
-            f"  {note}" if note else ""
-        )
+        counts = ", ".join(f"{n} {name}" for name, n in zip(self.categories, self.counts, strict=True))
+        text = f"[{bar}] {self.done}/{self.total} {self.label}, {counts}, {rate:.1f}/s, ETA {eta:.0f} s"
+        return text + (f"  {note}" if note else "")
+
+    def _write(self, line: str) -> None:
+        self._pending = ""
         if self.tty:
             self.stream.write("\r" + line[:160].ljust(100))
         else:
@@ -38,6 +75,8 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        if self._pending:
+            self._write(self._pending)
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()

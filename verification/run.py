@@ -40,6 +40,8 @@ class RunOptions:
     out: Path | None = None
     json: bool = False
     rrd: Path | None = None
+    check: bool = False
+    requirements: tuple[Path | str, ...] = ()
 
 
 def scenario_from_args(args: RunOptions) -> Scenario:
@@ -118,23 +120,59 @@ def save_trace(trace: Trace, out_dir: Path) -> None:
 
 
 def run_command(opts: RunOptions, plant_path: Path) -> int:
-    """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input."""
+    """Run one landing; exit 0 when it flew (whatever its outcome), 2 on bad input.
+
+    With ``check`` the requirements are evaluated on the run, their verdict table printed (and logged into the
+    recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement fails.
+    """
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
 
     scenario = scenario_from_args(opts)
+    requirements = _requirements(opts, scenario, plant_path) if opts.check else None
     plant = get_plant(plant_path, opts.map_path)
     trace = run_scenario(scenario, plant)
+    verdicts = [] if requirements is None else _evaluate(requirements, trace, scenario)
     if opts.out:
         save_trace(trace, opts.out)
     if opts.rrd:
         from slopeland.verification.recording import record_trace
 
-        record_trace(opts.rrd, trace)
+        record_trace(opts.rrd, trace, verdicts, requirements or ())
     if opts.json:
         print(json_metrics(trace.metrics))
     else:
         print(summary_text(trace, plant_path))
         if opts.out:
             print(f"  trace written to {opts.out}/", file=sys.stdout)
-    return 0
+    if requirements is None:
+        return 0
+    return _verdicts_report(requirements, trace, scenario, verdicts, to_stderr=opts.json)
+
+
+def _requirements(opts: RunOptions, scenario: Scenario, plant_path: Path) -> list:
+    """The requirement specs of ``--requirements`` (built-in without), checked against this run's signals."""
+    from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
+    from slopeland.verification.pipeline import preflight
+
+    requirements = load_requirements(as_sources(opts.requirements or BUILTIN))
+    preflight([scenario], requirements, plant_path, opts.map_path, check_tags=False)
+    return requirements
+
+
+def _evaluate(requirements: list, trace: Trace, scenario: Scenario) -> list:
+    from slopeland.verification.monitors.requirements import evaluate_all
+
+    return evaluate_all(requirements, trace, scenario.id, scenario.tags)
+
+
+def _verdicts_report(requirements: list, trace: Trace, scenario: Scenario, verdicts: list, *, to_stderr: bool) -> int:
+    """Print the verdict table of the one run (on stderr beside ``--json``); return verify's exit code."""
+    from slopeland.verification.monitors.results import RunResults, ScenarioResult
+    from slopeland.verification.pipeline import run_error
+    from slopeland.verification.reports.model import exit_code
+    from slopeland.verification.reports.terminal import verdict_table
+
+    results = RunResults([ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace))])
+    print("\n" + verdict_table(results, requirements), file=sys.stderr if to_stderr else sys.stdout)
+    return exit_code(results)

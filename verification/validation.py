@@ -12,6 +12,7 @@ mappings and campaign specs, ``SpecError`` for requirement specs).
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import stat
@@ -69,6 +70,12 @@ def read_toml(path: str | Path, error: type[SlopelandError] = ConfigError, kind:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: TOML syntax error: {exc}") from None
+
+
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` with the closest of ``known`` to ``name``, or "" when none is close."""
+    close = difflib.get_close_matches(name, sorted(known), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 def _fmt(bound: float) -> str:

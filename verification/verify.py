@@ -1,37 +1,49 @@
 """``slopeland verify``: every applicable (requirement, scenario) pair, scenarios on supervised worker processes.
 
-Stages: load (requirements, scenario set) -> :func:`~slopeland.verification.pipeline.preflight` (bad input
-ends with exit code 2 and nothing run) -> fly (:func:`~slopeland.verification.pipeline.run_tasks` on a
-:class:`~slopeland.verification.executors.PebbleExecutor`, also for ``--jobs 1``: a crashing FMU or a raising
-controller costs its own scenario, an ERR cell) -> reports. Exit code: 0 when every "must" requirement holds on
-every non-baseline scenario, 1 when one fails (or such a scenario could not be run), 2 on bad input.
+Stages: load (requirements, scenario set) -> select (``--only``, ``--tags``, ``-k``; nothing left is bad input)
+-> :func:`~slopeland.verification.pipeline.preflight` (bad input ends with exit code 2 and nothing run) ->
+prepare ``--out`` (the previous run's files removed, a foreign folder refused) -> fly
+(:func:`~slopeland.verification.pipeline.run_tasks` on a :class:`~slopeland.verification.executors.PebbleExecutor`,
+also for ``--jobs 1``: a crashing FMU or a raising controller costs its own scenario, an ERR cell) -> reports
+-> with ``--against``, the comparison with that run. Exit code: 0 when every "must" requirement holds on every
+non-baseline scenario, 1 when one fails (or such a scenario could not be run), 2 on bad input; with
+``--against`` the comparison's (1 when a gating failure is new).
 """
 
 from __future__ import annotations
 
 import os
+import shlex
 import time
-from dataclasses import dataclass
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from slopeland.verification.monitors.requirements import BUILTIN, as_sources
+from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
+from slopeland.verification.monitors.selection import Selection
 from slopeland.verification.pipeline import Task, default_scenarios_path
 
-__all__ = ["VerifyOptions", "verify_command"]
+__all__ = ["VerifyOptions", "replay_commands", "verify_command"]
 
 
 @dataclass(frozen=True)
 class VerifyOptions:
     """What ``slopeland verify`` was asked to do (the CLI's flags, typed)."""
 
-    requirements: Path | None = None
+    requirements: tuple[Path | str, ...] = ()
     scenarios: Path | None = None
     map_path: Path | None = None
     jobs: int = 0
     out: Path = Path("out/verify")
     plots: bool = True
     recordings: bool = True
+    selection: Selection = field(default_factory=Selection)
+    against: Path | None = None
+    junit_strict: bool = False
+    overwrite: bool = False
+    plant: Path | None = None
+    fmi: int = 3
 
 
 def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
@@ -39,33 +51,119 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.monitors.requirements import load_requirements
     from slopeland.verification.pipeline import preflight
-    from slopeland.verification.reports import exit_code, write_reports
-    from slopeland.verification.reports.results_json import collect_provenance
-    from slopeland.verification.reports.terminal import verdict_table
+    from slopeland.verification.reports.compare import load_run
+    from slopeland.verification.reports.manifest import prepare_output_folder
 
     wall0 = time.perf_counter()
     sources = as_sources(opts.requirements or BUILTIN)
-    requirements = load_requirements(sources)
+    requirements = opts.selection.requirements(load_requirements(sources))
     scenario_path = opts.scenarios or default_scenarios_path()
-    scenarios = load_scenario_set(scenario_path)
-    preflight(scenarios, requirements, fmu_path, opts.map_path)
-    out = Path(opts.out)
-    out.mkdir(parents=True, exist_ok=True)
+    every = load_scenario_set(scenario_path)
+    scenarios = opts.selection.scenarios(every, lambda s: s.tags, lambda s: s.id)
+    base = load_run(opts.against) if opts.against else None
+    preflight(every, requirements, fmu_path, opts.map_path)
+    opts.selection.check_pairs(requirements, [s.tags for s in scenarios])
+    out = prepare_output_folder(opts.out, overwrite=opts.overwrite)
     map_path = str(opts.map_path) if opts.map_path else None
+    only = tuple(r.id for r in requirements) if opts.selection.only else ()
+    plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
     tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
-                  opts.recordings) for s in scenarios]  # fmt: skip
+                  opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
+    _plan_manifest(out, [s.id for s in scenarios], plots.values())
     jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
     scenario_results, totals = _fly_all(tasks, jobs)
     results = RunResults(scenario_results)
-    results.provenance = collect_provenance(argv, fmu_path, seeds={s.id: s.seed for s in scenarios})
+    results.provenance = _provenance(argv, fmu_path, scenarios, sources)
+    results.replay = replay_commands(opts, scenario_path, sources, [s.id for s in every], [s.id for s in scenarios])
     results.timings_s.update({f"{k}_cpu": v for k, v in totals.items()})
     results.timings_s["campaign_wall"] = time.perf_counter() - wall0
-    paths = write_reports(out, results, requirements, plots=opts.plots)
+    return _report(opts, out, results, requirements, base, jobs=jobs, wall0=wall0)
+
+
+def _report(opts: VerifyOptions, out: Path, results: RunResults, requirements: list, base, *, jobs: int,
+            wall0: float) -> int:  # fmt: skip
+    """Reports, the terminal table and (with ``--against``) the comparison; the manifest of what was written."""
+    from slopeland.verification.reports import exit_code, write_reports
+    from slopeland.verification.reports.manifest import write_manifest
+    from slopeland.verification.reports.results_json import artefacts
+    from slopeland.verification.reports.terminal import verdict_table
+
+    drawn = {sid: out / rel for sid, rel in _plot_names([s.scenario_id for s in results.scenarios]).items()
+             if (out / rel).is_file()} if opts.plots else {}  # fmt: skip
+    paths = write_reports(out, results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
+                          scenario_plots=drawn)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - wall0
+    files = [*paths.values()] + [out / rel for s in results.scenarios
+                                 for rel in artefacts(out, s.scenario_id).values() if rel]  # fmt: skip
+    write_manifest(out, files)
     print(verdict_table(results, requirements))
     print(_timing_line(results.timings_s, jobs))
     print(f"reports: {paths['html']}, {paths['junit']}, {paths['json']}; traces and recordings in {out}/")
-    return exit_code(results)
+    code = exit_code(results)
+    if base is not None:
+        code = _against(base, paths["json"], out)
+        write_manifest(out, [*files, out / "compare.json", out / "compare.html"])
+    return code
+
+
+def _against(base, new_json: Path, out: Path) -> int:
+    """Compare this run's results.json with ``base``; print the table, write compare.json/html; its exit code."""
+    from slopeland.verification.campaign.wilson import wilson_interval
+    from slopeland.verification.reports.compare import compare_runs, comparison_text, load_run
+    from slopeland.verification.reports.compare_html import write_comparison
+
+    comparison = compare_runs(base, load_run(new_json), interval=wilson_interval)
+    write_comparison(out, comparison)
+    print("\n" + comparison_text(comparison))
+    return comparison.exit_code
+
+
+def _plot_names(scenario_ids: Sequence[str]) -> dict[str, str]:
+    """Scenario id -> its plot's path in the output folder (the workers draw them)."""
+    from slopeland.verification.reports.model import plot_name, scenario_keys
+
+    return {sid: plot_name(key, sid) for sid, key in scenario_keys(scenario_ids).items()}
+
+
+def _plan_manifest(out: Path, scenario_ids: Sequence[str], plots: Iterable[str]) -> None:
+    """The manifest of what this run will write, before it writes it (a killed run is cleaned up next time)."""
+    from slopeland.verification.reports.manifest import LAYOUT, write_manifest
+    from slopeland.verification.reports.results_json import ARTEFACTS
+
+    fixed = [name for name in LAYOUT if "*" not in name]
+    write_manifest(out, [*fixed, *plots, *(p.format(sid) for sid in scenario_ids for p in ARTEFACTS.values())])
+
+
+def _provenance(argv: list[str], fmu_path: Path, scenarios: Sequence, sources: RequirementSources) -> dict:
+    from slopeland.verification.reports.results_json import collect_provenance
+
+    provenance = collect_provenance(argv, fmu_path, seeds={s.id: s.seed for s in scenarios})
+    provenance["requirement_sources"] = list(sources)
+    return provenance
+
+
+def replay_commands(opts: VerifyOptions, scenario_path: Path, sources: RequirementSources, every: Sequence[str],
+                    selected: Sequence[str]) -> dict[str, str]:  # fmt: skip
+    """Per scenario, the ``slopeland verify`` command that flies it alone: ``-k`` matching exactly its id."""
+    words = ["slopeland", "verify", "--scenarios", str(Path(scenario_path).resolve())]
+    for source in sources:
+        words += ["--requirements", source if source == BUILTIN else str(Path(source).resolve())]
+    if opts.plant is not None:
+        words += ["--plant", str(Path(opts.plant).resolve())]
+    elif opts.fmi != 3:
+        words += ["--fmi", str(opts.fmi)]
+    if opts.map_path is not None:
+        words += ["--map", str(Path(opts.map_path).resolve())]
+    if opts.selection.only:
+        words += ["--only", ",".join(opts.selection.only)]
+    commands = {}
+    for sid in selected:
+        if any(ch.isspace() or ch in "()" for ch in sid) or sid.lower() in ("and", "or", "not"):
+            continue  # no -k word can name it alone
+        others = [o for o in every if o != sid and sid.lower() in o.lower()]
+        expression = " and not ".join([sid, *others])
+        commands[sid] = shlex.join([*words, "-k", expression, "--out", f"out/replay/{sid}"])
+    return commands
 
 
 def _fly_all(tasks: list[Task], jobs: int) -> tuple[list[ScenarioResult], dict[str, float]]:
@@ -74,14 +172,14 @@ def _fly_all(tasks: list[Task], jobs: int) -> tuple[list[ScenarioResult], dict[s
     from slopeland.verification.pipeline import run_tasks
     from slopeland.verification.progress import Progress
 
-    progress = Progress(len(tasks))
+    progress = Progress(len(tasks), categories=("must failed", "should failed", "errored"))
     totals: dict[str, float] = {}
 
     def collect(result: ScenarioResult, timings: dict[str, float]) -> None:
         for key, value in timings.items():
             totals[key] = totals.get(key, 0.0) + value
-        failed = result.error is not None or any(not v.passed for v in result.verdicts)
-        progress.update(failed, result.scenario_id)
+        failed = {v.severity for v in result.verdicts if not v.passed}
+        progress.update((("must" in failed), ("should" in failed), result.error is not None), result.scenario_id)
 
     with PebbleExecutor(jobs) as pool:
         results = run_tasks(tasks, pool, collect)
@@ -93,5 +191,6 @@ def _timing_line(t: dict[str, float], jobs: int) -> str:
     return (
         f"\nwall {t['total_wall']:.1f} s (campaign {t['campaign_wall']:.1f} s on {jobs} workers; CPU: simulation "
         f"{t.get('simulation_cpu', 0):.1f} s, monitors {t.get('monitors_cpu', 0):.2f} s, recordings "
-        f"{t.get('recordings_cpu', 0):.1f} s; plots {t.get('plots', 0):.1f} s)"
+        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; requirement plots "
+        f"{t.get('plots', 0):.1f} s)"
     )

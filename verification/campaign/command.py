@@ -24,7 +24,7 @@ import shlex
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -65,12 +65,13 @@ class CampaignOptions:
     resume: bool = False
     samples: int | None = None
     timeout_s: float | None = None
-    requirements: Path | None = None
+    requirements: tuple[Path | str, ...] = ()
     plant: Path | None = None
     map_path: Path | None = None
     fmi: int = 3
     plots: bool = True
     recordings: bool = True
+    junit_strict: bool = False
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,7 @@ def records_to_results(records: Iterable[Mapping[str, Any]], spec: CampaignSpec)
             trace = Trace({"t": np.empty(0)}, dict(r["events"] or {}), dict(r["metrics"]), data)
         verdicts = [Verdict(**v) for v in r["verdicts"]]
         out.append(ScenarioResult(r["id"], data, trace, verdicts, error=r["error"]))
-    return RunResults(out)
+    return RunResults(out, kind="campaign")
 
 
 # ------------------------------------------------------------------------------------------------ 1. prepare
@@ -144,6 +145,8 @@ class Prepared:
     store: CampaignStore
     manifest: dict[str, Any]
     done: dict[int, dict[str, Any]]
+    kept: list[int] = field(default_factory=list)
+    """The indices re-simulated into ``report/``."""
 
     @property
     def todo(self) -> list[int]:
@@ -218,15 +221,12 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
     if not executor.crash_safe:
         print(f"note: the {executor.name} executor is not crash-safe and has no time limit", file=sys.stderr)
     start = time.perf_counter()
-    progress = Progress(len(todo), label="landings")
-    errored = 0
+    progress = Progress(len(todo), label="landings", categories=("must failed", "should failed", "errored"))
 
     def on_record(record: dict[str, Any]) -> None:
-        nonlocal errored
         prep.store.append(record)
-        errored += record["error"] is not None
-        failed = record["error"] is not None or any(not v["passed"] for v in record["verdicts"])
-        progress.update(failed, f"{errored} errored" if errored else "")
+        failed = {v["severity"] for v in record["verdicts"] if not v["passed"]}
+        progress.update(("must" in failed, "should" in failed, record["error"] is not None))
 
     try:
         with executor:
@@ -241,7 +241,11 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
 def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int) -> list[ScenarioResult]:
     """Fly the kept scenarios again, locally, writing traces and recordings; crashes are contained as in the sweep."""
     from slopeland.verification.pipeline import run_tasks
+    from slopeland.verification.reports.manifest import prepare_output_folder
 
+    prep.kept = list(indices)
+    if (prep.out / "report").exists():
+        prepare_output_folder(prep.out / "report", overwrite=True)  # the campaign owns it: no mix of two runs
     if not indices:
         return []
     spec, inputs = prep.spec, prep.inputs
@@ -271,21 +275,39 @@ def _mismatches(records: Mapping[int, Mapping[str, Any]], kept: list[ScenarioRes
 def write_outputs(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResult],
                   summary: dict[str, Any], provenance: dict[str, Any]) -> RunResults:  # fmt: skip
     """The re-simulated report, JUnit, results.json and the histograms over every record."""
-    from slopeland.verification.campaign.report import write_histograms
-    from slopeland.verification.reports import write_reports
+    from slopeland.verification.campaign.report import write_histograms, write_sensitivity
     from slopeland.verification.reports.junit import write_junit
     from slopeland.verification.reports.results_json import write_results_json
 
     out = prep.out
     if kept:
-        write_reports(out / "report", RunResults(kept, provenance=provenance), prep.requirements, plots=opts.plots)
+        _write_kept_report(prep, opts, kept, provenance)
     records = _records(prep)
     results = records_to_results(records, prep.spec)
     results.provenance = provenance
-    write_junit(out / "junit.xml", results, prep.requirements)
+    write_junit(out / "junit.xml", results, prep.requirements, strict=opts.junit_strict)
     write_results_json(out / "results.json", results, prep.requirements)
-    summary["histograms"] = {} if not opts.plots else write_histograms(out / "histograms", records, summary)
+    summary["images"] = {} if not opts.plots else {
+        "histogram": write_histograms(out / "histograms", records, summary),
+        "sensitivity": write_sensitivity(out / "sensitivity", records, summary),
+    }  # fmt: skip
     return results
+
+
+def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResult],
+                       provenance: dict[str, Any]) -> None:  # fmt: skip
+    """``report/``: the re-simulated scenarios' verify report (the folder's previous report removed first)."""
+    from slopeland.verification.reports import write_reports
+    from slopeland.verification.reports.manifest import write_manifest
+
+    report = prep.out / "report"
+    replay = {r.scenario_id: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi)
+              for k, r in zip(prep.kept, kept, strict=True)}  # fmt: skip
+    results = RunResults(kept, provenance=provenance, replay=replay, kind="campaign")
+    paths = write_reports(report, results, prep.requirements, plots=opts.plots, junit_strict=opts.junit_strict,
+                          title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated")  # fmt: skip
+    files = [*paths.values(), *(f for f in report.glob("traces/*.parquet")), *report.glob("recordings/*.rrd")]
+    write_manifest(report, files)
 
 
 def _records(prep: Prepared) -> list[dict[str, Any]]:
@@ -334,10 +356,10 @@ def _write_summary(prep: Prepared, executor: Executor, summary: dict[str, Any], 
     from slopeland.verification.campaign.report import write_campaign_html
     from slopeland.verification.jsondata import dumps
 
-    histograms = summary.pop("histograms")
+    images = summary.pop("images")
     meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor.name,
             "workers": executor.workers}  # fmt: skip
-    write_campaign_html(prep.out / "campaign.html", summary, meta, histograms, report_link)
+    write_campaign_html(prep.out / "campaign.html", summary, meta, images, report_link)
     sweep_s = timings_s["sweep"]
     doc = {
         "campaign": prep.manifest,
@@ -355,29 +377,44 @@ def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, execut
     lines = [
         f"\n{summary['scenarios']} scenarios ({summary['completed']} completed, {summary['errored']} errored); "
         f"sweep {sweep_s:.1f} s on {executor.workers} {executor.name} worker(s), {rate}",
-        f"{'requirement':<14} {'sev':<6} {'passed':>11} {'rate':>7}  {'Wilson 95 %':<17} worst (index, margin)",
+        f"{'requirement':<14} {'sev':<6} {'passed':>11} {'rate':>7}  {'Wilson 95 %':<17} {'n/e':>5}  "
+        "worst (index, margin)",
     ]
     for row in summary["requirements"]:
         lo, hi = row["wilson95"]
         rate_s = "n/a" if row["pass_rate"] is None else f"{100 * row['pass_rate']:.1f}%"
         worst = row["worst"][0] if row["worst"] else None
-        worst_s = (
-            ""
-            if worst is None
-            else f"#{worst['index']} " + ("n/a" if worst["margin"] is None else f"{worst['margin']:+.4g} {row['unit']}")
-        )
+        worst_s = "" if worst is None else f"#{worst['index']} {_margin_text(worst['margin'], row['unit'])}"
         lines.append(
             f"{row['id']:<14} {row['severity']:<6} {row['passed']:>5}/{row['scenarios']:<5} {rate_s:>7}  "
-            f"[{100 * lo:5.1f}, {100 * hi:5.1f}] %  {worst_s}"
+            f"[{100 * lo:5.1f}, {100 * hi:5.1f}] %  {row['not_evaluable']:>5}  {worst_s}"
         )
+    lines.append("n/e = failed, not evaluable (no margin: e.g. no touchdown); worst = docs/campaigns.md's order")
     if summary["errors"]:
         lines.append("errored: " + ", ".join(f"{k} {n}" for k, n in summary["error_kinds"].items()))
         first = summary["errors"][0]
         lines.append(f"  e.g. #{first['index']}: {first['error'][:160]}")
     if summary.get("resimulation_mismatches"):
         lines.append(f"WARNING: re-simulation differs from the sweep for {summary['resimulation_mismatches']}")
-    worst_any = [(row["id"], row["worst"][0]) for row in summary["requirements"] if row["worst"]]
-    if worst_any:
-        rid, w = min(worst_any, key=lambda p: -np.inf if p[1]["margin"] is None else p[1]["margin"])
-        lines.append(f"replay the worst case ({rid}): {w['replay']}")
+    worst_case = _worst_case(summary)
+    if worst_case is not None:
+        row, w = worst_case
+        lines.append(f"replay the worst case ({row['id']}, {row['severity']}, {_margin_text(w['margin'], row['unit'])}"
+                     f"): {w['replay']}")  # fmt: skip
     return "\n".join(lines)
+
+
+def _margin_text(margin: float | None, unit: str) -> str:
+    return "not evaluable" if margin is None else f"{margin:+.4g} {unit}".rstrip()
+
+
+def _worst_case(summary: Mapping[str, Any]) -> tuple[Mapping[str, Any], Mapping[str, Any]] | None:
+    """The worst failing case of a must requirement (else of any requirement, else the worst margin overall)."""
+    from slopeland.verification.monitors.ranking import worst_first_key
+
+    candidates = [(row, row["worst"][0]) for row in summary["requirements"] if row["worst"]]
+    for pool in ([c for c in candidates if c[0]["severity"] == "must" and not c[1]["passed"]],
+                 [c for c in candidates if not c[1]["passed"]], candidates):  # fmt: skip
+        if pool:
+            return min(pool, key=lambda c: worst_first_key(c[1]["margin"], c[1].get("end_s"), c[1]["index"]))
+    return None

@@ -1,7 +1,9 @@
-"""The campaign's own report: ``campaign.html`` (pass rates, histograms, worst scenarios, errors) and histograms.
+"""The campaign's own report: ``campaign.html``, margin histograms and sensitivity plots (one of each per requirement).
 
 Drawn from the summary document (:func:`~slopeland.verification.campaign.summary.summarize_records`) and the
-records; no pyplot (Agg canvas).
+records; no pyplot (Agg canvas). Not-evaluable failures (no margin) are counted and drawn everywhere: a bar of
+their own beside each histogram, a band below each sensitivity panel, a column of every table. The page is one
+self-contained file (:mod:`slopeland.verification.reports.page`: images inline, plain JavaScript filters).
 """
 
 from __future__ import annotations
@@ -12,50 +14,57 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from slopeland.verification.reports.model import safe_name
+from slopeland.verification.reports.page import details, filter_bar, image, page
 
-__all__ = ["write_campaign_html", "write_histograms"]
+__all__ = ["write_campaign_html", "write_histograms", "write_sensitivity"]
+
+PASS_COLOUR, FAIL_COLOUR, NE_COLOUR = "#4c9a4c", "#c23b3b", "#6d1010"
 
 
-def write_histograms(
-    out_dir: str | Path, records: Sequence[Mapping[str, Any]], summary: Mapping[str, Any]
-) -> dict[str, Path]:
-    """One PNG per requirement with margins: the margin histogram, the pass/fail boundary at 0; id -> path."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def _verdicts(records: Sequence[Mapping[str, Any]], rid: str) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
+    return [(r, v) for r in records if r.get("error") is None for v in r["verdicts"] if v["requirement_id"] == rid]
 
+
+def _rate_title(row: Mapping[str, Any]) -> str:
+    rate = row["pass_rate"]
+    lo, hi = row["wilson95"]
+    rate_text = "n/a" if rate is None else f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+    return (f"{row['id']}: pass {rate_text} of {row['scenarios']}; fail {row['failed_with_margin']} with margin, "
+            f"{row['not_evaluable']} not evaluable")  # fmt: skip
+
+
+def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+                     summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
+    """One PNG per requirement: margin histogram (pass green, fail red, boundary at 0) and a not-evaluable bar."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
     for row in summary["requirements"]:
-        margins = [
-            v["margin"]
-            for r in records
-            if r.get("error") is None
-            for v in r["verdicts"]
-            if v["requirement_id"] == row["id"] and v["margin"] is not None
-        ]
-        if not margins:
+        pairs = _verdicts(records, row["id"])
+        if not pairs:
             continue
-        fig = Figure(figsize=(6.0, 3.2), dpi=90)
+        values = np.array([v["margin"] for _, v in pairs if v["margin"] is not None], dtype=float)
+        fig = Figure(figsize=(7.0, 3.2), dpi=80)
         FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        values = np.asarray(margins, dtype=float)
-        ax.hist(values[values >= 0], bins=40, range=_range(values), color="#4c9a4c", label="pass")
-        ax.hist(values[values < 0], bins=40, range=_range(values), color="#c23b3b", label="fail")
+        bar_ax, ax = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1, 7], "wspace": 0.04})
+        if values.size:
+            ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")
+            ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")
+            ax.legend(fontsize=8)
         ax.axvline(0.0, color="k", lw=1.0)
-        lo, hi = row["wilson95"]
-        rate = row["pass_rate"]
-        rate_text = "n/a" if rate is None else f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
-        ax.set_title(f"{row['id']}: pass {rate_text} of {row['scenarios']}", fontsize=10)
+        bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6)
+        bar_ax.set_xticks([0], ["not\nevaluable"], fontsize=8)
+        bar_ax.set_ylabel("scenarios")
         ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
-        ax.set_ylabel("scenarios")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        path = out / f"{safe_name(row['id'])}.png"
-        fig.savefig(path)
-        paths[row["id"]] = path
+        fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
+        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
+        paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
+        fig.savefig(paths[row["id"]])
     return paths
 
 
@@ -66,86 +75,183 @@ def _range(values: np.ndarray) -> tuple[float, float]:
     return min(lo, 0.0), max(hi, 0.0)
 
 
+def _numeric_parameters(records: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The dispersed parameters with numeric values that vary across the records."""
+    names: dict[str, set] = {}
+    for r in records:
+        for name, value in (r.get("values") or {}).items():
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                names.setdefault(name, set()).add(value)
+    return [name for name, seen in names.items() if len(seen) > 1]
+
+
+def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+                      summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
+    """One PNG per requirement: its margin against each dispersed parameter (failures red; no margin: x marks in a
+    band below the others). One figure is laid out once and refilled per requirement (the parameters are the same)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    parameters = _numeric_parameters(records)
+    if not parameters:
+        return {}
+    cols = min(4, len(parameters))
+    rows = -(-len(parameters) // cols)
+    fig = Figure(figsize=(3.3 * cols, 2.5 * rows + 0.5), dpi=72)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, squeeze=False, sharey=True).ravel()
+    for ax in axes[len(parameters) :]:
+        ax.axis("off")
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.12 / rows + 0.04, top=1 - 0.5 / (2.5 * rows + 0.5),
+                        hspace=0.55, wspace=0.08)  # fmt: skip
+    columns = {name: np.array([_number((r.get("values") or {}).get(name)) for r in records]) for name in parameters}
+    by_index = {int(r["index"]): i for i, r in enumerate(records)}
+    paths: dict[str, Path] = {}
+    for row in summary["requirements"]:
+        pairs = _verdicts(records, row["id"])
+        if not pairs:
+            continue
+        rows_of = np.array([by_index[int(r["index"])] for r, _ in pairs])
+        drawn = [artist for ax, name in zip(axes, parameters, strict=False)
+                 for artist in _scatter(ax, columns[name][rows_of], pairs, name, row["unit"])]  # fmt: skip
+        fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
+                             x=0.01, ha="left")  # fmt: skip
+        paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
+        fig.savefig(paths[row["id"]])
+        for artist in drawn:
+            artist.remove()
+    return paths
+
+
+def _number(value: Any) -> float:
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else np.nan
+
+
+def _scatter(ax: Axes, x: np.ndarray, pairs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]], name: str,
+             unit: str) -> list:  # fmt: skip
+    """Passes, failures and not-evaluable failures of one requirement against parameter ``name``; the artists."""
+    margin = np.array([np.nan if v["margin"] is None else float(v["margin"]) for _, v in pairs])
+    passed = np.array([bool(v["passed"]) for _, v in pairs])
+    finite = np.isfinite(margin)
+    span = float(np.nanmax(margin) - np.nanmin(margin)) if finite.any() else 1.0
+    band = (float(np.nanmin(margin)) if finite.any() else 0.0) - 0.15 * (span or 1.0)
+    drawn = [
+        ax.scatter(x[finite & passed], margin[finite & passed], s=6, color=PASS_COLOUR, lw=0),
+        ax.scatter(x[finite & ~passed], margin[finite & ~passed], s=8, color=FAIL_COLOUR, lw=0),
+        ax.scatter(x[~finite], np.full(int((~finite).sum()), band), s=14, color=NE_COLOUR, marker="x", lw=0.8),
+        ax.axhline(0.0, color="k", lw=0.8),
+    ]
+    if (~finite).any():
+        drawn.append(ax.axhline(band + 0.07 * (span or 1.0), color="0.5", lw=0.6, ls="--"))
+    ax.relim()
+    ax.autoscale_view()
+    ax.set_xlabel(name, fontsize=8)
+    ax.tick_params(labelsize=7)
+    if ax.get_subplotspec().is_first_col():
+        ax.set_ylabel(f"margin [{unit}]" if unit else "margin", fontsize=8)
+    return drawn
+
+
 def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.1f} %"
 
 
 def write_campaign_html(path: str | Path, summary: Mapping[str, Any], meta: Mapping[str, Any],
-                        histograms: Mapping[str, Path], report_link: str | None) -> Path:  # fmt: skip
-    """``campaign.html``: pass rates with intervals, histograms, worst scenarios with replay commands, errors."""
+                        images: Mapping[str, Mapping[str, Path]], report_link: str | None) -> Path:  # fmt: skip
+    """``campaign.html``: summary, pass rates with intervals, per requirement the histogram, sensitivity and
+    worst scenarios (dispersed values, replay commands), errors. ``images``: kind -> requirement id -> PNG."""
     path = Path(path)
-    images = {rid: p.relative_to(path.parent).as_posix() for rid, p in histograms.items()}
-    parts = [
+    body = [
         *_head(summary, meta, report_link),
+        filter_bar([], gating=False),
         *_pass_rates(summary),
         *_requirement_sections(summary, images),
         *_errors(summary),
-        "</body></html>\n",
     ]
-    path.write_text("\n".join(parts), encoding="utf-8")
+    path.write_text(page(f"campaign {meta['name']}", body), encoding="utf-8")
     return path
-
-
-_STYLE = (
-    "<style>body{font:14px/1.45 system-ui,sans-serif;margin:1.5em auto;max-width:1300px;color:#222}"
-    "table{border-collapse:collapse;margin:.4em 0 1em}th,td{border:1px solid #ccc;padding:2px 6px;"
-    "text-align:left;vertical-align:top}th{background:#f2f2f2}td.num{text-align:right}"
-    "code{background:#f6f6f6;padding:0 3px}img{max-width:100%;border:1px solid #ddd}</style>"
-)
 
 
 def _head(summary: Mapping[str, Any], meta: Mapping[str, Any], report_link: str | None) -> list[str]:
     e = html.escape
     must = summary["all_must_passed"]
+    code = 0 if must["passed"] == must["scenarios"] and not summary["errored"] else 1
     parts = [
-        "<!doctype html><html><head><meta charset='utf-8'>",
-        f"<title>campaign {e(str(meta['name']))}</title>",
-        _STYLE + "</head><body>",
         f"<h1>Campaign {e(str(meta['name']))}</h1>",
         f"<p>{e(str(meta.get('description', '')))}</p>",
-        f"<p>{summary['scenarios']} scenarios: {summary['completed']} completed, {summary['errored']} errored. "
-        f"Every must requirement held on {must['passed']} of {must['scenarios']} completed scenarios "
-        f"({_pct(must['pass_rate'])}, Wilson 95 % [{_pct(must['wilson95'][0])}, {_pct(must['wilson95'][1])}]).</p>",
+        f"<div class='banner exit{code}'>{summary['scenarios']} scenarios: {summary['completed']} completed, "
+        f"{summary['errored']} errored. Every must requirement held on {must['passed']} of {must['scenarios']} "
+        f"completed scenarios ({_pct(must['pass_rate'])}, Wilson 95 % [{_pct(must['wilson95'][0])}, "
+        f"{_pct(must['wilson95'][1])}]).</div>",
     ]
     if report_link:
-        parts.append(f"<p>Failures and worst cases with traces and plots: <a href='{e(report_link)}'>report</a>.</p>")
+        parts.append(f"<p>Failures and worst cases re-simulated with traces, plots and recordings: "
+                     f"<a href='{e(report_link)}'>{e(report_link)}</a>.</p>")  # fmt: skip
     return parts
 
 
 def _pass_rates(summary: Mapping[str, Any]) -> list[str]:
     e = html.escape
-    parts = ["<h2>Pass rates</h2><table><tr><th>requirement</th><th>severity</th><th>passed</th>"
-             "<th>pass rate</th><th>Wilson 95 %</th><th>errored</th><th>margin min / median</th></tr>"]  # fmt: skip
+    parts = ["<h2 id='rates'>Pass rates</h2><table><tr><th>requirement</th><th>sev</th><th>passed</th>"
+             "<th>failed with margin</th><th>not evaluable</th><th>errored</th><th>pass rate</th><th>Wilson 95 %</th>"
+             "<th>margin min / median</th><th>worst case</th></tr>"]  # fmt: skip
     for row in summary["requirements"]:
         m = row["margins"]
         margin_text = "n/a" if m["count"] == 0 else f"{m['min']:+.4g} / {m['median']:+.4g} {row['unit']}"
         lo, hi = row["wilson95"]
+        worst = row["worst"][0] if row["worst"] else None
+        worst_text = "" if worst is None else f"#{worst['index']} " + _margin(worst["margin"], row["unit"])
         parts.append(
-            f"<tr><td><a href='#{e(safe_name(row['id']))}'>{e(row['id'])}</a> {e(row['title'])}</td>"
+            f"<tr class='filterable' data-req='{e(row['id'])}' data-sev='{e(row['severity'])}'>"
+            f"<td><a href='#{e(safe_name(row['id']))}'>{e(row['id'])}</a> {e(row['title'])}</td>"
             f"<td>{e(row['severity'])}</td><td class='num'>{row['passed']}/{row['scenarios']}</td>"
-            f"<td class='num'>{_pct(row['pass_rate'])}</td><td class='num'>[{_pct(lo)}, {_pct(hi)}]</td>"
-            f"<td class='num'>{row['errored']}</td><td class='num'>{e(margin_text)}</td></tr>"
+            f"<td class='num'>{row['failed_with_margin']}</td><td class='num'>{row['not_evaluable']}</td>"
+            f"<td class='num'>{row['errored']}</td><td class='num'>{_pct(row['pass_rate'])}</td>"
+            f"<td class='num'>[{_pct(lo)}, {_pct(hi)}]</td><td class='num'>{e(margin_text)}</td>"
+            f"<td>{e(worst_text)}</td></tr>"
         )
     parts.append("</table>")
     return parts
 
 
-def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, str]) -> list[str]:
+def _margin(margin: float | None, unit: str) -> str:
+    return "not evaluable" if margin is None else f"{margin:+.6g} {unit}".rstrip()
+
+
+def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, Mapping[str, Path]]) -> list[str]:
     e = html.escape
-    parts = ["<h2>Requirements: margins and worst scenarios</h2>"]
+    parts = ["<h2 id='requirements'>Requirements: margins, sensitivity, worst scenarios</h2>"]
     for row in summary["requirements"]:
-        parts.append(f"<h3 id='{e(safe_name(row['id']))}'>{e(row['id'])}: {e(row['title'])}</h3>")
-        if row["id"] in images:
-            parts.append(f"<img src='{e(images[row['id']])}' alt='margin histogram of {e(row['id'])}'>")
-        parts.append("<table><tr><th>index</th><th>margin</th><th>reason</th><th>replay</th></tr>")
-        for w in row["worst"]:
-            margin = "n/a" if w["margin"] is None else f"{w['margin']:+.6g} {row['unit']}"
-            parts.append(
-                f"<tr><td class='num'>{w['index']}</td><td class='num'>{e(margin)}</td><td>{e(w['reason'])}</td>"
-                f"<td><code>{e(w['replay'])}</code></td></tr>"
-            )
-        parts.append("</table>")
+        rid = row["id"]
+        content = [f"<p>{image(p, kind + ' of ' + rid)}</p>" for kind in ("histogram", "sensitivity")
+                   if (p := images.get(kind, {}).get(rid)) is not None]  # fmt: skip
+        content.append(_worst_table(row))
+        summary_html = (f"<span id='{e(safe_name(row['id']))}'>{e(row['id'])}</span> ({e(row['severity'])}) "
+                        f"{e(row['title'])} &mdash; pass {_pct(row['pass_rate'])}, {row['not_evaluable']} not "
+                        "evaluable")  # fmt: skip
+        attrs = f"class='filterable' data-req='{e(row['id'])}' data-sev='{e(row['severity'])}'"
+        parts += details(summary_html, content, attrs=attrs)
     return parts
+
+
+def _worst_table(row: Mapping[str, Any]) -> str:
+    e = html.escape
+    names = sorted({name for w in row["worst"] for name in w.get("values", {})})
+    head = "".join(f"<th>{e(n)}</th>" for n in names)
+    lines = [f"<table><tr><th>index</th><th>margin</th><th>end</th><th>reason</th>{head}<th>replay</th></tr>"]
+    for w in row["worst"]:
+        values = "".join(f"<td class='num'>{_value(w['values'].get(n))}</td>" for n in names)
+        lines.append(
+            f"<tr><td class='num'>{w['index']}</td><td class='num'>{e(_margin(w['margin'], row['unit']))}</td>"
+            f"<td>{e(str(w.get('end_reason')))} {_value(w.get('end_s'))}</td><td>{e(w['reason'])}</td>{values}"
+            f"<td><code>{e(w['replay'])}</code></td></tr>"
+        )
+    return "".join([*lines, "</table>"])
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return html.escape("" if value is None else str(value))
 
 
 def _errors(summary: Mapping[str, Any]) -> list[str]:
@@ -153,11 +259,8 @@ def _errors(summary: Mapping[str, Any]) -> list[str]:
     parts = [f"<h2>Errored scenarios ({summary['errored']})</h2>"]
     if summary["errors"]:
         kinds = ", ".join(f"{k}: {n}" for k, n in summary["error_kinds"].items())
-        parts.append(f"<p>{e(kinds)}</p><table><tr><th>index</th><th>error</th><th>replay</th></tr>")
-        for err in summary["errors"][:200]:
-            parts.append(
-                f"<tr><td class='num'>{err['index']}</td><td>{e(err['error'])}</td>"
-                f"<td><code>{e(err['replay'])}</code></td></tr>"
-            )
-        parts.append("</table>")
+        rows = [f"<tr><td class='num'>{err['index']}</td><td>{e(err['error'])}</td><td><code>{e(err['replay'])}"
+                "</code></td></tr>" for err in summary["errors"][:200]]  # fmt: skip
+        parts += [f"<p>{e(kinds)}</p>", *details("the errored scenarios (first 200)",
+                  ["<table><tr><th>index</th><th>error</th><th>replay</th></tr>", *rows, "</table>"])]  # fmt: skip
     return parts

@@ -3,12 +3,15 @@
 Computed from the streamed records alone (``results.jsonl``), so it can be rebuilt from a folder at any time.
 A requirement's pass rate counts the completed scenarios it applies to (errored scenarios are counted apart:
 their verdicts are not trusted); ``pass_rate_errors_as_failures`` is the conservative figure counting them as
-failures. Worst scenarios are those with the smallest margins (margin not evaluable counts as the worst).
+failures. ``not_evaluable`` counts the failures without a margin (the event a metric needs never happened, a
+non-finite value); every rate, table and histogram shows it beside the passes and the failures with a margin.
+Worst scenarios follow :func:`~slopeland.verification.monitors.ranking.worst_first_key` (documented in
+docs/campaigns.md): failures without a margin first, the run that ended earliest first among them, then the
+smallest margins, ties by index. Each worst case carries its dispersed parameter values.
 """
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -16,14 +19,16 @@ from typing import Any
 import numpy as np
 
 from slopeland.verification.campaign.wilson import wilson_interval
+from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.reports.model import RequirementInfo
 
-__all__ = ["select_kept", "summarize_records"]
+__all__ = ["select_kept", "summarize_records", "worst_key"]
 
 
-def _margin_key(verdict: Mapping[str, Any]) -> float:
-    margin = verdict.get("margin")
-    return -math.inf if margin is None else float(margin)
+def worst_key(record: Mapping[str, Any], verdict: Mapping[str, Any]) -> tuple[int, float, int]:
+    """The shared worst-first order of one verdict of one record (its margin, its run's end, its index)."""
+    end_s = (record.get("events") or {}).get("end")
+    return worst_first_key(verdict.get("margin"), end_s, int(record["index"]))
 
 
 def summarize_records(
@@ -63,8 +68,9 @@ def _requirement_row(info: RequirementInfo, completed: Sequence[Mapping[str, Any
     verdicts = [(r, v) for r in completed for v in r["verdicts"] if v["requirement_id"] == info.id]
     n, k = len(verdicts), sum(bool(v["passed"]) for _, v in verdicts)
     margins = np.array([v["margin"] for _, v in verdicts if v["margin"] is not None], dtype=float)
-    worst = sorted(verdicts, key=lambda rv: (_margin_key(rv[1]), rv[0]["index"]))[:worst_n]
+    worst = sorted(verdicts, key=lambda rv: worst_key(*rv))[:worst_n]
     n_all = n + errored
+    not_evaluable = sum(v["margin"] is None for _, v in verdicts)
     return {
         "id": info.id,
         "title": info.title,
@@ -73,13 +79,14 @@ def _requirement_row(info: RequirementInfo, completed: Sequence[Mapping[str, Any
         "scenarios": n,
         "passed": k,
         "failed": n - k,
+        "failed_with_margin": n - k - not_evaluable,
+        "not_evaluable": not_evaluable,
         "errored": errored,
         "pass_rate": k / n if n else None,
         "wilson95": list(wilson_interval(k, n)),
         "pass_rate_errors_as_failures": k / n_all if n_all else None,
         "wilson95_errors_as_failures": list(wilson_interval(k, n_all)),
         "margins": _margin_stats(margins),
-        "not_evaluable": sum(v["margin"] is None for _, v in verdicts),
         "worst": [
             {
                 "index": r["index"],
@@ -87,6 +94,9 @@ def _requirement_row(info: RequirementInfo, completed: Sequence[Mapping[str, Any
                 "margin": v["margin"],
                 "passed": v["passed"],
                 "reason": v["reason"],
+                "end_s": (r.get("events") or {}).get("end"),
+                "end_reason": (r.get("metrics") or {}).get("end_reason"),
+                "values": r.get("values") or {},
                 "replay": replay(r["index"]),
             }
             for r, v in worst
@@ -123,12 +133,9 @@ def select_kept(records: Sequence[Mapping[str, Any]], keep_worst: int, keep_fail
     kept: set[int] = set()
     requirement_ids = sorted({v["requirement_id"] for r in completed for v in r["verdicts"]})
     for rid in requirement_ids:
-        pairs = [(v, r["index"]) for r in completed for v in r["verdicts"] if v["requirement_id"] == rid]
-        kept.update(i for _, i in sorted(pairs, key=lambda p: (_margin_key(p[0]), p[1]))[:keep_worst])
-    failed = [
-        (min(_margin_key(v) for v in r["verdicts"] if not v["passed"]), r["index"])
-        for r in completed
-        if any(not v["passed"] for v in r["verdicts"])
-    ]
-    kept.update(i for _, i in sorted(failed)[:keep_failures])
+        pairs = [(r, v) for r in completed for v in r["verdicts"] if v["requirement_id"] == rid]
+        kept.update(r["index"] for r, _ in sorted(pairs, key=lambda p: worst_key(*p))[:keep_worst])
+    failed = [min(worst_key(r, v) for v in r["verdicts"] if not v["passed"])
+              for r in completed if any(not v["passed"] for v in r["verdicts"])]  # fmt: skip
+    kept.update(key[-1] for key in sorted(failed)[:keep_failures])  # the key ends with the index
     return sorted(kept)

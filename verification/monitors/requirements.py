@@ -22,7 +22,6 @@ fails with margin None and a reason.
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -36,7 +35,7 @@ from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.stl import Formula, parse, sample_step
 from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.validation import Fields, read_toml
+from slopeland.verification.validation import Fields, did_you_mean, read_toml
 
 __all__ = [
     "BUILTIN",
@@ -263,14 +262,14 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
         where = f"{requirement.source} [{requirement.id}]"
         for tag in requirement.applies_to:
             if tag != ALL_TAGS and tag not in known_tags:
-                raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{_suggest(tag, known_tags)}")
+                raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{did_you_mean(tag, known_tags)}")
         if isinstance(requirement.check, TemporalCheck):
             formula = requirement.check.formula
             for name, pos in formula.signals.items():
                 if name not in known_signals:
                     raise SpecError(
                         f"{where}: unknown signal '{name}' in formula '{formula.text}' at position {pos}"
-                        f"{_suggest(name, known_signals)}"
+                        f"{did_you_mean(name, known_signals)}"
                     )
 
 
@@ -303,11 +302,6 @@ def evaluate_all(
     """Verdicts of the requirements that apply to a scenario with ``tags``, in spec order."""
     tags = tuple(tags)
     return [evaluate(r, trace, scenario_id) for r in requirements if applicable(r, tags)]
-
-
-def _suggest(name: str, known: Iterable[str]) -> str:
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 def _load_file(file: Path) -> list[Requirement]:
@@ -362,7 +356,7 @@ def _metric(table: Mapping[str, Any], fields: Fields) -> MetricCheck:
     _forbid(table, _TEMPORAL, "temporal", fields.where)
     metric = fields.string("metric", table["metric"]).strip()
     if metric not in METRICS:
-        raise fields.fail("metric", f"unknown metric '{metric}'{_suggest(metric, METRICS)}")
+        raise fields.fail("metric", f"unknown metric '{metric}'{did_you_mean(metric, METRICS)}")
     op = fields.choice("op", table.get("op"), tuple(_MARGINS))
     return MetricCheck(metric, op, fields.number("threshold", table.get("threshold")))
 

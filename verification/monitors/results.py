@@ -40,6 +40,10 @@ class RunResults:
     scenarios: list[ScenarioResult]
     provenance: dict[str, Any] = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
+    replay: dict[str, str] = field(default_factory=dict)
+    """Scenario id -> the shell command that flies that scenario again, alone (reports show it)."""
+    kind: str = "verify"
+    """What produced the results: "verify" or "campaign" (results.json says so; compare reads it)."""
 
     def gating_failures(self) -> list[Verdict]:
         """Failed "must" verdicts on non-baseline scenarios: these set exit code 1."""

@@ -57,28 +57,74 @@ def terrain_point(Y: float, alpha_rad: float) -> list[float]:
 def log_static_scene(
     rec: rr.RecordingStream, columns: Mapping[str, np.ndarray], *, b_c_m: float, h_contact_m: float
 ) -> None:
-    """The y-up frame, terrain, flown trajectory, intended site (Y0 on the terrain) and the lander's parts."""
+    """The y-up frame, terrain, flown trajectory (faint), intended site (Y0 on the terrain) and the lander's parts.
+
+    Labels sit on their own points below the terrain (``LABEL_DROP_OF_B_C``), so the site and touchdown labels
+    never cover each other or the lander; the lander's parts are drawn above everything (``DRAW_ORDER_BODY``).
+    """
     Y, alpha = columns["Y"], float(columns["alpha"][0])
     line, marker = rr.Radius.ui_points(st.LINE_UI_POINTS), rr.Radius.ui_points(st.MARKER_UI_POINTS)
+    site = terrain_point(float(Y[0]), alpha)
+    body = {"draw_order": st.DRAW_ORDER_BODY}
     static = {
         st.WORLD: rr.Transform3D(scale=[1.0, -1.0, 1.0]),
         st.TERRAIN: rr.LineStrips2D([terrain_points(Y, alpha, b_c_m)], colors=st.TERRAIN_COLOR, radii=line),
-        st.TRAJECTORY: rr.LineStrips2D([np.column_stack([Y, columns["Z"]])], colors=st.TRAJECTORY_COLOR, radii=line),
-        st.SITE: rr.Points2D(
-            [terrain_point(float(Y[0]), alpha)], colors=st.SITE_COLOR, radii=marker, labels="intended site"
+        st.TRAJECTORY: rr.LineStrips2D(
+            [np.column_stack([Y, columns["Z"]])], colors=st.TRAJECTORY_COLOR, radii=rr.Radius.ui_points(0.5)
         ),
-        st.BODY: rr.Boxes2D(half_sizes=[b_c_m, st.BODY_HALF_HEIGHT_OF_B_C * b_c_m], colors=st.BODY_COLOR, radii=line),
-        st.CAMERAS: rr.Points2D([[-b_c_m, 0.0], [b_c_m, 0.0]], colors=st.CAMERA_COLOR, radii=marker, labels=["L", "R"]),
+        st.SITE: rr.Points2D([site], colors=st.SITE_COLOR, radii=marker),
+        st.SITE_LABEL: _label(site, "intended site", st.LABEL_DROP_OF_B_C[0] * b_c_m, st.SITE_COLOR),
+        st.BODY: rr.Boxes2D(
+            half_sizes=[b_c_m, st.BODY_HALF_HEIGHT_OF_B_C * b_c_m], colors=st.BODY_COLOR, radii=line, **body
+        ),
+        st.CAMERAS: rr.Points2D([[-b_c_m, 0.0], [b_c_m, 0.0]], colors=st.CAMERA_COLOR, radii=marker, **body),
         st.LEGS: rr.LineStrips2D(
             [[[side, 0.0], [side, -h_contact_m]] for side in (-b_c_m, b_c_m)],
             colors=st.BODY_COLOR,
             radii=line,
+            **body,
         ),
-        st.THRUST: rr.Arrows2D.from_fields(colors=st.THRUST_COLOR, radii=line),
+        st.THRUST: rr.Arrows2D.from_fields(colors=st.THRUST_COLOR, radii=line, draw_order=st.DRAW_ORDER_BODY),
         st.CAMERA_RAYS: rr.Arrows2D.from_fields(colors=st.RAY_COLOR, radii=line),
     }
     for entity, archetype in static.items():
         rec.log(entity, archetype, static=True)
+
+
+def _label(point: Sequence[float], text: str, drop_m: float, colour: st.Rgb) -> rr.LineStrips2D:
+    """A thin leader from ``point`` down by ``drop_m``, labelled at its end."""
+    end = [point[0], point[1] - drop_m]
+    return rr.LineStrips2D([[list(point), end]], colors=colour, radii=rr.Radius.ui_points(0.5), labels=[text],
+                           show_labels=True)  # fmt: skip
+
+
+def send_path(rec: rr.RecordingStream, indexes: Sequence[rr.TimeColumn], columns: Mapping[str, np.ndarray]) -> None:
+    """The body centre as one point per row: with the blueprint's visible time range it grows with time."""
+    positions = np.column_stack([columns["Y"], columns["Z"]])
+    rec.log(st.PATH, rr.Points2D.from_fields(colors=st.TRAJECTORY_COLOR, radii=rr.Radius.ui_points(st.PATH_UI_POINTS),
+                                             draw_order=st.DRAW_ORDER_PATH), static=True)  # fmt: skip
+    rec.send_columns(st.PATH, indexes=indexes, columns=rr.Points2D.columns(positions=positions))
+
+
+def visual_bounds(columns: Mapping[str, np.ndarray], b_c_m: float, Y_touchdown_m: float | None) -> tuple:
+    """((Y min, Y max), (Z min, Z max)) the scene opens on: the last metres of the descent and the touchdown site.
+
+    The rows whose height above the terrain is below ``FRAME_HEIGHT_M`` (at least the last row), the touchdown
+    point, the intended site when it lies within that frame's width of it, and a margin of a few b_c.
+    """
+    Y, Z, alpha = columns["Y"], columns["Z"], float(columns["alpha"][0])
+    h = columns["h"] if "h" in columns else Z - Y * np.tan(alpha)
+    low = h <= st.FRAME_HEIGHT_M
+    low[-1] = True
+    ys, zs = list(Y[low]), list(Z[low])
+    for y in ([] if Y_touchdown_m is None else [Y_touchdown_m]) + [float(Y[0])]:
+        point = terrain_point(y, alpha)
+        if y != float(Y[0]) or abs(y - float(Y[-1])) <= 2 * st.FRAME_HEIGHT_M:
+            ys.append(point[0])
+            zs.append(point[1])
+    margin = st.FRAME_MARGIN_OF_B_C * b_c_m
+    zs.append(min(zs) - st.LABEL_DROP_OF_B_C[1] * b_c_m)  # the labels below the terrain
+    return (min(ys) - margin, max(ys) + margin), (min(zs) - margin, max(zs) + margin)
 
 
 def send_lander(
@@ -109,14 +155,16 @@ def send_lander(
         rec.send_columns(st.CAMERA_RAYS, indexes=indexes, columns=rays.partition(np.full(n, 2)))
 
 
-def send_touchdown(
-    rec: rr.RecordingStream, indexes: Sequence[rr.TimeColumn], Y_touchdown_m: float, alpha_rad: float
-) -> None:
-    """The touchdown point on the terrain, appearing at the touchdown time (``indexes`` hold that one row)."""
-    point = rr.Points2D.columns(
-        positions=[terrain_point(Y_touchdown_m, alpha_rad)],
-        colors=[st.TOUCHDOWN_COLOR],
-        radii=[rr.Radius.ui_points(st.MARKER_UI_POINTS)],
-        labels=["touchdown"],
+def send_touchdown(rec: rr.RecordingStream, indexes: Sequence[rr.TimeColumn], Y_touchdown_m: float, alpha_rad: float,
+                   b_c_m: float) -> None:  # fmt: skip
+    """The touchdown point on the terrain and its label, appearing at the touchdown time (``indexes``: that row)."""
+    point = terrain_point(Y_touchdown_m, alpha_rad)
+    marker = rr.Points2D.columns(
+        positions=[point], colors=[st.TOUCHDOWN_COLOR], radii=[rr.Radius.ui_points(st.MARKER_UI_POINTS)]
     )
-    rec.send_columns(st.TOUCHDOWN, indexes=indexes, columns=point)
+    rec.send_columns(st.TOUCHDOWN, indexes=indexes, columns=marker)
+    leader = [point, [point[0], point[1] - st.LABEL_DROP_OF_B_C[1] * b_c_m]]
+    rec.log(st.TOUCHDOWN_LABEL, rr.LineStrips2D.from_fields(colors=st.TOUCHDOWN_COLOR, show_labels=True,
+                                                            radii=rr.Radius.ui_points(0.5)), static=True)  # fmt: skip
+    rec.send_columns(st.TOUCHDOWN_LABEL, indexes=indexes,
+                     columns=rr.LineStrips2D.columns(strips=[leader], labels=["touchdown"]))  # fmt: skip

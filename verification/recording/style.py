@@ -22,8 +22,11 @@ VERDICT_EVENTS = f"{EVENTS_ROOT}/verdicts"
 
 TERRAIN = f"{WORLD}/terrain"
 TRAJECTORY = f"{WORLD}/trajectory"
+PATH = f"{WORLD}/path"
 SITE = f"{WORLD}/intended_site"
+SITE_LABEL = f"{WORLD}/labels/intended_site"
 TOUCHDOWN = f"{WORLD}/touchdown"
+TOUCHDOWN_LABEL = f"{WORLD}/labels/touchdown"
 CAMERA_RAYS = f"{WORLD}/camera_rays"
 LANDER = f"{WORLD}/lander"
 BODY = f"{LANDER}/body"
@@ -33,6 +36,8 @@ THRUST = f"{LANDER}/thrust"
 
 EPS_UPPER = "epsilon_y_upper"
 EPS_LOWER = "epsilon_y_lower"
+DRIFT = "drift_m"
+"""The lateral drift Y - Y(0) [m], computed by the writer."""
 
 
 @dataclass(frozen=True)
@@ -65,12 +70,15 @@ PURPLE: Rgb = (148, 103, 189)
 GREY: Rgb = (127, 127, 127)
 LIGHT_BLUE: Rgb = (130, 180, 220)
 LIGHT_RED: Rgb = (240, 150, 150)
+ORANGE: Rgb = (255, 127, 14)
+LIMIT_COLOR: Rgb = (200, 0, 0)
+LIMIT_WIDTH = 1.0
 
 #: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), then the flow observables.
 #: (Plain ASCII where the viewer's font lacks a glyph: it has no combining dot for ḣ.)
 PLOTS: tuple[Plot, ...] = (
     Plot("h", "height h [m]", (Series("h", "h", BLUE),)),
-    Plot("hdot", "vertical speed dh/dt [m/s]", (Series("hdot", "dh/dt", BLUE),)),
+    Plot("hdot", "vertical speed vZ and dh/dt [m/s]", (Series("vZ", "vZ", BLUE), Series("hdot", "dh/dt", GREY, 1.0))),
     Plot("y1", "mean divergence y1 [1/s]", (Series("y1", "y1", BLUE), Series("setpoint", "θ*", GREY))),
     Plot(
         "y2",
@@ -81,17 +89,12 @@ PLOTS: tuple[Plot, ...] = (
             Series(EPS_LOWER, "−ε_y", GREY, 1.0),
         ),
     ),
+    Plot("drift", "lateral drift Y − Y(0) [m]", (Series(DRIFT, "Y − Y(0)", BLUE),)),
+    Plot("vY", "lateral speed vY [m/s]", (Series("vY", "vY", BLUE),)),
     Plot("phi", "roll φ and slope α [deg]", (Series("phi_deg", "φ", BLUE), Series("alpha_deg", "α", GREY))),
-    Plot(
-        "u1",
-        "thrust u1 [N]",
-        (Series("u1", "u1 commanded", LIGHT_BLUE), Series("u1_applied", "u1 applied", BLUE)),
-    ),
-    Plot(
-        "u2",
-        "moment u2 [N·m]",
-        (Series("u2", "u2 commanded", LIGHT_BLUE), Series("u2_applied", "u2 applied", BLUE)),
-    ),
+    Plot("roll_error", "roll error φ − α [deg]", (Series("roll_error_deg", "φ − α", BLUE),)),
+    Plot("u1", "thrust u1 [N]", (Series("u1", "u1 commanded", ORANGE), Series("u1_applied", "u1 applied", BLUE))),
+    Plot("u2", "moment u2 [N·m]", (Series("u2", "u2 commanded", ORANGE), Series("u2_applied", "u2 applied", BLUE))),
     Plot(
         "ventral_flow",
         "ventral flow ϑ_y [1/s]",
@@ -108,6 +111,14 @@ PLOTS: tuple[Plot, ...] = (
         ),
     ),
 )
+
+#: The plot showing a checked signal, by the first trace column the check reads (limit lines go there).
+PLOT_OF_SIGNAL: dict[str, str] = {
+    "h": "h", "vZ": "hdot", "y2": "y2", "Y": "drift", "vY": "vY", "phi_deg": "phi", "roll_error_deg": "roll_error",
+    "u1": "u1", "u2": "u2",
+}  # fmt: skip
+#: Actuator limits drawn on the command plots: plot -> (plant parameter, its sign(s)).
+ACTUATOR_LIMITS: dict[str, tuple[str, tuple[float, ...]]] = {"u1": ("u1_max", (1.0,)), "u2": ("u2_max", (1.0, -1.0))}
 
 #: Measured signals and the truth they measure: a measured series is plotted only when it differs.
 MEASURED_OF: dict[str, str] = {
@@ -127,6 +138,12 @@ SITE_COLOR: Rgb = (44, 160, 44)
 TOUCHDOWN_COLOR: Rgb = (214, 39, 40)
 LINE_UI_POINTS = 1.5
 MARKER_UI_POINTS = 5.0
+PATH_UI_POINTS = 1.2
+LABEL_DROP_OF_B_C = (3.0, 6.0)  # labels of the intended site and the touchdown point: this many b_c below them
+FRAME_HEIGHT_M = 3.0  # the scene opens on the last metres: the body's path below this height above the terrain
+FRAME_MARGIN_OF_B_C = 3.0  # ... with this margin around it, the sites and the lander
+DRAW_ORDER_BODY = 40.0  # the lander above everything else
+DRAW_ORDER_PATH = 5.0
 
 BODY_HALF_HEIGHT_OF_B_C = 0.25  # body box half height, as a fraction of b_c
 THRUST_MAX_LENGTH_OF_B_C = 3.0  # thrust arrow length at the largest applied thrust, in units of b_c

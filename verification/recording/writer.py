@@ -26,6 +26,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from slopeland.verification.cosim.trace import Trace, derived_columns
+from slopeland.verification.monitors.checked import checked_signals
+from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.recording import scene
 from slopeland.verification.recording import style as st
@@ -42,12 +44,14 @@ def write_recording(
     b_c_m: float,
     h_contact_m: float,
     epsilon_y_per_s: float | None = None,
+    limits: Mapping[str, Sequence[tuple[str, float]]] | None = None,
     application_id: str = st.APPLICATION_ID,
 ) -> Path:
     """Write one trace (and its verdicts) as a Rerun recording to ``path``; return the path.
 
     ``b_c_m`` is the camera offset from the body centre, ``h_contact_m`` the leg length below the cameras,
-    ``epsilon_y_per_s`` the roll-engagement threshold drawn as a band around y2 (none when None).
+    ``epsilon_y_per_s`` the roll-engagement threshold drawn as a band around y2 (none when None), ``limits``
+    horizontal lines per plot key (name, value): actuator limits and requirement thresholds (:func:`limit_lines`).
     A verdict without a time of worst value is logged at the end of the run.
     """
     path = Path(path)
@@ -55,16 +59,19 @@ def write_recording(
     columns, t = trace.columns, trace.t
     scenario_id = trace.info.scenario_id
     signals = plot_signals(columns, epsilon_y_per_s)
-    plots = present_plots(signals)
+    plots = present_plots(signals, limits or {})
+    signals |= limit_signals(plots, len(t))
+    Y_touchdown = touchdown_Y(trace)
     rec = rr.RecordingStream(application_id, recording_id=scenario_id)
-    rec.save(path, default_blueprint=blueprint(plots))
+    rec.save(path, default_blueprint=blueprint(plots, scene.visual_bounds(columns, b_c_m, Y_touchdown)))
     try:
         rec.send_recording_name(scenario_id)
         indexes = time_indexes(t, np.arange(len(t)))
         send_plots(rec, indexes, plots, signals)
         scene.log_static_scene(rec, columns, b_c_m=b_c_m, h_contact_m=h_contact_m)
+        scene.send_path(rec, indexes, columns)
         scene.send_lander(rec, indexes, columns, b_c_m)
-        send_touchdown(rec, trace)
+        send_touchdown(rec, trace, b_c_m)
         send_text_events(rec, st.RUN_EVENTS, t, run_events(trace))
         send_text_events(rec, st.VERDICT_EVENTS, t, verdict_events(verdicts, float(t[-1])))
     finally:
@@ -73,15 +80,42 @@ def write_recording(
     return path
 
 
-def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = ()) -> Path:
-    """:func:`write_recording` with the geometry and threshold the runner stored with the trace.
+def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = (), requirements: Sequence = ()) -> Path:
+    """:func:`write_recording` with the geometry and thresholds the runner stored with the trace.
 
     The camera offset and contact height come from the trace's plant parameters (``trace.info``), the y2 band
-    from the controller's resolved ``epsilon_y_per_s`` (none for a controller without one).
+    from the controller's resolved ``epsilon_y_per_s`` (none for a controller without one), the limit lines
+    from the plant's actuator limits and the ``requirements`` (:func:`limit_lines`).
     """
     info = trace.info
     return write_recording(path, trace, verdicts, b_c_m=info.b_c_m, h_contact_m=info.h_contact_m,
-                           epsilon_y_per_s=info.epsilon_y_per_s)  # fmt: skip
+                           epsilon_y_per_s=info.epsilon_y_per_s,
+                           limits=limit_lines(requirements, info.plant_parameters))  # fmt: skip
+
+
+def limit_lines(requirements: Iterable[Requirement], plant_parameters: Mapping[str, float]) -> dict[str, list]:
+    """Plot key -> [(name, value)]: actuator limits, and each requirement's constant limits on the plot of the
+    signal it checks (:data:`style.PLOT_OF_SIGNAL`); one line per value, named by everything that sets it."""
+    found: dict[str, dict[float, list[str]]] = {}
+    for key, (parameter, signs) in st.ACTUATOR_LIMITS.items():
+        if parameter in plant_parameters:
+            for sign in (*signs, 0.0) if key == "u1" else signs:
+                found.setdefault(key, {}).setdefault(sign * float(plant_parameters[parameter]), []).append(
+                    "actuator")  # fmt: skip
+    for requirement in requirements:
+        for checked in checked_signals(requirement):
+            key = next((st.PLOT_OF_SIGNAL[s] for s in checked.signals if s in st.PLOT_OF_SIGNAL), None)
+            for value in (checked.lower, checked.upper):
+                if key is not None and value is not None:
+                    found.setdefault(key, {}).setdefault(float(value), []).append(requirement.id)
+    return {key: [(f"{' '.join(dict.fromkeys(names))} limit {value:g}", value)
+                  for value, names in sorted(values.items())] for key, values in found.items()}  # fmt: skip
+
+
+def touchdown_Y(trace: Trace) -> float | None:
+    """The body centre's Y at touchdown (None without one)."""
+    t_touchdown = trace.events.get("touchdown")
+    return None if t_touchdown is None else float(np.interp(t_touchdown, trace.t, trace.columns["Y"]))
 
 
 def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
@@ -90,8 +124,10 @@ def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
 
 
 def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | None) -> dict[str, np.ndarray]:
-    """Trace columns plus derived signals and the epsilon_y band, minus measurements equal to their truth."""
+    """Trace columns plus derived signals, the drift and the epsilon_y band, minus measurements equal to truth."""
     signals = dict(columns) | derived_columns(columns)
+    if "Y" in signals:
+        signals[st.DRIFT] = signals["Y"] - signals["Y"][0]
     for measured, truth in st.MEASURED_OF.items():
         if measured in signals and np.array_equal(signals[measured], signals.get(truth), equal_nan=True):
             del signals[measured]
@@ -101,12 +137,25 @@ def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | Non
     return signals
 
 
-def present_plots(signals: Mapping[str, np.ndarray]) -> list[st.Plot]:
-    """The plots restricted to the series whose signal exists; plots left without series are dropped."""
-    plots = [
-        dataclasses.replace(plot, series=tuple(s for s in plot.series if s.signal in signals)) for plot in st.PLOTS
-    ]
-    return [plot for plot in plots if plot.series]
+def present_plots(signals: Mapping[str, np.ndarray],
+                  limits: Mapping[str, Sequence[tuple[str, float]]] | None = None) -> list[st.Plot]:  # fmt: skip
+    """The plots restricted to the series whose signal exists (plots left without one are dropped), each with its
+    limit lines appended (signals ``limit:<plot>:<i>``, see :func:`limit_signals`)."""
+    plots = []
+    for plot in st.PLOTS:
+        series = tuple(s for s in plot.series if s.signal in signals)
+        if not series:
+            continue
+        extra = tuple(st.Series(f"limit:{plot.key}:{i}:{value!r}", name, st.LIMIT_COLOR, st.LIMIT_WIDTH)
+                      for i, (name, value) in enumerate((limits or {}).get(plot.key, ())))  # fmt: skip
+        plots.append(dataclasses.replace(plot, series=series + extra))
+    return plots
+
+
+def limit_signals(plots: Iterable[st.Plot], n: int) -> dict[str, np.ndarray]:
+    """The constant columns of the limit series of ``plots``."""
+    return {s.signal: np.full(n, float(s.signal.rsplit(":", 1)[1])) for p in plots for s in p.series
+            if s.signal.startswith("limit:")}  # fmt: skip
 
 
 def send_plots(
@@ -128,14 +177,14 @@ def send_plots(
         rec.send_columns(plot.entity, indexes=indexes, columns=scalars)
 
 
-def send_touchdown(rec: rr.RecordingStream, trace: Trace) -> None:
+def send_touchdown(rec: rr.RecordingStream, trace: Trace, b_c_m: float) -> None:
     """The touchdown point (terrain below the body centre), at the touchdown time, when there was one."""
-    t_touchdown = trace.events.get("touchdown")
-    if t_touchdown is None:
+    Y_touchdown = touchdown_Y(trace)
+    if Y_touchdown is None:
         return
-    Y_touchdown = float(np.interp(t_touchdown, trace.t, trace.columns["Y"]))
+    t_touchdown = float(trace.events["touchdown"])
     indexes = time_indexes(np.array([t_touchdown]), np.array([nearest_row(trace.t, t_touchdown)]))
-    scene.send_touchdown(rec, indexes, Y_touchdown, float(trace.columns["alpha"][0]))
+    scene.send_touchdown(rec, indexes, Y_touchdown, float(trace.columns["alpha"][0]), b_c_m)
 
 
 def nearest_row(t_s: np.ndarray, time_s: float) -> int:
@@ -202,19 +251,24 @@ def send_text_events(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, even
     rec.send_columns(entity, indexes=time_indexes(times, steps), columns=texts)
 
 
-def blueprint(plots: Sequence[st.Plot]) -> rrb.Blueprint:
-    """Scene above the event log on the left, a grid of the plots on the right, ``sim_time`` selected.
-
-    The side panels and the streams of the time panel start collapsed (the time bar stays).
+def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blueprint:
+    """Scene (opening on ``bounds``: ((Y min, Y max), (Z min, Z max)), the last metres) beside a grid of the plots,
+    the event log across the whole width below; ``sim_time`` selected. The body's path (``/world/path``) shows
+    every point up to the time cursor, so it grows with time. Side panels and the time panel's streams start
+    collapsed (the time bar stays).
     """
-    left = rrb.Vertical(
-        rrb.Spatial2DView(origin="/", contents=f"{st.WORLD}/**", name="landing scene (Y right, Z up)"),
-        rrb.TextLogView(origin=st.EVENTS_ROOT, name="events and verdicts"),
-        row_shares=[3, 1],
-    )
-    charts = rrb.Grid(*(rrb.TimeSeriesView(origin=p.entity, name=p.title) for p in plots), grid_columns=3)
+    grows = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(st.SIM_TIME, start=rrb.TimeRangeBoundary.infinite(),
+                                                        end=rrb.TimeRangeBoundary.cursor_relative())])  # fmt: skip
+    view_bounds = None
+    if bounds is not None:
+        (y0, y1), (z0, z1) = bounds
+        view_bounds = rrb.VisualBounds2D(x_range=[y0, y1], y_range=[-z1, -z0])  # the view draws y downward
+    scene_view = rrb.Spatial2DView(origin="/", contents=f"{st.WORLD}/**", name="landing scene (Y right, Z up)",
+                                   visual_bounds=view_bounds, overrides={st.PATH: [grows]})  # fmt: skip
+    charts = rrb.Grid(*(rrb.TimeSeriesView(origin=p.entity, name=p.title) for p in plots), grid_columns=4)
+    events = rrb.TextLogView(origin=st.EVENTS_ROOT, name="events and verdicts")
     return rrb.Blueprint(
-        rrb.Horizontal(left, charts, column_shares=[2, 3]),
+        rrb.Vertical(rrb.Horizontal(scene_view, charts, column_shares=[2, 3]), events, row_shares=[3, 1]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline=st.SIM_TIME, state="collapsed"),

@@ -1,33 +1,40 @@
 """Stage: reports of a run; this module is the one entry point writing them all, and the run's exit code.
 
-- :mod:`.model` the view every report formats (rows, cells, summary, exit code); :mod:`.terminal` the verdict
-  table; :mod:`.junit` JUnit XML; :mod:`.results_json` results.json with provenance; :mod:`.html` the
-  traceability report; :mod:`.plots` per-scenario PNG plots.
+- :mod:`.model` the view every report formats (rows, cells, statuses, summary, exit code); :mod:`.terminal` the
+  verdict table; :mod:`.junit` JUnit XML; :mod:`.results_json` results.json with provenance; :mod:`.html` the
+  traceability report on :mod:`.page` (the shared self-contained page); :mod:`.plots` per-scenario PNG plots,
+  :mod:`.requirement_plots` one per failed requirement; :mod:`.compare` / :mod:`.compare_html` two runs
+  compared; :mod:`.manifest` the output folder's list of the files a run wrote.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from time import perf_counter
 from typing import Any
 
+from slopeland.verification.monitors.checked import CheckedSignal, checked_signals
+from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.html import write_html
 from slopeland.verification.reports.junit import write_junit
-from slopeland.verification.reports.model import RequirementInfo, build_view, exit_code, safe_name
+from slopeland.verification.reports.model import FAIL, RequirementInfo, build_view, exit_code, plot_name, safe_name
 from slopeland.verification.reports.plots import ScenarioPlotter
+from slopeland.verification.reports.requirement_plots import plot_requirement
 from slopeland.verification.reports.results_json import write_results_json
 
 __all__ = ["exit_code", "write_plots", "write_reports"]
 
 
-def write_reports(
-    out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *, plots: bool = True
-) -> dict[str, Path]:
-    """Write ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` into ``out_dir``.
+def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *, plots: bool = True,
+                  junit_strict: bool = False, title: str = "slopeland verify",
+                  scenario_plots: Mapping[str, Path] | None = None) -> dict[str, Path]:  # fmt: skip
+    """Write ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``) into ``out_dir``.
 
-    Returns the paths under keys ``junit``, ``json``, ``html`` and ``plot:<scenario id>``. Adds
+    ``scenario_plots``: per-scenario plots already drawn (by the workers), scenario id -> path; the others are
+    drawn here. Returns the paths under keys ``junit``, ``json``, ``html``, ``plot:<scenario id>`` and ``requirement
+    plot:<requirement id>``. Adds
     ``timings_s["plots"]`` and ``timings_s["reports"]`` (JUnit + HTML + JSON) to ``results``. The
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
@@ -36,33 +43,65 @@ def write_reports(
     out.mkdir(parents=True, exist_ok=True)
     start = perf_counter()
     paths = {
-        "junit": write_junit(out / "junit.xml", results, requirements_meta),
+        "junit": write_junit(out / "junit.xml", results, requirements_meta, strict=junit_strict),
         "json": write_results_json(out / "results.json", results, requirements_meta),
     }
     reports_s = perf_counter() - start
     plot_paths: dict[str, Path] = {}
+    requirement_plots: dict[str, Path] = {}
     if plots:
         start = perf_counter()
-        plot_paths = write_plots(out / "plots", results, requirements_meta)
+        plot_paths = dict(scenario_plots or {})
+        missing = RunResults([s for s in results.scenarios if s.scenario_id not in plot_paths])
+        plot_paths |= write_plots(out, missing, requirements_meta, keys=build_view(results, requirements_meta).keys)
+        requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta)
         results.timings_s["plots"] = perf_counter() - start
     start = perf_counter()
-    paths["html"] = write_html(out / "report.html", results, requirements_meta, plot_paths)
+    paths["html"] = write_html(out / "report.html", results, requirements_meta, plot_paths,
+                               requirement_plots=requirement_plots, title=title)  # fmt: skip
     results.timings_s["reports"] = reports_s + perf_counter() - start
     write_results_json(paths["json"], results, requirements_meta)
-    return paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
+    return (paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
+            | {f"requirement plot:{rid}": p for rid, p in requirement_plots.items()})  # fmt: skip
 
 
-def write_plots(plot_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any]) -> dict[str, Path]:
-    """One PNG per scenario with a trace, named ``<key>_<scenario id>.png``; returns scenario id -> path."""
-    plot_dir = Path(plot_dir)
-    plot_dir.mkdir(parents=True, exist_ok=True)
-    keys = build_view(results, requirements_meta).keys
+def _checks(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
+    return {r.id: checked_signals(r) for r in requirements_meta if isinstance(r, Requirement)}
+
+
+def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
+                keys: Mapping[str, str] | None = None) -> dict[str, Path]:  # fmt: skip
+    """One PNG per scenario with a trace, ``out_dir/plots/<key>_<scenario id>.png``; returns scenario id -> path."""
+    keys = keys or build_view(results, requirements_meta).keys
+    with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
+    if not with_trace:
+        return {}
+    (Path(out_dir) / "plots").mkdir(parents=True, exist_ok=True)
     hints = {info.id: info.check for info in map(RequirementInfo.of, requirements_meta)}
+    checks = _checks(requirements_meta)
     plotter = ScenarioPlotter()
     return {
         s.scenario_id: plotter.plot(
-            s.trace, plot_dir / f"{keys[s.scenario_id]}_{safe_name(s.scenario_id)}.png", s.verdicts, hints
+            s.trace, Path(out_dir) / plot_name(keys[s.scenario_id], s.scenario_id), s.verdicts, hints, checks
         )
-        for s in results.scenarios
-        if s.trace is not None and len(s.trace) > 1
+        for s in with_trace
     }
+
+
+def write_requirement_plots(plot_dir: str | Path, results: RunResults,
+                            requirements_meta: Sequence[Any]) -> dict[str, Path]:  # fmt: skip
+    """One PNG per failed requirement with checked signals, ``requirement_<id>.png``; requirement id -> path."""
+    plot_dir = Path(plot_dir)
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    view = build_view(results, requirements_meta)
+    checks = _checks(requirements_meta)
+    paths = {}
+    for r in view.requirements:
+        failing = [(view.keys[s.scenario_id] + ("*" if s.baseline else "") + " " + s.scenario_id, s.trace, cell.verdict)
+                   for s in view.scenarios if (cell := view.cell(r.id, s.scenario_id)).status == FAIL
+                   and s.trace is not None and len(s.trace) > 1 and cell.verdict is not None]  # fmt: skip
+        if failing and checks.get(r.id):
+            title = f"{r.id}: {r.title}  ({len(failing)} failing; * = baseline)"
+            path = plot_dir / f"requirement_{safe_name(r.id)}.png"
+            paths[r.id] = plot_requirement(path, title, checks[r.id], failing)
+    return paths

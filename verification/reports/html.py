@@ -1,12 +1,16 @@
-"""``report.html``: one self-contained page (inline CSS, plots linked relatively), read top-down.
+"""``report.html``: one self-contained page (inline CSS, script and images), read top-down.
 
-Sections: summary, traceability matrix, failures (where and why, with the plot), requirements, scenarios
-(metrics, events, verdicts, plot), provenance and timings.
+Open on load: the exit status, the gating failures grouped by requirement (worst margin and its reason first),
+the filters and the traceability matrix with the scenario legend. Collapsed: one section per failed
+requirement (its text and check, the overlay plot of every failing scenario, where and why each failed), one
+per scenario (links to its recording and trace, the command that replays it, its plot, verdicts, metrics,
+events, settings), the requirement texts, provenance and timings. The matrix fits a 1400 px window for the
+default scenario set (compact cells, sticky header and first column, horizontal scroll inside the table for
+larger sets); every FAIL, ERR and n/a cell carries its reason on hover.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Mapping, Sequence
 from html import escape
 from pathlib import Path
@@ -14,152 +18,219 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import (
-    ERR,
-    FAIL,
-    NA,
-    PASS,
+    STATUSES,
+    Cell,
     ReportView,
     RequirementInfo,
     Summary,
     build_view,
     exit_meaning,
+    format_margin,
+    gates,
     mentioned_signal,
     safe_name,
     summarize,
     where_text,
 )
+from slopeland.verification.reports.page import details, filter_bar, image, kv_table, page, value_html
+from slopeland.verification.reports.results_json import artefacts
 
-_CSS = """
-body { font: 14px/1.45 system-ui, sans-serif; margin: 1.5em auto; max-width: 1400px; color: #222; }
-h1, h2, h3 { margin: 1.2em 0 0.4em; } h1 { margin-top: 0; }
-table { border-collapse: collapse; margin: 0.4em 0 1em; }
-th, td { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top; }
-th { background: #f2f2f2; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
-td.PASS { background: #e3f6e3; } td.FAIL { background: #fbe0e0; font-weight: 600; }
-td.ERR { background: #fff1c9; } td.na { color: #999; }
-td.cell { white-space: nowrap; font-family: monospace; }
-.exit0 { color: #17671a; } .exit1 { color: #a61b1b; }
-.baseline { color: #666; font-style: italic; }
-img { max-width: 100%; border: 1px solid #ddd; }
-code, pre { background: #f6f6f6; padding: 0 3px; }
-"""
-_STATUS_CLASS = {PASS: "PASS", FAIL: "FAIL", ERR: "ERR", NA: "na"}
+__all__ = ["cell_html", "write_html"]
 
 
-def write_html(
-    path: str | Path,
-    results: RunResults,
-    requirements_meta: Sequence[Any],
-    plot_paths: Mapping[str, str | Path],
-) -> Path:
-    """Write the HTML report; ``plot_paths`` maps scenario ids to their PNGs (linked relative to ``path``)."""
+def write_html(path: str | Path, results: RunResults, requirements_meta: Sequence[Any],
+               plot_paths: Mapping[str, str | Path], *, requirement_plots: Mapping[str, str | Path] | None = None,
+               title: str = "slopeland verify") -> Path:  # fmt: skip
+    """Write the report; ``plot_paths`` (scenario id) and ``requirement_plots`` (requirement id) are inlined."""
     path = Path(path)
     view = build_view(results, requirements_meta)
-    images = {sid: Path(os.path.relpath(p, path.parent)).as_posix() for sid, p in plot_paths.items()}
+    summary = summarize(results, view)
+    tags = sorted({t for s in view.scenarios for t in s.tags})
     body = [
-        "<h1>slopeland verify</h1>",
-        *_summary(summarize(results, view), view),
+        f"<h1>{escape(title)}</h1>",
+        *_banner(summary, view, results),
+        filter_bar(tags),
+        *_gating_summary(view),
         *_matrix(view),
-        *_failures(view, images),
+        *_legend(view, path.parent),
+        *_failed_requirements(view, requirement_plots or {}),
+        *_scenarios(view, plot_paths, results.replay, path.parent),
         *_requirements(view),
-        *_scenarios(view, images),
-        "<h2 id='provenance'>Provenance</h2>",
-        _kv_table(results.provenance),
-        "<h2 id='timings'>Timings [s]</h2>",
-        _kv_table(results.timings_s),
+        *details(
+            "<h2 id='provenance'>Provenance and timings</h2>",
+            [_kv(results.provenance), "<h3>Timings [s]</h3>", _kv(results.timings_s)],
+        ),
     ]
-    page = [
-        "<!DOCTYPE html>",
-        "<html lang='en'><head><meta charset='utf-8'><title>slopeland verify report</title>",
-        f"<style>{_CSS}</style></head><body>",
-        *body,
-        "</body></html>",
-    ]
-    path.write_text("\n".join(page) + "\n", encoding="utf-8")
+    path.write_text(page(f"{title} report", body), encoding="utf-8")
     return path
 
 
-def _summary(summary: Summary, view: ReportView) -> list[str]:
-    counts = ", ".join(f"{n} {status}" for status, n in summary.counts.items())
-    lines = [
-        f"<p class='exit{summary.exit_code}'><strong>Exit {summary.exit_code}</strong>: "
-        f"{escape(exit_meaning(summary.exit_code))}.</p>",
-        f"<p>{summary.scenarios} scenarios ({summary.baseline_scenarios} baseline, "
-        f"{len(summary.errored_scenarios)} errored) &times; {len(view.requirements)} requirements: "
-        f"{escape(counts)}.</p>",
-    ]
-    gating = [
-        f"<li><a href='#{_fail_anchor(v.requirement_id, v.scenario_id)}'>{escape(v.requirement_id)}</a> "
-        f"on {escape(v.scenario_id)}</li>"
-        for v in summary.gating_failures
-    ]
-    gating += [
-        f"<li><a href='#scn-{safe_name(sid)}'>{escape(sid)}</a>: run errored</li>"
-        for sid in summary.errored_gating_scenarios
-    ]
-    if gating:
-        lines += ["<p>Gating failures (must, non-baseline):</p><ul>", *gating, "</ul>"]
-    return lines
+def _kv(data: Mapping[str, Any]) -> str:
+    return kv_table(data)
 
 
-def _matrix(view: ReportView) -> list[str]:
-    heads = "".join(f"<th title='{escape(s.scenario_id)}'>{_scenario_link(view, s)}</th>" for s in view.scenarios)
-    rows = [
-        "<h2 id='matrix'>Traceability matrix</h2>",
-        "<table><tr><th>ID</th><th>title</th><th>severity</th><th>applies to</th>" + heads + "</tr>",
+def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str]:
+    counts = " ".join(
+        f"<span class='badge {STATUSES[s].css}' title='{escape(STATUSES[s].meaning)}'>{n} {escape(s)}</span>"
+        for s, n in summary.counts.items()
+    )
+    gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
+    prov = results.provenance
+    where = " &middot; ".join(escape(str(prov[k])) for k in ("git_commit", "timestamp_utc") if prov.get(k))
+    return [
+        f"<div class='banner exit{summary.exit_code}'><strong>Exit {summary.exit_code}</strong>: "
+        f"{escape(exit_meaning(summary.exit_code))} &mdash; {gating} gating failure(s).</div>",
+        f"<p>{summary.scenarios} scenarios ({summary.baseline_scenarios} baseline: reported, not gating; "
+        f"{len(summary.errored_scenarios)} errored) &times; {len(view.requirements)} requirements: {counts}"
+        + (f" <span class='muted'>({where})</span>" if where else "")
+        + "</p>",
     ]
-    for r in view.requirements:
-        cells = "".join(_matrix_cell(view, r, s) for s in view.scenarios)
-        rows.append(
-            f"<tr><td><a href='#req-{safe_name(r.id)}'>{escape(r.id)}</a></td><td>{escape(r.title)}</td>"
-            f"<td>{escape(r.severity)}</td><td>{escape(', '.join(r.applies_to))}</td>{cells}</tr>"
-        )
-    rows.append("</table>")
-    rows += ["<p>Scenario keys (<span class='baseline'>baseline</span>: reported, not gating):</p><ul>"]
-    rows += [
-        f"<li>{_scenario_link(view, s)}: {escape(s.scenario_id)} [{escape(', '.join(s.tags))}]</li>"
-        for s in view.scenarios
-    ]
-    rows.append("</ul>")
-    return rows
 
 
 def _scenario_link(view: ReportView, s: ScenarioResult) -> str:
     css = " class='baseline'" if s.baseline else ""
-    return f"<a href='#scn-{safe_name(s.scenario_id)}'{css}>{view.keys[s.scenario_id]}</a>"
+    key = view.keys[s.scenario_id] + ("*" if s.baseline else "")
+    return f"<a href='#scn-{safe_name(s.scenario_id)}'{css} title='{escape(s.scenario_id)}'>{key}</a>"
 
 
-def _matrix_cell(view: ReportView, r: RequirementInfo, s: ScenarioResult) -> str:
+def _worst(cells: Iterable[tuple[ScenarioResult, Cell]]) -> tuple[ScenarioResult, Cell]:
+    """The worst failing cell (:func:`~slopeland.verification.monitors.ranking.worst_first_key`)."""
+
+    def key(item: tuple[int, tuple[ScenarioResult, Cell]]) -> tuple:
+        i, (s, cell) = item
+        end = s.trace.events.get("end") if s.trace is not None else None
+        return worst_first_key(None if cell.verdict is None else cell.verdict.margin, end, i)
+
+    return min(enumerate(cells), key=key)[1]
+
+
+def _failing(view: ReportView, r: RequirementInfo, gating: bool | None) -> list[tuple[ScenarioResult, Cell]]:
+    """The failing cells of ``r`` (only gating or non-gating ones when ``gating`` says so)."""
+    found = []
+    for s in view.scenarios:
+        cell = view.cell(r.id, s.scenario_id)
+        if cell.failing and (gating is None or gates(r, s) == gating):
+            found.append((s, cell))
+    return found
+
+
+def _summary_rows(view: ReportView, gating: bool) -> list[str]:
+    rows = []
+    for r in view.requirements:
+        failing = _failing(view, r, gating)
+        if not failing:
+            continue
+        worst_s, worst = _worst(failing)
+        margin = _margin_summary([c for _, c in failing], r.unit)
+        keys = " ".join(_scenario_link(view, s) for s, _ in failing)
+        statuses = " ".join(sorted({c.status for _, c in failing}))
+        tags = " ".join(sorted({t for s, _ in failing for t in s.tags}))
+        rows.append(
+            f"<tr class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}' "
+            f"data-statuses='{statuses}' data-tags='{escape(tags)}' data-gating='{int(gating)}'>"
+            f"<td><a href='#req-fail-{safe_name(r.id)}'>{escape(r.id)}</a></td><td>{escape(r.severity)}</td>"
+            f"<td>{escape(r.title)}</td><td>{len(failing)}: {keys}</td><td class='num'>{escape(margin)}</td>"
+            f"<td>{_scenario_link(view, worst_s)}: {escape(worst.reason)}</td></tr>"
+        )
+    return rows
+
+
+def _margin_summary(cells: Sequence[Cell], unit: str) -> str:
+    """The smallest margin and how many failures have none: ``-1.7 m/s; 3 not evaluable``."""
+    margins = [c.verdict.margin for c in cells if c.verdict is not None and c.verdict.margin is not None]
+    missing = len(cells) - len(margins)
+    parts = ([f"{min(margins):+.4g} {unit}".rstrip()] if margins else []) + (
+        [f"{missing} not evaluable"] if missing else [])  # fmt: skip
+    return "; ".join(parts)
+
+
+_SUMMARY_HEAD = ("<table><tr><th>requirement</th><th>sev</th><th>title</th><th>failing scenarios</th>"
+                 "<th>worst margin</th><th>worst case: why</th></tr>")  # fmt: skip
+
+
+def _gating_summary(view: ReportView) -> list[str]:
+    rows = _summary_rows(view, gating=True)
+    lines = [f"<h2 id='summary'>Gating failures by requirement ({len(rows)})</h2>"]
+    lines += [_SUMMARY_HEAD, *rows, "</table>"] if rows else ["<p>No gating failure.</p>"]
+    other = _summary_rows(view, gating=False)
+    if other:
+        lines += details(f"Non-gating failures ({len(other)} requirements: should, or baseline scenarios)",
+                         [_SUMMARY_HEAD, *other, "</table>"])  # fmt: skip
+    return lines
+
+
+def cell_html(view: ReportView, r: RequirementInfo, s: ScenarioResult, col: int) -> str:
+    """One matrix cell: compact text, status class, data for the filters, the reason on hover."""
     cell = view.cell(r.id, s.scenario_id)
-    text = escape(cell.text)
-    if cell.status == FAIL:
-        text = f"<a href='#{_fail_anchor(r.id, s.scenario_id)}'>{text}</a>"
-    return f"<td class='cell {_STATUS_CLASS[cell.status]}'>{text}</td>"
+    status = STATUSES[cell.status]
+    margin = None if cell.verdict is None else cell.verdict.margin
+    text = status.short if cell.verdict is None else status.short + ("n/e" if margin is None else format_margin(margin))
+    gating = gates(r, s) and cell.failing
+    css = f"cell {status.css}" + ((" gating" if gating else " nongating") if cell.failing else "")
+    hover = f"{cell.status} {r.id} on {s.scenario_id}" + (f": {cell.reason}" if cell.reason else "")
+    inner = escape(text)
+    if cell.failing and cell.verdict is not None:
+        inner = f"<a href='#{fail_anchor(r.id, s.scenario_id)}'>{inner}</a>"
+    return (f"<td class='{css}' data-col='{col}' data-status='{escape(cell.status)}' data-gating='{int(gating)}' "
+            f"title='{escape(hover)}'>{inner}</td>")  # fmt: skip
 
 
-def _fail_anchor(requirement_id: str, scenario_id: str) -> str:
+def fail_anchor(requirement_id: str, scenario_id: str) -> str:
     return f"fail-{safe_name(requirement_id)}--{safe_name(scenario_id)}"
 
 
-def _failures(view: ReportView, images: Mapping[str, str]) -> list[str]:
-    failed = view.failed()
-    lines = [f"<h2 id='failures'>Failures ({len(failed)})</h2>"]
-    if not failed:
-        lines.append("<p>No requirement failed.</p>")
-    for r, s, v in failed:
-        role = "baseline, not gating" if s.baseline else f"{escape(v.severity)}"
-        lines += [
-            f"<h3 id='{_fail_anchor(r.id, s.scenario_id)}'>{escape(r.id)} on {escape(s.scenario_id)} "
-            f"<small>({role})</small></h3>",
-            f"<p>{escape(r.title)}</p>",
-            f"<p><strong>Where:</strong> {escape(_where(v, r, s))}</p>",
-            f"<p><strong>Why:</strong> {escape(v.reason)}</p>",
-            *_image(images, s.scenario_id),
-        ]
-    return lines
+def _matrix(view: ReportView) -> list[str]:
+    heads = "".join(
+        f"<th data-col='{i}' data-tags='{escape(' '.join(s.tags))}'>{_scenario_link(view, s)}</th>"
+        for i, s in enumerate(view.scenarios)
+    )
+    rows = [
+        "<h2 id='matrix'>Traceability matrix</h2>",
+        "<p class='muted'>Cells: &#x2713; holds, &#x2717; fails (margin in the requirement's unit; n/e = not "
+        "evaluable); solid outline = gating, hatched = not gating (should, or baseline scenario *). Hover a cell for "
+        "its reason; click a failure for where and why.</p>",
+        "<div class='matrix-wrap'><table class='matrix'>",
+        f"<thead><tr><th class='rid'>requirement</th><th>sev</th><th>unit</th><th>title</th>{heads}</tr></thead>"
+        "<tbody>",
+    ]
+    for r in view.requirements:
+        cells = "".join(cell_html(view, r, s, i) for i, s in enumerate(view.scenarios))
+        rows.append(
+            f"<tr data-sev='{escape(r.severity)}' data-req='{escape(r.id)}'><th class='rid'>"
+            f"<a href='#req-{safe_name(r.id)}' title='{escape(r.title)}'>{escape(r.id)}</a></th>"
+            f"<td>{escape(r.severity)}</td><td>{escape(r.unit)}</td>"
+            f"<td class='title' title='{escape(r.title)}'>{escape(r.title)}</td>"
+            f"{cells}</tr>"
+        )
+    rows.append("</tbody></table></div>")
+    return rows
+
+
+def _links(out: Path, scenario_id: str) -> str:
+    found = artefacts(out, scenario_id)
+    links = [f"<a href='{escape(rel)}'>{name}</a>" for name, rel in found.items() if rel]
+    return " ".join(links) or "<span class='muted'>&ndash;</span>"
+
+
+def _legend(view: ReportView, out: Path) -> list[str]:
+    rows = [
+        f"<tr class='filterable' data-tags='{escape(' '.join(s.tags))}'><td>{_scenario_link(view, s)}</td>"
+        f"<td>{escape(s.scenario_id)}</td><td>{escape(', '.join(s.tags))}</td>"
+        f"<td>{escape(_end(s))}</td><td>{_links(out, s.scenario_id)}</td></tr>"
+        for s in view.scenarios
+    ]
+    head = "<table><tr><th>key</th><th>scenario</th><th>tags</th><th>end</th><th>files</th></tr>"
+    return details("Scenario keys (* = baseline: reported, not gating)", [head, *rows, "</table>"], open_=True)
+
+
+def _end(s: ScenarioResult) -> str:
+    if s.error is not None:
+        return f"errored: {s.error}"
+    return str(s.trace.metrics.get("end_reason")) if s.trace is not None else ""
 
 
 def _where(v: Verdict, r: RequirementInfo, s: ScenarioResult) -> str:
@@ -173,70 +244,87 @@ def _where(v: Verdict, r: RequirementInfo, s: ScenarioResult) -> str:
     return where
 
 
-def _image(images: Mapping[str, str], scenario_id: str) -> list[str]:
-    if scenario_id not in images:
-        return []
-    return [f"<p><img src='{escape(images[scenario_id])}' alt='plot of {escape(scenario_id)}' loading='lazy'></p>"]
+def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path]) -> list[str]:
+    failed = [r for r in view.requirements if _failing(view, r, None)]
+    lines = [f"<h2 id='failed-requirements'>Failed requirements ({len(failed)})</h2>",
+             _toggles("#failed-requirements-list")]  # fmt: skip
+    body = []
+    for r in failed:
+        failing = _failing(view, r, None)
+        gating = any(gates(r, s) for s, _ in failing)
+        summary = (f"<span id='req-fail-{safe_name(r.id)}'>{escape(r.id)}</span> ({escape(r.severity)}) "
+                   f"{escape(r.title)} &mdash; fails on {len(failing)}" + (" (gating)" if gating else ""))  # fmt: skip
+        rows = [_failure_row(view, r, s, cell) for s, cell in failing]
+        content = [f"<p>{escape(r.text)}</p><p>Check: <code>{escape(r.check)}</code></p>"]
+        if r.id in plots:
+            content.append(f"<p>{image(plots[r.id], f'failing scenarios of {r.id}')}</p>")
+        content += ["<table><tr><th>scenario</th><th>margin, where</th><th>why</th></tr>", *rows, "</table>"]
+        tags = " ".join(sorted({t for s, _ in failing for t in s.tags}))
+        attrs = (f"class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}' "
+                 f"data-tags='{escape(tags)}' data-gating='{int(gating)}'")  # fmt: skip
+        body += details(summary, content, attrs=attrs)
+    return [*lines, "<div id='failed-requirements-list'>", *body, "</div>"]
 
 
-def _requirements(view: ReportView) -> list[str]:
-    lines = ["<h2 id='requirements'>Requirements</h2>"]
-    for r in view.requirements:
-        fields = {
-            "severity": r.severity,
-            "applies to": ", ".join(r.applies_to),
-            "unit": r.unit,
-            "check": r.check,
-            "rationale": r.rationale,
-        }
-        lines += [
-            f"<h3 id='req-{safe_name(r.id)}'>{escape(r.id)}: {escape(r.title)}</h3>",
-            f"<p>{escape(r.text)}</p>",
-            _kv_table(fields),
-        ]
-    return lines
+def _failure_row(view: ReportView, r: RequirementInfo, s: ScenarioResult, cell: Cell) -> str:
+    where = cell.reason if cell.verdict is None else _where(cell.verdict, r, s)
+    why = "" if cell.verdict is None else cell.verdict.reason
+    role = " (baseline)" if s.baseline else ""
+    return (f"<tr id='{fail_anchor(r.id, s.scenario_id)}'><td>{_scenario_link(view, s)} "
+            f"{escape(s.scenario_id)}{role}</td><td>{escape(where)}</td><td>{escape(why)}</td></tr>")  # fmt: skip
 
 
-def _scenarios(view: ReportView, images: Mapping[str, str]) -> list[str]:
-    lines = ["<h2 id='scenarios'>Scenarios</h2>"]
+def _toggles(target: str) -> str:
+    return (f"<p><button type='button' data-toggle='open' data-target='{target}'>expand all</button> "
+            f"<button type='button' data-toggle='close' data-target='{target}'>collapse all</button></p>")  # fmt: skip
+
+
+def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mapping[str, str],
+               out: Path) -> list[str]:  # fmt: skip
+    lines = ["<h2 id='scenarios'>Scenarios</h2>", _toggles("#scenario-list"), "<div id='scenario-list'>"]
     for s in view.scenarios:
-        role = " <small class='baseline'>(baseline: not gating)</small>" if s.baseline else ""
-        lines += [
-            f"<h3 id='scn-{safe_name(s.scenario_id)}'>{view.keys[s.scenario_id]}: {escape(s.scenario_id)}{role}</h3>",
-            f"<p>Tags: {escape(', '.join(s.tags)) or '&ndash;'}</p>",
-        ]
+        statuses = [view.cell(r.id, s.scenario_id).status for r in view.requirements]
+        fails = sum(STATUSES[st].failing for st in statuses)
+        key = view.keys[s.scenario_id] + ("*" if s.baseline else "")
+        summary = (f"<span id='scn-{safe_name(s.scenario_id)}'>{key}</span> "
+                   f"{escape(s.scenario_id)} <span class='muted'>[{escape(', '.join(s.tags))}] end: {escape(_end(s))}"
+                   f"</span> &mdash; {fails} failing")  # fmt: skip
+        content = [f"<p>Files: {_links(out, s.scenario_id)}</p>"]
+        if s.scenario_id in replay:
+            content.append(f"<p>Replay: <code>{escape(replay[s.scenario_id])}</code></p>")
         if s.error is not None:
-            lines.append(f"<p class='exit1'><strong>Run errored:</strong> {escape(s.error)}</p>")
-        lines += ["<h4>Settings</h4>", _kv_table(s.scenario)]
+            content.append(f"<p class='banner exit1'><strong>Run errored:</strong> {escape(s.error)}</p>")
+        if s.scenario_id in plots:
+            content.append(f"<p>{image(plots[s.scenario_id], f'plot of {s.scenario_id}')}</p>")
+        content += ["<h4>Verdicts</h4>", _verdict_table(s.verdicts)]
         if s.trace is not None:
-            lines += ["<h4>Metrics</h4>", _kv_table(s.trace.metrics)]
-            lines += ["<h4>Events [s]</h4>", _kv_table(s.trace.events)]
-        lines += ["<h4>Verdicts</h4>", _verdict_table(s.verdicts), *_image(images, s.scenario_id)]
-    return lines
+            content += details("Metrics and events", [_kv(s.trace.metrics), _kv(s.trace.events)])
+        content += details("Settings", [_kv(s.scenario)])
+        attrs = f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{' '.join(set(statuses))}'"
+        lines += details(summary, content, attrs=attrs)
+    return [*lines, "</div>"]
 
 
 def _verdict_table(verdicts: Iterable[Verdict]) -> str:
     rows = [
-        f"<tr><td>{escape(v.requirement_id)}</td><td class='cell {PASS if v.passed else FAIL}'>"
-        f"{PASS if v.passed else FAIL}</td><td class='num'>{_value(v.margin)}</td><td>{escape(v.unit)}</td>"
-        f"<td class='num'>{_value(v.t_worst_s)}</td><td>{escape(v.reason)}</td></tr>"
+        f"<tr><td>{escape(v.requirement_id)}</td><td class='cell {STATUSES['PASS' if v.passed else 'FAIL'].css}'>"
+        f"{'PASS' if v.passed else 'FAIL'}</td><td class='num'>{value_html(v.margin)}</td><td>{escape(v.unit)}</td>"
+        f"<td class='num'>{value_html(v.t_worst_s)}</td><td>{escape(v.reason)}</td></tr>"
         for v in verdicts
     ]
     if not rows:
         return "<p>No verdicts.</p>"
     names = ("requirement", "result", "margin", "unit", "t_worst [s]", "reason")
-    head = "<tr>" + "".join(f"<th>{name}</th>" for name in names) + "</tr>"
-    return "<table>" + head + "".join(rows) + "</table>"
+    return "<table><tr>" + "".join(f"<th>{n}</th>" for n in names) + "</tr>" + "".join(rows) + "</table>"
 
 
-def _kv_table(data: Mapping[str, Any]) -> str:
-    rows = "".join(f"<tr><th>{escape(str(k))}</th><td>{_value(v)}</td></tr>" for k, v in data.items())
-    return f"<table>{rows}</table>" if rows else "<p>&ndash;</p>"
-
-
-def _value(value: Any) -> str:
-    if isinstance(value, Mapping):
-        return _kv_table(value)
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return escape("" if value is None else str(value))
+def _requirements(view: ReportView) -> list[str]:
+    rows = [
+        f"<tr id='req-{safe_name(r.id)}' class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}'>"
+        f"<td>{escape(r.id)}</td><td>{escape(r.severity)}</td><td><strong>{escape(r.title)}</strong><br>"
+        f"{escape(r.text)}</td><td><code>{escape(r.check)}</code><br>unit: {escape(r.unit)}; applies to: "
+        f"{escape(', '.join(r.applies_to))}</td><td>{escape(r.rationale)}</td></tr>"
+        for r in view.requirements
+    ]
+    head = "<table><tr><th>ID</th><th>sev</th><th>requirement</th><th>check</th><th>rationale</th></tr>"
+    return details(f"<h2 id='requirements'>Requirements ({len(rows)})</h2>", [head, *rows, "</table>"])

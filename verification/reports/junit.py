@@ -3,8 +3,12 @@
 A suite per scenario keeps a scenario's properties (key, tags, baseline) in one place and groups what one
 simulation showed. Test cases: ``classname`` = scenario id, ``name`` = requirement id, ``time`` = 0 (monitors
 are not timed per verdict; the suite's ``time`` is the scenario's ``wall_s`` metric when known).
-FAIL -> ``<failure>`` (``type`` = severity), ERR -> ``<error>``, n/a -> ``<skipped>``. Baseline failures are
-failures too; the suite's ``baseline`` property says they do not set the exit code.
+A CI gates on what slopeland gates on: a FAIL or ERR cell that sets the exit code (a "must" requirement on a
+non-baseline scenario) is a ``<failure>`` (``type`` = severity) or ``<error>``; a non-gating one (baseline
+scenario, "should" requirement) is a passing test case whose ``<properties>`` say ``gating=false``, the verdict
+and the margin; n/a is ``<skipped>``. Every test case with a verdict carries those properties. ``strict=True``
+(``--junit-strict``) writes every FAIL as a failure and every ERR as an error, whatever it gates. The elements
+come from :data:`~slopeland.verification.reports.model.STATUSES` (``junit``), so a new status is one entry there.
 """
 
 from __future__ import annotations
@@ -16,18 +20,28 @@ from typing import Any
 
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.reports.model import ERR, FAIL, NA, ReportView, build_view, where_text
+from slopeland.verification.reports.model import (
+    STATUSES,
+    Cell,
+    ReportView,
+    RequirementInfo,
+    build_view,
+    gates,
+    where_text,
+)
 
 _COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
 """Count attribute -> child element of a test case that it counts."""
 
 
-def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = ()) -> Path:
+def write_junit(
+    path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = (), *, strict: bool = False
+) -> Path:
     """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a)."""
     view = build_view(results, requirements_meta)
     root = ET.Element("testsuites", name="slopeland verify")
     for s in view.scenarios:
-        root.append(_suite(view, s))
+        root.append(_suite(view, s, strict))
     _set_counts(root, root.iter("testcase"))
     root.set("time", f"{sum(float(suite.get('time', 0)) for suite in root):.3f}")
     tree = ET.ElementTree(root)
@@ -36,7 +50,7 @@ def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequen
     return Path(path)
 
 
-def _suite(view: ReportView, s: ScenarioResult) -> ET.Element:
+def _suite(view: ReportView, s: ScenarioResult, strict: bool) -> ET.Element:
     suite = ET.Element("testsuite", name=s.scenario_id)
     props = ET.SubElement(suite, "properties")
     for name, value in (
@@ -48,18 +62,35 @@ def _suite(view: ReportView, s: ScenarioResult) -> ET.Element:
     wall = s.trace.metrics.get("wall_s") if s.trace is not None else None
     suite.set("time", f"{wall or 0.0:.3f}")
     for r in view.requirements:
-        cell = view.cell(r.id, s.scenario_id)
-        case = ET.SubElement(suite, "testcase", classname=s.scenario_id, name=r.id, time="0")
-        if cell.status == FAIL and cell.verdict is not None:
-            v = cell.verdict
-            failure = ET.SubElement(case, "failure", message=failure_message(v), type=v.severity)
-            failure.text = _failure_details(v, s.baseline)
-        elif cell.status == ERR:
-            ET.SubElement(case, "error", message=f"scenario did not complete: {s.error}", type="ScenarioError")
-        elif cell.status == NA:
-            ET.SubElement(case, "skipped", message="not applicable to this scenario")
+        suite.append(_case(r, s, view.cell(r.id, s.scenario_id), strict))
     _set_counts(suite, suite.iter("testcase"))
     return suite
+
+
+def _case(r: RequirementInfo, s: ScenarioResult, cell: Cell, strict: bool) -> ET.Element:
+    """One test case; its child element from the status table, unless the cell fails without gating."""
+    case = ET.Element("testcase", classname=s.scenario_id, name=r.id, time="0")
+    status = STATUSES[cell.status]
+    gating = gates(r, s)
+    if cell.verdict is not None or cell.failing:
+        props = ET.SubElement(case, "properties")
+        margin = None if cell.verdict is None else cell.verdict.margin
+        for name, value in (("gating", str(gating and cell.failing).lower()), ("verdict", cell.status),
+                            ("margin", "" if margin is None else repr(float(margin))),
+                            ("severity", r.severity)):  # fmt: skip
+            ET.SubElement(props, "property", name=name, value=value)
+    element = status.junit if (strict or gating or not status.failing) else None
+    if element == "failure" and cell.verdict is not None:
+        v = cell.verdict
+        ET.SubElement(case, "failure", message=failure_message(v), type=v.severity).text = _failure_details(
+            v, s.baseline
+        )
+    elif element in ("failure", "error"):
+        ET.SubElement(case, element, message=f"scenario did not complete: {s.error}" if s.error else cell.reason,
+                      type="ScenarioError" if element == "error" else r.severity)  # fmt: skip
+    elif element is not None:
+        ET.SubElement(case, element, message=cell.reason or "not applicable to this scenario")
+    return case
 
 
 def _set_counts(element: ET.Element, test_cases: Iterable[ET.Element]) -> None:

@@ -15,10 +15,45 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
+from slopeland.verification.monitors.checked import threshold_scale
+from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 
 PASS, FAIL, ERR, NA = "PASS", "FAIL", "ERR", "n/a"
+
+
+@dataclass(frozen=True)
+class Status:
+    """How every report shows one cell status; :data:`STATUSES` holds one entry per status (add one there).
+
+    ``failing``: the cell counts as a failure (a gating one on a "must" row of a non-baseline scenario);
+    ``junit``: the child element of its JUnit test case when it gates (None: a passing test case);
+    ``short``: the compact matrix text (the margin follows it); ``ansi``: terminal colour; ``css``: HTML class
+    with background ``bg`` and text colour ``fg``.
+    """
+
+    name: str
+    failing: bool
+    junit: str | None
+    short: str
+    ansi: str
+    css: str
+    bg: str
+    fg: str
+    meaning: str
+
+
+STATUSES: dict[str, Status] = {
+    s.name: s
+    for s in (
+        Status(PASS, False, None, "\u2713", "\033[32m", "pass", "#e3f4e3", "#1d5e20", "holds (margin >= 0)"),
+        Status(FAIL, True, "failure", "\u2717", "\033[31m", "fail", "#f5c2c2", "#7a0000", "violated or not evaluable"),
+        Status(ERR, True, "error", "ERR", "\033[33m", "err", "#ffe08a", "#5c4300", "the run errored: not shown"),
+        Status(NA, False, "skipped", "n/a", "\033[2m", "na", "#f2f2f2", "#8a8a8a", "does not apply to the scenario"),
+    )
+}
+"""Every cell status in display order (terminal colours, HTML classes and filters, JUnit elements read it)."""
 
 
 @dataclass(frozen=True)
@@ -33,6 +68,8 @@ class RequirementInfo:
     applies_to: tuple[str, ...] = ()
     unit: str = ""
     check: str = ""
+    threshold: float | None = None
+    """The size of the check's threshold (:func:`~slopeland.verification.monitors.checked.threshold_scale`)."""
 
     @classmethod
     def of(cls, req: Any) -> RequirementInfo:
@@ -51,7 +88,12 @@ class RequirementInfo:
             applies_to=_as_strings(get("applies_to")),
             unit=str(get("unit") or ""),
             check=str(get("check_summary") or ""),
+            threshold=threshold_scale(req) if isinstance(req, Requirement) else _number(get("threshold")),
         )
+
+
+def _number(value: Any) -> float | None:
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
 
 
 def _as_strings(value: Any) -> tuple[str, ...]:
@@ -65,10 +107,24 @@ def _as_strings(value: Any) -> tuple[str, ...]:
 
 
 class Cell(NamedTuple):
-    """One (requirement, scenario) entry: its status and the verdict behind it (None for ERR and n/a)."""
+    """One (requirement, scenario) entry: its status, the verdict behind it (None for ERR and n/a), why."""
 
     status: str
     verdict: Verdict | None
+    note: str = ""
+    """Why a cell without a verdict has its status (the run's error, the tags it does not apply to)."""
+
+    @property
+    def reason(self) -> str:
+        """One line: the verdict's reason with margin and time, or the note."""
+        if self.verdict is None:
+            return self.note
+        v = self.verdict
+        return v.reason if v.passed else f"{where_text(v)}: {v.reason}"
+
+    @property
+    def failing(self) -> bool:
+        return STATUSES[self.status].failing
 
     @property
     def text(self) -> str:
@@ -113,7 +169,7 @@ class ReportView:
 
     def counts(self) -> dict[str, int]:
         """Number of cells per status."""
-        counts = dict.fromkeys((PASS, FAIL, ERR, NA), 0)
+        counts = dict.fromkeys(STATUSES, 0)
         for cell in self.cells.values():
             counts[cell.status] += 1
         return counts
@@ -128,20 +184,38 @@ def build_view(results: RunResults, requirements_meta: Sequence[Any]) -> ReportV
             if v.requirement_id not in known:
                 known.add(v.requirement_id)
                 reqs.append(RequirementInfo(id=v.requirement_id, severity=v.severity, unit=v.unit))
-    width = len(str(len(results.scenarios)))
-    keys = {s.scenario_id: f"S{i:0{max(2, width)}d}" for i, s in enumerate(results.scenarios, start=1)}
+    keys = scenario_keys([s.scenario_id for s in results.scenarios])
     cells: dict[tuple[str, str], Cell] = {}
     for s in results.scenarios:
         by_req = {v.requirement_id: v for v in s.verdicts}
         for r in reqs:
-            v = by_req.get(r.id)
-            if s.error is not None:
-                cells[r.id, s.scenario_id] = Cell(ERR, None)
-            elif v is None:
-                cells[r.id, s.scenario_id] = Cell(NA, None)
-            else:
-                cells[r.id, s.scenario_id] = Cell(PASS if v.passed else FAIL, v)
+            cells[r.id, s.scenario_id] = _cell(r, s, by_req.get(r.id))
     return ReportView(tuple(reqs), tuple(results.scenarios), keys, cells)
+
+
+def scenario_keys(scenario_ids: Sequence[str]) -> dict[str, str]:
+    """The short column keys ``S01``, ``S02``... of scenarios in order (wider for more than 99)."""
+    width = max(2, len(str(len(scenario_ids))))
+    return {sid: f"S{i:0{width}d}" for i, sid in enumerate(scenario_ids, start=1)}
+
+
+def plot_name(key: str, scenario_id: str) -> str:
+    """The per-scenario plot's path in an output folder: ``plots/<key>_<scenario id>.png``."""
+    return f"plots/{key}_{safe_name(scenario_id)}.png"
+
+
+def _cell(r: RequirementInfo, s: ScenarioResult, v: Verdict | None) -> Cell:
+    if s.error is not None:
+        return Cell(ERR, None, f"run errored: {s.error}")
+    if v is None:
+        tags = ", ".join(s.tags) or "none"
+        return Cell(NA, None, f"not applicable: applies to {', '.join(r.applies_to) or '?'}; scenario tags {tags}")
+    return Cell(PASS if v.passed else FAIL, v)
+
+
+def gates(requirement: RequirementInfo, scenario: ScenarioResult) -> bool:
+    """True when a failure of ``requirement`` on ``scenario`` sets the exit code (a "must", not a baseline)."""
+    return requirement.severity == "must" and not scenario.baseline
 
 
 def errored_gating_scenarios(results: RunResults) -> list[str]:

@@ -1,13 +1,23 @@
-"""One PNG per scenario: h, hdot, y1 vs setpoint, y2 (with the engagement band), phi vs alpha, u1, u2.
+"""PNG plots: one set of panels per scenario, and one overlay per failed requirement.
 
-Each panel carries vertical markers at roll engagement, drift engagement and touchdown, and a cross at
-``t_worst_s`` of each failed verdict whose signal it shows. A :class:`ScenarioPlotter` draws its figure once
-and only swaps data between scenarios (no pyplot, Agg canvas), so a campaign's plots stay cheap.
+Per scenario (:class:`ScenarioPlotter`): h; vertical speed vZ (with hdot, which on a slope is not vZ); y1 with
+the setpoint; y2 with the ±epsilon_y band; lateral drift Y - Y(0); vY; phi with alpha; roll error phi - alpha;
+u1 and u2 commanded and applied. Each panel carries vertical lines at roll engagement, drift engagement and
+touchdown, and a cross at ``t_worst_s`` of each failed verdict on the panel of the signal its requirement checks
+(:func:`~slopeland.verification.monitors.checked.checked_signals`; for requirements known only by their text,
+the first signal the check or reason names). The figure is drawn once and only its data swapped (no pyplot,
+Agg canvas), so many scenarios stay cheap.
+
+Per failed requirement (:func:`plot_requirement`): one panel per checked signal overlaying every failing
+scenario's signal, the limits (lines, or the other side's curve in the scenario's colour), each scenario's
+evaluation window (shaded) and worst point. Metric checks taken at an event are drawn against the time to
+that event (a run without it is aligned on its end, and says so), time metrics against time with the limit
+as a vertical line.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,9 +27,13 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import Trace, derived_columns
+from slopeland.verification.cosim.trace import UNITS, Trace, derived_columns
+from slopeland.verification.monitors.checked import CheckedSignal
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import mentioned_signal
+
+DRIFT = "drift_m"
+"""The plotted lateral drift Y - Y(0) [m]."""
 
 
 @dataclass(frozen=True)
@@ -44,26 +58,35 @@ class Panel:
         return tuple(s.signal for s in self.series) + self.aliases
 
 
+def _label(name: str, text: str | None = None) -> str:
+    """``text [unit]`` with the unit declared for ``name`` in the trace schema."""
+    unit = UNITS.get(name, "m" if name == DRIFT else "")
+    return f"{text or name} [{unit}]" if unit else (text or name)
+
+
 PANELS = (
-    Panel("h [m]", (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
-    Panel("hdot [m/s]", (Series("hdot", "hdot"),), ("hdot_L", "hdot_R", "vZ", "vz_touchdown")),
-    Panel("y1 [1/s]", (Series("y1", "y1"), Series("setpoint", "setpoint", "--")), ("track_error", "rmse_div")),
-    Panel("y2 [1/s]", (Series("y2", "y2"),), ("rmse_y2",)),
+    Panel(_label("h", "height h"), (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
     Panel(
-        "angle [deg]",
-        (Series("phi_deg", "phi"), Series("alpha_deg", "alpha", "--")),
-        (
-            "phi",
-            "alpha",
-            "roll_error_deg",
-            "meas_phi",
-            "phi_touchdown_deg",
-            "roll_error_touchdown_deg",
-            "max_abs_phi_deg",
-        ),
+        _label("vZ", "vertical speed"),
+        (Series("vZ", "vZ"), Series("hdot", "hdot", "--")),
+        ("hdot_L", "hdot_R", "vz_touchdown", "v_normal_touchdown"),
     ),
-    Panel("u1 [N]", (Series("u1", "u1 commanded"), Series("u1_applied", "u1 applied", "--"))),
-    Panel("u2 [N.m]", (Series("u2", "u2 commanded"), Series("u2_applied", "u2 applied", "--"))),
+    Panel(
+        _label("y1", "mean divergence y1"),
+        (Series("y1", "y1"), Series("setpoint", "setpoint", "--")),
+        ("track_error", "rmse_div", "div_L", "div_R"),
+    ),
+    Panel(_label("y2", "divergence difference y2"), (Series("y2", "y2"),), ("rmse_y2",)),
+    Panel("lateral drift Y - Y(0) [m]", (Series(DRIFT, "Y - Y(0)"),), ("Y", "y_drift")),
+    Panel(_label("vY", "lateral speed vY"), (Series("vY", "vY"),), ("vy_touchdown", "v_tangential_touchdown")),
+    Panel(
+        "roll and slope [deg]",
+        (Series("phi_deg", "phi"), Series("alpha_deg", "alpha", "--")),
+        ("phi", "alpha", "meas_phi", "phi_touchdown_deg", "max_abs_phi_deg"),
+    ),
+    Panel("roll error phi - alpha [deg]", (Series("roll_error_deg", "phi - alpha"),), ("roll_error_touchdown_deg",)),
+    Panel(_label("u1", "thrust u1"), (Series("u1", "u1 commanded"), Series("u1_applied", "u1 applied", "--"))),
+    Panel(_label("u2", "roll moment u2"), (Series("u2", "u2 commanded"), Series("u2_applied", "u2 applied", "--"))),
 )
 EVENTS = {
     "roll_engaged": ("roll engaged", "tab:orange"),
@@ -71,18 +94,22 @@ EVENTS = {
     "touchdown": ("touchdown", "tab:red"),
 }
 """Trace events marked on every panel (legend on the first): event -> (label, colour)."""
-MAX_LISTED = 14
-"""Failed verdicts listed in the info box of a plot."""
 
 
 def plot_signals(trace: Trace) -> dict[str, np.ndarray]:
-    """The columns the panels draw: the trace's, plus the derived ones it lacks (:func:`derived_columns`)."""
-    return dict(trace.columns) | derived_columns(trace.columns)
+    """The columns the panels draw: the trace's, the derived ones it lacks, and the drift Y - Y(0)."""
+    cols = dict(trace.columns) | derived_columns(trace.columns)
+    if "Y" in cols and len(cols["Y"]):
+        cols[DRIFT] = cols["Y"] - cols["Y"][0]
+    return cols
 
 
-def panel_of(verdict: Verdict, hint: str = "") -> int | None:
-    """Index of the panel showing the signal that ``hint`` (the check) or else the reason names first."""
+def panel_of(verdict: Verdict, hint: str = "", checked: Sequence[CheckedSignal] = ()) -> int | None:
+    """Index of the panel showing the signal the requirement checks (else that ``hint`` or the reason names)."""
     names = [name for panel in PANELS for name in panel.signals]
+    for signal in (s for c in checked for s in c.signals):
+        if signal in names:
+            return _panel_index(signal)
     for text in (hint, verdict.reason):
         signal = mentioned_signal(text, names)
         if signal is not None:
@@ -94,49 +121,46 @@ def _panel_index(signal: str) -> int:
     return next(i for i, panel in enumerate(PANELS) if signal in panel.signals)
 
 
+_MARKER_LABEL = {"fontsize": 8, "color": "#a00000", "annotation_clip": False, "zorder": 6,
+                 "bbox": {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85}}  # fmt: skip
+
+
 class ScenarioPlotter:
     """A reusable figure with every line and marker in place; :meth:`plot` fills it with one trace."""
 
-    def __init__(self, dpi: int = 80) -> None:
+    def __init__(self, dpi: int = 72) -> None:
         self._dpi = dpi
-        self._fig = Figure(figsize=(12, 9.5))
+        self._fig = Figure(figsize=(13, 12.5))
         FigureCanvasAgg(self._fig)
-        self._fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.06, hspace=0.42, wspace=0.18)
-        grid = self._fig.subplots(4, 2, sharex=True).ravel()
-        self._axes = grid[: len(PANELS)]
-        self._info_ax = grid[-1]
-        self._info_ax.axis("off")
-        self._info = self._info_ax.text(0, 1, "", va="top", ha="left", family="monospace", fontsize=8)
-        self._title = self._fig.suptitle("")
+        self._fig.subplots_adjust(left=0.07, right=0.985, top=0.9, bottom=0.05, hspace=0.5, wspace=0.17)
+        self._axes = list(self._fig.subplots(5, 2, sharex=True).ravel())
+        self._title = self._fig.suptitle("", x=0.07, ha="left", fontsize=13, fontweight="bold")
+        self._info = self._fig.text(0.07, 0.955, "", va="top", ha="left", fontsize=9, family="monospace")
         self._lines = [
-            [ax.plot([], [], s.style, lw=1.2, label=s.label)[0] for s in panel.series]
+            [ax.plot([], [], s.style, lw=1.3, label=s.label)[0] for s in panel.series]
             for ax, panel in zip(self._axes, PANELS, strict=True)
         ]
         self._events = [
-            {
-                name: ax.axvline(0, color=colour, lw=0.9, ls=":", label=label if i == 0 else "_event")
-                for name, (label, colour) in EVENTS.items()
-            }
-            for i, ax in enumerate(self._axes)
+            {name: ax.axvline(0, color=colour, lw=1.0, ls=":", label=label) for name, (label, colour) in EVENTS.items()}
+            for ax in self._axes
         ]
+        self._fig.legend(handles=list(self._events[0].values()), loc="upper right", ncol=3, fontsize=9,
+                         frameon=False, bbox_to_anchor=(0.985, 0.995))  # fmt: skip
         y2_ax = self._axes[_panel_index("y2")]
-        self._band = [y2_ax.axhline(0, color="0.5", lw=0.8, ls="--", label=label) for label in ("±epsilon_y", "_band")]
+        self._band = [y2_ax.axhline(0, color="0.45", lw=0.9, ls="--", label=label) for label in ("±epsilon_y", "_b")]
         for ax, panel in zip(self._axes, PANELS, strict=True):
-            ax.set_ylabel(panel.ylabel)
+            ax.text(0.0, 1.03, panel.ylabel, transform=ax.transAxes, fontsize=10, ha="left", va="bottom")
             ax.grid(True, lw=0.3)
             ax.locator_params(nbins=5)
             ax.set_ymargin(0.12)
+            ax.tick_params(labelsize=8)
         for ax in self._axes[-2:]:
             ax.set_xlabel("t [s]")
             ax.xaxis.set_tick_params(labelbottom=True)
 
-    def plot(
-        self,
-        trace: Trace,
-        path: str | Path,
-        verdicts: Iterable[Verdict] = (),
-        hints: Mapping[str, str] | None = None,
-    ) -> Path:
+    def plot(self, trace: Trace, path: str | Path, verdicts: Iterable[Verdict] = (),
+             hints: Mapping[str, str] | None = None,
+             checks: Mapping[str, Sequence[CheckedSignal]] | None = None) -> Path:  # fmt: skip
         """Draw ``trace`` (and markers for the failed ``verdicts``) into the PNG at ``path``."""
         cols = plot_signals(trace)
         t = trace.t
@@ -144,20 +168,17 @@ class ScenarioPlotter:
             for line, series in zip(lines, panel.series, strict=True):
                 present = series.signal in cols
                 line.set_visible(present)
-                if present:
-                    line.set_data(t, cols[series.signal])
-                else:
-                    line.set_data([], [])
+                line.set_data((t, cols[series.signal]) if present else ([], []))
         self._set_events(trace.events)
         eps = trace.info.epsilon_y_per_s
         for line, sign in zip(self._band, (1, -1), strict=True):
             line.set_visible(eps is not None)
             line.set_ydata([sign * (eps or 0.0)] * 2)
         failed = [v for v in verdicts if not v.passed]
-        transient = self._mark(failed, cols, hints or {})
-        legends = [self._legend(ax) for ax in self._axes]
+        transient = self._mark(failed, cols, hints or {}, checks or {})
+        legends = [legend for ax in self._axes if (legend := self._legend(ax)) is not None]
         self._info.set_text(_info_text(trace, failed))
-        self._title.set_text(f"{trace.info.scenario_id}   end: {trace.metrics.get('end_reason')}")
+        self._title.set_text(f"{trace.info.scenario_id}   (end: {trace.metrics.get('end_reason')})")
         for ax in self._axes:
             ax.relim(visible_only=True)
             ax.autoscale_view()
@@ -175,41 +196,53 @@ class ScenarioPlotter:
                 line.set_visible(t_event is not None)
                 line.set_xdata([t_event or 0.0] * 2)
 
-    def _mark(self, failed: list[Verdict], cols: Mapping[str, np.ndarray], hints: Mapping[str, str]) -> list[Artist]:
-        """Crosses at t_worst_s on the panel of each failed verdict's signal; returns the artists drawn."""
+    def _mark(self, failed: list[Verdict], cols: Mapping[str, np.ndarray], hints: Mapping[str, str],
+              checks: Mapping[str, Sequence[CheckedSignal]]) -> list[Artist]:  # fmt: skip
+        """Crosses at t_worst_s on the panel of each failed verdict's checked signal; returns the artists."""
         drawn: list[Artist] = []
+        stacked: dict[int, int] = {}
+        t_end = float(cols["t"][-1]) if len(cols["t"]) else 0.0
         for v in failed:
-            index = panel_of(v, hints.get(v.requirement_id, ""))
+            index = panel_of(v, hints.get(v.requirement_id, ""), checks.get(v.requirement_id, ()))
             signal = None if index is None else PANELS[index].series[0].signal
             if v.t_worst_s is None or signal not in cols:
                 continue
             ax = self._axes[index]
             y = float(np.interp(v.t_worst_s, cols["t"], cols[signal]))
-            drawn += ax.plot([v.t_worst_s], [y], "x", color="red", ms=9, mew=2)
-            label = ax.annotate(v.requirement_id, (v.t_worst_s, y), xytext=(4, 4), textcoords="offset points")
-            label.set(color="red", fontsize=7)
+            drawn += ax.plot([v.t_worst_s], [y], "X", color="red", ms=9, mec="k", mew=0.8, zorder=5)
+            level = stacked.get(index, 0)
+            stacked[index] = level + 1
+            right = v.t_worst_s > 0.6 * t_end
+            label = ax.annotate(
+                v.requirement_id,
+                (v.t_worst_s, y),
+                xytext=(-6 if right else 6, 6 + 12 * level),
+                textcoords="offset points",
+                ha="right" if right else "left",
+                **_MARKER_LABEL,
+            )
             drawn.append(label)
         return drawn
 
     @staticmethod
-    def _legend(ax: Axes) -> Artist:
-        handles = [line for line in ax.get_lines() if line.get_visible() and not line.get_label().startswith("_")]
-        return ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(0, 1), ncol=5, frameon=False)
+    def _legend(ax: Axes) -> Artist | None:
+        """A legend of the panel's own lines when it has several (the event lines are in the figure's legend)."""
+        events = {label for label, _ in EVENTS.values()}
+        handles = [line for line in ax.get_lines() if line.get_visible() and not line.get_label().startswith("_")
+                   and line.get_label() not in events]  # fmt: skip
+        if len(handles) < 2:
+            return None
+        return ax.legend(handles=handles, fontsize=8, loc="upper right", ncol=2, framealpha=0.8)
 
 
 def _info_text(trace: Trace, failed: list[Verdict]) -> str:
     m = trace.metrics
-    lines = [
-        f"touchdown: {m.get('touchdown')}   t: {_num(m.get('t_touchdown'))} s",
-        f"vz: {_num(m.get('vz_touchdown'))} m/s   roll error: {_num(m.get('roll_error_touchdown_deg'))} deg",
-        "",
-        f"failed verdicts: {len(failed)}",
-    ]
-    for v in failed[:MAX_LISTED]:
-        lines.append(f"  {v.requirement_id}: margin {_num(v.margin)} {v.unit} @ t={_num(v.t_worst_s)}")
-    if len(failed) > MAX_LISTED:
-        lines.append(f"  ... and {len(failed) - MAX_LISTED} more")
-    return "\n".join(lines)
+    ids = ", ".join(v.requirement_id for v in failed) or "none"
+    return (
+        f"touchdown {m.get('touchdown')} at t = {_num(m.get('t_touchdown'))} s: vZ {_num(m.get('vz_touchdown'))} m/s, "
+        f"vY {_num(m.get('vy_touchdown'))} m/s, roll error {_num(m.get('roll_error_touchdown_deg'))} deg, "
+        f"drift {_num(m.get('y_drift'))} m\nfailed ({len(failed)}): {ids}"
+    )
 
 
 def _num(value: object) -> str:

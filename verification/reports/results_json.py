@@ -16,7 +16,7 @@ from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import build_view, summarize
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
 
 PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
@@ -29,8 +29,10 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
     """Write ``results`` as JSON; NaN and infinities become null, numpy values plain numbers."""
     view = build_view(results, requirements_meta)
     summary = summarize(results, view)
+    out = Path(path).parent
     doc = {
         "schema_version": SCHEMA_VERSION,
+        "kind": results.kind,
         "provenance": results.provenance,
         "timings_s": results.timings_s,
         "summary": {
@@ -61,12 +63,27 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
                 "events": None if s.trace is None else s.trace.events,
                 "cells": {r.id: view.cell(r.id, s.scenario_id).status for r in view.requirements},
                 "verdicts": [v.to_dict() for v in s.verdicts],
+                "replay": results.replay.get(s.scenario_id),
+                **artefacts(out, s.scenario_id),
             }
             for s in view.scenarios
         ],
     }
     Path(path).write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
     return Path(path)
+
+
+ARTEFACTS = {"trace": "traces/{}.parquet", "recording": "recordings/{}.rrd"}
+"""Per-scenario files the workers write into the output folder, by kind (``{}`` = scenario id)."""
+
+
+def artefacts(out: str | Path, scenario_id: str) -> dict[str, str | None]:
+    """The trace and recording of a scenario as paths relative to ``out`` (None where the file does not exist)."""
+    found = {}
+    for name, pattern in ARTEFACTS.items():
+        rel = pattern.format(scenario_id)
+        found[name] = rel if (Path(out) / rel).is_file() else None
+    return found
 
 
 def collect_provenance(

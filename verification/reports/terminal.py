@@ -8,18 +8,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.reports.model import (
-    ERR,
-    FAIL,
-    NA,
-    PASS,
-    ReportView,
-    build_view,
-    exit_meaning,
-    summarize,
-)
+from slopeland.verification.reports.model import STATUSES, ReportView, build_view, exit_meaning, summarize
 
-_COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", ERR: "\033[33m", NA: "\033[2m"}
 _RESET = "\033[0m"
 _GAP = "  "
 
@@ -72,7 +62,7 @@ def _table(view: ReportView, width: int, colour: bool) -> list[str]:
 
 
 def _paint(text: str, status: str, colour: bool) -> str:
-    return f"{_COLOURS[status]}{text}{_RESET}" if colour else text
+    return f"{STATUSES[status].ansi}{text}{_RESET}" if colour else text
 
 
 def _legend(view: ReportView) -> list[str]:

@@ -1,0 +1,306 @@
+"""Compare two runs (``slopeland compare BASE NEW``, ``slopeland verify --against BASE``): what changed.
+
+Inputs are ``results.json`` files (of ``slopeland verify`` or of a campaign) or a campaign's ``summary.json``.
+Pairs are matched by (requirement id, scenario id), never by the positional ``S01`` keys:
+
+- **new failure**: a pair whose cell fails in NEW (every status with ``failing`` in
+  :data:`~slopeland.verification.reports.model.STATUSES`: FAIL, ERR) that did not fail in BASE or was not there;
+- **fixed failure**: a pair that failed in BASE and is in NEW without failing;
+- **margin change**: a pair with a margin in both whose margin moved by more than ``tolerance`` (default
+  :data:`DEFAULT_TOLERANCE`) times the requirement's threshold (``threshold`` in results.json), or times the
+  larger of the two margins' magnitudes when the requirement has no threshold;
+- scenarios and requirements added or removed.
+
+Exit code: 1 when NEW has a gating failure (a failing cell of a "must" requirement on a non-baseline scenario
+of NEW) that BASE did not have, else 0. Campaigns are compared by pass rate per requirement too (passed over
+evaluated landings, Wilson 95 % intervals, the interval function is passed in): a change is flagged when the
+intervals do not overlap, and the exit code is 1 when a "must" requirement's rate is flagged lower (single
+landings always move when a dispersion or controller changes, so the pair lists are informative there).
+Bad input (not a results.json or summary.json, unsupported schema, a campaign against a verify run) raises
+:class:`~slopeland.errors.ConfigError`: exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
+from slopeland.verification.reports.model import FAIL, PASS, STATUSES, format_margin
+
+__all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run", "rate_text"]
+
+DEFAULT_TOLERANCE = 0.05
+"""Default margin tolerance: 5 % of each requirement's threshold."""
+SUPPORTED_SCHEMA = "1"
+Interval = Callable[[int, int], tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One (requirement, scenario) cell of a run as compare sees it."""
+
+    status: str
+    margin: float | None
+    unit: str
+    gating: bool
+    reason: str
+
+
+@dataclass
+class RunDoc:
+    """A loaded run: kind ("verify" or "campaign"), its pairs and requirements; rates for campaign summaries."""
+
+    path: str
+    kind: str
+    requirements: dict[str, dict[str, Any]]
+    scenarios: list[str]
+    pairs: dict[tuple[str, str], Pair] = field(default_factory=dict)
+    rates: dict[str, tuple[int, int]] = field(default_factory=dict)
+    """Requirement id -> (passed, evaluated) for campaigns."""
+
+
+def load_run(path: str | Path) -> RunDoc:
+    """Read a results.json or summary.json; ConfigError (one line naming the file) for anything else."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a readable JSON file ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: not a slopeland results.json or summary.json (top level is not an object)")
+    if "all_must_passed" in doc and isinstance(doc.get("requirements"), list):
+        return _summary_doc(path, doc)
+    version = doc.get("schema_version")
+    if version is None or not isinstance(doc.get("scenarios"), list):
+        raise ConfigError(f"{path}: not a slopeland results.json or summary.json (no schema_version/scenarios)")
+    if str(version).split(".")[0] != SUPPORTED_SCHEMA:
+        raise ConfigError(f"{path}: schema_version {version} is not supported (expected {SUPPORTED_SCHEMA}.x)")
+    try:
+        return _results_doc(path, doc)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: malformed results.json ({type(exc).__name__}: {exc})") from None
+
+
+def _kind(doc: Mapping[str, Any]) -> str:
+    if "kind" in doc:
+        return str(doc["kind"])
+    argv = (doc.get("provenance") or {}).get("command_line") or []
+    return "campaign" if len(argv) > 1 and argv[1] == "campaign" else "verify"
+
+
+def _results_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
+    requirements = {str(r["id"]): dict(r) for r in doc["requirements"]}
+    run = RunDoc(str(path), _kind(doc), requirements, [str(s["id"]) for s in doc["scenarios"]])
+    for s in doc["scenarios"]:
+        verdicts = {v["requirement_id"]: v for v in s["verdicts"]}
+        for rid, status in s["cells"].items():
+            run.pairs[rid, str(s["id"])] = _pair(str(status), verdicts.get(rid) or {}, requirements.get(rid, {}), s)
+    if run.kind == "campaign":
+        for rid in requirements:
+            cells = [p.status for (r, _), p in run.pairs.items() if r == rid and p.status in (PASS, FAIL)]
+            run.rates[rid] = (cells.count(PASS), len(cells))
+    return run
+
+
+def _pair(status: str, verdict: Mapping[str, Any], requirement: Mapping[str, Any], scenario: Mapping[str, Any]) -> Pair:
+    margin = verdict.get("margin")
+    must = requirement.get("severity", verdict.get("severity")) == "must"
+    return Pair(
+        status=status,
+        margin=None if margin is None else float(margin),
+        unit=str(verdict.get("unit", requirement.get("unit", ""))),
+        gating=must and not scenario["baseline"],
+        reason=str(verdict.get("reason") or scenario.get("error") or ""),
+    )
+
+
+def _summary_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
+    try:
+        rows = {str(r["id"]): r for r in doc["requirements"]}
+        rates = {rid: (int(r["passed"]), int(r["scenarios"])) for rid, r in rows.items()}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: malformed summary.json ({type(exc).__name__}: {exc})") from None
+    requirements = {rid: {"id": rid, "severity": r.get("severity", ""), "unit": r.get("unit", "")}
+                    for rid, r in rows.items()}  # fmt: skip
+    return RunDoc(str(path), "campaign", requirements, [], rates=rates)
+
+
+@dataclass(frozen=True)
+class PairChange:
+    """A pair whose outcome or margin changed between BASE and NEW."""
+
+    requirement_id: str
+    scenario_id: str
+    base_status: str | None
+    new_status: str | None
+    base_margin: float | None
+    new_margin: float | None
+    unit: str
+    gating: bool
+    reason: str
+    tolerance: float | None = None
+
+
+@dataclass(frozen=True)
+class RateChange:
+    """One requirement's campaign pass rate in BASE and NEW with their Wilson 95 % intervals."""
+
+    requirement_id: str
+    severity: str
+    base: tuple[int, int]
+    new: tuple[int, int]
+    base_interval: tuple[float, float]
+    new_interval: tuple[float, float]
+
+    @property
+    def flagged(self) -> bool:
+        """The intervals do not overlap."""
+        return self.new_interval[1] < self.base_interval[0] or self.new_interval[0] > self.base_interval[1]
+
+    @property
+    def worse(self) -> bool:
+        return self.flagged and self.new_interval[1] < self.base_interval[0]
+
+
+@dataclass
+class Comparison:
+    """Everything compare reports, and its exit code."""
+
+    base: str
+    new: str
+    kind: str
+    tolerance: float
+    new_failures: list[PairChange] = field(default_factory=list)
+    fixed_failures: list[PairChange] = field(default_factory=list)
+    margin_changes: list[PairChange] = field(default_factory=list)
+    scenarios_added: list[str] = field(default_factory=list)
+    scenarios_removed: list[str] = field(default_factory=list)
+    requirements_added: list[str] = field(default_factory=list)
+    requirements_removed: list[str] = field(default_factory=list)
+    rates: list[RateChange] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        if self.kind == "campaign":
+            bad = any(r.worse and r.severity == "must" for r in self.rates)
+        else:
+            bad = any(change.gating for change in self.new_failures)
+        return EXIT_FAILED if bad else EXIT_OK
+
+    def to_dict(self) -> dict[str, Any]:
+        doc = asdict(self)
+        doc["rates"] = [asdict(r) | {"flagged": r.flagged, "worse": r.worse} for r in self.rates]
+        return {"exit_code": self.exit_code, **doc}
+
+
+def compare_runs(base: RunDoc, new: RunDoc, *, tolerance: float = DEFAULT_TOLERANCE,
+                 interval: Interval | None = None) -> Comparison:  # fmt: skip
+    """Compare ``new`` with ``base`` (``interval``: the Wilson interval, needed for campaigns)."""
+    if base.kind != new.kind:
+        raise ConfigError(f"{new.path}: a {new.kind} run cannot be compared with the {base.kind} run {base.path}")
+    if not tolerance >= 0:
+        raise ConfigError(f"--tolerance: must be >= 0 (got {tolerance})")
+    result = Comparison(base.path, new.path, new.kind, tolerance)
+    result.scenarios_added = [s for s in new.scenarios if s not in set(base.scenarios)]
+    result.scenarios_removed = [s for s in base.scenarios if s not in set(new.scenarios)]
+    result.requirements_added = [r for r in new.requirements if r not in base.requirements]
+    result.requirements_removed = [r for r in base.requirements if r not in new.requirements]
+    for key, after in new.pairs.items():
+        before = base.pairs.get(key)
+        _classify(result, key, before, after, _tolerance(new.requirements.get(key[0], {}), tolerance))
+    for key, before in base.pairs.items():
+        after = new.pairs.get(key)
+        if after is not None and _fails(before.status) and not _fails(after.status):
+            result.fixed_failures.append(_change(key, before, after))
+    if new.kind == "campaign":
+        if interval is None:
+            raise ValueError("campaign comparisons need the interval function")
+        result.rates = [_rate(rid, base, new, interval) for rid in new.rates if rid in base.rates]
+    return result
+
+
+def _fails(status: str | None) -> bool:
+    return status in STATUSES and STATUSES[status].failing
+
+
+def _tolerance(requirement: Mapping[str, Any], fraction: float) -> float | None:
+    threshold = requirement.get("threshold")
+    return None if threshold is None else fraction * abs(float(threshold))
+
+
+def _change(key: tuple[str, str], before: Pair | None, after: Pair, tolerance: float | None = None) -> PairChange:
+    return PairChange(key[0], key[1], None if before is None else before.status, after.status,
+                      None if before is None else before.margin, after.margin, after.unit or (before.unit if before
+                      else ""), after.gating, after.reason, tolerance)  # fmt: skip
+
+
+def _classify(result: Comparison, key: tuple[str, str], before: Pair | None, after: Pair,
+              tolerance: float | None) -> None:  # fmt: skip
+    if _fails(after.status) and (before is None or not _fails(before.status)):
+        result.new_failures.append(_change(key, before, after))
+        return
+    if before is None or before.margin is None or after.margin is None:
+        return
+    limit = tolerance if tolerance is not None else result.tolerance * max(abs(before.margin), abs(after.margin))
+    if abs(after.margin - before.margin) > limit and math.isfinite(after.margin - before.margin):
+        result.margin_changes.append(_change(key, before, after, limit))
+
+
+def _rate(rid: str, base: RunDoc, new: RunDoc, interval: Interval) -> RateChange:
+    b, n = base.rates[rid], new.rates[rid]
+    severity = str(new.requirements.get(rid, {}).get("severity", ""))
+    return RateChange(rid, severity, b, n, interval(*b), interval(*n))
+
+
+def _pair_line(c: PairChange) -> str:
+    def side(status: str | None, margin: float | None) -> str:
+        if status is None:
+            return "(absent)"
+        return status if margin is None else f"{status} {format_margin(margin)}"
+
+    gate = "  [gating]" if c.gating and _fails(c.new_status) else ""
+    return f"  {c.requirement_id:<12} {c.scenario_id:<32} {side(c.base_status, c.base_margin)} -> " \
+           f"{side(c.new_status, c.new_margin)} {c.unit}{gate}"  # fmt: skip
+
+
+def comparison_text(c: Comparison, limit: int = 40) -> str:
+    """The terminal table: new failures, fixed failures, margin changes, added/removed, rates, exit code."""
+    lines = [f"compare {c.base} -> {c.new} ({c.kind}; tolerance {100 * c.tolerance:g} % of each threshold)"]
+    for title, changes in (("new failures", c.new_failures), ("fixed failures", c.fixed_failures),
+                           ("margin changes beyond tolerance", c.margin_changes)):  # fmt: skip
+        lines.append(f"{title} ({len(changes)}):" + ("" if changes else " none"))
+        lines += [_pair_line(change) for change in changes[:limit]]
+        if len(changes) > limit:
+            lines.append(f"  ... and {len(changes) - limit} more (all in compare.json)")
+    for title, names in (("scenarios added", c.scenarios_added), ("scenarios removed", c.scenarios_removed),
+                         ("requirements added", c.requirements_added),
+                         ("requirements removed", c.requirements_removed)):  # fmt: skip
+        if names:
+            lines.append(f"{title} ({len(names)}): {', '.join(names[:limit])}" + (" ..." if len(names) > limit else ""))
+    if c.rates:
+        lines.append("pass rates (Wilson 95 %; * = intervals do not overlap):")
+        for r in c.rates:
+            flag = "*" if r.flagged else " "
+            lines.append(f" {flag}{r.requirement_id:<12} {r.severity:<6} {rate_text(r.base, r.base_interval)} -> "
+                         f"{rate_text(r.new, r.new_interval)}")  # fmt: skip
+    lines.append(f"Exit {c.exit_code}: " + _meaning(c))
+    return "\n".join(lines)
+
+
+def rate_text(counts: tuple[int, int], ci: tuple[float, float]) -> str:
+    passed, n = counts
+    rate = "n/a" if n == 0 else f"{100 * passed / n:.1f} %"
+    return f"{passed}/{n} {rate} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+
+
+def _meaning(c: Comparison) -> str:
+    if c.kind == "campaign":
+        worse = [r.requirement_id for r in c.rates if r.worse and r.severity == "must"]
+        return f"must pass rate significantly lower for {', '.join(worse)}" if worse else "no must pass rate dropped"
+    gating = sum(change.gating for change in c.new_failures)
+    return f"NEW has {gating} gating failure(s) BASE did not have" if gating else "no new gating failure"

@@ -1,0 +1,108 @@
+"""One PNG per failed requirement: every failing scenario's checked signal with the limits, window, worst point.
+
+One panel per :class:`~slopeland.verification.monitors.checked.CheckedSignal`. Temporal checks (and metrics
+over a window or the whole run) are drawn against time, with each scenario's evaluation window shaded in its
+colour; a metric taken at an event (``vz_touchdown`` at touchdown) against the time to that event, the last
+:data:`BEFORE_EVENT_S` seconds, the worst point at 0 (a run without the event is aligned on its end, and its
+legend says so); a time metric (``t_touchdown``) against time with the limit as a vertical line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.monitors.checked import CheckedSignal
+from slopeland.verification.monitors.verdict import Verdict
+
+__all__ = ["BEFORE_EVENT_S", "Failing", "plot_requirement"]
+
+BEFORE_EVENT_S = 6.0
+"""How much of the run before the evaluation instant a metric plot shows [s]."""
+AFTER_EVENT_S = 0.5
+Failing = tuple[str, Trace, Verdict]
+"""(legend label, trace, failed verdict) of one failing scenario; a label whose first word ends in ``*`` (a
+baseline scenario) is drawn dotted."""
+_COLOURS = [f"C{i}" for i in range(10)]
+
+
+def _event_time(trace: Trace, event: str) -> float | None:
+    if event == "start":
+        return float(trace.t[0])
+    if event == "end":
+        return float(trace.t[-1])
+    value = trace.events.get(event)
+    return None if value is None else float(value)
+
+
+def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSignal], failing: Sequence[Failing],
+                     dpi: int = 72) -> Path:  # fmt: skip
+    """Draw the overlay of ``failing`` for ``checks`` into the PNG at ``path``."""
+    height_in = 0.7 + 3.0 * len(checks)
+    fig = Figure(figsize=(14, height_in))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.06, right=0.7, top=1 - 0.55 / height_in, bottom=0.5 / height_in, hspace=0.45)
+    axes = fig.subplots(len(checks), 1, squeeze=False)[:, 0]
+    for ax, check in zip(axes, checks, strict=True):
+        for i, (label, trace, verdict) in enumerate(failing):
+            colour = _COLOURS[i % len(_COLOURS)]
+            if check.at is not None:
+                _at_event(ax, check, label, trace, verdict, colour)
+            else:
+                _over_time(ax, check, label, trace, verdict, colour)
+        _limits(ax, check)
+        unit = f" [{check.unit}]" if check.unit else ""
+        ax.text(0.0, 1.02, f"{check.label}{unit}", transform=ax.transAxes, fontsize=10, va="bottom")
+        ax.grid(True, lw=0.3)
+        ax.tick_params(labelsize=8)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 if len(failing) < 12 else 2,
+                  frameon=False)  # fmt: skip
+    fig.suptitle(title, x=0.07, ha="left", fontsize=12, fontweight="bold")
+    fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": 1})
+    return Path(path)
+
+
+def _at_event(ax: Axes, check: CheckedSignal, label: str, trace: Trace, verdict: Verdict, colour: str) -> None:
+    """The signal against the time to the evaluation instant (the run's end when the event never happened)."""
+    t_event = _event_time(trace, check.at or "end")
+    aligned = t_event is not None
+    t0 = t_event if aligned else float(trace.t[-1])
+    keep = (trace.t >= t0 - BEFORE_EVENT_S) & (trace.t <= t0 + AFTER_EVENT_S)
+    values = check.values(trace)
+    note = "" if aligned else f" (no {check.at}: at run end)"
+    style = ":" if label.split(" ")[0].endswith("*") else "-"
+    ax.plot(trace.t[keep] - t0, values[keep], color=colour, lw=1.3, ls=style, label=f"{label}{note}")
+    if aligned:
+        y = float(np.interp(t0, trace.t, values))
+        ax.plot([0.0], [y], "X", color=colour, mec="k", mew=0.8, ms=10, zorder=5)
+    ax.set_xlabel(f"t - t_{check.at} [s]")
+
+
+def _over_time(ax: Axes, check: CheckedSignal, label: str, trace: Trace, verdict: Verdict, colour: str) -> None:
+    values = check.values(trace)
+    ax.plot(trace.t, values, color=colour, lw=1.3, label=label, ls=":" if label.split(" ")[0].endswith("*") else "-")
+    if check.limit is not None:
+        ax.plot(trace.t, check.limit(trace), color=colour, lw=1.0, ls="--", label=f"{label} limit")
+    start, end = (_event_time(trace, e) for e in check.window)
+    if start is not None and end is not None and check.time_limit_s is None:
+        ax.axvspan(start, end, color=colour, alpha=0.07, lw=0)
+    if verdict.t_worst_s is not None:
+        y = float(np.interp(verdict.t_worst_s, trace.t, values))
+        ax.plot([verdict.t_worst_s], [y], "X", color=colour, mec="k", mew=0.8, ms=10, zorder=5)
+    elif check.time_limit_s is not None:
+        ax.plot([trace.t[-1]], [values[-1]], "o", color=colour, mec="k", ms=6, zorder=5)
+    ax.set_xlabel("t [s]")
+
+
+def _limits(ax: Axes, check: CheckedSignal) -> None:
+    for value, name in ((check.lower, "lower"), (check.upper, "upper")):
+        if value is not None:
+            ax.axhline(value, color="#c00000", lw=1.2, ls="--", label=f"{name} limit {value:g}")
+    if check.time_limit_s is not None:
+        ax.axvline(check.time_limit_s, color="#c00000", lw=1.2, ls="--", label=f"time limit {check.time_limit_s:g} s")
