@@ -236,3 +236,63 @@ def test_run_help_is_fast():
         best = min(best, time.perf_counter() - t0)
         assert proc.returncode == 0 and "--controller" in proc.stdout
     assert best < 1.0
+
+
+MINE = """
+[MINE-001]
+title = "Lands within 30 s"
+text = "Touch down within 30 s."
+rationale = "A user's own requirement beside the built-in set."
+severity = "must"
+applies_to = ["all"]
+unit = "s"
+metric = "t_touchdown"
+op = "<="
+threshold = 30.0
+
+[MINE-002]
+title = "Impossible"
+text = "Touch down within 1 ms."
+rationale = "Fails on every landing."
+severity = "must"
+applies_to = ["sloped"]
+unit = "s"
+metric = "t_touchdown"
+op = "<="
+threshold = 0.001
+"""
+
+
+def _verdict_rows(stdout: str) -> dict[str, list[str]]:
+    return {line.split()[0]: line.split("|")[1].split() for line in stdout.splitlines()
+            if "|" in line and not line.startswith("requirement")}  # fmt: skip
+
+
+def test_run_check_exits_with_the_verdict_of_the_must_requirements(fmus, tmp_path):
+    from slopeland.verification.monitors.requirements import default_requirements_path
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text(MINE)
+    proc = slopeland("run", "--h0", "4", "--check", "--requirements", "builtin", "--requirements", mine)
+    rows = _verdict_rows(proc.stdout)
+    specs = tomllib.loads((default_requirements_path() / "landing.toml").read_text()) | tomllib.loads(MINE)
+    assert set(rows) == set(specs) and rows["MINE-002"] == ["n/a"]  # MINE-002 applies to "sloped" scenarios only
+    must_failed = [rid for rid, cells in rows.items() if cells[0] == "FAIL" and specs[rid]["severity"] == "must"]
+    assert proc.returncode == (1 if must_failed else 0), proc.stdout + proc.stderr
+    assert rows["MINE-001"][0] == "PASS"
+
+
+def test_run_check_logs_the_verdicts_into_the_recording(fmus, tmp_path):
+    import rerun as rr
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text(MINE)
+    rrd = tmp_path / "run.rrd"
+    scenario = tmp_path / "slope.toml"
+    scenario.write_text('id = "slope"\nslope_deg = 20.0\nh0_m = 4.0\ntags = ["sloped"]\n')
+    proc = slopeland("run", scenario, "--check", "--requirements", mine, "--rrd", rrd)
+    assert proc.returncode == 1, proc.stdout + proc.stderr  # MINE-002 (must) cannot hold
+    assert _verdict_rows(proc.stdout)["MINE-002"][0] == "FAIL"
+    chunks = rr.chunk.RrdReader(rrd).stream().filter(content="/events/verdicts").to_chunks()
+    texts = sorted(t[0] for c in chunks for t in c.to_record_batch().column("TextLog:text").to_pylist())
+    assert len(texts) == 2 and texts[0].startswith("FAIL MINE-002 (must)") and texts[1].startswith("PASS MINE-001")

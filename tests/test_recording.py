@@ -344,3 +344,77 @@ def test_view_with_display_opens_the_viewer_on_all_files(monkeypatch: pytest.Mon
 def test_view_of_a_missing_file_is_one_line_and_exit_2(capsys, tmp_path: Path) -> None:
     assert viewer.view([tmp_path / "nope.rrd"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+# ---- the opening frame, labels, limit lines ----
+
+
+def blueprint_values(path: Path, component: str) -> list:
+    """Every value of one component in the recording's embedded blueprint."""
+    reader = rr.chunk.RrdReader(path)
+    found = []
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        batch = chunk.to_record_batch()
+        if component in batch.schema.names:
+            found += [v for v in batch.column(component).to_pylist() if v is not None]
+    return found
+
+
+def test_scene_opens_on_the_last_metres_and_the_touchdown_site(rrd: Path, trace: Trace) -> None:
+    """Visual bounds (in the view's y-down frame) hold the last row, the touchdown point and the low rows only."""
+    ((bounds,),) = blueprint_values(rrd, "VisualBounds2D:range")
+    c, tan_a = trace.columns, np.tan(ALPHA_RAD)
+    y_min, y_max = bounds["x_range"]
+    z_min, z_max = -bounds["y_range"][1], -bounds["y_range"][0]
+    h = c["Z"] - c["Y"] * tan_a
+    low = h <= 1.5  # FRAME_HEIGHT_M
+    y_td = np.interp(19.995, trace.t, c["Y"])
+    for y, z in [*zip(c["Y"][low], c["Z"][low], strict=True), (y_td, y_td * tan_a)]:
+        assert y_min < y < y_max and z_min < z < z_max
+    assert z_max < c["Z"][0] - 5.0, "the start 10 m up is outside the opening frame"
+    margin = 2 * B_C_M  # FRAME_MARGIN_OF_B_C
+    sites_y = [y_td, c["Y"][0]]  # the intended site is 0.4 m from the last row: inside the frame
+    assert z_max == pytest.approx(c["Z"][low].max() + margin)
+    assert z_min == pytest.approx(min(min(sites_y) * tan_a, c["Z"][low].min()) - 4 * B_C_M - margin)  # labels
+    assert (y_min, y_max) == pytest.approx((min(*sites_y, c["Y"][low].min()) - margin,
+                                            max(*sites_y, c["Y"][low].max()) + margin))  # fmt: skip
+
+
+def test_path_grows_with_time_and_the_event_log_hides_entity_paths(rrd: Path) -> None:
+    ((visible,),) = blueprint_values(rrd, "VisibleTimeRanges:ranges")
+    assert visible == {"timeline": "sim_time", "range": {"start": None, "end": 0}}  # -inf .. the time cursor
+    (columns,) = blueprint_values(rrd, "TextLogColumns:text_log_columns")
+    assert [(col["kind"], col["visible"]) for col in columns] == [(1, False), (2, True), (3, True)]
+
+
+def test_labels_hang_below_the_terrain_apart_and_the_lander_has_none(rrd: Path, trace: Trace) -> None:
+    Y0, tan_a = trace.columns["Y"][0], np.tan(ALPHA_RAD)
+    (site,) = np.array(read_static(rrd, "/world/labels/intended_site", "LineStrips2D:strips"))
+    np.testing.assert_allclose(site, [[Y0, Y0 * tan_a], [Y0, Y0 * tan_a - 2 * B_C_M]], atol=1e-6)
+    _, _, strips = read_rows(rrd, "/world/labels/touchdown", "LineStrips2D:strips")
+    (touchdown,) = np.array(strips[0])
+    assert touchdown[1, 1] == pytest.approx(touchdown[0, 1] - 4 * B_C_M)  # below the site's label
+    chunks = rr.chunk.RrdReader(rrd).stream().filter(content="/world/lander/**").to_chunks()
+    assert not any("Points2D:labels" in c.to_record_batch().schema.names for c in chunks)
+
+
+def test_limit_lines_of_actuators_and_requirements(tmp_path: Path, trace: Trace) -> None:
+    from slopeland.verification.monitors.requirements import load_requirements
+
+    path = tmp_path / "limits.rrd"
+    limits = recording.limit_lines(load_requirements("builtin"), {"u1_max": 8.0, "u2_max": 0.2})
+    write_limits = recording.write_recording(path, trace, (), b_c_m=B_C_M, h_contact_m=H_CONTACT_M, limits=limits)
+    names = read_static(write_limits, "/plots/hdot", "SeriesLines:names")
+    assert names == ["vZ", "dh/dt", "LND-TD-001 limit -0.5", "LND-TD-001 limit 0.5"]
+    _, _, values = read_scalars(path, "/plots/hdot")
+    np.testing.assert_array_equal(values[:, 2:], np.tile([-0.5, 0.5], (len(trace), 1)))
+    assert read_static(path, "/plots/u1", "SeriesLines:names")[2:] == [
+        "actuator LND-ACT-001 limit 0",
+        "actuator LND-ACT-001 limit 8",
+    ]
+    assert read_static(path, "/plots/drift", "SeriesLines:names")[1:] == [
+        "LND-DRF-001 limit -0.5",
+        "LND-DRF-001 limit 0.5",
+    ]
+    colours = read_static(path, "/plots/u1", "SeriesLines:colors")
+    assert colours[0] != colours[1], "commanded and applied in distinct colours"

@@ -139,13 +139,13 @@ TOUCHDOWN_COLOR: Rgb = (214, 39, 40)
 LINE_UI_POINTS = 1.5
 MARKER_UI_POINTS = 5.0
 PATH_UI_POINTS = 1.2
-LABEL_DROP_OF_B_C = (3.0, 6.0)  # labels of the intended site and the touchdown point: this many b_c below them
-FRAME_HEIGHT_M = 3.0  # the scene opens on the last metres: the body's path below this height above the terrain
-FRAME_MARGIN_OF_B_C = 3.0  # ... with this margin around it, the sites and the lander
+LABEL_DROP_OF_B_C = (2.0, 4.0)  # labels of the intended site and the touchdown point: this many b_c below them
+FRAME_HEIGHT_M = 1.5  # the scene opens on the last metres: the body's path below this height above the terrain
+FRAME_MARGIN_OF_B_C = 2.0  # ... with this margin around it, the sites and the lander
 DRAW_ORDER_BODY = 40.0  # the lander above everything else
 DRAW_ORDER_PATH = 5.0
 
 BODY_HALF_HEIGHT_OF_B_C = 0.25  # body box half height, as a fraction of b_c
 THRUST_MAX_LENGTH_OF_B_C = 3.0  # thrust arrow length at the largest applied thrust, in units of b_c
 TERRAIN_MARGIN_OF_SPAN = 0.2  # terrain extends this fraction of the flown Y span beyond it on each side
-TERRAIN_MARGIN_OF_B_C = 4.0  # ... and at least this many b_c
+TERRAIN_MARGIN_OF_B_C = 12.0  # ... and at least this many b_c (wider than the opening frame)

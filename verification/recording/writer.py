@@ -266,7 +266,11 @@ def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blue
     scene_view = rrb.Spatial2DView(origin="/", contents=f"{st.WORLD}/**", name="landing scene (Y right, Z up)",
                                    visual_bounds=view_bounds, overrides={st.PATH: [grows]})  # fmt: skip
     charts = rrb.Grid(*(rrb.TimeSeriesView(origin=p.entity, name=p.title) for p in plots), grid_columns=4)
-    events = rrb.TextLogView(origin=st.EVENTS_ROOT, name="events and verdicts")
+    kinds = rrb.encodings.TextLogColumnKind
+    columns = rrb.archetypes.TextLogColumns(text_log_columns=[
+        rrb.encodings.TextLogColumn(kinds.EntityPath, visible=False), rrb.encodings.TextLogColumn(kinds.LogLevel),
+        rrb.encodings.TextLogColumn(kinds.Body)])  # fmt: skip
+    events = rrb.TextLogView(origin=st.EVENTS_ROOT, name="events and verdicts", columns=columns)
     return rrb.Blueprint(
         rrb.Vertical(rrb.Horizontal(scene_view, charts, column_shares=[2, 3]), events, row_shares=[3, 1]),
         rrb.BlueprintPanel(state="collapsed"),

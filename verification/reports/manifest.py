@@ -51,7 +51,8 @@ def prepare_output_folder(out: str | Path, *, overwrite: bool = False) -> Path:
 
 
 def write_manifest(out: str | Path, files: Iterable[str | Path]) -> Path:
-    """List ``files`` (paths inside ``out``; missing ones are left out) in ``out/outputs.json``."""
+    """List ``files`` (paths inside ``out``, absolute or relative to it; a run's planned files need not exist yet;
+    paths outside ``out`` are left out) in ``out/outputs.json``."""
     out = Path(out).resolve()
     listed = sorted({_inside(out, Path(f)) for f in files} - {None, MANIFEST_NAME})
     path = out / MANIFEST_NAME

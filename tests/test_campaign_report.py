@@ -1,0 +1,104 @@
+"""Campaign summaries and reports on small synthetic record sets: not-evaluable counts, the worst-first rule,
+dispersed values beside each worst case, histograms and sensitivity plots; the throttled progress line; the
+manifest hashing every requirement file of repeatable sources."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from pathlib import Path
+
+from slopeland.verification.campaign.report import write_campaign_html, write_histograms, write_sensitivity
+from slopeland.verification.campaign.summary import select_kept, summarize_records
+from slopeland.verification.progress import Progress
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+REQ = {"id": "TD-5", "title": "Touchdown in time", "severity": "must", "unit": "s", "applies_to": ["all"]}
+OTHER = {"id": "ACT-1", "title": "Thrust", "severity": "must", "unit": "N", "applies_to": ["all"]}
+
+
+def record(k: int, t_touchdown: float | None, end_s: float, slope: float) -> dict:
+    """A landing that touches down at ``t_touchdown`` (None: never), limit 60 s; ended at ``end_s``."""
+    margin = None if t_touchdown is None else 60.0 - t_touchdown
+    reason = "t_touchdown undefined, no touchdown: event never happened" if margin is None else "ok"
+    verdicts = [
+        {"requirement_id": "TD-5", "scenario_id": f"c-{k}", "passed": margin is not None and margin >= 0,
+         "margin": margin, "unit": "s", "t_worst_s": t_touchdown, "reason": reason, "severity": "must"},
+        {"requirement_id": "ACT-1", "scenario_id": f"c-{k}", "passed": True, "margin": 1.0 + k, "unit": "N",
+         "t_worst_s": 0.0, "reason": "ok", "severity": "must"},
+    ]  # fmt: skip
+    events = {"touchdown": t_touchdown, "end": end_s, "roll_engaged": None, "drift_engaged": None}
+    metrics = {"end_reason": "touchdown" if t_touchdown is not None else "envelope"}
+    return {"index": k, "id": f"c-{k}", "error": None, "metrics": metrics, "events": events, "verdicts": verdicts,
+            "values": {"slope_deg": slope, "h0_m": 2.0 + k, "controller.name": "indi"}}  # fmt: skip
+
+
+RECORDS = [
+    record(0, 20.0, 20.0, 5.0),
+    record(1, None, 40.0, 25.0),  # no touchdown, ended at 40 s
+    record(2, 70.0, 70.0, 10.0),  # late: fails with margin -10
+    record(3, None, 3.5, 29.0),  # no touchdown, ended earliest: the worst of all
+    record(4, 59.0, 59.0, 1.0),
+    record(5, None, 3.5, 12.0),  # ties with 3 on the end time: index decides
+]
+
+
+def summary() -> dict:
+    return summarize_records(RECORDS, [REQ, OTHER], lambda k: f"replay {k}", worst_n=6)
+
+
+def test_not_evaluable_counts_the_records_without_touchdown_and_ranks_them_first() -> None:
+    row = summary()["requirements"][0]
+    no_touchdown = [r["index"] for r in RECORDS if r["events"]["touchdown"] is None]
+    assert row["not_evaluable"] == len(no_touchdown) == 3
+    assert (row["passed"], row["failed"], row["failed_with_margin"]) == (2, 4, 1)
+    # rule: no margin first, earlier end first, index breaks ties; then the smallest margins
+    assert [w["index"] for w in row["worst"]] == [3, 5, 1, 2, 4, 0]
+    assert row["worst"][0]["values"] == {"slope_deg": 29.0, "h0_m": 5.0, "controller.name": "indi"}
+    assert row["worst"][0]["end_reason"] == "envelope" and row["worst"][0]["replay"] == "replay 3"
+    assert select_kept(RECORDS, keep_worst=1, keep_failures=2) == [0, 3, 5]  # ACT-1's worst (0) and 2 failures
+
+
+def test_histograms_sensitivity_and_page_show_not_evaluable(tmp_path: Path) -> None:
+    doc = summary()
+    histograms = write_histograms(tmp_path / "h", RECORDS, doc)
+    sensitivity = write_sensitivity(tmp_path / "s", RECORDS, doc)
+    assert set(histograms) == set(sensitivity) == {"TD-5", "ACT-1"}
+    assert all(p.read_bytes()[:8] == PNG_MAGIC for p in [*histograms.values(), *sensitivity.values()])
+    page = write_campaign_html(tmp_path / "campaign.html", doc, {"name": "small"},
+                               {"histogram": histograms, "sensitivity": sensitivity}, None).read_text()  # fmt: skip
+    rates = page[page.index("id='rates'") : page.index("id='requirements'")]
+    assert "<td class='num'>2/6</td><td class='num'>1</td><td class='num'>3</td>" in rates  # passed, failed, n/e
+    assert page.count("data:image/png;base64,") == 4 and "src='histograms/" not in page
+    assert "<th>slope_deg</th>" in page and "<code>replay 3</code>" in page
+
+
+def test_progress_separates_must_and_should_and_is_throttled_off_a_terminal() -> None:
+    stream = io.StringIO()
+    progress = Progress(1000, label="landings", stream=stream, categories=("must failed", "should failed"))
+    for k in range(1000):
+        progress.update((k % 4 == 0, True))
+    progress.close()
+    lines = stream.getvalue().splitlines()
+    assert 1 <= len(lines) <= 5, len(lines)  # at most LINES_PER_S a second, and the last one
+    assert "1000/1000 landings, 250 must failed, 1000 should failed" in lines[-1]
+
+
+def test_campaign_manifest_hashes_every_requirement_file(tmp_path: Path) -> None:
+    from slopeland.fmus.build import ensure_fmu
+    from slopeland.verification.campaign.command import CampaignOptions, prepare
+    from slopeland.verification.monitors.requirements import default_requirements_path
+
+    extra = tmp_path / "landing.toml"  # the same name as the built-in file: both must be hashed
+    extra.write_text(
+        '[MINE-001]\ntitle="t"\ntext="t"\nrationale="r"\nseverity="should"\napplies_to=["all"]\nunit="m"\n'
+        'metric="y_drift"\nop="abs<="\nthreshold=1.0\n'
+    )
+    opts = CampaignOptions(spec="dispersed", out=tmp_path / "c", samples=2, requirements=("builtin", str(extra)))
+    prep = prepare(opts, ensure_fmu(3))
+    prep.store.close()
+    hashes = json.loads(prep.manifest["requirements_sha256"])
+    files = [*sorted(default_requirements_path().glob("*.toml")), extra]
+    assert sorted(hashes.values()) == sorted(hashlib.sha256(f.read_bytes()).hexdigest() for f in files)
+    assert len(hashes) == len(files)

@@ -1,0 +1,158 @@
+"""``slopeland compare`` and ``verify --against`` on real verify runs; campaign pass rates against scipy's Wilson.
+
+The expected new and fixed failures are computed here from the two results.json files (cells matched by
+requirement and scenario id), not by the code under test. The two runs fly the same scenarios in opposite
+order (so the positional S-keys differ) with different requirement sets: NEW loosens LND-TD-001 (its failures
+are fixed) and adds a requirement that fails everywhere (new failures, a requirement added).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from scipy.stats import binomtest
+
+from slopeland.verification.monitors.requirements import default_requirements_path
+from slopeland.verification.reports.compare import RunDoc, compare_runs
+
+FLAT = """
+[[scenario]]
+id = "flat-indi"
+h0_m = 4.0
+tags = ["horizontal", "indi"]
+controller = { name = "indi" }
+"""
+SLOPE = """
+[[scenario]]
+id = "slope20-indi"
+slope_deg = 20.0
+h0_m = 4.0
+tags = ["sloped", "indi"]
+controller = { name = "indi" }
+"""
+EXTRA = """
+[EXTRA-001]
+title = "Touchdown at once"
+text = "Touch down within a millisecond (fails on every landing)."
+rationale = "A requirement that fails, to be new in NEW."
+severity = "must"
+applies_to = ["all"]
+unit = "s"
+metric = "t_touchdown"
+op = "<="
+threshold = 0.001
+"""
+
+
+def slopeland(*args: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+
+
+def cells(results: Path) -> set[tuple[str, str]]:
+    """Every (requirement, scenario) pair of a results.json."""
+    return {(rid, s["id"]) for s in json.loads(results.read_text())["scenarios"] for rid in s["cells"]}
+
+
+def failing(results: Path) -> dict[tuple[str, str], bool]:
+    """(requirement, scenario) -> gating, for every FAIL/ERR cell of a results.json."""
+    doc = json.loads(results.read_text())
+    must = {r["id"]: r["severity"] == "must" for r in doc["requirements"]}
+    return {(rid, s["id"]): must[rid] and not s["baseline"] for s in doc["scenarios"]
+            for rid, status in s["cells"].items() if status in ("FAIL", "ERR")}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    tmp = tmp_path_factory.mktemp("compare")
+    (tmp / "base.toml").write_text(FLAT + SLOPE)
+    (tmp / "new.toml").write_text(SLOPE + FLAT)
+    landing = (default_requirements_path() / "landing.toml").read_text()
+    loose = landing.replace(
+        'metric = "vz_touchdown"\nop = "abs<="\nthreshold = 0.5',
+        'metric = "vz_touchdown"\nop = "abs<="\nthreshold = 50.0',
+    )
+    assert loose != landing
+    (tmp / "loose.toml").write_text(loose)
+    (tmp / "extra.toml").write_text(EXTRA)
+    fast = ("--no-plots", "--no-rrd", "--jobs", "2")
+    base = slopeland("verify", "--scenarios", str(tmp / "base.toml"), "--out", str(tmp / "base"), *fast)
+    assert base.returncode in (0, 1), base.stderr
+    new = slopeland("verify", "--scenarios", str(tmp / "new.toml"), "--requirements", str(tmp / "loose.toml"),
+                    "--requirements", str(tmp / "extra.toml"), "--out", str(tmp / "new"), *fast)  # fmt: skip
+    assert new.returncode in (0, 1), new.stderr
+    return tmp / "base" / "results.json", tmp / "new" / "results.json"
+
+
+def test_compare_lists_exactly_the_new_and_fixed_failures(runs: tuple[Path, Path], tmp_path: Path) -> None:
+    base, new = runs
+    before, after = failing(base), failing(new)
+    expected_new = sorted(set(after) - set(before))
+    expected_fixed = sorted(k for k in before if k in cells(new) and k not in after)
+    assert any(r == "EXTRA-001" for r, _ in expected_new) and any(r == "LND-TD-001" for r, _ in expected_fixed)
+    proc = slopeland("compare", str(base), str(new), "--out", str(tmp_path))
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    assert sorted((c["requirement_id"], c["scenario_id"]) for c in doc["new_failures"]) == expected_new
+    assert sorted((c["requirement_id"], c["scenario_id"]) for c in doc["fixed_failures"]) == expected_fixed
+    assert doc["requirements_added"] == ["EXTRA-001"] and doc["scenarios_added"] == doc["scenarios_removed"] == []
+    assert proc.returncode == (1 if any(after[k] for k in expected_new) else 0) == 1, proc.stdout + proc.stderr
+    assert "EXTRA-001" in proc.stdout and (tmp_path / "compare.html").read_text().count("<tr>") >= len(expected_new)
+
+
+def test_compare_with_itself_is_empty_and_exit_0(runs: tuple[Path, Path]) -> None:
+    base, _ = runs
+    proc = slopeland("compare", str(base), str(base))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "new failures (0): none" in proc.stdout and "fixed failures (0): none" in proc.stdout
+
+
+def test_verify_against_exits_with_the_comparison(runs: tuple[Path, Path], tmp_path: Path) -> None:
+    base, _ = runs
+    spec = tmp_path / "s.toml"
+    spec.write_text(FLAT)
+    extra = tmp_path / "extra.toml"
+    extra.write_text(EXTRA)
+    proc = slopeland("verify", "--scenarios", str(spec), "--requirements", "builtin", "--requirements", str(extra),
+                     "--against", str(base), "--out", str(tmp_path / "out"), "--no-plots", "--no-rrd")  # fmt: skip
+    assert proc.returncode == 1, proc.stdout + proc.stderr  # EXTRA-001 fails on flat-indi: new and gating
+    doc = json.loads((tmp_path / "out" / "compare.json").read_text())
+    assert [(c["requirement_id"], c["scenario_id"]) for c in doc["new_failures"]] == [("EXTRA-001", "flat-indi")]
+    assert doc["scenarios_removed"] == ["slope20-indi"]
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [("{not json", "not a readable JSON file"), ('{"a": 1}', "not a slopeland results.json"),
+     ('{"schema_version": "2.0", "scenarios": []}', "schema_version 2.0 is not supported")],
+    ids=["not-json", "not-results", "schema"],
+)  # fmt: skip
+def test_bad_input_is_one_line_exit_2(runs: tuple[Path, Path], tmp_path: Path, content: str, message: str) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    proc = slopeland("compare", str(runs[0]), str(bad))
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and message in lines[0] and str(bad) in lines[0]
+
+
+def _wilson(k: int, n: int) -> tuple[float, float]:
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return ci.low, ci.high
+
+
+@pytest.mark.parametrize(("base", "new", "flagged"), [((90, 100), (50, 100), True), ((90, 100), (84, 100), False),
+                                                      ((50, 100), (90, 100), True)])  # fmt: skip
+def test_campaign_rates_are_flagged_when_the_wilson_intervals_do_not_overlap(base, new, flagged) -> None:
+    from slopeland.verification.campaign.wilson import wilson_interval
+
+    req = {"R-1": {"id": "R-1", "severity": "must"}}
+    result = compare_runs(RunDoc("a", "campaign", req, [], rates={"R-1": base}),
+                          RunDoc("b", "campaign", req, [], rates={"R-1": new}), interval=wilson_interval)  # fmt: skip
+    (rate,) = result.rates
+    lo_b, hi_b = _wilson(*base)
+    lo_n, hi_n = _wilson(*new)
+    assert rate.flagged == flagged == (hi_n < lo_b or lo_n > hi_b)
+    assert result.exit_code == (1 if hi_n < lo_b else 0)

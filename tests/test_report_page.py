@@ -1,0 +1,96 @@
+"""The verify report in a real browser: headless Chromium renders ``report.html`` of the default scenario set at
+1400 px and a script measures the page (skipped, with the reason, where Chromium is not installed).
+
+Measured: no horizontal page scroll, the whole matrix visible (no scroll inside it either), a reason on every
+FAIL cell (checked against results.json), the page height as loaded (summary and matrix open, details
+collapsed) under 15,000 px, and the filters working (severity ``should`` leaves exactly the should rows).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from html import unescape
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium installed (chromium, chromium-browser)")
+WIDTH_PX = 1400
+
+MEASURE = """
+<script>
+window.addEventListener('load', () => {
+  const doc = document.documentElement, wrap = document.querySelector('.matrix-wrap');
+  const fails = [...document.querySelectorAll('table.matrix td[data-status="FAIL"]')].map(td => td.title);
+  const loaded = {scrollWidth: doc.scrollWidth, clientWidth: doc.clientWidth, height: doc.scrollHeight,
+    wrapScroll: wrap.scrollWidth, wrapClient: wrap.clientWidth, matrixRight: wrap.getBoundingClientRect().right,
+    openScenarioDetails: document.querySelectorAll('#scenario-list details[open]').length, fails: fails};
+  const sev = document.getElementById('f-sev'); sev.value = 'should';
+  sev.dispatchEvent(new Event('input', {bubbles: true}));
+  loaded.shouldRows = [...document.querySelectorAll('table.matrix tbody tr')]
+    .filter(tr => !tr.classList.contains('hidden')).map(tr => tr.dataset.req);
+  const out = document.createElement('pre'); out.id = 'measured'; out.textContent = JSON.stringify(loaded);
+  document.body.appendChild(out);
+});
+</script>
+"""
+
+
+def chromium(*args: str, profile: Path) -> subprocess.CompletedProcess:
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
+             "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}"]  # fmt: skip
+    return subprocess.run([CHROMIUM, *flags, *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("page") / "verify"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "verify", "--out", str(out), "--jobs", "2", "--no-rrd"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode in (0, 1), proc.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def measured(report: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    page = report / "measure.html"
+    page.write_text((report / "report.html").read_text().replace("</body>", MEASURE + "</body>"))
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    proc = chromium(f"--window-size={WIDTH_PX},1000", "--virtual-time-budget=5000", "--dump-dom", page.as_uri(),
+                    profile=profile)  # fmt: skip
+    match = re.search(r"<pre id=\"measured\">(.*?)</pre>", proc.stdout, re.S)
+    assert match, proc.stderr[-2000:]
+    return json.loads(unescape(match.group(1)))
+
+
+def test_matrix_is_fully_visible_at_1400_px(measured: dict) -> None:
+    assert measured["scrollWidth"] <= measured["clientWidth"] <= WIDTH_PX, "no horizontal page scroll"
+    assert measured["wrapScroll"] <= measured["wrapClient"], "no scroll inside the matrix: every column visible"
+    assert measured["matrixRight"] <= WIDTH_PX
+
+
+def test_every_fail_cell_carries_its_reason(measured: dict, report: Path) -> None:
+    doc = json.loads((report / "results.json").read_text())
+    failed = [(v["requirement_id"], s["id"], v["reason"]) for s in doc["scenarios"] for v in s["verdicts"]
+              if s["cells"][v["requirement_id"]] == "FAIL"]  # fmt: skip
+    assert len(measured["fails"]) == len(failed) == doc["summary"]["counts"]["cells"]["FAIL"] > 0
+    titles = set(measured["fails"])
+    for rid, sid, reason in failed:
+        assert any(t.startswith(f"FAIL {rid} on {sid}: ") and reason in t for t in titles), (rid, sid)
+
+
+def test_page_as_loaded_is_short_with_details_collapsed(measured: dict, report: Path) -> None:
+    assert measured["openScenarioDetails"] == 0
+    assert measured["height"] < 15_000
+    assert "<img src='data:image/png;base64," in (report / "report.html").read_text()  # self-contained
+
+
+def test_severity_filter_leaves_the_should_rows(measured: dict, report: Path) -> None:
+    doc = json.loads((report / "results.json").read_text())
+    should = [r["id"] for r in doc["requirements"] if r["severity"] == "should"]
+    assert measured["shouldRows"] == should
