@@ -174,3 +174,8 @@ def test_cli_writes_markdown_json_and_figures(tmp_path: Path, claims: dict[str, 
     assert {c["id"]: c["holds"] for c in data["claims"]} == claims
     assert len(data["table1"]) == 6 and len(data["table2"]) == 6 and len(data["fig4_drift_off"]) == 3
     assert doc_claims((tmp_path / "paper.md").read_text()) == DOC_CLAIMS
+    text = (tmp_path / "paper.md").read_text()
+    assert all(f"]({name})" in text for name in ("fig2_horizontal.png", "fig3_slopes.png", "fig4_trajectories.png"))
+    page = (tmp_path / "paper.html").read_text()
+    assert page.count('src="data:image/png;base64,') == 3 and 'src="fig' not in page
+    assert page.count("<table>") >= 4 and "0.0569" in page  # the tables, with the published values

@@ -1,6 +1,7 @@
 """``slopeland paper``: fly the seed paper's experiments and set our numbers beside the published ones.
 
-Flies the experiments (:mod:`.runs`), then writes into the output folder: ``paper.md`` and ``paper.json``
+Flies the experiments (:mod:`.runs`), then writes into the output folder: ``paper.md`` (referencing the
+figures beside it), ``paper.html`` (the same as one self-contained page, figures inline) and ``paper.json``
 (Tables 1 and 2 ours vs paper, the Fig. 4 drifts, the paper's claims with holds / does not hold and the numbers
 that decide them, requirement verdicts per landing), the figures ``fig2_horizontal.png``, ``fig3_slopes.png``,
 ``fig4_trajectories.png``, and ``traces/<scenario>.parquet``. Tables: :mod:`.tables`; claims: :mod:`.claims`;
@@ -18,7 +19,7 @@ from slopeland.verification.paper.claims import evaluate_claims
 from slopeland.verification.paper.runs import PaperRuns, run_paper
 from slopeland.verification.paper.tables import fig4_rows, markdown_report, table1_rows, table2_rows
 
-__all__ = ["paper_command", "paper_report"]
+__all__ = ["paper_command", "paper_report", "write_paper_html"]
 
 
 def paper_report(runs: PaperRuns) -> dict[str, Any]:
@@ -33,6 +34,19 @@ def paper_report(runs: PaperRuns) -> dict[str, Any]:
     }
 
 
+def write_paper_html(path: Path, markdown_text: str, figure_dir: Path) -> Path:
+    """``paper.md`` as one self-contained page: Python-Markdown (tables), each figure inlined as a data URI."""
+    import markdown
+
+    from slopeland.verification.reports.page import data_uri, page
+
+    body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
+    for figure in sorted(figure_dir.glob("fig*.png")):
+        body = body.replace(f'src="{figure.name}"', f'src="{data_uri(figure)}"')
+    path.write_text(page("slopeland paper reproduction", [body]), encoding="utf-8")
+    return path
+
+
 def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> int:
     """Run the reproduction, write paper.md / paper.json / figures into ``out``, print the tables."""
     from slopeland.verification.paper.figures import write_figures
@@ -42,9 +56,10 @@ def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> in
     out.mkdir(parents=True, exist_ok=True)
     runs = run_paper(fmu_path, out, map_path=map_path)
     report = paper_report(runs)
-    markdown = markdown_report(report)
-    (out / "paper.md").write_text(markdown, encoding="utf-8")
     figures = write_figures(runs, out)
+    markdown = markdown_report(report, [p.name for p in figures])
+    (out / "paper.md").write_text(markdown, encoding="utf-8")
+    write_paper_html(out / "paper.html", markdown, out)
     report["figures"] = [p.name for p in figures]
     report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
     report["fmu"] = str(fmu_path)
@@ -52,6 +67,6 @@ def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> in
     print(markdown)
     print(
         f"wall {time.perf_counter() - wall0:.1f} s ({len(runs.results)} landings in {runs.wall_s:.1f} s); "
-        f"wrote {out / 'paper.md'}, {out / 'paper.json'}, {', '.join(p.name for p in figures)}"
+        f"wrote {out / 'paper.md'}, {out / 'paper.html'}, {out / 'paper.json'}, {', '.join(p.name for p in figures)}"
     )
     return 1 if report["errors"] else 0

@@ -161,8 +161,17 @@ def _failures(report: Row) -> str:
     return "\n".join(lines)
 
 
-def markdown_report(report: Row) -> str:
-    """``paper.md``: the three comparison tables, the claims, and the requirement failures per landing."""
+FIGURE_CAPTIONS = {
+    "fig2_horizontal.png": "Fig. 2: horizontal terrain, INDI at the three setpoints (h, hdot, y1, u1)",
+    "fig3_slopes.png": "Fig. 3: slopes 10/20/30 deg, INDI at -0.2 1/s (h, phi with alpha, y2, u1, u2)",
+    "fig4_trajectories.png": "Fig. 4: trajectories over the terrain, with and without drift compensation",
+}
+"""Caption of each figure ``paper.md`` shows (by file name, beside it in the output folder)."""
+
+
+def markdown_report(report: Row, figures: Sequence[str] = ()) -> str:
+    """``paper.md``: the three comparison tables, the claims, the requirement failures per landing, and the
+    ``figures`` (file names beside paper.md) as images with their captions."""
     definitions: list[str] = [f"- `{c['id']}`: {c['definition']}" for c in report["claims"]]
     parts: list[str] = [
         "# Reproduction of Ho & Zhou (IAC 2025): ours vs published\n",
@@ -182,4 +191,9 @@ def markdown_report(report: Row) -> str:
         _section("Claim definitions", "\n".join(definitions)),
         _section("Requirements that failed (slopeland verify's monitors)", _failures(report)),
     ]
+    if figures:
+        images = [
+            f"![{FIGURE_CAPTIONS.get(name, name)}]({name})\n\n*{FIGURE_CAPTIONS.get(name, name)}*" for name in figures
+        ]
+        parts.append(_section("Figures (ours)", "\n\n".join(images)))
     return "\n".join(parts)
