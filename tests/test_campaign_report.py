@@ -71,7 +71,7 @@ def test_histograms_sensitivity_and_page_show_not_evaluable(tmp_path: Path) -> N
     rates = page[page.index("id='rates'") : page.index("id='requirements'")]
     assert "<td class='num'>2/6</td><td class='num'>1</td><td class='num'>3</td>" in rates  # passed, failed, n/e
     assert page.count("data:image/png;base64,") == 4 and "src='histograms/" not in page
-    assert "<th>slope_deg</th>" in page and "<code>replay 3</code>" in page
+    assert "slope_deg = 29" in page and "<code>replay 3</code>" in page
 
 
 def test_progress_separates_must_and_should_and_is_throttled_off_a_terminal() -> None:

@@ -71,8 +71,10 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None) -> st
 
 
 PRELOAD = ("numpy", "fmpy", "slopeland.verification.campaign.worker", "slopeland.verification.cosim.runner",
-           "slopeland.verification.monitors.requirements", "slopeland.verification.pipeline")  # fmt: skip
-"""Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds."""
+           "slopeland.verification.monitors.requirements", "slopeland.verification.pipeline",
+           "slopeland.verification.reports.plots")  # fmt: skip
+"""Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds
+(matplotlib included: the workers draw the scenario plots)."""
 
 
 def worker_context(name: str | None = None) -> multiprocessing.context.BaseContext:

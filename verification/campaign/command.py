@@ -238,10 +238,13 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> float:
 
 
 # ------------------------------------------------------------------------------------------------ 3. re-simulate
-def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int) -> list[ScenarioResult]:
-    """Fly the kept scenarios again, locally, writing traces and recordings; crashes are contained as in the sweep."""
+def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int, *,
+               plots: bool = False) -> list[ScenarioResult]:  # fmt: skip
+    """Fly the kept scenarios again, locally, writing traces, recordings and (``plots``) each scenario's plot;
+    crashes are contained as in the sweep."""
     from slopeland.verification.pipeline import run_tasks
     from slopeland.verification.reports.manifest import prepare_output_folder
+    from slopeland.verification.reports.model import plot_name, scenario_keys
 
     prep.kept = list(indices)
     if (prep.out / "report").exists():
@@ -249,8 +252,11 @@ def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int) 
     if not indices:
         return []
     spec, inputs = prep.spec, prep.inputs
+    keys = scenario_keys([spec.scenario_id(k) for k in indices])
+    names = {k: plot_name(keys[spec.scenario_id(k)], spec.scenario_id(k)) if plots else None for k in indices}
+    report = str(prep.out / "report")
     tasks = [Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(inputs.fmu_path), inputs.map_str,
-                  inputs.requirements, str(prep.out / "report"), recordings) for k in indices]  # fmt: skip
+                  inputs.requirements, report, recordings, (), names[k]) for k in indices]  # fmt: skip
     with PebbleExecutor(min(jobs, len(tasks)), prep.timeout_s) as pool:
         return run_tasks(tasks, pool)
 
@@ -299,13 +305,17 @@ def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[Scenari
     """``report/``: the re-simulated scenarios' verify report (the folder's previous report removed first)."""
     from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.manifest import write_manifest
+    from slopeland.verification.reports.model import plot_name, scenario_keys
 
     report = prep.out / "report"
     replay = {r.scenario_id: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi)
               for k, r in zip(prep.kept, kept, strict=True)}  # fmt: skip
     results = RunResults(kept, provenance=provenance, replay=replay, kind="campaign")
+    keys = scenario_keys([r.scenario_id for r in kept])
+    drawn = {sid: report / plot_name(key, sid) for sid, key in keys.items() if (report / plot_name(key, sid)).is_file()}
     paths = write_reports(report, results, prep.requirements, plots=opts.plots, junit_strict=opts.junit_strict,
-                          title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated")  # fmt: skip
+                          title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
+                          scenario_plots=drawn)  # fmt: skip
     files = [*paths.values(), *(f for f in report.glob("traces/*.parquet")), *report.glob("recordings/*.rrd")]
     write_manifest(report, files)
 
@@ -334,7 +344,8 @@ def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> 
                                 worst_n=max(prep.spec.keep_worst, 5))  # fmt: skip
     kept_idx = select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
     resim0 = time.perf_counter()
-    kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1)
+    kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1,
+                      plots=opts.plots)  # fmt: skip
     summary["resimulated"] = kept_idx
     summary["resimulation_mismatches"] = _mismatches({r["index"]: r for r in records}, kept, kept_idx)
     resim_s = time.perf_counter() - resim0

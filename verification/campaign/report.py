@@ -162,7 +162,7 @@ def write_campaign_html(path: str | Path, summary: Mapping[str, Any], meta: Mapp
     path = Path(path)
     body = [
         *_head(summary, meta, report_link),
-        filter_bar([], gating=False),
+        filter_bar(None, gating=False, statuses=False),
         *_pass_rates(summary),
         *_requirement_sections(summary, images),
         *_errors(summary),
@@ -234,18 +234,18 @@ def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, Mappi
 
 
 def _worst_table(row: Mapping[str, Any]) -> str:
+    """The worst scenarios: index, margin, how the run ended, why, the dispersed values, the replay command."""
     e = html.escape
-    names = sorted({name for w in row["worst"] for name in w.get("values", {})})
-    head = "".join(f"<th>{e(n)}</th>" for n in names)
-    lines = [f"<table><tr><th>index</th><th>margin</th><th>end</th><th>reason</th>{head}<th>replay</th></tr>"]
+    lines = ["<div class='scroll'><table><tr><th>index</th><th>margin</th><th>end</th><th>reason</th>"
+             "<th>dispersed values</th><th>replay</th></tr>"]  # fmt: skip
     for w in row["worst"]:
-        values = "".join(f"<td class='num'>{_value(w['values'].get(n))}</td>" for n in names)
+        values = ", ".join(f"{e(name)} = {_value(value)}" for name, value in sorted(w.get("values", {}).items()))
         lines.append(
             f"<tr><td class='num'>{w['index']}</td><td class='num'>{e(_margin(w['margin'], row['unit']))}</td>"
-            f"<td>{e(str(w.get('end_reason')))} {_value(w.get('end_s'))}</td><td>{e(w['reason'])}</td>{values}"
-            f"<td><code>{e(w['replay'])}</code></td></tr>"
+            f"<td>{e(str(w.get('end_reason')))} at {_value(w.get('end_s'))} s</td><td>{e(w['reason'])}</td>"
+            f"<td>{values}</td><td><code>{e(w['replay'])}</code></td></tr>"
         )
-    return "".join([*lines, "</table>"])
+    return "".join([*lines, "</table></div>"])
 
 
 def _value(value: Any) -> str:

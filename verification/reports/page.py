@@ -36,6 +36,7 @@ code,pre{background:#f4f4f4;padding:0 3px;font-size:12px}pre{padding:6px;overflo
 img{max-width:100%;border:1px solid #ddd}
 details{margin:3px 0}details>summary{cursor:pointer;padding:2px 0}details[open]>summary{font-weight:600}
 details.section>summary{font-size:16px;font-weight:600}
+summary>h2{display:inline-block;border:0;margin:22px 0 6px}
 .banner{padding:8px 12px;border-radius:4px;margin:6px 0;font-size:15px}
 .exit0{background:#e3f4e3;color:#1d5e20}.exit1{background:#f5c2c2;color:#7a0000}
 .muted{color:#777}.baseline{color:#666;font-style:italic}
@@ -55,6 +56,7 @@ table.matrix a{color:inherit;text-decoration:none}
 .cell.gating{font-weight:700;outline:1px solid currentColor;outline-offset:-2px}
 .cell.nongating{background-image:repeating-linear-gradient(135deg,transparent 0 5px,rgba(255,255,255,.6) 5px 9px)}
 .dim{opacity:.18}
+.scroll{overflow-x:auto;max-width:100%}td code{word-break:break-all}
 .hidden{display:none !important}
 """
 
@@ -119,10 +121,12 @@ def page(title: str, body: Iterable[str]) -> str:
     )
 
 
-def filter_bar(tags: Sequence[str], *, severities: Sequence[str] = ("must", "should"), gating: bool = True) -> str:
-    """Severity select, requirement box, tag select, one box per status, gating-only box."""
+def filter_bar(tags: Sequence[str] | None, *, severities: Sequence[str] = ("must", "should"), gating: bool = True,
+               statuses: bool = True) -> str:  # fmt: skip
+    """Severity select, requirement box, tag select (not with ``tags=None``), one box per status (``statuses``),
+    gating-only box (``gating``)."""
     sev = "".join(f"<option value='{escape(s)}'>{escape(s)}</option>" for s in severities)
-    tag = "".join(f"<option value='{escape(t)}'>{escape(t)}</option>" for t in tags)
+    tag = "".join(f"<option value='{escape(t)}'>{escape(t)}</option>" for t in tags or ())
     boxes = "".join(
         f"<label title='{escape(s.meaning)}'><input type='checkbox' class='f-status' value='{escape(s.name)}' "
         f"checked> <span class='badge {s.css}'>{escape(s.name)}</span></label>"
@@ -132,9 +136,11 @@ def filter_bar(tags: Sequence[str], *, severities: Sequence[str] = ("must", "sho
         "<div class='filters' role='search'><strong>Filter</strong>",
         f"<label>severity <select id='f-sev'><option value=''>all</option>{sev}</select></label>",
         "<label>requirement <input id='f-req' size='12' placeholder='id contains'></label>",
-        f"<label>scenario tag <select id='f-tag'><option value=''>all</option>{tag}</select></label>",
-        f"<span>verdict {boxes}</span>",
     ]
+    if tags is not None:
+        parts.append(f"<label>scenario tag <select id='f-tag'><option value=''>all</option>{tag}</select></label>")
+    if statuses:
+        parts.append(f"<span>verdict {boxes}</span>")
     if gating:
         parts.append("<label><input type='checkbox' id='f-gating'> gating only</label>")
     return "".join([*parts, "</div>"])

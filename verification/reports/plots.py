@@ -23,11 +23,10 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.artist import Artist
-from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import UNITS, Trace, derived_columns
+from slopeland.verification.cosim.trace import Trace, derived_columns
 from slopeland.verification.monitors.checked import CheckedSignal
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import mentioned_signal
@@ -58,35 +57,35 @@ class Panel:
         return tuple(s.signal for s in self.series) + self.aliases
 
 
-def _label(name: str, text: str | None = None) -> str:
-    """``text [unit]`` with the unit declared for ``name`` in the trace schema."""
-    unit = UNITS.get(name, "m" if name == DRIFT else "")
-    return f"{text or name} [{unit}]" if unit else (text or name)
-
-
 PANELS = (
-    Panel(_label("h", "height h"), (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
+    Panel("height h [m]", (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
     Panel(
-        _label("vZ", "vertical speed"),
+        "vertical speed [m/s]: vZ (solid), dh/dt (dashed)",
         (Series("vZ", "vZ"), Series("hdot", "hdot", "--")),
         ("hdot_L", "hdot_R", "vz_touchdown", "v_normal_touchdown"),
     ),
     Panel(
-        _label("y1", "mean divergence y1"),
+        "mean divergence y1 [1/s], setpoint (dashed)",
         (Series("y1", "y1"), Series("setpoint", "setpoint", "--")),
         ("track_error", "rmse_div", "div_L", "div_R"),
     ),
-    Panel(_label("y2", "divergence difference y2"), (Series("y2", "y2"),), ("rmse_y2",)),
+    Panel("divergence difference y2 [1/s], ±epsilon_y (dashed)", (Series("y2", "y2"),), ("rmse_y2",)),
     Panel("lateral drift Y - Y(0) [m]", (Series(DRIFT, "Y - Y(0)"),), ("Y", "y_drift")),
-    Panel(_label("vY", "lateral speed vY"), (Series("vY", "vY"),), ("vy_touchdown", "v_tangential_touchdown")),
+    Panel("lateral speed vY [m/s]", (Series("vY", "vY"),), ("vy_touchdown", "v_tangential_touchdown")),
     Panel(
-        "roll and slope [deg]",
+        "roll phi (solid), slope alpha (dashed) [deg]",
         (Series("phi_deg", "phi"), Series("alpha_deg", "alpha", "--")),
         ("phi", "alpha", "meas_phi", "phi_touchdown_deg", "max_abs_phi_deg"),
     ),
     Panel("roll error phi - alpha [deg]", (Series("roll_error_deg", "phi - alpha"),), ("roll_error_touchdown_deg",)),
-    Panel(_label("u1", "thrust u1"), (Series("u1", "u1 commanded"), Series("u1_applied", "u1 applied", "--"))),
-    Panel(_label("u2", "roll moment u2"), (Series("u2", "u2 commanded"), Series("u2_applied", "u2 applied", "--"))),
+    Panel(
+        "thrust u1 [N]: commanded (solid), applied (dashed)",
+        (Series("u1", "u1 commanded"), Series("u1_applied", "u1 applied", "--")),
+    ),
+    Panel(
+        "roll moment u2 [N.m]: commanded (solid), applied (dashed)",
+        (Series("u2", "u2 commanded"), Series("u2_applied", "u2 applied", "--")),
+    ),
 )
 EVENTS = {
     "roll_engaged": ("roll engaged", "tab:orange"),
@@ -176,7 +175,6 @@ class ScenarioPlotter:
             line.set_ydata([sign * (eps or 0.0)] * 2)
         failed = [v for v in verdicts if not v.passed]
         transient = self._mark(failed, cols, hints or {}, checks or {})
-        legends = [legend for ax in self._axes if (legend := self._legend(ax)) is not None]
         self._info.set_text(_info_text(trace, failed))
         self._title.set_text(f"{trace.info.scenario_id}   (end: {trace.metrics.get('end_reason')})")
         for ax in self._axes:
@@ -185,7 +183,7 @@ class ScenarioPlotter:
         if len(t) > 1:
             self._axes[0].set_xlim(t[0], t[-1])
         self._fig.savefig(path, dpi=self._dpi, format="png", pil_kwargs={"compress_level": 1})
-        for artist in transient + legends:
+        for artist in transient:
             artist.remove()
         return Path(path)
 
@@ -223,16 +221,6 @@ class ScenarioPlotter:
             )
             drawn.append(label)
         return drawn
-
-    @staticmethod
-    def _legend(ax: Axes) -> Artist | None:
-        """A legend of the panel's own lines when it has several (the event lines are in the figure's legend)."""
-        events = {label for label, _ in EVENTS.values()}
-        handles = [line for line in ax.get_lines() if line.get_visible() and not line.get_label().startswith("_")
-                   and line.get_label() not in events]  # fmt: skip
-        if len(handles) < 2:
-            return None
-        return ax.legend(handles=handles, fontsize=8, loc="upper right", ncol=2, framealpha=0.8)
 
 
 def _info_text(trace: Trace, failed: list[Verdict]) -> str:
