@@ -191,6 +191,6 @@ def _timing_line(t: dict[str, float], jobs: int) -> str:
     return (
         f"\nwall {t['total_wall']:.1f} s (campaign {t['campaign_wall']:.1f} s on {jobs} workers; CPU: simulation "
         f"{t.get('simulation_cpu', 0):.1f} s, monitors {t.get('monitors_cpu', 0):.2f} s, recordings "
-        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; requirement plots "
+        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; plots after the sweep "
         f"{t.get('plots', 0):.1f} s)"
     )
