@@ -383,6 +383,7 @@ def test_scene_opens_on_the_last_metres_and_the_touchdown_site(rrd: Path, trace:
 def test_path_grows_with_time_and_the_event_log_hides_entity_paths(rrd: Path) -> None:
     ((visible,),) = blueprint_values(rrd, "VisibleTimeRanges:ranges")
     assert visible == {"timeline": "sim_time", "range": {"start": None, "end": 0}}  # -inf .. the time cursor
+    assert blueprint_values(rrd, "EntityBehavior:visible") == [[False]]  # the whole trajectory starts hidden
     (columns,) = blueprint_values(rrd, "TextLogColumns:text_log_columns")
     assert [(col["kind"], col["visible"]) for col in columns] == [(1, False), (2, True), (3, True)]
 

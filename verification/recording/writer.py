@@ -254,7 +254,8 @@ def send_text_events(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, even
 def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blueprint:
     """Scene (opening on ``bounds``: ((Y min, Y max), (Z min, Z max)), the last metres) beside a grid of the plots,
     the event log across the whole width below; ``sim_time`` selected. The body's path (``/world/path``) shows
-    every point up to the time cursor, so it grows with time. Side panels and the time panel's streams start
+    every point up to the time cursor, so it grows with time; the whole path (``/world/trajectory``) starts
+    hidden. Side panels and the time panel's streams start
     collapsed (the time bar stays).
     """
     grows = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(st.SIM_TIME, start=rrb.TimeRangeBoundary.infinite(),
@@ -263,8 +264,9 @@ def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blue
     if bounds is not None:
         (y0, y1), (z0, z1) = bounds
         view_bounds = rrb.VisualBounds2D(x_range=[y0, y1], y_range=[-z1, -z0])  # the view draws y downward
+    overrides = {st.PATH: [grows], st.TRAJECTORY: [rrb.EntityBehavior(visible=False)]}
     scene_view = rrb.Spatial2DView(origin="/", contents=f"{st.WORLD}/**", name="landing scene (Y right, Z up)",
-                                   visual_bounds=view_bounds, overrides={st.PATH: [grows]})  # fmt: skip
+                                   visual_bounds=view_bounds, overrides=overrides)  # fmt: skip
     charts = rrb.Grid(*(rrb.TimeSeriesView(origin=p.entity, name=p.title) for p in plots), grid_columns=4)
     kinds = rrb.encodings.TextLogColumnKind
     columns = rrb.archetypes.TextLogColumns(text_log_columns=[
