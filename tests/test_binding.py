@@ -283,6 +283,26 @@ def test_requirement_needing_a_missing_signal_is_unverifiable_not_a_crash(tmp_pa
     assert verdict["unverifiable"] is True and verdict["passed"] is False
     assert verdict["reason"] == "controller test_binding:Hover has no signal roll_engaged"
     assert doc["scenarios"][0]["cells"]["LND-ATT-002"].startswith("unverifiable")
+    # a "should": reported, not gating (a passing JUnit case that says so); a "must" would be an <error>
     case = next(c for c in ET.parse(out / "junit.xml").iter("testcase") if c.get("name") == "LND-ATT-002")
-    assert case.find("error").get("type") == "Unverifiable"
+    props = {p.get("name"): p.get("value") for p in case.iter("property")}
+    assert props["verdict"] == "unverifiable" and props["gating"] == "false" and case.find("error") is None
     assert "unverifiable" in proc.stdout
+
+
+def test_an_unverifiable_must_requirement_gates_like_an_error(tmp_path):
+    """A "must" requirement needing roll_engaged: unverifiable on a controller without it, JUnit <error>, exit 1."""
+    spec = tmp_path / "needs.toml"
+    spec.write_text('[LND-X-001]\ntitle = "t"\ntext = "x"\nrationale = "r"\nseverity = "must"\napplies_to = ["all"]\n'
+                    'unit = "m"\nformula = "always (h * roll_engaged <= 2)"\n')  # fmt: skip
+    scenarios = tmp_path / "mine.toml"
+    scenarios.write_text('[[scenario]]\nid = "mine"\nh0_m = 2.0\nduration_s = 30.0\n'
+                         'controller = { name = "test_binding:Hover" }\n')  # fmt: skip
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(TESTS)}
+    proc = slopeland("verify", "--requirements", spec, "--scenarios", scenarios, "--out", out, "--no-plots",
+                     "--no-rrd", env=env)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    case = next(c for c in ET.parse(out / "junit.xml").iter("testcase") if c.get("name") == "LND-X-001")
+    error = case.find("error")
+    assert error.get("type") == "Unverifiable" and "has no signal roll_engaged" in error.get("message")

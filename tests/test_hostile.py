@@ -200,7 +200,7 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
     "archive-bomb": (lambda b: ["run", "--plant", _bomb(b)], r"bomb\.fmu: \d+ bytes uncompressed, more than the limit"),
     "zip-slip": (lambda b: ["fmu", "check", _slip(b)], r"slip\.fmu: refused archive member '\.\./\.\./\.\./escaped"),
     "mapping-typo": (lambda b: ["run", "--map", b.write("m.toml", 'u1 = { nme = "u1" }\n')],
-                     r"m\.toml: u1\.nme: unknown key \(did you mean 'name'\? allowed: name, scale, offset\)"),
+                     r"m\.toml: u1\.nme: unknown key \(did you mean 'name'\? allowed: name, scale, offset, unit\)"),
     # names that would become paths outside --out
     "absolute-id": (lambda b: ["verify", "--scenarios", b.write("s.toml", SET.format(id=b.root / "abs")),
                                "--out", "out"], r"id: must be a name without '/'"),

@@ -49,6 +49,8 @@ class RunOptions:
     json: bool = False
     rrd: Path | None = None
     timeout_s: float = DEFAULT_TIME_LIMIT_S
+    check: bool = False
+    requirements: tuple[Path | str, ...] = ()
 
 
 def scenario_from_args(args: RunOptions) -> Scenario:
@@ -155,37 +157,66 @@ def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, 
     return outcome.value if outcome.error is None else outcome.error
 
 
-def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> None:
-    """Plant binding (the FMU loaded once in a child), parameters, controller and output paths, before anything
-    flies (raises SlopelandError)."""
+def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> list | None:
+    """Plant binding (the FMU loaded once in a child), parameters, controller, the requirements of ``--check``
+    and the output paths, before anything flies (raises SlopelandError); the requirements or None."""
+    from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
     from slopeland.verification.outdir import prepare_file, prepare_folder
     from slopeland.verification.pipeline import preflight
 
-    preflight([scenario], [], plant_path, opts.map_path)  # also makes the controller (a user's class checked)
+    requirements = load_requirements(as_sources(opts.requirements or BUILTIN)) if opts.check else None
+    # also makes the controller (a user's class checked); one run checked alone: other tags do not apply
+    preflight([scenario], requirements or [], plant_path, opts.map_path, check_tags=False)
     if opts.out:
         prepare_folder(opts.out, "--out")
     if opts.rrd:
         prepare_file(opts.rrd, "--rrd")
+    return requirements
 
 
 def run_command(opts: RunOptions, plant_path: Path) -> int:
-    """Run one landing; exit 0 when it flew (whatever its outcome), 1 when it could not, 2 on bad input."""
+    """Run one landing; exit 0 when it flew (whatever its outcome), 1 when it could not, 2 on bad input.
+
+    With ``check`` the requirements are evaluated on the run, their verdict table printed (and logged into the
+    recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement fails.
+    """
     scenario = scenario_from_args(opts)
-    _check_inputs(opts, scenario, plant_path)
+    requirements = _check_inputs(opts, scenario, plant_path)
     trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s)
     if isinstance(trace, str):
         print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
         return 1
+    verdicts = [] if requirements is None else _evaluate(requirements, trace, scenario)
     if opts.out:
         save_trace(trace, opts.out)
     if opts.rrd:
         from slopeland.verification.recording import record_trace
 
-        record_trace(opts.rrd, trace)
+        record_trace(opts.rrd, trace, verdicts, requirements or ())
     if opts.json:
         print(json_metrics(trace.metrics))
     else:
         print(summary_text(trace, plant_path))
         if opts.out:
             print(f"  trace written to {opts.out}/", file=sys.stdout)
-    return 0
+    if requirements is None:
+        return 0
+    return _verdicts_report(requirements, trace, scenario, verdicts, to_stderr=opts.json)
+
+
+def _evaluate(requirements: list, trace: Trace, scenario: Scenario) -> list:
+    from slopeland.verification.monitors.requirements import evaluate_all
+
+    return evaluate_all(requirements, trace, scenario.id, scenario.tags)
+
+
+def _verdicts_report(requirements: list, trace: Trace, scenario: Scenario, verdicts: list, *, to_stderr: bool) -> int:
+    """Print the verdict table of the one run (on stderr beside ``--json``); return verify's exit code."""
+    from slopeland.verification.monitors.results import RunResults, ScenarioResult
+    from slopeland.verification.pipeline import run_error
+    from slopeland.verification.reports.model import exit_code
+    from slopeland.verification.reports.terminal import verdict_table
+
+    results = RunResults([ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace))])
+    print("\n" + verdict_table(results, requirements), file=sys.stderr if to_stderr else sys.stdout)
+    return exit_code(results)

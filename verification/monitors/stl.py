@@ -317,9 +317,9 @@ class _Parser:
             return self.primary()
         self.nested(token.pos)
         pos = self.peek.pos
-        node = Unary("-", self.term(self.unary(), pos))
+        operand = self.term(self.unary(), pos)
         self.depth -= 1
-        return node
+        return Const(-operand.value) if isinstance(operand, Const) else Unary("-", operand)  # -0.4 is a number
 
     def primary(self) -> Node | Term:
         token = self.take()

@@ -9,11 +9,7 @@ from typing import Any
 
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import (
-    ERR,
-    FAIL,
-    NA,
-    PASS,
-    UNVERIFIABLE,
+    STATUSES,
     ReportView,
     build_view,
     exit_meaning,
@@ -21,7 +17,6 @@ from slopeland.verification.reports.model import (
     summarize,
 )
 
-_COLOURS = {PASS: "\033[32m", FAIL: "\033[31m", UNVERIFIABLE: "\033[35m", ERR: "\033[33m", NA: "\033[2m"}
 _RESET = "\033[0m"
 _GAP = "  "
 
@@ -74,7 +69,7 @@ def _table(view: ReportView, width: int, colour: bool) -> list[str]:
 
 
 def _paint(text: str, status: str, colour: bool) -> str:
-    return f"{_COLOURS[status]}{text}{_RESET}" if colour else text
+    return f"{STATUSES[status].ansi}{text}{_RESET}" if colour else text
 
 
 def _legend(view: ReportView) -> list[str]:
@@ -98,10 +93,11 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
         gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
     lines = textwrap.wrap(f"Gating: {'; '.join(gating)}", width, subsequent_indent="  ") if gating else []
     n_gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
-    idle = not_exercised(view)
-    for kind, ids in idle.items():
+    for kind, ids in not_exercised(view).items():
         if ids:
             lines.append(f"Not exercised ({kind}): {', '.join(ids)}")
+    if results.partial:
+        lines.append(f"PARTIAL: {results.partial}")
     lines.append(
         f"Summary: {counts} over {summary.scenarios} scenarios ({summary.baseline_scenarios} baseline, "
         f"{len(summary.errored_scenarios)} errored); {n_gating} gating"
