@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: test verify lint format fmu bench paper clean
+.PHONY: test verify lint format fmu bench bench-falsify paper clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_closed_loop.py
 	$(PY) benchmarks/bench_recording.py
 	$(PY) benchmarks/bench_campaign.py
+
+# by hand, not in CI: tens of minutes (docs/falsification.md); `pip install -e '.[falsify-extra]'` adds PSY-TaLiRo
+bench-falsify: $(STAMP)
+	$(PY) benchmarks/bench_falsify.py --out $(OUT)/bench/falsify.json
 
 clean:
 	rm -rf build $(OUT)

@@ -81,13 +81,45 @@ def _add_campaign(add: AddParser) -> None:
     camp.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of kept scenarios")
 
 
+def _add_falsify(add: AddParser) -> None:
+    fal = add("falsify", help="search a campaign spec's scenario space for landings that break requirements")
+    fal.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
+    fal.add_argument("--only", metavar="ID[,ID]", help="search only these requirement IDs (default: all)")
+    fal.add_argument(
+        "--requirements",
+        action="append",
+        metavar="PATH|builtin",
+        help="requirement file or folder, or 'builtin' (repeatable; default: spec, else built-in)",
+    )
+    fal.add_argument("--budget", metavar="N", help="simulations per requirement (default: spec, else 300)")
+    fal.add_argument("--optimizer", choices=("cma", "de", "random"), help="search method (default: spec, else cma)")
+    fal.add_argument("--seed", type=int, metavar="S", help="seed of the optimiser or random search (default 0)")
+    fal.add_argument(
+        "--stop",
+        choices=("first", "budget"),
+        help="stop at the first falsification (default) or spend the whole budget",
+    )
+    fal.add_argument("--combined", action="store_true", help="one search minimising min_i(margin_i / scale_i)")
+    where = fal.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=0, help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, tcp://HOST:PORT")
+    where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N workers")
+    where.add_argument("--serial", action="store_true", help="run in this process (not crash-safe, no time limit)")
+    fal.add_argument("--timeout", type=float, metavar="S", help="per-landing time limit [s] (default: the spec's)")
+    _add_plant_options(fal)
+    fal.add_argument("--no-plots", action="store_true", help="skip convergence.png and the falsifying plots")
+    fal.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of the falsifying landings")
+    fal.add_argument("--out", type=Path, help="output folder (default out/falsify/<name>)")
+    fal.add_argument("--resume", action="store_true", help="continue the falsification already in --out")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="slopeland",
         description="FMU co-simulation and requirements verification of optical-flow landing controllers.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add_command in (_add_fmu, _add_run, _add_verify, _add_campaign):
+    for add_command in (_add_fmu, _add_run, _add_verify, _add_campaign, _add_falsify):
         add_command(sub.add_parser)
     paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
     _add_plant_options(paper)
@@ -152,6 +184,19 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
     return campaign_command(opts, plant_path(args), argv)
 
 
+def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
+    from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
+
+    opts = FalsifyOptions(
+        spec=args.spec, only=args.only, requirements=tuple(args.requirements) if args.requirements else None,
+        budget=args.budget, optimizer=args.optimizer, seed=args.seed, stop=args.stop, combined=args.combined,
+        jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local, serial=args.serial,
+        timeout_s=args.timeout, plant=args.plant, map_path=args.map, fmi=args.fmi, plots=not args.no_plots,
+        recordings=not args.no_rrd, out=args.out, resume=args.resume,
+    )  # fmt: skip
+    return falsify_command(opts, plant_path(args), argv)
+
+
 def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.paper.command import paper_command
 
@@ -177,6 +222,7 @@ _COMMANDS = {
     "verify": _cmd_verify,
     "paper": _cmd_paper,
     "campaign": _cmd_campaign,
+    "falsify": _cmd_falsify,
     "view": _cmd_view,
     "controller": _cmd_controller,
 }

@@ -23,7 +23,7 @@ import os
 import shlex
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,7 +45,9 @@ __all__ = [
     "campaign_command",
     "records_to_results",
     "replay_command",
+    "requirements_sha",
     "run_sweep",
+    "sweep_scenarios",
 ]
 
 TIMING_FIELDS = ("wall_s",)
@@ -105,14 +107,32 @@ def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], in
 
     ``ship_files``: send the FMU, mapping and requirement files with the tasks (workers on other machines).
     """
+
+    def with_values(record: dict[str, Any]) -> None:
+        record["values"] = spec.values(record["index"])
+        on_record(record)
+
+    scenarios = ((k, spec.scenario_data(k)) for k in indices)
+    sweep_scenarios(executor, scenarios, inputs, with_values, ship_files=ship_files)
+
+
+def sweep_scenarios(executor: Executor, scenarios: Iterable[tuple[int, dict[str, Any]]], inputs: RunInputs,
+                    on_record: Callable[[dict[str, Any]], None], *, ship_files: bool = False) -> None:  # fmt: skip
+    """Fly ``(index, scenario data)`` items on ``executor`` with :func:`sweep_one`; call ``on_record`` with each
+    record as it completes (in completion order; an item that did not return becomes an errored record)."""
     files = FileBundle.collect(inputs.fmu_path, inputs.map_path, inputs.requirements) if ship_files else None
     fmu = str(inputs.fmu_path)
-    tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, inputs.requirements, files)) for k in indices)
-    for outcome in executor.run(sweep_one, tasks):
+    ids: dict[int, str] = {}
+
+    def tasks() -> Iterator[tuple[int, SweepTask]]:
+        for k, data in scenarios:
+            ids[k] = str(data.get("id", k))
+            yield k, SweepTask(k, data, fmu, inputs.map_str, inputs.requirements, files)
+
+    for outcome in executor.run(sweep_one, tasks()):
         k = outcome.index
-        record = outcome.value if outcome.error is None else errored_record(k, spec.scenario_id(k), outcome.error)
-        record["values"] = spec.values(k)
-        on_record(record)
+        scenario_id = ids.pop(k)
+        on_record(outcome.value if outcome.error is None else errored_record(k, scenario_id, outcome.error))
 
 
 def records_to_results(records: Iterable[Mapping[str, Any]], spec: CampaignSpec) -> RunResults:
@@ -150,7 +170,7 @@ class Prepared:
         return [k for k in range(self.spec.total) if k not in self.done]
 
 
-def _requirements_sha(sources: RequirementSources) -> str:
+def requirements_sha(sources: RequirementSources) -> str:
     """SHA-256 of every requirement file by file name, in load order (where the files live does not matter)."""
     from slopeland.verification.reports.results_json import sha256_file
 
@@ -199,7 +219,7 @@ def prepare(opts: CampaignOptions, fmu_path: Path) -> Prepared:
         "fmu_path": str(fmu_path),
         "fmu_sha256": sha256_file(fmu_path),
         "map_sha256": sha256_file(opts.map_path) if opts.map_path else None,
-        "requirements_sha256": _requirements_sha(inputs.requirements),
+        "requirements_sha256": requirements_sha(inputs.requirements),
     }
     done = store.open(manifest, resume=opts.resume)
     timeout_s = opts.timeout_s if opts.timeout_s else spec.time_limit_s

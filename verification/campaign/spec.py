@@ -34,6 +34,7 @@ A dispersed plant parameter changes the plant only: the controller keeps its own
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -49,6 +50,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError
 from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FIELDS, Scenario, validate_scenario
+from slopeland.verification.monitors.requirements import BUILTIN
 from slopeland.verification.validation import Fields, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
@@ -65,6 +67,9 @@ _TABLES = ("plant", "sensors", "controller", "limits")
 _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
+FALSIFY_OPTIMIZERS = ("cma", "de", "random")
+FALSIFY_STOPS = ("first", "budget")
+_FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
@@ -122,6 +127,9 @@ class CampaignSpec:
     recordings: bool
     nominals: Mapping[str, float]
     """Nominal (base) value of every ``apply = "factor"`` field."""
+    falsify: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    """The optional ``[falsify]`` table, validated (``slopeland falsify`` defaults; campaigns ignore it, and it is
+    not part of :meth:`identity`)."""
 
     @property
     def grid(self) -> tuple[Dispersion, ...]:
@@ -142,6 +150,10 @@ class CampaignSpec:
 
     def values(self, k: int) -> dict[str, Any]:
         """The final value of every dispersed field (and its ``also`` fields) in scenario ``k``."""
+        return self.final_values(self.raw_values(k))
+
+    def raw_values(self, k: int) -> dict[str, Any]:
+        """The raw draw (or grid value) of every dispersion in scenario ``k``, by field, before ``apply``."""
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ConfigError(f"{self.source}: scenario index must be an integer >= 0 (got {k!r})")
         grid = self.grid
@@ -150,13 +162,31 @@ class CampaignSpec:
             combos = itertools.product(*(d.params["values"] for d in grid))
             chosen = next(itertools.islice(combos, k % self.grid_points, None))
             point = {d.field: v for d, v in zip(grid, chosen, strict=True)}
+        return {d.field: point[d.field] if d.kind == "grid" else d.draw(self.seed, k) for d in self.dispersions}
+
+    def final_values(self, raws: Mapping[str, Any]) -> dict[str, Any]:
+        """The final field values for raw draws by dispersion field (``apply = "factor"`` scaled by the nominal
+        value, each value also written to the dispersion's ``also`` fields); fields not in ``raws`` are left out."""
         out: dict[str, Any] = {}
         for d in self.dispersions:
-            raw = point[d.field] if d.kind == "grid" else d.draw(self.seed, k)
+            if d.field not in raws:
+                continue
+            raw = raws[d.field]
             value = raw * self.nominals[d.field] if d.apply == "factor" else raw
             for target in (d.field, *d.also):
                 out[target] = value
         return out
+
+    def scenario_with(self, raws: Mapping[str, Any], scenario_id: str, seed: int, description: str) -> dict[str, Any]:
+        """A scenario as plain data: the base with the final values of these raw draws set (see
+        :meth:`final_values`), and the given id, sensor seed and description; not yet validated."""
+        data = copy.deepcopy(dict(self.base))
+        for field, value in self.final_values(raws).items():
+            _set_field(data, field, value)
+        data["id"] = scenario_id
+        data["seed"] = int(seed)
+        data["description"] = description
+        return data
 
     def sensor_seed(self, k: int) -> int:
         """Seed of scenario k's sensor layer."""
@@ -164,13 +194,8 @@ class CampaignSpec:
 
     def scenario_data(self, k: int) -> dict[str, Any]:
         """Scenario k as plain data (the base with the dispersed values set), not yet validated."""
-        data = copy.deepcopy(dict(self.base))
-        for field, value in self.values(k).items():
-            _set_field(data, field, value)
-        data["id"] = self.scenario_id(k)
-        data["seed"] = self.sensor_seed(k)
-        data["description"] = f"campaign {self.name}, scenario {k}"
-        return data
+        return self.scenario_with(self.raw_values(k), self.scenario_id(k), self.sensor_seed(k),
+                                  f"campaign {self.name}, scenario {k}")  # fmt: skip
 
     def scenario(self, k: int) -> Scenario:
         """Scenario k, validated (raises ConfigError naming the campaign and index)."""
@@ -215,7 +240,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     src = str(path)
     raw = read_toml(path)
     fields = Fields(src)
-    fields.unknown(raw, ("campaign", "output", "base", "dispersion"), sort_allowed=False)
+    fields.unknown(raw, ("campaign", "output", "base", "dispersion", "falsify"), sort_allowed=False)
     camp = fields.table("campaign", raw.get("campaign", {}))
     fields.sub("campaign.").unknown(camp, _CAMPAIGN_KEYS, sort_allowed=False)
     output = fields.table("output", raw.get("output", {}))
@@ -232,6 +257,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         nominals=_nominals(src, validate_scenario(base, f"{src} [base]"), dispersions),
         **_campaign_settings(fields.sub("campaign."), camp, path),
         **_output_settings(fields.sub("output."), output),
+        falsify=_falsify_settings(fields, raw.get("falsify", {}), path),
     )
     spec.scenario(0)  # field paths and value types are checked on a real draw
     return spec
@@ -267,6 +293,32 @@ def _output_settings(fields: Fields, output: Mapping[str, Any]) -> dict[str, Any
         "keep_failures": fields.integer("keep_failures", output.get("keep_failures", 20), ge=0),
         "recordings": fields.boolean("recordings", output.get("recordings", True)),
     }
+
+
+def _falsify_settings(fields: Fields, table: Any, path: Path) -> dict[str, Any]:
+    """The optional [falsify] table (defaults of ``slopeland falsify``); only the keys given are returned.
+
+    ``requirements`` is a path or a list of paths (relative to the spec file) or ``"builtin"``.
+    """
+    table = fields.table("falsify", table)
+    fields = fields.sub("falsify.")
+    fields.unknown(table, _FALSIFY_KEYS, sort_allowed=False)
+    out: dict[str, Any] = {}
+    if "requirements" in table:
+        value = table["requirements"]
+        sources = [value] if isinstance(value, str) else fields.strings("requirements", value)
+        if not sources or not all(s.strip() for s in sources):
+            raise fields.fail("requirements", f"must be a path, 'builtin' or a non-empty list of them (got {value!r})")
+        out["requirements"] = [s if s == BUILTIN else str((path.parent / s).resolve()) for s in sources]
+    if "budget" in table:
+        out["budget"] = fields.integer("budget", table["budget"], ge=1)
+    for key, choices in (("optimizer", FALSIFY_OPTIMIZERS), ("stop", FALSIFY_STOPS)):
+        if key in table:
+            out[key] = fields.choice(key, table[key], choices)
+    for key in ("seed", "noise_seed"):
+        if key in table:
+            out[key] = fields.integer(key, table[key], ge=0, le=2**32 - 1)
+    return out
 
 
 def _dispersions(src: str, entries: Any) -> tuple[Dispersion, ...]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Hashable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -25,22 +25,30 @@ _MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requireme
 """Manifest fields a resumed campaign must share with the one on disk."""
 
 
-def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[str, Any]]:
-    """The records of a results file by index; ``repair`` truncates a half-written last line off the file."""
+def record_index(record: Mapping[str, Any]) -> int:
+    """A campaign record's key: its scenario index."""
+    return int(record["index"])
+
+
+def read_records(path: str | Path, *, repair: bool = False,
+                 key: Callable[[Mapping[str, Any]], Hashable] = record_index,
+                 kind: str = "campaign") -> dict[Any, dict[str, Any]]:  # fmt: skip
+    """The records of a results file by ``key`` (default: the scenario index), first record of a key kept;
+    ``repair`` truncates a half-written last line off the file."""
     path = Path(path)
     if not path.exists():
         return {}
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1  # after the last newline: a line cut off mid-write (it is dropped)
-    records: dict[int, dict[str, Any]] = {}
+    records: dict[Any, dict[str, Any]] = {}
     for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
         if not line.strip():
             continue
         try:
             record = json.loads(line)
-            index = int(record["index"])
+            index = key(record)
         except (ValueError, KeyError, TypeError) as exc:
-            raise ConfigError(f"{path}: line {number}: not a campaign record ({exc})") from None
+            raise ConfigError(f"{path}: line {number}: not a {kind} record ({exc})") from None
         records.setdefault(index, record)
     if repair and end < len(data):
         with open(path, "r+b") as f:
@@ -49,11 +57,20 @@ def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[st
 
 
 class CampaignStore:
-    """The output folder of one campaign: open (fresh or resumed), append records, close."""
+    """The output folder of one campaign: open (fresh or resumed), append records, close.
+
+    The class attributes say what the folder holds (a subclass stores another kind of run the same way).
+    """
+
+    kind = "campaign"
+    manifest_name = "campaign.json"
+    manifest_format = MANIFEST_FORMAT
+    must_match = _MUST_MATCH
+    key = staticmethod(record_index)
 
     def __init__(self, out_dir: str | Path, fsync_interval_s: float = 1.0) -> None:
         self.out_dir = Path(out_dir)
-        self.manifest_path = self.out_dir / "campaign.json"
+        self.manifest_path = self.out_dir / self.manifest_name
         self.results_path = self.out_dir / "results.jsonl"
         self.fsync_interval_s = fsync_interval_s
         self._file = None
@@ -66,21 +83,21 @@ class CampaignStore:
         describes another campaign (spec, FMU, mapping or requirements differ).
         """
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        manifest = {"format": MANIFEST_FORMAT, **manifest}
+        manifest = {"format": self.manifest_format, **manifest}
         has_results = self.results_path.exists() and self.results_path.stat().st_size > 0
         records: dict[int, dict[str, Any]] = {}
         if resume and self.manifest_path.exists():
             old = json.loads(self.manifest_path.read_text(encoding="utf-8"))
-            for key in _MUST_MATCH:
+            for key in self.must_match:
                 if old.get(key) != manifest.get(key):
                     raise ConfigError(
-                        f"{self.manifest_path}: cannot resume: {key} differs from this campaign's "
+                        f"{self.manifest_path}: cannot resume: {key} differs from this {self.kind}'s "
                         f"({old.get(key)!r} on disk, {manifest.get(key)!r} now); use another --out"
                     )
-            records = read_records(self.results_path, repair=True)
+            records = read_records(self.results_path, repair=True, key=self.key, kind=self.kind)
         elif has_results and not resume:
             raise ConfigError(
-                f"{self.out_dir}: already holds campaign results; continue it with --resume or choose another --out"
+                f"{self.out_dir}: already holds {self.kind} results; continue it with --resume or choose another --out"
             )
         elif resume and has_results:
             raise ConfigError(f"{self.out_dir}: results without {self.manifest_path.name}; cannot resume")
@@ -110,6 +127,6 @@ class CampaignStore:
             self._file.close()
             self._file = None
 
-    def records(self) -> dict[int, dict[str, Any]]:
-        """Every record on disk by index (first record wins)."""
-        return read_records(self.results_path)
+    def records(self) -> dict[Any, dict[str, Any]]:
+        """Every record on disk by key (first record wins)."""
+        return read_records(self.results_path, key=self.key, kind=self.kind)

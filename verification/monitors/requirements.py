@@ -102,6 +102,7 @@ ALL_TAGS = "all"
 
 _ID = re.compile(r"[A-Z][A-Z0-9]*(-[A-Z0-9]+)+")
 _COMMON = ("title", "text", "rationale", "severity", "applies_to", "unit")
+_OPTIONAL = ("scale",)
 _TEMPORAL = ("formula", "from", "to")
 _METRIC = ("metric", "op", "threshold")
 
@@ -198,6 +199,8 @@ class Requirement:
     unit: str
     check: MetricCheck | TemporalCheck
     source: str  # the file it was loaded from
+    scale: float | None = None
+    """Optional typical size of the margin, in ``unit`` (``slopeland falsify --combined`` divides margins by it)."""
 
     @property
     def check_summary(self) -> str:
@@ -321,9 +324,9 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         raise SpecError(f"{where}: expected a requirement table, got a {type(table).__name__}")
     if not _ID.fullmatch(req_id):
         raise SpecError(f"{where}: ID must be upper-case words joined by '-', e.g. 'LND-TD-001'")
-    unknown = sorted(set(table) - {*_COMMON, *_TEMPORAL, *_METRIC})
+    unknown = sorted(set(table) - {*_COMMON, *_OPTIONAL, *_TEMPORAL, *_METRIC})
     if unknown:
-        allowed = ", ".join((*_COMMON, *_TEMPORAL, *_METRIC))
+        allowed = ", ".join((*_COMMON, *_OPTIONAL, *_TEMPORAL, *_METRIC))
         raise SpecError(f"{where}: unknown field '{unknown[0]}' (allowed: {allowed})")
     missing = [key for key in _COMMON if key not in table]
     if missing:
@@ -344,6 +347,7 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         unit=fields.string("unit", table["unit"]).strip(),
         check=_temporal(table, fields) if "formula" in table else _metric(table, fields),
         source=str(file),
+        scale=fields.number("scale", table["scale"], gt=0.0) if "scale" in table else None,
     )
 
 

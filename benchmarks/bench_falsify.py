@@ -1,0 +1,176 @@
+"""Benchmark: does the search beat sampling? Simulations-to-falsify per method on the pairs of falsify_pairs.toml.
+
+ARCH-COMP style. For each (spec, requirement) pair:
+
+1. the box centre's margin and how many of 256 seeded random box corners falsify (a pair that the centre or a
+   corner falsifies is reported but cannot be the headline);
+2. random search on seeds 0..R-1 and every optimiser (CMA-ES, differential evolution, PSY-TaLiRo's dual annealing
+   when installed; its skip reason otherwise) on seeds 0..N-1, all with the pair's budget B and `slopeland
+   falsify`'s own code and defaults (``falsify_command``: stop at the first falsification, settings fixed in
+   code); a seed that does not falsify within B counts as B + 1;
+3. the claims: B >= 3 x random's median; headline: random's median in 500-3,000, the default optimiser falsifies
+   in >= 9 of 10 seeds with a median <= random's median / 5; smoke: every method within ``smoke_max``.
+
+Every seed's raw count goes to out/bench/falsify.json. Runs (method, seed) two at a time, each in one process
+(``--serial`` executor: the records are the same on every executor). Prints its wall time.
+
+Run: ``make bench-falsify`` or ``.venv/bin/python benchmarks/bench_falsify.py [--pair NAME] [--out DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import contextlib
+import io
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.campaign.command import RunInputs, sweep_scenarios
+from slopeland.verification.campaign.spec import load_campaign, resolve_spec_path
+from slopeland.verification.executors import PebbleExecutor
+from slopeland.verification.falsify.command import DEFAULTS, FalsifyOptions, default_noise_seed, falsify_command
+from slopeland.verification.falsify.objective import Target
+from slopeland.verification.falsify.optimisers import describe, staliro_missing
+from slopeland.verification.falsify.space import search_space
+from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
+from slopeland.verification.validation import read_toml
+
+HERE = Path(__file__).resolve().parent
+OPTIMIZERS = ("cma", "de", "staliro")
+CORNERS = 256
+
+
+def load_pairs(path: Path) -> list[dict[str, Any]]:
+    """The [[pair]] tables with paths resolved against the pairs file."""
+    pairs = read_toml(path).get("pair", [])
+    for pair in pairs:
+        spec = path.parent / pair["spec"]
+        pair["spec"] = str(spec if spec.exists() else resolve_spec_path(pair["spec"]))
+        reqs = pair["requirements"]
+        pair["requirements"] = reqs if reqs == BUILTIN else str((path.parent / reqs).resolve())
+    return pairs
+
+
+def run_one(pair: dict[str, Any], method: str, seed: int, work: str) -> int:
+    """Simulations to falsify of one (method, seed), through falsify_command; B + 1 when it does not falsify."""
+    out = Path(work) / f"{pair['name']}-{method}-{seed}"
+    opts = FalsifyOptions(spec=pair["spec"], only=pair["only"], requirements=(pair["requirements"],),
+                          budget=pair["budget"], optimizer=method, seed=seed, serial=True, plots=False,
+                          recordings=False, out=out)  # fmt: skip
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        falsify_command(opts, ensure_fmu(3), ["bench_falsify.py"])
+    entry = json.loads((out / "falsify.json").read_text())["requirements"][pair["only"]]
+    return entry["simulations_to_falsify"] or pair["budget"] + 1
+
+
+def probe(pair: dict[str, Any]) -> dict[str, Any]:
+    """The box centre's margin and the 256 seeded random corners (how many falsify)."""
+    spec = load_campaign(pair["spec"])
+    space = search_space(spec)
+    requirement = next(r for r in load_requirements(as_sources(pair["requirements"])) if r.id == pair["only"])
+    target = Target.single(requirement)
+    corners = np.random.default_rng(0).integers(0, 2, size=(CORNERS, space.d)).astype(float)
+    points = [np.full(space.d, 0.5), *corners]
+    noise = spec.falsify.get("noise_seed", default_noise_seed(spec))
+    scenarios = [(i, space.scenario(list(u), space.points[0], f"probe-{i}", noise)) for i, u in enumerate(points)]
+    records: dict[int, dict[str, Any]] = {}
+    with PebbleExecutor(2, spec.time_limit_s) as pool:
+        inputs = RunInputs(ensure_fmu(3), None, as_sources(pair["requirements"]))
+        sweep_scenarios(pool, scenarios, inputs, lambda r: records.__setitem__(r["index"], r))
+    centre = records[0]
+    falsifying = [i for i in range(1, len(points)) if target.falsified(records[i])]
+    return {
+        "centre_margin": None if centre["error"] else target.verdicts(centre)[0]["margin"],
+        "centre_falsifies": target.falsified(centre),
+        "corners": CORNERS,
+        "distinct_corners": len({tuple(c) for c in corners}),
+        "corners_falsifying": len(falsifying),
+        "corners_errored": sum(records[i]["error"] is not None for i in range(1, len(points))),
+    }
+
+
+def measure(pair: dict[str, Any], methods: list[str], work: str) -> dict[str, list[int]]:
+    """Raw counts per method, seeds 0..N-1 (random: random_seeds; optimisers: optimizer_seeds)."""
+    jobs = [(m, s) for m in methods for s in range(pair["random_seeds"] if m == "random" else pair["optimizer_seeds"])]
+    counts: dict[str, list[int]] = {m: [0] * (pair["random_seeds"] if m == "random" else pair["optimizer_seeds"])
+                                    for m in methods}  # fmt: skip
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        futures = {pool.submit(run_one, pair, m, s, work): (m, s) for m, s in jobs}
+        for future in concurrent.futures.as_completed(futures):
+            m, s = futures[future]
+            counts[m][s] = future.result()
+            print(f"    {pair['name']} {m} seed {s}: {counts[m][s]}", flush=True)
+    return counts
+
+
+def claims(pair: dict[str, Any], probe_doc: dict[str, Any], counts: dict[str, list[int]]) -> dict[str, Any]:
+    """The pair's checks: budget rule, headline eligibility and the Done-when figures, or the smoke bound."""
+    budget = pair["budget"]
+    summary = {m: {"median": statistics.median(c), "falsified": sum(x <= budget for x in c), "seeds": len(c)}
+               for m, c in counts.items()}  # fmt: skip
+    random_median = summary["random"]["median"]
+    default = summary[DEFAULTS["optimizer"]]
+    out: dict[str, Any] = {"summary": summary, "budget_ok": budget >= 3 * random_median}
+    if pair["role"] == "smoke":
+        out["smoke_ok"] = all(max(c) <= pair["smoke_max"] for c in counts.values())
+    else:
+        out["headline_eligible"] = (500 <= random_median <= 3000 and not probe_doc["centre_falsifies"]
+                                    and probe_doc["corners_falsifying"] == 0)  # fmt: skip
+        out["default_optimizer"] = DEFAULTS["optimizer"]
+        out["done_when"] = default["falsified"] >= 9 and default["median"] <= random_median / 5
+        out["speedup_of_medians"] = random_median / default["median"]
+    return out
+
+
+def bench_pair(pair: dict[str, Any], work: str) -> dict[str, Any]:
+    start = time.perf_counter()
+    print(f"\n== {pair['name']} ({pair['role']}): {pair['only']} on {Path(pair['spec']).name}, B = {pair['budget']}")
+    probe_doc = probe(pair)
+    print(f"  box centre margin {probe_doc['centre_margin']}, corners falsifying "
+          f"{probe_doc['corners_falsifying']} of {CORNERS} ({probe_doc['distinct_corners']} distinct)")  # fmt: skip
+    skipped = staliro_missing()
+    methods = ["random", *(m for m in OPTIMIZERS if m != "staliro" or skipped is None)]
+    if skipped:
+        print(f"  staliro skipped: {skipped}")
+    counts = measure(pair, methods, work)
+    keys = ("name", "role", "spec", "requirements", "only", "controller", "budget", "why")
+    doc = {**{k: pair[k] for k in keys}, "probe": probe_doc, "counts": counts,
+           "optimizers": {m: describe(m) for m in methods}, "staliro_skipped": skipped,
+           **claims(pair, probe_doc, counts), "wall_s": time.perf_counter() - start}  # fmt: skip
+    for m, s in doc["summary"].items():
+        print(f"  {m:<8} median {s['median']:>7} falsified {s['falsified']}/{s['seeds']}  raw {counts[m]}")
+    print("  " + ", ".join(f"{k} {doc[k]}" for k in ("budget_ok", "smoke_ok", "headline_eligible", "done_when",
+                                                      "speedup_of_medians") if k in doc))  # fmt: skip
+    return doc
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pairs", type=Path, default=HERE / "falsify_pairs.toml")
+    parser.add_argument("--pair", action="append", help="run only this pair (repeatable)")
+    parser.add_argument("--out", type=Path, default=Path("out/bench/falsify.json"))
+    args = parser.parse_args()
+    start = time.perf_counter()
+    pairs = [p for p in load_pairs(args.pairs) if not args.pair or p["name"] in args.pair]
+    ensure_fmu(3)
+    with tempfile.TemporaryDirectory(prefix="bench-falsify-") as work:
+        docs = [bench_pair(p, work) for p in pairs]
+    wall_s = time.perf_counter() - start
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"pairs": docs, "wall_s": wall_s, "cpu_count": os.cpu_count()}, indent=2) + "\n")
+    print(f"\nwrote {args.out}; wall time {wall_s:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,293 @@
+"""slopeland falsify end to end: identical records on every executor, resume after SIGKILL, bit-for-bit replay of
+every falsifying case, errored landings, enumerated points, bad input (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from faultplant import MASS_FMI_ERROR, MASS_OK, build_faultplant
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.campaign.command import TIMING_FIELDS
+from slopeland.verification.campaign.store import read_records
+from slopeland.verification.cli import main
+from slopeland.verification.cosim.scenario import load_scenario
+from slopeland.verification.falsify.objective import ERRORED_FIRST
+from slopeland.verification.falsify.store import folder_lock, record_key
+from slopeland.verification.jsondata import plain
+from slopeland.verification.pipeline import default_requirements_path, fly_and_check
+
+SPEC = """
+[campaign]
+name = "fsmall"
+seed = 3
+time_limit_s = 30.0
+
+[base]
+setpoint_per_s = -0.3
+duration_s = 20.0
+h0_m = 3.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 10.0
+
+[[dispersion]]
+field = "plant.m"
+kind = "normal"
+apply = "factor"
+mean = 1.0
+std = 0.1
+
+[[dispersion]]
+field = "sensors.camera_delay_s"
+kind = "uniform"
+low = 0.0
+high = 0.05
+"""
+SEARCH = ["--only", "LND-TD-001", "--budget", "40", "--stop", "budget", "--no-plots", "--no-rrd"]
+
+
+def write(folder: Path, text: str, name: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def lines(out: Path) -> list[dict]:
+    """results.jsonl in file order, without the fields that measure the machine."""
+    out_lines = []
+    for line in (out / "results.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        if record["metrics"] is not None:
+            record["metrics"] = {k: v for k, v in record["metrics"].items() if k not in TIMING_FIELDS}
+        out_lines.append(record)
+    return out_lines
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    return write(tmp_path_factory.mktemp("fspec"), SPEC, "fsmall.toml")
+
+
+@pytest.fixture(scope="module")
+def serial_run(spec, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("serial") / "out"
+    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) in (0, 1)
+    return out
+
+
+def test_forty_evaluations_give_identical_records_on_every_executor(spec, serial_run, tmp_path):
+    reference = lines(serial_run)
+    assert [r["n"] for r in reference] == list(range(1, 41))  # written in ask order
+    assert len({tuple(r["normalised"]) for r in reference}) == 40
+    for flags in (["--jobs", "2"], ["--dask-local", "2"]):
+        out = tmp_path / flags[0].strip("-")
+        assert main(["falsify", str(spec), *SEARCH, *flags, "--out", str(out)]) in (0, 1)
+        assert lines(out) == reference, flags
+        doc = json.loads((out / "falsify.json").read_text())
+        assert doc["executor"]["workers"] == 2
+
+
+def test_counts_and_summary_follow_the_records(serial_run):
+    records = lines(serial_run)
+    doc = json.loads((serial_run / "falsify.json").read_text())
+    entry = doc["requirements"]["LND-TD-001"]
+    falsifying = [r["n"] for r in records if r["error"] is None and not r["verdicts"][2]["passed"]]
+    assert [v["requirement_id"] for v in records[0]["verdicts"]][2] == "LND-TD-001"
+    assert entry["falsified"] == bool(falsifying)
+    assert entry["simulations_to_falsify"] == (falsifying[0] if falsifying else None)
+    assert entry["simulations_used"] == 40 and entry["errored"] == 0
+    objectives = [r["objective"] for r in records]
+    assert entry["best_objective"] == min(objectives)
+    best = records[objectives.index(min(objectives))]
+    assert entry["best_values"] == best["values"] and entry["best_margin"] == best["verdicts"][2]["margin"]
+    running = [min(objectives[: n + 1]) for n in range(40)]
+    assert all(running[int(n) - 1] == b for n, b in entry["convergence"])
+    assert entry["convergence"][-1][0] == 40
+    assert doc["optimizer"]["name"] == "cma" and doc["optimizer"]["settings"]["sigma0"] == 0.3
+    assert doc["budget"] == 40 and doc["stop"] == "budget" and doc["search_space"]["points"] == 1
+
+
+def test_sigkill_mid_way_then_resume_ends_with_the_same_records(spec, serial_run, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", str(spec), *SEARCH, "--jobs", "1",
+           "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 90.0
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.exists() and results.read_bytes().count(b"\n") >= 12:
+                break
+            time.sleep(0.01)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = read_records(results, key=record_key)
+    assert 12 <= len(before) < 40, "the search was not interrupted mid-way"
+    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
+    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert lines(out) == lines(serial_run)
+    resumed = json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-001"]
+    reference = json.loads((serial_run / "falsify.json").read_text())["requirements"]["LND-TD-001"]
+    assert resumed["best_objective"] == reference["best_objective"]
+    assert resumed["simulations_to_falsify"] == reference["simulations_to_falsify"]
+
+
+def test_resume_refuses_a_regenerated_candidate_that_differs(spec, serial_run, tmp_path):
+    out = tmp_path / "tampered"
+    out.mkdir()
+    for name in ("manifest.json", "results.jsonl"):
+        (out / name).write_bytes((serial_run / name).read_bytes())
+    text = (out / "results.jsonl").read_text().splitlines()
+    record = json.loads(text[4])
+    record["normalised"][0] = 0.123
+    text[4] = json.dumps(record)
+    (out / "results.jsonl").write_text("\n".join(text) + "\n")
+    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume"]) == 2
+    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
+
+
+def test_every_falsifying_case_replays_bit_for_bit(spec, tmp_path):
+    out = tmp_path / "replay"
+    code = main(["falsify", str(spec), "--only", "LND-TD-001,LND-TD-003,LND-DRF-001", "--budget", "12",
+                 "--optimizer", "random", "--seed", "2", "--jobs", "2", "--out", str(out)])  # fmt: skip
+    doc = json.loads((out / "falsify.json").read_text())
+    falsified = {rid: e for rid, e in doc["requirements"].items() if e["falsified"]}
+    assert code == (1 if falsified else 0) and falsified, "the small search should falsify something"
+    records = {r["n"] for r in lines(out)}
+    assert records
+    by_key = read_records(out / "results.jsonl", key=record_key)
+    for rid, entry in falsified.items():
+        toml = Path(entry["scenario_toml"])
+        assert toml == out / "falsifying" / f"{rid}.toml"
+        for suffix in (".parquet", ".png", ".rrd"):
+            assert toml.with_suffix(suffix).stat().st_size > 0
+        requirements = str(default_requirements_path() / "landing.toml")
+        assert entry["replay"]["command"] == f"slopeland run {toml.resolve()} --check --requirements {requirements}"
+        stored = by_key[(rid, entry["falsifying_simulation"])]
+        scenario = load_scenario(toml)
+        assert scenario.seed == doc["noise_seed"] and list(scenario.tags) == ["indi"]
+        _, verdicts = fly_and_check(scenario, ensure_fmu(3), None, (requirements,))
+        replayed = next(plain(v.to_dict()) for v in verdicts if v.requirement_id == rid)
+        assert replayed == next(v for v in stored["verdicts"] if v["requirement_id"] == rid)
+        assert entry["replay"]["reproduced"] is True
+        recheck = entry["noise_recheck"]
+        assert len(recheck["seeds"]) == 20 and 0 <= recheck["still_failing"] <= 20
+    assert (out / "convergence.png").stat().st_size > 0
+
+
+FAULTS = f"""
+[campaign]
+name = "ffault"
+seed = 1
+time_limit_s = 10.0
+
+[base]
+h0_m = 2.0
+duration_s = 1.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "plant.m"
+kind = "choice"
+values = [{MASS_OK}, {MASS_FMI_ERROR}]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 5.0
+"""
+
+
+def test_errored_landings_are_counted_apart_and_score_the_worst_seen(tmp_path):
+    fmu = build_faultplant(tmp_path / "fmu")
+    spec = write(tmp_path, FAULTS, "ffault.toml")
+    out = tmp_path / "out"
+    args = ["--plant", str(fmu), "--only", "LND-ATT-001", "--budget", "24", "--stop", "budget", "--optimizer", "random"]
+    assert main(["falsify", str(spec), *args, "--jobs", "2", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)
+    records = lines(out)
+    errored = [r for r in records if r["error"] is not None]
+    assert errored and len(errored) < len(records)
+    assert all(r["error"].startswith("FMI error") and r["values"]["plant.m"] == MASS_FMI_ERROR for r in errored)
+    for i, r in enumerate(records):
+        if r["error"] is not None:
+            earlier = [x["objective"] for x in records[:i]]
+            assert r["objective"] == (max(earlier) if earlier else ERRORED_FIRST) and r["falsified"] is False
+    entry = json.loads((out / "falsify.json").read_text())["requirements"]["LND-ATT-001"]
+    assert entry["errored"] == len(errored) and entry["simulations_used"] == 24
+    assert [e["n"] for e in entry["errors"]] == [r["n"] for r in errored]
+
+
+def test_enumerated_points_split_the_budget_and_sum_the_simulations(tmp_path):
+    spec = write(tmp_path, SPEC + '\n[[dispersion]]\nfield = "setpoint_per_s"\nkind = "grid"\nvalues = [-0.2, -0.3]\n',
+                 "grid.toml")  # fmt: skip
+    out = tmp_path / "out"
+    assert main(["falsify", str(spec), "--only", "LND-TD-005", "--budget", "7", "--stop", "budget", "--optimizer",
+                 "random", "--serial", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)  # fmt: skip
+    records = lines(out)
+    assert [(r["search"], r["n"]) for r in records] == [("LND-TD-005.p0", n) for n in range(1, 5)] + [
+        ("LND-TD-005.p1", n) for n in range(1, 4)]  # fmt: skip
+    assert {r["values"]["setpoint_per_s"] for r in records[:4]} == {-0.2}
+    assert {r["values"]["setpoint_per_s"] for r in records[4:]} == {-0.3}
+    assert json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-005"]["simulations_used"] == 7
+
+
+NA_REQS = """
+[T-PID-001]
+title = "PID only"
+text = "t"
+rationale = "r"
+severity = "must"
+applies_to = ["pid"]
+unit = "m/s"
+metric = "vz_touchdown"
+op = "abs<="
+threshold = 0.5
+"""
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--only", "LND-NOPE-001"], "--only: unknown requirement ID 'LND-NOPE-001'"),
+        (["--budget", "0"], "--budget: must be an integer >= 1 (got 0)"),
+        (["--budget", "1.5"], "--budget: must be an integer >= 1 (got '1.5')"),
+        (["--requirements", "{na}"], "[T-PID-001]: cannot be falsified: n/a for this spec"),
+        (["--spec-zero"], "no dispersion with a positive width to search"),
+    ],
+    ids=["unknown-id", "budget-0", "budget-float", "not-applicable", "zero-width"],
+)
+def test_bad_input_exits_2_with_one_line(spec, tmp_path, capsys, args, message):
+    na = write(tmp_path, NA_REQS, "na.toml")
+    target = str(spec)
+    if args == ["--spec-zero"]:
+        target = str(write(tmp_path, SPEC.replace("high = 10.0", "high = 0.0").replace("high = 0.05", "high = 0.0")
+                           .replace("std = 0.1", "std = 0.0"), "zero.toml"))  # fmt: skip
+        args = []
+    args = [a.replace("{na}", str(na)) for a in args]
+    assert main(["falsify", target, *args, "--serial", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_locked_folder_is_refused(spec, tmp_path, capsys):
+    out = tmp_path / "locked"
+    with folder_lock(out):
+        assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) == 2
+    assert "is locked" in capsys.readouterr().err

@@ -1,0 +1,254 @@
+"""``slopeland falsify``: search a campaign spec's scenario space for landings that break the selected requirements.
+
+Stages: :func:`prepare` (spec, ``[falsify]`` defaults, requirements, selection and preflight; bad input raises
+before anything flies), :func:`run_searches` (one search per requirement, or one ``--combined`` search, on each
+enumerated point, the budget split evenly over the points), then :mod:`.outputs` (noise re-check, falsifying
+scenarios with replay, ``falsify.json``, ``convergence.png``). Exit code: 0 nothing falsified within the budget,
+1 a selected requirement falsified, 2 bad input, 130 / 143 interrupted (partial outputs written).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slopeland.errors import ConfigError
+from slopeland.verification.campaign.command import RunInputs
+from slopeland.verification.campaign.spec import FALSIFY_STOPS, CampaignSpec, load_campaign
+from slopeland.verification.executors import Executor
+from slopeland.verification.falsify.objective import OBJECTIVE_VERSION, Target
+from slopeland.verification.falsify.optimisers import OPTIMIZERS, describe
+from slopeland.verification.falsify.search import Search, SearchContext
+from slopeland.verification.falsify.space import SearchSpace, search_space
+from slopeland.verification.falsify.store import FalsifyStore, Interrupted, folder_lock, interrupts
+from slopeland.verification.monitors.requirements import BUILTIN, Requirement, applicable, as_sources
+from slopeland.verification.validation import Fields
+
+__all__ = ["DEFAULTS", "FalsifyOptions", "Plan", "falsify_command", "prepare", "refusal", "run_searches"]
+
+DEFAULTS: dict[str, Any] = {"budget": 300, "optimizer": "cma", "stop": "first", "seed": 0}
+"""Defaults when neither a flag nor the spec's ``[falsify]`` table says otherwise."""
+
+
+@dataclass(frozen=True)
+class FalsifyOptions:
+    """What ``slopeland falsify`` was asked to do (the CLI's flags, typed); None = not given."""
+
+    spec: str
+    only: str | None = None
+    requirements: tuple[str, ...] | None = None
+    budget: str | int | None = None
+    optimizer: str | None = None
+    seed: int | None = None
+    stop: str | None = None
+    combined: bool = False
+    jobs: int = 0
+    scheduler: str | None = None
+    dask_local: int | None = None
+    serial: bool = False
+    timeout_s: float | None = None
+    plant: Path | None = None
+    map_path: Path | None = None
+    fmi: int = 3
+    plots: bool = True
+    recordings: bool = True
+    out: Path | None = None
+    resume: bool = False
+
+
+@dataclass
+class Plan:
+    """A falsification ready to run: what is searched, for which requirements, with which settings."""
+
+    spec: CampaignSpec
+    space: SearchSpace
+    requirements: list[Requirement]
+    selected: list[Requirement]
+    targets: list[Target]
+    inputs: RunInputs
+    budget: int
+    optimizer: str
+    seed: int
+    noise_seed: int
+    stop: str
+    out: Path
+    timeout_s: float
+    manifest: dict[str, Any] = field(default_factory=dict)
+
+
+def default_noise_seed(spec: CampaignSpec) -> int:
+    """The sensor seed every candidate flies with unless ``[falsify] noise_seed`` says otherwise."""
+    sequence = np.random.SeedSequence([spec.seed, zlib.crc32(b"falsify-noise")])
+    return int(sequence.generate_state(1, dtype=np.uint32)[0])
+
+
+def _budget(value: Any) -> int:
+    """``--budget`` as an integer >= 1 (the flag arrives as text: '1.5' or 'ten' is one clear line)."""
+    if isinstance(value, str):
+        if not re.fullmatch(r"[+-]?\d+", value.strip()):
+            raise ConfigError(f"--budget: must be an integer >= 1 (got {value!r})")
+        value = int(value)
+    return Fields().integer("--budget", value, ge=1)
+
+
+def refusal(requirement: Requirement, tags: tuple[str, ...]) -> str | None:
+    """Why a selected requirement cannot be searched for this spec (None: it can).
+
+    One condition per reason: n/a for the spec's tags (and, with the controller signal contract, unverifiable).
+    """
+    if not applicable(requirement, tags):
+        return f"n/a for this spec: applies to {list(requirement.applies_to)}, its scenarios are tagged {list(tags)}"
+    return None
+
+
+def _select(requirements: list[Requirement], only: str | None, tags: tuple[str, ...]) -> list[Requirement]:
+    """The requirements ``--only`` names (default: all), each refused when it cannot be searched."""
+    by_id = {r.id: r for r in requirements}
+    ids = list(by_id) if not only else [i.strip() for i in only.split(",") if i.strip()]
+    if not ids:
+        raise ConfigError(f"--only: no requirement ID given (got {only!r})")
+    for rid in ids:
+        if rid not in by_id:
+            raise ConfigError(f"--only: unknown requirement ID {rid!r} (known: {', '.join(by_id)})")
+        why = refusal(by_id[rid], tags)
+        if why:
+            raise ConfigError(f"{by_id[rid].source} [{rid}]: cannot be falsified: {why}")
+    return [by_id[rid] for rid in dict.fromkeys(ids)]
+
+
+def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
+    """Load and check everything; raises SlopelandError on bad input (nothing flies)."""
+    from slopeland.verification.monitors.requirements import load_requirements
+
+    spec = load_campaign(opts.spec)
+    settings = {**DEFAULTS, **spec.falsify}
+    space = search_space(spec)
+    fields = Fields("command line")
+    optimizer = fields.choice("--optimizer", opts.optimizer or settings["optimizer"], OPTIMIZERS)  # CLI: not staliro
+    stop = fields.choice("--stop", opts.stop or settings["stop"], FALSIFY_STOPS)
+    seed = fields.integer("--seed", settings["seed"] if opts.seed is None else opts.seed, ge=0, le=2**32 - 1)
+    sources = as_sources(opts.requirements or settings.get("requirements") or spec.requirements or BUILTIN)
+    requirements = load_requirements(sources)
+    tags = tuple(spec.base.get("tags", ()))
+    selected = _select(requirements, opts.only, tags)
+    targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
+    inputs = RunInputs(fmu_path, opts.map_path, sources)
+    _preflight(space, requirements, inputs)
+    return Plan(spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
+                inputs=inputs, budget=_budget(opts.budget if opts.budget is not None else settings["budget"]),
+                optimizer=optimizer, seed=seed, noise_seed=settings.get("noise_seed", default_noise_seed(spec)),
+                stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name),
+                timeout_s=opts.timeout_s or spec.time_limit_s)  # fmt: skip
+
+
+def _preflight(space: SearchSpace, requirements: list[Requirement], inputs: RunInputs) -> None:
+    """The plant binding, controllers and requirement signals, on the box centre of every enumerated point."""
+    from slopeland.verification.cosim.scenario import validate_scenario
+    from slopeland.verification.pipeline import preflight
+
+    centre = [0.5] * space.d
+    scenarios = [validate_scenario(space.scenario(centre, point, "preflight", 0), f"{space.spec.source} [centre]")
+                 for point in space.points]  # fmt: skip
+    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
+
+
+def manifest(plan: Plan, combined: bool) -> dict[str, Any]:
+    """What the store's records depend on (a resume must match it; the budget may differ)."""
+    from slopeland.verification.campaign.command import requirements_sha
+    from slopeland.verification.reports.results_json import sha256_file
+
+    return {
+        "name": plan.spec.name,
+        "spec_path": str(Path(plan.spec.source).resolve()),
+        "spec_identity": plan.spec.identity(),
+        "requirement_ids": [r.id for r in plan.selected],
+        "requirements_sha256": requirements_sha(plan.inputs.requirements),
+        "combined": combined,
+        "optimizer": describe(plan.optimizer),
+        "seed": plan.seed,
+        "noise_seed": plan.noise_seed,
+        "objective_version": OBJECTIVE_VERSION,
+        "fmu_sha256": sha256_file(plan.inputs.fmu_path),
+        "map_sha256": sha256_file(plan.inputs.map_path) if plan.inputs.map_path else None,
+        "budget": plan.budget,
+    }
+
+
+def point_budgets(budget: int, points: int) -> list[int]:
+    """The budget split evenly over the enumerated points (the first ones get the remainder)."""
+    return [budget // points + (1 if e < budget % points else 0) for e in range(points)]
+
+
+def run_searches(plan: Plan, ctx: SearchContext) -> dict[str, list[Search]]:
+    """Every search of the plan, in order: per target, the enumerated points one after another.
+
+    With ``--stop first`` a target's remaining points are skipped once one of its searches falsified.
+    """
+    points = len(plan.space.points)
+    out: dict[str, list[Search]] = {}
+    for target in plan.targets:
+        out[target.name] = searches = []
+        for e, budget in enumerate(point_budgets(plan.budget, points)):
+            name = target.name if points == 1 else f"{target.name}.p{e}"
+            searches.append(Search(ctx, target, e, budget, name).run())
+            if ctx.stop_first and searches[-1].first_falsifying is not None:
+                break
+    return out
+
+
+def _progress_line(search: Search) -> None:
+    best = min(search.scores) if search.scores else float("nan")
+    found = f", falsified at {search.first_falsifying}" if search.first_falsifying else ""
+    print(f"  {search.name}: {search.used}/{search.budget} landings, generation {search.generations}, "
+          f"best objective {best:+.4g}{found}", file=sys.stderr)  # fmt: skip
+
+
+def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> int:
+    """Run (or resume) a falsification and write its outputs; return the exit code."""
+    from slopeland.verification.executors import make_executor
+    from slopeland.verification.falsify.outputs import write_outputs
+
+    start = time.perf_counter()
+    plan = prepare(opts, fmu_path)
+    with folder_lock(plan.out), interrupts():
+        store = FalsifyStore(plan.out)
+        plan.manifest = manifest(plan, opts.combined)
+        stored = store.open(plan.manifest, resume=opts.resume)
+        executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
+                                 serial=opts.serial, timeout_s=plan.timeout_s)  # fmt: skip
+        ctx = SearchContext(plan.space, plan.inputs, executor, store, stored, plan.optimizer, plan.seed,
+                            plan.noise_seed, plan.stop == "first", ship_files=bool(opts.scheduler),
+                            on_generation=_progress_line)  # fmt: skip
+        _print_plan(plan, executor)
+        searches: dict[str, list[Search]] = {}
+        interrupted: Interrupted | None = None
+        try:
+            with executor:
+                searches = run_searches(plan, ctx)
+                doc = write_outputs(plan, opts, searches, executor, argv, time.perf_counter() - start)
+        except Interrupted as exc:
+            interrupted = exc
+        finally:
+            store.close()
+        if interrupted is not None:
+            print(f"slopeland: interrupted ({interrupted}); results so far are in {store.results_path}, "
+                  f"continue with --resume", file=sys.stderr)  # fmt: skip
+            return interrupted.exit_code
+    return 1 if any(entry["falsified"] for entry in doc["requirements"].values()) else 0
+
+
+def _print_plan(plan: Plan, executor: Executor) -> None:
+    space = plan.space
+    print(f"falsify {plan.spec.name}: {space.d} searched dimensions "
+          f"({', '.join(d.field for d in space.dimensions)}), {len(space.points)} enumerated point(s), "
+          f"fixed: {', '.join(space.fixed) or 'none'}")  # fmt: skip
+    print(f"  optimizer {plan.optimizer} {describe(plan.optimizer)['settings']}; seed {plan.seed}, noise seed "
+          f"{plan.noise_seed}, budget {plan.budget} per target, stop {plan.stop}; targets "
+          f"{', '.join(t.name for t in plan.targets)}; {executor.workers} {executor.name} worker(s)")  # fmt: skip

@@ -1,0 +1,160 @@
+"""The optimisers, all on the unit box [0, 1]^d, all driven one generation at a time.
+
+Each optimiser calls ``evaluate(X)`` with a generation (rows = candidates, in ask order) and gets the objectives
+back in the same order; ``evaluate`` raises :class:`SearchOver` when the budget is spent (or, with ``--stop
+first``, a candidate falsified), which ends the search. An optimiser that ends on its own before that (converged,
+out of restarts) is started again from the next seed of the same sequence, so every search spends its budget.
+Settings are fixed here, the same for every problem, and written to the outputs (:func:`describe`).
+
+- ``cma``: pycma's ``fmin2`` with IPOP restarts (population doubled at each restart, ``restarts`` unbounded),
+  ``sigma0 = 0.3``, the default population ``4 + floor(3 ln d)``, ``x0`` uniform on the box from the seed (each
+  restart draws a new one), the generation evaluated as one batch (``parallel_objective``). Bounds
+  ``[0, 1]`` with pycma's default ``BoundTransform``: CMA samples unbounded, and each sample is mapped into the
+  box by a smooth piecewise quadratic/linear reflection before it is evaluated (the landing flies the mapped,
+  feasible point, which is also what is stored). pycma draws its normal variates from a
+  ``numpy.random.Generator`` seeded from ``--seed`` (option ``randn``), never from NumPy's global state. pycma
+  needs two dimensions: a one-dimensional space gets an inert second coordinate.
+- ``de``: ``scipy.optimize.differential_evolution`` with ``polish=False``, ``updating='deferred'`` (a whole
+  generation is asked before any is told), ``workers`` = the generation evaluator, SciPy's defaults otherwise
+  (``best1bin``, ``popsize=15`` -> 15 d per generation, Latin hypercube start, mutation (0.5, 1), recombination
+  0.7) and ``tol = atol = 0`` (no early convergence stop).
+- ``random``: uniform samples on the box from ``numpy.random.default_rng`` seeded from ``--seed``, in
+  generations of :data:`RANDOM_BATCH` (a fixed size, so generation numbers do not depend on the executor).
+- ``staliro``: PSY-TaLiRo's ``DualAnnealing`` (SciPy's generalised simulated annealing without local search),
+  optional (``pip install 'slopeland[falsify-extra]'``): sequential, one candidate per generation.
+"""
+
+from __future__ import annotations
+
+import itertools
+import zlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from slopeland.errors import ConfigError
+
+__all__ = ["OPTIMIZERS", "RANDOM_BATCH", "SearchOver", "describe", "optimise", "staliro_missing"]
+
+Evaluate = Callable[[np.ndarray], list[float]]
+"""A generation (k x d, rows in ask order) -> the objective of each row, in the same order."""
+
+RANDOM_BATCH = 16
+SIGMA0 = 0.3
+
+
+class SearchOver(Exception):
+    """Raised by the evaluator: the budget is spent, or a candidate falsified with ``--stop first``."""
+
+
+def _stream(seed: int, name: str, restart: int) -> np.random.Generator:
+    """The random stream of one optimiser run: ``SeedSequence([seed, crc32(name), restart])``."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(name.encode()), restart]))
+
+
+def _run_cma(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    import cma
+
+    rng = _stream(seed, "cma", restart)
+    n = max(d, 2)
+    options = {"bounds": [0.0, 1.0], "randn": lambda *shape: rng.standard_normal(shape), "verbose": -9,
+               "verb_log": 0, "verb_disp": 0}  # fmt: skip
+    cma.fmin2(None, lambda: rng.uniform(0.0, 1.0, n), SIGMA0, options,
+              parallel_objective=lambda X: evaluate(np.asarray(X, dtype=float)[:, :d]),
+              restarts=10**9, incpopsize=2)  # fmt: skip
+
+
+def _run_de(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    from scipy.optimize import differential_evolution
+
+    def generation(_func: Any, population: Any) -> list[float]:
+        return evaluate(np.asarray(list(population), dtype=float))
+
+    differential_evolution(_unused, [(0.0, 1.0)] * d, rng=_stream(seed, "de", restart), polish=False,
+                           updating="deferred", workers=generation, maxiter=10**9, tol=0.0, atol=0.0)  # fmt: skip
+
+
+def _unused(x: np.ndarray) -> float:
+    raise AssertionError("the generation evaluator answers every candidate")
+
+
+def _run_random(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    rng = _stream(seed, "random", restart)
+    while True:
+        evaluate(rng.uniform(0.0, 1.0, (RANDOM_BATCH, d)))
+
+
+def staliro_missing() -> str | None:
+    """Why PSY-TaLiRo cannot run here (None when it can)."""
+    try:
+        import staliro.optimizers  # noqa: F401
+    except ImportError as exc:
+        return f"PSY-TaLiRo (psy-taliro, imports as staliro) is not installed: {exc}"
+    return None
+
+
+def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    from staliro.optimizers import DualAnnealing, Optimizer
+    from staliro.signals import Interval
+
+    class Cost:
+        def eval_sample(self, sample: Any) -> float:
+            return evaluate(np.asarray([sample.values], dtype=float))[0]
+
+        def eval_samples(self, samples: Any) -> list[float]:
+            return [self.eval_sample(s) for s in samples]
+
+    params = Optimizer.Params(seed=int(_stream(seed, "staliro", restart).integers(2**31)), budget=10**9,
+                              input_bounds=[Interval(0.0, 1.0)] * d)  # fmt: skip
+    DualAnnealing().optimize(Cost(), params)
+
+
+OPTIMIZERS: dict[str, tuple[Callable[[Evaluate, int, int, int], None], str, dict[str, Any]]] = {
+    "cma": (_run_cma, "cma", {"sigma0": SIGMA0, "x0": "uniform on [0, 1]^d from the seed",
+                              "popsize": "default 4 + floor(3 ln d)", "restarts": "IPOP (popsize x 2) until the "
+                              "budget is spent", "bounds": "[0, 1]^d, BoundTransform"}),
+    "de": (_run_de, "scipy", {"strategy": "best1bin", "popsize": 15, "init": "latinhypercube", "mutation": [0.5, 1],
+                              "recombination": 0.7, "polish": False, "updating": "deferred", "tol": 0.0, "atol": 0.0,
+                              "restarts": "new seed until the budget is spent"}),
+    "random": (_run_random, "numpy", {"distribution": "uniform on [0, 1]^d", "batch": RANDOM_BATCH}),
+    "staliro": (_run_staliro, "psy-taliro", {"algorithm": "DualAnnealing (no local search)", "batch": 1,
+                                             "restarts": "new seed until the budget is spent"}),
+}  # fmt: skip
+"""name -> (runner, distribution whose version is recorded, fixed settings)."""
+
+
+def describe(name: str) -> dict[str, Any]:
+    """The optimiser's name, library and version and its fixed settings (for the manifest and falsify.json)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    _, library, settings = OPTIMIZERS[name]
+    try:
+        library_version = version(library)
+    except PackageNotFoundError:
+        library_version = None
+    return {"name": name, "library": library, "version": library_version, "settings": settings}
+
+
+def optimise(name: str, evaluate: Evaluate, d: int, seed: int) -> None:
+    """Run optimiser ``name`` on the unit box until ``evaluate`` raises :class:`SearchOver` (then returns)."""
+    if name not in OPTIMIZERS:
+        raise ConfigError(f"--optimizer: must be one of {', '.join(OPTIMIZERS)} (got {name!r})")
+    if name == "staliro" and staliro_missing():
+        raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
+    run = OPTIMIZERS[name][0]
+    calls = 0
+
+    def counted(X: np.ndarray) -> list[float]:
+        nonlocal calls
+        calls += 1
+        return evaluate(X)
+
+    try:
+        for restart in itertools.count():
+            before = calls
+            run(counted, d, seed, restart)
+            if calls == before:
+                raise RuntimeError(f"optimiser {name} ended without evaluating a candidate")
+    except SearchOver:
+        return

@@ -1,0 +1,258 @@
+"""The outputs of a falsification: per-requirement summaries, the falsifying scenarios (TOML, replay check,
+trace, plot, Rerun recording, noise re-check), ``falsify.json`` and ``convergence.png``.
+
+Simulations are counted over a target's searches in order (enumerated points one after another): candidate n of
+the second point's search is simulation ``used(first) + n``. The falsifying case of a requirement is its most
+violating falsifying landing (lowest objective, earliest on ties); with ``--stop first`` that is the first one.
+"""
+
+from __future__ import annotations
+
+import shlex
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from slopeland.verification.campaign.command import sweep_scenarios
+from slopeland.verification.executors import Executor
+from slopeland.verification.falsify.objective import Target
+from slopeland.verification.falsify.optimisers import describe
+from slopeland.verification.falsify.search import Search
+from slopeland.verification.monitors.requirements import Requirement, requirement_files
+
+if TYPE_CHECKING:
+    from slopeland.verification.falsify.command import FalsifyOptions, Plan
+
+__all__ = ["NOISE_RECHECK_SEEDS", "noise_seeds", "replay_words", "requirement_entry", "write_outputs"]
+
+NOISE_RECHECK_SEEDS = 20
+
+
+def noise_seeds(noise_seed: int, count: int = NOISE_RECHECK_SEEDS) -> list[int]:
+    """``count`` sensor seeds other than ``noise_seed`` for the post-search re-check (from its SeedSequence)."""
+    state = np.random.SeedSequence([noise_seed, 0x5EED]).generate_state(count + 1, dtype=np.uint32)
+    return [int(s) for s in state if int(s) != noise_seed][:count]
+
+
+def _rows(searches: Sequence[Search]) -> list[tuple[int, Search, dict[str, Any]]]:
+    """(simulation number over the target, search, record) of every landing, in counting order."""
+    rows, offset = [], 0
+    for search in searches:
+        rows += [(offset + i + 1, search, record) for i, record in enumerate(search.records)]
+        offset += search.used
+    return rows
+
+
+def _convergence(rows: list[tuple[int, Search, dict[str, Any]]], scores: list[float | None]) -> list[list[float]]:
+    """[[n, best objective so far], ...] at every improvement and at the last simulation."""
+    out: list[list[float]] = []
+    best = None
+    for (n, _, _), s in zip(rows, scores, strict=True):
+        if s is not None and (best is None or s < best):
+            best = s
+            out.append([n, s])
+    if rows and best is not None and out[-1][0] != rows[-1][0]:
+        out.append([rows[-1][0], best])
+    return out
+
+
+def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> dict[str, Any]:
+    """One requirement's summary over the searches that looked at it (its own, or the combined one)."""
+    single = Target.single(requirement)
+    rows = _rows(searches)
+    scores = [single.score(record) for _, _, record in rows]
+    falsifying = [(s, n) for (n, _, record), s in zip(rows, scores, strict=True) if single.falsified(record)]
+    scored = [(s, n) for (n, _, _), s in zip(rows, scores, strict=True) if s is not None]
+    best_n = min(scored)[1] if scored else None
+    worst_n = min(falsifying)[1] if falsifying else None
+    by_n = {n: (search, record) for n, search, record in rows}
+    best_record = by_n[best_n][1] if best_n else None
+    entry = {
+        "falsified": bool(falsifying),
+        "not_evaluable": None,
+        "simulations_to_falsify": min(n for _, n in falsifying) if falsifying else None,
+        "simulations_used": len(rows),
+        "errored": sum(record["error"] is not None for _, _, record in rows),
+        "errors": [{"n": n, "search": s.name, "error": record["error"]} for n, s, record in rows if record["error"]],
+        "best_objective": min(scored)[0] if scored else None,
+        "best_margin": single.verdicts(best_record)[0]["margin"] if best_record else None,
+        "best_values": best_record["values"] if best_record else None,
+        "best_simulation": best_n,
+        "falsifying_simulation": worst_n,
+        "scenario_toml": None,
+        "replay": None,
+        "noise_recheck": None,
+        "convergence": _convergence(rows, scores),
+    }
+    if worst_n is not None:
+        entry["not_evaluable"] = single.verdicts(by_n[worst_n][1])[0]["margin"] is None
+    return entry
+
+
+def replay_words(toml: Path, requirement_sources: Sequence[str], plant: Path | None, map_path: Path | None,
+                 fmi: int) -> list[str]:  # fmt: skip
+    """``slopeland run FILE.toml --check`` with the search's requirement files (and plant options)."""
+    words = ["slopeland", "run", str(toml.resolve()), "--check"]
+    for f in requirement_files(requirement_sources):
+        words += ["--requirements", str(Path(f).resolve())]
+    if plant is not None:
+        words += ["--plant", str(Path(plant).resolve())]
+    elif fmi != 3:
+        words += ["--fmi", str(fmi)]
+    if map_path is not None:
+        words += ["--map", str(Path(map_path).resolve())]
+    return words
+
+
+def write_scenario_toml(path: Path, data: Mapping[str, Any], header: Sequence[str]) -> Path:
+    """The whole scenario as TOML (floats as shortest round-trip ``repr``), ``header`` lines as comments."""
+    import tomli_w
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = "".join(f"# {line}\n" for line in header) + "\n" + tomli_w.dumps(dict(data))
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _falsifying_case(plan: Plan, opts: FalsifyOptions, requirement: Requirement, entry: dict[str, Any],
+                     searches: Sequence[Search], executor: Executor) -> None:  # fmt: skip
+    """Write the falsifying scenario, replay it (trace, plot, recording) and re-check it under other noise."""
+    n = entry["falsifying_simulation"]
+    search, record = next((s, r) for m, s, r in _rows(searches) if m == n)
+    data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
+    toml = plan.out / "falsifying" / f"{requirement.id}.toml"
+    words = replay_words(toml, plan.inputs.requirements, opts.plant, opts.map_path, opts.fmi)
+    stored = Target.single(requirement).verdicts(record)[0]
+    write_scenario_toml(toml, data, [
+        f"Falsifies {requirement.id} ({requirement.title}): margin {stored['margin']} {requirement.unit}",
+        f"found by slopeland falsify ({plan.optimizer}, seed {plan.seed}) at simulation {n} of search {search.name}",
+        f"replay: {shlex.join(words)}",
+    ])  # fmt: skip
+    entry["scenario_toml"] = str(toml)
+    entry["replay"] = _replay(toml, requirement, stored, plan, opts)
+    entry["replay"]["command"] = shlex.join(words)
+    entry["noise_recheck"] = _noise_recheck(data, requirement, plan, executor)
+
+
+def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Plan,
+            opts: FalsifyOptions) -> dict[str, Any]:  # fmt: skip
+    """Fly the written TOML again (this process) and compare its verdict with the search's, bit for bit."""
+    from slopeland.verification.cosim.scenario import load_scenario
+    from slopeland.verification.jsondata import plain
+    from slopeland.verification.pipeline import fly_and_check
+
+    scenario = load_scenario(toml)
+    trace, verdicts = fly_and_check(scenario, plan.inputs.fmu_path, plan.inputs.map_path, plan.inputs.requirements)
+    verdict = next(v for v in verdicts if v.requirement_id == requirement.id)
+    folder = toml.parent
+    trace.to_parquet(folder / f"{requirement.id}.parquet")
+    if opts.plots:
+        from slopeland.verification.reports.plots import ScenarioPlotter
+
+        ScenarioPlotter().plot(trace, folder / f"{requirement.id}.png", verdicts)
+    if opts.recordings:
+        from slopeland.verification.recording import record_trace
+
+        record_trace(folder / f"{requirement.id}.rrd", trace, verdicts)
+    return {"reproduced": plain(verdict.to_dict()) == dict(stored), "margin": verdict.margin,
+            "passed": verdict.passed, "stored_margin": stored["margin"]}  # fmt: skip
+
+
+def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Plan,
+                   executor: Executor) -> dict[str, Any]:  # fmt: skip
+    """The falsifying input flown with other sensor seeds: how many still fail (errored counted apart)."""
+    seeds = noise_seeds(plan.noise_seed)
+    single = Target.single(requirement)
+    records: dict[int, dict[str, Any]] = {}
+    scenarios = ((i, {**data, "seed": seed, "id": f"{data['id']}-noise{i}"}) for i, seed in enumerate(seeds))
+    sweep_scenarios(executor, scenarios, plan.inputs, lambda r: records.__setitem__(r["index"], r))
+    ordered = [records[i] for i in range(len(seeds))]
+    return {
+        "seeds": seeds,
+        "still_failing": sum(single.falsified(r) for r in ordered),
+        "errored": sum(r["error"] is not None for r in ordered),
+        "margins": [None if r["error"] else single.verdicts(r)[0]["margin"] for r in ordered],
+    }
+
+
+def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[Search]], executor: Executor,
+                  argv: list[str], wall_s: float) -> dict[str, Any]:  # fmt: skip
+    """Falsifying cases, ``falsify.json`` and ``convergence.png``; print the summary; return the document."""
+    from slopeland.verification.jsondata import dumps
+    from slopeland.verification.reports.results_json import collect_provenance
+
+    entries: dict[str, dict[str, Any]] = {}
+    for requirement in plan.selected:
+        mine = searches.get(requirement.id) or searches.get("combined") or []
+        entries[requirement.id] = entry = requirement_entry(requirement, mine)
+        if entry["falsified"]:
+            _falsifying_case(plan, opts, requirement, entry, mine, executor)
+    doc = {
+        "format": "slopeland-falsify/1",
+        "spec": {"name": plan.spec.name, "path": plan.manifest["spec_path"], "identity": plan.spec.identity()},
+        "search_space": plan.space.describe(),
+        "optimizer": describe(plan.optimizer),
+        "seed": plan.seed,
+        "noise_seed": plan.noise_seed,
+        "budget": plan.budget,
+        "stop": plan.stop,
+        "combined": _combined_entry(plan, searches) if opts.combined else None,
+        "requirements": entries,
+        "executor": {"name": executor.name, "workers": executor.workers},
+        "wall_s": wall_s,
+        "provenance": collect_provenance(argv, plan.inputs.fmu_path, seeds={"optimizer": plan.seed,
+                                                                             "noise": plan.noise_seed}),
+    }  # fmt: skip
+    (plan.out / "falsify.json").write_text(dumps(doc, indent=2) + "\n")
+    if opts.plots:
+        plot_convergence(plan.out / "convergence.png", entries, plan.optimizer)
+    print(summary_text(doc, plan.out))
+    return doc
+
+
+def _combined_entry(plan: Plan, searches: Mapping[str, list[Search]]) -> dict[str, Any]:
+    rows = _rows(searches["combined"])
+    scores = [record["objective"] for _, _, record in rows]
+    target = plan.targets[0]
+    return {"requirements": list(target.ids), "scales": list(target.scales), "simulations_used": len(rows),
+            "best_objective": min(scores) if scores else None, "convergence": _convergence(rows, scores)}  # fmt: skip
+
+
+def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optimizer: str) -> Path:
+    """Best objective so far against simulations, one line per requirement (symlog axis: margins and floor)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for rid, entry in entries.items():
+        points = np.array(entry["convergence"], dtype=float).reshape(-1, 2)
+        if len(points):
+            ax.step(points[:, 0], points[:, 1], where="post", label=rid)
+    ax.axhline(0.0, color="red", lw=0.8, ls="--")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set(xlabel="simulations", ylabel="best objective (margin)", title=f"falsification ({optimizer})")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=90)
+    return path
+
+
+def summary_text(doc: Mapping[str, Any], out: Path) -> str:
+    """The terminal summary: per requirement, falsified or not, simulations, best margin, replay."""
+    lines = [f"\n{'requirement':<14} {'falsified':<10} {'sims':>6} {'used':>6} {'errored':>7}  best margin"]
+    for rid, e in doc["requirements"].items():
+        flag = ("yes (n/a)" if e["not_evaluable"] else "yes") if e["falsified"] else "no"
+        margin = "n/a" if e["best_margin"] is None else f"{e['best_margin']:+.4g}"
+        sims = e["simulations_to_falsify"] or "-"
+        lines.append(f"{rid:<14} {flag:<10} {sims:>6} {e['simulations_used']:>6} {e['errored']:>7}  {margin}")
+        if e["replay"]:
+            recheck = e["noise_recheck"]
+            lines.append(f"  replay ({'reproduced' if e['replay']['reproduced'] else 'NOT REPRODUCED'}): "
+                         f"{e['replay']['command']}")  # fmt: skip
+            lines.append(f"  still fails with {recheck['still_failing']} of {len(recheck['seeds'])} other sensor seeds")
+    lines.append(f"outputs: {out}/falsify.json, results.jsonl, convergence.png, falsifying/")
+    return "\n".join(lines)
