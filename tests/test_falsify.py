@@ -33,8 +33,8 @@ time_limit_s = 30.0
 
 [base]
 setpoint_per_s = -0.3
-duration_s = 20.0
-h0_m = 3.0
+duration_s = 12.0
+h0_m = 2.0
 tags = ["indi"]
 
 [[dispersion]]
@@ -56,7 +56,9 @@ kind = "uniform"
 low = 0.0
 high = 0.05
 """
-SEARCH = ["--only", "LND-TD-001", "--budget", "40", "--stop", "budget", "--no-plots", "--no-rrd"]
+SMOKE = ["dispersed", "--only", "LND-TD-001"]
+"""The smoke pair: the paper's INDI on the built-in dispersed campaign, soft touchdown (it fails almost always)."""
+SEARCH = [*SMOKE, "--budget", "40", "--stop", "budget", "--no-plots", "--no-rrd"]
 
 
 def write(folder: Path, text: str, name: str) -> Path:
@@ -83,19 +85,19 @@ def spec(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def serial_run(spec, tmp_path_factory) -> Path:
+def serial_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("serial") / "out"
-    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) in (0, 1)
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) in (0, 1)
     return out
 
 
-def test_forty_evaluations_give_identical_records_on_every_executor(spec, serial_run, tmp_path):
+def test_forty_evaluations_give_identical_records_on_every_executor(serial_run, tmp_path):
     reference = lines(serial_run)
     assert [r["n"] for r in reference] == list(range(1, 41))  # written in ask order
     assert len({tuple(r["normalised"]) for r in reference}) == 40
     for flags in (["--jobs", "2"], ["--dask-local", "2"]):
         out = tmp_path / flags[0].strip("-")
-        assert main(["falsify", str(spec), *SEARCH, *flags, "--out", str(out)]) in (0, 1)
+        assert main(["falsify", *SEARCH, *flags, "--out", str(out)]) in (0, 1)
         assert lines(out) == reference, flags
         doc = json.loads((out / "falsify.json").read_text())
         assert doc["executor"]["workers"] == 2
@@ -121,9 +123,9 @@ def test_counts_and_summary_follow_the_records(serial_run):
     assert doc["budget"] == 40 and doc["stop"] == "budget" and doc["search_space"]["points"] == 1
 
 
-def test_sigkill_mid_way_then_resume_ends_with_the_same_records(spec, serial_run, tmp_path):
+def test_sigkill_mid_way_then_resume_ends_with_the_same_records(serial_run, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", str(spec), *SEARCH, "--jobs", "1",
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1",
            "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     results = out / "results.jsonl"
@@ -138,8 +140,8 @@ def test_sigkill_mid_way_then_resume_ends_with_the_same_records(spec, serial_run
         proc.wait()
     before = read_records(results, key=record_key)
     assert 12 <= len(before) < 40, "the search was not interrupted mid-way"
-    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
-    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
     assert lines(out) == lines(serial_run)
     resumed = json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-001"]
     reference = json.loads((serial_run / "falsify.json").read_text())["requirements"]["LND-TD-001"]
@@ -147,7 +149,30 @@ def test_sigkill_mid_way_then_resume_ends_with_the_same_records(spec, serial_run
     assert resumed["simulations_to_falsify"] == reference["simulations_to_falsify"]
 
 
-def test_resume_refuses_a_regenerated_candidate_that_differs(spec, serial_run, tmp_path):
+def test_sigterm_writes_a_partial_summary_exits_143_and_resumes(serial_run, tmp_path):
+    out = tmp_path / "terminated"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if results.exists() and results.read_bytes().count(b"\n") >= 6:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err and "--resume" in err
+    doc = json.loads((out / "falsify.json").read_text())
+    written = lines(out)
+    assert doc["interrupted"] == "SIGTERM" and 6 <= len(written) < 40
+    assert doc["requirements"]["LND-TD-001"]["simulations_used"] == len(written)
+    assert written == lines(serial_run)[: len(written)]
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert lines(out) == lines(serial_run)
+
+
+def test_resume_refuses_a_regenerated_candidate_that_differs(serial_run, tmp_path, capsys):
     out = tmp_path / "tampered"
     out.mkdir()
     for name in ("manifest.json", "results.jsonl"):
@@ -157,8 +182,10 @@ def test_resume_refuses_a_regenerated_candidate_that_differs(spec, serial_run, t
     record["normalised"][0] = 0.123
     text[4] = json.dumps(record)
     (out / "results.jsonl").write_text("\n".join(text) + "\n")
-    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume"]) == 2
-    assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) == 2
+    assert "cannot resume: candidate 5 of search LND-TD-001 is [" in capsys.readouterr().err
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
+    assert "cannot resume: seed differs" in capsys.readouterr().err
 
 
 def test_every_falsifying_case_replays_bit_for_bit(spec, tmp_path):
@@ -286,8 +313,8 @@ def test_bad_input_exits_2_with_one_line(spec, tmp_path, capsys, args, message):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_locked_folder_is_refused(spec, tmp_path, capsys):
+def test_a_locked_folder_is_refused(tmp_path, capsys):
     out = tmp_path / "locked"
     with folder_lock(out):
-        assert main(["falsify", str(spec), *SEARCH, "--serial", "--out", str(out)]) == 2
+        assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2
     assert "is locked" in capsys.readouterr().err

@@ -43,6 +43,7 @@ __all__ = [
     "CampaignOptions",
     "RunInputs",
     "campaign_command",
+    "plant_words",
     "records_to_results",
     "replay_command",
     "requirements_sha",
@@ -92,13 +93,13 @@ def replay_command(spec_path: str | Path, index: int, plant: Path | None = None,
                    fmi: int = 3) -> str:  # fmt: skip
     """The command that flies scenario ``index`` of the campaign again, alone."""
     words = ["slopeland", "run", "--campaign", str(Path(spec_path).resolve()), "--index", str(index)]
-    if plant is not None:
-        words += ["--plant", str(Path(plant).resolve())]
-    elif fmi != 3:
-        words += ["--fmi", str(fmi)]
-    if mapping is not None:
-        words += ["--map", str(Path(mapping).resolve())]
-    return shlex.join(words)
+    return shlex.join(words + plant_words(plant, mapping, fmi))
+
+
+def plant_words(plant: Path | None, mapping: Path | None, fmi: int) -> list[str]:
+    """The ``--plant`` / ``--fmi`` and ``--map`` words of a replay command (absolute paths)."""
+    words = ["--plant", str(Path(plant).resolve())] if plant is not None else ["--fmi", str(fmi)] if fmi != 3 else []
+    return words + (["--map", str(Path(mapping).resolve())] if mapping is not None else [])
 
 
 def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], inputs: RunInputs,

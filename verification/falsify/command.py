@@ -186,19 +186,20 @@ def point_budgets(budget: int, points: int) -> list[int]:
     return [budget // points + (1 if e < budget % points else 0) for e in range(points)]
 
 
-def run_searches(plan: Plan, ctx: SearchContext) -> dict[str, list[Search]]:
+def run_searches(plan: Plan, ctx: SearchContext, out: dict[str, list[Search]] | None = None) -> dict[str, list[Search]]:
     """Every search of the plan, in order: per target, the enumerated points one after another.
 
-    With ``--stop first`` a target's remaining points are skipped once one of its searches falsified.
+    With ``--stop first`` a target's remaining points are skipped once one of its searches falsified. Searches are
+    added to ``out`` as they start, so an interrupted run still holds what was done.
     """
     points = len(plan.space.points)
-    out: dict[str, list[Search]] = {}
+    out = {} if out is None else out
     for target in plan.targets:
         out[target.name] = searches = []
         for e, budget in enumerate(point_budgets(plan.budget, points)):
-            name = target.name if points == 1 else f"{target.name}.p{e}"
-            searches.append(Search(ctx, target, e, budget, name).run())
-            if ctx.stop_first and searches[-1].first_falsifying is not None:
+            search = Search(ctx, target, e, budget, target.name if points == 1 else f"{target.name}.p{e}")
+            searches.append(search)
+            if search.run().first_falsifying is not None and ctx.stop_first:
                 break
     return out
 
@@ -228,19 +229,18 @@ def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> in
                             on_generation=_progress_line)  # fmt: skip
         _print_plan(plan, executor)
         searches: dict[str, list[Search]] = {}
-        interrupted: Interrupted | None = None
         try:
             with executor:
-                searches = run_searches(plan, ctx)
+                run_searches(plan, ctx, searches)
                 doc = write_outputs(plan, opts, searches, executor, argv, time.perf_counter() - start)
-        except Interrupted as exc:
-            interrupted = exc
+        except Interrupted as exc:  # the partial summary (no re-flights); the store holds every finished landing
+            store.close()
+            write_outputs(plan, opts, searches, executor, argv, time.perf_counter() - start, interrupted=str(exc))
+            print(f"slopeland: interrupted ({exc}); partial falsify.json written, every finished landing is in "
+                  f"{store.results_path}: continue with --resume", file=sys.stderr)  # fmt: skip
+            return exc.exit_code
         finally:
             store.close()
-        if interrupted is not None:
-            print(f"slopeland: interrupted ({interrupted}); results so far are in {store.results_path}, "
-                  f"continue with --resume", file=sys.stderr)  # fmt: skip
-            return interrupted.exit_code
     return 1 if any(entry["falsified"] for entry in doc["requirements"].values()) else 0
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from slopeland.verification.campaign.command import sweep_scenarios
+from slopeland.verification.campaign.command import plant_words, sweep_scenarios
 from slopeland.verification.executors import Executor
 from slopeland.verification.falsify.objective import Target
 from slopeland.verification.falsify.optimisers import describe
@@ -97,13 +97,7 @@ def replay_words(toml: Path, requirement_sources: Sequence[str], plant: Path | N
     words = ["slopeland", "run", str(toml.resolve()), "--check"]
     for f in requirement_files(requirement_sources):
         words += ["--requirements", str(Path(f).resolve())]
-    if plant is not None:
-        words += ["--plant", str(Path(plant).resolve())]
-    elif fmi != 3:
-        words += ["--fmi", str(fmi)]
-    if map_path is not None:
-        words += ["--map", str(Path(map_path).resolve())]
-    return words
+    return words + plant_words(plant, map_path, fmi)
 
 
 def write_scenario_toml(path: Path, data: Mapping[str, Any], header: Sequence[str]) -> Path:
@@ -178,8 +172,11 @@ def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Plan
 
 
 def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[Search]], executor: Executor,
-                  argv: list[str], wall_s: float) -> dict[str, Any]:  # fmt: skip
-    """Falsifying cases, ``falsify.json`` and ``convergence.png``; print the summary; return the document."""
+                  argv: list[str], wall_s: float, *, interrupted: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Falsifying cases, ``falsify.json`` and ``convergence.png``; print the summary; return the document.
+
+    ``interrupted`` (the signal's name): a partial summary of what was flown, without the falsifying cases'
+    re-flights (replay, noise re-check)."""
     from slopeland.verification.jsondata import dumps
     from slopeland.verification.reports.results_json import collect_provenance
 
@@ -187,7 +184,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
     for requirement in plan.selected:
         mine = searches.get(requirement.id) or searches.get("combined") or []
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
-        if entry["falsified"]:
+        if entry["falsified"] and interrupted is None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)
     doc = {
         "format": "slopeland-falsify/1",
@@ -198,6 +195,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
         "noise_seed": plan.noise_seed,
         "budget": plan.budget,
         "stop": plan.stop,
+        "interrupted": interrupted,
         "combined": _combined_entry(plan, searches) if opts.combined else None,
         "requirements": entries,
         "executor": {"name": executor.name, "workers": executor.workers},
