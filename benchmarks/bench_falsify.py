@@ -12,7 +12,9 @@ ARCH-COMP style. For each (spec, requirement) pair:
    in >= 9 of 10 seeds with a median <= random's median / 5; smoke: every method within ``smoke_max``.
 
 Every seed's raw count goes to out/bench/falsify.json. Runs (method, seed) two at a time, each in one process
-(``--serial`` executor: the records are the same on every executor). Prints its wall time.
+(``--serial`` executor: the records are the same on every executor); each finished run is also appended to
+out/bench/falsify-runs.jsonl, so a killed benchmark continues where it stopped (``--fresh`` starts over).
+Prints its wall time.
 
 Run: ``make bench-falsify`` or ``.venv/bin/python benchmarks/bench_falsify.py [--pair NAME] [--out DIR]``.
 """
@@ -69,7 +71,10 @@ def run_one(pair: dict[str, Any], method: str, seed: int, work: str) -> int:
                           recordings=False, out=out)  # fmt: skip
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         falsify_command(opts, ensure_fmu(3), ["bench_falsify.py"])
-    entry = json.loads((out / "falsify.json").read_text())["requirements"][pair["only"]]
+    doc = json.loads((out / "falsify.json").read_text())
+    if doc["interrupted"]:
+        raise RuntimeError(f"{pair['name']} {method} seed {seed}: interrupted ({doc['interrupted']})")
+    entry = doc["requirements"][pair["only"]]
     return entry["simulations_to_falsify"] or pair["budget"] + 1
 
 
@@ -99,16 +104,42 @@ def probe(pair: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def measure(pair: dict[str, Any], methods: list[str], work: str) -> dict[str, list[int]]:
-    """Raw counts per method, seeds 0..N-1 (random: random_seeds; optimisers: optimizer_seeds)."""
-    jobs = [(m, s) for m in methods for s in range(pair["random_seeds"] if m == "random" else pair["optimizer_seeds"])]
-    counts: dict[str, list[int]] = {m: [0] * (pair["random_seeds"] if m == "random" else pair["optimizer_seeds"])
-                                    for m in methods}  # fmt: skip
-    with concurrent.futures.ProcessPoolExecutor(2) as pool:
-        futures = {pool.submit(run_one, pair, m, s, work): (m, s) for m, s in jobs}
+def run_key(pair: dict[str, Any], method: str, seed: int) -> str:
+    """What a run's count depends on: pair, method, seed, budget, the spec's identity and the requirement files."""
+    from slopeland.verification.campaign.command import requirements_sha
+
+    identity = load_campaign(pair["spec"]).identity()
+    return json.dumps([pair["name"], method, seed, pair["budget"], identity, requirements_sha(as_sources(
+        pair["requirements"]))])  # fmt: skip
+
+
+def measure(pair: dict[str, Any], methods: list[str], work: str, cache: Path) -> dict[str, list[int]]:
+    """Raw counts per method, seeds 0..N-1 (random: random_seeds; optimisers: optimizer_seeds).
+
+    Each finished run is appended to ``cache`` (JSON lines), and a run already there is not run again, so a
+    killed benchmark continues where it stopped (``--fresh`` ignores the cache).
+    """
+    done = {}
+    if cache.exists():
+        done = {r["key"]: r["count"] for r in map(json.loads, cache.read_text().splitlines()) if r.get("key")}
+    seeds = {m: pair["random_seeds"] if m == "random" else pair["optimizer_seeds"] for m in methods}
+    counts: dict[str, list[int]] = {m: [0] * n for m, n in seeds.items()}
+    jobs = []
+    for m in methods:
+        for s in range(seeds[m]):
+            key = run_key(pair, m, s)
+            if key in done:
+                counts[m][s] = done[key]
+            else:
+                jobs.append((m, s, key))
+    print(f"  {sum(seeds.values()) - len(jobs)} runs from {cache}, {len(jobs)} to run")
+    with concurrent.futures.ProcessPoolExecutor(2) as pool, open(cache, "a") as log:
+        futures = {pool.submit(run_one, pair, m, s, work): (m, s, key) for m, s, key in jobs}
         for future in concurrent.futures.as_completed(futures):
-            m, s = futures[future]
+            m, s, key = futures[future]
             counts[m][s] = future.result()
+            log.write(json.dumps({"key": key, "count": counts[m][s]}) + "\n")
+            log.flush()
             print(f"    {pair['name']} {m} seed {s}: {counts[m][s]}", flush=True)
     return counts
 
@@ -132,17 +163,17 @@ def claims(pair: dict[str, Any], probe_doc: dict[str, Any], counts: dict[str, li
     return out
 
 
-def bench_pair(pair: dict[str, Any], work: str) -> dict[str, Any]:
+def bench_pair(pair: dict[str, Any], work: str, cache: Path, optimizers: list[str]) -> dict[str, Any]:
     start = time.perf_counter()
     print(f"\n== {pair['name']} ({pair['role']}): {pair['only']} on {Path(pair['spec']).name}, B = {pair['budget']}")
     probe_doc = probe(pair)
     print(f"  box centre margin {probe_doc['centre_margin']}, corners falsifying "
           f"{probe_doc['corners_falsifying']} of {CORNERS} ({probe_doc['distinct_corners']} distinct)")  # fmt: skip
-    skipped = staliro_missing()
-    methods = ["random", *(m for m in OPTIMIZERS if m != "staliro" or skipped is None)]
+    skipped = staliro_missing() if "staliro" in optimizers else "not requested (--optimizers)"
+    methods = ["random", *(m for m in optimizers if m != "staliro" or staliro_missing() is None)]
     if skipped:
         print(f"  staliro skipped: {skipped}")
-    counts = measure(pair, methods, work)
+    counts = measure(pair, methods, work, cache)
     keys = ("name", "role", "spec", "requirements", "only", "controller", "budget", "why")
     doc = {**{k: pair[k] for k in keys}, "probe": probe_doc, "counts": counts,
            "optimizers": {m: describe(m) for m in methods}, "staliro_skipped": skipped,
@@ -159,14 +190,25 @@ def main() -> int:
     parser.add_argument("--pairs", type=Path, default=HERE / "falsify_pairs.toml")
     parser.add_argument("--pair", action="append", help="run only this pair (repeatable)")
     parser.add_argument("--out", type=Path, default=Path("out/bench/falsify.json"))
+    parser.add_argument("--fresh", action="store_true", help="ignore the runs cached beside --out")
+    parser.add_argument(
+        "--optimizers",
+        nargs="+",
+        choices=OPTIMIZERS,
+        default=list(OPTIMIZERS),
+        help="optimisers to compare with random search (default: all)",
+    )
     args = parser.parse_args()
+    cache = args.out.with_name(args.out.stem + "-runs.jsonl")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if args.fresh:
+        cache.unlink(missing_ok=True)
     start = time.perf_counter()
     pairs = [p for p in load_pairs(args.pairs) if not args.pair or p["name"] in args.pair]
     ensure_fmu(3)
     with tempfile.TemporaryDirectory(prefix="bench-falsify-") as work:
-        docs = [bench_pair(p, work) for p in pairs]
+        docs = [bench_pair(p, work, cache, args.optimizers) for p in pairs]
     wall_s = time.perf_counter() - start
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"pairs": docs, "wall_s": wall_s, "cpu_count": os.cpu_count()}, indent=2) + "\n")
     print(f"\nwrote {args.out}; wall time {wall_s:.0f} s")
     return 0

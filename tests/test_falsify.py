@@ -318,3 +318,36 @@ def test_a_locked_folder_is_refused(tmp_path, capsys):
     with folder_lock(out):
         assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2
     assert "is locked" in capsys.readouterr().err
+
+
+def test_falsify_table_gives_the_defaults_and_flags_override_it(spec, tmp_path):
+    reqs = tmp_path / "reqs"
+    reqs.mkdir()
+    (reqs / "landing.toml").write_bytes((default_requirements_path() / "landing.toml").read_bytes())
+    table = '\n[falsify]\nrequirements = "reqs"\nbudget = 5\noptimizer = "random"\nstop = "budget"\nnoise_seed = 99\n'
+    with_table = write(tmp_path, spec.read_text() + table, "table.toml")
+    out = tmp_path / "out"
+    assert main(["falsify", str(with_table), "--only", "LND-TD-005", "--serial", "--no-plots", "--no-rrd",
+                 "--out", str(out)]) in (0, 1)  # fmt: skip
+    doc = json.loads((out / "falsify.json").read_text())
+    assert (doc["budget"], doc["optimizer"]["name"], doc["stop"], doc["noise_seed"]) == (5, "random", "budget", 99)
+    assert doc["requirements"]["LND-TD-005"]["simulations_used"] == 5
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["noise_seed"] == 99 and list(json.loads(manifest["requirements_sha256"])) == ["landing.toml"]
+    out2 = tmp_path / "out2"
+    assert main(["falsify", str(with_table), "--only", "LND-TD-005", "--budget", "3", "--optimizer", "cma",
+                 "--serial", "--no-plots", "--no-rrd", "--out", str(out2)]) in (0, 1)  # fmt: skip
+    doc = json.loads((out2 / "falsify.json").read_text())
+    assert (doc["budget"], doc["optimizer"]["name"]) == (3, "cma")
+
+
+def test_campaign_accepts_and_ignores_the_falsify_table(spec, tmp_path):
+    with_table = write(tmp_path, spec.read_text() + '\n[falsify]\nbudget = 7\noptimizer = "de"\n', "table.toml")
+    runs = []
+    for path, name in ((spec, "plain"), (with_table, "table")):
+        out = tmp_path / name
+        assert main(["campaign", str(path), "--samples", "3", "--serial", "--no-plots", "--no-rrd", "--out",
+                     str(out)]) in (0, 1)  # fmt: skip
+        runs.append(lines(out))
+        assert json.loads((out / "summary.json").read_text())["scenarios"] == 3
+    assert runs[0] == runs[1]

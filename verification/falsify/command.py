@@ -205,10 +205,16 @@ def run_searches(plan: Plan, ctx: SearchContext, out: dict[str, list[Search]] | 
 
 
 def _progress_line(search: Search) -> None:
+    """One line per generation on stderr (redrawn in place on a terminal, a new line at a search's end)."""
     best = min(search.scores) if search.scores else float("nan")
     found = f", falsified at {search.first_falsifying}" if search.first_falsifying else ""
-    print(f"  {search.name}: {search.used}/{search.budget} landings, generation {search.generations}, "
-          f"best objective {best:+.4g}{found}", file=sys.stderr)  # fmt: skip
+    line = (f"  {search.name}: {search.used}/{search.budget} landings, generation {search.generations}, "
+            f"best objective {best:+.4g}{found}")  # fmt: skip
+    done = search.used >= search.budget or (search.ctx.stop_first and search.first_falsifying is not None)
+    if sys.stderr.isatty():
+        print("\r" + line.ljust(100), end="\n" if done else "", file=sys.stderr, flush=True)
+    else:
+        print(line, file=sys.stderr)
 
 
 def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> int:
