@@ -351,3 +351,38 @@ def test_campaign_accepts_and_ignores_the_falsify_table(spec, tmp_path):
         runs.append(lines(out))
         assert json.loads((out / "summary.json").read_text())["scenarios"] == 3
     assert runs[0] == runs[1]
+
+
+def test_combined_minimises_the_smallest_scaled_margin(spec, tmp_path):
+    out = tmp_path / "combined"
+    args = ["--combined", "--only", "LND-TD-001,LND-TD-005", "--budget", "10", "--stop", "budget"]
+    args += ["--optimizer", "random"]
+    assert main(["falsify", str(spec), *args, "--serial", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)
+    doc = json.loads((out / "falsify.json").read_text())
+    assert doc["combined"]["requirements"] == ["LND-TD-001", "LND-TD-005"]
+    assert doc["combined"]["scales"] == [0.5, 60.0]  # the metric checks' thresholds
+    records = lines(out)
+    assert [r["search"] for r in records] == ["combined"] * 10
+    for r in records:
+        by_id = {v["requirement_id"]: v for v in r["verdicts"]}
+        expected = []
+        for rid, scale in (("LND-TD-001", 0.5), ("LND-TD-005", 60.0)):
+            m = by_id[rid]["margin"]
+            expected.append(m / scale if m is not None else -1e6 - 1.0 / (1.0 + r["events"]["end"]))
+        assert r["objective"] == min(expected)
+        assert r["falsified"] == (not by_id["LND-TD-001"]["passed"] or not by_id["LND-TD-005"]["passed"])
+    assert doc["combined"]["best_objective"] == min(r["objective"] for r in records)
+    assert set(doc["requirements"]) == {"LND-TD-001", "LND-TD-005"}
+
+
+def test_psy_taliro_dual_annealing_runs_one_candidate_per_generation(spec, tmp_path):
+    pytest.importorskip("staliro", reason="PSY-TaLiRo is an optional extra (slopeland[falsify-extra])")
+    from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
+
+    out = tmp_path / "staliro"
+    opts = FalsifyOptions(spec=str(spec), only="LND-TD-005", budget=6, optimizer="staliro", stop="budget", serial=True,
+                          plots=False, recordings=False, out=out)  # fmt: skip
+    assert falsify_command(opts, ensure_fmu(3), ["test"]) in (0, 1)
+    records = lines(out)
+    assert [(r["n"], r["generation"]) for r in records] == [(n, n) for n in range(1, 7)]
+    assert json.loads((out / "falsify.json").read_text())["optimizer"]["library"] == "psy-taliro"

@@ -53,7 +53,7 @@ from slopeland.verification.cosim.scenario import PLANT_OVERRIDABLE, SCENARIO_FI
 from slopeland.verification.monitors.requirements import BUILTIN
 from slopeland.verification.validation import Fields, is_number, read_toml
 
-__all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
+__all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path", "seed_value"]
 
 KINDS = {
     "uniform": (("low", "high"), ()),
@@ -317,8 +317,16 @@ def _falsify_settings(fields: Fields, table: Any, path: Path) -> dict[str, Any]:
             out[key] = fields.choice(key, table[key], choices)
     for key in ("seed", "noise_seed"):
         if key in table:
-            out[key] = fields.integer(key, table[key], ge=0, le=2**32 - 1)
+            out[key] = seed_value(fields, key, table[key])
     return out
+
+
+def seed_value(fields: Fields, key: str, value: Any) -> int:
+    """A seed: an integer in [0, 2**32)."""
+    seed = fields.integer(key, value, ge=0)
+    if seed >= 2**32:
+        raise fields.fail(key, f"must be below 2**32 = 4294967296 (got {seed})")
+    return seed
 
 
 def _dispersions(src: str, entries: Any) -> tuple[Dispersion, ...]:

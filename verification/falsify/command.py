@@ -21,7 +21,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.command import RunInputs
-from slopeland.verification.campaign.spec import FALSIFY_STOPS, CampaignSpec, load_campaign
+from slopeland.verification.campaign.spec import FALSIFY_STOPS, CampaignSpec, load_campaign, seed_value
 from slopeland.verification.executors import Executor
 from slopeland.verification.falsify.objective import OBJECTIVE_VERSION, Target
 from slopeland.verification.falsify.optimisers import OPTIMIZERS, describe
@@ -130,10 +130,10 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
     spec = load_campaign(opts.spec)
     settings = {**DEFAULTS, **spec.falsify}
     space = search_space(spec)
-    fields = Fields("command line")
+    fields = Fields()
     optimizer = fields.choice("--optimizer", opts.optimizer or settings["optimizer"], OPTIMIZERS)  # CLI: not staliro
     stop = fields.choice("--stop", opts.stop or settings["stop"], FALSIFY_STOPS)
-    seed = fields.integer("--seed", settings["seed"] if opts.seed is None else opts.seed, ge=0, le=2**32 - 1)
+    seed = seed_value(fields, "--seed", settings["seed"] if opts.seed is None else opts.seed)
     sources = as_sources(opts.requirements or settings.get("requirements") or spec.requirements or BUILTIN)
     requirements = load_requirements(sources)
     tags = tuple(spec.base.get("tags", ()))
