@@ -172,6 +172,18 @@ def test_sigterm_writes_a_partial_summary_exits_143_and_resumes(serial_run, tmp_
     assert lines(out) == lines(serial_run)
 
 
+def test_the_budget_may_grow_on_resume(serial_run, tmp_path):
+    grown = tmp_path / "grown"
+    grown.mkdir()
+    for name in ("manifest.json", "results.jsonl"):
+        (grown / name).write_bytes((serial_run / name).read_bytes())
+    bigger = [w if w != "40" else "50" for w in SEARCH]
+    assert main(["falsify", *bigger, "--serial", "--out", str(grown), "--resume"]) in (0, 1)
+    fresh = tmp_path / "fresh"
+    assert main(["falsify", *bigger, "--jobs", "2", "--out", str(fresh)]) in (0, 1)
+    assert lines(grown)[:40] == lines(serial_run) and lines(grown) == lines(fresh) and len(lines(fresh)) == 50
+
+
 def test_resume_refuses_a_regenerated_candidate_that_differs(serial_run, tmp_path, capsys):
     out = tmp_path / "tampered"
     out.mkdir()
