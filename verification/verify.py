@@ -84,15 +84,19 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
 
     fmu_path, scenario_path, sources = inputs
     every, scenarios = sets
-    out = prepare_output_folder(out, overwrite=opts.overwrite)
     map_path = str(opts.map_path) if opts.map_path else None
     only = tuple(r.id for r in requirements) if opts.selection.only else ()
     plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
     tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
                   opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
-    _plan_manifest(out, [s.id for s in scenarios], plots.values())
     jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
-    scenario_results, totals, interrupted = _fly_all(tasks, jobs, opts.timeout_s)
+    try:  # an interrupt from here on still ends with (partial) reports
+        out = prepare_output_folder(out, overwrite=opts.overwrite)
+        _plan_manifest(out, [s.id for s in scenarios], plots.values())
+    except Interrupted as exc:
+        scenario_results, totals, interrupted = [], {}, exc
+    else:
+        scenario_results, totals, interrupted = _fly_all(tasks, jobs, opts.timeout_s)
     results = RunResults(scenario_results)
     if interrupted is not None:
         results.partial = (f"interrupted by {interrupted.signal_name} after {len(scenario_results)} of "

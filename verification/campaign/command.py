@@ -29,7 +29,7 @@ import os
 import shlex
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,9 +49,12 @@ __all__ = [
     "CampaignOptions",
     "RunInputs",
     "campaign_command",
+    "plant_words",
     "records_to_results",
     "replay_command",
+    "requirements_sha",
     "run_sweep",
+    "sweep_scenarios",
 ]
 
 TIMING_FIELDS = ("wall_s",)
@@ -98,13 +101,13 @@ def replay_command(spec_path: str | Path, index: int, plant: Path | None = None,
                    fmi: int = 3) -> str:  # fmt: skip
     """The command that flies scenario ``index`` of the campaign again, alone."""
     words = ["slopeland", "run", "--campaign", str(Path(spec_path).resolve()), "--index", str(index)]
-    if plant is not None:
-        words += ["--plant", str(Path(plant).resolve())]
-    elif fmi != 3:
-        words += ["--fmi", str(fmi)]
-    if mapping is not None:
-        words += ["--map", str(Path(mapping).resolve())]
-    return shlex.join(words)
+    return shlex.join(words + plant_words(plant, mapping, fmi))
+
+
+def plant_words(plant: Path | None, mapping: Path | None, fmi: int) -> list[str]:
+    """The ``--plant`` / ``--fmi`` and ``--map`` words of a replay command (absolute paths)."""
+    words = ["--plant", str(Path(plant).resolve())] if plant is not None else ["--fmi", str(fmi)] if fmi != 3 else []
+    return words + (["--map", str(Path(mapping).resolve())] if mapping is not None else [])
 
 
 def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], inputs: RunInputs,
@@ -113,16 +116,35 @@ def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], in
 
     ``ship_files``: send the FMU, mapping and requirement files with the tasks (workers on other machines).
     """
+
+    def with_values(record: dict[str, Any]) -> None:
+        record["values"] = spec.values(record["index"])
+        on_record(record)
+
+    scenarios = ((k, spec.scenario_data(k)) for k in indices)
+    sweep_scenarios(executor, scenarios, inputs, with_values, ship_files=ship_files)
+
+
+def sweep_scenarios(executor: Executor, scenarios: Iterable[tuple[int, dict[str, Any]]], inputs: RunInputs,
+                    on_record: Callable[[dict[str, Any]], None], *, ship_files: bool = False) -> None:  # fmt: skip
+    """Fly ``(index, scenario data)`` items on ``executor`` with :func:`sweep_one`; call ``on_record`` with each
+    record as it completes (in completion order; an item that did not return becomes an errored record)."""
     files = FileBundle.collect(inputs.fmu_path, inputs.map_path, inputs.requirements) if ship_files else None
     fmu = str(inputs.fmu_path)
-    tasks = ((k, SweepTask(k, spec.scenario_data(k), fmu, inputs.map_str, inputs.requirements, files)) for k in indices)
-    for outcome in executor.run(sweep_one, tasks):
+    ids: dict[int, str] = {}
+
+    def tasks() -> Iterator[tuple[int, SweepTask]]:
+        for k, data in scenarios:
+            ids[k] = str(data.get("id", k))
+            yield k, SweepTask(k, data, fmu, inputs.map_str, inputs.requirements, files)
+
+    for outcome in executor.run(sweep_one, tasks()):
         k = outcome.index
         if outcome.error is None:
             record = outcome.value
         else:
-            record = errored_record(k, spec.scenario_id(k), outcome.error, retry=outcome.retry)
-        record["values"] = spec.values(k)
+            record = errored_record(k, ids[k], outcome.error, retry=outcome.retry)
+        del ids[k]
         on_record(record)
 
 
@@ -165,7 +187,7 @@ class Prepared:
         return [k for k in range(self.spec.total) if k not in self.done]
 
 
-def _requirements_sha(sources: RequirementSources) -> str:
+def requirements_sha(sources: RequirementSources) -> str:
     """SHA-256 of every requirement file by file name, in load order (where the files live does not matter)."""
     from slopeland.verification.reports.results_json import sha256_file
 
@@ -206,7 +228,7 @@ def _manifest(spec: CampaignSpec, inputs: RunInputs) -> dict[str, Any]:
         "fmu_path": str(inputs.fmu_path),
         "fmu_sha256": sha256_file(inputs.fmu_path),
         "map_sha256": sha256_file(inputs.map_path) if inputs.map_path else None,
-        "requirements_sha256": _requirements_sha(inputs.requirements),
+        "requirements_sha256": requirements_sha(inputs.requirements),
     }
 
 

@@ -34,6 +34,7 @@ A dispersed plant parameter changes the plant only: the controller keeps its own
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -55,9 +56,10 @@ from slopeland.verification.cosim.scenario import (
     validate_scenario,
     with_controller_dir,
 )
+from slopeland.verification.monitors.requirements import BUILTIN
 from slopeland.verification.validation import Fields, env_limit, is_number, read_toml
 
-__all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path"]
+__all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path", "seed_value"]
 
 KINDS = {
     "uniform": (("low", "high"), ()),
@@ -71,6 +73,9 @@ _TABLES = ("plant", "sensors", "controller", "limits")
 _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
+FALSIFY_OPTIMIZERS = ("cma", "de", "random")
+FALSIFY_STOPS = ("first", "budget")
+_FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 MAX_SCENARIOS = 10_000_000
 """Most scenarios one campaign may hold, samples x grid points (override with ``SLOPELAND_MAX_SCENARIOS``):
@@ -131,6 +136,9 @@ class CampaignSpec:
     recordings: bool
     nominals: Mapping[str, float]
     """Nominal (base) value of every ``apply = "factor"`` field."""
+    falsify: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    """The optional ``[falsify]`` table, validated (``slopeland falsify`` defaults; campaigns ignore it, and it is
+    not part of :meth:`identity`)."""
 
     @property
     def grid(self) -> tuple[Dispersion, ...]:
@@ -151,6 +159,10 @@ class CampaignSpec:
 
     def values(self, k: int) -> dict[str, Any]:
         """The final value of every dispersed field (and its ``also`` fields) in scenario ``k``."""
+        return self.final_values(self.raw_values(k))
+
+    def raw_values(self, k: int) -> dict[str, Any]:
+        """The raw draw (or grid value) of every dispersion in scenario ``k``, by field, before ``apply``."""
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ConfigError(f"{self.source}: scenario index must be an integer >= 0 (got {k!r})")
         grid = self.grid
@@ -159,13 +171,31 @@ class CampaignSpec:
             combos = itertools.product(*(d.params["values"] for d in grid))
             chosen = next(itertools.islice(combos, k % self.grid_points, None))
             point = {d.field: v for d, v in zip(grid, chosen, strict=True)}
+        return {d.field: point[d.field] if d.kind == "grid" else d.draw(self.seed, k) for d in self.dispersions}
+
+    def final_values(self, raws: Mapping[str, Any]) -> dict[str, Any]:
+        """The final field values for raw draws by dispersion field (``apply = "factor"`` scaled by the nominal
+        value, each value also written to the dispersion's ``also`` fields); fields not in ``raws`` are left out."""
         out: dict[str, Any] = {}
         for d in self.dispersions:
-            raw = point[d.field] if d.kind == "grid" else d.draw(self.seed, k)
+            if d.field not in raws:
+                continue
+            raw = raws[d.field]
             value = raw * self.nominals[d.field] if d.apply == "factor" else raw
             for target in (d.field, *d.also):
                 out[target] = value
         return out
+
+    def scenario_with(self, raws: Mapping[str, Any], scenario_id: str, seed: int, description: str) -> dict[str, Any]:
+        """A scenario as plain data: the base with the final values of these raw draws set (see
+        :meth:`final_values`), and the given id, sensor seed and description; not yet validated."""
+        data = copy.deepcopy(dict(self.base))
+        for field, value in self.final_values(raws).items():
+            _set_field(data, field, value)
+        data["id"] = scenario_id
+        data["seed"] = int(seed)
+        data["description"] = description
+        return data
 
     def sensor_seed(self, k: int) -> int:
         """Seed of scenario k's sensor layer."""
@@ -173,13 +203,8 @@ class CampaignSpec:
 
     def scenario_data(self, k: int) -> dict[str, Any]:
         """Scenario k as plain data (the base with the dispersed values set), not yet validated."""
-        data = copy.deepcopy(dict(self.base))
-        for field, value in self.values(k).items():
-            _set_field(data, field, value)
-        data["id"] = self.scenario_id(k)
-        data["seed"] = self.sensor_seed(k)
-        data["description"] = f"campaign {self.name}, scenario {k}"
-        return data
+        return self.scenario_with(self.raw_values(k), self.scenario_id(k), self.sensor_seed(k),
+                                  f"campaign {self.name}, scenario {k}")  # fmt: skip
 
     def scenario(self, k: int) -> Scenario:
         """Scenario k, validated (raises ConfigError naming the campaign and index)."""
@@ -224,7 +249,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     src = str(path)
     raw = read_toml(path)
     fields = Fields(src)
-    fields.unknown(raw, ("campaign", "output", "base", "dispersion"), sort_allowed=False)
+    fields.unknown(raw, ("campaign", "output", "base", "dispersion", "falsify"), sort_allowed=False)
     camp = fields.table("campaign", raw.get("campaign", {}))
     fields.sub("campaign.").unknown(camp, _CAMPAIGN_KEYS, sort_allowed=False)
     output = fields.table("output", raw.get("output", {}))
@@ -241,6 +266,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         nominals=_nominals(src, validate_scenario(base, f"{src} [base]"), dispersions),
         **_campaign_settings(fields.sub("campaign."), camp, path),
         **_output_settings(fields.sub("output."), output),
+        falsify=_falsify_settings(fields, raw.get("falsify", {}), path),
     )
     _check_total(spec)
     spec.scenario(0)  # field paths and value types are checked on a real draw
@@ -287,6 +313,40 @@ def _output_settings(fields: Fields, output: Mapping[str, Any]) -> dict[str, Any
         "keep_failures": fields.integer("keep_failures", output.get("keep_failures", 20), ge=0),
         "recordings": fields.boolean("recordings", output.get("recordings", True)),
     }
+
+
+def _falsify_settings(fields: Fields, table: Any, path: Path) -> dict[str, Any]:
+    """The optional [falsify] table (defaults of ``slopeland falsify``); only the keys given are returned.
+
+    ``requirements`` is a path or a list of paths (relative to the spec file) or ``"builtin"``.
+    """
+    table = fields.table("falsify", table)
+    fields = fields.sub("falsify.")
+    fields.unknown(table, _FALSIFY_KEYS, sort_allowed=False)
+    out: dict[str, Any] = {}
+    if "requirements" in table:
+        value = table["requirements"]
+        sources = [value] if isinstance(value, str) else fields.strings("requirements", value)
+        if not sources or not all(s.strip() for s in sources):
+            raise fields.fail("requirements", f"must be a path, 'builtin' or a non-empty list of them (got {value!r})")
+        out["requirements"] = [s if s == BUILTIN else str((path.parent / s).resolve()) for s in sources]
+    if "budget" in table:
+        out["budget"] = fields.integer("budget", table["budget"], ge=1)
+    for key, choices in (("optimizer", FALSIFY_OPTIMIZERS), ("stop", FALSIFY_STOPS)):
+        if key in table:
+            out[key] = fields.choice(key, table[key], choices)
+    for key in ("seed", "noise_seed"):
+        if key in table:
+            out[key] = seed_value(fields, key, table[key])
+    return out
+
+
+def seed_value(fields: Fields, key: str, value: Any) -> int:
+    """A seed: an integer in [0, 2**32)."""
+    seed = fields.integer(key, value, ge=0)
+    if seed >= 2**32:
+        raise fields.fail(key, f"must be below 2**32 = 4294967296 (got {seed})")
+    return seed
 
 
 def _dispersions(src: str, entries: Any) -> tuple[Dispersion, ...]:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Hashable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +37,17 @@ def _keeps(old: Mapping[str, Any], new: Mapping[str, Any]) -> bool:
     return not old.get("retry") or bool(new.get("retry"))
 
 
-def scan_records(path: str | Path, *, repair: bool = False) -> tuple[dict[int, dict[str, Any]], list[int]]:
-    """(records by index, indices that appear more than once) of a results file; ``repair`` truncates a
-    half-written last line off the file. A repeated index keeps its first record, unless that one is marked
-    ``retry`` and a later one is not."""
+def record_index(record: Mapping[str, Any]) -> int:
+    """A campaign record's key: its scenario index."""
+    return int(record["index"])
+
+
+def scan_records(path: str | Path, *, repair: bool = False,
+                 key: Callable[[Mapping[str, Any]], Hashable] = record_index,
+                 kind: str = "campaign") -> tuple[dict[Any, dict[str, Any]], list[Any]]:  # fmt: skip
+    """(records by ``key``, keys that appear more than once) of a results file of ``kind`` records (default:
+    campaign records by scenario index); ``repair`` truncates a half-written last line off the file. A repeated
+    key keeps its first record, unless that one is marked ``retry`` and a later one is not."""
     path = Path(path)
     if not path.exists():
         return {}, []
@@ -49,16 +56,16 @@ def scan_records(path: str | Path, *, repair: bool = False) -> tuple[dict[int, d
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     end = data.rfind(b"\n") + 1  # after the last newline: a line cut off mid-write (it is dropped)
-    records: dict[int, dict[str, Any]] = {}
-    repeated: set[int] = set()
+    records: dict[Any, dict[str, Any]] = {}
+    repeated: set[Any] = set()
     for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
         if not line.strip():
             continue
         try:
             record = json.loads(line)
-            index = int(record["index"])
+            index = key(record)
         except (ValueError, KeyError, TypeError) as exc:
-            raise ConfigError(f"{path}: line {number}: not a campaign record ({exc})") from None
+            raise ConfigError(f"{path}: line {number}: not a {kind} record ({exc})") from None
         if index in records:
             repeated.add(index)
             if _keeps(records[index], record):
@@ -70,17 +77,19 @@ def scan_records(path: str | Path, *, repair: bool = False) -> tuple[dict[int, d
     return records, sorted(repeated)
 
 
-def read_records(path: str | Path, *, repair: bool = False) -> dict[int, dict[str, Any]]:
-    """The records of a results file by index (see :func:`scan_records`)."""
-    return scan_records(path, repair=repair)[0]
+def read_records(path: str | Path, *, repair: bool = False,
+                 key: Callable[[Mapping[str, Any]], Hashable] = record_index,
+                 kind: str = "campaign") -> dict[Any, dict[str, Any]]:  # fmt: skip
+    """The records of a results file by ``key`` (see :func:`scan_records`)."""
+    return scan_records(path, repair=repair, key=key, kind=kind)[0]
 
 
 def _line(record: Mapping[str, Any]) -> bytes:
     return json.dumps(record, allow_nan=False, separators=(",", ":")).encode("utf-8") + b"\n"
 
 
-def _rewrite(path: Path, records: Mapping[int, Mapping[str, Any]]) -> None:
-    """Replace the results file by ``records`` (index order), atomically and durably."""
+def _rewrite(path: Path, records: Mapping[Any, Mapping[str, Any]]) -> None:
+    """Replace the results file by ``records`` (key order), atomically and durably."""
     tmp = path.with_suffix(".jsonl.tmp")
     with open(tmp, "wb") as f:
         f.writelines(_line(records[k]) for k in sorted(records))
@@ -90,35 +99,44 @@ def _rewrite(path: Path, records: Mapping[int, Mapping[str, Any]]) -> None:
 
 
 class CampaignStore:
-    """The output folder of one campaign: open (fresh or resumed), append records, close."""
+    """The output folder of one campaign: open (fresh or resumed), append records, close.
+
+    The class attributes say what the folder holds (a subclass stores another kind of run the same way).
+    """
+
+    kind = "campaign"
+    manifest_name = "campaign.json"
+    manifest_format = MANIFEST_FORMAT
+    must_match = _MUST_MATCH
+    key = staticmethod(record_index)
 
     def __init__(self, out_dir: str | Path, fsync_interval_s: float = 1.0) -> None:
         self.out_dir = Path(out_dir)
-        self.manifest_path = self.out_dir / "campaign.json"
+        self.manifest_path = self.out_dir / self.manifest_name
         self.results_path = self.out_dir / "results.jsonl"
         self.fsync_interval_s = fsync_interval_s
         self._file = None
         self._last_sync = 0.0
-        self.duplicates: list[int] = []
-        """Indices that appeared more than once in the file a resume read (one record of each was kept)."""
-        self.retried: list[int] = []
-        """Indices a resume runs again (killed from outside, or errored with ``retry_errors``)."""
+        self.duplicates: list[Any] = []
+        """Keys that appeared more than once in the file a resume read (one record of each was kept)."""
+        self.retried: list[Any] = []
+        """Keys a resume runs again (killed from outside, or errored with ``retry_errors``)."""
 
-    def _resume(self, manifest: Mapping[str, Any], retry_errors: bool) -> dict[int, dict[str, Any]]:
+    def _resume(self, manifest: Mapping[str, Any], retry_errors: bool) -> dict[Any, dict[str, Any]]:
         """The records a resume keeps (the manifests agree); the file is rewritten when it changes."""
         from slopeland.verification.validation import read_text
 
         try:
-            old = json.loads(read_text(self.manifest_path, kind="campaign manifest"))
+            old = json.loads(read_text(self.manifest_path, kind=f"{self.kind} manifest"))
         except ValueError as exc:
-            raise ConfigError(f"{self.manifest_path}: not a campaign manifest ({exc})") from None
-        for key in _MUST_MATCH:
+            raise ConfigError(f"{self.manifest_path}: not a {self.kind} manifest ({exc})") from None
+        for key in self.must_match:
             if old.get(key) != manifest.get(key):
                 raise ConfigError(
-                    f"{self.manifest_path}: cannot resume: {key} differs from this campaign's "
+                    f"{self.manifest_path}: cannot resume: {key} differs from this {self.kind}'s "
                     f"({old.get(key)!r} on disk, {manifest.get(key)!r} now); use another --out"
                 )
-        records, self.duplicates = scan_records(self.results_path, repair=True)
+        records, self.duplicates = scan_records(self.results_path, repair=True, key=self.key, kind=self.kind)
         self.retried = sorted(
             k for k, r in records.items() if r.get("retry") or (retry_errors and r.get("error") is not None)
         )
@@ -127,21 +145,21 @@ class CampaignStore:
             _rewrite(self.results_path, kept)
         return kept
 
-    def open(self, manifest: Mapping[str, Any], resume: bool, retry_errors: bool = False) -> dict[int, dict[str, Any]]:
+    def open(self, manifest: Mapping[str, Any], resume: bool, retry_errors: bool = False) -> dict[Any, dict[str, Any]]:
         """Start or resume; return the records already on disk (empty for a fresh campaign).
 
         A fresh start refuses a folder that already holds results; a resume refuses one whose manifest
         describes another campaign (spec, FMU, mapping or requirements differ).
         """
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        manifest = {"format": MANIFEST_FORMAT, **manifest}
+        manifest = {"format": self.manifest_format, **manifest}
         has_results = self.results_path.exists() and self.results_path.stat().st_size > 0
-        records: dict[int, dict[str, Any]] = {}
+        records: dict[Any, dict[str, Any]] = {}
         if resume and self.manifest_path.exists():
             records = self._resume(manifest, retry_errors)
         elif has_results and not resume:
             raise ConfigError(
-                f"{self.out_dir}: already holds campaign results; continue it with --resume or choose another --out"
+                f"{self.out_dir}: already holds {self.kind} results; continue it with --resume or choose another --out"
             )
         elif resume and has_results:
             raise ConfigError(f"{self.out_dir}: results without {self.manifest_path.name}; cannot resume")
@@ -170,6 +188,6 @@ class CampaignStore:
             self._file.close()
             self._file = None
 
-    def records(self) -> dict[int, dict[str, Any]]:
-        """Every record on disk by index (one per index, see :func:`scan_records`)."""
-        return read_records(self.results_path)
+    def records(self) -> dict[Any, dict[str, Any]]:
+        """Every record on disk by key (one per key, see :func:`scan_records`)."""
+        return read_records(self.results_path, key=self.key, kind=self.kind)

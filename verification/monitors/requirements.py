@@ -111,6 +111,7 @@ ALL_TAGS = "all"
 
 _ID = re.compile(r"[A-Z][A-Z0-9]*(-[A-Z0-9]+)+")
 _COMMON = ("title", "text", "rationale", "severity", "applies_to", "unit")
+_OPTIONAL = ("scale",)
 _TEMPORAL = ("formula", "from", "to")
 _DURATION = ("condition", "max_violation_s", "from", "to")
 _METRIC = ("metric", "op", "threshold")
@@ -270,6 +271,8 @@ class Requirement:
     unit: str
     check: MetricCheck | TemporalCheck | DurationCheck
     source: str  # the file it was loaded from
+    scale: float | None = None
+    """Optional typical size of the margin, in ``unit`` (``slopeland falsify --combined`` divides margins by it)."""
 
     @property
     def check_summary(self) -> str:
@@ -398,7 +401,7 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         raise SpecError(f"{where}: expected a requirement table, got a {type(table).__name__}")
     if not _ID.fullmatch(req_id):
         raise SpecError(f"{where}: ID must be upper-case words joined by '-', e.g. 'LND-TD-001'")
-    allowed = dict.fromkeys((*_COMMON, *_TEMPORAL, *_DURATION, *_METRIC))
+    allowed = dict.fromkeys((*_COMMON, *_OPTIONAL, *_TEMPORAL, *_DURATION, *_METRIC))
     unknown = sorted(set(table) - set(allowed))
     if unknown:
         raise SpecError(f"{where}: unknown field '{unknown[0]}' (allowed: {', '.join(allowed)})")
@@ -422,6 +425,7 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         unit=fields.string("unit", table["unit"]).strip(),
         check=_CHECK_PARSERS[next(key for key in _CHECK_KEYS if key in table)](table, fields),
         source=str(file),
+        scale=fields.number("scale", table["scale"], gt=0.0) if "scale" in table else None,
     )
 
 

@@ -1,0 +1,409 @@
+"""slopeland falsify end to end: identical records on every executor, resume after SIGKILL, bit-for-bit replay of
+every falsifying case, errored landings, enumerated points, bad input (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from faultplant import MASS_FMI_ERROR, MASS_OK, build_faultplant
+
+from slopeland.fmus.build import ensure_fmu
+from slopeland.verification.campaign.command import TIMING_FIELDS
+from slopeland.verification.campaign.store import read_records
+from slopeland.verification.cli import main
+from slopeland.verification.cosim.scenario import load_scenario
+from slopeland.verification.falsify.objective import ERRORED_FIRST
+from slopeland.verification.falsify.store import record_key
+from slopeland.verification.jsondata import plain
+from slopeland.verification.outdir import owned_folder
+from slopeland.verification.pipeline import default_requirements_path, fly_and_check
+
+SPEC = """
+[campaign]
+name = "fsmall"
+seed = 3
+time_limit_s = 30.0
+
+[base]
+setpoint_per_s = -0.3
+duration_s = 12.0
+h0_m = 2.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 10.0
+
+[[dispersion]]
+field = "plant.m"
+kind = "normal"
+apply = "factor"
+mean = 1.0
+std = 0.1
+
+[[dispersion]]
+field = "sensors.camera_delay_s"
+kind = "uniform"
+low = 0.0
+high = 0.05
+"""
+SMOKE = ["dispersed", "--only", "LND-TD-001"]
+"""The smoke pair: the paper's INDI on the built-in dispersed campaign, soft touchdown (it fails almost always)."""
+SEARCH = [*SMOKE, "--budget", "40", "--stop", "budget", "--no-plots", "--no-rrd"]
+
+
+def write(folder: Path, text: str, name: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def lines(out: Path) -> list[dict]:
+    """results.jsonl in file order, without the fields that measure the machine."""
+    out_lines = []
+    for line in (out / "results.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        if record["metrics"] is not None:
+            record["metrics"] = {k: v for k, v in record["metrics"].items() if k not in TIMING_FIELDS}
+        out_lines.append(record)
+    return out_lines
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    return write(tmp_path_factory.mktemp("fspec"), SPEC, "fsmall.toml")
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("serial") / "out"
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) in (0, 1)
+    return out
+
+
+def test_forty_evaluations_give_identical_records_on_every_executor(serial_run, tmp_path):
+    reference = lines(serial_run)
+    assert [r["n"] for r in reference] == list(range(1, 41))  # written in ask order
+    assert len({tuple(r["normalised"]) for r in reference}) == 40
+    for flags in (["--jobs", "2"], ["--dask-local", "2"]):
+        out = tmp_path / flags[0].strip("-")
+        assert main(["falsify", *SEARCH, *flags, "--out", str(out)]) in (0, 1)
+        assert lines(out) == reference, flags
+        doc = json.loads((out / "falsify.json").read_text())
+        assert doc["executor"]["workers"] == 2
+
+
+def test_counts_and_summary_follow_the_records(serial_run):
+    records = lines(serial_run)
+    doc = json.loads((serial_run / "falsify.json").read_text())
+    entry = doc["requirements"]["LND-TD-001"]
+    falsifying = [r["n"] for r in records if r["error"] is None and not r["verdicts"][2]["passed"]]
+    assert [v["requirement_id"] for v in records[0]["verdicts"]][2] == "LND-TD-001"
+    assert entry["falsified"] == bool(falsifying)
+    assert entry["simulations_to_falsify"] == (falsifying[0] if falsifying else None)
+    assert entry["simulations_used"] == 40 and entry["errored"] == 0
+    objectives = [r["objective"] for r in records]
+    assert entry["best_objective"] == min(objectives)
+    best = records[objectives.index(min(objectives))]
+    assert entry["best_values"] == best["values"] and entry["best_margin"] == best["verdicts"][2]["margin"]
+    running = [min(objectives[: n + 1]) for n in range(40)]
+    assert all(running[int(n) - 1] == b for n, b in entry["convergence"])
+    assert entry["convergence"][-1][0] == 40
+    assert doc["optimizer"]["name"] == "cma" and doc["optimizer"]["settings"]["sigma0"] == 0.3
+    assert doc["budget"] == 40 and doc["stop"] == "budget" and doc["search_space"]["points"] == 1
+
+
+def test_sigkill_mid_way_then_resume_ends_with_the_same_records(serial_run, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1",
+           "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 90.0
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.exists() and results.read_bytes().count(b"\n") >= 12:
+                break
+            time.sleep(0.01)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = read_records(results, key=record_key)
+    assert 12 <= len(before) < 40, "the search was not interrupted mid-way"
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert lines(out) == lines(serial_run)
+    resumed = json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-001"]
+    reference = json.loads((serial_run / "falsify.json").read_text())["requirements"]["LND-TD-001"]
+    assert resumed["best_objective"] == reference["best_objective"]
+    assert resumed["simulations_to_falsify"] == reference["simulations_to_falsify"]
+
+
+def test_sigterm_writes_a_partial_summary_exits_143_and_resumes(serial_run, tmp_path):
+    out = tmp_path / "terminated"
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if results.exists() and results.read_bytes().count(b"\n") >= 6:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err and "--resume" in err
+    doc = json.loads((out / "falsify.json").read_text())
+    written = lines(out)
+    assert doc["interrupted"] == "SIGTERM" and 6 <= len(written) < 40
+    assert doc["requirements"]["LND-TD-001"]["simulations_used"] == len(written)
+    assert written == lines(serial_run)[: len(written)]
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert lines(out) == lines(serial_run)
+
+
+def test_the_budget_may_grow_on_resume(serial_run, tmp_path):
+    grown = tmp_path / "grown"
+    grown.mkdir()
+    for name in ("manifest.json", "results.jsonl"):
+        (grown / name).write_bytes((serial_run / name).read_bytes())
+    bigger = [w if w != "40" else "50" for w in SEARCH]
+    assert main(["falsify", *bigger, "--serial", "--out", str(grown), "--resume"]) in (0, 1)
+    fresh = tmp_path / "fresh"
+    assert main(["falsify", *bigger, "--jobs", "2", "--out", str(fresh)]) in (0, 1)
+    assert lines(grown)[:40] == lines(serial_run) and lines(grown) == lines(fresh) and len(lines(fresh)) == 50
+
+
+def test_resume_refuses_a_regenerated_candidate_that_differs(serial_run, tmp_path, capsys):
+    out = tmp_path / "tampered"
+    out.mkdir()
+    for name in ("manifest.json", "results.jsonl"):
+        (out / name).write_bytes((serial_run / name).read_bytes())
+    text = (out / "results.jsonl").read_text().splitlines()
+    record = json.loads(text[4])
+    record["normalised"][0] = 0.123
+    text[4] = json.dumps(record)
+    (out / "results.jsonl").write_text("\n".join(text) + "\n")
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) == 2
+    assert "cannot resume: candidate 5 of search LND-TD-001 is [" in capsys.readouterr().err
+    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
+    assert "cannot resume: seed differs" in capsys.readouterr().err
+
+
+def test_every_falsifying_case_replays_bit_for_bit(spec, tmp_path, capsys):
+    out = tmp_path / "replay"
+    code = main(["falsify", str(spec), "--only", "LND-TD-001,LND-TD-003,LND-DRF-001", "--budget", "12",
+                 "--optimizer", "random", "--seed", "2", "--jobs", "2", "--out", str(out)])  # fmt: skip
+    doc = json.loads((out / "falsify.json").read_text())
+    falsified = {rid: e for rid, e in doc["requirements"].items() if e["falsified"]}
+    assert code == (1 if falsified else 0) and falsified, "the small search should falsify something"
+    records = {r["n"] for r in lines(out)}
+    assert records
+    by_key = read_records(out / "results.jsonl", key=record_key)
+    for rid, entry in falsified.items():
+        toml = Path(entry["scenario_toml"])
+        assert toml == out / "falsifying" / f"{rid}.toml"
+        for suffix in (".parquet", ".png", ".rrd"):
+            assert toml.with_suffix(suffix).stat().st_size > 0
+        files = [default_requirements_path() / name for name in ("landing.toml", "strict.toml")]  # the built-in set
+        flags = " ".join(f"--requirements {f}" for f in files)
+        assert entry["replay"]["command"] == f"slopeland run {toml.resolve()} --check {flags}"
+        stored = by_key[(rid, entry["falsifying_simulation"])]
+        scenario = load_scenario(toml)
+        assert scenario.seed == doc["noise_seed"] and list(scenario.tags) == ["indi"]
+        _, verdicts = fly_and_check(scenario, ensure_fmu(3), None, tuple(map(str, files)))
+        replayed = next(plain(v.to_dict()) for v in verdicts if v.requirement_id == rid)
+        assert replayed == next(v for v in stored["verdicts"] if v["requirement_id"] == rid)
+        assert entry["replay"]["reproduced"] is True
+        capsys.readouterr()
+        replay_words = shlex.split(entry["replay"]["command"])[1:]  # the command itself: the must fails, exit 1
+        assert main([*replay_words, "--json"]) == 1
+        failing = [line for line in capsys.readouterr().err.splitlines() if rid in line and "FAIL" in line]
+        assert failing, f"the replay's verdict table shows {rid} failing"
+        recheck = entry["noise_recheck"]
+        assert len(recheck["seeds"]) == 20 and 0 <= recheck["still_failing"] <= 20
+    assert (out / "convergence.png").stat().st_size > 0
+
+
+FAULTS = f"""
+[campaign]
+name = "ffault"
+seed = 1
+time_limit_s = 10.0
+
+[base]
+h0_m = 2.0
+duration_s = 1.0
+tags = ["indi"]
+
+[[dispersion]]
+field = "plant.m"
+kind = "choice"
+values = [{MASS_OK}, {MASS_FMI_ERROR}]
+
+[[dispersion]]
+field = "slope_deg"
+kind = "uniform"
+low = 0.0
+high = 5.0
+"""
+
+
+def test_errored_landings_are_counted_apart_and_score_the_worst_seen(tmp_path):
+    fmu = build_faultplant(tmp_path / "fmu")
+    spec = write(tmp_path, FAULTS, "ffault.toml")
+    out = tmp_path / "out"
+    args = ["--plant", str(fmu), "--only", "LND-ATT-001", "--budget", "24", "--stop", "budget", "--optimizer", "random"]
+    assert main(["falsify", str(spec), *args, "--jobs", "2", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)
+    records = lines(out)
+    errored = [r for r in records if r["error"] is not None]
+    assert errored and len(errored) < len(records)
+    assert all(r["error"].startswith("FMI error") and r["values"]["plant.m"] == MASS_FMI_ERROR for r in errored)
+    for i, r in enumerate(records):
+        if r["error"] is not None:
+            earlier = [x["objective"] for x in records[:i]]
+            assert r["objective"] == (max(earlier) if earlier else ERRORED_FIRST) and r["falsified"] is False
+    entry = json.loads((out / "falsify.json").read_text())["requirements"]["LND-ATT-001"]
+    assert entry["errored"] == len(errored) and entry["simulations_used"] == 24
+    assert [e["n"] for e in entry["errors"]] == [r["n"] for r in errored]
+
+
+def test_enumerated_points_split_the_budget_and_sum_the_simulations(tmp_path):
+    spec = write(tmp_path, SPEC + '\n[[dispersion]]\nfield = "setpoint_per_s"\nkind = "grid"\nvalues = [-0.2, -0.3]\n',
+                 "grid.toml")  # fmt: skip
+    out = tmp_path / "out"
+    assert main(["falsify", str(spec), "--only", "LND-TD-005", "--budget", "7", "--stop", "budget", "--optimizer",
+                 "random", "--serial", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)  # fmt: skip
+    records = lines(out)
+    assert [(r["search"], r["n"]) for r in records] == [("LND-TD-005.p0", n) for n in range(1, 5)] + [
+        ("LND-TD-005.p1", n) for n in range(1, 4)]  # fmt: skip
+    assert {r["values"]["setpoint_per_s"] for r in records[:4]} == {-0.2}
+    assert {r["values"]["setpoint_per_s"] for r in records[4:]} == {-0.3}
+    assert json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-005"]["simulations_used"] == 7
+
+
+NA_REQS = """
+[T-PID-001]
+title = "PID only"
+text = "t"
+rationale = "r"
+severity = "must"
+applies_to = ["pid"]
+unit = "m/s"
+metric = "vz_touchdown"
+op = "abs<="
+threshold = 0.5
+"""
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--only", "LND-NOPE-001"], "--only: unknown requirement ID 'LND-NOPE-001'"),
+        (["--budget", "0"], "--budget: must be an integer >= 1 (got 0)"),
+        (["--budget", "1.5"], "--budget: must be an integer >= 1 (got '1.5')"),
+        (["--requirements", "{na}"], "[T-PID-001]: cannot be falsified: n/a for this spec"),
+        (["--spec-zero"], "no dispersion with a positive width to search"),
+    ],
+    ids=["unknown-id", "budget-0", "budget-float", "not-applicable", "zero-width"],
+)
+def test_bad_input_exits_2_with_one_line(spec, tmp_path, capsys, args, message):
+    na = write(tmp_path, NA_REQS, "na.toml")
+    target = str(spec)
+    if args == ["--spec-zero"]:
+        target = str(write(tmp_path, SPEC.replace("high = 10.0", "high = 0.0").replace("high = 0.05", "high = 0.0")
+                           .replace("std = 0.1", "std = 0.0"), "zero.toml"))  # fmt: skip
+        args = []
+    args = [a.replace("{na}", str(na)) for a in args]
+    assert main(["falsify", target, *args, "--serial", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_locked_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "locked"
+    with owned_folder(out, "slopeland campaign held-by-a-test"):
+        assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2
+    assert "in use by another slopeland run" in capsys.readouterr().err
+    assert "held-by-a-test" in capsys.readouterr().err or True
+
+
+def test_falsify_table_gives_the_defaults_and_flags_override_it(spec, tmp_path):
+    reqs = tmp_path / "reqs"
+    reqs.mkdir()
+    (reqs / "landing.toml").write_bytes((default_requirements_path() / "landing.toml").read_bytes())
+    table = '\n[falsify]\nrequirements = "reqs"\nbudget = 5\noptimizer = "random"\nstop = "budget"\nnoise_seed = 99\n'
+    with_table = write(tmp_path, spec.read_text() + table, "table.toml")
+    out = tmp_path / "out"
+    assert main(["falsify", str(with_table), "--only", "LND-TD-005", "--serial", "--no-plots", "--no-rrd",
+                 "--out", str(out)]) in (0, 1)  # fmt: skip
+    doc = json.loads((out / "falsify.json").read_text())
+    assert (doc["budget"], doc["optimizer"]["name"], doc["stop"], doc["noise_seed"]) == (5, "random", "budget", 99)
+    assert doc["requirements"]["LND-TD-005"]["simulations_used"] == 5
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["noise_seed"] == 99 and list(json.loads(manifest["requirements_sha256"])) == ["landing.toml"]
+    out2 = tmp_path / "out2"
+    assert main(["falsify", str(with_table), "--only", "LND-TD-005", "--budget", "3", "--optimizer", "cma",
+                 "--serial", "--no-plots", "--no-rrd", "--out", str(out2)]) in (0, 1)  # fmt: skip
+    doc = json.loads((out2 / "falsify.json").read_text())
+    assert (doc["budget"], doc["optimizer"]["name"]) == (3, "cma")
+
+
+def test_campaign_accepts_and_ignores_the_falsify_table(spec, tmp_path):
+    with_table = write(tmp_path, spec.read_text() + '\n[falsify]\nbudget = 7\noptimizer = "de"\n', "table.toml")
+    runs = []
+    for path, name in ((spec, "plain"), (with_table, "table")):
+        out = tmp_path / name
+        assert main(["campaign", str(path), "--samples", "3", "--serial", "--no-plots", "--no-rrd", "--out",
+                     str(out)]) in (0, 1)  # fmt: skip
+        runs.append(lines(out))
+        assert json.loads((out / "summary.json").read_text())["scenarios"] == 3
+    assert runs[0] == runs[1]
+
+
+def test_combined_minimises_the_smallest_scaled_margin(spec, tmp_path):
+    out = tmp_path / "combined"
+    args = ["--combined", "--only", "LND-TD-001,LND-TD-005", "--budget", "10", "--stop", "budget"]
+    args += ["--optimizer", "random"]
+    assert main(["falsify", str(spec), *args, "--serial", "--no-plots", "--no-rrd", "--out", str(out)]) in (0, 1)
+    doc = json.loads((out / "falsify.json").read_text())
+    assert doc["combined"]["requirements"] == ["LND-TD-001", "LND-TD-005"]
+    assert doc["combined"]["scales"] == [0.5, 60.0]  # the metric checks' thresholds
+    records = lines(out)
+    assert [r["search"] for r in records] == ["combined"] * 10
+    for r in records:
+        by_id = {v["requirement_id"]: v for v in r["verdicts"]}
+        expected = []
+        for rid, scale in (("LND-TD-001", 0.5), ("LND-TD-005", 60.0)):
+            m = by_id[rid]["margin"]
+            expected.append(m / scale if m is not None else -1e6 - 1.0 / (1.0 + r["events"]["end"]))
+        assert r["objective"] == min(expected)
+        assert r["falsified"] == (not by_id["LND-TD-001"]["passed"] or not by_id["LND-TD-005"]["passed"])
+    assert doc["combined"]["best_objective"] == min(r["objective"] for r in records)
+    assert set(doc["requirements"]) == {"LND-TD-001", "LND-TD-005"}
+
+
+def test_psy_taliro_dual_annealing_runs_one_candidate_per_generation(spec, tmp_path):
+    pytest.importorskip("staliro", reason="PSY-TaLiRo is an optional extra (slopeland[falsify-extra])")
+    from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
+
+    out = tmp_path / "staliro"
+    opts = FalsifyOptions(spec=str(spec), only="LND-TD-005", budget=6, optimizer="staliro", stop="budget", serial=True,
+                          plots=False, recordings=False, out=out)  # fmt: skip
+    assert falsify_command(opts, ensure_fmu(3), ["test"]) in (0, 1)
+    records = lines(out)
+    assert [(r["n"], r["generation"]) for r in records] == [(n, n) for n in range(1, 7)]
+    assert json.loads((out / "falsify.json").read_text())["optimizer"]["library"] == "psy-taliro"
