@@ -272,3 +272,22 @@ def test_staliro_skip_reason_is_shown_when_it_is_absent(monkeypatch):
     assert reason is not None and reason.startswith("PSY-TaLiRo (psy-taliro, imports as staliro) is not installed")
     with pytest.raises(ConfigError, match="--optimizer staliro: PSY-TaLiRo"):
         optimise("staliro", lambda X: [0.0] * len(X), 2, seed=0)
+
+
+def test_off_a_terminal_a_search_logs_each_tenth_of_its_budget_and_its_end(capsys):
+    """300 landings in generations of 13 (the last one 1): a line at each multiple of 30 crossed, 300 the end."""
+    from types import SimpleNamespace
+
+    from slopeland.verification.falsify.command import _progress_line
+
+    search = SimpleNamespace(name="LND-TD-001", budget=300, used=0, generations=0, scores=[], first_falsifying=None,
+                             generation_size=0, ctx=SimpleNamespace(stop_first=True))  # fmt: skip
+    while search.used < search.budget:
+        search.generation_size = min(13, search.budget - search.used)
+        search.used += search.generation_size
+        search.generations += 1
+        search.scores.append(1.0 / search.used)
+        _progress_line(search)
+    lines = capsys.readouterr().err.splitlines()
+    logged = [int(line.split(": ")[1].split("/")[0]) for line in lines]
+    assert logged == [39, 65, 91, 130, 156, 182, 221, 247, 273, 300]  # the first total at or past 30 k, k = 1..10

@@ -55,7 +55,7 @@ def _add_requirements(p: argparse.ArgumentParser, default: str = "built-in") -> 
 def _add_run(add: AddParser) -> None:
     run = add("run", help="fly one landing and print its summary")
     run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
-    run.add_argument("--controller", help="indi, pid, or module:Class")
+    run.add_argument("--controller", help="indi, pid, indi-soft, or module:Class")
     run.add_argument("--setpoint", type=float, help="divergence setpoint theta* [1/s], negative")
     run.add_argument("--slope", type=float, help="terrain slope [deg]")
     run.add_argument("--h0", type=float, help="initial height above the terrain [m]")

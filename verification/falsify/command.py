@@ -231,8 +231,13 @@ def run_searches(plan: Plan, ctx: SearchContext, out: dict[str, list[Search]] | 
     return out
 
 
+LOG_STEPS = 10
+"""Off a terminal (a CI log, a pipe), a search writes a line each tenth of its budget, and at its end."""
+
+
 def _progress_line(search: Search) -> None:
-    """One line per generation on stderr (redrawn in place on a terminal, a new line at a search's end)."""
+    """The search's progress on stderr after each generation: redrawn in place on a terminal (a new line at the
+    search's end); otherwise one line per :data:`LOG_STEPS`-th of the budget crossed, and the last."""
     best = min(search.scores) if search.scores else float("nan")
     found = f", falsified at {search.first_falsifying}" if search.first_falsifying else ""
     line = (f"  {search.name}: {search.used}/{search.budget} landings, generation {search.generations}, "
@@ -240,7 +245,10 @@ def _progress_line(search: Search) -> None:
     done = search.used >= search.budget or (search.ctx.stop_first and search.first_falsifying is not None)
     if sys.stderr.isatty():
         print("\r" + line.ljust(100), end="\n" if done else "", file=sys.stderr, flush=True)
-    else:
+        return
+    step = max(1, search.budget // LOG_STEPS)
+    last = search.used - search.generation_size  # landings before this generation
+    if done or search.used // step > last // step:
         print(line, file=sys.stderr)
 
 

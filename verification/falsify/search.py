@@ -58,6 +58,8 @@ class Search:
     generations: int = 0
     first_falsifying: int | None = None
     """1-based position of the first falsifying candidate in ask order (None: none yet)."""
+    generation_size: int = 0
+    """Candidates in the last generation flown (or answered from the store)."""
 
     @property
     def point(self) -> dict[str, Any]:
@@ -99,6 +101,7 @@ class Search:
             sweep_scenarios(self.ctx.executor, scenarios, self.ctx.inputs, on_record, ship_files=self.ctx.ship_files)
         else:
             on_record(ready[candidates[0][0]])
+        self.generation_size = len(candidates)
         if self.ctx.on_generation is not None:
             self.ctx.on_generation(self)
         if truncated or (self.ctx.stop_first and self.first_falsifying is not None):
