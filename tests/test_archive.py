@@ -120,7 +120,7 @@ def test_a_directory_or_fifo_is_not_an_fmu(tmp_path):
     import os
 
     (tmp_path / "dir.fmu").mkdir()
-    with pytest.raises(FMUError, match=r"dir\.fmu: is a directory; give the \.fmu archive itself"):
+    with pytest.raises(FMUError, match=r"dir\.fmu: is a directory, give the \.fmu archive itself"):
         bind_plant(tmp_path / "dir.fmu")
     os.mkfifo(tmp_path / "pipe.fmu")
     with pytest.raises(FMUError, match=r"pipe\.fmu: not a regular file"):

@@ -191,7 +191,7 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
     "proc-self-mem": (lambda b: ["run", "/proc/self/mem"], r"/proc/self/mem: cannot read: Input/output error"),
     # FMUs
     "directory-fmu": (lambda b: ["run", "--plant", b.write("p.fmu/x", "") and b.root / "p.fmu"],
-                      r"p\.fmu: is a directory; give the \.fmu archive itself"),
+                      r"p\.fmu: is a directory, give the \.fmu archive itself"),
     "fifo-fmu": (lambda b: ["fmu", "check", _fifo(b, "p.fmu")], r"p\.fmu: not a regular file"),
     "no-fmi-version": (lambda b: ["run", "--plant", _fmu_with_md(b, b"<fmiModelDescription modelName='x'/>")],
                        r"md\.fmu: modelDescription\.xml has no fmiVersion attribute"),

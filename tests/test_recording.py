@@ -444,3 +444,35 @@ def test_the_demand_is_drawn_where_the_controller_clipped_it(tmp_path: Path, tra
     _, _, values = read_scalars(path, "/plots/u1")
     np.testing.assert_array_equal(values[:, 2], demand)
     assert read_static(path, "/plots/u2", "SeriesLines:names") == ["u2 commanded", "u2 applied"]
+
+
+MAPS_CHECK = """
+from pathlib import Path
+from slopeland.verification.recording.writer import write_recording
+from test_recording import B_C_M, H_CONTACT_M, landing_trace
+write_recording(Path({path!r}), landing_trace("x"), (), b_c_m=B_C_M, h_contact_m=H_CONTACT_M)
+sizes = [int(b, 16) - int(a, 16) for a, b in (line.split()[0].split("-") for line in open("/proc/self/maps"))]
+print(max(sizes) // 2**20)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads the Linux process memory map")
+def test_a_recording_process_reserves_no_gibibyte_arenas(tmp_path: Path) -> None:
+    """mimalloc in the Rerun SDK reserves 1 GiB arenas by default (a `ulimit -v` counts them): the recording
+    package sets MIMALLOC_ARENA_RESERVE unless the environment already does; an explicit value wins."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "MIMALLOC_ARENA_RESERVE"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parent)
+
+    def largest_mapping_mib(extra: dict[str, str]) -> int:
+        code = MAPS_CHECK.format(path=str(tmp_path / "r.rrd"))
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**env, **extra},
+                             check=True).stdout  # fmt: skip
+        return int(out.split()[-1])
+
+    assert largest_mapping_mib({}) < 512
+    assert (tmp_path / "r.rrd").stat().st_size > 0
+    assert largest_mapping_mib({"MIMALLOC_ARENA_RESERVE": "1GiB"}) >= 1024  # the user's setting is kept

@@ -46,9 +46,11 @@ def _limit_bytes() -> int:
     return env_limit("SLOPELAND_MAX_INPUT_BYTES", MAX_INPUT_BYTES)
 
 
-def read_text(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> str:
-    """The UTF-8 text of a regular file of bounded size; ``error`` names the file (a ``kind``) and the problem."""
-    path = Path(path)
+def regular_file(path: Path, error: type[SlopelandError] = ConfigError, kind: str = "file", *,
+                 directory: str = "expected a file", role: str = "read as input") -> os.stat_result:  # fmt: skip
+    """The ``os.stat`` of an input that must be a regular file (a directory, FIFO, socket or device is refused,
+    before anything opens it); ``error`` names the file (a ``kind``) and the problem, ``directory`` says what
+    to give instead of a directory, ``role`` what such a file cannot be."""
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -56,9 +58,16 @@ def read_text(path: str | Path, error: type[SlopelandError] = ConfigError, kind:
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror}") from None
     if stat.S_ISDIR(st.st_mode):
-        raise error(f"{path}: is a directory, expected a file")
+        raise error(f"{path}: is a directory, {directory}")
     if not stat.S_ISREG(st.st_mode):
-        raise error(f"{path}: not a regular file (a FIFO, socket or device cannot be read as input)")
+        raise error(f"{path}: not a regular file (a FIFO, socket or device cannot be {role})")
+    return st
+
+
+def read_text(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> str:
+    """The UTF-8 text of a regular file of bounded size; ``error`` names the file (a ``kind``) and the problem."""
+    path = Path(path)
+    st = regular_file(path, error, kind)
     limit = _limit_bytes()
     if st.st_size > limit:
         raise error(f"{path}: {st.st_size} bytes, larger than the {limit}-byte input limit")

@@ -26,7 +26,6 @@ import fcntl
 import hashlib
 import os
 import shutil
-import stat
 import tempfile
 import zipfile
 from pathlib import Path
@@ -34,7 +33,7 @@ from typing import BinaryIO
 
 from slopeland.errors import FMUError
 from slopeland.verification.executors import scratch_folder
-from slopeland.verification.validation import env_limit
+from slopeland.verification.validation import env_limit, regular_file
 
 __all__ = [
     "MAX_MEMBERS",
@@ -62,16 +61,8 @@ def one_line(exc: BaseException) -> str:
 
 
 def _check_file(fmu_path: Path) -> None:
-    try:
-        st = os.stat(fmu_path)
-    except FileNotFoundError:
-        raise FMUError(f"{fmu_path}: FMU file not found") from None
-    except OSError as exc:
-        raise FMUError(f"{fmu_path}: cannot read the FMU: {exc.strerror}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise FMUError(f"{fmu_path}: is a directory; give the .fmu archive itself (a zip file)")
-    if not stat.S_ISREG(st.st_mode):
-        raise FMUError(f"{fmu_path}: not a regular file (a FIFO, socket or device cannot be an FMU)")
+    regular_file(fmu_path, FMUError, "FMU file", directory="give the .fmu archive itself (a zip file)",
+                 role="an FMU")  # fmt: skip
     if not os.access(fmu_path, os.R_OK):
         raise FMUError(f"{fmu_path}: cannot read the FMU: permission denied")
 

@@ -74,6 +74,13 @@ ORANGE: Rgb = (255, 127, 14)
 LIMIT_COLOR: Rgb = (200, 0, 0)
 LIMIT_WIDTH = 1.0
 
+def _command_plot(key: str, title: str) -> Plot:
+    """A command's plot: commanded, applied (after the actuator) and, where it differs, the demand before the
+    controller's saturation."""
+    return Plot(key, title, (Series(key, f"{key} commanded", ORANGE), Series(f"{key}_applied", f"{key} applied", BLUE),
+                             Series(f"{key}_demand", f"{key} demanded", GREY, 1.0)))  # fmt: skip
+
+
 #: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), then the flow observables.
 #: (Plain ASCII where the viewer's font lacks a glyph: it has no combining dot for ḣ.)
 PLOTS: tuple[Plot, ...] = (
@@ -93,24 +100,8 @@ PLOTS: tuple[Plot, ...] = (
     Plot("vY", "lateral speed vY [m/s]", (Series("vY", "vY", BLUE),)),
     Plot("phi", "roll φ and slope α [deg]", (Series("phi_deg", "φ", BLUE), Series("alpha_deg", "α", GREY))),
     Plot("roll_error", "roll error φ − α [deg]", (Series("roll_error_deg", "φ − α", BLUE),)),
-    Plot(
-        "u1",
-        "thrust u1 [N]",
-        (
-            Series("u1", "u1 commanded", ORANGE),
-            Series("u1_applied", "u1 applied", BLUE),
-            Series("u1_demand", "u1 demanded", GREY, 1.0),
-        ),
-    ),
-    Plot(
-        "u2",
-        "moment u2 [N·m]",
-        (
-            Series("u2", "u2 commanded", ORANGE),
-            Series("u2_applied", "u2 applied", BLUE),
-            Series("u2_demand", "u2 demanded", GREY, 1.0),
-        ),
-    ),
+    _command_plot("u1", "thrust u1 [N]"),
+    _command_plot("u2", "moment u2 [N·m]"),
     Plot(
         "ventral_flow",
         "ventral flow ϑ_y [1/s]",
