@@ -74,6 +74,7 @@ ORANGE: Rgb = (255, 127, 14)
 LIMIT_COLOR: Rgb = (200, 0, 0)
 LIMIT_WIDTH = 1.0
 
+
 def _command_plot(key: str, title: str) -> Plot:
     """A command's plot: commanded, applied (after the actuator) and, where it differs, the demand before the
     controller's saturation."""
