@@ -24,6 +24,10 @@ from collections import deque
 
 from .base import Measurements
 
+HISTORY_ROWS = 50
+"""Control instants the model history keeps: 0.5 s at the 100 Hz default rate, beyond the longest frame delay
+(capture to arrival) the estimator looks back; older look-ups clamp to the oldest instant."""
+
 
 class ModelHistory:
     """Recent control instants: height source, IMU roll and the cumulative model velocity change per axis.
@@ -126,14 +130,12 @@ class FlowEstimator:
         ventral_noise_per_s: float,
         accel_psd: float,
         bias_psd: float,
-        history_s: float = 0.5,
-        step_hint_s: float = 0.01,
     ) -> None:
         self._m, self._g, self._b_c = m_kg, g_mps2, b_c_m
         self._sd, self._prop, self._sv = div_noise_per_s, flow_noise_prop, ventral_noise_per_s
         self._kf_h = LateFrameKalman(accel_psd, bias_psd)
         self._kf_y = LateFrameKalman(accel_psd, bias_psd)
-        self._history = ModelHistory(max(8, math.ceil(history_s / step_hint_s)))
+        self._history = ModelHistory(HISTORY_ROWS)
         self._clear()
 
     def _clear(self) -> None:

@@ -26,11 +26,6 @@ from dataclasses import dataclass
 _SAMPLES = 64  # trapezoid intervals over the roll and the hold (the plan is computed once per landing)
 
 
-def bang_bang_duration_s(delta_phi_rad: float, Ixx_kgm2: float, u2_Nm: float) -> float:
-    """Time to rotate by delta_phi from rest to rest at the constant moment magnitude u2: 2 sqrt(|dphi| Ixx/u2)."""
-    return 2.0 * math.sqrt(abs(delta_phi_rad) * Ixx_kgm2 / u2_Nm)
-
-
 @dataclass(frozen=True)
 class RollProfile:
     """Rest-to-rest bang-bang rotation from ``phi0_rad`` to ``phi1_rad`` at angular acceleration ``accel_rad_s2``."""
@@ -57,6 +52,11 @@ class RollProfile:
             return self.phi0_rad + 0.5 * a * tau_s * tau_s, a * tau_s, a
         rest = T - tau_s
         return self.phi1_rad - 0.5 * a * rest * rest, a * rest, -a
+
+
+def bang_bang_duration_s(delta_phi_rad: float, Ixx_kgm2: float, u2_Nm: float) -> float:
+    """Time to rotate by delta_phi from rest to rest at the constant moment magnitude u2 (the profile's duration)."""
+    return RollProfile(0.0, delta_phi_rad, u2_Nm / Ixx_kgm2).duration_s
 
 
 @dataclass(frozen=True)
@@ -88,33 +88,46 @@ class TouchdownPlan:
         return y_rest + 0.5 * a * tau * tau, a * tau, a
 
 
-def _roll_and_hold(
-    roll: RollProfile, hold_s: float, g_mps2: float, v0_mps: float
-) -> tuple[float, float, float, list[tuple[float, float, float]]]:
-    """Integrate Yddot = -g tan(phi) over the roll then the hold: (v_end, y_end, int g tan(phi), samples).
+def _rest_of_roll(
+    roll: RollProfile,
+    t0_s: float,
+    n: int,
+    g_mps2: float,
+    v0_mps: float,
+    samples: list[tuple[float, float, float]] | None = None,
+) -> tuple[float, float]:
+    """Trapezoid integral of Yddot = -g tan(phi_ref) from t0_s to the roll's end in n intervals: (v_end, dY).
 
-    samples: (t, phi, y) at the trapezoid nodes of the roll, for the clearance check.
+    Appends (t, phi, y) at each node after t0_s to ``samples`` when given.
     """
-    T_r = roll.duration_s
-    n = _SAMPLES
-    dt = T_r / n
-    v, y, push = v0_mps, 0.0, 0.0
-    a_prev = -g_mps2 * math.tan(roll.phi0_rad)
-    samples = [(0.0, roll.phi0_rad, 0.0)]
+    dt = max(roll.duration_s - t0_s, 0.0) / n
+    v, y = v0_mps, 0.0
+    a_prev = -g_mps2 * math.tan(roll.at(t0_s)[0])
     for i in range(1, n + 1):
-        t = i * dt
+        t = t0_s + i * dt
         phi = roll.at(t)[0]
         a = -g_mps2 * math.tan(phi)
         v_new = v + 0.5 * (a_prev + a) * dt
         y += 0.5 * (v + v_new) * dt
-        push -= 0.5 * (a_prev + a) * dt
         v, a_prev = v_new, a
-        samples.append((t, phi, y))
+        if samples is not None:
+            samples.append((t, phi, y))
+    return v, y
+
+
+def _roll_and_hold(
+    roll: RollProfile, hold_s: float, g_mps2: float, v0_mps: float
+) -> tuple[float, float, list[tuple[float, float, float]]]:
+    """Integrate Yddot = -g tan(phi) over the roll then the hold: (v_end, y_end, samples).
+
+    samples: (t, phi, y) at the trapezoid nodes of the roll, for the clearance check.
+    """
+    samples = [(0.0, roll.phi0_rad, 0.0)]
+    v, y = _rest_of_roll(roll, 0.0, _SAMPLES, g_mps2, v0_mps, samples)
     a_hold = -g_mps2 * math.tan(roll.phi1_rad)
     y += v * hold_s + 0.5 * a_hold * hold_s * hold_s
     v += a_hold * hold_s
-    push -= a_hold * hold_s
-    return v, y, push, samples
+    return v, y, samples
 
 
 def plan_touchdown(
@@ -137,11 +150,11 @@ def plan_touchdown(
         for _ in range(30):  # v_s depends on phi_s through the roll, phi_s on v_s through the build tilt
             phi_s = -math.atan(v_s / build_s / g_mps2)
             roll = RollProfile(phi_s, alpha_rad, roll_accel_rad_s2)
-            _, _, push, samples = _roll_and_hold(roll, hold, g_mps2, 0.0)
+            push = -_roll_and_hold(roll, hold, g_mps2, 0.0)[0]  # int g tan(phi) dt: the speed lost from rest
             if abs(push - v_s) < 1e-9:
                 break
             v_s = push
-        _, dy, _, samples = _roll_and_hold(roll, hold, g_mps2, v_s)
+        _, dy, samples = _roll_and_hold(roll, hold, g_mps2, v_s)
         T = roll.duration_s + hold
         h_s = h_contact_m + speed_mps * T + ta * dy
         # body height during the roll: h_s - v_f t - tan(alpha) y(t); lower foot gap b_c |sin(alpha - phi)|/cos
@@ -185,15 +198,8 @@ def terminal_descent_speed(
     T_r = roll.duration_s
     alpha = roll.phi1_rad
     ta = math.tan(alpha)
-    v, y, t = v_y_mps, 0.0, max(tau_s, 0.0)
-    n = 16
-    dt = max(T_r - t, 0.0) / n
-    a_prev = -g_mps2 * math.tan(roll.at(t)[0])
-    for i in range(1, n + 1):
-        a = -g_mps2 * math.tan(roll.at(t + i * dt)[0])
-        v_new = v + 0.5 * (a_prev + a) * dt
-        y += 0.5 * (v + v_new) * dt
-        v, a_prev = v_new, a
+    t = max(tau_s, 0.0)
+    v, y = _rest_of_roll(roll, t, 16, g_mps2, v_y_mps)
     t_rest = max(T_r - t, 0.0)
     push = g_mps2 * ta
     hold_left = max(hold_s - max(t - T_r, 0.0), 0.0)

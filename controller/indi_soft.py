@@ -52,7 +52,7 @@ class IndiSoftController(LandingController):
         "phi_cmd",
         "vz_ref",
     )
-    event_names: ClassVar[tuple[str, ...]] = ("roll_engaged", "drift_engaged", "final_phase")
+    event_names: ClassVar[tuple[str, ...]] = ("final_phase",)  # roll/drift engagement are events always
 
     def _configure_law(self) -> None:
         cfg = self.config
@@ -69,7 +69,6 @@ class IndiSoftController(LandingController):
         self._roll_accel_rad_s2 = cfg.roll_torque_fraction * cfg.u2_max_Nm / cfg.Ixx_kgm2
         self._tilt_max_rad = math.radians(cfg.tilt_max_deg)
         self._attitude_lag_s = cfg.attitude_hold_kd_per_s / cfg.attitude_hold_kp_per_s2
-        self._m = Measurements()
         self._reset_law()
 
     def _reset_law(self) -> None:
@@ -77,7 +76,6 @@ class IndiSoftController(LandingController):
         self._plan = self._make_plan(0.0)
         self._roll: RollProfile | None = None
         self._roll_t0_s = 0.0
-        self._t_s = self._dt_s = 0.0
         self._t_go_s = math.inf
         self._v_ref_mps = 0.0
 
@@ -103,7 +101,6 @@ class IndiSoftController(LandingController):
         cfg = self.config
         est = self._estimator
         est.update(t_s, m, x.a1_N)
-        self._m, self._t_s, self._dt_s = m, t_s, x.dt_s
         if not self._final and m.h <= cfg.final_height_m:
             self._final = True
             self._plan = self._make_plan(m.alpha)
@@ -119,18 +116,17 @@ class IndiSoftController(LandingController):
     def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[float, ...]]:
         cfg = self.config
         est = self._estimator
-        m = self._m
-        h_m = m.h if m.h > cfg.h_min_m else cfg.h_min_m
+        m, h_m = x.m, x.h_m
         y1 = est.v_h_mps / h_m
         y1_dot = est.a_h_mps2 / h_m - y1 * y1  # d(hdot/h)/dt
         if not self._final:
             nu1 = cfg.k1_per_s * (cfg.setpoint_per_s - y1)
             du1 = indi_increment(nu1, y1_dot, x.g1)
-        elif not self._overdue():
+        elif not self._overdue(x.t_s):
             v_ref, k = cfg.final_speed_mps, cfg.k_vz_per_s
             if self._roll is not None:  # roll and hold: feet down when the lateral speed is 0
                 v_ref = clamp(
-                    terminal_descent_speed(self._roll, self._t_s - self._roll_t0_s, est.v_y_mps, g_mps2=cfg.g_mps2,
+                    terminal_descent_speed(self._roll, x.t_s - self._roll_t0_s, est.v_y_mps, g_mps2=cfg.g_mps2,
                                            height_to_go_m=m.h - cfg.h_contact_m, hold_s=self._plan.hold_s,
                                            t_min_s=cfg.terminal_min_s),
                     cfg.terminal_speed_min_mps, cfg.terminal_speed_max_mps)  # fmt: skip
@@ -141,21 +137,22 @@ class IndiSoftController(LandingController):
         else:  # contact overdue: descend relative to the terrain, so contact comes even when the timing was off
             nu_h = cfg.k_vz_per_s * (-cfg.final_speed_mps - est.v_h_mps)
             du1 = indi_increment(nu_h, est.a_h_mps2, x.g1 * h_m)
-        u2, phi_cmd = self._roll_moment(m)
+        u2, phi_cmd = self._roll_moment(x)
         values = (float(self._final), y1, y1_dot, est.v_h_mps, est.v_y_mps, est.v_z_mps, est.y_m,
                   est.bias_h_mps2, min(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps)  # fmt: skip
         return x.a1_N, du1, 0.0, u2, values
 
-    def _overdue(self) -> bool:
-        """No contact yet although the planned hold after the roll has passed by ``contact_watchdog_s``."""
+    def _overdue(self, t_s: float) -> bool:
+        """No contact yet at ``t_s`` although the planned hold after the roll has passed by ``contact_watchdog_s``."""
         if self._roll is None:
             return False
         late_s = self._roll.duration_s + self._plan.hold_s + self.config.contact_watchdog_s
-        return self._t_s - self._roll_t0_s >= late_s
+        return t_s - self._roll_t0_s >= late_s
 
-    def _roll_moment(self, m: Measurements) -> tuple[float, float]:
+    def _roll_moment(self, x: StepInputs) -> tuple[float, float]:
         """(u2 [N.m] within +-u2_max, roll reference [rad]): lateral guidance's tilt, or the roll manoeuvre."""
         cfg = self.config
+        m = x.m
         if self._roll is None:
             est = self._estimator
             plan = self._plan
@@ -168,9 +165,9 @@ class IndiSoftController(LandingController):
             u2 = attitude_hold_Nm(m.phi - phi_ref, m.omega, cfg.attitude_hold_kp_per_s2, cfg.attitude_hold_kd_per_s,
                                   cfg.Ixx_kgm2)  # fmt: skip
         else:
-            tau_s = self._t_s - self._roll_t0_s
+            tau_s = x.t_s - self._roll_t0_s
             phi_ref, omega_ref, _ = self._roll.at(tau_s)
-            accel_ref = self._roll.at(tau_s + 0.5 * self._dt_s)[2]  # the held moment acts over the coming period
+            accel_ref = self._roll.at(tau_s + 0.5 * x.dt_s)[2]  # the held moment acts over the coming period
             u2 = cfg.Ixx_kgm2 * accel_ref + attitude_hold_Nm(
                 m.phi - phi_ref, m.omega - omega_ref, cfg.roll_kp_per_s2, cfg.roll_kd_per_s, cfg.Ixx_kgm2
             )

@@ -44,16 +44,20 @@ COMMON_SIGNALS = (
 class StepInputs:
     """What a control law sees in one step (one object per controller, refilled every step).
 
-    ``y*`` outputs [1/s] and ``y*_dot`` their derivative estimates [1/s^2]; ``a1_N``, ``a2_Nm`` the actuator
-    model's outputs under the last saturated commands; ``g1``, ``g2`` the control effectiveness; ``roll``
-    whether roll control is engaged; ``dt_s`` the control period.
+    ``m`` the step's measurements, ``t_s`` its time and ``dt_s`` the control period; ``h_m`` the height source
+    floored at ``h_min_m``; ``y*`` outputs [1/s] and ``y*_dot`` their derivative estimates [1/s^2]; ``a1_N``,
+    ``a2_Nm`` the actuator model's outputs under the last saturated commands; ``g1``, ``g2``, ``g3`` the control
+    effectiveness; ``roll`` whether roll control is engaged.
     """
 
-    __slots__ = ("a1_N", "a2_Nm", "dt_s", "g1", "g2", "roll", "y1", "y1_dot", "y2", "y2_dot")
+    __slots__ = ("a1_N", "a2_Nm", "dt_s", "g1", "g2", "g3", "h_m", "m", "roll", "t_s", "y1", "y1_dot", "y2",
+                 "y2_dot", "y3", "y3_dot")  # fmt: skip
 
     def __init__(self) -> None:
-        self.dt_s = self.y1 = self.y2 = self.y1_dot = self.y2_dot = 0.0
-        self.a1_N = self.a2_Nm = self.g1 = self.g2 = 0.0
+        self.m = Measurements()
+        self.t_s = self.dt_s = self.h_m = 0.0
+        self.y1 = self.y2 = self.y3 = self.y1_dot = self.y2_dot = self.y3_dot = 0.0
+        self.a1_N = self.a2_Nm = self.g1 = self.g2 = self.g3 = 0.0
         self.roll = False
 
 
@@ -108,12 +112,11 @@ class LandingController:
         cfg = self.config
         m = measurements
         x = self._sense(t_s, m)
-        y3, y3_dot = self._y3
         base1, du1, base2, du2, law_values = self._increments(x)
-        nu3 = -cfg.k3_per_s * y3  # eq:virtual_in3
+        nu3 = -cfg.k3_per_s * x.y3  # eq:virtual_in3
         if self._engagement.drift:
             du1_total, du1_drift = allocate_thrust(
-                cfg.drift_compensation, du1, x.g1, nu3 - y3_dot, self._g3, cfg.drift_weight
+                cfg.drift_compensation, du1, x.g1, nu3 - x.y3_dot, x.g3, cfg.drift_weight
             )
         else:
             du1_total, du1_drift = du1, 0.0
@@ -124,7 +127,7 @@ class LandingController:
         u2 = clamp(u2_raw, -cfg.u2_max_Nm, cfg.u2_max_Nm)
         self._u1_N, self._u2_Nm = u1, u2
         self._signals = (
-            x.y1, x.y2, y3, x.y1_dot, x.y2_dot, y3_dot, nu3, x.g1, x.g2, self._g3,
+            x.y1, x.y2, x.y3, x.y1_dot, x.y2_dot, x.y3_dot, nu3, x.g1, x.g2, x.g3,
             du1, du2 if x.roll else 0.0, du1_drift, u1_raw, u2_raw,
             float(u1 != u1_raw), float(u2 != u2_raw), float(x.roll), float(self._engagement.drift), float(hold),
             *law_values,
@@ -143,16 +146,17 @@ class LandingController:
         x = self._inputs
         f1, f2, f3 = self._output_filters
         y1, y2, y3 = outputs(m)
-        x.dt_s, x.y1, x.y2 = dt_s, y1, y2
+        x.m, x.t_s, x.dt_s = m, t_s, dt_s
+        x.y1, x.y2, x.y3 = y1, y2, y3
         x.y1_dot = f1.update(y1, dt_s)[1]
         x.y2_dot = f2.update(y2, dt_s)[1]
-        self._y3 = (y3, f3.update(y3, dt_s)[1])
+        x.y3_dot = f3.update(y3, dt_s)[1]
         x.a1_N = self._actuator1.advance(self._u1_N, dt_s)
         x.a2_Nm = self._actuator2.advance(self._u2_Nm, dt_s)
         self._engagement.update(y2, m.phi)
         x.roll = self._engagement.roll
-        h_m = m.h if m.h > cfg.h_min_m else cfg.h_min_m
-        x.g1, x.g2, self._g3 = effectiveness(
+        x.h_m = h_m = m.h if m.h > cfg.h_min_m else cfg.h_min_m
+        x.g1, x.g2, x.g3 = effectiveness(
             self._exact, m.phi, m.alpha, h_m, m_kg=cfg.m_kg, Ixx_kgm2=cfg.Ixx_kgm2, b_c_m=cfg.b_c_m
         )
         return x

@@ -13,6 +13,7 @@ import zipfile
 from pathlib import Path
 
 from fixture_fmu import build_fixture_fmu
+from hostile_inputs import copy_fmu
 
 FIXTURE_DIR = Path(__file__).resolve().parent / "fixtures" / "altplant"
 SOURCE = FIXTURE_DIR / "altplant.c"
@@ -38,16 +39,6 @@ def build_altplant(out_dir: Path, nan_from_s: float | None = None, *, init_outpu
     return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, defines)
 
 
-def _rewrite(src: Path, dst: Path, edit) -> Path:
-    """Copy an FMU entry by entry; ``edit(name, data)`` returns (new name, new data) or None to drop the entry."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
-        for info in zin.infolist():
-            result = edit(info.filename, zin.read(info.filename))
-            if result is not None:
-                zout.writestr(result[0], result[1])
-    return dst
-
-
 def model_exchange_only(src: Path, dst: Path) -> Path:
     """A copy of ``src`` whose model description declares ModelExchange instead of CoSimulation."""
 
@@ -59,7 +50,7 @@ def model_exchange_only(src: Path, dst: Path) -> Path:
             return name, text.encode()
         return name, data
 
-    return _rewrite(src, dst, edit)
+    return copy_fmu(src, dst, edit)
 
 
 def other_platform(src: Path, dst: Path, platform_dir: str = "darwin64") -> Path:
@@ -73,12 +64,7 @@ def other_platform(src: Path, dst: Path, platform_dir: str = "darwin64") -> Path
             return "/".join([parts[0], platform_dir, *parts[2:]]), data
         return name, data
 
-    return _rewrite(src, dst, edit)
-
-
-def copy_fmu(src: Path, dst: Path) -> Path:
-    shutil.copyfile(src, dst)
-    return dst
+    return copy_fmu(src, dst, edit)
 
 
 def with_model_description(src: Path, dst: Path, edit_text) -> Path:
@@ -87,7 +73,7 @@ def with_model_description(src: Path, dst: Path, edit_text) -> Path:
     def edit(name: str, data: bytes):
         return (name, edit_text(data.decode()).encode()) if name == "modelDescription.xml" else (name, data)
 
-    return _rewrite(src, dst, edit)
+    return copy_fmu(src, dst, edit)
 
 
 def corrupt_binary(src: Path, dst: Path) -> Path:
@@ -114,4 +100,4 @@ def wrong_elf_class(src: Path, dst: Path) -> Path:
             return name, data[:4] + bytes([1 if data[4] == 2 else 2]) + data[5:]
         return name, data
 
-    return _rewrite(src, dst, edit)
+    return copy_fmu(src, dst, edit)

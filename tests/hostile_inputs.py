@@ -1,4 +1,5 @@
-"""Hostile FMU archives for the tests (test_archive.py, test_hostile.py), made small.
+"""Hostile FMU archives for the tests (test_archive.py, test_hostile.py), made small, and the member-by-member
+FMU copy the doctored test FMUs are made with (:func:`copy_fmu`, also used by ``altplant``).
 
 Holds no tests. Every archive is a few kilobytes: a "bomb" is a zip whose central directory declares a size it
 does not hold (the bytes are patched after writing), or a member whose content compresses ~1000:1 and is

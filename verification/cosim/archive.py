@@ -200,14 +200,20 @@ def _sha256(path: Path) -> str:
     return sha.hexdigest()
 
 
+def file_key(path: str | Path) -> tuple[str, int, int]:
+    """A cache key of a file's present content: (resolved path, size, mtime [ns]); OSError when it is missing."""
+    resolved = Path(path).resolve()
+    st = resolved.stat()
+    return str(resolved), st.st_size, st.st_mtime_ns
+
+
 def extract_shared(fmu_path: str | Path) -> Path:
     """The extracted folder of an FMU archive: extracted once per content hash in the run's scratch folder."""
     fmu_path = Path(fmu_path)
     _check_file(fmu_path)
     scratch = scratch_folder()
     root = Path(scratch) if scratch and os.path.isdir(scratch) else _process_folder()
-    st = fmu_path.stat()
-    key = (str(fmu_path.resolve()), st.st_size, st.st_mtime_ns, str(root))
+    key = (*file_key(fmu_path), str(root))
     known = _EXTRACTED.get(key)
     if known is not None and known.is_dir():
         return known

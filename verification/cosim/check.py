@@ -63,7 +63,8 @@ def check_report(fmu_path: str | Path, map_path: str | Path | None = None) -> tu
     binding, problems = inspect_binding(fmu_path, map_path)
     handled = binding.runner_parameters
     width = max(len(n) for n in CONTRACT_NAMES)
-    lines = [f"{binding.fmu_path}: FMI {binding.fmi_version}.0 co-simulation, model {binding.model_identifier}"]
+    fmu = binding.identity
+    lines = [f"{fmu.path}: FMI {fmu.fmi_version}.0 co-simulation, model {fmu.model_identifier}"]
     for name in CONTRACT_NAMES:
         b = binding.bindings.get(name)
         shown = _bound(b) if b is not None else _unbound(name, binding, handled)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,12 +80,12 @@ class Binding:
 
 @dataclass(frozen=True)
 class PlantBinding:
-    """The checked binding of one FMU to the plant contract (``notes``: warnings such as undeclared units)."""
+    """The checked binding of one FMU to the plant contract (``notes``: warnings such as undeclared units).
 
-    fmu_path: Path
-    fmi_version: int
-    model_identifier: str
-    token: str
+    ``identity``: what the FMI adapter needs to load the FMU (archive, FMI version, model identifier, token).
+    """
+
+    identity: FMUIdentity
     bindings: dict[str, Binding]
     offered: tuple[str, ...] = field(repr=False)
     notes: tuple[str, ...] = ()
@@ -94,9 +94,14 @@ class PlantBinding:
         return contract in self.bindings
 
     @property
-    def identity(self) -> FMUIdentity:
-        """What the FMI adapter needs to load this FMU."""
-        return FMUIdentity(self.fmu_path, self.fmi_version, self.model_identifier, self.token)
+    def fmu_path(self) -> Path:
+        """The FMU archive (``identity.path``)."""
+        return self.identity.path
+
+    @property
+    def input_vrs(self) -> tuple[int, int]:
+        """Value references of the inputs (u1, u2), in the order the FMI adapter sets them."""
+        return self.bindings["u1"].value_reference, self.bindings["u2"].value_reference
 
     @property
     def real_outputs(self) -> tuple[str, ...]:
@@ -166,6 +171,12 @@ class MappingEntry:
 _ENTRY_KEYS = ("name", "scale", "offset", "unit")
 
 
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """The hint "did you mean 'x'? " naming the closest of ``choices`` to ``word``, or "" when none is close."""
+    close = difflib.get_close_matches(word, choices, n=1)
+    return f"did you mean '{close[0]}'? " if close else ""
+
+
 def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
     if entry is False:
         return MappingEntry(None)
@@ -175,8 +186,7 @@ def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
         raise fields.fail(contract, f"expected a variable name, a table or false (got {entry!r})")
     extra = sorted(set(entry) - set(_ENTRY_KEYS))
     if extra:
-        close = difflib.get_close_matches(extra[0], _ENTRY_KEYS, n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
+        hint = _did_you_mean(extra[0], _ENTRY_KEYS)
         raise fields.fail(f"{contract}.{extra[0]}", f"unknown key ({hint}allowed: {', '.join(_ENTRY_KEYS)})")
     if not isinstance(entry.get("name"), str):
         raise fields.fail(contract, 'expected "name", false or { name = ..., scale = ..., offset = ..., unit = ... }')
@@ -195,8 +205,7 @@ def load_mapping_file(path: str | Path) -> dict[str, MappingEntry]:
     fields = Fields(str(path))
     unknown = sorted(set(raw) - set(CONTRACT_NAMES))
     if unknown:
-        close = difflib.get_close_matches(unknown[0], CONTRACT_NAMES, n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
+        hint = _did_you_mean(unknown[0], CONTRACT_NAMES)
         raise fields.fail(unknown[0], f"unknown contract name ({hint}contract: {', '.join(CONTRACT_NAMES)})")
     return {k: _parse_entry(fields, k, v) for k, v in raw.items()}
 
@@ -336,9 +345,8 @@ def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None
         problems.append(f"required contract variables not mapped: {', '.join(missing)}")
     offered = tuple(f"{v.name} ({v.causality})" for v in md.modelVariables)
     token = md.instantiationToken if version == 3 else md.guid
-    return PlantBinding(
-        fmu_path, version, md.coSimulation.modelIdentifier, token, bindings, offered, tuple(notes)
-    ), problems
+    identity = FMUIdentity(fmu_path, version, md.coSimulation.modelIdentifier, token)
+    return PlantBinding(identity, bindings, offered, tuple(notes)), problems
 
 
 def _duplicates(bindings: Mapping[str, Binding]) -> list[str]:

@@ -31,7 +31,6 @@ from slopeland.verification.cosim.mapping import (
 )
 from slopeland.verification.cosim.touchdown import TouchdownLocator
 
-IDX = ROW_INDEX
 _N = len(REAL_OUTPUTS)
 
 
@@ -62,8 +61,8 @@ class Plant:
         )
         self._own_row = (ctypes.c_double * _N)()
         self._start_instance()
-        self._conv = [(IDX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
-        self._states_idx = [IDX[n] for n in STATES]
+        self._conv = [(ROW_INDEX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
+        self._states_idx = [ROW_INDEX[n] for n in STATES]
         self._geometry_missing = [n for n in GEOMETRY if n not in b]
         self._applied_missing = [n for n in ("u1_applied", "u2_applied") if n not in b]
         self._contact_vrs = [b[n].value_reference for n in CONTACT_VALUES if n in b]
@@ -86,7 +85,7 @@ class Plant:
         reads = tuple(b[n].value_reference for n in self._read_names)
         if "contact" in b and not b["contact"].boolean:
             reads = (*reads, b["contact"].value_reference)
-        return FMUInstance(self.binding.identity, (b["u1"].value_reference, b["u2"].value_reference), reads, bool_vrs)
+        return FMUInstance(self.binding.identity, self.binding.input_vrs, reads, bool_vrs)
 
     # ---------------------------------------------------------------- lifecycle
     def begin(self, parameters: dict[str, float], alpha: float, b_c: float, h_contact: float, t0: float) -> None:
@@ -140,14 +139,14 @@ class Plant:
             self._refill_geometry(vals)
         for name, u in zip(("u1_applied", "u2_applied"), self._u, strict=True):
             if name in self._applied_missing:
-                vals[IDX[name]] = u
+                vals[ROW_INDEX[name]] = u
 
     def _refill_geometry(self, row: list[float]) -> None:
         """Camera geometry and divergences the FMU lacks, from the row's states (exact `eq:height`)."""
         geom = camera_geometry([row[i] for i in self._states_idx], self.alpha, self.b_c)
         for name, value in zip(GEOMETRY, geom, strict=True):
             if name in self._geometry_missing:
-                row[IDX[name]] = value
+                row[ROW_INDEX[name]] = value
 
     def contact_values(self) -> dict[str, float]:
         """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them all; else the
@@ -160,7 +159,7 @@ class Plant:
         t_c = self._t_read if self.binding.has_contact else self._locator.t_contact
         return {
             "t_contact": float("nan") if t_c is None else t_c,
-            **{f"{n}_contact": vals[IDX[n]] for n in STATES},
+            **{f"{n}_contact": vals[ROW_INDEX[n]] for n in STATES},
         }
 
 
@@ -169,9 +168,11 @@ _PLANTS: dict[tuple, Plant] = {}
 
 def get_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> Plant:
     """The process-wide plant for this FMU and mapping: checked, extracted and instantiated once, then reused."""
+    from slopeland.verification.cosim.archive import file_key
+
     fmu_path = Path(fmu_path).resolve()
-    st = fmu_path.stat() if fmu_path.exists() else None
-    key = (str(fmu_path), st.st_mtime_ns if st else None, str(mapping_path) if mapping_path else None)
+    stamp = file_key(fmu_path) if fmu_path.exists() else (str(fmu_path), None, None)
+    key = (*stamp, str(mapping_path) if mapping_path else None)
     if key not in _PLANTS:
         _PLANTS[key] = Plant(bind_plant(fmu_path, mapping_path))
     return _PLANTS[key]

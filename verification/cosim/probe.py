@@ -10,8 +10,6 @@ once per process.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from slopeland.errors import FMUError, SlopelandError
 from slopeland.verification.cosim.fmi import FMUIdentity, FMUInstance
 from slopeland.verification.cosim.mapping import PlantBinding
@@ -43,16 +41,15 @@ def _load_and_initialise(args: tuple[FMUIdentity, tuple[int, int], tuple[int, ..
 
 def probe_fmu(binding: PlantBinding, timeout_s: float = PROBE_TIMEOUT_S) -> None:
     """Raise FMUError unless the FMU loads, instantiates and initialises in a child process."""
+    from slopeland.verification.cosim.archive import file_key
     from slopeland.verification.executors import PebbleExecutor
 
-    path = Path(binding.fmu_path).resolve()
-    st = path.stat()
-    key = (str(path), st.st_size, st.st_mtime_ns)
+    key = file_key(binding.fmu_path)
     if key in _PROBED:
         return
     b = binding.bindings
     reads = tuple(x.value_reference for x in b.values() if not x.boolean and x.contract not in ("u1", "u2"))
-    args = (binding.identity, (b["u1"].value_reference, b["u2"].value_reference), reads)
+    args = (binding.identity, binding.input_vrs, reads)
     # "fork": a copy of this process with everything imported (no fork server to start); it is never replaced
     with PebbleExecutor(1, timeout_s, context="fork") as pool:
         (outcome,) = list(pool.run(_load_and_initialise, [(0, args)]))

@@ -51,7 +51,9 @@ def controller_for(scenario: Scenario) -> Controller:
 
 
 def _numbers(value: Any, count: int) -> tuple[float, ...] | None:
-    """``value`` as ``count`` real numbers (a tuple, list or array of them), else None."""
+    """``value`` as ``count`` real numbers (a tuple, list or array of them; not a string), else None."""
+    if isinstance(value, str | bytes):
+        return None
     try:
         items = tuple(value)
     except TypeError:
@@ -79,43 +81,38 @@ class CheckedController:
     def _fail(self, call: str, t_s: float, problem: str) -> ControllerError:
         return ControllerError(f"controller {self.name!r}: {call} at t = {t_s:g} s {problem}")
 
+    def _call(self, call: str, t_s: float, method: Any, *args: Any) -> Any:
+        """``method(*args)``; an exception it raises becomes the ControllerError of ``call`` at ``t_s``."""
+        try:
+            return method(*args)
+        except Exception as exc:
+            raise self._fail(call, t_s, f"raised {type(exc).__name__}: {exc}") from None
+
     def configure(self, settings: Mapping[str, Any]) -> None:
         self.inner.configure(settings)
 
     def _initial_command(self) -> tuple[float, float]:
-        try:
-            out = self.inner.initial_command()
-        except Exception as exc:
-            raise self._fail("initial_command()", 0.0, f"raised {type(exc).__name__}: {exc}") from None
-        commands = None if isinstance(out, str | bytes) else _numbers(out, 2)
+        out = self._call("initial_command()", 0.0, self.inner.initial_command)
+        commands = _numbers(out, 2)
         if commands is None:
             raise self._fail("initial_command()", 0.0, f"returned {out!r:.80}, expected (u1_N, u2_Nm)")
         return float(commands[0]), float(commands[1])
 
     def reset(self, t0_s: float, measurements: Measurements) -> None:
         self._t = t0_s
-        try:
-            self.inner.reset(t0_s, measurements)
-        except Exception as exc:
-            raise self._fail("reset()", t0_s, f"raised {type(exc).__name__}: {exc}") from None
+        self._call("reset()", t0_s, self.inner.reset, t0_s, measurements)
 
     def step(self, t_s: float, measurements: Measurements) -> tuple[float, float]:
         self._t = t_s
-        try:
-            out = self.inner.step(t_s, measurements)
-        except Exception as exc:
-            raise self._fail("step()", t_s, f"raised {type(exc).__name__}: {exc}") from None
-        commands = None if isinstance(out, str | bytes) else _numbers(out, 2)
+        out = self._call("step()", t_s, self.inner.step, t_s, measurements)
+        commands = _numbers(out, 2)
         if commands is None:
             raise self._fail("step()", t_s, f"returned {out!r:.80}, expected a tuple (u1_N, u2_Nm) of two numbers")
         return float(commands[0]), float(commands[1])
 
     def signal_values(self) -> tuple[float, ...]:
-        try:
-            values = self.inner.signal_values()
-        except Exception as exc:
-            raise self._fail("signal_values()", self._t, f"raised {type(exc).__name__}: {exc}") from None
-        checked = None if isinstance(values, str | bytes) else _numbers(values, len(self.signal_names))
+        values = self._call("signal_values()", self._t, self.inner.signal_values)
+        checked = _numbers(values, len(self.signal_names))
         if checked is None:
             size = f"{len(values)} values" if hasattr(values, "__len__") else repr(values)[:80]
             raise self._fail(

@@ -86,6 +86,12 @@ _LIMIT_FIELDS: dict[str, float] = {
 }
 
 
+def _search_dirs_for(controller_dir: str) -> tuple[str, ...]:
+    """Where a ``module:Class`` controller is looked for beyond ``sys.path``: the working directory and
+    ``controller_dir`` (empty ones left out, each folder once)."""
+    return tuple(dict.fromkeys(d for d in (os.getcwd(), controller_dir) if d))
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario. ``data`` is the plain-dict form (picklable; what workers receive)."""
@@ -115,9 +121,8 @@ class Scenario:
 
     @property
     def controller_search_dirs(self) -> tuple[str, ...]:
-        """Where a ``module:Class`` controller is looked for beyond ``sys.path``: the working directory and
-        ``controller_dir``."""
-        return tuple(dict.fromkeys(d for d in (os.getcwd(), self.controller_dir) if d))
+        """Where a ``module:Class`` controller is looked for beyond ``sys.path`` (:func:`_search_dirs_for`)."""
+        return _search_dirs_for(self.controller_dir)
 
     @property
     def alpha_rad(self) -> float:
@@ -207,7 +212,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
     if "setpoint_per_s" in controller:
         raise fields.fail("controller.setpoint_per_s", "set the setpoint at the top level")
     controller_dir = fields.string("controller_dir", raw["controller_dir"]) if "controller_dir" in raw else ""
-    _check_controller(source, name, controller, numbers["setpoint_per_s"], (os.getcwd(), controller_dir))
+    _check_controller(source, name, controller, numbers["setpoint_per_s"], _search_dirs_for(controller_dir))
     tables = {key: fields.table(key, raw.get(key)) for key in ("plant", "sensors", "limits")}
     data = {
         **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
@@ -269,7 +274,7 @@ def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint
     from slopeland.controller import make_controller
 
     try:
-        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s}, [d for d in search_dirs if d])
+        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s}, search_dirs)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
 

@@ -19,7 +19,6 @@ Events (time in s, or None when the event never happened): ``roll_engaged``, ``d
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -83,6 +82,19 @@ STANDARD_SIGNALS: frozenset[str] = frozenset(c.name for c in COLUMNS)
 """Every standard column name: the signals a requirement formula may use beside the controller's own."""
 
 
+DRIFT = "drift_m"
+"""The lateral drift Y - Y(0) [m]: a signal the plots and monitors show, not a trace column."""
+
+
+def signal_columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``columns``, the derived columns they lack (:func:`derived_columns`) and, when Y has rows, the drift
+    Y - Y(0) as :data:`DRIFT`: every signal a plot or a check can show."""
+    cols = dict(columns) | derived_columns(columns)
+    if "Y" in cols and len(cols["Y"]):
+        cols[DRIFT] = cols["Y"] - cols["Y"][0]
+    return cols
+
+
 def derived_columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The derived columns of :data:`DERIVED_COLUMNS` that ``columns`` lacks and whose inputs it has.
 
@@ -112,10 +124,8 @@ class RunInfo:
     """What a landing was, typed: read from the trace's scenario data (which results.json and Parquet store)."""
 
     scenario_id: str
-    tags: tuple[str, ...]
     controller_name: str
     setpoint_per_s: float
-    alpha_rad: float
     plant_parameters: Mapping[str, float] = field(repr=False)
     controller_resolved: Mapping[str, Any] = field(repr=False)
     oracle: str = ""
@@ -125,10 +135,8 @@ class RunInfo:
         controller = data.get("controller") or {}
         return cls(
             scenario_id=str(data.get("id", "")),
-            tags=tuple(data.get("tags", ())),
             controller_name=str(controller.get("name", "")),
             setpoint_per_s=float(data.get("setpoint_per_s", -0.2)),
-            alpha_rad=math.radians(float(data.get("slope_deg", 0.0))),
             plant_parameters=dict(data.get("plant_parameters") or {}),
             controller_resolved=dict(data.get("controller_resolved") or {}),
             oracle=str(data.get("oracle", "")),
