@@ -104,13 +104,17 @@ def probe(pair: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def run_key(pair: dict[str, Any], method: str, seed: int) -> str:
-    """What a run's count depends on: pair, method, seed, budget, the spec's identity and the requirement files."""
+def pair_inputs(pair: dict[str, Any]) -> tuple[str, str]:
+    """What every run of a pair depends on besides its method, seed and budget: the spec's identity and the hashes
+    of the requirement files."""
     from slopeland.verification.campaign.command import requirements_sha
 
-    identity = load_campaign(pair["spec"]).identity()
-    return json.dumps([pair["name"], method, seed, pair["budget"], identity, requirements_sha(as_sources(
-        pair["requirements"]))])  # fmt: skip
+    return load_campaign(pair["spec"]).identity(), requirements_sha(as_sources(pair["requirements"]))
+
+
+def run_key(pair: dict[str, Any], inputs: tuple[str, str], method: str, seed: int) -> str:
+    """What a run's count depends on: pair, method, seed, budget and the pair's ``inputs`` (:func:`pair_inputs`)."""
+    return json.dumps([pair["name"], method, seed, pair["budget"], *inputs])
 
 
 def measure(pair: dict[str, Any], methods: list[str], work: str, cache: Path) -> dict[str, list[int]]:
@@ -125,9 +129,10 @@ def measure(pair: dict[str, Any], methods: list[str], work: str, cache: Path) ->
     seeds = {m: pair["random_seeds"] if m == "random" else pair["optimizer_seeds"] for m in methods}
     counts: dict[str, list[int]] = {m: [0] * n for m, n in seeds.items()}
     jobs = []
+    inputs = pair_inputs(pair)
     for m in methods:
         for s in range(seeds[m]):
-            key = run_key(pair, m, s)
+            key = run_key(pair, inputs, m, s)
             if key in done:
                 counts[m][s] = done[key]
             else:

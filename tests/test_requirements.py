@@ -386,3 +386,13 @@ def test_check_summary_states_the_formal_check_in_one_line(tmp_path):
     metric, temporal = rq.load_requirements(spec)
     assert metric.check_summary == "|vz_touchdown| <= 0.5"
     assert temporal.check_summary == "always (u1 <= 8) on [roll_engaged, touchdown]"
+
+
+def test_checked_signals_and_threshold_scale_walk_a_3000_term_chain_without_recursion(tmp_path: Path) -> None:
+    from slopeland.verification.monitors.checked import checked_signals, threshold_scale
+
+    chain = " and ".join(f"(u1 <= {k})" for k in range(3000))
+    requirement = load_one(tmp_path, COMMON + f'formula = "{chain}"\n')
+    (signal,) = checked_signals(requirement)  # one signal, its limit from the last comparison
+    assert (signal.label, signal.signals, signal.lower, signal.upper) == ("u1", ("u1",), None, 2999.0)
+    assert threshold_scale(requirement) == 2999.0

@@ -10,20 +10,28 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import TextIO
 
 LINES_PER_S = 2.0
 """Most lines a second when the stream is not a terminal."""
 REDRAWS_PER_S = 10.0
 """Most redraws a second on a terminal."""
+VERDICT_CATEGORIES = ("must failed", "should failed", "errored")
+"""The categories of a landing's verdicts (see :func:`verdict_flags`)."""
+
+
+def verdict_flags(failed_severities: Iterable[str], errored: bool) -> tuple[bool, bool, bool]:
+    """A landing's flags for :data:`VERDICT_CATEGORIES` from the severities of its failed requirements."""
+    failed = set(failed_severities)
+    return "must" in failed, "should" in failed, errored
 
 
 class Progress:
     """Call :meth:`update` once per finished item with one flag per category; :meth:`close` ends the line."""
 
     def __init__(self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24,
-                 categories: Sequence[str] = ("failed",)) -> None:  # fmt: skip
+                 categories: Sequence[str] = VERDICT_CATEGORIES) -> None:  # fmt: skip
         self.total = total
         self.label = label
         self.stream = stream if stream is not None else sys.stderr
@@ -36,14 +44,8 @@ class Progress:
         self._last_write = -float("inf")
         self._pending = ""
 
-    @property
-    def failed(self) -> int:
-        """Items counted in the first category."""
-        return self.counts[0] if self.counts else 0
-
-    def update(self, flags: bool | Sequence[bool] = False, note: str = "") -> None:
-        """One more item done; ``flags`` says which categories it falls in (a bool: the first category)."""
-        flags = (flags,) if isinstance(flags, bool) else tuple(flags)
+    def update(self, flags: Sequence[bool], note: str = "") -> None:
+        """One more item done; ``flags`` says which categories it falls in (one per category)."""
         self.done += 1
         for i, flag in enumerate(flags[: len(self.counts)]):
             self.counts[i] += int(bool(flag))

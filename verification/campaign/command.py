@@ -181,6 +181,8 @@ class Prepared:
     """Holds the output folder's lock (:func:`~slopeland.verification.outdir.owned_folder`) until closed."""
     kept: list[int] = field(default_factory=list)
     """The indices re-simulated into ``report/``."""
+    plot_names: dict[str, str] = field(default_factory=dict)
+    """The re-simulated scenarios' plot paths in ``report/`` by scenario id (``plots/<key>_<id>.png``)."""
 
     @property
     def todo(self) -> list[int]:
@@ -276,7 +278,7 @@ def prepare(opts: CampaignOptions, fmu_path: Path, command: str = "slopeland cam
 def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> tuple[float, Interrupted | None]:
     """Fly every scenario not yet done, streaming records to the store; return the sweep's wall time [s] and the
     interrupt that stopped it early (None when it ran to the end)."""
-    from slopeland.verification.progress import Progress
+    from slopeland.verification.progress import Progress, verdict_flags
 
     todo = prep.todo
     stale = sorted(k for k in prep.done if k >= prep.spec.total)
@@ -285,12 +287,12 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> tuple[floa
     if not executor.crash_safe:
         print(f"note: the {executor.name} executor is not crash-safe and has no time limit", file=sys.stderr)
     start = time.perf_counter()
-    progress = Progress(len(todo), label="landings", categories=("must failed", "should failed", "errored"))
+    progress = Progress(len(todo), label="landings")
 
     def on_record(record: dict[str, Any]) -> None:
         prep.store.append(record)
-        failed = {v["severity"] for v in record["verdicts"] if not v["passed"]}
-        progress.update(("must" in failed, "should" in failed, record["error"] is not None))
+        failed = (v["severity"] for v in record["verdicts"] if not v["passed"])
+        progress.update(verdict_flags(failed, record["error"] is not None))
 
     interrupted = None
     try:
@@ -313,17 +315,18 @@ def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int, 
     from slopeland.verification.reports.manifest import prepare_output_folder
     from slopeland.verification.reports.model import plot_name, scenario_keys
 
+    spec, inputs = prep.spec, prep.inputs
     prep.kept = list(indices)
+    keys = scenario_keys([spec.scenario_id(k) for k in indices])
+    prep.plot_names = {sid: plot_name(key, sid) for sid, key in keys.items()}
     if (prep.out / "report").exists():
         prepare_output_folder(prep.out / "report", overwrite=True)  # the campaign owns it: no mix of two runs
     if not indices:
         return []
-    spec, inputs = prep.spec, prep.inputs
-    keys = scenario_keys([spec.scenario_id(k) for k in indices])
-    names = {k: plot_name(keys[spec.scenario_id(k)], spec.scenario_id(k)) if plots else None for k in indices}
     report = str(prep.out / "report")
     tasks = [Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(inputs.fmu_path), inputs.map_str,
-                  inputs.requirements, report, recordings, (), names[k]) for k in indices]  # fmt: skip
+                  inputs.requirements, report, recordings, (),
+                  prep.plot_names[spec.scenario_id(k)] if plots else None) for k in indices]  # fmt: skip
     with PebbleExecutor(min(jobs, len(tasks)), prep.timeout_s) as pool:
         return run_tasks(tasks, pool)
 
@@ -345,17 +348,15 @@ def _mismatches(records: Mapping[int, Mapping[str, Any]], kept: list[ScenarioRes
 
 
 # ------------------------------------------------------------------------------------------------ 4. outputs
-def write_outputs(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResult],
-                  summary: dict[str, Any], provenance: dict[str, Any]) -> RunResults:  # fmt: skip
+def write_outputs(prep: Prepared, opts: CampaignOptions, swept: Swept, provenance: dict[str, Any]) -> RunResults:
     """The re-simulated report, JUnit, results.json and the histograms over every record."""
     from slopeland.verification.campaign.report import write_histograms, write_sensitivity
     from slopeland.verification.reports.junit import write_junit
     from slopeland.verification.reports.results_json import write_results_json
 
-    out = prep.out
-    if kept:
-        _write_kept_report(prep, opts, kept, provenance)
-    records = _records(prep)
+    out, records, summary = prep.out, swept.records, swept.summary
+    if swept.kept:
+        _write_kept_report(prep, opts, swept.kept, provenance)
     results = records_to_results(records, prep.spec)
     results.provenance = provenance
     results.partial = summary.get("partial_reason")
@@ -373,14 +374,12 @@ def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[Scenari
     """``report/``: the re-simulated scenarios' verify report (the folder's previous report removed first)."""
     from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.manifest import write_manifest
-    from slopeland.verification.reports.model import plot_name, scenario_keys
 
     report = prep.out / "report"
     replay = {r.scenario_id: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi)
               for k, r in zip(prep.kept, kept, strict=True)}  # fmt: skip
     results = RunResults(kept, provenance=provenance, replay=replay, kind="campaign")
-    keys = scenario_keys([r.scenario_id for r in kept])
-    drawn = {sid: report / plot_name(key, sid) for sid, key in keys.items() if (report / plot_name(key, sid)).is_file()}
+    drawn = {sid: report / name for sid, name in prep.plot_names.items() if (report / name).is_file()}
     paths = write_reports(report, results, prep.requirements, plots=opts.plots, junit_strict=opts.junit_strict,
                           title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
                           scenario_plots=drawn)  # fmt: skip
@@ -406,6 +405,8 @@ def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> 
 class Swept:
     """What the sweep and the re-simulation produced."""
 
+    records: list[dict[str, Any]]
+    """Every record of the campaign, by index (as in ``results.jsonl``)."""
     summary: dict[str, Any]
     kept: list[ScenarioResult]
     timings_s: dict[str, float]
@@ -442,7 +443,7 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
         f"interrupted by {interrupted.signal_name} with {len(records)} of {prep.spec.total} scenarios done; "
         "continue with --resume")  # fmt: skip
     timings_s = {"sweep": sweep_s, "resimulation": time.perf_counter() - resim0}
-    return Swept(summary, kept, timings_s, {"name": executor.name, "workers": executor.workers}, interrupted)
+    return Swept(records, summary, kept, timings_s, {"name": executor.name, "workers": executor.workers}, interrupted)
 
 
 def _run(prep: Prepared, opts: CampaignOptions, argv: list[str], wall0: float) -> int:
@@ -453,7 +454,7 @@ def _run(prep: Prepared, opts: CampaignOptions, argv: list[str], wall0: float) -
     swept = _sweep_and_resimulate(prep, opts)
     summary, timings_s = swept.summary, swept.timings_s
     provenance = collect_provenance(argv, prep.inputs.fmu_path, seeds={"campaign": prep.spec.seed})
-    results = write_outputs(prep, opts, swept.kept, summary, provenance)
+    results = write_outputs(prep, opts, swept, provenance)
     results.timings_s.update(timings_s)
     timings_s["total"] = time.perf_counter() - wall0
     report_link = "report/report.html" if swept.kept else None

@@ -18,16 +18,13 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from slopeland.verification.campaign.summary import verdicts_by_requirement
 from slopeland.verification.reports.model import safe_name
 from slopeland.verification.reports.page import details, filter_bar, image, page
 
 __all__ = ["write_campaign_html", "write_histograms", "write_sensitivity"]
 
 PASS_COLOUR, FAIL_COLOUR, NE_COLOUR = "#4c9a4c", "#c23b3b", "#6d1010"
-
-
-def _verdicts(records: Sequence[Mapping[str, Any]], rid: str) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
-    return [(r, v) for r in records if r.get("error") is None for v in r["verdicts"] if v["requirement_id"] == rid]
 
 
 def _rate_title(row: Mapping[str, Any]) -> str:
@@ -44,8 +41,9 @@ def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
+    by_requirement = verdicts_by_requirement(records)
     for row in summary["requirements"]:
-        pairs = _verdicts(records, row["id"])
+        pairs = by_requirement.get(row["id"])
         if not pairs:
             continue
         values = np.array([v["margin"] for _, v in pairs if v["margin"] is not None], dtype=float)
@@ -106,8 +104,9 @@ def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
     columns = {name: np.array([_number((r.get("values") or {}).get(name)) for r in records]) for name in parameters}
     by_index = {int(r["index"]): i for i, r in enumerate(records)}
     paths: dict[str, Path] = {}
+    by_requirement = verdicts_by_requirement(records)
     for row in summary["requirements"]:
-        pairs = _verdicts(records, row["id"])
+        pairs = by_requirement.get(row["id"])
         if not pairs:
             continue
         rows_of = np.array([by_index[int(r["index"])] for r, _ in pairs])

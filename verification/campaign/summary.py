@@ -23,13 +23,27 @@ from slopeland.verification.campaign.wilson import wilson_interval
 from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.reports.model import RequirementInfo
 
-__all__ = ["select_kept", "summarize_records", "worst_key"]
+__all__ = ["select_kept", "summarize_records", "verdicts_by_requirement", "worst_key"]
+
+Pairs = list[tuple[Mapping[str, Any], Mapping[str, Any]]]
+"""(record, verdict) pairs of one requirement, in record order."""
 
 
 def worst_key(record: Mapping[str, Any], verdict: Mapping[str, Any]) -> tuple[int, float, int]:
     """The shared worst-first order of one verdict of one record (its margin, its run's end, its index)."""
     end_s = (record.get("events") or {}).get("end")
     return worst_first_key(verdict.get("margin"), end_s, int(record["index"]))
+
+
+def verdicts_by_requirement(records: Sequence[Mapping[str, Any]]) -> dict[str, Pairs]:
+    """The (record, verdict) pairs of the completed records (errored ones' verdicts are not trusted) by requirement
+    id, in record order."""
+    pairs: dict[str, Pairs] = {}
+    for r in records:
+        if r.get("error") is None:
+            for v in r["verdicts"]:
+                pairs.setdefault(v["requirement_id"], []).append((r, v))
+    return pairs
 
 
 def summarize_records(
@@ -45,6 +59,7 @@ def summarize_records(
     must = [info.id for info in infos if info.severity == "must"]
     all_must = sum(all(v["passed"] for v in r["verdicts"] if v["requirement_id"] in must) for r in completed)
     reasons = Counter(_error_kind(r["error"]) for r in errored)
+    pairs = verdicts_by_requirement(records)
     return {
         "scenarios": len(records),
         "completed": len(completed),
@@ -55,7 +70,9 @@ def summarize_records(
             "pass_rate": all_must / len(completed) if completed else None,
             "wilson95": list(wilson_interval(all_must, len(completed))),
         },
-        "requirements": [_requirement_row(info, completed, len(errored), replay, worst_n) for info in infos],
+        "requirements": [
+            _requirement_row(info, pairs.get(info.id, []), len(errored), replay, worst_n) for info in infos
+        ],
         "groups": group_pass_rates(records, requirements_meta),
         "error_kinds": dict(sorted(reasons.items())),
         "errors": [
@@ -64,10 +81,9 @@ def summarize_records(
     }
 
 
-def _requirement_row(info: RequirementInfo, completed: Sequence[Mapping[str, Any]], errored: int,
-                     replay: Callable[[int], str], worst_n: int) -> dict[str, Any]:  # fmt: skip
+def _requirement_row(info: RequirementInfo, verdicts: Pairs, errored: int, replay: Callable[[int], str],
+                     worst_n: int) -> dict[str, Any]:  # fmt: skip
     """One requirement's pass rate (with and without errored scenarios), margins and worst scenarios."""
-    verdicts = [(r, v) for r in completed for v in r["verdicts"] if v["requirement_id"] == info.id]
     n, k = len(verdicts), sum(bool(v["passed"]) for _, v in verdicts)
     margins = np.array([v["margin"] for _, v in verdicts if v["margin"] is not None], dtype=float)
     worst = sorted(verdicts, key=lambda rv: worst_key(*rv))[:worst_n]
@@ -159,9 +175,7 @@ def select_kept(records: Sequence[Mapping[str, Any]], keep_worst: int, keep_fail
     to ``keep_failures`` failed scenarios (worst margin first). Errored scenarios are not re-run."""
     completed = [r for r in records if r.get("error") is None]
     kept: set[int] = set()
-    requirement_ids = sorted({v["requirement_id"] for r in completed for v in r["verdicts"]})
-    for rid in requirement_ids:
-        pairs = [(r, v) for r in completed for v in r["verdicts"] if v["requirement_id"] == rid]
+    for pairs in verdicts_by_requirement(records).values():
         kept.update(r["index"] for r, _ in sorted(pairs, key=lambda p: worst_key(*p))[:keep_worst])
     failed = [min(worst_key(r, v) for v in r["verdicts"] if not v["passed"])
               for r in completed if any(not v["passed"] for v in r["verdicts"])]  # fmt: skip

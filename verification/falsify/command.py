@@ -16,7 +16,7 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from slopeland.verification.falsify.space import SearchSpace, search_space
 from slopeland.verification.falsify.store import FalsifyStore
 from slopeland.verification.monitors.requirements import BUILTIN, Requirement, applicable, as_sources
 from slopeland.verification.validation import Fields
+
+if TYPE_CHECKING:
+    from slopeland.verification.cosim.scenario import Scenario
 
 __all__ = ["DEFAULTS", "FalsifyOptions", "Plan", "falsify_command", "prepare", "refusal", "run_searches"]
 
@@ -141,6 +144,7 @@ def _select(requirements: list[Requirement], only: str | None, tags: tuple[str, 
 def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
     """Load and check everything; raises SlopelandError on bad input (nothing flies)."""
     from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.pipeline import preflight
 
     spec = load_campaign(opts.spec)
     settings = {**DEFAULTS, **spec.falsify}
@@ -152,10 +156,11 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
     sources = as_sources(opts.requirements or settings.get("requirements") or spec.requirements or BUILTIN)
     requirements = load_requirements(sources)
     tags = tuple(spec.base.get("tags", ()))
-    selected = _select(requirements, opts.only, tags, _controller_signals(space))
+    centres = _centre_scenarios(space)
+    selected = _select(requirements, opts.only, tags, _controller_signals(centres))
     targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
     inputs = RunInputs(fmu_path, opts.map_path, sources)
-    _preflight(space, requirements, inputs)
+    preflight(centres, requirements, inputs.fmu_path, inputs.map_path)  # plant binding, controllers, signals
     return Plan(spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
                 inputs=inputs, budget=_budget(opts.budget if opts.budget is not None else settings["budget"]),
                 optimizer=optimizer, seed=seed, noise_seed=settings.get("noise_seed", default_noise_seed(spec)),
@@ -163,27 +168,20 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
                 timeout_s=opts.timeout_s or spec.time_limit_s)  # fmt: skip
 
 
-def _controller_signals(space: SearchSpace) -> frozenset[str]:
-    """The signal names every candidate's controller has (those of the box centre on every enumerated point)."""
+def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
+    """The box centre on every enumerated point: what preflight and the signal check look at."""
+    from slopeland.verification.cosim.scenario import validate_scenario
+
+    centre = [0.5] * space.d
+    return [validate_scenario(space.scenario(centre, point, "preflight", 0), f"{space.spec.source} [centre]")
+            for point in space.points]  # fmt: skip
+
+
+def _controller_signals(scenarios: list[Scenario]) -> frozenset[str]:
+    """The signal names every candidate's controller has (those of each centre scenario's controller)."""
     from slopeland.verification.cosim.runner import controller_for
-    from slopeland.verification.cosim.scenario import validate_scenario
 
-    centre = [0.5] * space.d
-    names = [frozenset(controller_for(validate_scenario(space.scenario(centre, point, "preflight", 0),
-                                                        space.spec.source)).signal_names)
-             for point in space.points]  # fmt: skip
-    return frozenset.intersection(*names)
-
-
-def _preflight(space: SearchSpace, requirements: list[Requirement], inputs: RunInputs) -> None:
-    """The plant binding, controllers and requirement signals, on the box centre of every enumerated point."""
-    from slopeland.verification.cosim.scenario import validate_scenario
-    from slopeland.verification.pipeline import preflight
-
-    centre = [0.5] * space.d
-    scenarios = [validate_scenario(space.scenario(centre, point, "preflight", 0), f"{space.spec.source} [centre]")
-                 for point in space.points]  # fmt: skip
-    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
+    return frozenset.intersection(*(frozenset(controller_for(s).signal_names) for s in scenarios))
 
 
 def manifest(plan: Plan, combined: bool) -> dict[str, Any]:

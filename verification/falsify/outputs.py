@@ -18,8 +18,8 @@ import numpy as np
 from slopeland.verification.campaign.command import plant_words, sweep_scenarios
 from slopeland.verification.executors import Executor
 from slopeland.verification.falsify.objective import Target
-from slopeland.verification.falsify.optimisers import describe
 from slopeland.verification.falsify.search import Search
+from slopeland.verification.falsify.store import MANIFEST_FORMAT
 from slopeland.verification.monitors.requirements import Requirement, requirement_files
 
 if TYPE_CHECKING:
@@ -186,11 +186,12 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
         if entry["falsified"] and interrupted is None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)
+    manifest = plan.manifest
     doc = {
-        "format": "slopeland-falsify/1",
-        "spec": {"name": plan.spec.name, "path": plan.manifest["spec_path"], "identity": plan.spec.identity()},
+        "format": MANIFEST_FORMAT,
+        "spec": {"name": plan.spec.name, "path": manifest["spec_path"], "identity": manifest["spec_identity"]},
         "search_space": plan.space.describe(),
-        "optimizer": describe(plan.optimizer),
+        "optimizer": manifest["optimizer"],
         "seed": plan.seed,
         "noise_seed": plan.noise_seed,
         "budget": plan.budget,

@@ -85,16 +85,15 @@ class Search:
         candidates = [(self.used + i + 1, [float(x) for x in row]) for i, row in enumerate(X[:remaining])]
         ready = {n: self._stored(n, u) for n, u in candidates if (self.name, n) in self.ctx.stored}
         todo = [(n, u) for n, u in candidates if n not in ready]
-        flown = {n: u for n, u in todo}
-        pending = iter(candidates)
-        next_n = [candidates[0][0]]
+        coordinates, flown = dict(candidates), {n for n, _ in todo}
+        next_n = candidates[0][0]
 
         def on_record(record: dict[str, Any]) -> None:
+            nonlocal next_n
             ready[record["index"]] = record
-            while next_n[0] in ready:  # write the longest finished prefix, in ask order
-                n = next_n[0]
-                self._add(ready[n], n, next(pending)[1], write=n in flown)
-                next_n[0] += 1
+            while next_n in ready:  # write the longest finished prefix, in ask order
+                self._add(ready[next_n], next_n, coordinates[next_n], write=next_n in flown)
+                next_n += 1
 
         scenarios = ((n, self._scenario(n, u)) for n, u in todo)
         if todo:

@@ -19,6 +19,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 from slopeland.errors import ConfigError
@@ -37,10 +38,6 @@ class Dimension:
     high: float
     values: tuple[Any, ...] = ()
     """The ordered values of an integer dimension (empty for a continuous one)."""
-
-    @property
-    def integer(self) -> bool:
-        return bool(self.values)
 
     def raw(self, u: float) -> Any:
         """The raw value at normalised coordinate ``u`` (clipped into [0, 1])."""
@@ -70,9 +67,10 @@ class SearchSpace:
     def d(self) -> int:
         return len(self.dimensions)
 
-    @property
+    @cached_property
     def points(self) -> list[dict[str, Any]]:
-        """The enumerated points (raw value per enumerated field); one empty point without enumeration."""
+        """The enumerated points (raw value per enumerated field); one empty point without enumeration (built on
+        first use)."""
         fields = [field for field, _ in self.enumerated]
         return [dict(zip(fields, combo, strict=True)) for combo in itertools.product(*(v for _, v in self.enumerated))]
 

@@ -14,12 +14,12 @@ Plots (one per failed requirement, markers on the per-scenario panels), recordin
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from slopeland.verification.cosim.trace import UNITS, Trace, derived_columns
+from slopeland.verification.cosim.trace import UNITS, Trace, signal_columns
 from slopeland.verification.monitors.requirements import (
     METRICS,
     DurationCheck,
@@ -27,7 +27,18 @@ from slopeland.verification.monitors.requirements import (
     Requirement,
     TemporalCheck,
 )
-from slopeland.verification.monitors.stl import Arith, Compare, Const, Evaluation, Formula, Node, Signal, Term, Unary
+from slopeland.verification.monitors.stl import (
+    Arith,
+    Compare,
+    Const,
+    Evaluation,
+    Formula,
+    Node,
+    Signal,
+    Term,
+    Unary,
+    nodes,
+)
 
 __all__ = ["CheckedSignal", "checked_signals", "term_text", "threshold_scale"]
 
@@ -60,7 +71,7 @@ def _column(name: str) -> Values:
 
 
 def _columns(trace: Trace) -> dict[str, np.ndarray]:
-    return dict(trace.columns) | derived_columns(trace.columns)
+    return signal_columns(trace.columns)
 
 
 def _drift(trace: Trace) -> np.ndarray:
@@ -115,10 +126,6 @@ def checked_signals(requirement: Requirement) -> list[CheckedSignal]:
     return _metric_signals(check, requirement.unit)
 
 
-def _formula(check: TemporalCheck | DurationCheck) -> Formula:
-    return check.formula if isinstance(check, TemporalCheck) else check.condition
-
-
 def _metric_signals(check: MetricCheck, unit: str) -> list[CheckedSignal]:
     at = METRICS[check.metric].at
     if check.metric.startswith("t_"):
@@ -141,15 +148,14 @@ def _limits(op: str, threshold: float) -> tuple[float | None, float | None]:
 def _formula_signals(check: TemporalCheck | DurationCheck, unit: str | None) -> list[CheckedSignal]:
     """The compared signals; ``unit`` None: each in the unit of its first trace column."""
     merged: dict[str, CheckedSignal] = {}
-    for compare in comparisons(_formula(check).root):
+    for compare in comparisons(check.formula.root):
         found = _compared(compare, check, unit)
         if found is None:
             continue
         old = merged.get(found.label)
         if old is not None:  # e.g. (u1 >= 0) and (u1 <= 8): one signal, both limits
-            found = CheckedSignal(found.label, unit, found.values, found.signals,
-                                  _pick(old.lower, found.lower), _pick(old.upper, found.upper),
-                                  old.limit or found.limit, found.window)  # fmt: skip
+            found = replace(found, lower=_pick(old.lower, found.lower), upper=_pick(old.upper, found.upper),
+                            limit=old.limit or found.limit)  # fmt: skip
         merged[found.label] = found
     return list(merged.values())
 
@@ -191,25 +197,14 @@ def _term_values(check: TemporalCheck | DurationCheck, term: Term) -> Values:
     return values
 
 
-def comparisons(node: Node | Term) -> Iterator[Compare]:
+def comparisons(node: Node | Term) -> list[Compare]:
     """Every comparison in a formula, left to right."""
-    if isinstance(node, Compare):
-        yield node
-        return
-    for name in ("operand", "left", "right"):
-        child = getattr(node, name, None)
-        if child is not None:
-            yield from comparisons(child)
+    return [n for n in nodes(node) if isinstance(n, Compare)]
 
 
 def _names(term: Term) -> tuple[str, ...]:
-    if isinstance(term, Signal):
-        return (term.name,)
-    if isinstance(term, Unary):
-        return _names(term.operand)
-    if isinstance(term, Arith):
-        return tuple(dict.fromkeys(_names(term.left) + _names(term.right)))
-    return ()
+    """The signals a term reads, left to right, each once."""
+    return tuple(dict.fromkeys(n.name for n in nodes(term) if isinstance(n, Signal)))
 
 
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}
@@ -243,10 +238,15 @@ def threshold_scale(requirement: Requirement) -> float | None:
     return scale if scale > 0 and math.isfinite(scale) else None
 
 
-def _offsets(node: Compare | Term) -> Iterator[float]:
-    """The constants a comparison compares with: a constant side, or constants added to a signal side."""
-    if isinstance(node, Const):
-        yield node.value
-    elif isinstance(node, Compare) or (isinstance(node, Arith) and node.op in "+-"):
-        yield from _offsets(node.left)
-        yield from _offsets(node.right)
+def _offsets(compare: Compare) -> list[float]:
+    """The constants a comparison compares with: a constant side, or constants added to a signal side (an
+    explicit stack, left to right: no recursion limit)."""
+    found: list[float] = []
+    stack: list[Compare | Term] = [compare]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Const):
+            found.append(node.value)
+        elif isinstance(node, Compare) or (isinstance(node, Arith) and node.op in "+-"):
+            stack += (node.right, node.left)
+    return found

@@ -213,8 +213,13 @@ class DurationCheck:
         """One line, e.g. ``time where not (abs(u2_demand) <= 0.21) <= 0.5 s on [start, end]``."""
         return f"time where not ({self.condition.text}) <= {_fmt(self.max_violation_s)} s on [{self.start}, {self.end}]"
 
+    @property
+    def formula(self) -> Formula:
+        """The formula of the check (its condition), as a temporal check's."""
+        return self.condition
+
     def signals(self) -> set[str]:
-        return set(self.condition.signals) | _event_signals(self.start, self.end)
+        return set(self.formula.signals) | _event_signals(self.start, self.end)
 
     def assess(self, trace: Trace, unit: str) -> Assessment:
         window = _window(trace, self.condition, self.start, self.end)
@@ -344,7 +349,7 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
         for tag in requirement.applies_to:
             if tag != ALL_TAGS and tag not in known_tags:
                 raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{did_you_mean(tag, known_tags)}")
-        formula = getattr(requirement.check, "formula", None) or getattr(requirement.check, "condition", None)
+        formula = getattr(requirement.check, "formula", None)  # a metric check has none
         if formula is not None:
             for name, pos in formula.signals.items():
                 if name not in known_signals:

@@ -33,7 +33,7 @@ from scipy.ndimage import minimum_filter1d
 
 from slopeland.errors import SpecError
 
-__all__ = ["MAX_NESTING", "Evaluation", "Formula", "parse", "quoted", "sample_step"]
+__all__ = ["MAX_NESTING", "Evaluation", "Formula", "nodes", "parse", "quoted", "sample_step"]
 
 MAX_NESTING = 50
 """Deepest nesting of parentheses, ``abs``, ``not``, ``always``, ``eventually`` and unary minus in a formula."""
@@ -353,8 +353,9 @@ def _children(node: Node | Term) -> tuple[Node | Term, ...]:
     return ()
 
 
-def _post_order(root: Node | Term) -> list[Node | Term]:
-    """Every node of the tree under ``root``, children before parents (an explicit stack: no recursion limit)."""
+def nodes(root: Node | Term) -> list[Node | Term]:
+    """Every node of the tree under ``root``, children before parents and left before right (an explicit stack:
+    no recursion limit)."""
     order: list[Node | Term] = []
     stack: list[tuple[Node | Term, bool]] = [(root, False)]
     while stack:
@@ -369,7 +370,7 @@ def _post_order(root: Node | Term) -> list[Node | Term]:
 
 def _signal_positions(root: Node | Term) -> dict[str, int]:
     found: dict[str, int] = {}
-    for node in _post_order(root):
+    for node in nodes(root):
         if isinstance(node, Signal):
             found[node.name] = min(found.get(node.name, node.pos), node.pos)
     return found
@@ -461,7 +462,7 @@ class Evaluation:
         self.arithmetic_note: str | None = None
         """Where arithmetic first made a value non-finite (division by zero, overflow), or None."""
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            for node in _post_order(formula.root):  # children first: value() never recurses
+            for node in nodes(formula.root):  # children first: value() never recurses
                 self.value(node)
             self.robustness = self.value(formula.root)
 
