@@ -28,14 +28,12 @@ class CompareOptions:
 def compare_command(opts: CompareOptions) -> int:
     """Compare NEW with BASE; print the result, write it into ``--out``; return the exit code."""
     from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.reports.compare import DEFAULT_TOLERANCE, compare_runs, comparison_text, load_run
-    from slopeland.verification.reports.compare_html import write_comparison
+    from slopeland.verification.reports.compare import DEFAULT_TOLERANCE, load_run, run_comparison
 
     base, new = load_run(opts.base), load_run(opts.new)
     tolerance = DEFAULT_TOLERANCE if opts.tolerance is None else opts.tolerance
-    comparison = compare_runs(base, new, tolerance=tolerance, interval=wilson_interval)
-    print(comparison_text(comparison))
-    if opts.out is not None:
-        json_path, html_path = write_comparison(opts.out, comparison)
-        print(f"wrote {json_path}, {html_path}")
+    comparison, text, written = run_comparison(base, new, opts.out, tolerance=tolerance, interval=wilson_interval)
+    print(text)
+    if written is not None:
+        print(f"wrote {written[0]}, {written[1]}")
     return comparison.exit_code

@@ -65,7 +65,6 @@ def _seq(values: Sequence[float | None], spec: str = ".4f") -> str:
 
 
 def _indi_better(runs: PaperRuns) -> Claim:
-
     indi = [runs.metric(flat_id(sp, "indi"), "rmse_div") for sp in SETPOINTS_PER_S]
     pid = [runs.metric(flat_id(sp, "pid"), "rmse_div") for sp in SETPOINTS_PER_S]
     return Claim(
@@ -79,7 +78,6 @@ def _indi_better(runs: PaperRuns) -> Claim:
 
 
 def _rmse_grows(runs: PaperRuns) -> Claim:
-
     values = {c: [runs.metric(flat_id(sp, c), "rmse_div") for sp in SETPOINTS_PER_S] for c in CONTROLLERS}
     return Claim(
         "rmse-grows-with-setpoint",
@@ -145,7 +143,6 @@ def _decay_claim(claim_id: str, statement: str, where: str, ids: Sequence[str], 
 
 
 def _decay_horizontal(runs: PaperRuns) -> Claim:
-
     return _decay_claim(
         "decay-together-horizontal",
         "Height and vertical speed decay exponentially to zero at the same time (Sec. 4, Fig. 2)",
@@ -157,7 +154,6 @@ def _decay_horizontal(runs: PaperRuns) -> Claim:
 
 
 def _decay_sloped(runs: PaperRuns) -> Claim:
-
     return _decay_claim(
         "decay-together-sloped",
         "On every slope the vertical motion decays exponentially until touchdown (Sec. 5, Fig. 3)",
@@ -169,7 +165,6 @@ def _decay_sloped(runs: PaperRuns) -> Claim:
 
 
 def _roll_aligns(runs: PaperRuns) -> Claim:
-
     ids = [slope_id(a, "indi") for a in SLOPES_DEG]
     err = [runs.metric(sid, "roll_error_touchdown_deg") for sid in ids]
     h_eng = [runs.metric(sid, "h_roll_engaged_m") for sid in ids]
@@ -186,7 +181,6 @@ def _roll_aligns(runs: PaperRuns) -> Claim:
 
 
 def _indi_drifts_less(runs: PaperRuns) -> Claim:
-
     indi = [runs.metric(slope_id(a, "indi"), "y_drift") for a in SLOPES_DEG]
     pid = [runs.metric(slope_id(a, "pid"), "y_drift") for a in SLOPES_DEG]
     return Claim(
@@ -200,7 +194,6 @@ def _indi_drifts_less(runs: PaperRuns) -> Claim:
 
 
 def _indi_y2_better(runs: PaperRuns) -> Claim:
-
     indi = [runs.metric(slope_id(a, "indi"), "rmse_y2") for a in SLOPES_DEG]
     pid = [runs.metric(slope_id(a, "pid"), "rmse_y2") for a in SLOPES_DEG]
     return Claim(
@@ -214,7 +207,6 @@ def _indi_y2_better(runs: PaperRuns) -> Claim:
 
 
 def _compensation_reduces(runs: PaperRuns) -> Claim:
-
     on = [runs.metric(slope_id(a, "indi"), "y_drift") for a in SLOPES_DEG]
     off = [runs.metric(slope_id(a, "indi", drift_off=True), "y_drift") for a in SLOPES_DEG]
     return Claim(
@@ -228,7 +220,6 @@ def _compensation_reduces(runs: PaperRuns) -> Claim:
 
 
 def _drift_off_grows(runs: PaperRuns) -> Claim:
-
     off = [runs.metric(slope_id(a, "indi", drift_off=True), "y_drift") for a in SLOPES_DEG]
     return Claim(
         "drift-off-grows-with-slope",
@@ -241,7 +232,6 @@ def _drift_off_grows(runs: PaperRuns) -> Claim:
 
 
 def _soft_touchdown_sloped(runs: PaperRuns) -> Claim:
-
     ids = [slope_id(a, "indi") for a in SLOPES_DEG]
     vz = [runs.metric(sid, "vz_touchdown") for sid in ids]
     vy = [runs.metric(sid, "vy_touchdown") for sid in ids]

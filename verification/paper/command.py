@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,14 +35,15 @@ def paper_report(runs: PaperRuns) -> dict[str, Any]:
     }
 
 
-def write_paper_html(path: Path, markdown_text: str, figure_dir: Path) -> Path:
-    """``paper.md`` as one self-contained page: Python-Markdown (tables), each figure inlined as a data URI."""
+def write_paper_html(path: Path, markdown_text: str, figures: Sequence[Path]) -> Path:
+    """``paper.md`` as one self-contained page: Python-Markdown (tables), each of ``figures`` (the PNGs beside
+    ``path`` it references by name) inlined as a data URI."""
     import markdown
 
     from slopeland.verification.reports.page import data_uri, page
 
     body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
-    for figure in sorted(figure_dir.glob("fig*.png")):
+    for figure in figures:
         body = body.replace(f'src="{figure.name}"', f'src="{data_uri(figure)}"')
     path.write_text(page("slopeland paper reproduction", [body]), encoding="utf-8")
     return path
@@ -60,7 +62,7 @@ def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> in
     figures = write_figures(runs, out)
     markdown = markdown_report(report, [p.name for p in figures])
     (out / "paper.md").write_text(markdown, encoding="utf-8")
-    write_paper_html(out / "paper.html", markdown, out)
+    write_paper_html(out / "paper.html", markdown, figures)
     report["figures"] = [p.name for p in figures]
     report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
     report["fmu"] = str(fmu_path)

@@ -110,10 +110,11 @@ def run_paper(
     scenarios = load_scenario_set(path)
     check_paper_set(scenarios, str(path))
     sources = as_sources(BUILTIN)
-    preflight(scenarios, load_requirements(sources), Path(fmu_path), Path(map_path) if map_path else None)
+    requirements = load_requirements(sources)
+    preflight(scenarios, requirements, Path(fmu_path), Path(map_path) if map_path else None)
     tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
                   str(out_dir)) for s in scenarios]  # fmt: skip
     with PebbleExecutor(min(os.cpu_count() or 1, len(tasks)), DEFAULT_TIME_LIMIT_S) as pool:
         results = run_tasks(tasks, pool)
     by_id = {s.id: r for s, r in zip(scenarios, results, strict=True)}
-    return PaperRuns(by_id, load_requirements(sources), time.perf_counter() - wall0)
+    return PaperRuns(by_id, requirements, time.perf_counter() - wall0)

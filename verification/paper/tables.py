@@ -37,7 +37,6 @@ def _diff(ours: float | None, paper: float) -> float | None:
 
 def table1_rows(runs: PaperRuns) -> list[Row]:
     """Table 1: RMSE of divergence tracking on horizontal terrain, per controller and setpoint."""
-
     rows = []
     for controller in CONTROLLERS:
         for i, sp in enumerate(SETPOINTS_PER_S):
@@ -51,7 +50,6 @@ def table1_rows(runs: PaperRuns) -> list[Row]:
 
 def table2_rows(runs: PaperRuns) -> list[Row]:
     """Table 2: RMSE of y2, final roll angle and lateral drift on slopes at -0.2 1/s, per controller and slope."""
-
     rows = []
     for controller in CONTROLLERS:
         for i, slope in enumerate(SLOPES_DEG):
@@ -68,7 +66,6 @@ def table2_rows(runs: PaperRuns) -> list[Row]:
 
 def fig4_rows(runs: PaperRuns) -> list[Row]:
     """Fig. 4: INDI drift with the paper's compensation and without it, per slope (paper values approximate)."""
-
     rows = []
     for i, slope in enumerate(SLOPES_DEG):
         on, off = slope_id(slope, "indi"), slope_id(slope, "indi", drift_off=True)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from slopeland.verification.cosim.trace import DRIFT
+
 Rgb = tuple[int, int, int]
 
 APPLICATION_ID = "slopeland"
@@ -36,8 +38,6 @@ THRUST = f"{LANDER}/thrust"
 
 EPS_UPPER = "epsilon_y_upper"
 EPS_LOWER = "epsilon_y_lower"
-DRIFT = "drift_m"
-"""The lateral drift Y - Y(0) [m], computed by the writer."""
 
 
 @dataclass(frozen=True)
@@ -142,11 +142,11 @@ SHOWN_IF_DIFFERENT: dict[str, str] = {
 TERRAIN_COLOR: Rgb = (139, 90, 43)
 TRAJECTORY_COLOR: Rgb = (120, 120, 120)
 BODY_COLOR: Rgb = (70, 70, 70)
-CAMERA_COLOR: Rgb = (31, 119, 180)
+CAMERA_COLOR: Rgb = BLUE
 RAY_COLOR: Rgb = (160, 200, 235)
-THRUST_COLOR: Rgb = (255, 127, 14)
-SITE_COLOR: Rgb = (44, 160, 44)
-TOUCHDOWN_COLOR: Rgb = (214, 39, 40)
+THRUST_COLOR: Rgb = ORANGE
+SITE_COLOR: Rgb = GREEN
+TOUCHDOWN_COLOR: Rgb = RED
 LINE_UI_POINTS = 1.5
 MARKER_UI_POINTS = 5.0
 PATH_UI_POINTS = 1.2

@@ -25,7 +25,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slopeland.verification.cosim.trace import Trace, derived_columns
+from slopeland.verification.cosim.trace import Trace, signal_columns
 from slopeland.verification.monitors.checked import checked_signals
 from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.verdict import Verdict
@@ -59,8 +59,9 @@ def write_recording(
     columns, t = trace.columns, trace.t
     scenario_id = trace.info.scenario_id
     signals = plot_signals(columns, epsilon_y_per_s)
-    plots = present_plots(signals, limits or {})
-    signals |= limit_signals(plots, len(t))
+    limits = limits or {}
+    plots = present_plots(signals, limits)
+    signals |= limit_signals(limits, len(t))
     Y_touchdown = touchdown_Y(trace)
     rec = rr.RecordingStream(application_id, recording_id=scenario_id)
     rec.save(path, default_blueprint=blueprint(plots, scene.visual_bounds(columns, b_c_m, Y_touchdown)))
@@ -71,7 +72,7 @@ def write_recording(
         scene.log_static_scene(rec, columns, b_c_m=b_c_m, h_contact_m=h_contact_m)
         scene.send_path(rec, indexes, columns)
         scene.send_lander(rec, indexes, columns, b_c_m)
-        send_touchdown(rec, trace, b_c_m)
+        send_touchdown(rec, trace, Y_touchdown, b_c_m)
         send_text_events(rec, st.RUN_EVENTS, t, run_events(trace))
         send_text_events(rec, st.VERDICT_EVENTS, t, verdict_events(verdicts, float(t[-1])))
     finally:
@@ -126,9 +127,7 @@ def time_indexes(t_s: np.ndarray, steps: np.ndarray) -> list[rr.TimeColumn]:
 def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | None) -> dict[str, np.ndarray]:
     """Trace columns plus derived signals, the drift and the epsilon_y band, minus copies (a measurement equal to
     the truth, a demand equal to the command)."""
-    signals = dict(columns) | derived_columns(columns)
-    if "Y" in signals:
-        signals[st.DRIFT] = signals["Y"] - signals["Y"][0]
+    signals = signal_columns(columns)
     for shown, other in st.SHOWN_IF_DIFFERENT.items():
         if shown in signals and np.array_equal(signals[shown], signals.get(other), equal_nan=True):
             del signals[shown]
@@ -141,22 +140,27 @@ def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | Non
 def present_plots(signals: Mapping[str, np.ndarray],
                   limits: Mapping[str, Sequence[tuple[str, float]]] | None = None) -> list[st.Plot]:  # fmt: skip
     """The plots restricted to the series whose signal exists (plots left without one are dropped), each with its
-    limit lines appended (signals ``limit:<plot>:<i>``, see :func:`limit_signals`)."""
+    limit lines appended (signals :func:`limit_signal`, their columns :func:`limit_signals`)."""
     plots = []
     for plot in st.PLOTS:
         series = tuple(s for s in plot.series if s.signal in signals)
         if not series:
             continue
-        extra = tuple(st.Series(f"limit:{plot.key}:{i}:{value!r}", name, st.LIMIT_COLOR, st.LIMIT_WIDTH)
-                      for i, (name, value) in enumerate((limits or {}).get(plot.key, ())))  # fmt: skip
+        extra = tuple(st.Series(limit_signal(plot.key, i), name, st.LIMIT_COLOR, st.LIMIT_WIDTH)
+                      for i, (name, _) in enumerate((limits or {}).get(plot.key, ())))  # fmt: skip
         plots.append(dataclasses.replace(plot, series=series + extra))
     return plots
 
 
-def limit_signals(plots: Iterable[st.Plot], n: int) -> dict[str, np.ndarray]:
-    """The constant columns of the limit series of ``plots``."""
-    return {s.signal: np.full(n, float(s.signal.rsplit(":", 1)[1])) for p in plots for s in p.series
-            if s.signal.startswith("limit:")}  # fmt: skip
+def limit_signal(plot_key: str, index: int) -> str:
+    """The signal name of the ``index``-th limit line of the plot ``plot_key``."""
+    return f"limit:{plot_key}:{index}"
+
+
+def limit_signals(limits: Mapping[str, Sequence[tuple[str, float]]], n: int) -> dict[str, np.ndarray]:
+    """The constant columns (``n`` rows) of the limit lines, plot key -> [(name, value)], by :func:`limit_signal`."""
+    return {limit_signal(key, i): np.full(n, float(value)) for key, lines in limits.items()
+            for i, (_, value) in enumerate(lines)}  # fmt: skip
 
 
 def send_plots(
@@ -178,9 +182,9 @@ def send_plots(
         rec.send_columns(plot.entity, indexes=indexes, columns=scalars)
 
 
-def send_touchdown(rec: rr.RecordingStream, trace: Trace, b_c_m: float) -> None:
-    """The touchdown point (terrain below the body centre), at the touchdown time, when there was one."""
-    Y_touchdown = touchdown_Y(trace)
+def send_touchdown(rec: rr.RecordingStream, trace: Trace, Y_touchdown: float | None, b_c_m: float) -> None:
+    """The touchdown point (terrain below the body centre at ``Y_touchdown``, :func:`touchdown_Y`), at the touchdown
+    time, when there was one."""
     if Y_touchdown is None:
         return
     t_touchdown = float(trace.events["touchdown"])

@@ -19,9 +19,16 @@ from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.html import write_html
 from slopeland.verification.reports.junit import write_junit
-from slopeland.verification.reports.model import FAIL, RequirementInfo, build_view, exit_code, plot_name, safe_name
+from slopeland.verification.reports.model import (
+    ReportView,
+    RequirementInfo,
+    build_view,
+    exit_code,
+    plot_name,
+    safe_name,
+)
 from slopeland.verification.reports.plots import ScenarioPlotter
-from slopeland.verification.reports.requirement_plots import plot_requirement
+from slopeland.verification.reports.requirement_plots import Failing, plot_requirement
 from slopeland.verification.reports.results_json import write_results_json
 
 __all__ = ["exit_code", "write_plots", "write_reports"]
@@ -42,25 +49,28 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = perf_counter()
+    view = build_view(results, requirements_meta)
     paths = {
-        "junit": write_junit(out / "junit.xml", results, requirements_meta, strict=junit_strict),
-        "json": write_results_json(out / "results.json", results, requirements_meta),
+        "junit": write_junit(out / "junit.xml", results, requirements_meta, strict=junit_strict, view=view),
+        "json": write_results_json(out / "results.json", results, requirements_meta, view=view),
     }
     reports_s = perf_counter() - start
     plot_paths: dict[str, Path] = {}
     requirement_plots: dict[str, Path] = {}
     if plots:
         start = perf_counter()
+        checks = _checks(requirements_meta)
         plot_paths = dict(scenario_plots or {})
         missing = RunResults([s for s in results.scenarios if s.scenario_id not in plot_paths])
-        plot_paths |= write_plots(out, missing, requirements_meta, keys=build_view(results, requirements_meta).keys)
-        requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta)
+        plot_paths |= write_plots(out, missing, requirements_meta, keys=view.keys, checks=checks)
+        requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta, view=view,
+                                                    checks=checks)  # fmt: skip
         results.timings_s["plots"] = perf_counter() - start
     start = perf_counter()
     paths["html"] = write_html(out / "report.html", results, requirements_meta, plot_paths,
-                               requirement_plots=requirement_plots, title=title)  # fmt: skip
+                               requirement_plots=requirement_plots, title=title, view=view)  # fmt: skip
     results.timings_s["reports"] = reports_s + perf_counter() - start
-    write_results_json(paths["json"], results, requirements_meta)
+    write_results_json(paths["json"], results, requirements_meta, view=view)
     return (paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
             | {f"requirement plot:{rid}": p for rid, p in requirement_plots.items()})  # fmt: skip
 
@@ -70,15 +80,19 @@ def _checks(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
 
 
 def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
-                keys: Mapping[str, str] | None = None) -> dict[str, Path]:  # fmt: skip
-    """One PNG per scenario with a trace, ``out_dir/plots/<key>_<scenario id>.png``; returns scenario id -> path."""
+                keys: Mapping[str, str] | None = None,
+                checks: Mapping[str, list[CheckedSignal]] | None = None) -> dict[str, Path]:  # fmt: skip
+    """One PNG per scenario with a trace, ``out_dir/plots/<key>_<scenario id>.png``; returns scenario id -> path.
+
+    ``keys`` (scenario id -> key) and ``checks`` (requirement id -> checked signals) are derived when not given.
+    """
     keys = keys or build_view(results, requirements_meta).keys
     with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
     if not with_trace:
         return {}
     (Path(out_dir) / "plots").mkdir(parents=True, exist_ok=True)
     hints = {info.id: info.check for info in map(RequirementInfo.of, requirements_meta)}
-    checks = _checks(requirements_meta)
+    checks = _checks(requirements_meta) if checks is None else checks
     plotter = ScenarioPlotter()
     return {
         s.scenario_id: plotter.plot(
@@ -88,20 +102,25 @@ def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Seq
     }
 
 
-def write_requirement_plots(plot_dir: str | Path, results: RunResults,
-                            requirements_meta: Sequence[Any]) -> dict[str, Path]:  # fmt: skip
-    """One PNG per failed requirement with checked signals, ``requirement_<id>.png``; requirement id -> path."""
+def write_requirement_plots(plot_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
+                            view: ReportView | None = None,
+                            checks: Mapping[str, list[CheckedSignal]] | None = None) -> dict[str, Path]:  # fmt: skip
+    """One PNG per failed requirement with checked signals, ``requirement_<id>.png``; requirement id -> path.
+
+    ``view`` (of ``results``) and ``checks`` (requirement id -> checked signals) are derived when not given.
+    """
     plot_dir = Path(plot_dir)
     plot_dir.mkdir(parents=True, exist_ok=True)
-    view = build_view(results, requirements_meta)
-    checks = _checks(requirements_meta)
+    view = build_view(results, requirements_meta) if view is None else view
+    checks = _checks(requirements_meta) if checks is None else checks
+    failing: dict[str, list[Failing]] = {}
+    for r, s, verdict in view.failed():
+        if s.trace is not None and len(s.trace) > 1:
+            failing.setdefault(r.id, []).append((f"{view.marked_key(s)} {s.scenario_id}", s.trace, verdict))
     paths = {}
     for r in view.requirements:
-        failing = [(view.keys[s.scenario_id] + ("*" if s.baseline else "") + " " + s.scenario_id, s.trace, cell.verdict)
-                   for s in view.scenarios if (cell := view.cell(r.id, s.scenario_id)).status == FAIL
-                   and s.trace is not None and len(s.trace) > 1 and cell.verdict is not None]  # fmt: skip
-        if failing and checks.get(r.id):
-            title = f"{r.id}: {r.title}  ({len(failing)} failing; * = baseline)"
+        if failing.get(r.id) and checks.get(r.id):
+            title = f"{r.id}: {r.title}  ({len(failing[r.id])} failing; * = baseline)"
             path = plot_dir / f"requirement_{safe_name(r.id)}.png"
-            paths[r.id] = plot_requirement(path, title, checks[r.id], failing)
+            paths[r.id] = plot_requirement(path, title, checks[r.id], failing[r.id])
     return paths

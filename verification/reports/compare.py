@@ -31,12 +31,15 @@ from typing import Any
 
 from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
 from slopeland.verification.reports.model import FAIL, PASS, STATUSES, format_margin
+from slopeland.verification.reports.results_json import SCHEMA_VERSION
 
-__all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run", "rate_text"]
+__all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run", "rate_text",
+           "run_comparison"]  # fmt: skip
 
 DEFAULT_TOLERANCE = 0.05
 """Default margin tolerance: 5 % of each requirement's threshold."""
-SUPPORTED_SCHEMA = "1"
+SUPPORTED_SCHEMA = SCHEMA_VERSION.split(".")[0]
+"""The results.json major version compare reads."""
 Interval = Callable[[int, int], tuple[float, float]]
 
 
@@ -101,10 +104,18 @@ def _results_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
         for rid, status in s["cells"].items():
             run.pairs[rid, str(s["id"])] = _pair(str(status), verdicts.get(rid) or {}, requirements.get(rid, {}), s)
     if run.kind == "campaign":
-        for rid in requirements:
-            cells = [p.status for (r, _), p in run.pairs.items() if r == rid and p.status in (PASS, FAIL)]
-            run.rates[rid] = (cells.count(PASS), len(cells))
+        run.rates = _rates(requirements, run.pairs)
     return run
+
+
+def _rates(requirements: Mapping[str, Any], pairs: Mapping[tuple[str, str], Pair]) -> dict[str, tuple[int, int]]:
+    """Requirement id -> (PASS cells, PASS or FAIL cells), counted in one pass over the pairs."""
+    counts = {rid: [0, 0] for rid in requirements}
+    for (rid, _), pair in pairs.items():
+        if rid in counts and pair.status in (PASS, FAIL):
+            counts[rid][0] += pair.status == PASS
+            counts[rid][1] += 1
+    return {rid: (passed, evaluated) for rid, (passed, evaluated) in counts.items()}
 
 
 def _pair(status: str, verdict: Mapping[str, Any], requirement: Mapping[str, Any], scenario: Mapping[str, Any]) -> Pair:
@@ -199,15 +210,16 @@ class Comparison:
 
 
 def compare_runs(base: RunDoc, new: RunDoc, *, tolerance: float = DEFAULT_TOLERANCE,
-                 interval: Interval | None = None) -> Comparison:  # fmt: skip
-    """Compare ``new`` with ``base`` (``interval``: the Wilson interval, needed for campaigns)."""
+                 interval: Interval) -> Comparison:  # fmt: skip
+    """Compare ``new`` with ``base`` (``interval``: the Wilson interval of the campaign pass rates)."""
     if base.kind != new.kind:
         raise ConfigError(f"{new.path}: a {new.kind} run cannot be compared with the {base.kind} run {base.path}")
     if not tolerance >= 0:
         raise ConfigError(f"--tolerance: must be >= 0 (got {tolerance})")
     result = Comparison(base.path, new.path, new.kind, tolerance)
-    result.scenarios_added = [s for s in new.scenarios if s not in set(base.scenarios)]
-    result.scenarios_removed = [s for s in base.scenarios if s not in set(new.scenarios)]
+    base_scenarios, new_scenarios = set(base.scenarios), set(new.scenarios)
+    result.scenarios_added = [s for s in new.scenarios if s not in base_scenarios]
+    result.scenarios_removed = [s for s in base.scenarios if s not in new_scenarios]
     result.requirements_added = [r for r in new.requirements if r not in base.requirements]
     result.requirements_removed = [r for r in base.requirements if r not in new.requirements]
     for key, after in new.pairs.items():
@@ -218,10 +230,23 @@ def compare_runs(base: RunDoc, new: RunDoc, *, tolerance: float = DEFAULT_TOLERA
         if after is not None and _fails(before.status) and not _fails(after.status):
             result.fixed_failures.append(_change(key, before, after))
     if new.kind == "campaign":
-        if interval is None:
-            raise ValueError("campaign comparisons need the interval function")
         result.rates = [_rate(rid, base, new, interval) for rid in new.rates if rid in base.rates]
     return result
+
+
+def run_comparison(
+    base: RunDoc, new: RunDoc, out: Path | None, *, tolerance: float = DEFAULT_TOLERANCE, interval: Interval
+) -> tuple[Comparison, str, tuple[Path, Path] | None]:
+    """:func:`compare_runs`, then compare.json/html written into ``out`` (not when None) by
+    :func:`~slopeland.verification.reports.compare_html.write_comparison`.
+
+    Returns the comparison, its terminal table (:func:`comparison_text`) and the paths written (None without out).
+    """
+    from slopeland.verification.reports.compare_html import write_comparison  # it imports this module
+
+    comparison = compare_runs(base, new, tolerance=tolerance, interval=interval)
+    written = None if out is None else write_comparison(out, comparison)
+    return comparison, comparison_text(comparison), written
 
 
 def _fails(status: str | None) -> bool:

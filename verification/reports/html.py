@@ -45,10 +45,13 @@ __all__ = ["cell_html", "write_html"]
 
 def write_html(path: str | Path, results: RunResults, requirements_meta: Sequence[Any],
                plot_paths: Mapping[str, str | Path], *, requirement_plots: Mapping[str, str | Path] | None = None,
-               title: str = "slopeland verify") -> Path:  # fmt: skip
-    """Write the report; ``plot_paths`` (scenario id) and ``requirement_plots`` (requirement id) are inlined."""
+               title: str = "slopeland verify", view: ReportView | None = None) -> Path:  # fmt: skip
+    """Write the report; ``plot_paths`` (scenario id) and ``requirement_plots`` (requirement id) are inlined.
+
+    ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
+    """
     path = Path(path)
-    view = build_view(results, requirements_meta)
+    view = build_view(results, requirements_meta) if view is None else view
     summary = summarize(results, view)
     tags = sorted({t for s in view.scenarios for t in s.tags})
     body = [
@@ -63,15 +66,11 @@ def write_html(path: str | Path, results: RunResults, requirements_meta: Sequenc
         *_requirements(view),
         *details(
             "<h2 id='provenance'>Provenance and timings</h2>",
-            [_kv(results.provenance), "<h3>Timings [s]</h3>", _kv(results.timings_s)],
+            [kv_table(results.provenance), "<h3>Timings [s]</h3>", kv_table(results.timings_s)],
         ),
     ]
     path.write_text(page(f"{title} report", body), encoding="utf-8")
     return path
-
-
-def _kv(data: Mapping[str, Any]) -> str:
-    return kv_table(data)
 
 
 def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str]:
@@ -79,7 +78,6 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
         f"<span class='badge {STATUSES[s].css}' title='{escape(STATUSES[s].meaning)}'>{n} {escape(s)}</span>"
         for s, n in summary.counts.items()
     )
-    gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
     prov = results.provenance
     where = " &middot; ".join(escape(str(prov[k])) for k in ("git_commit", "timestamp_utc") if prov.get(k))
     idle = [f"<p class='banner exit1'>Not exercised ({kind}): {escape(', '.join(ids))}</p>"
@@ -88,7 +86,7 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
     return [
         *([partial] if results.partial else []),
         f"<div class='banner exit{summary.exit_code}'><strong>Exit {summary.exit_code}</strong>: "
-        f"{escape(exit_meaning(summary.exit_code))} &mdash; {gating} gating failure(s).</div>",
+        f"{escape(exit_meaning(summary.exit_code))} &mdash; {summary.gating_count} gating failure(s).</div>",
         *idle,
         f"<p>{summary.scenarios} scenarios ({summary.baseline_scenarios} baseline: reported, not gating; "
         f"{len(summary.errored_scenarios)} errored) &times; {len(view.requirements)} requirements: {counts}"
@@ -99,7 +97,7 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
 
 def _scenario_link(view: ReportView, s: ScenarioResult) -> str:
     css = " class='baseline'" if s.baseline else ""
-    key = view.keys[s.scenario_id] + ("*" if s.baseline else "")
+    key = view.marked_key(s)
     return f"<a href='#scn-{safe_name(s.scenario_id)}'{css} title='{escape(s.scenario_id)}'>{key}</a>"
 
 
@@ -249,12 +247,11 @@ def _where(v: Verdict, r: RequirementInfo, s: ScenarioResult) -> str:
 
 
 def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path]) -> list[str]:
-    failed = [r for r in view.requirements if _failing(view, r, None)]
+    failed = [(r, failing) for r in view.requirements if (failing := _failing(view, r, None))]
     lines = [f"<h2 id='failed-requirements'>Failed requirements ({len(failed)})</h2>",
              _toggles("#failed-requirements-list")]  # fmt: skip
     body = []
-    for r in failed:
-        failing = _failing(view, r, None)
+    for r, failing in failed:
         gating = any(gates(r, s) for s, _ in failing)
         summary = (f"<span id='req-fail-{safe_name(r.id)}'>{escape(r.id)}</span> ({escape(r.severity)}) "
                    f"{escape(r.title)} &mdash; fails on {len(failing)}" + (" (gating)" if gating else ""))  # fmt: skip
@@ -289,8 +286,7 @@ def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mappin
     for s in view.scenarios:
         statuses = [view.cell(r.id, s.scenario_id).status for r in view.requirements]
         fails = sum(STATUSES[st].failing for st in statuses)
-        key = view.keys[s.scenario_id] + ("*" if s.baseline else "")
-        summary = (f"<span id='scn-{safe_name(s.scenario_id)}'>{key}</span> "
+        summary = (f"<span id='scn-{safe_name(s.scenario_id)}'>{view.marked_key(s)}</span> "
                    f"{escape(s.scenario_id)} <span class='muted'>[{escape(', '.join(s.tags))}] end: {escape(_end(s))}"
                    f"</span> &mdash; {fails} failing")  # fmt: skip
         content = [f"<p>Files: {_links(out, s.scenario_id)}</p>"]
@@ -302,8 +298,8 @@ def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mappin
             content.append(f"<p>{image(plots[s.scenario_id], f'plot of {s.scenario_id}')}</p>")
         content += ["<h4>Verdicts</h4>", _verdict_table(s.verdicts)]
         if s.trace is not None:
-            content += details("Metrics and events", [_kv(s.trace.metrics), _kv(s.trace.events)])
-        content += details("Settings", [_kv(s.scenario)])
+            content += details("Metrics and events", [kv_table(s.trace.metrics), kv_table(s.trace.events)])
+        content += details("Settings", [kv_table(s.scenario)])
         attrs = f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{' '.join(set(statuses))}'"
         lines += details(summary, content, attrs=attrs)
     return [*lines, "</div>"]

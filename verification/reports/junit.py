@@ -36,11 +36,13 @@ _COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
 """Count attribute -> child element of a test case that it counts."""
 
 
-def write_junit(
-    path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = (), *, strict: bool = False
-) -> Path:
-    """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a)."""
-    view = build_view(results, requirements_meta)
+def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = (), *,
+                strict: bool = False, view: ReportView | None = None) -> Path:  # fmt: skip
+    """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a).
+
+    ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
+    """
+    view = build_view(results, requirements_meta) if view is None else view
     root = ET.Element("testsuites", name="slopeland verify")
     idle = not_exercised(view)
     if any(idle.values()):  # requirements and scenarios that no (requirement, scenario) pair exercised

@@ -15,7 +15,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from slopeland.errors import ConfigError
-from slopeland.verification.outdir import LOCK_NAME
+from slopeland.verification.outdir import LOCK_NAME, prepare_folder
+from slopeland.verification.reports.results_json import ARTEFACTS
 
 __all__ = ["LAYOUT", "MANIFEST_NAME", "prepare_output_folder", "write_manifest"]
 
@@ -23,7 +24,7 @@ MANIFEST_NAME = "outputs.json"
 """The manifest of a run's output folder: ``{"format": ..., "files": [relative paths]}``."""
 MANIFEST_FORMAT = "slopeland-outputs/1"
 LAYOUT = ("junit.xml", "results.json", "report.html", "compare.json", "compare.html", "plots/*.png",
-          "traces/*.parquet", "recordings/*.rrd")  # fmt: skip
+          *(pattern.format("*") for pattern in ARTEFACTS.values()))  # fmt: skip
 """Files of a verify output folder, as glob patterns: what ``overwrite`` removes from a folder without manifest."""
 
 
@@ -31,23 +32,20 @@ def prepare_output_folder(out: str | Path, *, overwrite: bool = False) -> Path:
     """Make ``out`` ready for a new run: remove the previous run's files, or refuse a foreign folder.
 
     Raises :class:`ConfigError` (exit 2) for a non-empty folder without manifest unless ``overwrite``, and for a
-    path that is not a folder.
+    path that is not a folder or cannot be made one (:func:`~slopeland.verification.outdir.prepare_folder`).
     """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: not a folder")
+    out = prepare_folder(out)
     manifest = out / MANIFEST_NAME
     if manifest.is_file():
         _remove(out, _listed(manifest))
         manifest.unlink()
-    elif out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()):  # the run's own lock is not content
+    elif any(p.name != LOCK_NAME for p in out.iterdir()):  # the run's own lock is not content
         if not overwrite:
             raise ConfigError(
                 f"--out {out}: folder is not empty and holds no {MANIFEST_NAME} of an earlier slopeland run; "
                 "choose an empty folder or pass --overwrite"
             )
         _remove(out, [p.relative_to(out).as_posix() for pattern in LAYOUT for p in out.glob(pattern)])
-    out.mkdir(parents=True, exist_ok=True)
     return out
 
 

@@ -174,6 +174,10 @@ class ReportView:
     def cell(self, requirement_id: str, scenario_id: str) -> Cell:
         return self.cells[requirement_id, scenario_id]
 
+    def marked_key(self, scenario: ScenarioResult) -> str:
+        """The scenario's key, ``*`` appended for a baseline scenario (``S03*``)."""
+        return self.keys[scenario.scenario_id] + ("*" if scenario.baseline else "")
+
     def failed(self) -> list[tuple[RequirementInfo, ScenarioResult, Verdict]]:
         """The verdict of every FAIL cell with its requirement and scenario, requirement-major."""
         found = []
@@ -271,6 +275,11 @@ class Summary:
     errored_scenarios: tuple[str, ...]
     gating_failures: tuple[Verdict, ...]
     errored_gating_scenarios: tuple[str, ...]
+
+    @property
+    def gating_count(self) -> int:
+        """Gating failures plus non-baseline scenarios whose run errored."""
+        return len(self.gating_failures) + len(self.errored_gating_scenarios)
 
 
 def summarize(results: RunResults, view: ReportView) -> Summary:

@@ -1,18 +1,14 @@
-"""PNG plots: one set of panels per scenario, and one overlay per failed requirement.
+"""PNG plots of a scenario: one set of panels per scenario (:class:`ScenarioPlotter`).
 
-Per scenario (:class:`ScenarioPlotter`): h; vertical speed vZ (with hdot, which on a slope is not vZ); y1 with
-the setpoint; y2 with the ±epsilon_y band; lateral drift Y - Y(0); vY; phi with alpha; roll error phi - alpha;
-u1 and u2 commanded and applied. Each panel carries vertical lines at roll engagement, drift engagement and
-touchdown, and a cross at ``t_worst_s`` of each failed verdict on the panel of the signal its requirement checks
-(:func:`~slopeland.verification.monitors.checked.checked_signals`; for requirements known only by their text,
-the first signal the check or reason names). The figure is drawn once and only its data swapped (no pyplot,
-Agg canvas), so many scenarios stay cheap.
+Panels: h; vertical speed vZ (with hdot, which on a slope is not vZ); y1 with the setpoint; y2 with the ±epsilon_y
+band; lateral drift Y - Y(0); vY; phi with alpha; roll error phi - alpha; u1 and u2 commanded and applied. Each
+panel carries vertical lines at roll engagement, drift engagement and touchdown, and a cross at ``t_worst_s`` of
+each failed verdict on the panel of the signal its requirement checks
+(:func:`~slopeland.verification.monitors.checked.checked_signals`; for requirements known only by their text, the
+first signal the check or reason names). The figure is drawn once and only its data swapped (no pyplot, Agg
+canvas), so many scenarios stay cheap.
 
-Per failed requirement (:func:`plot_requirement`): one panel per checked signal overlaying every failing
-scenario's signal, the limits (lines, or the other side's curve in the scenario's colour), each scenario's
-evaluation window (shaded) and worst point. Metric checks taken at an event are drawn against the time to
-that event (a run without it is aligned on its end, and says so), time metrics against time with the limit
-as a vertical line.
+The overlay per failed requirement is :func:`~slopeland.verification.reports.requirement_plots.plot_requirement`.
 """
 
 from __future__ import annotations
@@ -26,12 +22,11 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import Trace, derived_columns
+from slopeland.verification.cosim.trace import DRIFT, Trace, signal_columns
 from slopeland.verification.monitors.checked import CheckedSignal
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports.model import mentioned_signal
 
-DRIFT = "drift_m"
 """The plotted lateral drift Y - Y(0) [m]."""
 
 
@@ -97,10 +92,7 @@ EVENTS = {
 
 def plot_signals(trace: Trace) -> dict[str, np.ndarray]:
     """The columns the panels draw: the trace's, the derived ones it lacks, and the drift Y - Y(0)."""
-    cols = dict(trace.columns) | derived_columns(trace.columns)
-    if "Y" in cols and len(cols["Y"]):
-        cols[DRIFT] = cols["Y"] - cols["Y"][0]
-    return cols
+    return signal_columns(trace.columns)
 
 
 def panel_of(verdict: Verdict, hint: str = "", checked: Sequence[CheckedSignal] = ()) -> int | None:

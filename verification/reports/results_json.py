@@ -14,7 +14,7 @@ from typing import Any
 
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.reports.model import build_view, not_exercised, summarize
+from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
 
 SCHEMA_VERSION = "1.1"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
@@ -25,9 +25,13 @@ PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyar
 _REPO_DIR = Path(__file__).resolve().parent
 
 
-def write_results_json(path: str | Path, results: RunResults, requirements_meta: Sequence[Any]) -> Path:
-    """Write ``results`` as JSON; NaN and infinities become null, numpy values plain numbers."""
-    view = build_view(results, requirements_meta)
+def write_results_json(path: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
+                       view: ReportView | None = None) -> Path:  # fmt: skip
+    """Write ``results`` as JSON; NaN and infinities become null, numpy values plain numbers.
+
+    ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
+    """
+    view = build_view(results, requirements_meta) if view is None else view
     summary = summarize(results, view)
     out = Path(path).parent
     doc = {

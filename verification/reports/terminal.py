@@ -39,10 +39,6 @@ def verdict_table(
     return "\n".join([*_table(view, width, colour), "", *_legend(view), "", *_summary(results, view, width)])
 
 
-def _column_key(view: ReportView, scenario_id: str, baseline: bool) -> str:
-    return view.keys[scenario_id] + ("*" if baseline else "")
-
-
 def _table(view: ReportView, width: int, colour: bool) -> list[str]:
     labels = [(r.id, r.severity, r.unit) for r in view.requirements]
     header_label = ("requirement", "sev", "unit")
@@ -57,7 +53,7 @@ def _table(view: ReportView, width: int, colour: bool) -> list[str]:
     lines: list[str] = []
     for start in range(0, len(scenarios), per_block):
         block = scenarios[start : start + per_block]
-        heads = [_column_key(view, s.scenario_id, s.baseline).ljust(cell_w) for s in block]
+        heads = [view.marked_key(s).ljust(cell_w) for s in block]
         if lines:
             lines.append("")
         lines.append(label(header_label) + _GAP + _GAP.join(heads).rstrip())
@@ -75,7 +71,7 @@ def _paint(text: str, status: str, colour: bool) -> str:
 def _legend(view: ReportView) -> list[str]:
     lines = ["Scenarios (* = baseline: verified and reported, not gating):"]
     for s in view.scenarios:
-        key = _column_key(view, s.scenario_id, s.baseline)
+        key = view.marked_key(s)
         note = f"  ERROR: {s.error}" if s.error is not None else ""
         tags = f" [{', '.join(s.tags)}]" if s.tags else ""
         lines.append(f"  {key:<5} {s.scenario_id}{tags}{note}")
@@ -92,7 +88,6 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
     if summary.errored_gating_scenarios:
         gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
     lines = textwrap.wrap(f"Gating: {'; '.join(gating)}", width, subsequent_indent="  ") if gating else []
-    n_gating = len(summary.gating_failures) + len(summary.errored_gating_scenarios)
     for kind, ids in not_exercised(view).items():
         if ids:
             lines.append(f"Not exercised ({kind}): {', '.join(ids)}")
@@ -100,7 +95,7 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
         lines.append(f"PARTIAL: {results.partial}")
     lines.append(
         f"Summary: {counts} over {summary.scenarios} scenarios ({summary.baseline_scenarios} baseline, "
-        f"{len(summary.errored_scenarios)} errored); {n_gating} gating"
+        f"{len(summary.errored_scenarios)} errored); {summary.gating_count} gating"
     )
     lines.append(f"Exit {summary.exit_code}: {exit_meaning(summary.exit_code)}")
     return lines
