@@ -338,7 +338,6 @@ def test_a_locked_folder_is_refused(tmp_path, capsys):
     with owned_folder(out, "slopeland campaign held-by-a-test"):
         assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2
     assert "in use by another slopeland run" in capsys.readouterr().err
-    assert "held-by-a-test" in capsys.readouterr().err or True
 
 
 def test_falsify_table_gives_the_defaults_and_flags_override_it(spec, tmp_path):

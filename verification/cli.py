@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
-from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
+from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, stop_on_signals
 
 
 class _Parser(argparse.ArgumentParser):
@@ -317,8 +317,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     words = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(words)
-    from slopeland.verification.executors import stop_on_signals
-
     try:
         check_values(args)
         with stop_on_signals():  # SIGTERM unwinds like Ctrl-C: workers stopped, scratch folders removed

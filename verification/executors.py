@@ -343,12 +343,13 @@ class PebbleExecutor(Executor):
 # ------------------------------------------------------------------------------------------------- Dask
 _WORKER_POOL: Any = None
 """The one-process pebble pool of this Dask worker (created on its first item)."""
-_WORKER_SCRATCH: list[str] = []
+_WORKER_SCRATCH: str | None = None
+"""Its scratch folder (removed when the pool stops or the worker exits)."""
 
 
 def _worker_pool() -> Any:
     """This Dask worker's one-process pebble pool, started (with its fork server) on first use."""
-    global _WORKER_POOL
+    global _WORKER_POOL, _WORKER_SCRATCH
     if _WORKER_POOL is None:
         import atexit
 
@@ -356,7 +357,7 @@ def _worker_pool() -> Any:
 
         scratch = _new_scratch()
         atexit.register(shutil.rmtree, scratch, True)  # this Dask worker's files, removed when it exits
-        _WORKER_SCRATCH[:] = [scratch]
+        _WORKER_SCRATCH = scratch
         _WORKER_POOL = pebble.ProcessPool(max_workers=1, max_tasks=0, initializer=_use_scratch,
                                           initargs=(scratch,), context=worker_context())  # fmt: skip
         _WORKER_POOL.schedule(os.getpid).result()  # the child is up: the first item does not pay the start-up
@@ -370,40 +371,40 @@ def _start_worker_pool() -> None:
 
 def _stop_worker_pool() -> None:
     """Stop this Dask worker's pool and remove its scratch folder (a LocalCluster's workers may not run atexit)."""
-    global _WORKER_POOL
+    global _WORKER_POOL, _WORKER_SCRATCH
     if _WORKER_POOL is not None:
         _WORKER_POOL.stop()
         _WORKER_POOL.join()
         _WORKER_POOL = None
-    for folder in _WORKER_SCRATCH:
-        shutil.rmtree(folder, ignore_errors=True)
-    _WORKER_SCRATCH.clear()
+    if _WORKER_SCRATCH is not None:
+        shutil.rmtree(_WORKER_SCRATCH, ignore_errors=True)
+        _WORKER_SCRATCH = None
 
 
 def _supervised(fn: Callable[[Any], Any], items: list[Item], timeout_s: float | None,
-                isolate: bool = True) -> list[tuple[int, str, Any]]:  # fmt: skip
-    """Run ``fn`` on a chunk of items inside a Dask worker; ``(index, "ok", value)`` or ``(index, "error", reason)``.
+                isolate: bool = True) -> list[Outcome]:  # fmt: skip
+    """Run ``fn`` on a chunk of items inside a Dask worker; one :class:`Outcome` per item.
 
     Each item runs in the worker's supervised child process (one item at a time, each with its own time limit).
     A daemonic worker process cannot have children (Dask's default for workers it starts with a nanny, unless
     ``distributed.worker.daemon`` is false), or with ``isolate`` false, the items run in the worker itself,
     without a time limit, and a crash kills the worker (reported by the client as KilledWorker).
     """
-    out: list[tuple[int, str, Any]] = []
+    out: list[Outcome] = []
     if not isolate or multiprocessing.current_process().daemon:
         for index, item in items:
             try:
-                out.append((index, "ok", fn(item)))
+                out.append(Outcome(index, fn(item)))
             except Exception as exc:
-                out.append((index, "error", describe_exception(exc)))
+                out.append(Outcome(index, error=describe_exception(exc)))
         return out
     pool = _worker_pool()
     futures = [(index, pool.schedule(_killable, args=(fn, item), timeout=timeout_s)) for index, item in items]
     for index, future in futures:
         try:
-            out.append((index, "ok", future.result()))
+            out.append(Outcome(index, future.result()))
         except Exception as exc:
-            out.append((index, "retry" if killed_from_outside(exc) else "error", describe_exception(exc, timeout_s)))
+            out.append(_failed(index, exc, timeout_s))
     return out
 
 
@@ -501,11 +502,10 @@ class DaskExecutor(Executor):
             try:
                 results = future.result()
             except Exception as exc:  # the task itself failed: its worker died (KilledWorker)
-                results = [(index, "error", describe_exception(exc, self.timeout_s)) for index in indices]
+                results = [Outcome(index, error=describe_exception(exc, self.timeout_s)) for index in indices]
             future.release()
             submit_next()
-            for index, status, value in results:
-                yield Outcome(index, value) if status == "ok" else Outcome(index, error=value, retry=status == "retry")
+            yield from results
 
     def close(self) -> None:
         if self._closed:

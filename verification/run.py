@@ -180,13 +180,15 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
     With ``check`` the requirements are evaluated on the run, their verdict table printed (and logged into the
     recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement fails.
     """
+    from slopeland.verification.monitors.requirements import evaluate_all
+
     scenario = scenario_from_args(opts)
     requirements = _check_inputs(opts, scenario, plant_path)
     trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s)
     if isinstance(trace, str):
         print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
         return 1
-    verdicts = [] if requirements is None else _evaluate(requirements, trace, scenario)
+    verdicts = [] if requirements is None else evaluate_all(requirements, trace, scenario.id, scenario.tags)
     if opts.out:
         save_trace(trace, opts.out)
     if opts.rrd:
@@ -202,12 +204,6 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
     if requirements is None:
         return 0
     return _verdicts_report(requirements, trace, scenario, verdicts, to_stderr=opts.json)
-
-
-def _evaluate(requirements: list, trace: Trace, scenario: Scenario) -> list:
-    from slopeland.verification.monitors.requirements import evaluate_all
-
-    return evaluate_all(requirements, trace, scenario.id, scenario.tags)
 
 
 def _verdicts_report(requirements: list, trace: Trace, scenario: Scenario, verdicts: list, *, to_stderr: bool) -> int:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import shlex
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,7 +70,6 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     base = load_run(opts.against) if opts.against else None
     preflight(every, requirements, fmu_path, opts.map_path)
     check_pairs(requirements, scenarios, sources)
-    opts.selection.check_pairs(requirements, [s.tags for s in scenarios])
     with owned_folder(opts.out, command=shlex.join(argv)) as out:
         return _fly_and_report(opts, out, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
                                base=base, argv=argv, wall0=wall0)  # fmt: skip
@@ -86,11 +85,12 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
     every, scenarios = sets
     map_path = str(opts.map_path) if opts.map_path else None
     only = tuple(r.id for r in requirements) if opts.selection.only else ()
-    plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
-    tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
-                  opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
-    jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(tasks))
-    try:  # an interrupt from here on still ends with (partial) reports
+    jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(scenarios))
+    plots: dict[str, str] = {}
+    try:  # an interrupt from here on (the folder is ours) still ends with (partial) reports
+        plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
+        tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
+                      opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
         out = prepare_output_folder(out, overwrite=opts.overwrite)
         _plan_manifest(out, [s.id for s in scenarios], plots.values())
     except Interrupted as exc:
@@ -100,12 +100,12 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
     results = RunResults(scenario_results)
     if interrupted is not None:
         results.partial = (f"interrupted by {interrupted.signal_name} after {len(scenario_results)} of "
-                           f"{len(tasks)} scenarios; the reports cover the finished ones")  # fmt: skip
+                           f"{len(scenarios)} scenarios; the reports cover the finished ones")  # fmt: skip
     results.provenance = _provenance(argv, fmu_path, scenarios, sources)
     results.replay = replay_commands(opts, scenario_path, sources, [s.id for s in every], [s.id for s in scenarios])
     results.timings_s.update({f"{k}_cpu": v for k, v in totals.items()})
     results.timings_s["campaign_wall"] = time.perf_counter() - wall0
-    code = _report(opts, out, results, requirements, base, jobs=jobs, wall0=wall0)
+    code = _report(opts, out, results, requirements, base, jobs=jobs, wall0=wall0, plots=plots)
     if interrupted is not None:
         print(f"PARTIAL: {results.partial}")
         return interrupted.exit_code
@@ -113,15 +113,16 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
 
 
 def _report(opts: VerifyOptions, out: Path, results: RunResults, requirements: list, base, *, jobs: int,
-            wall0: float) -> int:  # fmt: skip
-    """Reports, the terminal table and (with ``--against``) the comparison; the manifest of what was written."""
+            wall0: float, plots: Mapping[str, str]) -> int:  # fmt: skip
+    """Reports, the terminal table and (with ``--against``) the comparison; the manifest of what was written.
+    ``plots``: scenario id -> the plot path its worker was asked to draw (those on disk are used)."""
     from slopeland.verification.reports import exit_code, write_reports
     from slopeland.verification.reports.manifest import write_manifest
     from slopeland.verification.reports.results_json import artefacts
     from slopeland.verification.reports.terminal import verdict_table
 
-    drawn = {sid: out / rel for sid, rel in _plot_names([s.scenario_id for s in results.scenarios]).items()
-             if (out / rel).is_file()} if opts.plots else {}  # fmt: skip
+    drawn = {s.scenario_id: out / plots[s.scenario_id] for s in results.scenarios
+             if s.scenario_id in plots and (out / plots[s.scenario_id]).is_file()}  # fmt: skip
     paths = write_reports(out, results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
                           scenario_plots=drawn)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - wall0
@@ -141,12 +142,10 @@ def _report(opts: VerifyOptions, out: Path, results: RunResults, requirements: l
 def _against(base, new_json: Path, out: Path) -> int:
     """Compare this run's results.json with ``base``; print the table, write compare.json/html; its exit code."""
     from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.reports.compare import compare_runs, comparison_text, load_run
-    from slopeland.verification.reports.compare_html import write_comparison
+    from slopeland.verification.reports.compare import load_run, run_comparison
 
-    comparison = compare_runs(base, load_run(new_json), interval=wilson_interval)
-    write_comparison(out, comparison)
-    print("\n" + comparison_text(comparison))
+    comparison, text, _ = run_comparison(base, load_run(new_json), out, interval=wilson_interval)
+    print("\n" + text)
     return comparison.exit_code
 
 
@@ -204,9 +203,9 @@ def _fly_all(tasks: list[Task], jobs: int, timeout_s: float,
     the interrupt that stopped the run early (then the results are those that finished)."""
     from slopeland.verification.executors import PebbleExecutor, stop_on_signals
     from slopeland.verification.pipeline import run_tasks
-    from slopeland.verification.progress import Progress
+    from slopeland.verification.progress import Progress, verdict_flags
 
-    progress = Progress(len(tasks), categories=("must failed", "should failed", "errored"))
+    progress = Progress(len(tasks))
     totals: dict[str, float] = {}
     finished: list[ScenarioResult] = []
 
@@ -214,8 +213,8 @@ def _fly_all(tasks: list[Task], jobs: int, timeout_s: float,
         finished.append(result)
         for key, value in timings.items():
             totals[key] = totals.get(key, 0.0) + value
-        failed = {v.severity for v in result.verdicts if not v.passed}
-        progress.update((("must" in failed), ("should" in failed), result.error is not None), result.scenario_id)
+        failed = (v.severity for v in result.verdicts if not v.passed)
+        progress.update(verdict_flags(failed, result.error is not None), result.scenario_id)
 
     try:
         with stop_on_signals(), PebbleExecutor(jobs, timeout_s) as pool:

@@ -12,10 +12,10 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TypeVar
 
 from slopeland.errors import ConfigError
-from slopeland.verification.monitors.requirements import Requirement, applicable
+from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.validation import did_you_mean
 
 __all__ = ["Selection", "keyword_matcher", "split_list"]
@@ -114,18 +114,3 @@ class Selection:
         match = keyword_matcher(self.keyword) if self.keyword else None
         return [s for s in scenarios if (not self.tags or set(self.tags) & set(tags_of(s)))
                 and (match is None or match(id_of(s)))]  # fmt: skip
-
-    def check_pairs(self, requirements: Sequence[Requirement], scenario_tags: Sequence[Iterable[str]]) -> None:
-        """Raise ConfigError when no selected requirement applies to any selected scenario."""
-        if not any(applicable(r, tags) for r in requirements for tags in map(tuple, scenario_tags)):
-            raise ConfigError(f"nothing to verify: {self.describe()} leaves no (requirement, scenario) pair")
-
-    def describe(self) -> str:
-        parts: list[Any] = []
-        if self.only:
-            parts.append(f"--only {','.join(self.only)}")
-        if self.tags:
-            parts.append(f"--tags {','.join(self.tags)}")
-        if self.keyword:
-            parts.append(f"-k '{self.keyword}'")
-        return " ".join(parts) or "the selection"
