@@ -7,13 +7,19 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: test verify lint format fmu bench bench-falsify paper clean
+.PHONY: test verify lint format fmu bench bench-falsify paper clean system-deps
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip "setuptools>=77" wheel
 	$(PY) -m pip install -q -e '.[test]'
 	@touch $(STAMP)
+
+# Debian packages the browser tests need (tests/test_report_page.py fails without them, never skips): Chromium
+system-deps:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || { \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	    chromium chromium-driver >/dev/null; }
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -1,5 +1,6 @@
 """The verify report in a real browser: headless Chromium renders ``report.html`` of the default scenario set at
-1400 px and a script measures the page (skipped, with the reason, where Chromium is not installed).
+1400 px and a script measures the page. Chromium is a test dependency (``make system-deps``, run by ``.ci/run``):
+without it these tests fail, they never skip.
 
 Measured: no horizontal page scroll, the whole matrix visible (no scroll inside it either), a reason on every
 FAIL cell (checked against results.json), the page height as loaded (summary and matrix open, details
@@ -19,7 +20,6 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium installed (chromium, chromium-browser)")
 WIDTH_PX = 1400
 
 MEASURE = """
@@ -42,6 +42,7 @@ window.addEventListener('load', () => {
 
 
 def chromium(*args: str, profile: Path) -> subprocess.CompletedProcess:
+    assert CHROMIUM is not None, "no Chromium installed: `make system-deps` (Debian's chromium, chromium-driver)"
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run",
              "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}"]  # fmt: skip
     return subprocess.run([CHROMIUM, *flags, *args], capture_output=True, text=True, timeout=120)
