@@ -20,6 +20,8 @@ import pytest
 from altplant import MAPPING, build_altplant, model_exchange_only, other_platform
 
 from slopeland.fmus.build import ensure_fmu
+from slopeland.fmus.variables import PARAMETER_DEFAULTS
+from slopeland.verification.cosim.conformance import ROW_NAMES
 from slopeland.verification.cosim.mapping import CONTRACT_NAMES
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
@@ -95,11 +97,6 @@ BAD_INPUTS = [
      r"darwin\.fmu: no binary for this platform \(binaries/linux64/Lander2D\.so\); it has: darwin64"),
     ("other-platform-fmi3", lambda f, t: ["fmu", "check", f["darwin3"]],
      r"darwin3\.fmu: no binary for this platform \(binaries/x86_64-linux/Lander2D\.so\); it has: x86_64-windows"),
-    ("map-absent", lambda f, t: ["run", "--plant", f["alt"], "--map", bad_map(t)],
-     r"does not fit the plant contract with mapping .*bad_map\.toml: u2 -> 'vel_y' has causality output, needs "
-     r"input; Z -> 'altitude' is not a variable of the FMU\. The FMU offers: thrust_N \(input\),"),
-    ("map-absent-check", lambda f, t: ["fmu", "check", f["alt"], "--map", bad_map(t)],
-     r"Z -> 'altitude' is not a variable of the FMU"),
     ("no-map", lambda f, t: ["run", "--plant", f["alt"]], r"required contract variables not mapped: u1, u2, Y"),
     ("missing-map", lambda f, t: ["run", "--plant", f["alt"], "--map", t / "none.toml"],
      r"none\.toml: mapping file not found"),
@@ -135,12 +132,28 @@ def test_bad_input_is_one_line_exit_2_no_traceback(fmus, tmp_path, argv, match):
     proc = slopeland(*words)
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
-    # `fmu check` prints its contract table (ending in the problem list) before the one error line
-    assert proc.stdout == "" or (words[:2] == ["fmu", "check"] and "problems:" in proc.stdout), proc.stdout
+    # `fmu check` prints its contract table (without the problems: they are the error) before the error line
+    assert proc.stdout == "" or (words[:2] == ["fmu", "check"] and "contract satisfied" not in proc.stdout)
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("slopeland: error: ")
     assert re.search(match, lines[0]), lines[0]
+
+
+@pytest.mark.parametrize("command", ["run", "fmu check"])
+def test_a_mapping_with_two_problems_is_one_line_each_printed_once(fmus, tmp_path, capsys, command):
+    from slopeland.verification.cli import main
+
+    words = ["run", "--plant", str(fmus["alt"])] if command == "run" else ["fmu", "check", str(fmus["alt"])]
+    assert main([*words, "--map", str(bad_map(tmp_path))]) == 2
+    out, err = capsys.readouterr()
+    lines = err.splitlines()
+    assert re.fullmatch(r"slopeland: error: .*AltLander\.fmu: (does not fit the plant contract with mapping|not usable "
+                        r"as a plant).*: 2 problems", lines[0]), lines[0]  # fmt: skip
+    assert lines[1:] == ["  - u2 -> 'vel_y' has causality output, needs input",
+                         "  - Z -> 'altitude' is not a variable of the FMU (slopeland fmu check lists the FMU's "
+                         "variables)"]  # fmt: skip
+    assert "altitude" not in out  # each problem once: in the error, not in the table too
 
 
 def test_run_json_flags_and_saved_files(fmus, tmp_path):
@@ -212,12 +225,15 @@ def test_fmu_check_prints_the_binding(fmus):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     with open(MAPPING, "rb") as f:
         mapping = tomllib.load(f)
-    rows = {x.split()[0]: x for x in lines[1:-1]}
+    rows = {x.split()[0]: x for x in lines[1 : 1 + len(CONTRACT_NAMES)]}
     assert sorted(rows) == sorted(CONTRACT_NAMES) and lines[-1] == "contract satisfied"
     for contract, entry in mapping.items():
         name = entry if isinstance(entry, str) else entry["name"]
-        assert f"<- {name} [vr {vr[name]}]" in rows[contract]
-        assert ("(x 0.0174533 + 0)" in rows[contract]) == isinstance(entry, dict)
+        arrow = "->" if contract in ("u1", "u2") else "<->" if contract in PARAMETER_DEFAULTS else "<-"
+        assert f" {arrow} {name} [vr {vr[name]}]" in rows[contract]
+        read, written = "read: contract = FMU x 0.0174533 + 0", "set: FMU = contract x 57.2958 + 0"
+        assert (read in rows[contract]) == isinstance(entry, dict)
+        assert (written in rows[contract]) == (isinstance(entry, dict) and arrow == "<->")
         assert f"unit {md_units(md)[name]}" in rows[contract] and "automatic" not in rows[contract]
     unbound = [n for n in CONTRACT_NAMES if n not in mapping]
     assert all("not bound: " in rows[n] for n in unbound)
@@ -230,9 +246,13 @@ def test_fmu_check_builtin_binds_every_contract_name_to_itself(fmus):
     assert proc.returncode == 0, proc.stderr
     md = fmpy.read_model_description(str(fmus["fmi3"]))
     names = [v.name for v in md.modelVariables if v.causality in ("input", "parameter", "output")]
-    body = proc.stdout.splitlines()[1:-1]
+    body = proc.stdout.splitlines()[1 : 1 + len(CONTRACT_NAMES)]
     assert sorted(x.split()[0] for x in body) == sorted(names) == sorted(CONTRACT_NAMES)
-    assert all(f"<- {x.split()[0]} [vr " in x and x.endswith(", automatic") for x in body)
+    assert all(re.search(rf" (->|<-|<->) {x.split()[0]} \[vr ", x) and x.endswith(", automatic") for x in body)
+    lines = proc.stdout.splitlines()
+    start = next(i for i, x in enumerate(lines) if x.startswith("conformance manoeuvres"))
+    rows = [x.split() for x in lines[start + 1 :] if x.startswith("  ") and x.split()[0] in ROW_NAMES]
+    assert [r[:2] for r in rows] == [[name, "pass"] for name in ROW_NAMES]  # every conformance row passes
     assert proc.stdout.splitlines()[-1] == "contract satisfied"
 
 

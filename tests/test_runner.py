@@ -260,7 +260,7 @@ def test_fmu_warning_is_logged_and_the_run_goes_on(alt, caplog):
 
 
 def test_end_reasons_are_the_documented_set():
-    assert END_REASONS == ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
+    assert END_REASONS == ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error", "plant_contract")
 
 
 # ---------------------------------------------------------------- events and metrics
@@ -392,16 +392,25 @@ def _write_map(tmp_path: Path, **changes: str) -> Path:
         ({"u1": '"pos_y"'}, r"u1 -> 'pos_y' has causality output, needs input"),
         ({"m": '"thrust_N"'}, r"m -> 'thrust_N' has causality input, needs parameter"),
         ({"vZ": '""'}, r"vZ -> '' is not a variable"),
+        ({"Z": '"pos_zz"'}, r"Z -> 'pos_zz' is not a variable of the FMU \(did you mean 'pos_z'\?\)$"),
     ],
-    ids=["absent", "output-as-input", "input-as-parameter", "empty-name"],
+    ids=["absent", "output-as-input", "input-as-parameter", "empty-name", "typo"],
 )
-def test_bad_mapping_is_one_error_listing_what_the_fmu_offers(alt_fmu, tmp_path, changes, problem):
+def test_bad_mapping_is_one_short_line_naming_the_cause(alt_fmu, tmp_path, changes, problem):
     with pytest.raises(FMUError, match=problem) as err:
         bind_plant(alt_fmu, _write_map(tmp_path, **changes))
     text = str(err.value)
-    assert "\n" not in text
-    assert "The FMU offers: thrust_N (input), torque_Nm (input), mass (parameter)" in text
-    assert "pos_z (output)" in text and "roll_rate_deg_s (output)" in text
+    assert "\n" not in text and len(text) <= 300  # the FMU's variables are listed by fmu check, not here
+
+
+def test_many_mapping_problems_are_one_per_line_and_at_most_ten(alt_fmu, tmp_path):
+    names = ("Y", "Z", "phi", "vY", "vZ", "omega", "m", "Ixx", "g", "Y0", "Z0", "phi0")
+    with pytest.raises(FMUError) as err:
+        bind_plant(alt_fmu, _write_map(tmp_path, **{n: f'"nothing_{i}"' for i, n in enumerate(names)}))
+    lines = str(err.value).splitlines()
+    assert lines[0].endswith(": 12 problems") and all(line.startswith("  - ") for line in lines[1:11])
+    assert lines[11] == f"  ... and 2 more (slopeland fmu check {alt_fmu} --map {tmp_path / 'map.toml'})"
+    assert len(lines) == 12 and max(map(len, lines)) <= 300 and len(set(lines)) == len(lines)
 
 
 def test_missing_required_state_is_named(alt_fmu, tmp_path):

@@ -44,6 +44,9 @@ def _add_fmu(add: AddParser) -> None:
     check = fmu.add_parser("check", help="check an FMU (and mapping) against the plant contract")
     check.add_argument("path", type=Path, metavar="PATH")
     check.add_argument("--map", metavar="FILE", type=Path)
+    check.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    check.add_argument("--scenario", metavar="FILE", type=Path,
+                       help="fly the conformance manoeuvres from this scenario's start values")  # fmt: skip
 
 
 def _add_requirements(p: argparse.ArgumentParser, default: str = "built-in") -> None:
@@ -215,13 +218,16 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
             print(f"FMI {version}.0: {path}")
         return EXIT_OK
     from slopeland.errors import FMUError
-    from slopeland.verification.cosim.check import check_report
+    from slopeland.verification.cosim.check import check_plant
+    from slopeland.verification.cosim.problems import check_command, problem_text
+    from slopeland.verification.jsondata import dumps
 
-    text, problems = check_report(args.path, args.map)
-    print(text)
-    if problems:
-        detail = "; ".join(p.removeprefix(f"{args.path}: ") for p in problems)
-        raise FMUError(f"{args.path}: not usable as a plant: {detail}")
+    result = check_plant(args.path, args.map, args.scenario)
+    print(dumps(result.to_json(), indent=2) if args.json else result.text())
+    if result.problems:
+        problems = [p.removeprefix(f"{args.path}: ") for p in result.problems]
+        hint = check_command(args.path, args.map)
+        raise FMUError(problem_text(f"{args.path}: not usable as a plant", problems, hint))
     return EXIT_OK
 
 

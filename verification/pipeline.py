@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import functools
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 
 __all__ = [
+    "PlantCheck",
     "Task",
     "cached_requirements",
     "default_requirements_path",
@@ -52,13 +54,24 @@ def cached_requirements(sources: RequirementSources) -> list:
     return load_requirements(sources)
 
 
+@dataclass(frozen=True)
+class PlantCheck:
+    """What the preflight found about the plant: the conformance report and the warnings every report carries."""
+
+    warnings: tuple[str, ...]
+    """Unit notes of the binding, conformance notes (unbound parameters, read-back values) and skipped rows."""
+    conformance: dict[str, Any]
+    """``skipped`` (row -> why), ``contact_case`` and ``start`` (where the manoeuvres' start values came from)."""
+
+
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None, *,
-              check_tags: bool = True) -> None:  # fmt: skip
+              check_tags: bool = True, quiet: bool = False) -> PlantCheck:  # fmt: skip
     """Check specs, controllers and plant binding before anything flies (raises SlopelandError).
 
-    The FMU is loaded, instantiated and initialised once in a child process (:func:`probe_fmu`), so an FMU no
-    landing could use is bad input (exit 2), not an error in every scenario. ``check_tags=False`` accepts
-    requirement tags no scenario has (one run checked alone: they do not apply).
+    The FMU is loaded, initialised with the nominal start values and flown through the conformance manoeuvres
+    once in a child process (:func:`probe_fmu`, cached), so an FMU no landing could use is bad input (exit 2),
+    not an error in every scenario. ``check_tags=False`` accepts requirement tags no scenario has (one run checked
+    alone: they do not apply). The plant's warnings are printed on stderr (one line each) unless ``quiet``.
     """
     from slopeland.verification.cosim.mapping import bind_plant
     from slopeland.verification.cosim.probe import probe_fmu
@@ -67,16 +80,23 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     from slopeland.verification.monitors.requirements import check_against
 
     binding = bind_plant(fmu_path, map_path)
-    probe_fmu(binding)
-    signals = set(STANDARD_SIGNALS) | known_controller_signals()
     scenarios = list(scenarios)
+    for scenario in scenarios:  # a parameter the plant cannot take is refused before the plant is flown at all
+        check_parameters_reachable(scenario, binding)
+    report = probe_fmu(binding)
+    signals = set(STANDARD_SIGNALS) | known_controller_signals()
     for scenario in scenarios:
         signals |= set(controller_for(scenario).signal_names)
-        check_parameters_reachable(scenario, binding)
     tags = {tag for s in scenarios for tag in s.tags}
     if not check_tags:
         tags |= {tag for r in requirements for tag in r.applies_to}
     check_against(requirements, signals, tags)
+    conformance = {"skipped": report.skips, "contact_case": report.contact_case, "start": report.start}
+    check = PlantCheck((*binding.notes, *report.warnings), conformance)
+    if not quiet:
+        for warning in check.warnings:
+            print(f"warning: plant {fmu_path.name}: {warning}", file=sys.stderr)
+    return check
 
 
 def known_controller_signals() -> set[str]:
@@ -131,9 +151,13 @@ def fly_and_check(
 
 
 def run_error(trace: Trace) -> str | None:
-    """Why a run could not show its requirements (an FMI error ended it), or None."""
-    if trace.metrics["end_reason"] == "fmi_error":
+    """Why a run could not show its requirements (an FMI error ended it, or the plant broke its contract), or
+    None."""
+    reason = trace.metrics["end_reason"]
+    if reason == "fmi_error":
         return f"FMI error: {trace.metrics['end_detail']}"
+    if reason == "plant_contract":
+        return f"plant contract violated: {trace.metrics['end_detail']}"
     return None
 
 

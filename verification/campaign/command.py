@@ -191,7 +191,7 @@ class Prepared:
 
 def requirements_sha(sources: RequirementSources) -> str:
     """SHA-256 of every requirement file by file name, in load order (where the files live does not matter)."""
-    from slopeland.verification.reports.results_json import sha256_file
+    from slopeland.verification.cosim.archive import sha256_file
 
     hashes: dict[str, str] = {}
     for f in requirement_files(sources):
@@ -218,7 +218,7 @@ def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> Non
 
 def _manifest(spec: CampaignSpec, inputs: RunInputs) -> dict[str, Any]:
     """What the campaign in the folder is (a resume must match it)."""
-    from slopeland.verification.reports.results_json import sha256_file
+    from slopeland.verification.cosim.archive import sha256_file
 
     return {
         "name": spec.name,

@@ -43,6 +43,7 @@ __all__ = [
     "extract_shared",
     "fmi_version",
     "one_line",
+    "sha256_file",
 ]
 
 MAX_UNPACKED_BYTES = 1024**3
@@ -192,7 +193,8 @@ def _process_folder() -> Path:
     return _PROCESS_FOLDER[0]
 
 
-def _sha256(path: Path) -> str:
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
     sha = hashlib.sha256()
     with open(path, "rb") as f:
         while chunk := f.read(_CHUNK):
@@ -217,7 +219,7 @@ def extract_shared(fmu_path: str | Path) -> Path:
     known = _EXTRACTED.get(key)
     if known is not None and known.is_dir():
         return known
-    dest = root / f"fmu-{_sha256(fmu_path)[:24]}"
+    dest = root / f"fmu-{sha256_file(fmu_path)[:24]}"
     with open(root / f".{dest.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # another worker extracting the same FMU finishes first
         if not dest.is_dir():

@@ -98,7 +98,8 @@ class FMUInstance:
         except FMUError:
             raise
         except Exception as exc:  # OSError from dlopen, FMPy's bare Exception on instantiate
-            raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {exc}{self._last_messages()}") from None
+            reason = str(exc).replace(f"{unzip}/", "")  # the scratch folder says nothing: paths inside the FMU
+            raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {reason}{self._last_messages()}") from None
         self.initialized = False
         self._fresh = True
         self._vr_in = (ctypes.c_uint * 2)(*input_vrs)

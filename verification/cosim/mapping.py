@@ -1,37 +1,42 @@
 """Bind a plant FMU to the plant contract: which FMU variable plays which contract role, with unit conversion.
 
-A mapping file (TOML) maps contract names to the FMU's own variable names, flat, one key per contract name::
+The mapping file (:mod:`.mapfile`) maps contract names to the FMU's own variable names. Required: inputs
+``u1``, ``u2`` and the six states ``Y``, ``Z``, ``phi``, ``vY``, ``vZ``, ``omega`` (never opted out).
+Optional: parameters (``m``, ``Ixx``, ``g``, initial state, ...; ``fixed`` ones are read, never set),
+geometry/divergence outputs, applied inputs, ``contact`` (Boolean or Real) and the ``*_contact`` outputs.
+Without a mapping file, every contract name the FMU has is bound to the variable of the same name (the built-in
+Lander2D binds everything this way). The binding is checked against the model description before any run:
+wrong or missing variables, wrong causality or a non-co-simulation FMU give one error, one problem per line.
 
-    u1 = "thrust"                                        # same unit as the contract
-    phi = { name = "roll_deg", scale = 0.0174532925199 } # contract value = FMU value * scale + offset
-    m = "mass"
-
-Required: inputs ``u1``, ``u2`` and the six states ``Y``, ``Z``, ``phi``, ``vY``, ``vZ``, ``omega``.
-Optional: parameters (``m``, ``Ixx``, ``g``, initial state, ...), geometry/divergence outputs, applied inputs,
-``contact`` (Boolean or Real) and the ``*_contact`` outputs. Without a mapping file, every contract name the FMU
-has is bound to the variable of the same name (the built-in Lander2D binds everything this way).
-The binding is checked against the model description before any run: wrong or missing variables, wrong
-causality or a non-co-simulation FMU give one error listing what is missing and what the FMU offers.
+Every conversion, in both directions and for inputs, outputs and parameters alike, is the binding's
+``contract = fmu * scale + offset`` (:class:`Binding`).
 """
 
 from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from slopeland.errors import FMUError
 from slopeland.fmus.build import platform_binary_dir
-from slopeland.fmus.variables import BY_NAME, VARIABLES
+from slopeland.fmus.variables import BY_NAME
 from slopeland.verification.cosim.fmi import FMUIdentity
+from slopeland.verification.cosim.mapfile import (
+    INPUTS,
+    PARAMETERS,
+    REQUIRED,
+    STATES,
+    MappingEntry,
+    MappingFile,
+    load_mapping_file,
+)
+from slopeland.verification.cosim.problems import check_command, problem_text
 from slopeland.verification.cosim.units import KNOWN_UNITS, Unit, fmu_units, resolve_unit
-from slopeland.verification.validation import Fields, read_toml
 
-INPUTS = ("u1", "u2")
-STATES = ("Y", "Z", "phi", "vY", "vZ", "omega")
 GEOMETRY = ("h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R", "div_L", "div_R", "ventral_flow")
 APPLIED = ("u1_applied", "u2_applied")
 CONTACT_VALUES = (
@@ -47,11 +52,11 @@ CONTACT_VALUES = (
 REAL_OUTPUTS = (*STATES, *GEOMETRY, *APPLIED)
 #: Position of each Real output in a contract row (the plant's read buffer, a trace's plant columns).
 ROW_INDEX = {name: i for i, name in enumerate(REAL_OUTPUTS)}
-PARAMETERS = tuple(v.name for v in VARIABLES if v.causality == "parameter")
 CONTRACT_NAMES = (*INPUTS, *REAL_OUTPUTS, *CONTACT_VALUES, "contact", *PARAMETERS)
 
 _READABLE = {"output", "local"}
-_CAUSALITY = {"input": {"input"}, "parameter": {"parameter"}}
+_CAUSALITY = {"input": {"input"}, "parameter": {"parameter"}, "fixed": {"parameter", "calculatedParameter",
+                                                                           "local", "output"}}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,8 @@ class Binding:
     """One contract name bound to one FMU variable: contract = fmu * scale + offset.
 
     ``automatic``: bound because the FMU has a variable of the contract's name (no mapping entry);
-    ``unit``: the FMU variable's unit as declared (or as the mapping states it), None when it declares none.
+    ``unit``: the FMU variable's unit as declared (or as the mapping states it), None when it declares none;
+    ``fixed``: a parameter the plant keeps its own value of (read back, never set).
     """
 
     contract: str
@@ -70,9 +76,19 @@ class Binding:
     boolean: bool = False
     automatic: bool = False
     unit: str | None = None
+    fixed: bool = False
+
+    def from_fmu(self, fmu_value: float) -> float:
+        """The contract value of an FMU value (outputs, parameters read back)."""
+        return fmu_value * self.scale + self.offset
 
     def to_fmu(self, contract_value: float) -> float:
+        """The FMU value of a contract value (inputs, parameters set)."""
         return (contract_value - self.offset) / self.scale
+
+    def to_fmu_affine(self) -> tuple[float, float]:
+        """(a, b) with ``fmu = a * contract + b``: :meth:`to_fmu` as two numbers, for the per-step input path."""
+        return 1.0 / self.scale, (-self.offset / self.scale) if self.offset else 0.0
 
     def is_identity(self) -> bool:
         return self.scale == 1.0 and self.offset == 0.0
@@ -89,9 +105,19 @@ class PlantBinding:
     bindings: dict[str, Binding]
     offered: tuple[str, ...] = field(repr=False)
     notes: tuple[str, ...] = ()
+    fixed: frozenset[str] = frozenset()
+    """Contract parameters the mapping declares ``fixed`` (bound for reading when the FMU has them)."""
+    skips: Mapping[str, str] = field(default_factory=dict)
+    """Conformance rows the mapping skips, with the reason (``[conformance] skip``)."""
+    map_path: Path | None = None
+    """The mapping file (None: bound by name only)."""
 
     def has(self, contract: str) -> bool:
         return contract in self.bindings
+
+    def settable(self, contract: str) -> bool:
+        """True for a bound parameter slopeland sets (not ``fixed``)."""
+        return contract in self.bindings and contract not in self.fixed
 
     @property
     def fmu_path(self) -> Path:
@@ -118,12 +144,17 @@ class PlantBinding:
         return "contact" in self.bindings
 
     @property
+    def has_contact_values(self) -> bool:
+        """The plant reports ``contact`` and every contact-instant value (contact case (b), docs/plant.md)."""
+        return self.has_contact and all(n in self.bindings for n in CONTACT_VALUES)
+
+    @property
     def runner_parameters(self) -> set[str]:
         """Contract parameters the runner honours itself when the plant lacks them: the slope and the camera
         offset when it models the terrain alone (no geometry output and no contact from the FMU), the contact
-        height when it locates the touchdown."""
+        height when it locates the touchdown (the plant reports no complete contact instant)."""
         terrain = {"alpha", "b_c"} if not any(n in self.bindings for n in (*GEOMETRY, "contact")) else set()
-        return terrain | ({"h_contact"} if not self.has_contact else set())
+        return terrain | ({"h_contact"} if not self.has_contact_values else set())
 
 
 def _read_description(fmu_path: Path):
@@ -154,73 +185,17 @@ def _read_description(fmu_path: Path):
     return md, version
 
 
-@dataclass(frozen=True)
-class MappingEntry:
-    """One line of a mapping file: the FMU variable for a contract name, its conversion, or an opt-out.
-
-    ``scale``/``offset``/``unit`` are None when the file does not state them; ``name`` is None for ``x = false``
-    (the contract name is not bound even when the FMU has a variable of that name).
-    """
-
-    name: str | None
-    scale: float | None = None
-    offset: float | None = None
-    unit: str | None = None
-
-
-_ENTRY_KEYS = ("name", "scale", "offset", "unit")
-
-
-def _did_you_mean(word: str, choices: Sequence[str]) -> str:
-    """The hint "did you mean 'x'? " naming the closest of ``choices`` to ``word``, or "" when none is close."""
-    close = difflib.get_close_matches(word, choices, n=1)
-    return f"did you mean '{close[0]}'? " if close else ""
-
-
-def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
-    if entry is False:
-        return MappingEntry(None)
-    if isinstance(entry, str):
-        return MappingEntry(entry)
-    if not isinstance(entry, Mapping):
-        raise fields.fail(contract, f"expected a variable name, a table or false (got {entry!r})")
-    extra = sorted(set(entry) - set(_ENTRY_KEYS))
-    if extra:
-        hint = _did_you_mean(extra[0], _ENTRY_KEYS)
-        raise fields.fail(f"{contract}.{extra[0]}", f"unknown key ({hint}allowed: {', '.join(_ENTRY_KEYS)})")
-    if not isinstance(entry.get("name"), str):
-        raise fields.fail(contract, 'expected "name", false or { name = ..., scale = ..., offset = ..., unit = ... }')
-    entry_fields = fields.sub(f"{contract}.")
-    scale = None if "scale" not in entry else entry_fields.number("scale", entry["scale"])
-    if scale == 0:
-        raise entry_fields.fail("scale", "must not be 0")
-    offset = None if "offset" not in entry else entry_fields.number("offset", entry["offset"])
-    unit = None if "unit" not in entry else entry_fields.string("unit", entry["unit"])
-    return MappingEntry(entry["name"], scale, offset, unit)
-
-
-def load_mapping_file(path: str | Path) -> dict[str, MappingEntry]:
-    """Read a mapping TOML file into {contract name: entry}."""
-    raw = read_toml(path, kind="mapping file")
-    fields = Fields(str(path))
-    unknown = sorted(set(raw) - set(CONTRACT_NAMES))
-    if unknown:
-        hint = _did_you_mean(unknown[0], CONTRACT_NAMES)
-        raise fields.fail(unknown[0], f"unknown contract name ({hint}contract: {', '.join(CONTRACT_NAMES)})")
-    return {k: _parse_entry(fields, k, v) for k, v in raw.items()}
-
-
-def _role(contract: str) -> str:
+def _role(contract: str, fixed: bool = False) -> str:
     if contract in INPUTS:
         return "input"
     if contract in PARAMETERS:
-        return "parameter"
+        return "fixed" if fixed else "parameter"
     return "output"
 
 
-def _type_problem(contract: str, var: Any) -> str | None:
-    """Why ``var`` cannot play ``contract`` (causality, type), or None."""
-    allowed = _CAUSALITY.get(_role(contract), _READABLE)
+def _type_problem(contract: str, var: Any, fixed: bool = False) -> str | None:
+    """Why ``var`` cannot play ``contract`` (causality, type), or None; a ``fixed`` parameter is only read."""
+    allowed = _CAUSALITY.get(_role(contract, fixed), _READABLE)
     if var.causality not in allowed:
         return f"{contract} -> '{var.name}' has causality {var.causality}, needs {'/'.join(sorted(allowed))}"
     is_bool = var.type == "Boolean"
@@ -281,8 +256,12 @@ def _close(a: float, b: float) -> bool:
 def _requested(
     mapping: Mapping[str, MappingEntry], variables: Mapping[str, Any]
 ) -> dict[str, tuple[MappingEntry, bool]]:
-    """Contract name -> (entry, automatic): the mapping's entries, plus every contract name the FMU has itself."""
-    out = {name: (entry, False) for name, entry in mapping.items() if entry.name is not None}
+    """Contract name -> (entry, automatic): the mapping's entries, plus every contract name the FMU has itself.
+
+    A ``fixed`` entry without a variable of its name in the FMU binds nothing (the plant keeps a value slopeland
+    cannot read)."""
+    out = {name: (entry, False) for name, entry in mapping.items()
+           if entry.name is not None and (not entry.fixed or entry.name in variables)}  # fmt: skip
     for name in CONTRACT_NAMES:
         var = variables.get(name)
         if name not in mapping and var is not None and _type_problem(name, var) is None:
@@ -291,62 +270,69 @@ def _requested(
 
 
 def bind_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> PlantBinding:
-    """Check an FMU (and optional mapping file) against the plant contract; raise FMUError listing problems."""
+    """Check an FMU (and optional mapping file) against the plant contract; raise FMUError listing problems
+    (one per line, :func:`~.problems.problem_text`)."""
     binding, problems = inspect_binding(fmu_path, mapping_path)
     if problems:
-        raise FMUError(
-            f"{fmu_path}: does not fit the plant contract"
-            + (f" with mapping {mapping_path}" if mapping_path else "")
-            + ": "
-            + "; ".join(problems)
-            + f". The FMU offers: {', '.join(binding.offered)}"
-        )
+        mapped = f" with mapping {mapping_path}" if mapping_path else ""
+        head = f"{fmu_path}: does not fit the plant contract{mapped}"
+        raise FMUError(problem_text(head, problems, check_command(fmu_path, mapping_path)))
     return binding
+
+
+def _missing_variable(contract: str, name: str, variables: Mapping[str, Any]) -> str:
+    close = difflib.get_close_matches(name, list(variables), n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else " (slopeland fmu check lists the FMU's variables)"
+    return f"{contract} -> '{name}' is not a variable of the FMU{hint}"
+
+
+def _bind_one(contract: str, entry: MappingEntry, automatic: bool, var: Any,
+              units: Mapping[str, Unit]) -> tuple[Binding | None, str | None]:  # fmt: skip
+    """(binding, note) of one requested contract name, or raise ValueError(problem)."""
+    problem = _type_problem(contract, var, entry.fixed)
+    if problem is not None:
+        raise ValueError(problem)
+    boolean = var.type == "Boolean"
+    scale, offset, note = (1.0, 0.0, None) if boolean else _conversion(contract, var, entry, units)
+    unit = entry.unit or declared_unit(var)
+    binding = Binding(contract, var.name, var.valueReference, scale, offset, boolean, automatic, unit, entry.fixed)
+    return binding, note
 
 
 def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None) -> tuple[PlantBinding, list[str]]:
     """The binding of an FMU (and optional mapping) to the contract, and every problem found (empty: usable).
 
-    Bad files (no FMU, unreadable mapping) still raise; contract problems are returned so ``fmu check`` can
-    show the whole table beside them.
+    Bad files (no FMU, unreadable mapping, a required name opted out) still raise; contract problems are
+    returned so ``fmu check`` can show the whole table beside them.
     """
     fmu_path = Path(fmu_path)
     md, version = _read_description(fmu_path)
     variables = {v.name: v for v in md.modelVariables}
-    mapping = load_mapping_file(mapping_path) if mapping_path is not None else {}
+    mapfile = load_mapping_file(mapping_path, CONTRACT_NAMES) if mapping_path is not None else MappingFile()
     units = fmu_units(md)
     problems: list[str] = []
     notes: list[str] = []
     bindings: dict[str, Binding] = {}
-    for contract, (entry, automatic) in _requested(mapping, variables).items():
+    for contract, (entry, automatic) in _requested(mapfile.entries, variables).items():
         var = variables.get(entry.name)
-        problem = (
-            f"{contract} -> '{entry.name}' is not a variable of the FMU"
-            if var is None
-            else _type_problem(contract, var)
-        )
-        if problem is None and var.type != "Boolean":
-            try:
-                scale, offset, note = _conversion(contract, var, entry, units)
-            except ValueError as exc:
-                problem = str(exc)
-        elif problem is None:
-            scale, offset, note = 1.0, 0.0, None
-        if problem is not None:
-            problems.append(problem)
+        try:
+            if var is None:
+                raise ValueError(_missing_variable(contract, entry.name, variables))
+            bindings[contract], note = _bind_one(contract, entry, automatic, var, units)
+        except ValueError as exc:
+            problems.append(str(exc))
             continue
         notes += [note] if note else []
-        unit = entry.unit or declared_unit(var)
-        bindings[contract] = Binding(contract, var.name, var.valueReference, scale, offset, var.type == "Boolean",
-                                     automatic, unit)  # fmt: skip
     problems += _duplicates(bindings)
-    missing = [n for n in (*INPUTS, *STATES) if n not in bindings and n not in mapping]
+    missing = [n for n in REQUIRED if n not in bindings and n not in mapfile.entries]
     if missing:
         problems.append(f"required contract variables not mapped: {', '.join(missing)}")
     offered = tuple(f"{v.name} ({v.causality})" for v in md.modelVariables)
     token = md.instantiationToken if version == 3 else md.guid
     identity = FMUIdentity(fmu_path, version, md.coSimulation.modelIdentifier, token)
-    return PlantBinding(identity, bindings, offered, tuple(notes)), problems
+    binding = PlantBinding(identity, bindings, offered, tuple(notes), mapfile.fixed, mapfile.skips,
+                           Path(mapping_path) if mapping_path is not None else None)  # fmt: skip
+    return binding, problems
 
 
 def _duplicates(bindings: Mapping[str, Binding]) -> list[str]:

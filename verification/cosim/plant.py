@@ -1,51 +1,48 @@
-"""A plant FMU seen through the plant contract: contract units, full output set, touchdown.
+"""A plant FMU seen through the plant contract: contract units both ways, full output set, touchdown, flown values.
 
-For the built-in Lander2D (every contract output present, identity units) the FMU's read buffer *is* the
-contract row: nothing is computed per step. For an external plant, missing pieces are filled in here:
-- unit conversion (contract = FMU * scale + offset) for mapped outputs;
-- camera geometry and divergences from the states with the exact `eq:height` geometry and the scenario's
-  b_c and slope, when the FMU does not provide all of them (the camera model of the sensor layer);
+For the built-in Lander2D (every contract output present, identity units, contact and contact-instant values)
+the FMU's read buffer *is* the contract row and the inputs go to the FMU as they are: nothing is computed per
+step. For an external plant, missing pieces are filled in here:
+- unit conversion, in one place (the binding's ``contract = fmu * scale + offset``): inputs converted to the
+  FMU's units with a factor and offset computed once per plant, outputs and parameters read back to the
+  contract's;
+- camera geometry and divergences from the states with the exact `eq:height` geometry and the plant's slope
+  and camera offset, when the FMU does not provide all of them (the camera model of the sensor layer);
 - applied inputs taken equal to the commands when the FMU does not report them;
-- touchdown from the foot heights when the FMU has no ``contact`` output (:mod:`.touchdown`).
+- touchdown (:mod:`.touchdown`): from the FMU's contact-instant outputs when it has them all (contact case (b)),
+  else located by the runner on the last free-flight step (cases (a), (c), (d) of docs/plant.md).
+
+After initialisation the plant's parameter values are read back (:attr:`Plant.flown`): what the landing flew.
 """
 
 from __future__ import annotations
 
 import ctypes
-import math
-from collections.abc import Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
-from slopeland.errors import FMUError
 from slopeland.verification.cosim.fmi import FMUInstance
+from slopeland.verification.cosim.freeflight import FreeFlight, camera_geometry
 from slopeland.verification.cosim.mapping import (
+    APPLIED,
     CONTACT_VALUES,
     GEOMETRY,
+    PARAMETERS,
     REAL_OUTPUTS,
     ROW_INDEX,
     STATES,
     PlantBinding,
     bind_plant,
 )
-from slopeland.verification.cosim.touchdown import TouchdownLocator
+from slopeland.verification.cosim.touchdown import TouchdownLocator, foot_gap
+
+__all__ = ["Plant", "camera_geometry", "get_plant"]
 
 _N = len(REAL_OUTPUTS)
-
-
-def camera_geometry(states: Sequence[float], alpha: float, b_c: float) -> tuple[float, ...]:
-    """Exact `eq:height` geometry and ideal divergences of the states (Y, Z, phi, vY, vZ, omega):
-    (h, h_L, h_R, hdot, hdot_L, hdot_R, div_L, div_R, ventral)."""
-    Y, Z, phi, vY, vZ, omega = states
-    ta = math.tan(alpha)
-    h = Z - Y * ta
-    dh = b_c * math.sin(phi) - b_c * math.cos(phi) * ta
-    h_L, h_R = h - dh, h + dh
-    hdot = vZ - vY * ta
-    dhdot = b_c * omega * math.cos(phi - alpha) / math.cos(alpha)
-    hdot_L, hdot_R = hdot - dhdot, hdot + dhdot
-    return h, h_L, h_R, hdot, hdot_L, hdot_R, hdot_L / h_L, hdot_R / h_R, vY / h
+CONTACT_NONE, CONTACT_FLAG, CONTACT_VALUES_MODE = 0, 1, 2
+"""How a plant reports touchdown: not at all (cases a, d), a flag only (c), a flag and every contact value (b)."""
 
 
 class Plant:
@@ -55,45 +52,66 @@ class Plant:
         self.binding = binding
         b = binding.bindings
         self._read_names = binding.real_outputs
-        real_contact = "contact" in b and not b["contact"].boolean
+        self._real_contact = "contact" in b and not b["contact"].boolean
         self._direct = (
-            len(self._read_names) == _N and all(b[n].is_identity() for n in self._read_names) and not real_contact
-        )
+            len(self._read_names) == _N and all(b[n].is_identity() for n in self._read_names)
+            and not self._real_contact
+        )  # fmt: skip
+        self._contact_mode = (CONTACT_VALUES_MODE if binding.has_contact_values
+                              else CONTACT_FLAG if binding.has_contact else CONTACT_NONE)  # fmt: skip
+        self._builtin_like = self._direct and self._contact_mode == CONTACT_VALUES_MODE
+        """The FMU's buffer is the row and its Boolean flag and contact values tell the touchdown (Lander2D)."""
+        self._inputs_identity = b["u1"].is_identity() and b["u2"].is_identity()
+        (self._a1, self._b1), (self._a2, self._b2) = b["u1"].to_fmu_affine(), b["u2"].to_fmu_affine()
         self._own_row = (ctypes.c_double * _N)()
-        self._start_instance()
         self._conv = [(ROW_INDEX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
         self._states_idx = [ROW_INDEX[n] for n in STATES]
         self._geometry_missing = [n for n in GEOMETRY if n not in b]
-        self._applied_missing = [n for n in ("u1_applied", "u2_applied") if n not in b]
+        self._applied_missing = [ROW_INDEX[n] for n in APPLIED if n not in b]
         self._contact_vrs = [b[n].value_reference for n in CONTACT_VALUES if n in b]
+        self._parameters = [b[n] for n in PARAMETERS if n in b]
         self.alpha = 0.0
         self.b_c = 0.0
+        self._h_contact = 0.0
         self._u = (0.0, 0.0)
+        self._requested: dict[str, float] = {}
+        self.flown: dict[str, float] = {}
+        """The bound parameters' values read back after initialisation, in contract units (what the run flew)."""
+        self.flag_gap_m: float | None = None
+        """Height of the lower foot above the terrain in the row at which the plant raised ``contact`` [m]."""
         self._locator = TouchdownLocator(self._refill_geometry if self._geometry_missing else None)
-        self._t_read = 0.0
+        self._start_instance()
 
     def _start_instance(self) -> None:
         """Instantiate the FMU and bind :attr:`values`, the contract row of the last read (REAL_OUTPUTS order):
-        the FMU's own read buffer for the built-in plant, else a row this object fills."""
+        the FMU's own read buffer for the built-in plant, else a row this object fills. The built-in plant's
+        inputs go straight to the FMU (:meth:`set_inputs` is then the instance's own)."""
         self._instance = self._make_instance()
         self.values = self._instance.reals if self._direct else self._own_row
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
+        if self._inputs_identity and self._contact_mode == CONTACT_VALUES_MODE:
+            self.set_inputs = self._instance.set_inputs  # nothing to convert or remember: the fastest path
+        else:
+            self.__dict__.pop("set_inputs", None)
 
     def _make_instance(self) -> FMUInstance:
         b = self.binding.bindings
         bool_vrs = (b["contact"].value_reference,) if "contact" in b and b["contact"].boolean else ()
         reads = tuple(b[n].value_reference for n in self._read_names)
-        if "contact" in b and not b["contact"].boolean:
+        if self._real_contact:
             reads = (*reads, b["contact"].value_reference)
         return FMUInstance(self.binding.identity, self.binding.input_vrs, reads, bool_vrs)
 
     # ---------------------------------------------------------------- lifecycle
-    def begin(self, parameters: dict[str, float], alpha: float, b_c: float, h_contact: float, t0: float) -> None:
-        """Start a run: set the mappable contract parameters (SI) and enter initialisation mode."""
+    def begin(self, parameters: Mapping[str, float], t0: float) -> None:
+        """Start a run with these contract parameter values (SI, the scenario's): set those the plant binds and
+        does not keep ``fixed``, and enter initialisation mode."""
+        from slopeland.errors import FMUError
+
         b = self.binding.bindings
-        fmu_params = {b[n].value_reference: b[n].to_fmu(v) for n, v in parameters.items() if n in b}
-        self.alpha, self.b_c = alpha, b_c
-        self._locator.start(h_contact)
+        fmu_params = {b[n].value_reference: b[n].to_fmu(v) for n, v in parameters.items() if self.binding.settable(n)}
+        self._requested = dict(parameters)
+        self.flag_gap_m = None
         try:
             self._instance.begin(fmu_params, t0)
         except FMUError:
@@ -102,11 +120,25 @@ class Plant:
             self._instance.begin(fmu_params, t0)
 
     def end_initialization(self) -> None:
+        """Leave initialisation, read the parameters back (:attr:`flown`) and set up the runner's geometry and
+        touchdown location with the plant's values (the scenario's where the plant has none)."""
         self._instance.end_initialization()
+        self.flown = self.read_parameters()
+        values = {**self._requested, **self.flown}
+        self.alpha, self.b_c, self._h_contact = values["alpha"], values["b_c"], values["h_contact"]
+        self._locator.start(self._h_contact, FreeFlight.of(values), self.alpha, self.b_c)
+
+    def read_parameters(self) -> dict[str, float]:
+        """The bound parameters' current values, read from the FMU, in contract units."""
+        if not self._parameters:
+            return {}
+        raw = self._instance.get_reals([p.value_reference for p in self._parameters])
+        return {p.contract: p.from_fmu(v) for p, v in zip(self._parameters, raw, strict=True)}
 
     def set_inputs(self, u1: float, u2: float) -> None:
+        """Set the commands (contract units: N, N.m), converted to the FMU's units by the binding."""
         self._u = (u1, u2)
-        self._instance.set_inputs(u1, u2)
+        self._instance.set_inputs(u1 * self._a1 + self._b1, u2 * self._a2 + self._b2)
 
     def do_step(self, t: float, h: float) -> None:
         self._instance.do_step(t, h)
@@ -118,18 +150,41 @@ class Plant:
         return list(self._instance.messages)
 
     # ---------------------------------------------------------------- outputs
-    def read(self, t: float) -> bool:
-        """Read the outputs at time ``t`` into :attr:`values`; return True from touchdown on."""
+    def read_outputs(self) -> bool | None:
+        """Read the outputs into :attr:`values` (contract units, derived values filled in); the plant's contact
+        flag (None when it has none). No touchdown logic: what the plant itself reports."""
         inst = self._instance
         inst.read()
-        self._t_read = t
-        if self._direct:
-            return bool(inst.bools[0]) if self.binding.has_contact else self._locator.check(t, self.values)
-        self._fill_from_fmu()
-        if self.binding.has_contact:
-            b = self.binding.bindings["contact"]
-            return bool(inst.bools[0]) if b.boolean else inst.reals[len(self._read_names)] * b.scale + b.offset > 0.5
-        return self._locator.check(t, self.values)
+        if not self._direct:
+            self._fill_from_fmu()
+        if self._contact_mode == CONTACT_NONE:
+            return None
+        if not self._real_contact:
+            return bool(inst.bools[0])
+        b = self.binding.bindings["contact"]
+        return b.from_fmu(inst.reals[len(self._read_names)]) > 0.5
+
+    def read(self, t: float) -> bool:
+        """Read the outputs at time ``t`` into :attr:`values`; return True from touchdown on (then :attr:`values`
+        is the contact row, never a post-contact state the runner did not locate itself)."""
+        if self._builtin_like:  # the per-step path of the built-in plant: one FMI read, one flag test
+            inst = self._instance
+            inst.read()
+            if not inst.bools[0]:
+                return False
+            self.flag_gap_m = foot_gap(self.values, self._h_contact)
+            return True
+        flag = self.read_outputs()
+        if flag is None:
+            return self._locator.check(t, self.values, self._u)
+        if not flag:
+            if self._contact_mode == CONTACT_FLAG:
+                self._locator.remember(t, self.values)
+            return False
+        self.flag_gap_m = foot_gap(self.values, self._h_contact)
+        if self._contact_mode == CONTACT_FLAG:
+            self._locator.locate(t, self.values, self._u)
+        return True
 
     def _fill_from_fmu(self) -> None:
         raw, vals = self._instance.reals, self.values
@@ -137,9 +192,9 @@ class Plant:
             vals[i_contract] = raw[i_raw] * scale + offset
         if self._geometry_missing:
             self._refill_geometry(vals)
-        for name, u in zip(("u1_applied", "u2_applied"), self._u, strict=True):
-            if name in self._applied_missing:
-                vals[ROW_INDEX[name]] = u
+        for i, u in zip((ROW_INDEX["u1_applied"], ROW_INDEX["u2_applied"]), self._u, strict=True):
+            if i in self._applied_missing:
+                vals[i] = u
 
     def _refill_geometry(self, row: list[float]) -> None:
         """Camera geometry and divergences the FMU lacks, from the row's states (exact `eq:height`)."""
@@ -148,18 +203,22 @@ class Plant:
             if name in self._geometry_missing:
                 row[ROW_INDEX[name]] = value
 
+    @property
+    def touchdown_predicted(self) -> bool:
+        """The last touchdown was located on the runner's prediction (the plant's row was post-contact)."""
+        return self._contact_mode != CONTACT_VALUES_MODE and self._locator.predicted
+
     def contact_values(self) -> dict[str, float]:
-        """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them all; else the
-        interpolated contact (runner-detected touchdown) or the touchdown row (FMU contact flag only)."""
-        if self.binding.has_contact and len(self._contact_vrs) == len(CONTACT_VALUES):
+        """Touchdown instant and state: from the FMU's ``*_contact`` outputs when it has them all (case (b)); else
+        the runner's located contact (the touchdown row it made)."""
+        if self._contact_mode == CONTACT_VALUES_MODE:
             b = self.binding.bindings
             raw = self._instance.get_reals(self._contact_vrs)
-            return {n: b[n].scale * v + b[n].offset for n, v in zip(CONTACT_VALUES, raw, strict=True)}
-        vals = self.values
-        t_c = self._t_read if self.binding.has_contact else self._locator.t_contact
+            return {n: b[n].from_fmu(v) for n, v in zip(CONTACT_VALUES, raw, strict=True)}
+        t_c = self._locator.t_contact
         return {
             "t_contact": float("nan") if t_c is None else t_c,
-            **{f"{n}_contact": vals[ROW_INDEX[n]] for n in STATES},
+            **{f"{n}_contact": self.values[ROW_INDEX[n]] for n in STATES},
         }
 
 

@@ -1,61 +1,162 @@
-"""Load an FMU once in a supervised child process, so a broken one is reported before any landing, not suffered.
+"""Check a plant in a supervised child process before any landing: load, initialise, conformance manoeuvres.
 
-:func:`probe_fmu` extracts the archive, loads the binary, instantiates the FMU, runs it through initialisation
-with its own start values and frees it, in a child process with a time limit. Whatever goes wrong there (a
-corrupt archive member, a binary for another platform or class, a missing FMI function, a wrong instantiation
-token, an error status, a crash or a hang) becomes one :class:`~slopeland.errors.FMUError` naming the FMU and the
-reason. ``slopeland fmu check`` and the preflight of every command call it; each FMU (path, size, mtime) is probed
-once per process.
+:func:`conformance_report` extracts the archive, loads the binary, instantiates the FMU, initialises it with the
+start values of a scenario (the nominal one unless given: the contract defaults) and flies the conformance
+manoeuvres (:mod:`.manoeuvres`, :mod:`.conformance`), in a child process with a time limit. Whatever goes
+wrong there (a corrupt archive member, a binary for another platform or class, a missing FMI function, a wrong
+instantiation token, an error status, a crash or a hang) becomes one :class:`~slopeland.errors.FMUError` naming
+the FMU, the reason and, when initialisation fails, the start values it used. :func:`probe_fmu` (every
+command's preflight) also refuses a plant with a failing row.
+
+A passing report is cached (:func:`cache_dir`), keyed by the FMU's SHA-256, the mapping's SHA-256, the
+slopeland version, :data:`~.conformance.CONFORMANCE_VERSION` and the start values and step, so a changed
+FMU, mapping, slopeland or check never reuses a stale pass; a warm cache starts no child at all.
 """
 
 from __future__ import annotations
 
-from slopeland.errors import FMUError, SlopelandError
-from slopeland.verification.cosim.fmi import FMUIdentity, FMUInstance
-from slopeland.verification.cosim.mapping import PlantBinding
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
 
-__all__ = ["PROBE_TIMEOUT_S", "probe_fmu"]
+from slopeland.errors import FMUError, SlopelandError
+from slopeland.verification.cosim.conformance import CONFORMANCE_VERSION, ConformanceReport
+from slopeland.verification.cosim.mapping import PlantBinding
+from slopeland.verification.cosim.problems import check_command, problem_text
+from slopeland.verification.cosim.scenario import Scenario, validate_scenario
+
+__all__ = ["PROBE_TIMEOUT_S", "cache_dir", "conformance_report", "nominal_scenario", "probe_fmu"]
 
 PROBE_TIMEOUT_S = 60.0
-"""Wall-clock limit of the probe [s]: loading and initialising a well-behaved FMU takes milliseconds."""
+"""Wall-clock limit of the probe [s]: loading a well-behaved FMU and flying the manoeuvres takes milliseconds."""
+NOMINAL = "the nominal scenario (the contract defaults)"
 
-_PROBED: set[tuple[str, int, int]] = set()
+_REPORTS: dict[str, ConformanceReport] = {}
+"""Reports of this process by cache key."""
 
 
-def _load_and_initialise(args: tuple[FMUIdentity, tuple[int, int], tuple[int, ...]]) -> str | None:
-    """In the child: instantiate, initialise with the start values, read the outputs, free; the error or None."""
-    identity, input_vrs, read_vrs = args
+def nominal_scenario() -> Scenario:
+    """The scenario whose start values the manoeuvres fly unless another is given: every default."""
+    return validate_scenario({"id": "nominal"}, NOMINAL)
+
+
+def cache_dir() -> Path:
+    """Where passing reports are kept: ``$SLOPELAND_CACHE_DIR``, else ``$XDG_CACHE_HOME/slopeland``, else
+    ``~/.cache/slopeland`` (each with ``probe/`` below it)."""
+    root = os.environ.get("SLOPELAND_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "slopeland"
+    )
+    return Path(root) / "probe"
+
+
+def _start_values(binding: PlantBinding, scenario: Scenario) -> dict[str, float]:
+    """The parameter values the manoeuvres set (those the plant binds and does not keep fixed)."""
+    return {n: v for n, v in scenario.plant_parameters().items() if binding.settable(n)}
+
+
+def cache_key(binding: PlantBinding, scenario: Scenario) -> str:
+    """SHA-256 of everything a report depends on (docstring of this module)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from slopeland.verification.cosim.archive import sha256_file
+
     try:
-        instance = FMUInstance(identity, input_vrs, read_vrs, instance_name="probe")
-        try:
-            instance.begin({}, 0.0)
-            instance.end_initialization()
-            instance.read()
-            instance.terminate()
-        finally:
-            instance.free()
+        slopeland_version = version("slopeland")
+    except PackageNotFoundError:
+        slopeland_version = "unknown"
+    doc = [sha256_file(binding.fmu_path), sha256_file(binding.map_path) if binding.map_path else None,
+           slopeland_version, CONFORMANCE_VERSION, sorted(scenario.plant_parameters().items()),
+           scenario.step_s]  # fmt: skip
+    return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
+
+
+def _read_cache(key: str) -> ConformanceReport | None:
+    try:
+        return ConformanceReport.from_dict(json.loads((cache_dir() / f"{key}.json").read_text()))
+    except (OSError, ValueError, KeyError, TypeError):  # missing, unreadable or foreign: check again
+        return None
+
+
+def _write_cache(key: str, report: ConformanceReport) -> None:
+    """Keep a passing report (atomically; a cache that cannot be written only costs the next run a check)."""
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as f:
+            json.dump(report.to_dict(), f)
+        os.replace(f.name, folder / f"{key}.json")
+    except OSError:
+        pass
+
+
+def _values_text(values: dict[str, float]) -> str:
+    return ", ".join(f"{n} = {v:g}" for n, v in values.items()) or "none"
+
+
+def _check_in_child(args: tuple[PlantBinding, dict[str, float], float, str]) -> dict[str, Any] | str:
+    """In the child: load the plant, initialise it, fly the manoeuvres; the report as plain data, or the error."""
+    from slopeland.verification.cosim.conformance import evaluate
+    from slopeland.verification.cosim.manoeuvres import fly_manoeuvres, initialise
+    from slopeland.verification.cosim.plant import Plant
+
+    binding, params, step_s, start = args
+    try:
+        plant = Plant(binding)
     except SlopelandError as exc:
         return str(exc)
-    return None
+    stage = "initialisation"
+    try:
+        values = initialise(plant, params)
+        stage = "a conformance manoeuvre"
+        flights = fly_manoeuvres(plant, params, step_s, values)
+    except SlopelandError as exc:
+        set_values = _values_text({n: v for n, v in params.items() if binding.settable(n)})
+        return f"{stage} failed with the start values of {start} (set: {set_values}): {exc}"
+    return evaluate(flights, binding, params, values, start).to_dict()
 
 
-def probe_fmu(binding: PlantBinding, timeout_s: float = PROBE_TIMEOUT_S) -> None:
-    """Raise FMUError unless the FMU loads, instantiates and initialises in a child process."""
-    from slopeland.verification.cosim.archive import file_key
+def conformance_report(binding: PlantBinding, scenario: Scenario | None = None, start: str = NOMINAL,
+                       timeout_s: float = PROBE_TIMEOUT_S) -> ConformanceReport:  # fmt: skip
+    """The plant's conformance report, from the cache or flown in a supervised child; raises FMUError when the
+    FMU cannot be loaded or initialised (or crashes, or hangs)."""
     from slopeland.verification.executors import PebbleExecutor
 
-    key = file_key(binding.fmu_path)
-    if key in _PROBED:
-        return
-    b = binding.bindings
-    reads = tuple(x.value_reference for x in b.values() if not x.boolean and x.contract not in ("u1", "u2"))
-    args = (binding.identity, binding.input_vrs, reads)
+    scenario = scenario or nominal_scenario()
+    key = cache_key(binding, scenario)
+    report = _REPORTS.get(key) or _read_cache(key)
+    if report is not None:
+        _REPORTS[key] = report
+        return report
+    args = (binding, scenario.plant_parameters(), scenario.step_s, start)
     # "fork": a copy of this process with everything imported (no fork server to start); it is never replaced
     with PebbleExecutor(1, timeout_s, context="fork") as pool:
-        (outcome,) = list(pool.run(_load_and_initialise, [(0, args)]))
-    reason = outcome.error if outcome.error is not None else outcome.value
-    if reason is not None:
-        if not reason.startswith(str(binding.fmu_path)):
-            reason = f"{binding.fmu_path}: cannot be loaded: {reason}"
-        raise FMUError(reason)
-    _PROBED.add(key)
+        (outcome,) = list(pool.run(_check_in_child, [(0, args)]))
+    value = outcome.value if outcome.error is None else outcome.error
+    if isinstance(value, str):
+        raise FMUError(value if value.startswith(str(binding.fmu_path)) else f"{binding.fmu_path}: cannot be "
+                       f"loaded: {value}")  # fmt: skip
+    report = ConformanceReport.from_dict(value)
+    if not report.failures:
+        _REPORTS[key] = report
+        _write_cache(key, report)
+    return report
+
+
+def refusal(binding: PlantBinding, report: ConformanceReport) -> str:
+    """The message refusing a plant with failing rows (one per line)."""
+    mapped = f" with mapping {binding.map_path}" if binding.map_path else ""
+    head = f"{binding.fmu_path}: fails the plant contract's conformance checks{mapped}"
+    return problem_text(head, [r.problem for r in report.failures], check_command(binding.fmu_path, binding.map_path))
+
+
+def probe_fmu(binding: PlantBinding, scenario: Scenario | None = None, start: str = NOMINAL,
+              timeout_s: float = PROBE_TIMEOUT_S) -> ConformanceReport:  # fmt: skip
+    """The plant's conformance report; raises FMUError unless it loads, initialises and passes every row that
+    the mapping does not skip."""
+    report = conformance_report(binding, scenario, start, timeout_s)
+    if report.failures:
+        raise FMUError(refusal(binding, report))
+    return report

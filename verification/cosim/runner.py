@@ -32,14 +32,17 @@ import numpy as np
 from slopeland.controller import CONTROLLERS, make_controller
 from slopeland.controller.base import Controller, Measurements
 from slopeland.errors import ConfigError, ControllerError, FMIStepError
+from slopeland.verification.cosim.flown import flown_parameters, parameters_of_keys
 from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
 from slopeland.verification.cosim.plant import Plant
+from slopeland.verification.cosim.plausibility import contact_violation, step_violation
 from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY, Scenario
 from slopeland.verification.cosim.sensors import make_sensing
 from slopeland.verification.cosim.trace import MEASUREMENT_COLUMNS, Trace, derived_columns
 
-END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
+END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error", "plant_contract")
+"""How a run ends; ``plant_contract``: the plant broke a contract invariant (:mod:`.plausibility`): ERR."""
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
@@ -129,11 +132,18 @@ def checked(ctrl: Controller, name: str | None = None) -> Controller:
 
 
 def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
-    """Raise ConfigError naming the scenario keys the user wrote that need a parameter the plant lacks."""
+    """Raise ConfigError naming the scenario keys the user wrote that need a parameter the plant lacks, or one
+    the mapping declares ``fixed`` (the plant keeps its own value)."""
+    keys = scenario.explicit_keys()
+    fixed = {key: names for key in keys if (names := [n for n in PARAMETERS_OF_KEY[key] if n in binding.fixed])}
+    if fixed:
+        detail = "; ".join(f"{key} (sets {', '.join(names)})" for key, names in fixed.items())
+        raise ConfigError(f"scenario {scenario.id}: {detail}: fixed in the mapping {binding.map_path} (the plant "
+                          "keeps its own value); remove the key or the mapping's fixed = true")  # fmt: skip
     handled = binding.runner_parameters
     refused = {
         key: missing
-        for key in scenario.explicit_keys()
+        for key in keys
         if (missing := [n for n in PARAMETERS_OF_KEY[key] if not binding.has(n) and n not in handled])
     }
     if refused:
@@ -227,7 +237,23 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
     end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded
         plant.terminate()
-    return _assemble_trace(scenario, ctrl, params, recorder, end)
+    trace = _assemble_trace(scenario, ctrl, params, recorder, end)
+    named = parameters_of_keys(scenario.explicit_keys())
+    trace.scenario["plant_parameters_flown"] = flown_parameters(params, plant.flown, plant.binding, named)
+    _check_plausible(trace, plant, scenario.step_s, end)
+    return trace
+
+
+def _check_plausible(trace: Trace, plant: Plant, step_s: float, end: _End) -> None:
+    """End the run as ``plant_contract`` when the finished trace breaks a contract invariant (:mod:`.plausibility`):
+    a contact flag with both feet clear, or a step before contact whose positions disagree with their rates."""
+    if end.reason == "fmi_error":
+        return
+    violation = contact_violation(plant.flag_gap_m, trace.t[-1] if len(trace) else 0.0) if end.touchdown else None
+    rows = len(trace) - 1 if end.touchdown else len(trace)  # the touchdown row is the located contact row
+    violation = violation or step_violation(trace.columns, step_s, rows)
+    if violation is not None:
+        trace.metrics["end_reason"], trace.metrics["end_detail"] = "plant_contract", violation
 
 
 def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str, float],
@@ -238,9 +264,8 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
     sensing = make_sensing(scenario.sensors, dt, n_max, scenario.seed, alpha)
     lim = scenario.limits
     phi_lim, drift_lim, h_lim = math.radians(lim["max_abs_phi_deg"]), lim["max_abs_drift_m"], lim["max_height_m"]
-    fmu_params = {n: v for n, v in params.items() if plant.binding.has(n)}
     m = Measurements()
-    plant.begin(fmu_params, alpha, params["b_c"], params["h_contact"], t0)
+    plant.begin(params, t0)
     plant.set_inputs(*initial_command(ctrl, params))
     plant.end_initialization()
     end.touchdown = plant.read(t0)

@@ -187,7 +187,7 @@ def _controller_signals(scenarios: list[Scenario]) -> frozenset[str]:
 def manifest(plan: Plan, combined: bool) -> dict[str, Any]:
     """What the store's records depend on (a resume must match it; the budget may differ)."""
     from slopeland.verification.campaign.command import requirements_sha
-    from slopeland.verification.reports.results_json import sha256_file
+    from slopeland.verification.cosim.archive import sha256_file
 
     return {
         "name": plan.spec.name,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import platform
 import subprocess
@@ -12,6 +11,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from slopeland.verification.cosim.archive import sha256_file
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
@@ -112,15 +112,6 @@ def collect_provenance(
         "command_line": list(argv),
         "timestamp_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _git(*args: str) -> str | None:
