@@ -1,4 +1,4 @@
-"""Build the AltLander test plant (tests/fixtures/altplant) into an FMI 2.0 co-simulation FMU, and FMU doctoring.
+"""Build the AltLander test plant (tests/fixtures/altplant) into an FMI 2.0 or 3.0 co-simulation FMU, and FMU doctoring.
 
 AltLander is an independent implementation of the paper's planar lander with its own names, units (degrees) and
 integrator, states only (no divergences, no contact); slopeland flies it through ``altplant_map.toml``.
@@ -27,8 +27,8 @@ FROM_PARAMETERS, STALE_DEFAULTS, ZEROS = 0, 1, 2
 
 
 def build_altplant(out_dir: Path, nan_from_s: float | None = None, *, init_outputs: int = FROM_PARAMETERS,
-                   omit_do_step: bool = False) -> Path:  # fmt: skip
-    """Build ``out_dir/AltLander.fmu``; return its path.
+                   omit_do_step: bool = False, fmi_version: int = 2) -> Path:  # fmt: skip
+    """Build ``out_dir/AltLander.fmu`` (FMI ``fmi_version``); return its path.
 
     ``nan_from_s``: the fault-injection variant whose ``pos_z`` output is NaN from that time on;
     ``init_outputs``: what its outputs read during initialisation (computed only on leaving it for
@@ -36,7 +36,7 @@ def build_altplant(out_dir: Path, nan_from_s: float | None = None, *, init_outpu
     """
     defines = [] if nan_from_s is None else [f"-DALT_NAN_FROM_S={nan_from_s!r}"]
     defines += [f"-DALT_INIT_OUTPUTS={init_outputs}"] + (["-DALT_OMIT_DOSTEP"] if omit_do_step else [])
-    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, defines)
+    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, defines, fmi_version)
 
 
 def model_exchange_only(src: Path, dst: Path) -> Path:

@@ -1,4 +1,4 @@
-"""Build the FaultLander test plant (tests/fixtures/faultplant) into an FMI 2.0 co-simulation FMU.
+"""Build the FaultLander test plant (tests/fixtures/faultplant) into an FMI 2.0 or 3.0 co-simulation FMU.
 
 FaultLander has the plant contract's own names (binds without a mapping file) and injects a fault chosen by its
 mass parameter ``m`` from t = 0.05 s on: fmi2Error (1 <= m < 2), SIGSEGV (2 <= m < 3), a hang (3 <= m < 4),
@@ -20,6 +20,6 @@ MODEL_IDENTIFIER = "FaultLander"
 MASS_OK, MASS_FMI_ERROR, MASS_SEGFAULT, MASS_HANG, MASS_ABORT = 0.7, 1.5, 2.5, 3.5, 4.5
 
 
-def build_faultplant(out_dir: Path) -> Path:
-    """Build ``out_dir/FaultLander.fmu``; return its path."""
-    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir)
+def build_faultplant(out_dir: Path, fmi_version: int = 2) -> Path:
+    """Build ``out_dir/FaultLander.fmu`` (FMI ``fmi_version``); return its path."""
+    return build_fixture_fmu(SOURCE, MODEL_DESCRIPTION, MODEL_IDENTIFIER, out_dir, fmi_version=fmi_version)

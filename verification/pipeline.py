@@ -15,7 +15,7 @@ import functools
 import sys
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,8 @@ class PlantCheck:
     """Unit notes of the binding, conformance notes (unbound parameters, read-back values) and skipped rows."""
     conformance: dict[str, Any]
     """``skipped`` (row -> why), ``contact_case`` and ``start`` (where the manoeuvres' start values came from)."""
+    plant: dict[str, Any] = field(default_factory=dict)
+    """Which plant: ``fmu`` and ``map`` paths, ``fmi_version``, ``model_identifier``."""
 
 
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None, *,
@@ -92,7 +94,10 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
         tags |= {tag for r in requirements for tag in r.applies_to}
     check_against(requirements, signals, tags)
     conformance = {"skipped": report.skips, "contact_case": report.contact_case, "start": report.start}
-    check = PlantCheck((*binding.notes, *report.warnings), conformance)
+    identity = binding.identity
+    plant = {"fmu": str(identity.path), "map": None if map_path is None else str(map_path),
+             "fmi_version": identity.fmi_version, "model_identifier": identity.model_identifier}  # fmt: skip
+    check = PlantCheck((*binding.notes, *report.warnings), conformance, plant)
     if not quiet:
         for warning in check.warnings:
             print(f"warning: plant {fmu_path.name}: {warning}", file=sys.stderr)

@@ -11,13 +11,16 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from slopeland.errors import SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 from slopeland.verification.jsondata import dumps
+
+if TYPE_CHECKING:
+    from slopeland.verification.pipeline import PlantCheck
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -117,6 +120,11 @@ def summary_text(trace: Trace, plant: Path) -> str:
         f"(h = {_fmt(m['h_roll_engaged_m'], ' m')})",
         f"  {m['steps']} steps in {m['wall_s'] * 1e3:.1f} ms",
     ]
+    own = [f"{name} = {'?' if e['value'] is None else format(e['value'], 'g')} ({e['source']})"
+           for name, e in (trace.scenario.get("plant_parameters_flown") or {}).items()
+           if e["source"] not in ("scenario", "default")]  # fmt: skip
+    if own:
+        lines.insert(3, f"  parameters the scenario does not set: {', '.join(own)}")
     return "\n".join(lines)
 
 
@@ -157,21 +165,22 @@ def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, 
     return outcome.value if outcome.error is None else outcome.error
 
 
-def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> list | None:
-    """Plant binding (the FMU loaded once in a child), parameters, controller, the requirements of ``--check``
-    and the output paths, before anything flies (raises SlopelandError); the requirements or None."""
+def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> tuple[list | None, PlantCheck]:
+    """Plant binding (the FMU checked once in a child), parameters, controller, the requirements of ``--check``
+    and the output paths, before anything flies (raises SlopelandError); the requirements (or None) and what
+    the preflight found about the plant."""
     from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
     from slopeland.verification.outdir import prepare_file, prepare_folder
     from slopeland.verification.pipeline import preflight
 
     requirements = load_requirements(as_sources(opts.requirements or BUILTIN)) if opts.check else None
     # also makes the controller (a user's class checked); one run checked alone: other tags do not apply
-    preflight([scenario], requirements or [], plant_path, opts.map_path, check_tags=False)
+    plant = preflight([scenario], requirements or [], plant_path, opts.map_path, check_tags=False)
     if opts.out:
         prepare_folder(opts.out, "--out")
     if opts.rrd:
         prepare_file(opts.rrd, "--rrd")
-    return requirements
+    return requirements, plant
 
 
 def run_command(opts: RunOptions, plant_path: Path) -> int:
@@ -183,7 +192,7 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
     from slopeland.verification.monitors.requirements import evaluate_all
 
     scenario = scenario_from_args(opts)
-    requirements = _check_inputs(opts, scenario, plant_path)
+    requirements, plant = _check_inputs(opts, scenario, plant_path)
     trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s)
     if isinstance(trace, str):
         print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
@@ -196,7 +205,8 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
 
         record_trace(opts.rrd, trace, verdicts, requirements or ())
     if opts.json:
-        print(json_metrics(trace.metrics))
+        print(dumps({**trace.metrics, "plant": plant.plant, "plant_warnings": list(plant.warnings),
+                     "plant_parameters_flown": trace.scenario.get("plant_parameters_flown")}))  # fmt: skip
     else:
         print(summary_text(trace, plant_path))
         if opts.out:

@@ -28,7 +28,7 @@ from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, Interrupted
 from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.selection import Selection
-from slopeland.verification.pipeline import Task, default_scenarios_path
+from slopeland.verification.pipeline import PlantCheck, Task, default_scenarios_path
 
 __all__ = ["VerifyOptions", "replay_commands", "verify_command"]
 
@@ -68,16 +68,16 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     every = load_scenario_set(scenario_path)
     scenarios = opts.selection.scenarios(every, lambda s: s.tags, lambda s: s.id)
     base = load_run(opts.against) if opts.against else None
-    preflight(every, requirements, fmu_path, opts.map_path)
+    plant = preflight(every, requirements, fmu_path, opts.map_path)
     check_pairs(requirements, scenarios, sources)
     with owned_folder(opts.out, command=shlex.join(argv)) as out:
         return _fly_and_report(opts, out, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
-                               base=base, argv=argv, wall0=wall0)  # fmt: skip
+                               base=base, argv=argv, wall0=wall0, plant=plant)  # fmt: skip
 
 
 def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, RequirementSources],
                     requirements: list, sets: tuple[list, list], *, base, argv: list[str],
-                    wall0: float) -> int:  # fmt: skip
+                    wall0: float, plant: PlantCheck) -> int:  # fmt: skip
     """In the owned folder: remove the previous run's files, fly, write every report; the exit code."""
     from slopeland.verification.reports.manifest import prepare_output_folder
 
@@ -97,7 +97,7 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
         scenario_results, totals, interrupted = [], {}, exc
     else:
         scenario_results, totals, interrupted = _fly_all(tasks, jobs, opts.timeout_s)
-    results = RunResults(scenario_results)
+    results = RunResults(scenario_results, plant_warnings=list(plant.warnings), conformance=plant.conformance)
     if interrupted is not None:
         results.partial = (f"interrupted by {interrupted.signal_name} after {len(scenario_results)} of "
                            f"{len(scenarios)} scenarios; the reports cover the finished ones")  # fmt: skip

@@ -43,7 +43,7 @@ from slopeland.verification.campaign.worker import SweepTask, errored_record, sw
 from slopeland.verification.executors import Executor, Interrupted, PebbleExecutor, make_executor, stop_on_signals
 from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources, requirement_files
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.pipeline import Task
+from slopeland.verification.pipeline import PlantCheck, Task
 
 __all__ = [
     "CampaignOptions",
@@ -150,12 +150,16 @@ def sweep_scenarios(executor: Executor, scenarios: Iterable[tuple[int, dict[str,
 
 def records_to_results(records: Iterable[Mapping[str, Any]], spec: CampaignSpec) -> RunResults:
     """Records as verify's :class:`RunResults` (metrics and verdicts, no trace columns) for JUnit/JSON."""
+    from slopeland.verification.cosim.flown import with_dispersion_sources
     from slopeland.verification.cosim.trace import Trace
     from slopeland.verification.monitors.verdict import Verdict
 
     out = []
+    dispersed = [d.field for d in spec.dispersions]
     for r in records:
         data = spec.scenario_data(r["index"])
+        if r.get("parameters_flown") is not None:  # (records of an older slopeland have none)
+            data["plant_parameters_flown"] = with_dispersion_sources(r["parameters_flown"], dispersed)
         trace = None
         if r["metrics"] is not None:
             trace = Trace({"t": np.empty(0)}, dict(r["events"] or {}), dict(r["metrics"]), data)
@@ -183,6 +187,8 @@ class Prepared:
     """The indices re-simulated into ``report/``."""
     plot_names: dict[str, str] = field(default_factory=dict)
     """The re-simulated scenarios' plot paths in ``report/`` by scenario id (``plots/<key>_<id>.png``)."""
+    plant: PlantCheck = field(default_factory=lambda: PlantCheck((), {}))
+    """What the preflight found about the plant (warnings and conformance every report carries)."""
 
     @property
     def todo(self) -> list[int]:
@@ -200,7 +206,7 @@ def requirements_sha(sources: RequirementSources) -> str:
     return json.dumps(hashes)
 
 
-def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> None:
+def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> PlantCheck:
     from slopeland.errors import ConfigError
     from slopeland.verification.pipeline import check_pairs, preflight
 
@@ -212,8 +218,9 @@ def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> Non
             continue  # an invalid draw is that scenario's error, recorded in the sweep
     if not scenarios:
         spec.scenario(0)  # raises with the reason
-    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
+    plant = preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
     check_pairs(requirements, scenarios, inputs.requirements)
+    return plant
 
 
 def _manifest(spec: CampaignSpec, inputs: RunInputs) -> dict[str, Any]:
@@ -259,7 +266,7 @@ def prepare(opts: CampaignOptions, fmu_path: Path, command: str = "slopeland cam
         spec = with_samples(spec, opts.samples)
     inputs = RunInputs(fmu_path, opts.map_path, as_sources(opts.requirements or spec.requirements or BUILTIN))
     requirements = load_requirements(inputs.requirements)
-    _preflight(spec, requirements, inputs)
+    plant = _preflight(spec, requirements, inputs)
     owner = contextlib.ExitStack()
     try:
         out = owner.enter_context(owned_folder(opts.out or Path("out/campaign") / spec.name, command))
@@ -271,7 +278,7 @@ def prepare(opts: CampaignOptions, fmu_path: Path, command: str = "slopeland cam
         raise
     _report_repairs(store)
     timeout_s = opts.timeout_s if opts.timeout_s is not None else spec.time_limit_s
-    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done, owner)
+    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done, owner, plant=plant)
 
 
 # ------------------------------------------------------------------------------------------------ 2. sweep
@@ -360,6 +367,7 @@ def write_outputs(prep: Prepared, opts: CampaignOptions, swept: Swept, provenanc
     results = records_to_results(records, prep.spec)
     results.provenance = provenance
     results.partial = summary.get("partial_reason")
+    results.plant_warnings, results.conformance = list(prep.plant.warnings), prep.plant.conformance
     write_junit(out / "junit.xml", results, prep.requirements, strict=opts.junit_strict)
     write_results_json(out / "results.json", results, prep.requirements)
     summary["images"] = {} if not opts.plots else {
@@ -372,13 +380,20 @@ def write_outputs(prep: Prepared, opts: CampaignOptions, swept: Swept, provenanc
 def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[ScenarioResult],
                        provenance: dict[str, Any]) -> None:  # fmt: skip
     """``report/``: the re-simulated scenarios' verify report (the folder's previous report removed first)."""
+    from slopeland.verification.cosim.flown import with_dispersion_sources
     from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.manifest import write_manifest
 
     report = prep.out / "report"
     replay = {r.scenario_id: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi)
               for k, r in zip(prep.kept, kept, strict=True)}  # fmt: skip
-    results = RunResults(kept, provenance=provenance, replay=replay, kind="campaign")
+    dispersed = [d.field for d in prep.spec.dispersions]
+    for result in kept:
+        flown = result.scenario.get("plant_parameters_flown")
+        if flown is not None:
+            result.scenario = {**result.scenario, "plant_parameters_flown": with_dispersion_sources(flown, dispersed)}
+    results = RunResults(kept, provenance=provenance, replay=replay, kind="campaign",
+                         plant_warnings=list(prep.plant.warnings), conformance=prep.plant.conformance)  # fmt: skip
     drawn = {sid: report / name for sid, name in prep.plot_names.items() if (report / name).is_file()}
     paths = write_reports(report, results, prep.requirements, plots=opts.plots, junit_strict=opts.junit_strict,
                           title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
@@ -484,6 +499,7 @@ def _write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[st
         "executor": {**executor, "time_limit_s": prep.timeout_s},
         "timings_s": timings_s,
         "throughput_landings_per_s": flown / sweep_s if sweep_s > 0 and flown else None,
+        "plant_warnings": list(prep.plant.warnings),
         **summary,
         "provenance": provenance,
     }

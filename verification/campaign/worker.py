@@ -65,4 +65,5 @@ def sweep_one(task: SweepTask) -> dict[str, Any]:
         "metrics": plain(trace.metrics),
         "events": plain(trace.events),
         "verdicts": [plain(v.to_dict()) for v in verdicts],
+        "parameters_flown": plain(trace.scenario.get("plant_parameters_flown")),
     }

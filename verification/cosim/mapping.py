@@ -313,6 +313,7 @@ def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None
     problems: list[str] = []
     notes: list[str] = []
     bindings: dict[str, Binding] = {}
+    refused: set[str] = set()
     for contract, (entry, automatic) in _requested(mapfile.entries, variables).items():
         var = variables.get(entry.name)
         try:
@@ -321,10 +322,11 @@ def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None
             bindings[contract], note = _bind_one(contract, entry, automatic, var, units)
         except ValueError as exc:
             problems.append(str(exc))
+            refused.add(contract)
             continue
         notes += [note] if note else []
     problems += _duplicates(bindings)
-    missing = [n for n in REQUIRED if n not in bindings and n not in mapfile.entries]
+    missing = [n for n in REQUIRED if n not in bindings and n not in refused]
     if missing:
         problems.append(f"required contract variables not mapped: {', '.join(missing)}")
     offered = tuple(f"{v.name} ({v.causality})" for v in md.modelVariables)

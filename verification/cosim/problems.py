@@ -22,7 +22,7 @@ def clip(line: str, limit: int = MAX_LINE_CHARS) -> str:
     if len(line) <= limit:
         return line
     head = (limit - 5) * 2 // 3
-    return f"{line[:head]} ... {line[len(line) - (limit - 5 - head):]}"
+    return f"{line[:head]} ... {line[len(line) - (limit - 5 - head) :]}"
 
 
 def check_command(fmu_path: str | Path, map_path: str | Path | None) -> str:

@@ -85,6 +85,8 @@ class Plan:
     out: Path
     timeout_s: float
     manifest: dict[str, Any] = field(default_factory=dict)
+    plant_warnings: tuple[str, ...] = ()
+    """What the preflight found about the plant (falsify.json and the summary carry it)."""
 
 
 def default_noise_seed(spec: CampaignSpec) -> int:
@@ -160,12 +162,12 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
     selected = _select(requirements, opts.only, tags, _controller_signals(centres))
     targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
     inputs = RunInputs(fmu_path, opts.map_path, sources)
-    preflight(centres, requirements, inputs.fmu_path, inputs.map_path)  # plant binding, controllers, signals
+    plant = preflight(centres, requirements, inputs.fmu_path, inputs.map_path)  # binding, controllers, signals
     return Plan(spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
                 inputs=inputs, budget=_budget(opts.budget if opts.budget is not None else settings["budget"]),
                 optimizer=optimizer, seed=seed, noise_seed=settings.get("noise_seed", default_noise_seed(spec)),
                 stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name),
-                timeout_s=opts.timeout_s or spec.time_limit_s)  # fmt: skip
+                timeout_s=opts.timeout_s or spec.time_limit_s, plant_warnings=plant.warnings)  # fmt: skip
 
 
 def _centre_scenarios(space: SearchSpace) -> list[Scenario]:

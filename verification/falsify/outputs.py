@@ -201,6 +201,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
         "requirements": entries,
         "executor": {"name": executor.name, "workers": executor.workers},
         "wall_s": wall_s,
+        "plant_warnings": list(plan.plant_warnings),
         "provenance": collect_provenance(argv, plan.inputs.fmu_path, seeds={"optimizer": plan.seed,
                                                                              "noise": plan.noise_seed}),
     }  # fmt: skip

@@ -201,7 +201,9 @@ class DurationCheck:
     """A pointwise ``condition`` may fail for at most ``max_violation_s`` in total over the window.
 
     Each sample whose condition robustness is negative counts one sample step; the margin is
-    ``max_violation_s`` minus that total [s]; the worst time is the sample of the lowest robustness.
+    ``max_violation_s`` minus that total [s]; the worst time is the sample of the lowest robustness. A window
+    whose samples count no more than ``max_violation_s`` (a run shorter than the allowance) is not evaluable:
+    the check could not fail there.
     """
 
     condition: Formula
@@ -227,6 +229,9 @@ class DurationCheck:
             return window
         window, span = window
         dt = sample_step(trace.t) or 0.0
+        if len(window) * dt <= self.max_violation_s:
+            return Assessment(None, None, f"window {span} counts {len(window) * dt:.4g} s, not more than the "
+                              f"{_fmt(self.max_violation_s)} s allowed: the check cannot fail there")  # fmt: skip
         evaluation = self.condition.evaluate(window.columns, dt)
         robustness = evaluation.robustness
         if not np.isfinite(robustness).all():

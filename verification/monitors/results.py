@@ -46,6 +46,10 @@ class RunResults:
     """Scenario id -> the shell command that flies that scenario again, alone (reports show it)."""
     kind: str = "verify"
     """What produced the results: "verify" or "campaign" (results.json says so; compare reads it)."""
+    plant_warnings: list[str] = field(default_factory=list)
+    """What the preflight found about the plant that every report carries (units, conformance, skips)."""
+    conformance: dict[str, Any] = field(default_factory=dict)
+    """The plant's conformance: ``skipped`` rows (row -> why), ``contact_case``, ``start`` of the manoeuvres."""
 
     def gating_failures(self) -> list[Verdict]:
         """Failed "must" verdicts on non-baseline scenarios: these set exit code 1."""

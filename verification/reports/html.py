@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from slopeland.verification.cosim.conformance import CONTACT_CASES
 from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
@@ -85,6 +86,7 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
     partial = f"<p class='banner exit1'><strong>PARTIAL</strong>: {escape(results.partial or '')}.</p>"
     return [
         *([partial] if results.partial else []),
+        *_plant_banner(results),
         f"<div class='banner exit{summary.exit_code}'><strong>Exit {summary.exit_code}</strong>: "
         f"{escape(exit_meaning(summary.exit_code))} &mdash; {summary.gating_count} gating failure(s).</div>",
         *idle,
@@ -93,6 +95,25 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
         + (f" <span class='muted'>({where})</span>" if where else "")
         + "</p>",
     ]
+
+
+def _plant_banner(results: RunResults) -> list[str]:
+    """The plant's warnings (units, conformance, skipped rows) and its contact case, above everything else."""
+    lines = []
+    if results.plant_warnings:
+        items = "".join(f"<li>{escape(w)}</li>" for w in results.plant_warnings)
+        lines.append(f"<div class='banner exit1'><strong>Plant warnings</strong><ul>{items}</ul></div>")
+    case = results.conformance.get("contact_case")
+    if case:
+        lines.append(f"<p class='muted'>Plant contact: {escape(CONTACT_CASES.get(case, case))}.</p>")
+    return lines
+
+
+def _flown_table(flown: Mapping[str, Mapping[str, Any]]) -> str:
+    """Each contract parameter's value as flown and its source."""
+    rows = "".join(f"<tr><td>{escape(n)}</td><td class='num'>{value_html(e.get('value'))}</td>"
+                   f"<td>{escape(str(e.get('source')))}</td></tr>" for n, e in flown.items())  # fmt: skip
+    return f"<table><tr><th>parameter</th><th>value as flown</th><th>source</th></tr>{rows}</table>"
 
 
 def _scenario_link(view: ReportView, s: ScenarioResult) -> str:
@@ -299,7 +320,11 @@ def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mappin
         content += ["<h4>Verdicts</h4>", _verdict_table(s.verdicts)]
         if s.trace is not None:
             content += details("Metrics and events", [kv_table(s.trace.metrics), kv_table(s.trace.events)])
-        content += details("Settings", [kv_table(s.scenario)])
+        flown = s.scenario.get("plant_parameters_flown")
+        if flown:
+            content += details("Plant parameters as flown", [_flown_table(flown)])
+        content += details("Settings", [kv_table({k: v for k, v in s.scenario.items()
+                                                   if k != "plant_parameters_flown"})])  # fmt: skip
         attrs = f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{' '.join(set(statuses))}'"
         lines += details(summary, content, attrs=attrs)
     return [*lines, "</div>"]

@@ -16,8 +16,9 @@ from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
 
-SCHEMA_VERSION = "1.1"
-"""Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
+SCHEMA_VERSION = "1.2"
+"""Version of the results.json layout; the major number changes when a field is removed or changes meaning.
+1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``."""
 
 PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
 """Distributions whose versions provenance records."""
@@ -41,6 +42,8 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
         "partial_reason": results.partial,
         "provenance": results.provenance,
         "timings_s": results.timings_s,
+        "plant_warnings": list(results.plant_warnings),
+        "conformance": results.conformance,
         "summary": {
             "exit_code": summary.exit_code,
             "counts": {
