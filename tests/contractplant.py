@@ -50,19 +50,20 @@ VARIANTS = {
     "values": Variant(("-DCL_GROUND=1",), "values"),
     "flag": Variant(("-DCL_GROUND=1",), "flag"),
     "holds": Variant(("-DCL_GROUND=1",)),
+    "holds_high": Variant(("-DCL_GROUND=1", "-DCL_GROUND_GAP_M=0.005")),
     "latched": Variant(("-DCL_GROUND=1", "-DCL_LATCH_M=0.9"), "flag"),
     "flipped": Variant(("-DCL_THRUST_SIGN=-1.0",)),
     "roll_deg": Variant(("-DCL_PHI_OUT=57.29577951308232",), units={"phi": None}),
     "milli": Variant(("-DCL_U1_PER_N=1000.0", "-DCL_U2_PER_NM=1000.0"), units={"u1": "mN", "u2": "N.mm"}),
     "fixed": Variant(("-DCL_FIXED_MASS=0.7",), fixed_mass=True),
 }
-"""The variants: one per contact case (a: through, b: values, c: flag, d: holds) and the faulty or unusual
-plants of the plant-contract tests."""
+"""The variants: one per contact case (a: through, b: values, c: flag, d: holds; holds_high: its ground 5 mm
+above the contract's terrain) and the faulty or unusual plants of the plant-contract tests."""
 FIXED_MAPPING = "m = { fixed = true }\n"
 """The mapping of the ``fixed`` variant."""
 
 
-def _variable(index: int, name: str, vr: int, causality: str, unit: str | None, start: float | None,
+def _variable(index: int, name: str, vr: int, causality: str, unit: str | None, start: float | None, *,
               variability: str = "continuous", initial: str = "") -> str:  # fmt: skip
     unit_attr = f' unit="{unit}"' if unit else ""
     start_attr = f' start="{start!r}"' if start is not None else ""
@@ -82,13 +83,15 @@ def model_description(variant: Variant) -> str:
         rows.append(_variable(len(rows) + 1, name, vr, "input", unit[name], start))
     for name, vr, _, start in PARAMETERS:
         if name == "m" and variant.fixed_mass:
-            rows.append(_variable(len(rows) + 1, name, vr, "local", unit[name], start, "constant"))
+            rows.append(_variable(len(rows) + 1, name, vr, "local", unit[name], start, variability="constant"))
         else:
-            rows.append(_variable(len(rows) + 1, name, vr, "parameter", unit[name], start, "fixed", "exact"))
+            rows.append(
+                _variable(len(rows) + 1, name, vr, "parameter", unit[name], start, variability="fixed", initial="exact")
+            )
     exposed = [*STATES, *(CONTACT_VALUES if variant.contact == "values" else ())]
     for name, vr, _ in exposed:
-        rows.append(_variable(len(rows) + 1, name, vr, "output", unit[name], None,
-                              "discrete" if name.endswith("contact") else "continuous", "calculated"))  # fmt: skip
+        rows.append(_variable(len(rows) + 1, name, vr, "output", unit[name], None, initial="calculated",
+                              variability="discrete" if name.endswith("contact") else "continuous"))  # fmt: skip
         outputs.append(len(rows))
     if variant.contact != "none":
         rows.append(f'    <ScalarVariable name="contact" valueReference="60" causality="output" variability="discrete" '

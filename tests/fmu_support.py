@@ -26,6 +26,14 @@ from slopeland.fmus.build import ensure_fmu
 from slopeland.fmus.variables import PARAMETER_DEFAULTS, VARIABLES
 
 FMI_VERSIONS = (3, 2)
+_POSITIONS = ("t_touchdown", "y_drift", "other_foot_gap_m", "phi_touchdown_deg", "roll_error_touchdown_deg")
+AGREEMENT_TOLERANCES = {  # docs/plant.md, "Agreement with the built-in plant"
+    **dict.fromkeys((*_POSITIONS, "max_abs_phi_deg"), 1e-6),
+    **dict.fromkeys(("vz_touchdown", "vy_touchdown", "v_normal_touchdown", "v_tangential_touchdown"), 2e-4),
+    **dict.fromkeys(("rmse_div", "rmse_y2", "t_roll_engaged", "h_roll_engaged_m"), 1e-9),
+    **dict.fromkeys(("max_u1_N", "min_u1_N", "max_abs_u2_Nm"), 1e-5),
+}
+"""Largest difference of each touchdown metric between a faithful external plant and the built-in one."""
 #: The 17 continuous Real outputs (VR 30..46) and the latched touchdown outputs.
 STATE_OUTPUTS = ("Y", "Z", "phi", "vY", "vZ", "omega")
 REAL_OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output" and not v.discrete)

@@ -28,6 +28,7 @@ from altplant import (
     with_model_description,
     wrong_elf_class,
 )
+from fmu_support import AGREEMENT_TOLERANCES
 
 from slopeland.errors import ConfigError, FMUError
 from slopeland.fmus.build import ensure_fmu
@@ -104,13 +105,7 @@ def test_nominal_command_is_set_during_initialisation(alt_variants):
 
 
 # ---------------------------------------------------------------- agreement over the grid
-_POSITIONS = ("t_touchdown", "y_drift", "other_foot_gap_m", "phi_touchdown_deg", "roll_error_touchdown_deg")
-TOLERANCES = {  # docs/plant.md, "Agreement with the built-in plant"
-    **dict.fromkeys((*_POSITIONS, "max_abs_phi_deg"), 1e-6),
-    **dict.fromkeys(("vz_touchdown", "vy_touchdown", "v_normal_touchdown", "v_tangential_touchdown"), 2e-4),
-    **dict.fromkeys(("rmse_div", "rmse_y2", "t_roll_engaged", "h_roll_engaged_m"), 1e-9),
-    **dict.fromkeys(("max_u1_N", "min_u1_N", "max_abs_u2_Nm"), 1e-5),
-}
+TOLERANCES = AGREEMENT_TOLERANCES
 GRID = list(itertools.product((2.0, 5.0, 10.0), (0.0, 1.0), (0.0, 3.0), (0.0, 20.0)))
 
 

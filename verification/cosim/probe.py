@@ -33,6 +33,8 @@ __all__ = ["PROBE_TIMEOUT_S", "cache_dir", "conformance_report", "nominal_scenar
 PROBE_TIMEOUT_S = 60.0
 """Wall-clock limit of the probe [s]: loading a well-behaved FMU and flying the manoeuvres takes milliseconds."""
 NOMINAL = "the nominal scenario (the contract defaults)"
+START_STATE = ("alpha", "Y0", "Z0", "phi0", "vY0", "vZ0", "omega0")
+"""The start values an initialisation failure names (those the plant binds)."""
 
 _REPORTS: dict[str, ConformanceReport] = {}
 """Reports of this process by cache key."""
@@ -93,7 +95,7 @@ def _write_cache(key: str, report: ConformanceReport) -> None:
 
 
 def _values_text(values: dict[str, float]) -> str:
-    return ", ".join(f"{n} = {v:g}" for n, v in values.items()) or "none"
+    return ", ".join(f"{n} = {v:g}" for n, v in values.items()) or "none of them bound"
 
 
 def _check_in_child(args: tuple[PlantBinding, dict[str, float], float, str]) -> dict[str, Any] | str:
@@ -113,8 +115,8 @@ def _check_in_child(args: tuple[PlantBinding, dict[str, float], float, str]) -> 
         stage = "a conformance manoeuvre"
         flights = fly_manoeuvres(plant, params, step_s, values)
     except SlopelandError as exc:
-        set_values = _values_text({n: v for n, v in params.items() if binding.settable(n)})
-        return f"{stage} failed with the start values of {start} (set: {set_values}): {exc}"
+        state = _values_text({n: params[n] for n in START_STATE if binding.settable(n)})
+        return f"{binding.fmu_path}: {stage} failed with the start values of {start} ({state}): {exc}"
     return evaluate(flights, binding, params, values, start).to_dict()
 
 
