@@ -117,10 +117,9 @@ def fmi_stage_us(plant, scenario, trace, repeat: int) -> float:
     u1, u2 = trace.columns["u1"], trace.columns["u2"]
     n = len(u1) - 1
     params = scenario.plant_parameters()
-    fmu_params = {k: v for k, v in params.items() if plant.binding.has(k)}
 
     def one() -> float:
-        plant.begin(fmu_params, params["alpha"], params["b_c"], params["h_contact"], 0.0)
+        plant.begin(params, 0.0)
         plant.read(0.0)
         plant.set_inputs(u1[0], u2[0])
         plant.end_initialization()

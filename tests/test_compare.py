@@ -124,6 +124,24 @@ def test_verify_against_exits_with_the_comparison(runs: tuple[Path, Path], tmp_p
     assert doc["scenarios_removed"] == ["slope20-indi"]
 
 
+def test_compare_reads_a_schema_1_1_results_file(runs: tuple[Path, Path], tmp_path: Path) -> None:
+    """A results.json of slopeland before schema 1.2 (no plant_warnings, conformance, flown parameters)."""
+    base, new = runs
+    old = json.loads(base.read_text())
+    assert old["schema_version"] == "1.2"
+    old["schema_version"] = "1.1"
+    for key in ("plant_warnings", "conformance"):
+        del old[key]
+    for scenario in old["scenarios"]:
+        del scenario["scenario"]["plant_parameters_flown"]
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    mixed = slopeland("compare", str(tmp_path / "old.json"), str(base))
+    assert mixed.returncode == 0 and "new failures (0): none" in mixed.stdout, mixed.stdout + mixed.stderr
+    expected = slopeland("compare", str(base), str(new))
+    assert slopeland("compare", str(tmp_path / "old.json"), str(new)).stdout == expected.stdout.replace(
+        str(base), str(tmp_path / "old.json"))
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [("{not json", "not a readable JSON file"), ('{"a": 1}', "not a slopeland results.json"),

@@ -188,7 +188,7 @@ def test_a_faulty_plant_is_refused_by_fmu_check_naming_the_cause(plants, capsys,
     (line,) = err.splitlines()
     assert re.search(r"ContractLander\.fmu: not usable as a plant: " + REFUSED[variant] + "$", line), line
     assert len(line) <= 300 and "contract satisfied" not in out
-    assert re.search(r"\n  \w+ +fail +", out)  # the failing row in the table, the cause only in the error
+    assert re.search(r"\n  \w+ +fail +the error below says why\n", out)  # the measurement and cause once, there
 
 
 @pytest.mark.parametrize("variant", list(REFUSED))
@@ -264,6 +264,14 @@ def test_step_plausibility_against_closed_forms():
     assert step_violation(columns, 0.01, len(t)).startswith("Z changes by -0.008 m from t = 0.5 to 0.51 s")
     assert step_violation(columns, 0.01, 50) is None  # the rows before it
     assert contact_violation(0.0099, 1.0) is None and "0.02 m above it" in contact_violation(0.02, 1.0)
+
+
+@pytest.mark.parametrize("n", [3, 6, 7])
+def test_simpson_is_exact_for_cubics_on_even_and_odd_interval_counts(n):
+    from slopeland.verification.cosim.conformance import simpson
+
+    t = np.linspace(0.0, 0.6, n + 1)
+    assert simpson(1 + 2 * t - 3 * t**2 + 4 * t**3, t[1]) == pytest.approx(0.6 + 0.36 - 0.216 + 0.1296, rel=1e-13)
 
 
 def test_likely_causes_from_the_measured_ratio():

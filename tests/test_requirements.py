@@ -168,6 +168,17 @@ def test_duration_check_passes_a_short_excursion_and_windows_it(tmp_path: Path) 
     assert verdict.passed and verdict.margin == pytest.approx(expected, abs=1e-12)
 
 
+def test_duration_check_on_a_window_no_longer_than_its_allowance_is_not_evaluable(tmp_path: Path) -> None:
+    """A run of 0.3 s cannot spend more than 0.5 s in violation: the check could not fail, so it does not pass."""
+    trace = landing_trace().window(None, 0.25)  # 6 samples of 0.05 s: 0.3 s counted
+    requirement = load_one(tmp_path, COMMON.replace('unit = "m/s"\n', "") + DURATION)
+    verdict = rq.evaluate(requirement, trace, "s1")
+    assert not verdict.passed and verdict.margin is None and verdict.severity == "must"
+    assert verdict.reason == ("window [0.000, 0.250] s counts 0.3 s, not more than the 0.5 s allowed: the check "
+                              "cannot fail there")  # fmt: skip
+    assert rq.evaluate(requirement, landing_trace().window(None, 0.5), "s1").margin is not None  # 0.55 s counted
+
+
 def test_controller_signals_are_what_only_a_controller_provides() -> None:
     by_id = {r.id: r for r in rq.load_requirements(DEFAULT_SET)}
     assert by_id["LND-ATT-002"].controller_signals == {"roll_engaged"}  # formula h * roll_engaged

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.fmus.variables import BY_NAME
-from slopeland.verification.cosim.conformance import ConformanceReport
+from slopeland.verification.cosim.conformance import FAIL, ConformanceReport
 from slopeland.verification.cosim.mapping import (
     APPLIED,
     CONTACT_VALUES,
@@ -108,8 +108,9 @@ class CheckResult:
             return []
         lines = [f"conformance manoeuvres (start values of {self.report.start}):"]
         width = max(len(r.name) for r in self.report.rows)
-        for r in self.report.rows:
-            lines.append(f"  {r.name:<{width}} {r.status:<8} {r.detail}" + (f": {r.cause}" if r.cause else ""))
+        for r in self.report.rows:  # a failing row's measurement and cause are the command's error (once)
+            shown = "the error below says why" if r.status == FAIL else r.detail
+            lines.append(f"  {r.name:<{width}} {r.status:<8} {shown}")
         return lines
 
     def text(self) -> str:

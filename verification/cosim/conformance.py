@@ -133,14 +133,29 @@ def _suspects(binding: PlantBinding, names: Sequence[tuple[str, bool]]) -> list[
     return out
 
 
-def kinematic_row(name: str, flight: Flight, x: str, v: str, unit: str, binding: PlantBinding) -> Row:
-    """``x`` changes over the manoeuvre as ``v`` integrates (Simpson's rule), within :data:`KINEMATIC_TOL`."""
-    from scipy.integrate import simpson
+def simpson(values: np.ndarray, step: float) -> float:
+    """Integral of samples on a uniform grid of ``step`` (at least 3 samples), exact for cubics: composite Simpson,
+    with Simpson's 3/8 rule on the last three intervals when their number is odd. (Written out: scipy.integrate
+    costs 0.35 s to import in the probe's child, more than the whole cold check otherwise.)"""
 
+    def composite(f: np.ndarray) -> float:
+        if len(f) < 3:
+            return 0.0
+        return step / 3.0 * (f[0] + f[-1] + 4.0 * f[1:-1:2].sum() + 2.0 * f[2:-1:2].sum())
+
+    n = len(values) - 1
+    if n % 2 == 0:
+        return float(composite(values))
+    tail = values[-4:]
+    return float(composite(values[: n - 2]) + 3.0 * step / 8.0 * (tail[0] + 3 * tail[1] + 3 * tail[2] + tail[3]))
+
+
+def kinematic_row(name: str, flight: Flight, x: str, v: str, unit: str, binding: PlantBinding) -> Row:
+    """``x`` changes over the manoeuvre as ``v`` integrates (:func:`simpson`), within :data:`KINEMATIC_TOL`."""
     pos, rate, t = flight.column(x), flight.column(v), flight.t_free
     if len(t) < 3:
         return Row(name, NA, unit=unit, detail=f"the {flight.name} manoeuvre has fewer than 3 free-flight rows")
-    change, integral = float(pos[-1] - pos[0]), float(simpson(rate, x=t))
+    change, integral = float(pos[-1] - pos[0]), simpson(rate, float(t[1] - t[0]))
     detail = f"{x} changes by {change:.6g} {unit} while {v} integrates to {integral:.6g} {unit} ({flight.name})"
     size = max(abs(change), abs(integral))
     if not math.isfinite(size):
