@@ -139,7 +139,8 @@ def test_compare_reads_a_schema_1_1_results_file(runs: tuple[Path, Path], tmp_pa
     assert mixed.returncode == 0 and "new failures (0): none" in mixed.stdout, mixed.stdout + mixed.stderr
     expected = slopeland("compare", str(base), str(new))
     assert slopeland("compare", str(tmp_path / "old.json"), str(new)).stdout == expected.stdout.replace(
-        str(base), str(tmp_path / "old.json"))
+        str(base), str(tmp_path / "old.json")
+    )
 
 
 @pytest.mark.parametrize(

@@ -226,7 +226,7 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     print(dumps(result.to_json(), indent=2) if args.json else result.text())
     if result.problems:
         if args.json:  # the problems are in the JSON: the error only says so
-            raise FMUError(f"{args.path}: not usable as a plant: {len(result.problems)} problem(s), see \"problems\"")
+            raise FMUError(f'{args.path}: not usable as a plant: {len(result.problems)} problem(s), see "problems"')
         problems = [p.removeprefix(f"{args.path}: ") for p in result.problems]
         hint = check_command(args.path, args.map)
         raise FMUError(problem_text(f"{args.path}: not usable as a plant", problems, hint))
