@@ -169,7 +169,10 @@ def test_run_json_flags_and_saved_files(fmus, tmp_path):
     ref = run_scenario(validate_scenario({"slope_deg": 20, "setpoint_per_s": -0.2}), get_plant(fmus["fmi3"]))
     for key in REQUIRED_KEYS - {"wall_s"}:
         assert m[key] == ref.metrics[key], key
-    assert strict_json((out / "metrics.json").read_text()) == m
+    run_keys = {"plant", "plant_warnings", "plant_parameters_flown"}  # --json adds what flew beside the metrics
+    assert strict_json((out / "metrics.json").read_text()) == {k: v for k, v in m.items() if k not in run_keys}
+    assert m["plant"] == {"fmu": str(fmus["fmi2"]), "map": None, "fmi_version": 2, "model_identifier": "Lander2D"}
+    assert m["plant_warnings"] == [] and m["plant_parameters_flown"]["alpha"]["source"] == "scenario"
     trace = Trace.from_parquet(out / "trace.parquet")
     assert len(trace) == m["steps"] + 1 and trace.metrics["t_touchdown"] == m["t_touchdown"]
     header = (out / "trace.csv").read_text().splitlines()[0].split(",")

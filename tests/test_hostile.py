@@ -200,7 +200,8 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
     "archive-bomb": (lambda b: ["run", "--plant", _bomb(b)], r"bomb\.fmu: \d+ bytes uncompressed, more than the limit"),
     "zip-slip": (lambda b: ["fmu", "check", _slip(b)], r"slip\.fmu: refused archive member '\.\./\.\./\.\./escaped"),
     "mapping-typo": (lambda b: ["run", "--map", b.write("m.toml", 'u1 = { nme = "u1" }\n')],
-                     r"m\.toml: u1\.nme: unknown key \(did you mean 'name'\? allowed: name, scale, offset, unit\)"),
+                     r"m\.toml: u1\.nme: unknown key \(did you mean 'name'\? allowed: name, scale, offset, unit, "
+                     r"fixed\)"),
     # names that would become paths outside --out
     "absolute-id": (lambda b: ["verify", "--scenarios", b.write("s.toml", SET.format(id=b.root / "abs")),
                                "--out", "out"], r"id: must be a name without '/'"),
@@ -304,8 +305,9 @@ def _results(out: Path) -> dict:
 def test_verify_with_one_job_contains_a_segfault_and_a_hang_as_err(box, fault_fmu):
     scenarios = box.write("set.toml", _set(("seg", MASS_SEGFAULT, "indi"), ("hang", MASS_HANG, "indi"),
                                            ("fine", MASS_OK, "indi")))  # fmt: skip
+    # --no-rrd: the replacement worker of "fine" would import rerun within its 1 s (marginal on a loaded machine)
     proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "1",
-                   "--out", "out", "--no-plots", outputs=("out",))  # fmt: skip
+                   "--out", "out", "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
     errors = {s["id"]: s["error"] for s in _results(box.root / "out")["scenarios"]}
     assert errors["seg"] == "worker crashed (signal 11, SIGSEGV)"

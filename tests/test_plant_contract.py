@@ -141,6 +141,8 @@ def test_input_units_and_a_fixed_parameter_agree_with_the_builtin_plant(plants, 
 def test_outputs_valid_only_after_initialisation_agree_with_the_builtin_plant(tmp_path_factory, fmi):
     alt = build_altplant(tmp_path_factory.mktemp(f"late{fmi}"), init_outputs=STALE_DEFAULTS, fmi_version=fmi)
     _agree(alt, ALT_MAPPING, velocity_tol=AGREEMENT_TOLERANCES["vz_touchdown"])
+    report = check_plant(alt, ALT_MAPPING).report  # AltLander passes every row it has (no geometry outputs)
+    assert {r.name: r.status for r in report.rows} == {**dict.fromkeys(ROW_NAMES, "pass"), "geometry": "n/a"}
 
 
 def test_input_conversion_is_shown_in_both_directions_by_fmu_check(plants, maps, capsys):
