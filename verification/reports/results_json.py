@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import platform
 import subprocess
@@ -12,12 +11,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from slopeland.verification.cosim.archive import sha256_file
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
 
-SCHEMA_VERSION = "1.1"
-"""Version of the results.json layout; the major number changes when a field is removed or changes meaning."""
+SCHEMA_VERSION = "1.2"
+"""Version of the results.json layout; the major number changes when a field is removed or changes meaning.
+1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``."""
 
 PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
 """Distributions whose versions provenance records."""
@@ -41,6 +42,8 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
         "partial_reason": results.partial,
         "provenance": results.provenance,
         "timings_s": results.timings_s,
+        "plant_warnings": list(results.plant_warnings),
+        "conformance": results.conformance,
         "summary": {
             "exit_code": summary.exit_code,
             "counts": {
@@ -112,15 +115,6 @@ def collect_provenance(
         "command_line": list(argv),
         "timestamp_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
-
-
-def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _git(*args: str) -> str | None:
