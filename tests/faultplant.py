@@ -2,7 +2,7 @@
 
 FaultLander has the plant contract's own names (binds without a mapping file) and injects a fault chosen by its
 mass parameter ``m`` from t = 0.05 s on: fmi2Error (1 <= m < 2), SIGSEGV (2 <= m < 3), a hang (3 <= m < 4),
-abort (m >= 4); below 1 kg it is an ordinary planar lander. See faultplant.c.
+abort (4 <= m < 5), exit(0) (m >= 5); below 1 kg it is an ordinary planar lander. See faultplant.c.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ MODEL_DESCRIPTION = FIXTURE_DIR / "modelDescription.xml"
 MODEL_IDENTIFIER = "FaultLander"
 
 #: Plant mass [kg] selecting each behaviour of FaultLander.
-MASS_OK, MASS_FMI_ERROR, MASS_SEGFAULT, MASS_HANG, MASS_ABORT = 0.7, 1.5, 2.5, 3.5, 4.5
+MASS_OK, MASS_FMI_ERROR, MASS_SEGFAULT, MASS_HANG, MASS_ABORT, MASS_EXIT = 0.7, 1.5, 2.5, 3.5, 4.5, 5.5
 
 
 def build_faultplant(out_dir: Path) -> Path:

@@ -1,0 +1,46 @@
+"""The executor interface: items in, :class:`Outcome` objects out, in completion order."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["DEFAULT_TIME_LIMIT_S", "Executor", "Item", "Outcome"]
+
+DEFAULT_TIME_LIMIT_S = 300.0
+"""Wall-clock limit per scenario of ``run``, ``verify`` and ``paper`` [s] (``--timeout`` changes it)."""
+
+Item = tuple[int, Any]
+"""An item to run: its index and the (picklable) argument of the function."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The result of one item: ``value`` when the function returned, else ``error`` (a one-line reason)."""
+
+    index: int
+    value: Any = None
+    error: str | None = None
+    retry: bool = False
+    """The worker was killed from outside (not the item's fault): worth running again."""
+
+
+class Executor:
+    """Run ``fn(item)`` for each item; :meth:`run` yields an :class:`Outcome` per item as it finishes."""
+
+    name = "executor"
+    crash_safe = True
+    workers = 1
+
+    def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the workers (idempotent)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
