@@ -157,10 +157,17 @@ def build_fmus(out_dir: Path | None = None, *, force: bool = False) -> dict[int,
     out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
     digest = sources_hash()
     paths: dict[int, Path] = {}
-    with _locked(out_dir):
-        for version in (3, 2):
-            path = out_dir / FMU_NAMES[version]
-            paths[version] = path if not force and _is_current(path, digest) else _build_one(version, out_dir, digest)
+    try:
+        with _locked(out_dir):
+            for version in (3, 2):
+                path = out_dir / FMU_NAMES[version]
+                current = not force and _is_current(path, digest)
+                paths[version] = path if current else _build_one(version, out_dir, digest)
+    except OSError as exc:  # an unwritable, full or missing build folder: one line, never a traceback
+        raise FMUError(
+            f"build folder {out_dir}: cannot build the built-in FMU there ({exc.strerror or exc}); set "
+            "SLOPELAND_BUILD_DIR to a writable folder or pass --plant"
+        ) from None
     return paths
 
 

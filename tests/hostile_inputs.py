@@ -58,3 +58,47 @@ def compressible_member(path: Path, name: str, size: int, fill: bytes = b"\0") -
             f.write(chunk[: min(left, len(chunk))])
             left -= len(chunk)
     return path
+
+
+USER_FILES = {
+    "plots/holiday.png": b"\x89PNG holiday",
+    "traces/mydata.parquet": b"PAR1 my data",
+    "recordings/talk.rrd": b"RRF2 my talk",
+    "report/plots/holiday.png": b"\x89PNG holiday again",
+    "report/traces/mine.parquet": b"PAR1 mine",
+    "histograms/mine.png": b"\x89PNG mine",
+    "sensitivity/mine.png": b"\x89PNG mine too",
+    "falsifying/notes.toml": b"# my notes",
+    "thesis/chapter1.tex": b"\\chapter{One}",
+}
+"""A user's files whose names match slopeland's output layouts (``plots/*.png``, ``traces/*.parquet``, ...)
+without being a name any command writes."""
+
+
+def user_folder(root: Path, victim: Path, links: Iterable[str] = ()) -> Path:
+    """A user's folder ``root`` holding :data:`USER_FILES` and, at each of ``links`` (names a command writes), a
+    symbolic link to a file of the same name in ``victim`` (a folder outside, created with its files), plus a link
+    ``shortcut`` to the victim folder itself."""
+    victim.mkdir(parents=True, exist_ok=True)
+    for name, data in USER_FILES.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_bytes(data)
+    for name in links:
+        target = victim / name.replace("/", "_")
+        target.write_bytes(b"the victim's " + name.encode())
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).symlink_to(target)
+    (root / "shortcut").symlink_to(victim, target_is_directory=True)
+    return root
+
+
+def snapshot(root: Path) -> dict[str, bytes | str]:
+    """Every file under ``root`` (its bytes) and every link (its target), links never followed."""
+    found: dict[str, bytes | str] = {}
+    for path in sorted(root.rglob("*")):
+        name = path.relative_to(root).as_posix()
+        if path.is_symlink():
+            found[name] = f"-> {path.readlink()}"
+        elif path.is_file():
+            found[name] = path.read_bytes()
+    return found

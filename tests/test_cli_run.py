@@ -112,7 +112,6 @@ BAD_INPUTS = [
     ("setpoint-positive", lambda f, t: ["run", "--setpoint", "0.2"], r"setpoint_per_s: must be in \(-inf, 0\)"),
     ("unknown-controller", lambda f, t: ["run", "--controller", "lqr"], r"unknown controller 'lqr' \(known: indi, pid"),
     ("unknown-module", lambda f, t: ["run", "--controller", "no_such_mod:X"], r"cannot import module 'no_such_mod'"),
-    ("unknown-class", lambda f, t: ["run", "--controller", "test_cli_run:Nope"], r"has no class 'Nope'"),
     ("unknown-key", lambda f, t: ["run", write(t, "slope = 20\n")], r"sc\.toml: slope: unknown key \(allowed:"),
     ("unknown-ctrl-key", lambda f, t: ["run", write(t, '[controller]\nname = "indi"\nkp = 1\n')],
      r"controller: unknown key 'kp' \(allowed: "),

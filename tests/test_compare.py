@@ -126,7 +126,7 @@ def test_verify_against_exits_with_the_comparison(runs: tuple[Path, Path], tmp_p
 
 @pytest.mark.parametrize(
     ("content", "message"),
-    [("{not json", "not a readable JSON file"), ('{"a": 1}', "not a slopeland results.json"),
+    [("{not json", "not valid JSON"), ('{"a": 1}', "not a slopeland results.json"),
      ('{"schema_version": "2.0", "scenarios": []}', "schema_version 2.0 is not supported")],
     ids=["not-json", "not-results", "schema"],
 )  # fmt: skip

@@ -22,7 +22,8 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -247,19 +248,7 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
     "out-is-a-file-fmu-build": (lambda b: ["fmu", "build", "--out", b.write("out", "")], r"--out \S*out: exists"),
     "flag-type": (lambda b: ["verify", "--jobs", "many"],
                   r"^slopeland verify: error: argument --jobs: invalid int value: 'many' \(see slopeland verify"),
-    # user controllers that are broken before they fly
-    "controller-signal-names": (lambda b: ["run", "--controller", "test_runner:SignalNamesNotATuple"],
-                                r"signal_names must be a tuple of signal names"),
-    "controller-constructor": (lambda b: ["run", "--controller", "test_hostile:BrokenConstructor"],
-                               r"'test_hostile:BrokenConstructor'\(\) raised RuntimeError: no licence"),
 }  # fmt: skip
-
-
-class BrokenConstructor:
-    """A user's controller class whose constructor fails."""
-
-    def __init__(self) -> None:
-        raise RuntimeError("no licence")
 
 
 @pytest.mark.parametrize("case", list(BAD_INPUT), ids=list(BAD_INPUT))
@@ -304,8 +293,9 @@ def _results(out: Path) -> dict:
 def test_verify_with_one_job_contains_a_segfault_and_a_hang_as_err(box, fault_fmu):
     scenarios = box.write("set.toml", _set(("seg", MASS_SEGFAULT, "indi"), ("hang", MASS_HANG, "indi"),
                                            ("fine", MASS_OK, "indi")))  # fmt: skip
+    # (no recordings: the limit covers the item's outputs too, and a fresh worker's first Rerun import takes ~1 s)
     proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "1",
-                   "--out", "out", "--no-plots", outputs=("out",))  # fmt: skip
+                   "--out", "out", "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
     errors = {s["id"]: s["error"] for s in _results(box.root / "out")["scenarios"]}
     assert errors["seg"] == "worker crashed (signal 11, SIGSEGV)"
@@ -431,7 +421,8 @@ def test_resume_retries_a_worker_killed_from_outside_and_keeps_crashes_unless_as
     campaign()  # scenario 0's worker is SIGKILLed (KilledOnce), scenario 1's plant segfaults
     first = records()
     assert first[0]["retry"] is True and first[0]["error"].startswith("worker killed from outside (signal 9, SIGKILL")
-    assert first[1]["error"] == "worker crashed (signal 11, SIGSEGV)" and "retry" not in first[1]
+    crashed = "worker (controller 'test_hostile:KilledOnce' or the plant FMU) crashed (signal 11, SIGSEGV)"
+    assert first[1]["error"] == f"{crashed} during the landing" and "retry" not in first[1]
     resumed = campaign("--resume")
     assert (
         "note: running 1 recorded scenarios again (0)" in resumed.stderr
@@ -526,3 +517,678 @@ def test_sigterm_during_a_campaign_writes_a_partial_summary_and_resume_completes
     summary = json.loads((box.root / "out" / "summary.json").read_text())
     assert summary["partial"] is False and summary["scenarios"] == 40
     assert sorted(json.loads(line)["index"] for line in results.read_text().splitlines()) == list(range(40))
+
+
+# ================================================================================================ issue 20
+# In process (slopeland.verification.cli.main, output captured) unless the guarantee is about processes.
+@pytest.fixture
+def inproc(box: Sandbox, monkeypatch: pytest.MonkeyPatch) -> Iterator[Sandbox]:
+    """``box`` for in-process runs: its folder the working directory, its (empty) TMPDIR this process's."""
+    import faulthandler
+    import multiprocessing.util
+    import tempfile
+
+    multiprocessing.util.get_temp_dir()  # this process's own, made (once) before TMPDIR moves
+    monkeypatch.setattr(tempfile, "tempdir", str(box.tmpdir))
+    monkeypatch.chdir(box.root)
+    enabled = faulthandler.is_enabled()
+    faulthandler.disable()  # pytest's: a child forked from here that crashes would print its stack (not ours)
+    yield box
+    if enabled:
+        faulthandler.enable(file=sys.__stderr__)
+
+
+def cli(capsys: pytest.CaptureFixture, *args: str | Path) -> tuple[int, str, str]:
+    """``slopeland ARGS`` in this process: (exit code, stdout, stderr)."""
+    from slopeland.verification.cli import main
+
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(code: int, err: str, pattern: str, expected: int = 2) -> str:
+    """The one stderr line of a refused or failed command (no traceback), matching ``pattern``."""
+    import re
+
+    lines = err.splitlines()
+    assert TRACEBACK not in err and code == expected and len(lines) == 1, (code, err)
+    assert re.search(pattern, lines[0]), lines[0]
+    return lines[0]
+
+
+REQ_ANY = REQUIREMENT.format(formula="always (h >= -1)").replace("X-NEST-001", "X-ANY-001")
+"""A requirement every controller can be checked on."""
+KEEP_NONE = SPEC.format(samples=2, base="")
+COMPARED = {"schema_version": "1.1", "kind": "verify", "requirements": [{"id": "R", "severity": "must"}],
+            "scenarios": [{"id": "s", "baseline": False, "error": None, "cells": {"R": "PASS"},
+                           "verdicts": [{"requirement_id": "R", "margin": 0.5, "unit": "m"}]}]}  # fmt: skip
+WRITES = {
+    "verify": ("report.html", "results.json", "junit.xml"),
+    "campaign": ("summary.json", "campaign.html"),
+    "falsify": ("falsify.json",),
+    "run": ("trace.csv", "metrics.json"),
+    "compare": ("compare.html", "compare.json"),
+    "paper": ("paper.md", "paper.json"),
+}
+"""Per command, files it writes: in the user's folder they are links to the victim's files."""
+
+
+def _command(box: Sandbox, command: str, out: Path) -> list:
+    requirements = box.write("r.toml", REQ_ANY)
+    if command == "verify":
+        return ["verify", "--scenarios", box.write("s.toml", SET.format(id="one")), "--requirements", requirements,
+                "--no-rrd", "--no-plots", "--jobs", "1", "--out", out]  # fmt: skip
+    if command == "campaign":
+        return ["campaign", box.write("c.toml", KEEP_NONE), "--requirements", requirements, "--jobs", "1",
+                "--no-plots", "--out", out]  # fmt: skip
+    if command == "falsify":
+        return ["falsify", box.write("c.toml", KEEP_NONE), "--requirements", requirements, "--only", "X-ANY-001",
+                "--budget", "2", "--serial", "--no-plots", "--no-rrd", "--out", out]  # fmt: skip
+    if command == "run":
+        return ["run", "--duration", "0.3", "--out", out]
+    if command == "compare":
+        base = box.write("base.json", json.dumps(COMPARED))
+        return ["compare", base, base, "--out", out]
+    return ["paper", "--out", out]
+
+
+@pytest.mark.parametrize("command", list(WRITES))
+def test_commands_into_a_users_folder_leave_every_file_of_theirs_and_write_through_no_link(inproc, capsys, command):
+    """The user's folder: files matching every slopeland layout pattern, links to a victim folder outside at the
+    names the command writes. Without --overwrite the command is refused before anything flies, listing the
+    names; with it, exactly those links are replaced (by files), and every user file and every victim file is
+    byte-identical afterwards. (paper flies for a minute: its --overwrite run is tests/test_paper.py's CLI test.)"""
+    from hostile_inputs import USER_FILES, snapshot, user_folder
+
+    out = user_folder(inproc.root / "mine", inproc.root.parent / "victim", WRITES[command])
+    victim, argv = snapshot(inproc.root.parent / "victim"), _command(inproc, command, out)
+    before, listing = snapshot(out), _listing(inproc.root)
+    code, _, err = cli(capsys, *argv)
+    names = ", ".join(sorted(WRITES[command]))
+    one_line(code, err, rf"holds (\d+ file\(s\) slopeland did not write where this run writes: {names}|.*no "
+                        r"outputs\.json of an earlier slopeland run .*--overwrite)")  # fmt: skip
+    assert snapshot(out) == before and snapshot(inproc.root.parent / "victim") == victim
+    inproc.assert_contained(listing, ())
+    if command == "paper":
+        return
+    code, _, err = cli(capsys, *argv, "--overwrite")
+    assert code in (0, 1) and TRACEBACK not in err, err
+    after = snapshot(out)
+    assert {name: after.get(name) for name in USER_FILES} == USER_FILES and after["shortcut"] == before["shortcut"]
+    assert snapshot(inproc.root.parent / "victim") == victim
+    for name in WRITES[command]:
+        assert not (out / name).is_symlink() and (out / name).is_file(), name
+    manifest = json.loads((out / "outputs.json").read_text())
+    assert set(WRITES[command]) <= set(manifest["written"]) and not set(USER_FILES) & set(manifest["written"])
+    if command == "verify":  # the files it left are listed as foreign: in the manifest, on the page, in one line
+        assert set(USER_FILES) | {"shortcut"} <= set(manifest["foreign"])
+        assert "Foreign files" in (out / "report.html").read_text() and "left in place" in err
+    inproc.assert_contained(listing, ("mine",))
+
+
+def test_run_and_paper_refuse_same_named_user_files_before_flying(inproc, capsys):
+    (inproc.root / "out").mkdir()
+    (inproc.root / "out" / "trace.csv").write_text("my own data")
+    code, out, err = cli(capsys, "run", "--duration", "0.3", "--out", "out")
+    one_line(code, err, r"out: holds 1 file\(s\) slopeland did not write where this run writes: trace\.csv")
+    assert out == "" and (inproc.root / "out" / "trace.csv").read_text() == "my own data"
+
+
+def test_a_linked_lock_or_folder_in_out_is_refused_and_nothing_is_written_through_it(inproc, capsys):
+    victim = inproc.root.parent / "victim"
+    victim.mkdir()
+    (victim / "precious").write_text("keep me")
+    out = inproc.root / "out"
+    out.mkdir()
+    (out / ".slopeland.lock").symlink_to(victim / "precious")
+    argv = _command(inproc, "verify", out)
+    one_line(*cli(capsys, *argv)[::2], r"\.slopeland\.lock: is a symbolic link; slopeland does not write through")
+    assert (victim / "precious").read_text() == "keep me"
+    (out / ".slopeland.lock").unlink()
+    (out / "traces").symlink_to(victim, target_is_directory=True)
+    one_line(*cli(capsys, *argv[:-1], out, "--overwrite")[::2], r"out/traces: is a symbolic link")
+    assert sorted(p.name for p in victim.iterdir()) == ["precious"] and not (out / ".slopeland.lock").exists()
+
+
+@pytest.mark.parametrize("command", ["verify", "campaign", "falsify"])
+def test_out_at_the_root_or_the_home_folder_is_refused(inproc, capsys, monkeypatch, command):
+    home = inproc.root / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    before = sorted(os.listdir("/"))
+    for target, what in (("/", "the file-system root"), (str(home), "your home folder")):
+        for extra in ((), ("--overwrite",)):
+            code, _, err = cli(capsys, *_command(inproc, command, Path(target)), *extra)
+            one_line(code, err, rf"--out {target}: is {what}; give a folder of its own")
+    assert sorted(os.listdir("/")) == before and os.listdir(home) == []
+
+
+def test_out_given_as_a_link_is_the_real_folder_reported_and_locked(inproc, capsys):
+    real = inproc.root / "data" / "run1"
+    real.mkdir(parents=True)
+    (inproc.root / "latest").symlink_to(real, target_is_directory=True)
+    code, out, err = cli(capsys, *_command(inproc, "verify", inproc.root / "latest"))
+    assert code in (0, 1) and TRACEBACK not in err, err
+    assert f"reports: {real}/report.html" in out and (real / "results.json").is_file()
+    assert sorted(p.name for p in inproc.root.iterdir() if p.name.startswith(".")) == []  # no lock beside the link
+
+
+def test_a_refused_run_leaves_no_lock_behind(inproc, capsys):
+    (inproc.root / "mine").mkdir()
+    (inproc.root / "mine" / "thesis.tex").write_text("x")
+    code, _, err = cli(capsys, *_command(inproc, "verify", inproc.root / "mine"))
+    one_line(code, err, r"folder is not empty and holds no outputs\.json .*thesis\.tex.*--overwrite")
+    assert sorted(p.name for p in (inproc.root / "mine").iterdir()) == ["thesis.tex"]
+
+
+# ------------------------------------------------------------------------------------------------ user controllers
+IMPORT_FAULTS = {
+    "exit_at_import": "import sys\nsys.exit(0)\n",
+    "os_exit_at_import": "import os\nos._exit(0)\n",
+    "segv_at_import": "import ctypes\nctypes.string_at(0)\n",
+    "raise_at_import": "raise RuntimeError('no licence')\n",
+}
+CONTROLLERS = """
+import ctypes, os, sys, time
+from slopeland.controller import IndiController
+
+
+class ExitInInit(IndiController):
+    def __init__(self):
+        sys.exit(0)
+
+
+class OsExitInInit(IndiController):
+    def __init__(self):
+        os._exit(0)
+
+
+class SegvInInit(IndiController):
+    def __init__(self):
+        ctypes.string_at(0)
+
+
+class HangInInit(IndiController):
+    def __init__(self):
+        time.sleep(600)
+
+
+class RaiseInInit(IndiController):
+    def __init__(self):
+        raise RuntimeError("no licence")
+
+
+class KeyboardInterruptInStep(IndiController):
+    def step(self, t_s, measurements):
+        raise KeyboardInterrupt
+
+
+class SysExitInStep(IndiController):
+    def step(self, t_s, measurements):
+        sys.exit(0)
+
+
+class OsExitInStep(IndiController):
+    def step(self, t_s, measurements):
+        if t_s > 0.1:
+            os._exit(0)
+        return super().step(t_s, measurements)
+"""
+CONTROLLER_ENDS = {
+    "exit_at_import:C": "controller 'exit_at_import:C' exited with status 0 at import",
+    "os_exit_at_import:C": "controller 'os_exit_at_import:C' exited with status 0 at import",
+    "segv_at_import:C": "controller 'segv_at_import:C' crashed (signal 11, SIGSEGV) at import",
+    "raise_at_import:C": "controller: importing 'raise_at_import' for 'raise_at_import:C' raised RuntimeError: no "
+                         "licence",
+    "ctrls:Missing": "controller: module 'ctrls' has no class 'Missing'",
+    "ctrls:ExitInInit": "controller 'ctrls:ExitInInit' exited with status 0 during construction",
+    "ctrls:OsExitInInit": "controller 'ctrls:OsExitInInit' exited with status 0 during construction",
+    "ctrls:SegvInInit": "controller 'ctrls:SegvInInit' crashed (signal 11, SIGSEGV) during construction",
+    "ctrls:HangInInit": "controller 'ctrls:HangInInit' timed out during construction: exceeded the time limit of 2 s "
+                        "(worker killed)",
+    "ctrls:RaiseInInit": "controller: 'ctrls:RaiseInInit'() raised RuntimeError: no licence",
+    "ctrls:KeyboardInterruptInStep": "controller 'ctrls:KeyboardInterruptInStep': step() at t = 0 s raised "
+                                     "KeyboardInterrupt",
+    "ctrls:SysExitInStep": "controller 'ctrls:SysExitInStep': step() at t = 0 s exited with status 0",
+    "ctrls:OsExitInStep": "worker (controller 'ctrls:OsExitInStep' or the plant FMU) exited with status 0 during the "
+                          "landing",
+}  # fmt: skip
+"""A user's controller that ends badly, and the reason its scenario is ERR with."""
+
+
+def _controller_modules(box: Sandbox) -> None:
+    for name, text in IMPORT_FAULTS.items():
+        box.write(f"{name}.py", text + "class C:\n    pass\n")
+    box.write("ctrls.py", CONTROLLERS)
+
+
+def test_user_controllers_that_exit_crash_hang_or_raise_are_their_scenarios_err(inproc, capsys):
+    """Imported, made and stepped only in supervised children: however the user's code ends (also sys.exit(0),
+    os._exit(0) or a segfault at import or in the constructor), its scenario is ERR with the reason in words,
+    the others fly, and verify exits 1 - nothing is taken for verified, the command never dies or hangs."""
+    _controller_modules(inproc)
+    entries = [(name.replace(":", "-"), MASS_OK, name) for name in CONTROLLER_ENDS] + [("fine", MASS_OK, "indi")]
+    scenarios = inproc.write("set.toml", _set(*entries))
+    before = _listing(inproc.root)
+    code, _out, err = cli(capsys, "verify", "--scenarios", scenarios, "--requirements", inproc.write("r.toml", REQ_ANY),
+                         "--jobs", "2", "--timeout", "2", "--no-plots", "--no-rrd", "--out", "out")  # fmt: skip
+    assert code == 1 and TRACEBACK not in err, err
+    errors = {s["id"]: s["error"] for s in _results(inproc.root / "out")["scenarios"]}
+    assert errors == {name.replace(":", "-"): reason for name, reason in CONTROLLER_ENDS.items()} | {"fine": None}
+    inproc.assert_contained(before | {inproc.root / "r.toml"}, ("out",))
+
+
+@pytest.mark.parametrize(
+    ("controller", "code", "reason"),
+    [("exit_at_import:C", 1, r"scenario run did not complete: controller 'exit_at_import:C' exited with status 0 at "
+                             "import$"),
+     ("ctrls:SegvInInit", 1, r"controller 'ctrls:SegvInInit' crashed \(signal 11, SIGSEGV\) during construction$"),
+     ("ctrls:HangInInit", 1, r"controller 'ctrls:HangInInit' timed out during construction: exceeded the time limit "
+                             r"of 1 s"),
+     ("ctrls:SysExitInStep", 1, r"step\(\) at t = 0 s exited with status 0$"),
+     ("raise_at_import:C", 1, r"importing 'raise_at_import' for 'raise_at_import:C' raised RuntimeError: no licence"),
+     (":C", 2, r"controller: ':C' is not 'module:Class' \(a dotted module name, a colon, a class name\)"),
+     ("nowhere:C", 2, r"cannot import module 'nowhere' for 'nowhere:C' \(no module named 'nowhere'")],
+    ids=["exit-at-import", "segv-constructing", "hang-constructing", "exit-in-step", "raise-at-import", "no-module",
+         "missing-module"],
+)  # fmt: skip
+def test_run_with_a_user_controller_that_ends_badly_is_one_line(inproc, capsys, controller, code, reason):
+    """``run`` makes the user's controller inside its flight's child, within ``--timeout`` (a hanging constructor
+    returns after it); a name that cannot be a module or names none is bad input before anything runs."""
+    _controller_modules(inproc)
+    result = cli(capsys, "run", "--controller", controller, "--duration", "0.3", "--timeout", "1")
+    one_line(result[0], result[2], reason, code)
+    assert result[1] == ""
+
+
+def test_a_keyboard_interrupt_of_a_controller_is_its_error_not_a_ctrl_c(inproc, capsys):
+    """The campaign records every landing (exit 1, summary written), not an interrupted run (130, nothing)."""
+    _controller_modules(inproc)
+    base = 'controller = { name = "ctrls:KeyboardInterruptInStep" }'
+    spec = inproc.write("c.toml", SPEC.format(samples=3, base=base))
+    code, _out, err = cli(capsys, "campaign", spec, "--requirements", inproc.write("r.toml", REQ_ANY), "--jobs", "2",
+                         "--no-plots", "--out", "out")  # fmt: skip
+    assert code == 1 and "interrupted" not in err and TRACEBACK not in err, err
+    records = [json.loads(line) for line in (inproc.root / "out" / "results.jsonl").read_text().splitlines()]
+    assert sorted(r["index"] for r in records) == [0, 1, 2]
+    assert {r["error"] for r in records} == {CONTROLLER_ENDS["ctrls:KeyboardInterruptInStep"]}
+    assert json.loads((inproc.root / "out" / "summary.json").read_text())["partial"] is False
+
+
+def test_a_run_where_nothing_flew_never_exits_0(inproc, capsys):
+    """Every scenario baseline (not gating) and errored: still exit 1; a falsification whose every landing
+    errored: exit 1 with a line saying nothing was verified."""
+    _controller_modules(inproc)
+    requirements = inproc.write("r.toml", REQ_ANY)
+    scenarios = inproc.write("set.toml", _set(("a", MASS_OK, "ctrls:RaiseInInit")).replace(
+        'h0_m = 2.0', 'h0_m = 2.0\ntags = ["baseline"]'))  # fmt: skip
+    code, _, err = cli(capsys, "verify", "--scenarios", scenarios, "--requirements", requirements, "--no-plots",
+                       "--no-rrd", "--out", "v")  # fmt: skip
+    assert code == 1 and _results(inproc.root / "v")["scenarios"][0]["baseline"] is True, err
+    spec = inproc.write("c.toml", SPEC.format(samples=2, base='controller = { name = "ctrls:RaiseInInit" }'))
+    code, _out, err = cli(capsys, "falsify", spec, "--requirements", requirements, "--budget", "2", "--serial",
+                         "--no-plots", "--no-rrd", "--out", "f")  # fmt: skip
+    assert code == 1 and "every landing of the search errored: nothing was verified" in err, err
+
+
+def test_a_worker_that_exits_0_mid_landing_is_reported_at_once(box, fault_fmu):
+    """The pool ignores a worker exiting with status 0 (an FMU calling exit(0)): the parent notices it by the pid
+    and reports it at once, not after the time limit (300 s here: the test would time out first)."""
+    from faultplant import MASS_EXIT
+
+    _controller_modules(box)  # a controller that exits 0 while it is made: in the preflight's child, then flying
+    scenarios = box.write("set.toml", _set(("quits", MASS_EXIT, "indi"), ("made", MASS_OK, "ctrls:OsExitInInit"),
+                                           ("fine", MASS_OK, "indi")))  # fmt: skip
+    proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--requirements",
+                   box.write("r.toml", REQ_ANY), "--jobs", "1", "--timeout", "300", "--no-plots", "--no-rrd",
+                   "--out", "out", outputs=("out",), timeout=60)  # fmt: skip
+    assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
+    errors = {s["id"]: s["error"] for s in _results(box.root / "out")["scenarios"]}
+    made = "controller 'ctrls:OsExitInInit' exited with status 0 during construction"
+    assert errors == {"quits": "worker exited with status 0", "made": made, "fine": None}
+
+
+# ------------------------------------------------------------------------------------------------ bounded readers
+DEEP = 100
+"""Nesting past the limit (64), far below Python's recursion limit: a refusal, not a RecursionError."""
+
+
+def _deep_toml(kind: str) -> str:
+    if kind == "arrays":
+        return '[[scenario]]\nid = "a"\ndescription = ' + "[" * DEEP + "]" * DEEP + "\n"
+    if kind == "inline":
+        return '[[scenario]]\nid = "a"\nplant = ' + "{ a = " * DEEP + "1" + " }" * DEEP + "\n"
+    return '[[scenario]]\nid = "a"\n' + ".".join(["x"] * 50_000) + " = 1\n"  # dotted keys: a table per part
+
+
+def _campaign_folder(box: Sandbox, capsys) -> Path:
+    """A finished campaign of two scenarios in ``box/out``; returns its spec."""
+    spec = box.write("c.toml", KEEP_NONE)
+    assert cli(capsys, "campaign", spec, "--requirements", box.write("r.toml", REQ_ANY), "--jobs", "1", "--no-plots",
+               "--out", "out")[0] in (0, 1)  # fmt: skip
+    return spec
+
+
+DEEP_INPUTS = {
+    "set-arrays": (lambda b: ["verify", "--scenarios", b.write("s.toml", _deep_toml("arrays"))], r"s\.toml: line 3"),
+    "set-inline-tables": (lambda b: ["verify", "--scenarios", b.write("s.toml", _deep_toml("inline"))],
+                          r"s\.toml: line 3"),
+    "set-dotted-keys": (lambda b: ["verify", "--scenarios", b.write("s.toml", _deep_toml("dotted"))], r"s\.toml"),
+    "requirements": (lambda b: ["verify", "--requirements", b.write("r.toml", REQ_ANY + "x = " + "[" * DEEP
+                                                                  + "]" * DEEP)], r"r\.toml: line 9"),
+    "mapping": (lambda b: ["run", "--map", b.write("m.toml", "u1 = " + "{a=" * DEEP + "1" + "}" * DEEP)], r"m\.toml"),
+    "campaign-spec": (lambda b: ["campaign", b.write("c.toml", KEEP_NONE + "[x]\ny = " + "[" * DEEP + "]" * DEEP)],
+                      r"c\.toml: line \d+"),
+    "against": (lambda b: ["verify", "--against", b.write("a.json", "[" * DEEP + "]" * DEEP)], r"a\.json"),
+    "compare": (lambda b: ["compare", b.write("a.json", '{"a":' * DEEP + "1" + "}" * DEEP), b.root / "a.json"],
+                r"a\.json"),
+    "outputs-json": (lambda b: ["verify", "--scenarios", b.write("s.toml", SET.format(id="a")), "--out",
+                                b.write("out/outputs.json", "[" * DEEP + "]" * DEEP) and "out"], r"outputs\.json"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(DEEP_INPUTS), ids=list(DEEP_INPUTS))
+def test_deeply_nested_toml_and_json_inputs_are_one_line(inproc, capsys, case):
+    build, where = DEEP_INPUTS[case]
+    argv = build(inproc)
+    code, out, err = cli(capsys, *argv)
+    one_line(code, err, rf"{where}.*nested deeper than 64 levels of arrays and tables \(SLOPELAND_MAX_NESTING_DEPTH\)")
+    assert out == ""
+
+
+def _sparse(box: Sandbox, name: str) -> Path:
+    path = box.root / name
+    with open(path, "wb") as f:
+        f.truncate(5 * 1024**3)  # 5 GB that take no disk
+    return path
+
+
+DEVICES = {
+    "against-dev-zero": (lambda b: ["verify", "--against", "/dev/zero"], r"/dev/zero: not a regular file"),
+    "against-sparse": (lambda b: ["verify", "--against", _sparse(b, "big.json")],
+                       r"big\.json: 5368709120 bytes, larger than the 1073741824-byte input limit "
+                       r"\(SLOPELAND_MAX_RESULTS_BYTES\)"),
+    "compare-dev-zero": (lambda b: ["compare", "/dev/zero", "/dev/zero"], r"/dev/zero: not a regular file"),
+    "compare-fifo": (lambda b: ["compare", _fifo(b, "f.json"), _fifo(b, "g.json")], r"f\.json: not a regular file"),
+    "compare-sparse": (lambda b: ["compare", _sparse(b, "big.json"), _sparse(b, "big.json")], r"big\.json: 5368709120"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(DEVICES), ids=list(DEVICES))
+def test_devices_fifos_and_huge_files_as_results_are_refused_unread(inproc, capsys, case):
+    """Checked on the open descriptor before a byte is read: never a MemoryError, never a hang on a FIFO."""
+    build, pattern = DEVICES[case]
+    code, _out, err = cli(capsys, *build(inproc))
+    one_line(code, err, pattern)
+
+
+STORE_DAMAGE = {
+    "missing-field": (lambda r: {k: v for k, v in r.items() if k != "verdicts"}, r"line 2: not a campaign record "
+                      r"\(verdicts: missing\)"),
+    "index-a-string": (lambda r: {**r, "index": "1"}, r"line 2: .*index: must be an integer >= 0 \(got '1'\)"),
+    "index-negative": (lambda r: {**r, "index": -4}, r"line 2: .*index: must be an integer >= 0 \(got '-4'\)"),
+    "metrics-a-list": (lambda r: {**r, "metrics": [1]}, r"line 2: .*metrics: must be an object or null"),
+    "verdict-passed-text": (lambda r: {**r, "verdicts": [{**r["verdicts"][0], "passed": "yes"}]},
+                            r"line 2: .*verdicts\[0\]\.passed: must be true or false"),
+    "verdict-extra-field": (lambda r: {**r, "verdicts": [{**r["verdicts"][0], "colour": "red"}]},
+                            r"line 2: .*verdicts\[0\]\.colour: unknown field"),
+    "not-an-object": (lambda r: [r], r"line 2: not a campaign record \(the record is not an object\)"),
+    "nested": (lambda r: {**r, "metrics": {"x": json.loads("[" * DEEP + "]" * DEEP)}}, r"line 2: .*nested deeper"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(STORE_DAMAGE), ids=list(STORE_DAMAGE))
+def test_a_damaged_store_record_on_resume_names_the_file_and_line(inproc, capsys, case):
+    spec = _campaign_folder(inproc, capsys)
+    results = inproc.root / "out" / "results.jsonl"
+    first, second = [json.loads(line) for line in results.read_text().splitlines()]
+    damage, pattern = STORE_DAMAGE[case]
+    results.write_text(json.dumps(first) + "\n" + json.dumps(damage(second)) + "\n")
+    code, _out, err = cli(capsys, "campaign", spec, "--requirements", inproc.root / "r.toml", "--resume", "--no-plots",
+                         "--out", "out")  # fmt: skip
+    one_line(code, err, rf"out/results\.jsonl: {pattern}")
+
+
+def test_a_store_that_is_a_link_a_device_or_huge_is_refused_on_resume(inproc, capsys):
+    spec = _campaign_folder(inproc, capsys)
+    results = inproc.root / "out" / "results.jsonl"
+    resume = ("campaign", spec, "--requirements", inproc.root / "r.toml", "--resume", "--no-plots", "--out", "out")
+    results.unlink()
+    results.symlink_to("/dev/zero")  # not the file slopeland wrote: refused as someone else's, or read as a link
+    one_line(*cli(capsys, *resume)[::2], r"did not write where this run writes: results\.jsonl")
+    code, _, err = cli(capsys, *resume, "--overwrite")  # a note (replacing it), then the store refuses the link
+    one_line(code, err.splitlines()[-1], r"results\.jsonl: is a symbolic link; slopeland does not")
+    results.unlink()
+    _sparse(inproc, "out/results.jsonl")
+    one_line(*cli(capsys, *resume)[::2], r"results\.jsonl: 5368709120 bytes, larger than the 1073741824-byte")
+    results.unlink()
+    (inproc.root / "out" / "campaign.json").write_text("[1, 2]")
+    one_line(*cli(capsys, *resume)[::2], r"campaign\.json: not a campaign manifest")
+
+
+PARSED_INPUTS = {
+    "scenario-not-a-table": (lambda b: ["verify", "--scenarios", b.write("s.toml", "scenario = [1, 2]\n")],
+                             r"s\.toml \[\[scenario\]\] #1: must be a table \(got int\)"),
+    "scenarios-not-a-list": (lambda b: ["verify", "--scenarios", b.write("s.toml", "scenario = 5\n")],
+                             r"s\.toml: needs at least one \[\[scenario\]\] table"),
+    "stl-infinite-literal": (lambda b: ["verify", "--requirements", b.write("r.toml", REQUIREMENT.format(
+                             formula="h >= 1e999"))], r"formula 'h >= 1e999': number 1e999 is too large"),
+    "only-empty": (lambda b: ["verify", "--only", ""], r"--only: names nothing \(got ''\); leave it out"),
+    "tags-empty": (lambda b: ["verify", "--tags", ",,"], r"--tags: names nothing \(got ',,'\)"),
+    "keyword-empty": (lambda b: ["verify", "-k", ""], r"-k '': expected a word"),
+    "falsify-only-empty": (lambda b: ["falsify", b.write("c.toml", KEEP_NONE), "--only", ""],
+                           r"--only: no requirement ID given \(got ''\)"),
+    "against-a-campaign": (lambda b: ["verify", "--against", b.write("summary.json", json.dumps(
+                           {"all_must_passed": True, "requirements": []}))],
+                           r"--against \S*summary\.json: a campaign run; verify compares with a verify run's"),
+    "rrd-dev-full": (lambda b: ["run", "--duration", "0.2", "--rrd", "/dev/full"],
+                     r"--rrd /dev/full: not a regular file \(a device, FIFO or socket is never written to\)"),
+    "build-folder-unwritable": (lambda b: _with_env(b, "SLOPELAND_BUILD_DIR", str(b.write("f", "") / "fmus"),
+                                                    ["run", "--duration", "0.2"]),
+                                r"build folder \S*f/fmus: cannot build the built-in FMU there \(Not a directory\)"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(PARSED_INPUTS), ids=list(PARSED_INPUTS))
+def test_inputs_are_checked_before_the_first_landing(inproc, capsys, monkeypatch, case):
+    """Each refused in one line before anything flies: no output folder, nothing written."""
+    build, pattern = PARSED_INPUTS[case]
+    argv = build(inproc)
+    for name, value in inproc.env.items():
+        monkeypatch.setenv(name, value)
+    before = _listing(inproc.root)
+    code, _out, err = cli(capsys, *argv, *(["--out", "out"] if argv[0] in ("verify", "falsify") else []))
+    one_line(code, err, pattern)
+    inproc.assert_contained(before, ())
+
+
+# ------------------------------------------------------------------------------------------------ disks and processes
+FILE_SIZE_LIMIT = 64 * 1024
+"""``ulimit -f`` of the file-size test [bytes]: above every file a worker extracts or the stores start with."""
+
+
+SAMPLES = 150
+"""Landings of the file-size test's campaign: their records outgrow the limit."""
+
+
+def _limit_file_size() -> None:
+    _limit_memory()
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT, FILE_SIZE_LIMIT))
+
+
+def test_a_file_size_limit_ends_run_campaign_and_falsify_in_one_line_and_resume_continues(box):
+    """EFBIG (as ENOSPC and EDQUOT): one line naming the folder, exit 2, what was computed kept; the resume
+    (the limit gone) continues from the records on disk."""
+    spec = box.write("c.toml", SPEC.format(samples=SAMPLES, base=""))
+    requirements = box.write("r.toml", REQ_ANY)
+    commands = {
+        "run": ["run", "--duration", "20", "--out", "run"],
+        "campaign": ["campaign", spec, "--requirements", requirements, "--jobs", "2", "--no-plots", "--out", "camp"],
+        "falsify": ["falsify", spec, "--requirements", requirements, "--budget", "60", "--stop", "budget", "--jobs",
+                    "2", "--no-plots", "--no-rrd", "--out", "fal"],
+    }  # fmt: skip
+    for name, argv in commands.items():
+        before = _listing(box.root)
+        proc = subprocess.run(box.command(*argv), capture_output=True, text=True, env=box._env(None), timeout=300,
+                              preexec_fn=_limit_file_size, cwd=box.root, check=False)  # fmt: skip
+        box.assert_contained(before, (argv[-1],))
+        last = proc.stderr.splitlines()[-1]
+        assert proc.returncode == 2 and TRACEBACK not in proc.stderr, (name, proc.stderr)
+        assert last.startswith(f"slopeland: error: {box.root / argv[-1]}: cannot write: a file-size limit was "
+                               "reached (ulimit -f) (File too large)"), (name, last)  # fmt: skip
+    kept = (box.root / "camp" / "results.jsonl").read_bytes()
+    done = kept.count(b"\n")  # complete records; a line cut off by the limit is dropped on resume
+    assert 0 < done < SAMPLES
+    resumed = box.run(*commands["campaign"], "--resume", outputs=("camp",), timeout=300)
+    assert resumed.returncode in (0, 1) and TRACEBACK not in resumed.stderr, resumed.stderr
+    assert f"{SAMPLES} scenarios, {done} already done, {SAMPLES - done} to run" in resumed.stdout
+    records = [json.loads(line) for line in (box.root / "camp" / "results.jsonl").read_text().splitlines()]
+    assert sorted(r["index"] for r in records) == list(range(SAMPLES))
+    assert (box.root / "camp" / "results.jsonl").read_bytes().startswith(kept[: kept.rfind(b"\n") + 1])
+
+
+def test_a_tiny_timeout_is_enforced_also_when_the_landing_beats_the_pool(inproc, capsys):
+    """The pool checks its time limits a few times a second; the item's own measured time is checked too."""
+    code, _out, err = cli(capsys, "verify", "--scenarios", inproc.write("s.toml", SET.format(id="quick")),
+                         "--requirements", inproc.write("r.toml", REQ_ANY), "--timeout", "1e-9", "--no-plots",
+                         "--no-rrd", "--out", "out")  # fmt: skip
+    assert code == 1 and TRACEBACK not in err, err
+    assert _results(inproc.root / "out")["scenarios"][0]["error"] == (
+        "timed out: exceeded the time limit of 1e-09 s (worker killed)"
+    )
+
+
+def test_jobs_are_capped_at_the_scenarios_and_at_the_documented_maximum(inproc, capsys, monkeypatch):
+    from slopeland.verification.pipeline import MAX_JOBS_PER_CORE
+
+    spec = inproc.write("c.toml", SPEC.format(samples=3, base=""))
+    requirements = inproc.write("r.toml", REQ_ANY)
+    code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "24", "--no-plots",
+                       "--out", "a")  # fmt: skip
+    assert code in (0, 1) and json.loads((inproc.root / "a" / "summary.json").read_text())["executor"]["workers"] == 3
+    limit = MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+    code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "1000000",
+                       "--samples", str(limit + 5), "--no-plots", "--out", "b")  # fmt: skip
+    assert f"note: --jobs 1000000 capped at {limit} worker processes ({MAX_JOBS_PER_CORE} per core" in err, err
+    assert json.loads((inproc.root / "b" / "summary.json").read_text())["executor"]["workers"] == limit
+    monkeypatch.setenv("SLOPELAND_MAX_JOBS", "1")
+    code, _out, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "2", "--no-plots",
+                         "--out", "c")  # fmt: skip
+    assert json.loads((inproc.root / "c" / "summary.json").read_text())["executor"]["workers"] == 1
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process whose chain of parents leads to ``pid`` (from /proc)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat_text = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            parents[int(entry)] = int(stat_text.rsplit(")", 1)[1].split()[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
+    """kill -9 of slopeland alone (not its process group): its fork server and workers go within 5 s."""
+    scenarios = box.write("set.toml", _set(("hang1", MASS_HANG, "indi"), ("hang2", MASS_HANG, "indi")))
+    holder_tmp = box.root.parent / "killed-tmp"  # a SIGKILLed run cannot remove its scratch folder
+    holder_tmp.mkdir()
+    proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "2", "--timeout", "300",
+                     "--no-plots", "--no-rrd", "--out", "out", env={"TMPDIR": str(holder_tmp)})  # fmt: skip
+    try:
+        _wait_for(lambda: len(list(holder_tmp.glob("slopeland-run-*/item-*"))) >= 2, proc, "two workers flying")
+        workers = _descendants(proc.pid)
+        assert len(workers) >= 3, workers  # the fork server and two workers (at least)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        deadline = time.monotonic() + 5.0
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert [pid for pid in workers if _alive(pid)] == []
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
+
+
+def test_a_dask_campaign_stopped_by_sigterm_leaves_nothing_in_tmpdir(box):
+    """The LocalCluster's workers keep their TMPDIR (fork servers' pymp-*, scratch) inside the executor's scratch
+    folder, which the stopped campaign removes."""
+    spec = box.write("c.toml", SPEC.format(samples=400, base=""))
+    before = _listing(box.root)
+    proc = box.start("campaign", spec, "--dask-local", "2", "--requirements", box.write("r.toml", REQ_ANY),
+                     "--no-plots", "--out", "out")  # fmt: skip
+    results = box.root / "out" / "results.jsonl"
+    _, stderr = _interrupt_when(proc, lambda: results.is_file() and results.read_bytes().count(b"\n") >= 3,
+                                signal.SIGTERM)  # fmt: skip
+    assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
+    box.assert_contained(before | {box.root / "r.toml"}, ("out",))
+
+
+# ------------------------------------------------------------------------------------------------ reports and specs
+CODE_POINTS = {
+    "c0-control": ("\x01\x08\x0b\x0c\x1f", True),
+    "tab-newline-return": ("\t\n\r", False),
+    "ascii": ("plain-id_1.0", False),
+    "del-and-c1": ("\x7f\x85\x9f", False),  # allowed by XML 1.0 (discouraged, not forbidden)
+    "bmp": ("é ü 中 \u2028", False),
+    "lone-surrogates": ("\ud800\udfff", True),
+    "private-use": ("\ue000\uf8ff", False),
+    "bmp-nonchars": ("\ufffe\uffff", True),
+    "fffd": ("\ufffd", False),
+    "astral": ("\U0001f600\U00010000\U0010ffff", False),
+    "astral-nonchars": ("\U0001fffe\U0010fffe", False),  # allowed by the XML 1.0 Char production
+}
+"""Character classes of Unicode: (characters, whether XML 1.0 forbids them)."""
+
+
+def test_junit_is_well_formed_for_every_code_point_class(tmp_path):
+    """Ids, tags and reasons with every class of code point: the file parses, allowed characters survive as
+    they are, forbidden ones are written as \\uXXXX."""
+    from types import SimpleNamespace
+
+    from slopeland.verification.monitors.results import RunResults, ScenarioResult
+    from slopeland.verification.reports.junit import write_junit
+
+    requirement = SimpleNamespace(id="R-1", title="t", text="t", rationale="r", severity="must", applies_to=("all",),
+                                  unit="m", check_summary="h >= 0")  # fmt: skip
+    results = RunResults([ScenarioResult(f"s-{name}-{chars}", {"tags": [f"tag{chars}"]}, None, [],
+                                         error=f"reason {chars}")
+                          for name, (chars, _) in CODE_POINTS.items()])  # fmt: skip
+    root = ET.parse(write_junit(tmp_path / "junit.xml", results, [requirement])).getroot()  # expat: well-formed
+    suites = {suite.get("name"): suite for suite in root.iter("testsuite")}
+    for name, (chars, forbidden) in CODE_POINTS.items():
+        written = "".join(f"\\u{ord(c):04x}" for c in chars) if forbidden else chars
+        suite = suites[f"s-{name}-{written}"]
+        tags = suite.find("properties/property[@name='tags']").get("value")
+        assert tags == f"tag{written}", name
+        assert suite.find("testcase/error").get("message") == f"scenario did not complete: reason {written}"
+
+
+def test_an_stl_formula_of_200000_terms_is_refused_before_it_is_built(tmp_path):
+    """3.2 MB, under the 4 MiB input limit: refused by the term limit while being read (it took 323 s to
+    evaluate on one scenario); 10,000 terms still parse."""
+    from slopeland.errors import SpecError
+    from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.monitors.stl import MAX_TERMS, parse
+
+    chain = " and ".join(f"(h >= 0.{k % 10})" for k in range(200_000))  # an and chain of 200,000 terms
+    path = tmp_path / "r.toml"
+    path.write_text(REQUIREMENT.format(formula=chain))
+    assert 3_000_000 < path.stat().st_size < 4 * 1024**2
+    with pytest.raises(SpecError, match=r"more than 10000 terms \(numbers and signal names; SLOPELAND_MAX_STL_TERMS"):
+        load_requirements((str(path),))
+    assert len(parse(" and ".join(["(h >= 0)"] * (MAX_TERMS // 2))).signals) == 1

@@ -165,9 +165,20 @@ def test_markdown_report_has_every_row_and_claim(runs: PaperRuns) -> None:
 
 
 def test_cli_writes_markdown_json_and_figures(tmp_path: Path, claims: dict[str, bool]) -> None:
+    """Into a user's folder (files matching every layout pattern, links to a victim folder at paper.md and
+    paper.json) with --overwrite: the links are replaced, every user and victim file is byte-identical (the
+    refusal without --overwrite: tests/test_hostile.py)."""
+    from hostile_inputs import USER_FILES, snapshot, user_folder
+
     from slopeland.verification.cli import main
 
-    assert main(["paper", "--out", str(tmp_path)]) == 0
+    victim = tmp_path.parent / f"{tmp_path.name}-victim"
+    tmp_path = user_folder(tmp_path, victim, ("paper.md", "paper.json"))
+    before = snapshot(victim)
+    assert main(["paper", "--out", str(tmp_path), "--overwrite"]) == 0
+    after = snapshot(tmp_path)
+    assert {name: after[name] for name in USER_FILES} == USER_FILES and snapshot(victim) == before
+    assert not (tmp_path / "paper.md").is_symlink() and not (tmp_path / "paper.json").is_symlink()
     for name in ("fig2_horizontal.png", "fig3_slopes.png", "fig4_trajectories.png"):
         assert (tmp_path / name).read_bytes()[:8] == PNG_MAGIC, name
     data = json.loads((tmp_path / "paper.json").read_text())

@@ -12,7 +12,7 @@ import pytest
 from slopeland.errors import ConfigError
 from slopeland.verification.monitors.selection import keyword_matcher, split_list
 from slopeland.verification.outdir import LOCK_NAME
-from slopeland.verification.reports.manifest import MANIFEST_NAME, prepare_output_folder, write_manifest
+from slopeland.verification.reports.manifest import MANIFEST_NAME, OutputFolder
 
 IDS = ["paper-slope20-indi", "paper-slope20-indi-driftoff", "paper-flat-sp0.1-pid", "sense-noise-slope20-indi"]
 
@@ -44,30 +44,40 @@ def test_list_options_split_on_commas_and_repeats() -> None:
     assert split_list(None) == ()
 
 
-def test_manifest_removes_exactly_the_previous_run_files(tmp_path: Path) -> None:
+def test_the_manifest_deletes_exactly_what_slopeland_wrote(tmp_path: Path) -> None:
     out = tmp_path / "out"
     (out / "traces").mkdir(parents=True)
-    for name in ("results.json", "traces/a.parquet", "traces/b.parquet", "notes.txt"):
+    for name in ("results.json", "traces/a.parquet", "traces/b.parquet", "notes.txt", "traces/mine.parquet"):
         (out / name).write_text("x")
-    planned = [out / "results.json", out / "traces/a.parquet", "traces/b.parquet", "plots/planned.png", "/etc/passwd"]
-    write_manifest(out, planned)
-    listed = json.loads((out / MANIFEST_NAME).read_text())["files"]
-    assert listed == ["plots/planned.png", "results.json", "traces/a.parquet", "traces/b.parquet"]  # not outside
-    prepare_output_folder(out)
-    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == ["notes.txt"]  # traces/ left empty: gone
+    first = OutputFolder.open(out)
+    first.record([out / "results.json", out / "traces/a.parquet", "traces/b.parquet", "/etc/passwd"])
+    assert json.loads((out / MANIFEST_NAME).read_text())["written"] == [
+        "results.json",
+        "traces/a.parquet",
+        "traces/b.parquet",
+    ]  # fmt: skip (not the file outside)
+    second = OutputFolder.open(out)
+    second.clear()
+    left = sorted(p.relative_to(out).as_posix() for p in out.rglob("*"))
+    assert left == sorted([MANIFEST_NAME, "notes.txt", "traces", "traces/mine.parquet"])  # another's trace stays
 
 
-def test_a_foreign_folder_is_refused_unless_overwrite(tmp_path: Path) -> None:
+def test_a_foreign_folder_is_refused_unless_overwrite_and_then_nothing_of_it_is_deleted(tmp_path: Path) -> None:
     out = tmp_path / "mine"
     (out / "plots").mkdir(parents=True)
     (out / "thesis.tex").write_text("x")
-    (out / "plots" / "S01_x.png").write_text("x")
+    (out / "plots" / "S01_x.png").write_text("holiday")
     with pytest.raises(ConfigError, match=r"not empty.*--overwrite"):
-        prepare_output_folder(out)
-    prepare_output_folder(out, overwrite=True)
-    assert sorted(p.name for p in out.rglob("*")) == ["thesis.tex"]  # only slopeland's own layout removed
-    prepare_output_folder(tmp_path / "new")  # a missing folder is created
-    assert (tmp_path / "new").is_dir()
+        OutputFolder.open(out).claim(["results.json"], survey=True)
+    with pytest.raises(ConfigError, match=r"holds 1 file\(s\) slopeland did not write where this run writes: "
+                       r"plots/S01_x\.png; .* --overwrite"):  # fmt: skip
+        OutputFolder.open(out).claim(["plots/S01_x.png"])
+    folder = OutputFolder.open(out, overwrite=True)
+    folder.claim(["results.json", "plots/S01_x.png"], survey=True)
+    assert folder.foreign == ["plots/S01_x.png", "thesis.tex"] and folder.replaced == ["plots/S01_x.png"]
+    folder.clear()
+    assert sorted(p.name for p in out.rglob("*")) == sorted([MANIFEST_NAME, "S01_x.png", "plots", "thesis.tex"])
+    assert (out / "plots" / "S01_x.png").read_text() == "holiday"
 
 
 FLAT = """
@@ -105,8 +115,8 @@ def test_rerun_into_the_same_out_leaves_no_file_of_the_earlier_run(tmp_path: Pat
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     assert not [f for f in files if "slope20" in f], files
     assert "my-notes.txt" in files
-    listed = set(json.loads((out / MANIFEST_NAME).read_text())["files"])
-    assert listed == set(files) - {"my-notes.txt", MANIFEST_NAME, LOCK_NAME}  # the folder's lock stays
+    listed = set(json.loads((out / MANIFEST_NAME).read_text())["written"])
+    assert listed == set(files) - {"my-notes.txt", MANIFEST_NAME} and LOCK_NAME not in files  # no lock left
     doc = json.loads((out / "results.json").read_text())
     assert [s["id"] for s in doc["scenarios"]] == ["flat-indi"]
     assert [r["id"] for r in doc["requirements"]] == ["LND-TD-001", "LND-TD-005"]

@@ -10,6 +10,7 @@ write the reports of what finished, marked partial.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -46,6 +47,11 @@ def _add_fmu(add: AddParser) -> None:
     check.add_argument("--map", metavar="FILE", type=Path)
 
 
+def _add_overwrite(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace files slopeland did not write where this run writes (others are left)")  # fmt: skip
+
+
 def _add_requirements(p: argparse.ArgumentParser, default: str = "built-in") -> None:
     p.add_argument("--requirements", action="append", metavar="PATH",
                    help=f"requirement specs: a TOML file, a folder of them, or 'builtin'; repeat to combine "
@@ -71,6 +77,7 @@ def _add_run(add: AddParser) -> None:
     run.add_argument("--check", action="store_true", help="evaluate the requirements on the run, print the verdicts")
     _add_requirements(run)
     _add_timeout(run)
+    _add_overwrite(run)
 
 
 def _add_timeout(p: argparse.ArgumentParser) -> None:
@@ -94,7 +101,9 @@ def _add_verify(add: AddParser) -> None:
     verify.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings")
     verify.add_argument("--against", type=Path, metavar="RESULTS", help="compare with this results.json; exit with it")
     verify.add_argument("--junit-strict", action="store_true", help="JUnit: every FAIL a failure, every ERR an error")
-    verify.add_argument("--overwrite", action="store_true", help="write into a non-empty --out without a manifest")
+    verify.add_argument("--overwrite", action="store_true",
+                        help="write into a non-empty --out without a manifest, replacing files slopeland did not write "
+                             "where this run writes (every other file is left, listed as foreign)")  # fmt: skip
 
 
 def _add_compare(add: AddParser) -> None:
@@ -104,6 +113,7 @@ def _add_compare(add: AddParser) -> None:
     cmp.add_argument("--out", type=Path, help="write compare.json and compare.html here")
     cmp.add_argument("--tolerance", type=float, metavar="X",
                      help="margin tolerance as a fraction of each requirement's threshold (default 0.05)")  # fmt: skip
+    _add_overwrite(cmp)
 
 
 def _add_executor(p: argparse.ArgumentParser) -> None:
@@ -130,6 +140,7 @@ def _add_campaign(add: AddParser) -> None:
     _add_plant_options(camp)
     camp.add_argument("--no-plots", action="store_true", help="skip histograms and plots")
     camp.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of kept scenarios")
+    _add_overwrite(camp)
 
 
 def _add_falsify(add: AddParser) -> None:
@@ -153,6 +164,7 @@ def _add_falsify(add: AddParser) -> None:
     fal.add_argument("--no-rrd", action="store_true", help="skip the Rerun recordings of the falsifying landings")
     fal.add_argument("--out", type=Path, help="output folder (default out/falsify/<name>)")
     fal.add_argument("--resume", action="store_true", help="continue the falsification already in --out")
+    _add_overwrite(fal)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -166,6 +178,7 @@ def _parser() -> argparse.ArgumentParser:
     paper = sub.add_parser("paper", help="reproduce the seed paper's tables and figures beside its numbers")
     _add_plant_options(paper)
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default out/paper)")
+    _add_overwrite(paper)
     view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
     view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
     ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
@@ -229,17 +242,17 @@ def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.run import RunOptions, run_command
 
     flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
-             "out", "json", "rrd", "check")  # fmt: skip
+             "out", "json", "rrd", "check", "overwrite")  # fmt: skip
     opts = RunOptions(map_path=args.map, timeout_s=args.timeout, requirements=tuple(args.requirements or ()),
                       **{name: getattr(args, name) for name in flags})  # fmt: skip
-    return run_command(opts, plant_path(args))
+    return run_command(opts, plant_path(args), shlex.join(argv))
 
 
 def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.monitors.selection import Selection, split_list
     from slopeland.verification.verify import VerifyOptions, verify_command
 
-    selection = Selection(split_list(args.only), split_list(args.tags), args.keyword)
+    selection = Selection(split_list(args.only, "--only"), split_list(args.tags, "--tags"), args.keyword)
     opts = VerifyOptions(
         requirements=tuple(args.requirements or ()), scenarios=args.scenarios, map_path=args.map, jobs=args.jobs or 0,
         out=args.out, plots=not args.no_plots, recordings=not args.no_rrd, timeout_s=args.timeout, selection=selection,
@@ -256,6 +269,7 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
         serial=args.serial, resume=args.resume, retry_errors=args.retry_errors, samples=args.samples,
         timeout_s=args.timeout, requirements=tuple(args.requirements or ()), plant=args.plant, map_path=args.map,
         fmi=args.fmi, plots=not args.no_plots, recordings=not args.no_rrd, junit_strict=args.junit_strict,
+        overwrite=args.overwrite,
     )  # fmt: skip
     return campaign_command(opts, plant_path(args), argv)
 
@@ -263,7 +277,8 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
 def _cmd_compare(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.compare import CompareOptions, compare_command
 
-    return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance))
+    return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance, args.overwrite),
+                           shlex.join(argv))  # fmt: skip
 
 
 def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
@@ -274,7 +289,7 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
         budget=args.budget, optimizer=args.optimizer, seed=args.seed, stop=args.stop, combined=args.combined,
         jobs=args.jobs or 0, scheduler=args.scheduler, dask_local=args.dask_local, serial=args.serial,
         timeout_s=args.timeout, plant=args.plant, map_path=args.map, fmi=args.fmi, plots=not args.no_plots,
-        recordings=not args.no_rrd, out=args.out, resume=args.resume,
+        recordings=not args.no_rrd, out=args.out, resume=args.resume, overwrite=args.overwrite,
     )  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
@@ -282,7 +297,7 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
 def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.paper.command import paper_command
 
-    return paper_command(args.out, plant_path(args), args.map)
+    return paper_command(args.out, plant_path(args), args.map, overwrite=args.overwrite, command=shlex.join(argv))
 
 
 def _cmd_view(args: argparse.Namespace, argv: list[str]) -> int:
@@ -331,6 +346,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
         return EXIT_OK
+    except OSError as exc:  # a full disk or a file-size limit where no writer named its folder
+        from slopeland.verification.outdir import disk_full, write_error
+
+        if not disk_full(exc):
+            raise
+        print(f"slopeland: error: {write_error(exc, exc.filename or 'output')}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

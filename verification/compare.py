@@ -9,6 +9,7 @@ campaign pass rates with Wilson intervals); this command loads both files, print
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,16 +24,32 @@ class CompareOptions:
     new: Path
     out: Path | None = None
     tolerance: float | None = None
+    overwrite: bool = False
 
 
-def compare_command(opts: CompareOptions) -> int:
-    """Compare NEW with BASE; print the result, write it into ``--out``; return the exit code."""
+COMPARE_FILES = ("compare.json", "compare.html")
+"""What ``compare --out`` writes."""
+
+
+def compare_command(opts: CompareOptions, command: str = "slopeland compare") -> int:
+    """Compare NEW with BASE; print the result, write it into ``--out`` (owned by this run: locked, its two files
+    claimed, nothing else touched); return the exit code."""
     from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.reports.compare import DEFAULT_TOLERANCE, load_run, run_comparison
+    from slopeland.verification.reports.compare import DEFAULT_TOLERANCE, compare_runs, load_run, run_comparison
+    from slopeland.verification.reports.manifest import owned_output
 
     base, new = load_run(opts.base), load_run(opts.new)
     tolerance = DEFAULT_TOLERANCE if opts.tolerance is None else opts.tolerance
-    comparison, text, written = run_comparison(base, new, opts.out, tolerance=tolerance, interval=wilson_interval)
+    compare_runs(base, new, tolerance=tolerance, interval=wilson_interval)  # bad input refused before --out
+    with contextlib.ExitStack() as stack:
+        out = None
+        if opts.out is not None:
+            folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
+            folder.claim(COMPARE_FILES)
+            out = folder.root
+        comparison, text, written = run_comparison(base, new, out, tolerance=tolerance, interval=wilson_interval)
+        if written is not None:
+            folder.record(written)
     print(text)
     if written is not None:
         print(f"wrote {written[0]}, {written[1]}")

@@ -1,8 +1,9 @@
 """Fly one scenario and check it: the unit of work every command shares (verify, campaigns, paper).
 
 - :func:`preflight` checks everything before the first landing flies: the plant binding, each scenario's
-  parameters against it, the controllers' signals and the requirement specs' signals and tags (bad input
-  raises :class:`~slopeland.errors.SlopelandError`: exit code 2, nothing run);
+  parameters against it, the controllers' signals (a user's ``module:Class`` made in a supervised child, never
+  here: :func:`controller_signals`) and the requirement specs' signals and tags (bad input raises
+  :class:`~slopeland.errors.SlopelandError`: exit code 2, nothing run);
 - :func:`fly_and_check` runs one landing on the process's plant instance and evaluates the requirements that
   apply to it;
 - :class:`Task` / :func:`verify_one` are the picklable unit a worker process runs (trace and recording written
@@ -18,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from slopeland.errors import SlopelandError
+from slopeland.errors import OutputError, SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.executors import Executor
+from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, Executor
 from slopeland.verification.monitors.requirements import RequirementSources, as_sources, default_requirements_path
 from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
@@ -29,14 +30,38 @@ from slopeland.verification.monitors.verdict import Verdict
 __all__ = [
     "Task",
     "cached_requirements",
+    "controller_signals",
     "default_requirements_path",
     "default_scenarios_path",
     "fly_and_check",
+    "job_count",
     "preflight",
     "run_error",
     "run_tasks",
     "verify_one",
 ]
+
+
+MAX_JOBS_PER_CORE = 4
+"""Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
+
+
+def job_count(jobs: int | None, items: int | None = None, flag: str = "--jobs") -> int:
+    """Worker processes for ``items`` landings: ``jobs`` (None or 0: one per core), at most ``items`` and at most
+    the maximum (:data:`MAX_JOBS_PER_CORE` per core, or ``SLOPELAND_MAX_JOBS``; capping past it says so)."""
+    import os
+    import sys
+
+    from slopeland.verification.validation import env_limit
+
+    cores = os.cpu_count() or 1
+    limit = env_limit("SLOPELAND_MAX_JOBS", MAX_JOBS_PER_CORE * cores)
+    wanted = jobs if jobs else cores
+    if wanted > limit:
+        print(f"note: {flag} {wanted} capped at {limit} worker processes ({MAX_JOBS_PER_CORE} per core; "
+              "SLOPELAND_MAX_JOBS sets the maximum)", file=sys.stderr)  # fmt: skip
+        wanted = limit
+    return max(1, min(wanted, items) if items is not None else wanted)
 
 
 def default_scenarios_path() -> Path:
@@ -53,30 +78,72 @@ def cached_requirements(sources: RequirementSources) -> list:
 
 
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None, *,
-              check_tags: bool = True) -> None:  # fmt: skip
+              check_tags: bool = True, timeout_s: float | None = DEFAULT_TIME_LIMIT_S) -> None:  # fmt: skip
     """Check specs, controllers and plant binding before anything flies (raises SlopelandError).
 
     The FMU is loaded, instantiated and initialised once in a child process (:func:`probe_fmu`), so an FMU no
-    landing could use is bad input (exit 2), not an error in every scenario. ``check_tags=False`` accepts
-    requirement tags no scenario has (one run checked alone: they do not apply).
+    landing could use is bad input (exit 2), not an error in every scenario. A user's ``module:Class``
+    controllers are made in a supervised child too (:func:`controller_signals`, ``timeout_s`` each; None:
+    not at all); when one cannot be made there, the requirements' signals are not checked against it (its
+    scenarios end as errors with the reason). ``check_tags=False`` accepts requirement tags no scenario has (one
+    run checked alone: they do not apply).
     """
     from slopeland.verification.cosim.mapping import bind_plant
     from slopeland.verification.cosim.probe import probe_fmu
-    from slopeland.verification.cosim.runner import check_parameters_reachable, controller_for
+    from slopeland.verification.cosim.runner import check_parameters_reachable
     from slopeland.verification.cosim.trace import STANDARD_SIGNALS
     from slopeland.verification.monitors.requirements import check_against
 
     binding = bind_plant(fmu_path, map_path)
     probe_fmu(binding)
-    signals = set(STANDARD_SIGNALS) | known_controller_signals()
     scenarios = list(scenarios)
     for scenario in scenarios:
-        signals |= set(controller_for(scenario).signal_names)
         check_parameters_reachable(scenario, binding)
+    made = controller_signals(scenarios, timeout_s)
+    signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
     tags = {tag for s in scenarios for tag in s.tags}
     if not check_tags:
         tags |= {tag for r in requirements for tag in r.applies_to}
     check_against(requirements, signals, tags)
+
+
+_USER_SIGNALS: dict[str, tuple[str, ...] | None] = {}
+"""Signal names of the user controllers made in a child, by :func:`_user_key` (None: it could not be made)."""
+
+
+def _user_key(scenario: Scenario) -> str:
+    from slopeland.verification.jsondata import dumps
+
+    return dumps([scenario.controller_name, scenario.controller_settings, scenario.setpoint_per_s,
+                  scenario.controller_search_dirs], sort_keys=True)  # fmt: skip
+
+
+def _made_signals(scenario_data: dict[str, Any]) -> tuple[str, ...]:
+    """In the child: make the scenario's controller (a user's class) and return its signal names."""
+    from slopeland.verification.cosim.runner import controller_for
+
+    return tuple(controller_for(validate_scenario(scenario_data, "controller probe")).signal_names)
+
+
+def controller_signals(scenarios: Iterable[Scenario], timeout_s: float | None) -> list[tuple[str, ...] | None]:
+    """Per scenario, the signal names of its controller: a built-in one made here, a user's ``module:Class`` made
+    once (per name and settings) in a supervised child with a time limit of ``timeout_s``, its code never run in
+    this process; None for one that raised, exited, crashed or hung there (and for every user controller when
+    ``timeout_s`` is None: none is made)."""
+    from slopeland.verification.cosim.runner import controller_for
+    from slopeland.verification.executors import PebbleExecutor
+
+    scenarios = list(scenarios)
+    for scenario in scenarios:
+        key = _user_key(scenario)
+        if ":" not in scenario.controller_name or key in _USER_SIGNALS or timeout_s is None:
+            continue
+        # "fork": a copy of this process with everything imported, one child per controller
+        with PebbleExecutor(1, timeout_s, context="fork") as pool:
+            (outcome,) = pool.run(_made_signals, [(0, scenario.data)])
+        _USER_SIGNALS[key] = outcome.value if outcome.error is None else None
+    return [tuple(controller_for(s).signal_names) if ":" not in s.controller_name
+            else _USER_SIGNALS.get(_user_key(s)) for s in scenarios]  # fmt: skip
 
 
 def known_controller_signals() -> set[str]:
@@ -165,6 +232,8 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
         trace, verdicts = fly_and_check(scenario, task.fmu_path, task.map_path, task.requirements, timings, task.only)
         if task.out_dir is not None:
             _write_outputs(Path(task.out_dir), trace, verdicts, task, timings)
+    except OutputError:
+        raise  # a full disk stops the run; it is not this scenario's failure
     except SlopelandError as exc:
         return ScenarioResult(scenario.id, scenario.data, None, [], error=str(exc)), timings
     return ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace)), timings
@@ -172,12 +241,12 @@ def verify_one(task: Task) -> tuple[ScenarioResult, dict[str, float]]:
 
 def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], task: Task,
                    timings: dict[str, float]) -> None:  # fmt: skip
-    from slopeland.verification.outdir import inside
+    from slopeland.verification.outdir import inside, replacing
 
     start = time.perf_counter()
     sid = trace.info.scenario_id
-    (out / "traces").mkdir(parents=True, exist_ok=True)
-    trace.to_parquet(inside(out, "traces", f"{sid}.parquet"))
+    with replacing(inside(out, "traces", f"{sid}.parquet")) as tmp:
+        trace.to_parquet(tmp)
     timings["traces"] = time.perf_counter() - start
     requirements = cached_requirements(as_sources(task.requirements))
     if task.recordings:
@@ -188,7 +257,6 @@ def _write_outputs(out: Path, trace: Trace, verdicts: list[Verdict], task: Task,
         timings["recordings"] = time.perf_counter() - start
     if task.plot is not None and len(trace) > 1:
         start = time.perf_counter()
-        (out / task.plot).parent.mkdir(parents=True, exist_ok=True)
         plotter, hints, checks = _plotter(as_sources(task.requirements))
         plotter.plot(trace, out / task.plot, verdicts, hints, checks)
         timings["plots"] = time.perf_counter() - start

@@ -1,13 +1,16 @@
 """``slopeland run``: fly one landing from a scenario file and/or flags, print its summary, save its trace.
 
 The scenario, plant binding and output paths are checked in this process (bad input: exit code 2, nothing
-flown); the landing itself flies in a supervised child process with a wall-clock limit (``--timeout``, default
-:data:`~slopeland.verification.executors.DEFAULT_TIME_LIMIT_S`), so a crashing or hanging FMU or a failing
-controller ends the command with one line and exit code 1, never a dead or stuck terminal.
+flown; ``--out`` is locked and its files claimed, see :mod:`~slopeland.verification.reports.manifest`); the
+landing itself flies in a supervised child process with a wall-clock limit (``--timeout``, default
+:data:`~slopeland.verification.executors.DEFAULT_TIME_LIMIT_S`), which also imports and makes a user's
+``module:Class`` controller, so a crashing or hanging FMU or a failing controller (also one that exits or
+hangs while it is made) ends the command with one line and exit code 1, never a dead or stuck terminal.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +21,8 @@ from slopeland.verification.cosim.scenario import Scenario, load_scenario, valid
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 from slopeland.verification.jsondata import dumps
+from slopeland.verification.monitors.requirements import RequirementSources
+from slopeland.verification.reports.manifest import OutputFolder
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -51,6 +56,7 @@ class RunOptions:
     timeout_s: float = DEFAULT_TIME_LIMIT_S
     check: bool = False
     requirements: tuple[Path | str, ...] = ()
+    overwrite: bool = False
 
 
 def scenario_from_args(args: RunOptions) -> Scenario:
@@ -120,34 +126,64 @@ def summary_text(trace: Trace, plant: Path) -> str:
     return "\n".join(lines)
 
 
+RUN_FILES = ("trace.parquet", "trace.csv", "metrics.json")
+"""What ``run --out`` writes."""
+
+
 def save_trace(trace: Trace, out_dir: Path) -> None:
-    """Write trace.parquet, trace.csv and metrics.json into ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    trace.to_parquet(out_dir / "trace.parquet")
-    trace.to_csv(out_dir / "trace.csv")
-    (out_dir / "metrics.json").write_text(json_metrics(trace.metrics) + "\n")
+    """Write :data:`RUN_FILES` into ``out_dir``."""
+    from slopeland.verification.outdir import replacing, write_text
+
+    with replacing(out_dir / "trace.parquet") as tmp:
+        trace.to_parquet(tmp)
+    with replacing(out_dir / "trace.csv") as tmp:
+        trace.to_csv(tmp)
+    write_text(out_dir / "metrics.json", json_metrics(trace.metrics) + "\n")
 
 
-def _fly_child(job: tuple[dict[str, Any], str, str, str | None]) -> Trace | SlopelandError:
-    """In the supervised child: validate the scenario again, bind and instantiate the plant, fly. An FMU that
-    cannot be loaded or instantiated is bad input (returned, not raised, so the parent knows it apart)."""
+def _fly_child(job: tuple[dict[str, Any], str, str, str | None, RequirementSources | None]) -> Trace | SlopelandError:
+    """In the supervised child: validate the scenario again, bind and instantiate the plant, make the controller (a
+    user's class is imported and made only here), check the requirements' signals against it, fly. An FMU that
+    cannot be loaded or a requirement naming a signal nobody has is bad input (returned, not raised, so the
+    parent knows it apart); the controller's failure is this run's (raised)."""
     from slopeland.verification.cosim.plant import get_plant
-    from slopeland.verification.cosim.runner import run_scenario
+    from slopeland.verification.cosim.runner import controller_for, run_scenario
 
-    data, source, fmu_path, map_path = job
+    data, source, fmu_path, map_path, sources = job
     try:
         plant = get_plant(fmu_path, map_path)
     except SlopelandError as exc:
         return exc
-    return run_scenario(validate_scenario(data, source), plant)
+    scenario = validate_scenario(data, source)
+    controller = controller_for(scenario)
+    if sources is not None:
+        try:
+            _check_signals(sources, controller.signal_names)
+        except SlopelandError as exc:
+            return exc
+    return run_scenario(scenario, plant, controller)
 
 
-def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, timeout_s: float) -> Trace | str:
-    """The landing flown in a supervised child process: its trace, or why it has none (crash, time limit,
-    controller error); raises SlopelandError when the FMU cannot be loaded (bad input)."""
+def _check_signals(sources: RequirementSources, signal_names: tuple[str, ...]) -> None:
+    """The requirements' signals against the standard ones and the controller's (raises SpecError)."""
+    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
+    from slopeland.verification.monitors.requirements import check_against
+    from slopeland.verification.pipeline import cached_requirements, known_controller_signals
+
+    requirements = cached_requirements(sources)
+    tags = {tag for r in requirements for tag in r.applies_to}  # one run checked alone: every tag may apply
+    check_against(requirements, set(STANDARD_SIGNALS) | known_controller_signals() | set(signal_names), tags)
+
+
+def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, timeout_s: float,
+                   requirements: RequirementSources | None = None) -> Trace | str:  # fmt: skip
+    """The landing flown in a supervised child process: its trace, or why it has none (crash, exit, time limit,
+    controller error; the time limit covers making the controller too); raises SlopelandError when the FMU
+    cannot be loaded or a requirement of ``requirements`` (sources) names an unknown signal (bad input)."""
     from slopeland.verification.executors import PebbleExecutor
 
-    job = (scenario.data, f"scenario {scenario.id}", str(plant_path), str(map_path) if map_path else None)
+    job = (scenario.data, f"scenario {scenario.id}", str(plant_path), str(map_path) if map_path else None,
+           requirements)  # fmt: skip
     # "fork": pebble starts a pool's first workers before its threads, so this one child (never replaced) is a
     # copy of this single-threaded process with everything imported: no fork server to start (~1.5 s)
     with PebbleExecutor(1, timeout_s, context="fork") as pool:
@@ -157,40 +193,57 @@ def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, 
     return outcome.value if outcome.error is None else outcome.error
 
 
-def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> list | None:
-    """Plant binding (the FMU loaded once in a child), parameters, controller, the requirements of ``--check``
-    and the output paths, before anything flies (raises SlopelandError); the requirements or None."""
-    from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
-    from slopeland.verification.outdir import prepare_file, prepare_folder
-    from slopeland.verification.pipeline import preflight
+def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> RequirementSources | None:
+    """Plant binding (the FMU loaded once in a child), parameters, the requirements of ``--check`` and the
+    ``--rrd`` path, before anything flies (raises SlopelandError); the requirement sources or None. The
+    requirements' signals are checked in the child that makes the controller (:func:`_fly_child`)."""
+    from slopeland.verification.monitors.requirements import BUILTIN, as_sources
+    from slopeland.verification.outdir import prepare_file
+    from slopeland.verification.pipeline import cached_requirements, preflight
 
-    requirements = load_requirements(as_sources(opts.requirements or BUILTIN)) if opts.check else None
-    # also makes the controller (a user's class checked); one run checked alone: other tags do not apply
-    preflight([scenario], requirements or [], plant_path, opts.map_path, check_tags=False)
-    if opts.out:
-        prepare_folder(opts.out, "--out")
+    sources = as_sources(opts.requirements or BUILTIN) if opts.check else None
+    requirements = cached_requirements(sources) if sources is not None else []
+    # one run checked alone: other tags do not apply; its controller is made in the flight's child
+    preflight([scenario], requirements, plant_path, opts.map_path, check_tags=False, timeout_s=None)
     if opts.rrd:
         prepare_file(opts.rrd, "--rrd")
-    return requirements
+    return sources
 
 
-def run_command(opts: RunOptions, plant_path: Path) -> int:
+def run_command(opts: RunOptions, plant_path: Path, command: str = "slopeland run") -> int:
     """Run one landing; exit 0 when it flew (whatever its outcome), 1 when it could not, 2 on bad input.
 
     With ``check`` the requirements are evaluated on the run, their verdict table printed (and logged into the
     recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement fails.
+    ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
     """
-    from slopeland.verification.monitors.requirements import evaluate_all
+    from slopeland.verification.reports.manifest import owned_output
 
     scenario = scenario_from_args(opts)
-    requirements = _check_inputs(opts, scenario, plant_path)
-    trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s)
-    if isinstance(trace, str):
-        print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
-        return 1
+    sources = _check_inputs(opts, scenario, plant_path)
+    with contextlib.ExitStack() as stack:
+        folder = None
+        if opts.out:
+            folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
+            folder.claim(RUN_FILES)
+        trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s, sources)
+        if isinstance(trace, str):
+            print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
+            return 1
+        return _outputs(opts, trace, scenario, plant_path, sources, folder)
+
+
+def _outputs(opts: RunOptions, trace: Trace, scenario: Scenario, plant_path: Path,
+             sources: RequirementSources | None, folder: OutputFolder | None) -> int:  # fmt: skip
+    """The verdicts, the files asked for, the summary; the exit code."""
+    from slopeland.verification.monitors.requirements import evaluate_all
+    from slopeland.verification.pipeline import cached_requirements
+
+    requirements = cached_requirements(sources) if sources is not None else None
     verdicts = [] if requirements is None else evaluate_all(requirements, trace, scenario.id, scenario.tags)
-    if opts.out:
-        save_trace(trace, opts.out)
+    if folder is not None:
+        save_trace(trace, folder.root)
+        folder.record(RUN_FILES)
     if opts.rrd:
         from slopeland.verification.recording import record_trace
 
@@ -199,8 +252,8 @@ def run_command(opts: RunOptions, plant_path: Path) -> int:
         print(json_metrics(trace.metrics))
     else:
         print(summary_text(trace, plant_path))
-        if opts.out:
-            print(f"  trace written to {opts.out}/", file=sys.stdout)
+        if folder is not None:
+            print(f"  trace written to {folder.root}/", file=sys.stdout)
     if requirements is None:
         return 0
     return _verdicts_report(requirements, trace, scenario, verdicts, to_stderr=opts.json)

@@ -1,8 +1,10 @@
 """``slopeland verify``: every applicable (requirement, scenario) pair, scenarios on supervised worker processes.
 
 Stages: load (requirements, scenario set) -> select (``--only``, ``--tags``, ``-k``; nothing left is bad input)
--> :func:`~slopeland.verification.pipeline.preflight` (bad input ends with exit code 2 and nothing run) ->
-prepare ``--out`` (the previous run's files removed, a foreign folder refused) -> fly
+-> :func:`~slopeland.verification.pipeline.preflight` (bad input, ``--against`` included, ends with exit code 2
+and nothing run) -> prepare ``--out`` (:class:`~slopeland.verification.reports.manifest.OutputFolder`: the
+previous run's files removed, nothing else; files of others where this run writes, or a foreign folder,
+refused unless ``--overwrite``) -> fly
 (:func:`~slopeland.verification.pipeline.run_tasks` on a :class:`~slopeland.verification.executors.PebbleExecutor`,
 also for ``--jobs 1``: a crashing FMU or a raising controller costs its own scenario, an ERR cell; a
 scenario running past ``--timeout`` is killed, an ERR cell too) -> reports
@@ -17,7 +19,6 @@ scenarios that finished are written, marked partial, and the exit code is 130/14
 
 from __future__ import annotations
 
-import os
 import shlex
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -28,7 +29,8 @@ from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, Interrupted
 from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.selection import Selection
-from slopeland.verification.pipeline import Task, default_scenarios_path
+from slopeland.verification.pipeline import Task, default_scenarios_path, job_count
+from slopeland.verification.reports.manifest import OutputFolder
 
 __all__ = ["VerifyOptions", "replay_commands", "verify_command"]
 
@@ -57,9 +59,8 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.outdir import owned_folder
     from slopeland.verification.pipeline import check_pairs, preflight
-    from slopeland.verification.reports.compare import load_run
+    from slopeland.verification.reports.manifest import owned_output
 
     wall0 = time.perf_counter()
     sources = as_sources(opts.requirements or BUILTIN)
@@ -67,32 +68,45 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     scenario_path = opts.scenarios or default_scenarios_path()
     every = load_scenario_set(scenario_path)
     scenarios = opts.selection.scenarios(every, lambda s: s.tags, lambda s: s.id)
-    base = load_run(opts.against) if opts.against else None
-    preflight(every, requirements, fmu_path, opts.map_path)
+    base = _base_run(opts.against)
+    preflight(every, requirements, fmu_path, opts.map_path, timeout_s=opts.timeout_s)
     check_pairs(requirements, scenarios, sources)
-    with owned_folder(opts.out, command=shlex.join(argv)) as out:
-        return _fly_and_report(opts, out, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
+    with owned_output(opts.out, shlex.join(argv), overwrite=opts.overwrite) as folder:
+        return _fly_and_report(opts, folder, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
                                base=base, argv=argv, wall0=wall0)  # fmt: skip
 
 
-def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, RequirementSources],
+def _base_run(against: Path | None):
+    """The ``--against`` run, checked before anything flies: a verify run's results.json (or None)."""
+    from slopeland.errors import ConfigError
+    from slopeland.verification.reports.compare import load_run
+
+    if against is None:
+        return None
+    base = load_run(against)
+    if base.kind != "verify":
+        raise ConfigError(f"--against {against}: a {base.kind} run; verify compares with a verify run's results.json")
+    return base
+
+
+def _fly_and_report(opts: VerifyOptions, folder: OutputFolder, inputs: tuple[Path, Path, RequirementSources],
                     requirements: list, sets: tuple[list, list], *, base, argv: list[str],
                     wall0: float) -> int:  # fmt: skip
     """In the owned folder: remove the previous run's files, fly, write every report; the exit code."""
-    from slopeland.verification.reports.manifest import prepare_output_folder
-
     fmu_path, scenario_path, sources = inputs
     every, scenarios = sets
+    out = folder.root
     map_path = str(opts.map_path) if opts.map_path else None
     only = tuple(r.id for r in requirements) if opts.selection.only else ()
-    jobs = min(opts.jobs if opts.jobs > 0 else (os.cpu_count() or 1), len(scenarios))
+    jobs = job_count(opts.jobs, len(scenarios))
     plots: dict[str, str] = {}
     try:  # an interrupt from here on (the folder is ours) still ends with (partial) reports
         plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
         tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
                       opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
-        out = prepare_output_folder(out, overwrite=opts.overwrite)
-        _plan_manifest(out, [s.id for s in scenarios], plots.values())
+        folder.clear()
+        folder.claim(_planned(opts, [s.id for s in scenarios], plots.values(), requirements), survey=True)
+        _note_foreign(folder)
     except Interrupted as exc:
         scenario_results, totals, interrupted = [], {}, exc
     else:
@@ -105,38 +119,49 @@ def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, Re
     results.replay = replay_commands(opts, scenario_path, sources, [s.id for s in every], [s.id for s in scenarios])
     results.timings_s.update({f"{k}_cpu": v for k, v in totals.items()})
     results.timings_s["campaign_wall"] = time.perf_counter() - wall0
-    code = _report(opts, out, results, requirements, base, jobs=jobs, wall0=wall0, plots=plots)
+    code = _report(opts, folder, results, requirements, base, jobs=jobs, wall0=wall0, plots=plots)
     if interrupted is not None:
         print(f"PARTIAL: {results.partial}")
         return interrupted.exit_code
     return code
 
 
-def _report(opts: VerifyOptions, out: Path, results: RunResults, requirements: list, base, *, jobs: int,
-            wall0: float, plots: Mapping[str, str]) -> int:  # fmt: skip
+def _report(opts: VerifyOptions, folder: OutputFolder, results: RunResults, requirements: list, base, *,
+            jobs: int, wall0: float, plots: Mapping[str, str]) -> int:  # fmt: skip
     """Reports, the terminal table and (with ``--against``) the comparison; the manifest of what was written.
     ``plots``: scenario id -> the plot path its worker was asked to draw (those on disk are used)."""
     from slopeland.verification.reports import exit_code, write_reports
-    from slopeland.verification.reports.manifest import write_manifest
     from slopeland.verification.reports.results_json import artefacts
     from slopeland.verification.reports.terminal import verdict_table
 
+    out = folder.root
     drawn = {s.scenario_id: out / plots[s.scenario_id] for s in results.scenarios
              if s.scenario_id in plots and (out / plots[s.scenario_id]).is_file()}  # fmt: skip
+    folder.record([*drawn.values()] + [out / rel for s in results.scenarios
+                                       for rel in artefacts(out, s.scenario_id).values() if rel])  # fmt: skip
     paths = write_reports(out, results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
-                          scenario_plots=drawn)  # fmt: skip
+                          scenario_plots=drawn, foreign=folder.foreign)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - wall0
-    files = [*paths.values()] + [out / rel for s in results.scenarios
-                                 for rel in artefacts(out, s.scenario_id).values() if rel]  # fmt: skip
-    write_manifest(out, files)
+    folder.record(paths.values())
     print(verdict_table(results, requirements))
     print(_timing_line(results.timings_s, jobs))
     print(f"reports: {paths['html']}, {paths['junit']}, {paths['json']}; traces and recordings in {out}/")
     code = exit_code(results)
     if base is not None:
         code = _against(base, paths["json"], out)
-        write_manifest(out, [*files, out / "compare.json", out / "compare.html"])
+        folder.record([out / "compare.json", out / "compare.html"])
     return code
+
+
+def _note_foreign(folder: OutputFolder) -> None:
+    """One line naming the files of others the run leaves in the folder (``--overwrite``)."""
+    import sys
+
+    from slopeland.verification.reports.manifest import shown
+
+    if folder.foreign:
+        print(f"note: {folder.root}: {len(folder.foreign)} file(s) slopeland did not write are left in place "
+              f"(listed in outputs.json and report.html): {shown(folder.foreign)}", file=sys.stderr)  # fmt: skip
 
 
 def _against(base, new_json: Path, out: Path) -> int:
@@ -156,13 +181,19 @@ def _plot_names(scenario_ids: Sequence[str]) -> dict[str, str]:
     return {sid: plot_name(key, sid) for sid, key in scenario_keys(scenario_ids).items()}
 
 
-def _plan_manifest(out: Path, scenario_ids: Sequence[str], plots: Iterable[str]) -> None:
-    """The manifest of what this run will write, before it writes it (a killed run is cleaned up next time)."""
-    from slopeland.verification.reports.manifest import LAYOUT, write_manifest
+REPORT_FILES = ("junit.xml", "results.json", "report.html")
+"""The reports of a verify output folder (beside plots/, traces/ and recordings/)."""
+
+
+def _planned(opts: VerifyOptions, scenario_ids: Sequence[str], plots: Iterable[str], requirements: list) -> list[str]:
+    """Every file this run may write (claimed before it flies; a killed run's are its own next time)."""
+    from slopeland.verification.reports.model import safe_name
     from slopeland.verification.reports.results_json import ARTEFACTS
 
-    fixed = [name for name in LAYOUT if "*" not in name]
-    write_manifest(out, [*fixed, *plots, *(p.format(sid) for sid in scenario_ids for p in ARTEFACTS.values())])
+    kinds = [p for kind, p in ARTEFACTS.items() if opts.recordings or kind != "recording"]
+    requirement_plots = [f"plots/requirement_{safe_name(r.id)}.png" for r in requirements] if opts.plots else []
+    return [*REPORT_FILES, *(["compare.json", "compare.html"] if opts.against else []), *plots, *requirement_plots,
+            *(p.format(sid) for sid in scenario_ids for p in kinds)]  # fmt: skip
 
 
 def _provenance(argv: list[str], fmu_path: Path, scenarios: Sequence, sources: RequirementSources) -> dict:

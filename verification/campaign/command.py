@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import shlex
 import sys
 import time
@@ -43,7 +42,10 @@ from slopeland.verification.campaign.worker import SweepTask, errored_record, sw
 from slopeland.verification.executors import Executor, Interrupted, PebbleExecutor, make_executor, stop_on_signals
 from slopeland.verification.monitors.requirements import BUILTIN, RequirementSources, as_sources, requirement_files
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.pipeline import Task
+from slopeland.verification.pipeline import Task, job_count
+from slopeland.verification.reports.manifest import OutputFolder
+from slopeland.verification.reports.model import safe_name
+from slopeland.verification.reports.results_json import ARTEFACTS
 
 __all__ = [
     "CampaignOptions",
@@ -55,6 +57,7 @@ __all__ = [
     "requirements_sha",
     "run_sweep",
     "sweep_scenarios",
+    "worker_counts",
 ]
 
 TIMING_FIELDS = ("wall_s",)
@@ -82,6 +85,7 @@ class CampaignOptions:
     plots: bool = True
     recordings: bool = True
     junit_strict: bool = False
+    overwrite: bool = False
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,13 @@ def plant_words(plant: Path | None, mapping: Path | None, fmi: int) -> list[str]
     """The ``--plant`` / ``--fmi`` and ``--map`` words of a replay command (absolute paths)."""
     words = ["--plant", str(Path(plant).resolve())] if plant is not None else ["--fmi", str(fmi)] if fmi != 3 else []
     return words + (["--map", str(Path(mapping).resolve())] if mapping is not None else [])
+
+
+def worker_counts(opts: Any, landings: int) -> dict[str, int | None]:
+    """``jobs`` and ``dask_local`` of :func:`~slopeland.verification.executors.make_executor` for ``landings``:
+    each capped at the landings and the maximum (:func:`~slopeland.verification.pipeline.job_count`)."""
+    dask_local = job_count(opts.dask_local, landings, "--dask-local") if opts.dask_local else None
+    return {"jobs": job_count(opts.jobs, landings), "dask_local": dask_local}
 
 
 def run_sweep(spec: CampaignSpec, executor: Executor, indices: Iterable[int], inputs: RunInputs,
@@ -177,6 +188,8 @@ class Prepared:
     store: CampaignStore
     manifest: dict[str, Any]
     done: dict[int, dict[str, Any]]
+    folder: OutputFolder
+    """What slopeland wrote into ``out`` (the manifest; nothing else there is touched)."""
     owner: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
     """Holds the output folder's lock (:func:`~slopeland.verification.outdir.owned_folder`) until closed."""
     kept: list[int] = field(default_factory=list)
@@ -200,7 +213,7 @@ def requirements_sha(sources: RequirementSources) -> str:
     return json.dumps(hashes)
 
 
-def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> None:
+def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs, timeout_s: float) -> None:
     from slopeland.errors import ConfigError
     from slopeland.verification.pipeline import check_pairs, preflight
 
@@ -212,7 +225,7 @@ def _preflight(spec: CampaignSpec, requirements: list, inputs: RunInputs) -> Non
             continue  # an invalid draw is that scenario's error, recorded in the sweep
     if not scenarios:
         spec.scenario(0)  # raises with the reason
-    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path)
+    preflight(scenarios, requirements, inputs.fmu_path, inputs.map_path, timeout_s=timeout_s)
     check_pairs(requirements, scenarios, inputs.requirements)
 
 
@@ -252,26 +265,43 @@ def prepare(opts: CampaignOptions, fmu_path: Path, command: str = "slopeland cam
     """Load and check everything, own the output folder, open the store (fresh or resumed); raises
     SlopelandError on bad input (also when another run holds the folder). Close ``owner`` when done."""
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.outdir import owned_folder
+    from slopeland.verification.reports.manifest import owned_output
 
     spec = load_campaign(opts.spec)
     if opts.samples is not None:
         spec = with_samples(spec, opts.samples)
     inputs = RunInputs(fmu_path, opts.map_path, as_sources(opts.requirements or spec.requirements or BUILTIN))
     requirements = load_requirements(inputs.requirements)
-    _preflight(spec, requirements, inputs)
+    timeout_s = opts.timeout_s if opts.timeout_s is not None else spec.time_limit_s
+    _preflight(spec, requirements, inputs, timeout_s)
     owner = contextlib.ExitStack()
     try:
-        out = owner.enter_context(owned_folder(opts.out or Path("out/campaign") / spec.name, command))
-        store = CampaignStore(out)
+        folder = owner.enter_context(owned_output(opts.out or Path("out/campaign") / spec.name, command,
+                                                  overwrite=opts.overwrite))  # fmt: skip
+        store = CampaignStore(folder.root)
+        if opts.resume and store.holds_own_manifest():
+            folder.adopt(store.files)
+        folder.claim([*store.files, *campaign_files(requirements, spec, opts)])
         manifest = _manifest(spec, inputs)
         done = store.open(manifest, resume=opts.resume, retry_errors=opts.retry_errors)
     except BaseException:
         owner.close()
         raise
     _report_repairs(store)
-    timeout_s = opts.timeout_s if opts.timeout_s is not None else spec.time_limit_s
-    return Prepared(spec, requirements, inputs, out, timeout_s, store, manifest, done, owner)
+    return Prepared(spec, requirements, inputs, folder.root, timeout_s, store, manifest, done, folder, owner)
+
+
+CAMPAIGN_FILES = ("summary.json", "campaign.html", "junit.xml", "results.json")
+"""The files of a campaign's folder beside its store, histograms, sensitivity plots and ``report/``."""
+REPORT_FILES = ("report/report.html", "report/results.json", "report/junit.xml")
+"""The re-simulated scenarios' reports (when the spec keeps any)."""
+
+
+def campaign_files(requirements: Iterable[Any], spec: CampaignSpec, opts: CampaignOptions) -> list[str]:
+    """Every file the campaign writes whose name is known before it flies (the kept scenarios' are not)."""
+    images = [f"{kind}/{safe_name(r.id)}.png" for r in requirements for kind in ("histograms", "sensitivity")]
+    kept = REPORT_FILES if spec.keep_worst or spec.keep_failures else ()
+    return [*CAMPAIGN_FILES, *kept, *(images if opts.plots else [])]
 
 
 # ------------------------------------------------------------------------------------------------ 2. sweep
@@ -312,17 +342,19 @@ def resimulate(prep: Prepared, indices: list[int], recordings: bool, jobs: int, 
     """Fly the kept scenarios again, locally, writing traces, recordings and (``plots``) each scenario's plot;
     crashes are contained as in the sweep."""
     from slopeland.verification.pipeline import run_tasks
-    from slopeland.verification.reports.manifest import prepare_output_folder
     from slopeland.verification.reports.model import plot_name, scenario_keys
 
     spec, inputs = prep.spec, prep.inputs
     prep.kept = list(indices)
     keys = scenario_keys([spec.scenario_id(k) for k in indices])
     prep.plot_names = {sid: plot_name(key, sid) for sid, key in keys.items()}
-    if (prep.out / "report").exists():
-        prepare_output_folder(prep.out / "report", overwrite=True)  # the campaign owns it: no mix of two runs
+    prep.folder.clear("report/")  # the previous report (only what slopeland wrote): no mix of two runs
     if not indices:
         return []
+    ids = [spec.scenario_id(k) for k in indices]
+    prep.folder.claim([*(f"report/{p}" for p in prep.plot_names.values()),
+                       *(f"report/{pattern.format(sid)}" for sid in ids for pattern in ARTEFACTS.values()),
+                       *(f"report/plots/requirement_{safe_name(r.id)}.png" for r in prep.requirements)])  # fmt: skip
     report = str(prep.out / "report")
     tasks = [Task(spec.scenario_data(k), f"{spec.source} [scenario {k}]", str(inputs.fmu_path), inputs.map_str,
                   inputs.requirements, report, recordings, (),
@@ -366,6 +398,8 @@ def write_outputs(prep: Prepared, opts: CampaignOptions, swept: Swept, provenanc
         "histogram": write_histograms(out / "histograms", records, summary),
         "sensitivity": write_sensitivity(out / "sensitivity", records, summary),
     }  # fmt: skip
+    images = [path for paths in summary["images"].values() for path in paths.values()]
+    prep.folder.record([*prep.store.files, out / "junit.xml", out / "results.json", *images])
     return results
 
 
@@ -373,7 +407,6 @@ def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[Scenari
                        provenance: dict[str, Any]) -> None:  # fmt: skip
     """``report/``: the re-simulated scenarios' verify report (the folder's previous report removed first)."""
     from slopeland.verification.reports import write_reports
-    from slopeland.verification.reports.manifest import write_manifest
 
     report = prep.out / "report"
     replay = {r.scenario_id: replay_command(prep.spec.source, k, opts.plant, opts.map_path, opts.fmi)
@@ -383,8 +416,8 @@ def _write_kept_report(prep: Prepared, opts: CampaignOptions, kept: list[Scenari
     paths = write_reports(report, results, prep.requirements, plots=opts.plots, junit_strict=opts.junit_strict,
                           title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
                           scenario_plots=drawn)  # fmt: skip
-    files = [*paths.values(), *(f for f in report.glob("traces/*.parquet")), *report.glob("recordings/*.rrd")]
-    write_manifest(report, files)
+    artefacts = [report / pattern.format(r.scenario_id) for r in kept for pattern in ARTEFACTS.values()]
+    prep.folder.record([*paths.values(), *artefacts])
 
 
 def _records(prep: Prepared) -> list[dict[str, Any]]:
@@ -420,8 +453,8 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
     """Sweep, summarise the records, re-simulate the kept ones (skipped after an interrupt)."""
     from slopeland.verification.campaign.summary import select_kept, summarize_records
 
-    executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
-                             serial=opts.serial, timeout_s=prep.timeout_s)  # fmt: skip
+    executor = make_executor(**worker_counts(opts, len(prep.todo)), scheduler=opts.scheduler, serial=opts.serial,
+                             timeout_s=prep.timeout_s)  # fmt: skip
     with executor:  # closed whatever happens (sweep closes it too, once it is done)
         # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
         sweep_s, interrupted = sweep(prep, executor, ship_files=bool(opts.scheduler))
@@ -432,7 +465,7 @@ def _sweep_and_resimulate(prep: Prepared, opts: CampaignOptions) -> Swept:
     kept_idx = [] if interrupted else select_kept(records, prep.spec.keep_worst, prep.spec.keep_failures)
     resim0 = time.perf_counter()
     try:
-        kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, opts.jobs or os.cpu_count() or 1,
+        kept = resimulate(prep, kept_idx, prep.spec.recordings and opts.recordings, job_count(opts.jobs, len(kept_idx)),
                           plots=opts.plots)  # fmt: skip
     except Interrupted as exc:
         kept, kept_idx, interrupted = [], [], exc
@@ -473,6 +506,7 @@ def _write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[st
     """``campaign.html`` and ``summary.json``; ``executor``: its name and number of workers."""
     from slopeland.verification.campaign.report import write_campaign_html
     from slopeland.verification.jsondata import dumps
+    from slopeland.verification.outdir import write_text
 
     images = summary.pop("images")
     meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor["name"],
@@ -487,7 +521,8 @@ def _write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[st
         **summary,
         "provenance": provenance,
     }
-    (prep.out / "summary.json").write_text(dumps(doc, indent=2) + "\n")
+    write_text(prep.out / "summary.json", dumps(doc, indent=2) + "\n")
+    prep.folder.record(["campaign.html", "summary.json"])
 
 
 def _summary_text(summary: Mapping[str, Any], sweep_s: float, flown: int, executor: Mapping[str, Any]) -> str:

@@ -19,6 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from slopeland.verification.campaign.summary import verdicts_by_requirement
+from slopeland.verification.outdir import ensure_folder, replacing, write_text
 from slopeland.verification.reports.model import safe_name
 from slopeland.verification.reports.page import details, filter_bar, image, page
 
@@ -38,8 +39,7 @@ def _rate_title(row: Mapping[str, Any]) -> str:
 def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
                      summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
     """One PNG per requirement: margin histogram (pass green, fail red, boundary at 0) and a not-evaluable bar."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out_dir)
     paths: dict[str, Path] = {}
     by_requirement = verdicts_by_requirement(records)
     for row in summary["requirements"]:
@@ -62,7 +62,8 @@ def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
         fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
         fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
         paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
-        fig.savefig(paths[row["id"]])
+        with replacing(paths[row["id"]]) as tmp:
+            fig.savefig(tmp)
     return paths
 
 
@@ -87,8 +88,7 @@ def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
                       summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
     """One PNG per requirement: its margin against each dispersed parameter (failures red; no margin: x marks in a
     band below the others). One figure is laid out once and refilled per requirement (the parameters are the same)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out_dir)
     parameters = _numeric_parameters(records)
     if not parameters:
         return {}
@@ -115,7 +115,8 @@ def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
         fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
                              x=0.01, ha="left")  # fmt: skip
         paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
-        fig.savefig(paths[row["id"]])
+        with replacing(paths[row["id"]]) as tmp:
+            fig.savefig(tmp)
         for artist in drawn:
             artist.remove()
     return paths
@@ -166,8 +167,7 @@ def write_campaign_html(path: str | Path, summary: Mapping[str, Any], meta: Mapp
         *_requirement_sections(summary, images),
         *_errors(summary),
     ]
-    path.write_text(page(f"campaign {meta['name']}", body), encoding="utf-8")
-    return path
+    return write_text(path, page(f"campaign {meta['name']}", body))
 
 
 def _head(summary: Mapping[str, Any], meta: Mapping[str, Any], report_link: str | None) -> list[str]:

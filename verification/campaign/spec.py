@@ -397,6 +397,8 @@ def _nominal(scenario: Scenario, field: str) -> float:
         value = scenario.sensors.get(key)
     elif table == "limits":
         value = scenario.limits.get(key)
+    elif ":" in scenario.controller_name:  # a user's class is never made in this process: its own value only
+        value = scenario.controller_settings.get(key)
     else:
         from slopeland.verification.cosim.runner import controller_for
 

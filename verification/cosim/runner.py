@@ -31,23 +31,35 @@ import numpy as np
 
 from slopeland.controller import CONTROLLERS, make_controller
 from slopeland.controller.base import Controller, Measurements
-from slopeland.errors import ConfigError, ControllerError, FMIStepError
+from slopeland.errors import ConfigError, ControllerError, FMIStepError, ended_by, foreign_exit
 from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from slopeland.verification.cosim.metrics import compute_metrics
 from slopeland.verification.cosim.plant import Plant
 from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY, Scenario
 from slopeland.verification.cosim.sensors import make_sensing
 from slopeland.verification.cosim.trace import MEASUREMENT_COLUMNS, Trace, derived_columns
+from slopeland.verification.executors import mark_phase
 
 END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error")
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
 
 def controller_for(scenario: Scenario) -> Controller:
-    """The scenario's controller, configured with its settings and the scenario setpoint (user classes checked)."""
+    """The scenario's controller, configured with its settings and the scenario setpoint (user classes checked).
+
+    A user's ``module:Class`` is imported and made here: call this only in the supervised child that flies the
+    scenario (each phase is marked, so a worker the user's code kills or hangs says where).
+    """
     settings = {**scenario.controller_settings, "setpoint_per_s": scenario.setpoint_per_s}
-    ctrl = make_controller(scenario.controller_name, settings, scenario.controller_search_dirs)
-    return checked(ctrl, scenario.controller_name)
+    name = scenario.controller_name
+    if ":" not in name:
+        return make_controller(name, settings, scenario.controller_search_dirs)
+    ctrl = make_controller(name, settings, scenario.controller_search_dirs,
+                           lambda when: mark_phase(f"controller {name!r}", when))  # fmt: skip
+    try:
+        return checked(ctrl, name)
+    finally:
+        mark_phase(None)
 
 
 def _numbers(value: Any, count: int) -> tuple[float, ...] | None:
@@ -82,11 +94,16 @@ class CheckedController:
         return ControllerError(f"controller {self.name!r}: {call} at t = {t_s:g} s {problem}")
 
     def _call(self, call: str, t_s: float, method: Any, *args: Any) -> Any:
-        """``method(*args)``; an exception it raises becomes the ControllerError of ``call`` at ``t_s``."""
+        """``method(*args)``; an exception it raises (also ``sys.exit`` or its own ``KeyboardInterrupt``) becomes
+        the ControllerError of ``call`` at ``t_s``."""
         try:
             return method(*args)
         except Exception as exc:
             raise self._fail(call, t_s, f"raised {type(exc).__name__}: {exc}") from None
+        except BaseException as exc:
+            if not foreign_exit(exc):
+                raise
+            raise self._fail(call, t_s, ended_by(exc)) from None
 
     def configure(self, settings: Mapping[str, Any]) -> None:
         self.inner.configure(settings)
@@ -214,6 +231,9 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
     check_parameters_reachable(scenario, plant.binding)
     recorder = RowRecorder(scenario.n_steps)
     end = _End()
+    user = isinstance(ctrl, CheckedController)
+    if user:  # a worker that dies now: the user's code or the plant's
+        mark_phase(f"worker (controller {ctrl.name!r} or the plant FMU)", "during the landing")
     wall0 = time.perf_counter()
     try:
         _fly(scenario, plant, ctrl, params, recorder, end)
@@ -223,6 +243,9 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         with contextlib.suppress(FMIStepError):
             plant.terminate()
         raise
+    finally:
+        if user:
+            mark_phase(None)
     end.wall_s = time.perf_counter() - wall0
     end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded

@@ -270,11 +270,16 @@ def _check_steps(fields: Fields, duration_s: float, step_s: float) -> None:
 
 def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint_per_s: float,
                       search_dirs: tuple[str, ...]) -> None:  # fmt: skip
-    """Configure the scenario's controller once, so bad settings are reported with the scenario's file."""
-    from slopeland.controller import make_controller
+    """Configure a built-in controller once, so bad settings are reported with the scenario's file. A user's
+    ``module:Class`` is checked as a name only: its code is imported and run in the supervised child that
+    flies the scenario, never in this process."""
+    from slopeland.controller import check_name, make_controller
 
     try:
-        make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s}, search_dirs)
+        if ":" in name:
+            check_name(name, search_dirs)
+        else:
+            make_controller(name, {**settings, "setpoint_per_s": setpoint_per_s}, search_dirs)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
 
@@ -315,6 +320,8 @@ def load_scenario_set(path: str | Path) -> list[Scenario]:
     scenarios: list[Scenario] = []
     seen: set[str] = set()
     for i, entry in enumerate(entries):
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f"{path} [[scenario]] #{i + 1}: must be a table (got {type(entry).__name__})")
         merged = with_controller_dir(merge_tables(defaults, entry), path)
         sid = merged.get("id")
         where = f"{path} [[scenario]] #{i + 1}" + (f" ({sid})" if isinstance(sid, str) else "")

@@ -4,7 +4,8 @@ Stages: :func:`prepare` (spec, ``[falsify]`` defaults, requirements, selection a
 before anything flies), :func:`run_searches` (one search per requirement, or one ``--combined`` search, on each
 enumerated point, the budget split evenly over the points), then :mod:`.outputs` (noise re-check, falsifying
 scenarios with replay, ``falsify.json``, ``convergence.png``). Exit code: 0 nothing falsified within the budget,
-1 a selected requirement falsified, 2 bad input, 130 / 143 interrupted (partial outputs written).
+1 a selected requirement falsified or every landing errored (nothing was verified), 2 bad input, 130 / 143
+interrupted (partial outputs written).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign.command import RunInputs
+from slopeland.verification.campaign.command import RunInputs, worker_counts
 from slopeland.verification.campaign.spec import FALSIFY_STOPS, CampaignSpec, load_campaign, seed_value
 from slopeland.verification.executors import Executor, Interrupted
 from slopeland.verification.falsify.objective import OBJECTIVE_VERSION, Target
@@ -65,6 +66,7 @@ class FalsifyOptions:
     recordings: bool = True
     out: Path | None = None
     resume: bool = False
+    overwrite: bool = False
 
 
 @dataclass
@@ -102,26 +104,27 @@ def _budget(value: Any) -> int:
     return Fields().integer("--budget", value, ge=1)
 
 
-def refusal(requirement: Requirement, tags: tuple[str, ...], signals: frozenset[str]) -> str | None:
+def refusal(requirement: Requirement, tags: tuple[str, ...], signals: frozenset[str] | None) -> str | None:
     """Why a selected requirement cannot be searched for this spec (None: it can).
 
     One condition per reason: n/a for the spec's tags; unverifiable when the spec's controller lacks a signal
-    the requirement reads (``signals``: the controller's signal names), so no landing could falsify it.
+    the requirement reads (``signals``: the controller's signal names; None when a user's controller could not
+    be made to tell them), so no landing could falsify it.
     """
     if not applicable(requirement, tags):
         return f"n/a for this spec: applies to {list(requirement.applies_to)}, its scenarios are tagged {list(tags)}"
-    missing = sorted(requirement.controller_signals - signals)
+    missing = sorted(requirement.controller_signals - signals) if signals is not None else []
     if missing:
         return f"unverifiable: the spec's controller has no signal {', '.join(missing)}"
     return None
 
 
 def _select(requirements: list[Requirement], only: str | None, tags: tuple[str, ...],
-            signals: frozenset[str]) -> list[Requirement]:  # fmt: skip
+            signals: frozenset[str] | None) -> list[Requirement]:  # fmt: skip
     """The requirements ``--only`` names, each refused when it cannot be searched; without ``--only`` every
     requirement that can be (the others are named in one note; none left is refused)."""
     by_id = {r.id: r for r in requirements}
-    ids = list(by_id) if not only else [i.strip() for i in only.split(",") if i.strip()]
+    ids = list(by_id) if only is None else [i.strip() for i in only.split(",") if i.strip()]
     if not ids:
         raise ConfigError(f"--only: no requirement ID given (got {only!r})")
     refused: dict[str, str] = {}
@@ -132,7 +135,7 @@ def _select(requirements: list[Requirement], only: str | None, tags: tuple[str, 
         if why:
             refused[rid] = why
     kept = [by_id[rid] for rid in dict.fromkeys(ids) if rid not in refused]
-    if refused and (only or not kept):
+    if refused and (only is not None or not kept):
         rid, why = next(iter(refused.items()))
         raise ConfigError(f"{by_id[rid].source} [{rid}]: cannot be falsified: {why}")
     if refused:
@@ -157,15 +160,15 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Plan:
     requirements = load_requirements(sources)
     tags = tuple(spec.base.get("tags", ()))
     centres = _centre_scenarios(space)
-    selected = _select(requirements, opts.only, tags, _controller_signals(centres))
+    timeout_s = opts.timeout_s or spec.time_limit_s
+    selected = _select(requirements, opts.only, tags, _controller_signals(centres, timeout_s))
     targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
     inputs = RunInputs(fmu_path, opts.map_path, sources)
-    preflight(centres, requirements, inputs.fmu_path, inputs.map_path)  # plant binding, controllers, signals
+    preflight(centres, requirements, inputs.fmu_path, inputs.map_path, timeout_s=timeout_s)  # plant, controllers
     return Plan(spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
                 inputs=inputs, budget=_budget(opts.budget if opts.budget is not None else settings["budget"]),
                 optimizer=optimizer, seed=seed, noise_seed=settings.get("noise_seed", default_noise_seed(spec)),
-                stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name),
-                timeout_s=opts.timeout_s or spec.time_limit_s)  # fmt: skip
+                stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name), timeout_s=timeout_s)  # fmt: skip
 
 
 def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
@@ -177,11 +180,13 @@ def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
             for point in space.points]  # fmt: skip
 
 
-def _controller_signals(scenarios: list[Scenario]) -> frozenset[str]:
-    """The signal names every candidate's controller has (those of each centre scenario's controller)."""
-    from slopeland.verification.cosim.runner import controller_for
+def _controller_signals(scenarios: list[Scenario], timeout_s: float) -> frozenset[str] | None:
+    """The signal names every candidate's controller has (those of each centre scenario's controller; a user's
+    made in a supervised child), None when a user's controller could not be made there."""
+    from slopeland.verification.pipeline import controller_signals
 
-    return frozenset.intersection(*(frozenset(controller_for(s).signal_names) for s in scenarios))
+    made = controller_signals(scenarios, timeout_s)
+    return None if None in made else frozenset.intersection(*map(frozenset, made))
 
 
 def manifest(plan: Plan, combined: bool) -> dict[str, Any]:
@@ -253,17 +258,22 @@ def _progress_line(search: Search) -> None:
 def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run (or resume) a falsification and write its outputs; return the exit code."""
     from slopeland.verification.executors import make_executor
-    from slopeland.verification.falsify.outputs import write_outputs
-    from slopeland.verification.outdir import owned_folder
+    from slopeland.verification.falsify.outputs import NOISE_RECHECK_SEEDS, falsify_files, write_outputs, written_files
+    from slopeland.verification.reports.manifest import owned_output
 
     start = time.perf_counter()
     plan = prepare(opts, fmu_path)
-    with owned_folder(plan.out, shlex.join(argv)):
+    with owned_output(plan.out, shlex.join(argv), overwrite=opts.overwrite) as folder:
+        plan.out = folder.root
         store = FalsifyStore(plan.out)
+        if opts.resume and store.holds_own_manifest():
+            folder.adopt(store.files)
+        folder.claim([*store.files, *falsify_files(plan)])
         plan.manifest = manifest(plan, opts.combined)
         stored = store.open(plan.manifest, resume=opts.resume)
-        executor = make_executor(jobs=opts.jobs, scheduler=opts.scheduler, dask_local=opts.dask_local,
-                                 serial=opts.serial, timeout_s=plan.timeout_s)  # fmt: skip
+        landings = max(plan.budget * len(plan.targets), NOISE_RECHECK_SEEDS)
+        executor = make_executor(**worker_counts(opts, landings), scheduler=opts.scheduler, serial=opts.serial,
+                                 timeout_s=plan.timeout_s)  # fmt: skip
         ctx = SearchContext(plan.space, plan.inputs, executor, store, stored, plan.optimizer, plan.seed,
                             plan.noise_seed, plan.stop == "first", ship_files=bool(opts.scheduler),
                             on_generation=_progress_line)  # fmt: skip
@@ -278,12 +288,19 @@ def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> in
             write_outputs(
                 plan, opts, searches, executor, argv, time.perf_counter() - start, interrupted=exc.signal_name
             )
+            folder.record([*store.files, "falsify.json"])
             print(f"slopeland: interrupted ({exc}); partial falsify.json written, every finished landing is in "
                   f"{store.results_path}: continue with --resume", file=sys.stderr)  # fmt: skip
             return exc.exit_code  # stop_on_signals (slopeland.verification.cli.main) raised it
         finally:
             store.close()
-    return 1 if any(entry["falsified"] for entry in doc["requirements"].values()) else 0
+        folder.record([*store.files, *written_files(doc, opts)])
+    entries = doc["requirements"].values()
+    nothing_flew = all(e["simulations_used"] == e["errored"] for e in entries)  # not one landing to judge by
+    if nothing_flew:
+        print("slopeland: every landing of the search errored: nothing was verified (see falsify.json)",
+              file=sys.stderr)  # fmt: skip
+    return 1 if nothing_flew or any(e["falsified"] for e in entries) else 0
 
 
 def _print_plan(plan: Plan, executor: Executor) -> None:

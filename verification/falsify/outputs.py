@@ -21,11 +21,13 @@ from slopeland.verification.falsify.objective import Target
 from slopeland.verification.falsify.search import Search
 from slopeland.verification.falsify.store import MANIFEST_FORMAT
 from slopeland.verification.monitors.requirements import Requirement, requirement_files
+from slopeland.verification.outdir import replacing, write_text
 
 if TYPE_CHECKING:
     from slopeland.verification.falsify.command import FalsifyOptions, Plan
 
-__all__ = ["NOISE_RECHECK_SEEDS", "noise_seeds", "replay_words", "requirement_entry", "write_outputs"]
+__all__ = ["NOISE_RECHECK_SEEDS", "falsify_files", "noise_seeds", "replay_words", "requirement_entry", "write_outputs",
+           "written_files"]  # fmt: skip
 
 NOISE_RECHECK_SEEDS = 20
 
@@ -34,6 +36,24 @@ def noise_seeds(noise_seed: int, count: int = NOISE_RECHECK_SEEDS) -> list[int]:
     """``count`` sensor seeds other than ``noise_seed`` for the post-search re-check (from its SeedSequence)."""
     state = np.random.SeedSequence([noise_seed, 0x5EED]).generate_state(count + 1, dtype=np.uint32)
     return [int(s) for s in state if int(s) != noise_seed][:count]
+
+
+CASE_SUFFIXES = (".toml", ".parquet", ".png", ".rrd")
+"""The files of a falsifying case, ``falsifying/<requirement id><suffix>``."""
+
+
+def falsify_files(plan: Plan) -> list[str]:
+    """Every file a falsification may write beside its store (names in its folder)."""
+    cases = [f"falsifying/{r.id}{suffix}" for r in plan.selected for suffix in CASE_SUFFIXES]
+    return ["falsify.json", "convergence.png", *cases]
+
+
+def written_files(doc: Mapping[str, Any], opts: FalsifyOptions) -> list[str]:
+    """The files :func:`write_outputs` wrote for ``doc`` (names in the folder)."""
+    suffixes = [".toml", ".parquet", *([".png"] if opts.plots else []), *([".rrd"] if opts.recordings else [])]
+    cases = [f"falsifying/{rid}{suffix}" for rid, e in doc["requirements"].items() if e["scenario_toml"]
+             for suffix in suffixes]  # fmt: skip
+    return ["falsify.json", *(["convergence.png"] if opts.plots else []), *cases]
 
 
 def _rows(searches: Sequence[Search]) -> list[tuple[int, Search, dict[str, Any]]]:
@@ -104,10 +124,8 @@ def write_scenario_toml(path: Path, data: Mapping[str, Any], header: Sequence[st
     """The whole scenario as TOML (floats as shortest round-trip ``repr``), ``header`` lines as comments."""
     import tomli_w
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = "".join(f"# {line}\n" for line in header) + "\n" + tomli_w.dumps(dict(data))
-    path.write_text(text, encoding="utf-8")
-    return path
+    return write_text(path, text)
 
 
 def _falsifying_case(plan: Plan, opts: FalsifyOptions, requirement: Requirement, entry: dict[str, Any],
@@ -141,7 +159,8 @@ def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], pla
     trace, verdicts = fly_and_check(scenario, plan.inputs.fmu_path, plan.inputs.map_path, plan.inputs.requirements)
     verdict = next(v for v in verdicts if v.requirement_id == requirement.id)
     folder = toml.parent
-    trace.to_parquet(folder / f"{requirement.id}.parquet")
+    with replacing(folder / f"{requirement.id}.parquet") as tmp:
+        trace.to_parquet(tmp)
     if opts.plots:
         from slopeland.verification.reports.plots import ScenarioPlotter
 
@@ -204,7 +223,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
         "provenance": collect_provenance(argv, plan.inputs.fmu_path, seeds={"optimizer": plan.seed,
                                                                              "noise": plan.noise_seed}),
     }  # fmt: skip
-    (plan.out / "falsify.json").write_text(dumps(doc, indent=2) + "\n")
+    write_text(plan.out / "falsify.json", dumps(doc, indent=2) + "\n")
     if opts.plots:
         plot_convergence(plan.out / "convergence.png", entries, plan.optimizer)
     print(summary_text(doc, plan.out))
@@ -236,7 +255,8 @@ def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optim
     ax.set(xlabel="simulations", ylabel="best objective (margin)", title=f"falsification ({optimizer})")
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=7)
-    fig.savefig(path, dpi=90)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     return path
 
 

@@ -339,8 +339,9 @@ def load_requirements(sources: str | Path | Sequence[str | Path]) -> list[Requir
     return requirements
 
 
-def check_against(requirements: Iterable[Requirement], known_signals: set[str], known_tags: set[str]) -> None:
-    """Raise :class:`SpecError` for a signal not in ``known_signals`` or a tag not in ``known_tags``.
+def check_against(requirements: Iterable[Requirement], known_signals: set[str] | None, known_tags: set[str]) -> None:
+    """Raise :class:`SpecError` for a signal not in ``known_signals`` (None: signals are not checked) or a tag not
+    in ``known_tags``.
 
     The runner calls this before running, with the trace's column names and the scenario set's tags.
     """
@@ -350,7 +351,7 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str], 
             if tag != ALL_TAGS and tag not in known_tags:
                 raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{did_you_mean(tag, known_tags)}")
         formula = getattr(requirement.check, "formula", None)  # a metric check has none
-        if formula is not None:
+        if formula is not None and known_signals is not None:
             for name, pos in formula.signals.items():
                 if name not in known_signals:
                     raise SpecError(

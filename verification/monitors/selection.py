@@ -25,9 +25,15 @@ _KEYWORDS = ("and", "or", "not")
 S = TypeVar("S")
 
 
-def split_list(values: Iterable[str] | None) -> tuple[str, ...]:
-    """Comma-separated (and repeated) option values as one tuple, blanks dropped: ``["a,b", "c"]`` -> (a, b, c)."""
-    return tuple(item.strip() for value in values or () for item in value.split(",") if item.strip())
+def split_list(values: Iterable[str] | None, flag: str | None = None) -> tuple[str, ...]:
+    """Comma-separated (and repeated) option values as one tuple, blanks dropped: ``["a,b", "c"]`` -> (a, b, c).
+
+    With ``flag``, an option given that names nothing (``--only ''``) is bad input, never "everything"."""
+    values = None if values is None else list(values)
+    items = tuple(item.strip() for value in values or () for item in value.split(",") if item.strip())
+    if flag is not None and values is not None and not items:
+        raise ConfigError(f"{flag}: names nothing (got {', '.join(map(repr, values))}); leave it out to keep all")
+    return items
 
 
 def keyword_matcher(expression: str) -> Callable[[str], bool]:
@@ -111,6 +117,6 @@ class Selection:
         for tag in self.tags:
             if tag not in known:
                 raise ConfigError(f"--tags: no scenario has tag '{tag}'{did_you_mean(tag, known)}")
-        match = keyword_matcher(self.keyword) if self.keyword else None
+        match = keyword_matcher(self.keyword) if self.keyword is not None else None
         return [s for s in scenarios if (not self.tags or set(self.tags) & set(tags_of(s)))
                 and (match is None or match(id_of(s)))]  # fmt: skip

@@ -15,8 +15,10 @@ min of f over samples k+a..k+b, ``eventually`` the max, ``f until[a:b] g`` the m
 min(g[j], min f[k..j-1]). Windows are truncated at the end of the trace; an empty window gives +inf (always)
 or -inf (eventually, until). Bounds must be whole multiples of the sample step. Input signals must be finite.
 
-Size: chains of one operator (``a and b and ...``, ``x + y + ...``) are built in a loop and evaluated over an
-explicit post-order stack, so their length is bounded only by the input file size; nesting (parentheses,
+Size: a formula holds at most :data:`MAX_TERMS` terms (numbers and signal names), counted while it is read;
+chains of one operator (``a and b and ...``, ``x + y + ...``) are built in a loop and evaluated over an
+explicit post-order stack, so their length is bounded only by that; a number too large for a float is
+refused (never read as infinity); nesting (parentheses,
 ``abs``, ``not``, ``always``, ``eventually``, unary minus inside one another) is limited to
 :data:`MAX_NESTING` levels, beyond which the parse fails with a clear error (the recursive-descent parser uses
 about 14 Python frames per level).
@@ -24,6 +26,7 @@ about 14 Python frames per level).
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -32,11 +35,16 @@ import numpy as np
 from scipy.ndimage import minimum_filter1d
 
 from slopeland.errors import SpecError
+from slopeland.verification.validation import env_limit
 
-__all__ = ["MAX_NESTING", "Evaluation", "Formula", "nodes", "parse", "quoted", "sample_step"]
+__all__ = ["MAX_NESTING", "MAX_TERMS", "Evaluation", "Formula", "nodes", "parse", "quoted", "sample_step"]
 
 MAX_NESTING = 50
 """Deepest nesting of parentheses, ``abs``, ``not``, ``always``, ``eventually`` and unary minus in a formula."""
+MAX_TERMS = 10_000
+"""Most terms (numbers and signal names) in one formula (``SLOPELAND_MAX_STL_TERMS``): every sub-formula keeps
+its robustness over the trace while the formula is evaluated (8 bytes per sample each), so the count bounds
+the time and memory one requirement costs a scenario."""
 
 
 @dataclass(frozen=True)
@@ -107,6 +115,7 @@ class Until:
 Term = Const | Signal | Unary | Arith
 Node = Compare | Not | Logic | Temporal | Until
 
+_SPACE = re.compile(r"\s*")
 _TOKEN = re.compile(
     r"\s*(?:(?P<num>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_]\w*)"
     r"|(?P<op>!==|==|<=|>=|!=|<|>|=|[-+*/()\[\]:,]))"
@@ -157,20 +166,24 @@ class _Parser:
         return SpecError(f"formula {quoted(self.text)}: {message} at {where}")
 
     def _tokenize(self, text: str) -> list[_Token]:
-        tokens, pos = [], 0
-        while text[pos:].strip():
+        tokens, pos, terms = [], _SPACE.match(text).end(), 0
+        limit = env_limit("SLOPELAND_MAX_STL_TERMS", MAX_TERMS)
+        while pos < len(text):
             match = _TOKEN.match(text, pos)
             if match is None:
-                start = len(text) - len(text[pos:].lstrip())
-                raise self.fail(f"unexpected character '{text[start]}'", start)
+                raise self.fail(f"unexpected character '{text[pos]}'", pos)
             kind = match.lastgroup
             token = _Token(kind, match.group(kind), match.start(kind))
             if token.text in _MISSPELT:
                 raise self.fail(f"unknown operator '{token.text}', write {_MISSPELT[token.text]}", token.pos)
             if token.text in _UNSUPPORTED:
                 raise self.fail(f"operator '{token.text}' is not supported", token.pos)
+            terms += kind == "num" or (kind == "name" and token.text not in _KEYWORDS)
+            if terms > limit:
+                raise self.fail(f"more than {limit} terms (numbers and signal names; SLOPELAND_MAX_STL_TERMS)",
+                                token.pos)  # fmt: skip
             tokens.append(token)
-            pos = match.end()
+            pos = _SPACE.match(text, match.end()).end()
         tokens.append(_Token("end", "", len(text)))
         return tokens
 
@@ -261,6 +274,13 @@ class _Parser:
         self.depth -= 1
         return Not(operand) if token.text == "not" else Temporal(token.text, operand, bounds)
 
+    def finite(self, token: _Token) -> float:
+        """The number a literal stands for; one too large for a float (``1e999``) is refused, not taken as inf."""
+        value = float(token.text)
+        if not math.isfinite(value):
+            raise self.fail(f"number {token.text} is too large (not a finite float)", token.pos)
+        return value
+
     def bounds(self) -> Bounds | None:
         start = self.accept("[")
         if start is None:
@@ -279,7 +299,7 @@ class _Parser:
         if token.kind != "num":
             raise self.fail(f"expected a time bound in seconds, got {self.describe(token)}", token.pos)
         scale = _UNITS_S[self.take().text] if self.peek.text in _UNITS_S else 1.0
-        return float(token.text) * scale
+        return self.finite(token) * scale
 
     def comparison(self) -> Node | Term:
         pos = self.peek.pos
@@ -324,7 +344,7 @@ class _Parser:
     def primary(self) -> Node | Term:
         token = self.take()
         if token.kind == "num":
-            return Const(float(token.text))
+            return Const(self.finite(token))
         if token.text == "(":
             self.nested(token.pos)
             node = self.implies()

@@ -16,7 +16,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from slopeland.verification.outdir import write_text
 from slopeland.verification.paper.claims import evaluate_claims
+from slopeland.verification.paper.figures import FIGURES
 from slopeland.verification.paper.runs import PaperRuns, run_paper
 from slopeland.verification.paper.tables import fig4_rows, markdown_report, table1_rows, table2_rows
 
@@ -45,28 +47,33 @@ def write_paper_html(path: Path, markdown_text: str, figures: Sequence[Path]) ->
     body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
     for figure in figures:
         body = body.replace(f'src="{figure.name}"', f'src="{data_uri(figure)}"')
-    path.write_text(page("slopeland paper reproduction", [body]), encoding="utf-8")
-    return path
+    return write_text(path, page("slopeland paper reproduction", [body]))
 
 
-def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None) -> int:
+PAPER_FILES = ("paper.md", "paper.html", "paper.json", *FIGURES)
+"""The files ``slopeland paper`` writes beside ``traces/``."""
+
+
+def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None, *, overwrite: bool = False,
+                  command: str = "slopeland paper") -> int:  # fmt: skip
     """Run the reproduction, write paper.md / paper.json / figures into ``out``, print the tables."""
     from slopeland.verification.paper.figures import write_figures
+    from slopeland.verification.reports.manifest import owned_output
 
     wall0 = time.perf_counter()
-    from slopeland.verification.outdir import prepare_folder
-
-    out = prepare_folder(out)
-    runs = run_paper(fmu_path, out, map_path=map_path)
-    report = paper_report(runs)
-    figures = write_figures(runs, out)
-    markdown = markdown_report(report, [p.name for p in figures])
-    (out / "paper.md").write_text(markdown, encoding="utf-8")
-    write_paper_html(out / "paper.html", markdown, figures)
-    report["figures"] = [p.name for p in figures]
-    report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
-    report["fmu"] = str(fmu_path)
-    (out / "paper.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    with owned_output(out, command, overwrite=overwrite) as folder:
+        out = folder.root
+        runs = run_paper(fmu_path, out, map_path=map_path, claim=lambda traces: folder.claim([*PAPER_FILES, *traces]))
+        report = paper_report(runs)
+        figures = write_figures(runs, out)
+        markdown = markdown_report(report, [p.name for p in figures])
+        write_text(out / "paper.md", markdown)
+        write_paper_html(out / "paper.html", markdown, figures)
+        report["figures"] = [p.name for p in figures]
+        report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
+        report["fmu"] = str(fmu_path)
+        write_text(out / "paper.json", json.dumps(report, indent=2) + "\n")
+        folder.record([*PAPER_FILES, *(out / "traces" / f"{sid}.parquet" for sid in runs.results)])
     print(markdown)
     print(
         f"wall {time.perf_counter() - wall0:.1f} s ({len(runs.results)} landings in {runs.wall_s:.1f} s); "

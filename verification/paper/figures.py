@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.outdir import replacing
 from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
 from slopeland.verification.paper.runs import PaperRuns
 
@@ -31,7 +32,8 @@ _DPI = 110
 
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=_DPI)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=_DPI)
     return path
 
 
@@ -191,10 +193,11 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
     return _save(fig, path)
 
 
+FIGURES = ("fig2_horizontal.png", "fig3_slopes.png", "fig4_trajectories.png")
+"""The file names of the figures, in order."""
+
+
 def write_figures(runs: PaperRuns, out: Path) -> list[Path]:
-    """Write the three figures into ``out``; return their paths."""
-    return [
-        fig2_horizontal(runs, out / "fig2_horizontal.png"),
-        fig3_slopes(runs, out / "fig3_slopes.png"),
-        fig4_trajectories(runs, out / "fig4_trajectories.png"),
-    ]
+    """Write the three figures (:data:`FIGURES`) into ``out``; return their paths."""
+    drawers = (fig2_horizontal, fig3_slopes, fig4_trajectories)
+    return [draw(runs, out / name) for draw, name in zip(drawers, FIGURES, strict=True)]

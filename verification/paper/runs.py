@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -99,8 +100,12 @@ def run_paper(
     out_dir: str | Path,
     scenarios_path: str | Path | None = None,
     map_path: str | Path | None = None,
+    claim: Callable[[list[str]], None] | None = None,
 ) -> PaperRuns:
-    """Fly every paper experiment like ``slopeland verify`` does (traces into ``out_dir/traces``)."""
+    """Fly every paper experiment like ``slopeland verify`` does (traces into ``out_dir/traces``).
+
+    ``claim`` is told the traces this writes (paths in ``out_dir``) once everything is checked, before the first
+    landing flies."""
     from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, PebbleExecutor
     from slopeland.verification.monitors.requirements import load_requirements
     from slopeland.verification.pipeline import Task, preflight, run_tasks
@@ -112,6 +117,8 @@ def run_paper(
     sources = as_sources(BUILTIN)
     requirements = load_requirements(sources)
     preflight(scenarios, requirements, Path(fmu_path), Path(map_path) if map_path else None)
+    if claim is not None:
+        claim([f"traces/{s.id}.parquet" for s in scenarios])
     tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
                   str(out_dir)) for s in scenarios]  # fmt: skip
     with PebbleExecutor(min(os.cpu_count() or 1, len(tasks)), DEFAULT_TIME_LIMIT_S) as pool:

@@ -29,6 +29,7 @@ from slopeland.verification.cosim.trace import Trace, signal_columns
 from slopeland.verification.monitors.checked import checked_signals
 from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.outdir import replacing
 from slopeland.verification.recording import scene
 from slopeland.verification.recording import style as st
 
@@ -54,12 +55,28 @@ def write_recording(
     horizontal lines per plot key (name, value): actuator limits and requirement thresholds (:func:`limit_lines`).
     A verdict without a time of worst value is logged at the end of the run.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    with replacing(path) as tmp:
+        _write(
+            tmp,
+            trace,
+            verdicts,
+            geometry=(b_c_m, h_contact_m),
+            epsilon_y_per_s=epsilon_y_per_s,
+            limits=limits or {},
+            application_id=application_id,
+        )
+    return Path(path)
+
+
+def _write(path: Path, trace: Trace, verdicts: Iterable[Verdict], *, geometry: tuple[float, float],
+           epsilon_y_per_s: float | None, limits: Mapping[str, Sequence[tuple[str, float]]],
+           application_id: str) -> None:  # fmt: skip
+    """The recording of :func:`write_recording` into ``path``, flushed and closed; ``geometry``: (b_c_m,
+    h_contact_m)."""
+    b_c_m, h_contact_m = geometry
     columns, t = trace.columns, trace.t
     scenario_id = trace.info.scenario_id
     signals = plot_signals(columns, epsilon_y_per_s)
-    limits = limits or {}
     plots = present_plots(signals, limits)
     signals |= limit_signals(limits, len(t))
     Y_touchdown = touchdown_Y(trace)
@@ -78,7 +95,6 @@ def write_recording(
     finally:
         rec.flush()
         rec.disconnect()
-    return path
 
 
 def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = (), requirements: Sequence = ()) -> Path:

@@ -17,6 +17,7 @@ from typing import Any
 from slopeland.verification.monitors.checked import CheckedSignal, checked_signals
 from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults
+from slopeland.verification.outdir import ensure_folder
 from slopeland.verification.reports.html import write_html
 from slopeland.verification.reports.junit import write_junit
 from slopeland.verification.reports.model import (
@@ -36,18 +37,19 @@ __all__ = ["exit_code", "write_plots", "write_reports"]
 
 def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *, plots: bool = True,
                   junit_strict: bool = False, title: str = "slopeland verify",
-                  scenario_plots: Mapping[str, Path] | None = None) -> dict[str, Path]:  # fmt: skip
+                  scenario_plots: Mapping[str, Path] | None = None,
+                  foreign: Sequence[str] = ()) -> dict[str, Path]:  # fmt: skip
     """Write ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``) into ``out_dir``.
 
     ``scenario_plots``: per-scenario plots already drawn (by the workers), scenario id -> path; the others are
-    drawn here. Returns the paths under keys ``junit``, ``json``, ``html``, ``plot:<scenario id>`` and ``requirement
+    drawn here; ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Returns the
+    paths under keys ``junit``, ``json``, ``html``, ``plot:<scenario id>`` and ``requirement
     plot:<requirement id>``. Adds
     ``timings_s["plots"]`` and ``timings_s["reports"]`` (JUnit + HTML + JSON) to ``results``. The
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out_dir)
     start = perf_counter()
     view = build_view(results, requirements_meta)
     paths = {
@@ -68,7 +70,8 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
         results.timings_s["plots"] = perf_counter() - start
     start = perf_counter()
     paths["html"] = write_html(out / "report.html", results, requirements_meta, plot_paths,
-                               requirement_plots=requirement_plots, title=title, view=view)  # fmt: skip
+                               requirement_plots=requirement_plots, title=title, view=view,
+                               foreign=foreign)  # fmt: skip
     results.timings_s["reports"] = reports_s + perf_counter() - start
     write_results_json(paths["json"], results, requirements_meta, view=view)
     return (paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
@@ -90,7 +93,6 @@ def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Seq
     with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
     if not with_trace:
         return {}
-    (Path(out_dir) / "plots").mkdir(parents=True, exist_ok=True)
     hints = {info.id: info.check for info in map(RequirementInfo.of, requirements_meta)}
     checks = _checks(requirements_meta) if checks is None else checks
     plotter = ScenarioPlotter()
@@ -110,7 +112,6 @@ def write_requirement_plots(plot_dir: str | Path, results: RunResults, requireme
     ``view`` (of ``results``) and ``checks`` (requirement id -> checked signals) are derived when not given.
     """
     plot_dir = Path(plot_dir)
-    plot_dir.mkdir(parents=True, exist_ok=True)
     view = build_view(results, requirements_meta) if view is None else view
     checks = _checks(requirements_meta) if checks is None else checks
     failing: dict[str, list[Failing]] = {}

@@ -22,7 +22,6 @@ Bad input (not a results.json or summary.json, unsupported schema, a campaign ag
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
@@ -69,11 +68,10 @@ class RunDoc:
 
 def load_run(path: str | Path) -> RunDoc:
     """Read a results.json or summary.json; ConfigError (one line naming the file) for anything else."""
+    from slopeland.verification.validation import RESULTS_LIMIT, read_json
+
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ConfigError(f"{path}: not a readable JSON file ({exc})") from None
+    doc = read_json(path, ConfigError, "results file", RESULTS_LIMIT)  # bounded, regular file, nesting checked
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: not a slopeland results.json or summary.json (top level is not an object)")
     if "all_must_passed" in doc and isinstance(doc.get("requirements"), list):
@@ -85,7 +83,7 @@ def load_run(path: str | Path) -> RunDoc:
         raise ConfigError(f"{path}: schema_version {version} is not supported (expected {SUPPORTED_SCHEMA}.x)")
     try:
         return _results_doc(path, doc)
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise ConfigError(f"{path}: malformed results.json ({type(exc).__name__}: {exc})") from None
 
 
@@ -134,7 +132,7 @@ def _summary_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
     try:
         rows = {str(r["id"]): r for r in doc["requirements"]}
         rates = {rid: (int(r["passed"]), int(r["scenarios"])) for rid, r in rows.items()}
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise ConfigError(f"{path}: malformed summary.json ({type(exc).__name__}: {exc})") from None
     requirements = {rid: {"id": rid, "severity": r.get("severity", ""), "unit": r.get("unit", "")}
                     for rid, r in rows.items()}  # fmt: skip

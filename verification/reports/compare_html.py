@@ -6,6 +6,7 @@ from html import escape
 from pathlib import Path
 
 from slopeland.verification.jsondata import dumps
+from slopeland.verification.outdir import write_text
 from slopeland.verification.reports.compare import Comparison, PairChange, rate_text
 from slopeland.verification.reports.model import STATUSES, format_margin
 from slopeland.verification.reports.page import page
@@ -16,11 +17,8 @@ __all__ = ["write_comparison"]
 def write_comparison(out: str | Path, comparison: Comparison) -> tuple[Path, Path]:
     """Write ``out/compare.json`` and ``out/compare.html``; return both paths."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    json_path, html_path = out / "compare.json", out / "compare.html"
-    json_path.write_text(dumps(comparison.to_dict(), indent=2) + "\n", encoding="utf-8")
-    html_path.write_text(page("slopeland compare", _body(comparison)), encoding="utf-8")
-    return json_path, html_path
+    json_path = write_text(out / "compare.json", dumps(comparison.to_dict(), indent=2) + "\n")
+    return json_path, write_text(out / "compare.html", page("slopeland compare", _body(comparison)))
 
 
 def _side(status: str | None, margin: float | None) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.outdir import write_text
 from slopeland.verification.reports.model import (
     STATUSES,
     Cell,
@@ -45,10 +46,12 @@ __all__ = ["cell_html", "write_html"]
 
 def write_html(path: str | Path, results: RunResults, requirements_meta: Sequence[Any],
                plot_paths: Mapping[str, str | Path], *, requirement_plots: Mapping[str, str | Path] | None = None,
-               title: str = "slopeland verify", view: ReportView | None = None) -> Path:  # fmt: skip
+               title: str = "slopeland verify", view: ReportView | None = None,
+               foreign: Sequence[str] = ()) -> Path:  # fmt: skip
     """Write the report; ``plot_paths`` (scenario id) and ``requirement_plots`` (requirement id) are inlined.
 
-    ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
+    ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built; ``foreign``:
+    files in the folder slopeland did not write (listed, they were left in place).
     """
     path = Path(path)
     view = build_view(results, requirements_meta) if view is None else view
@@ -57,6 +60,7 @@ def write_html(path: str | Path, results: RunResults, requirements_meta: Sequenc
     body = [
         f"<h1>{escape(title)}</h1>",
         *_banner(summary, view, results),
+        *_foreign(foreign),
         filter_bar(tags),
         *_gating_summary(view),
         *_matrix(view),
@@ -69,8 +73,7 @@ def write_html(path: str | Path, results: RunResults, requirements_meta: Sequenc
             [kv_table(results.provenance), "<h3>Timings [s]</h3>", kv_table(results.timings_s)],
         ),
     ]
-    path.write_text(page(f"{title} report", body), encoding="utf-8")
-    return path
+    return write_text(path, page(f"{title} report", body))
 
 
 def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str]:
@@ -93,6 +96,15 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
         + (f" <span class='muted'>({where})</span>" if where else "")
         + "</p>",
     ]
+
+
+def _foreign(names: Sequence[str], shown: int = 50) -> list[str]:
+    if not names:
+        return []
+    more = f" and {len(names) - shown} more (outputs.json lists them all)" if len(names) > shown else ""
+    listed = ", ".join(f"<code>{escape(n)}</code>" for n in names[:shown])
+    return [f"<p class='muted'>Foreign files (in this folder, not written by slopeland, left in place): {listed}"
+            f"{more}</p>"]  # fmt: skip
 
 
 def _scenario_link(view: ReportView, s: ScenarioResult) -> str:

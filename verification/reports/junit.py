@@ -9,10 +9,13 @@ scenario, "should" requirement) is a passing test case whose ``<properties>`` sa
 and the margin; n/a is ``<skipped>``. Every test case with a verdict carries those properties. ``strict=True``
 (``--junit-strict``) writes every FAIL as a failure and every ERR as an error, whatever it gates. The elements
 come from :data:`~slopeland.verification.reports.model.STATUSES` (``junit``), so a new status is one entry there.
+Characters XML 1.0 does not allow (from ids, tags, reasons) are written as ``\\uXXXX`` (:func:`xml_text`), so
+the file is always well-formed.
 """
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -20,6 +23,7 @@ from typing import Any
 
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.outdir import replacing
 from slopeland.verification.reports.model import (
     STATUSES,
     UNVERIFIABLE,
@@ -53,10 +57,27 @@ def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequen
         root.append(_suite(view, s, strict))
     _set_counts(root, root.iter("testcase"))
     root.set("time", f"{sum(float(suite.get('time', 0)) for suite in root.iter('testsuite')):.3f}")
+    for element in root.iter():
+        element.text = xml_text(element.text)
+        for name, value in element.attrib.items():
+            element.set(name, xml_text(value))
     tree = ET.ElementTree(root)
     ET.indent(tree)
-    tree.write(path, encoding="utf-8", xml_declaration=True)
+    with replacing(path) as tmp:
+        tree.write(tmp, encoding="utf-8", xml_declaration=True)
     return Path(path)
+
+
+_NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+"""Characters XML 1.0 does not allow (C0 controls other than tab, newline and carriage return, surrogates,
+U+FFFE and U+FFFF): not even as character references."""
+
+
+def xml_text(text: str | None) -> str | None:
+    """``text`` with every character XML 1.0 does not allow written as ``\\uXXXX`` (readable, well-formed)."""
+    if text is None or not _NOT_XML.search(text):
+        return text
+    return _NOT_XML.sub(lambda m: f"\\u{ord(m.group()):04x}", text)
 
 
 def _suite(view: ReportView, s: ScenarioResult, strict: bool) -> ET.Element:

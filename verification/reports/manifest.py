@@ -1,98 +1,215 @@
-"""The output folder of a run: never a mix of two runs.
+"""What slopeland wrote into an output folder, and nothing else it may touch: ``outputs.json``.
 
-Every run that writes into ``--out`` lists the files it created in ``outputs.json`` there (written once before
-the run with the files it plans, rewritten at the end with the files it made, so a killed run is cleaned up
-too). The next run into that folder first removes exactly those files (and the folders they leave empty),
-nothing else. A non-empty folder without that manifest is refused with one line (it may hold someone else's
-files) unless ``overwrite``: then only the files of slopeland's own layout (:data:`LAYOUT`) are removed.
+Every command that writes into a folder (``verify``, ``campaign`` with its ``report/``, ``falsify``, ``run
+--out``, ``compare --out``, ``paper``) keeps one manifest there, :data:`MANIFEST_NAME`::
+
+    {"format": "slopeland-outputs/2", "written": [...], "planned": [...], "foreign": [...]}
+
+- ``written``: the files this tool wrote (recorded after writing them);
+- ``planned``: the files the current (or a killed) run is going to write, each listed only when no file stood
+  at its path when it was planned (the folder being locked by that run, a file found there later is its own);
+- ``foreign``: files of someone else the run found in the folder and left in place (``verify --overwrite``).
+
+A file is slopeland's own when it is ``written``, or ``planned`` and there (a regular file, never a link).
+Only those are ever deleted (``verify`` removes the previous run's files first, so no folder mixes two runs;
+a campaign its previous ``report/``). A run refuses, before anything flies, a folder holding a file of someone
+else where it is going to write one (exit 2, listing them), unless ``overwrite``: then it replaces exactly
+those files and says so, and leaves every other file alone. ``verify`` also refuses a folder that holds
+files but no manifest unless ``overwrite`` (it may be someone's folder). A manifest of the first format
+(``slopeland-outputs/1``, which mixed the plan with what was written) is read as a plan of unknown state:
+nothing it lists is deleted.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 import os
-from collections.abc import Iterable
+import stat
+import sys
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from slopeland.errors import ConfigError
-from slopeland.verification.outdir import LOCK_NAME, prepare_folder
-from slopeland.verification.reports.results_json import ARTEFACTS
+from slopeland.verification.outdir import LOCK_NAME, owned_folder, write_text
 
-__all__ = ["LAYOUT", "MANIFEST_NAME", "prepare_output_folder", "write_manifest"]
+__all__ = ["MANIFEST_FORMAT", "MANIFEST_NAME", "OutputFolder", "owned_output", "shown"]
 
 MANIFEST_NAME = "outputs.json"
-"""The manifest of a run's output folder: ``{"format": ..., "files": [relative paths]}``."""
-MANIFEST_FORMAT = "slopeland-outputs/1"
-LAYOUT = ("junit.xml", "results.json", "report.html", "compare.json", "compare.html", "plots/*.png",
-          *(pattern.format("*") for pattern in ARTEFACTS.values()))  # fmt: skip
-"""Files of a verify output folder, as glob patterns: what ``overwrite`` removes from a folder without manifest."""
+MANIFEST_FORMAT = "slopeland-outputs/2"
+_OLD_FORMAT = "slopeland-outputs/1"
+_SHOWN = 8
+"""File names shown in a message (the rest are counted)."""
 
 
-def prepare_output_folder(out: str | Path, *, overwrite: bool = False) -> Path:
-    """Make ``out`` ready for a new run: remove the previous run's files, or refuse a foreign folder.
+def shown(names: list[str]) -> str:
+    """The first names of a list (and how many more), for one line."""
+    more = f" and {len(names) - _SHOWN} more" if len(names) > _SHOWN else ""
+    return ", ".join(names[:_SHOWN]) + more
 
-    Raises :class:`ConfigError` (exit 2) for a non-empty folder without manifest unless ``overwrite``, and for a
-    path that is not a folder or cannot be made one (:func:`~slopeland.verification.outdir.prepare_folder`).
+
+def _strings(doc: dict, key: str, manifest: Path) -> set[str]:
+    value = doc.get(key, [])
+    if not isinstance(value, list) or not all(isinstance(f, str) for f in value):
+        raise ConfigError(f"{manifest}: {key}: must be a list of file names; remove it or choose another --out")
+    return set(value)
+
+
+def _read(manifest: Path) -> tuple[set[str], set[str]]:
+    """(written, planned) of a manifest; ConfigError for anything that is not one."""
+    from slopeland.verification.validation import read_json
+
+    doc = read_json(manifest, kind="output manifest")
+    fmt = doc.get("format") if isinstance(doc, dict) else None
+    if fmt == _OLD_FORMAT:
+        _strings(doc, "files", manifest)
+        return set(), set()  # a plan of unknown state: nothing in it is known to be ours
+    if fmt != MANIFEST_FORMAT:
+        raise ConfigError(f"{manifest}: not a slopeland output manifest (format {fmt!r}); remove it or choose "
+                          "another --out")  # fmt: skip
+    return _strings(doc, "written", manifest), _strings(doc, "planned", manifest)
+
+
+@dataclass
+class OutputFolder:
+    """An output folder (resolved, locked by the caller) and what slopeland wrote there.
+
+    ``overwrite``: replace files of someone else where this run writes (else they are refused).
     """
-    out = prepare_folder(out)
-    manifest = out / MANIFEST_NAME
-    if manifest.is_file():
-        _remove(out, _listed(manifest))
-        manifest.unlink()
-    elif any(p.name != LOCK_NAME for p in out.iterdir()):  # the run's own lock is not content
-        if not overwrite:
-            raise ConfigError(
-                f"--out {out}: folder is not empty and holds no {MANIFEST_NAME} of an earlier slopeland run; "
-                "choose an empty folder or pass --overwrite"
-            )
-        _remove(out, [p.relative_to(out).as_posix() for pattern in LAYOUT for p in out.glob(pattern)])
-    return out
+
+    root: Path
+    overwrite: bool = False
+    flag: str = "--out"
+    written: set[str] = field(default_factory=set)
+    planned: set[str] = field(default_factory=set)
+    foreign: list[str] = field(default_factory=list)
+    """Files of someone else found in the folder, left in place (listed by :meth:`claim` with ``survey``)."""
+    replaced: list[str] = field(default_factory=list)
+    """Files of someone else this run replaces (``overwrite``)."""
+    had_manifest: bool = False
+
+    @classmethod
+    def open(cls, root: str | Path, *, overwrite: bool = False, flag: str = "--out") -> OutputFolder:
+        """Read the folder's manifest (none: nothing in it is slopeland's)."""
+        root = Path(root)
+        folder = cls(root, overwrite, flag)
+        manifest = root / MANIFEST_NAME
+        if os.path.lexists(manifest):
+            written, planned = _read(manifest)
+            folder.written = {n for n in written | planned if folder._is_file(n)}  # a planned file there: ours
+            folder.had_manifest = True
+        return folder
+
+    def relative(self, path: str | Path) -> str | None:
+        """``path`` (absolute, or relative to the folder) as the folder-relative name; None outside the folder."""
+        path = Path(path)
+        full = Path(os.path.normpath(path if path.is_absolute() else self.root / path))
+        try:
+            return full.relative_to(self.root).as_posix()
+        except ValueError:
+            return None
+
+    def _is_file(self, name: str) -> bool:
+        try:
+            return stat.S_ISREG(os.lstat(self.root / name).st_mode)
+        except OSError:
+            return False
+
+    def ours(self, name: str) -> bool:
+        """True for a regular file slopeland wrote (a file a killed run planned counts, see the module doc)."""
+        return name in self.written and self._is_file(name)
+
+    def adopt(self, names: Iterable[str]) -> None:
+        """Count ``names`` as slopeland's (a store whose own manifest says so)."""
+        self.written |= {n for n in names if self._is_file(n)}
+
+    def clear(self, prefix: str = "") -> None:
+        """Delete slopeland's files (those under ``prefix``, a folder-relative ``"report/"``; all by default) and
+        the folders they leave empty; nothing else."""
+        mine = sorted(n for n in self.written if n.startswith(prefix) and self.ours(n))
+        parents: set[Path] = set()
+        for name in mine:
+            path = self.root / name
+            if os.path.realpath(path.parent) != str(path.parent):  # under a link: not a file of this folder
+                continue
+            path.unlink()
+            parents.update(p for p in path.parents if self.root in p.parents)
+        for folder in sorted(parents, key=lambda p: len(p.parts), reverse=True):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty
+        self.written = {n for n in self.written if not n.startswith(prefix)}
+
+    def claim(self, files: Iterable[str | Path], *, survey: bool = False) -> None:
+        """Plan ``files`` (paths in the folder) before anything is written: refuse a file of someone else among
+        them unless ``overwrite`` (a link where a folder should be always), and save the plan.
+
+        ``survey``: also refuse a folder that holds files but no manifest unless ``overwrite``, and list every
+        file of someone else (:attr:`foreign`).
+        """
+        names = sorted({n for n in map(self.relative, files) if n is not None} - {MANIFEST_NAME, LOCK_NAME})
+        for name in names:
+            self._check_folders(name)
+        taken = [n for n in names if os.path.lexists(self.root / n) and not self.ours(n)]
+        if survey:
+            self.foreign = self._survey()
+            if self.foreign and not self.had_manifest and not self.overwrite:
+                raise ConfigError(
+                    f"{self.flag} {self.root}: folder is not empty and holds no {MANIFEST_NAME} of an earlier "
+                    f"slopeland run ({shown(self.foreign)}); choose an empty folder or pass --overwrite (files of "
+                    "others are left in place)"
+                )
+        if taken and not self.overwrite:
+            raise ConfigError(f"{self.flag} {self.root}: holds {len(taken)} file(s) slopeland did not write where this "
+                              f"run writes: {shown(taken)}; move them, choose another {self.flag} or pass --overwrite "
+                              "to replace exactly these")  # fmt: skip
+        self.replaced = taken
+        self.planned |= {n for n in names if not os.path.lexists(self.root / n)}
+        self.save()
+        if taken:
+            print(f"note: --overwrite: replacing {len(taken)} file(s) slopeland did not write: {shown(taken)}",
+                  file=sys.stderr)  # fmt: skip
+
+    def _check_folders(self, name: str) -> None:
+        """Refuse a folder on the way to ``name`` that is a link (nothing is written through one)."""
+        folder = self.root
+        for part in Path(name).parts[:-1]:
+            folder = folder / part
+            if folder.is_symlink():
+                raise ConfigError(f"{folder}: is a symbolic link; slopeland does not write through links: remove "
+                                  f"it or choose another {self.flag}")  # fmt: skip
+
+    def _survey(self) -> list[str]:
+        """Every file in the folder that is not slopeland's (links listed, never followed)."""
+        found = []
+        for top, dirs, files in os.walk(self.root):
+            for name in files + [d for d in dirs if os.path.islink(os.path.join(top, d))]:
+                rel = Path(top, name).relative_to(self.root).as_posix()
+                if rel not in (MANIFEST_NAME, LOCK_NAME) and not self.ours(rel):
+                    found.append(rel)
+        return sorted(found)
+
+    def record(self, files: Iterable[str | Path]) -> None:
+        """``files`` were written: they are slopeland's; save the manifest."""
+        names = {n for n in map(self.relative, files) if n is not None} - {MANIFEST_NAME, LOCK_NAME}
+        self.written |= {n for n in names if self._is_file(n)}
+        self.planned -= names
+        self.foreign = [n for n in self.foreign if n not in names]
+        self.save()
+
+    def save(self) -> Path:
+        """Write the manifest (atomically)."""
+        from slopeland.verification.jsondata import dumps
+
+        self.planned = {n for n in self.planned if n not in self.written}
+        doc = {"format": MANIFEST_FORMAT, "written": sorted(self.written), "planned": sorted(self.planned),
+               "foreign": self.foreign}  # fmt: skip
+        return write_text(self.root / MANIFEST_NAME, dumps(doc, indent=1) + "\n")
 
 
-def write_manifest(out: str | Path, files: Iterable[str | Path]) -> Path:
-    """List ``files`` (paths inside ``out``, absolute or relative to it; a run's planned files need not exist yet;
-    paths outside ``out`` are left out) in ``out/outputs.json``."""
-    out = Path(out).resolve()
-    listed = sorted({_inside(out, Path(f)) for f in files} - {None, MANIFEST_NAME})
-    path = out / MANIFEST_NAME
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"format": MANIFEST_FORMAT, "files": listed}, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
-
-
-def _inside(out: Path, file: Path) -> str | None:
-    """``file`` relative to ``out`` (None when it lies outside it)."""
-    path = file if file.is_absolute() else out / file
-    try:
-        return path.resolve().relative_to(out).as_posix()
-    except ValueError:
-        return None
-
-
-def _listed(manifest: Path) -> list[str]:
-    try:
-        doc = json.loads(manifest.read_text(encoding="utf-8"))
-        files = doc["files"]
-        if doc.get("format") != MANIFEST_FORMAT or not all(isinstance(f, str) for f in files):
-            raise ValueError("unknown format")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ConfigError(
-            f"{manifest}: not a slopeland output manifest ({exc}); remove it or choose another --out"
-        ) from None
-    return files
-
-
-def _remove(out: Path, relative: Iterable[str]) -> None:
-    """Delete the files (never outside ``out``), then the folders among their parents that are left empty."""
-    root = out.resolve()
-    parents: set[Path] = set()
-    for name in relative:
-        path = (root / name).resolve()
-        if root not in path.parents or not path.is_file():
-            continue
-        path.unlink()
-        parents.update(p for p in path.parents if root in p.parents)
-    for folder in sorted(parents, key=lambda p: len(p.parts), reverse=True):
-        if folder.is_dir() and not any(folder.iterdir()):
-            folder.rmdir()
+@contextlib.contextmanager
+def owned_output(path: str | Path, command: str, *, overwrite: bool = False,
+                 flag: str = "--out") -> Iterator[OutputFolder]:  # fmt: skip
+    """The output folder ``path`` locked by this run (:func:`~slopeland.verification.outdir.owned_folder`) with
+    its manifest read (:meth:`OutputFolder.open`)."""
+    with owned_folder(path, command, flag) as root:
+        yield OutputFolder.open(root, overwrite=overwrite, flag=flag)

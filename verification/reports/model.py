@@ -257,8 +257,10 @@ def errored_gating_scenarios(results: RunResults) -> list[str]:
 
 
 def exit_code(results: RunResults) -> int:
-    """0 when every "must" requirement holds on every non-baseline scenario (all of which ran), else 1."""
-    if results.gating_failures() or errored_gating_scenarios(results):
+    """0 when every "must" requirement holds on every non-baseline scenario (all of which ran), else 1; also 1 when
+    every scenario errored (baseline ones included): a run that verified nothing never exits 0."""
+    nothing_flew = bool(results.scenarios) and all(s.error is not None for s in results.scenarios)
+    if results.gating_failures() or errored_gating_scenarios(results) or nothing_flew:
         return EXIT_FAILED
     return EXIT_OK
 

@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from slopeland.verification.cosim.trace import DRIFT, Trace, signal_columns
 from slopeland.verification.monitors.checked import CheckedSignal
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.outdir import replacing
 from slopeland.verification.reports.model import mentioned_signal
 
 """The plotted lateral drift Y - Y(0) [m]."""
@@ -174,7 +175,8 @@ class ScenarioPlotter:
             ax.autoscale_view()
         if len(t) > 1:
             self._axes[0].set_xlim(t[0], t[-1])
-        self._fig.savefig(path, dpi=self._dpi, format="png", pil_kwargs={"compress_level": 1})
+        with replacing(path) as tmp:
+            self._fig.savefig(tmp, dpi=self._dpi, format="png", pil_kwargs={"compress_level": 1})
         for artist in transient:
             artist.remove()
         return Path(path)

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.monitors.checked import CheckedSignal
 from slopeland.verification.monitors.verdict import Verdict
+from slopeland.verification.outdir import replacing
 
 __all__ = ["BEFORE_EVENT_S", "Failing", "plot_requirement"]
 
@@ -64,7 +65,8 @@ def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSigna
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 if len(failing) < 12 else 2,
                   frameon=False)  # fmt: skip
     fig.suptitle(title, x=0.07, ha="left", fontsize=12, fontweight="bold")
-    fig.savefig(path, dpi=dpi, format="png", pil_kwargs={"compress_level": 1})
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1})
     return Path(path)
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.monitors.results import RunResults
+from slopeland.verification.outdir import write_text
 from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
 
 SCHEMA_VERSION = "1.1"
@@ -76,8 +77,7 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
             for s in view.scenarios
         ],
     }
-    Path(path).write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
-    return Path(path)
+    return write_text(path, dumps(doc, indent=2) + "\n")
 
 
 ARTEFACTS = {"trace": "traces/{}.parquet", "recording": "recordings/{}.rrd"}
