@@ -107,15 +107,14 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     check_against(requirements, signals, tags)
 
 
-_USER_SIGNALS: dict[str, tuple[str, ...] | None] = {}
+_USER_SIGNALS: dict[tuple[str, tuple[str, ...]], tuple[str, ...] | None] = {}
 """Signal names of the user controllers made in a child, by :func:`_user_key` (None: it could not be made)."""
 
 
-def _user_key(scenario: Scenario) -> str:
-    from slopeland.verification.jsondata import dumps
-
-    return dumps([scenario.controller_name, scenario.controller_settings, scenario.setpoint_per_s,
-                  scenario.controller_search_dirs], sort_keys=True)  # fmt: skip
+def _user_key(scenario: Scenario) -> tuple[str, tuple[str, ...]]:
+    """A user's controller class: its name and where its module is looked for (its settings do not name its
+    signals, so a campaign dispersing them makes it once)."""
+    return scenario.controller_name, scenario.controller_search_dirs
 
 
 def _made_signals(scenario_data: dict[str, Any]) -> tuple[str, ...]:
@@ -127,9 +126,9 @@ def _made_signals(scenario_data: dict[str, Any]) -> tuple[str, ...]:
 
 def controller_signals(scenarios: Iterable[Scenario], timeout_s: float | None) -> list[tuple[str, ...] | None]:
     """Per scenario, the signal names of its controller: a built-in one made here, a user's ``module:Class`` made
-    once (per name and settings) in a supervised child with a time limit of ``timeout_s``, its code never run in
-    this process; None for one that raised, exited, crashed or hung there (and for every user controller when
-    ``timeout_s`` is None: none is made)."""
+    once per class (:func:`_user_key`, with the first such scenario's settings) in a supervised child with a time
+    limit of ``timeout_s``, its code never run in this process; None for one that raised, exited, crashed or
+    hung there (and for every user controller when ``timeout_s`` is None: none is made)."""
     from slopeland.verification.cosim.runner import controller_for
     from slopeland.verification.executors import PebbleExecutor
 

@@ -59,8 +59,8 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.outdir import owned_folder
     from slopeland.verification.pipeline import check_pairs, preflight
-    from slopeland.verification.reports.manifest import owned_output
 
     wall0 = time.perf_counter()
     sources = as_sources(opts.requirements or BUILTIN)
@@ -71,8 +71,8 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     base = _base_run(opts.against)
     preflight(every, requirements, fmu_path, opts.map_path, timeout_s=opts.timeout_s)
     check_pairs(requirements, scenarios, sources)
-    with owned_output(opts.out, shlex.join(argv), overwrite=opts.overwrite) as folder:
-        return _fly_and_report(opts, folder, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
+    with owned_folder(opts.out, shlex.join(argv)) as root:
+        return _fly_and_report(opts, root, (fmu_path, scenario_path, sources), requirements, (every, scenarios),
                                base=base, argv=argv, wall0=wall0)  # fmt: skip
 
 
@@ -89,28 +89,37 @@ def _base_run(against: Path | None):
     return base
 
 
-def _fly_and_report(opts: VerifyOptions, folder: OutputFolder, inputs: tuple[Path, Path, RequirementSources],
+def _ready(opts: VerifyOptions, out: Path, planned: list[str]) -> OutputFolder:
+    """The owned folder made ready: its manifest read, the previous run's files removed, this run's claimed."""
+    folder = OutputFolder.open(out, overwrite=opts.overwrite)
+    folder.clear()
+    folder.claim(planned, survey=True)
+    _note_foreign(folder)
+    return folder
+
+
+def _fly_and_report(opts: VerifyOptions, out: Path, inputs: tuple[Path, Path, RequirementSources],
                     requirements: list, sets: tuple[list, list], *, base, argv: list[str],
                     wall0: float) -> int:  # fmt: skip
     """In the owned folder: remove the previous run's files, fly, write every report; the exit code."""
     fmu_path, scenario_path, sources = inputs
     every, scenarios = sets
-    out = folder.root
-    map_path = str(opts.map_path) if opts.map_path else None
-    only = tuple(r.id for r in requirements) if opts.selection.only else ()
-    jobs = job_count(opts.jobs, len(scenarios))
+    folder: OutputFolder | None = None
     plots: dict[str, str] = {}
+    jobs = job_count(opts.jobs, len(scenarios))
     try:  # an interrupt from here on (the folder is ours) still ends with (partial) reports
         plots = _plot_names([s.id for s in scenarios]) if opts.plots else {}
+        folder = _ready(opts, out, _planned(opts, [s.id for s in scenarios], plots.values(), requirements))
+        only = tuple(r.id for r in requirements) if opts.selection.only else ()
+        map_path = str(opts.map_path) if opts.map_path else None
         tasks = [Task(s.data, f"{scenario_path} ({s.id})", str(fmu_path), map_path, sources, str(out),
                       opts.recordings, only, plots.get(s.id)) for s in scenarios]  # fmt: skip
-        folder.clear()
-        folder.claim(_planned(opts, [s.id for s in scenarios], plots.values(), requirements), survey=True)
-        _note_foreign(folder)
     except Interrupted as exc:
         scenario_results, totals, interrupted = [], {}, exc
     else:
         scenario_results, totals, interrupted = _fly_all(tasks, jobs, opts.timeout_s)
+    if folder is None:  # interrupted while it was made ready: now (a second interrupt ends the command at once)
+        folder = _ready(opts, out, _planned(opts, [s.id for s in scenarios], plots.values(), requirements))
     results = RunResults(scenario_results)
     if interrupted is not None:
         results.partial = (f"interrupted by {interrupted.signal_name} after {len(scenario_results)} of "
