@@ -145,7 +145,7 @@ def test_compare_reads_a_schema_1_1_results_file(runs: tuple[Path, Path], tmp_pa
 
 @pytest.mark.parametrize(
     ("content", "message"),
-    [("{not json", "not a readable JSON file"), ('{"a": 1}', "not a slopeland results.json"),
+    [("{not json", "not valid JSON"), ('{"a": 1}', "not a slopeland results.json"),
      ('{"schema_version": "2.0", "scenarios": []}', "schema_version 2.0 is not supported")],
     ids=["not-json", "not-results", "schema"],
 )  # fmt: skip
