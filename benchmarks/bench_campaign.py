@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.command import RunInputs, run_sweep
 from slopeland.verification.campaign.spec import load_campaign
+from slopeland.verification.engine import Plan, RunInputs, fly, validated
 from slopeland.verification.executors import DaskExecutor, Executor, PebbleExecutor, SerialExecutor
-from slopeland.verification.pipeline import default_requirements_path
+from slopeland.verification.monitors.requirements import default_requirements_path
 
 NOMINAL = """
 [campaign]
@@ -42,14 +42,17 @@ step_s = 0.01
 
 def throughput(executor: Executor, spec, fmu: Path, landings: int) -> float:
     """Landings per second over ``landings`` scenarios, after a warm-up batch of one per worker."""
-    inputs = RunInputs(fmu, None, (str(default_requirements_path()),))
-    sink: list = []
+    inputs = RunInputs.of(fmu, None, (str(default_requirements_path()),))
+
+    def plan(indices: range) -> Plan:
+        return Plan(validated((k, spec.scenario_data(k)) for k in indices), inputs)
+
     with executor:
-        run_sweep(spec, executor, range(executor.workers * 8), inputs, sink.append)  # warm-up
+        sink = fly(plan(range(executor.workers * 8)), executor)  # warm-up
         start = time.perf_counter()
-        run_sweep(spec, executor, range(100, 100 + landings), inputs, sink.append)
+        sink += fly(plan(range(100, 100 + landings)), executor)
         elapsed = time.perf_counter() - start
-    assert all(r["error"] is None for r in sink)
+    assert all(x.error is None for x in sink)
     return landings / elapsed
 
 

@@ -37,14 +37,14 @@ from typing import Any
 import numpy as np
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.command import RunInputs, sweep_scenarios
 from slopeland.verification.campaign.spec import load_campaign, resolve_spec_path
-from slopeland.verification.executors import PebbleExecutor
+from slopeland.verification.engine import Plan, RunInputs, executor_for, fly, requirements_sha, validated
 from slopeland.verification.falsify.command import DEFAULTS, FalsifyOptions, default_noise_seed, falsify_command
 from slopeland.verification.falsify.objective import Target
 from slopeland.verification.falsify.optimisers import describe, staliro_missing
 from slopeland.verification.falsify.space import search_space
 from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
+from slopeland.verification.options import Where
 from slopeland.verification.validation import read_toml
 
 HERE = Path(__file__).resolve().parent
@@ -88,10 +88,9 @@ def probe(pair: dict[str, Any]) -> dict[str, Any]:
     points = [np.full(space.d, 0.5), *corners]
     noise = spec.falsify.get("noise_seed", default_noise_seed(spec))
     scenarios = [(i, space.scenario(list(u), space.points[0], f"probe-{i}", noise)) for i, u in enumerate(points)]
-    records: dict[int, dict[str, Any]] = {}
-    with PebbleExecutor(2, spec.time_limit_s) as pool:
-        inputs = RunInputs(ensure_fmu(3), None, as_sources(pair["requirements"]))
-        sweep_scenarios(pool, scenarios, inputs, lambda r: records.__setitem__(r["index"], r))
+    with executor_for(Where(jobs=2), len(scenarios), spec.time_limit_s) as pool:
+        inputs = RunInputs.of(ensure_fmu(3), None, as_sources(pair["requirements"]))
+        records = {x.index: x.record for x in fly(Plan(validated(scenarios), inputs), pool)}
     centre = records[0]
     falsifying = [i for i in range(1, len(points)) if target.falsified(records[i])]
     return {
@@ -107,8 +106,6 @@ def probe(pair: dict[str, Any]) -> dict[str, Any]:
 def pair_inputs(pair: dict[str, Any]) -> tuple[str, str]:
     """What every run of a pair depends on besides its method, seed and budget: the spec's identity and the hashes
     of the requirement files."""
-    from slopeland.verification.campaign.command import requirements_sha
-
     return load_campaign(pair["spec"]).identity(), requirements_sha(as_sources(pair["requirements"]))
 
 

@@ -77,8 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     from slopeland.verification.cosim.scenario import load_scenario_set
+    from slopeland.verification.engine import default_scenarios_path, preflight
     from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
-    from slopeland.verification.pipeline import default_scenarios_path, preflight
 
     cache = Path(tempfile.mkdtemp(prefix="bench-probe-"))
     os.environ["SLOPELAND_CACHE_DIR"] = str(cache)

@@ -20,8 +20,7 @@ from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
-from slopeland.verification.monitors.requirements import evaluate_all, load_requirements
-from slopeland.verification.pipeline import default_requirements_path
+from slopeland.verification.monitors.requirements import default_requirements_path, evaluate_all, load_requirements
 
 SENSORS = {"div_noise_std_per_s": 0.005, "camera_rate_hz": 50.0}
 #: name -> scenario overrides (with the sensor layer on, the measured series are recorded as well)

@@ -17,16 +17,15 @@ import pytest
 from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.bundle import FileBundle
-from slopeland.verification.campaign.command import TIMING_FIELDS, RunInputs, run_sweep
 from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.campaign.store import read_records
-from slopeland.verification.campaign.worker import SweepTask, sweep_one
 from slopeland.verification.cli import main
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
+from slopeland.verification.engine import TIMING_FIELDS, Keep, LandingTask, Plan, RunInputs, fly, validated
+from slopeland.verification.engine.fly import fly_one
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
-from slopeland.verification.pipeline import default_requirements_path
+from slopeland.verification.monitors.requirements import default_requirements_path
 from slopeland.verification.run import RunOptions, scenario_from_args
 
 SMALL = """
@@ -140,12 +139,13 @@ def comparable(records) -> dict[int, dict]:
 
 def sweep(spec, executor, fmu: Path, indices=None, close: bool = True) -> dict[int, dict]:
     indices = list(range(spec.total) if indices is None else indices)
-    records: list[dict] = []
+    inputs = RunInputs.of(fmu, None, (str(default_requirements_path()),))
     try:
-        run_sweep(spec, executor, indices, RunInputs(fmu, None, (str(default_requirements_path()),)), records.append)
+        landings = fly(Plan(validated((k, spec.scenario_data(k)) for k in indices), inputs), executor)
     finally:
         if close:
             executor.close()
+    records = [{**x.record, "values": spec.values(x.index)} for x in landings]
     assert sorted(r["index"] for r in records) == indices
     return comparable(records)
 
@@ -187,12 +187,12 @@ def test_shipped_files_replace_paths_the_workers_cannot_see(small_spec, serial_r
     reqs.mkdir()
     for spec_file in default_requirements_path().glob("*.toml"):
         (reqs / spec_file.name).write_bytes(spec_file.read_bytes())
-    files = FileBundle.collect(fmu, None, (str(reqs),))
+    inputs = RunInputs.of(fmu, None, (str(reqs),)).shipped()
     fmu.unlink()
     shutil.rmtree(reqs)
     indices = [0, 5, 11]
-    tasks = [(k, SweepTask(k, small_spec.scenario_data(k), str(fmu), None, (str(reqs),), files)) for k in indices]
-    records = [outcome.value for outcome in dask_executor.run(sweep_one, tasks)]
+    tasks = [(k, LandingTask(k, small_spec.scenario(k), Keep(), inputs)) for k in indices]
+    records = [outcome.value.record for outcome in dask_executor.run(fly_one, tasks)]
     assert all(outcome_error is None for outcome_error in (r["error"] for r in records))
     got = comparable([{**r, "values": small_spec.values(r["index"])} for r in records])
     assert got == {k: serial_records[k] for k in indices}

@@ -87,7 +87,8 @@ def test_progress_separates_must_and_should_and_is_throttled_off_a_terminal() ->
 
 def test_campaign_manifest_hashes_every_requirement_file(tmp_path: Path) -> None:
     from slopeland.fmus.build import ensure_fmu
-    from slopeland.verification.campaign.command import CampaignOptions, prepare
+    from slopeland.verification.campaign.command import CampaignOptions
+    from slopeland.verification.campaign.prepare import check_inputs
     from slopeland.verification.monitors.requirements import default_requirements_path
 
     extra = tmp_path / "landing.toml"  # the same name as the built-in file: both must be hashed
@@ -96,9 +97,7 @@ def test_campaign_manifest_hashes_every_requirement_file(tmp_path: Path) -> None
         'metric="y_drift"\nop="abs<="\nthreshold=1.0\n'
     )
     opts = CampaignOptions(spec="dispersed", out=tmp_path / "c", samples=2, requirements=("builtin", str(extra)))
-    prep = prepare(opts, ensure_fmu(3))
-    prep.store.close()
-    hashes = json.loads(prep.manifest["requirements_sha256"])
+    hashes = json.loads(check_inputs(opts, ensure_fmu(3)).inputs.requirements_sha256)
     files = [*sorted(default_requirements_path().glob("*.toml")), extra]
     assert sorted(hashes.values()) == sorted(hashlib.sha256(f.read_bytes()).hexdigest() for f in files)
     assert len(hashes) == len(files)

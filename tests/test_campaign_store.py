@@ -8,7 +8,7 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.store import CampaignStore, read_records, scan_records
-from slopeland.verification.campaign.worker import errored_record
+from slopeland.verification.engine import errored_record
 
 MANIFEST = {"spec_identity": "abc", "fmu_sha256": "f", "map_sha256": None, "requirements_sha256": "r"}
 

@@ -17,15 +17,15 @@ import pytest
 from faultplant import MASS_FMI_ERROR, MASS_OK, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.command import TIMING_FIELDS
 from slopeland.verification.campaign.store import read_records
 from slopeland.verification.cli import main
 from slopeland.verification.cosim.scenario import load_scenario
+from slopeland.verification.engine import TIMING_FIELDS, fly_and_check
 from slopeland.verification.falsify.objective import ERRORED_FIRST
 from slopeland.verification.falsify.store import record_key
 from slopeland.verification.jsondata import plain
+from slopeland.verification.monitors.requirements import default_requirements_path
 from slopeland.verification.outdir import owned_folder
-from slopeland.verification.pipeline import default_requirements_path, fly_and_check
 
 SPEC = """
 [campaign]
@@ -398,10 +398,11 @@ def test_combined_minimises_the_smallest_scaled_margin(spec, tmp_path):
 def test_psy_taliro_dual_annealing_runs_one_candidate_per_generation(spec, tmp_path):
     pytest.importorskip("staliro", reason="PSY-TaLiRo is an optional extra (slopeland[falsify-extra])")
     from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
+    from slopeland.verification.options import Where
 
     out = tmp_path / "staliro"
-    opts = FalsifyOptions(spec=str(spec), only="LND-TD-005", budget=6, optimizer="staliro", stop="budget", serial=True,
-                          plots=False, recordings=False, out=out)  # fmt: skip
+    opts = FalsifyOptions(spec=str(spec), only=("LND-TD-005",), budget=6, optimizer="staliro", stop="budget",
+                          where=Where(serial=True), plots=False, recordings=False, out=out)  # fmt: skip
     assert falsify_command(opts, ensure_fmu(3), ["test"]) in (0, 1)
     records = lines(out)
     assert [(r["n"], r["generation"]) for r in records] == [(n, n) for n in range(1, 7)]

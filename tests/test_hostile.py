@@ -1061,7 +1061,7 @@ def test_a_tiny_timeout_is_enforced_also_when_the_landing_beats_the_pool(inproc,
 
 
 def test_jobs_are_capped_at_the_scenarios_and_at_the_documented_maximum(inproc, capsys, monkeypatch):
-    from slopeland.verification.pipeline import MAX_JOBS_PER_CORE
+    from slopeland.verification.engine import MAX_JOBS_PER_CORE
 
     spec = inproc.write("c.toml", SPEC.format(samples=3, base=""))
     requirements = inproc.write("r.toml", REQ_ANY)

@@ -248,7 +248,7 @@ def test_indi_and_pid_default_scenarios_ignore_the_frame_stamps(plant, monkeypat
     flies once as is and once with ``frame_time_s`` and ``new_frame`` scrambled after the sensor layer."""
     from slopeland.verification.cosim import runner
     from slopeland.verification.cosim.scenario import load_scenario_set
-    from slopeland.verification.pipeline import default_scenarios_path
+    from slopeland.verification.engine import default_scenarios_path
 
     def scrambled(*args, **kwargs):
         sensing = make_sensing(*args, **kwargs)
@@ -287,8 +287,8 @@ SOFT_COUNTERPARTS = {
 
 def test_soft_scenarios_are_their_indi_counterparts_with_the_other_controller():
     from slopeland.verification.cosim.scenario import load_scenario_set
+    from slopeland.verification.engine import default_scenarios_path
     from slopeland.verification.monitors.requirements import BUILTIN, applicable, load_requirements
-    from slopeland.verification.pipeline import default_scenarios_path
 
     by_id = {s.id: s for s in load_scenario_set(default_scenarios_path())}
     soft_ids = [sid for sid in by_id if sid.startswith("soft-")]

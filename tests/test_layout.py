@@ -2,7 +2,7 @@
 
 - ``verification/`` holds at most 10 modules at its top level; the rest live in stage subpackages.
 - Dependencies point one way (function-level imports included): utilities <- cosim <- monitors <-
-  reports / recording <- pipeline <- campaign / paper <- the commands (run, verify, falsify) <- cli; siblings
+  reports / recording <- engine <- campaign / paper <- the commands (run, verify, falsify) <- cli; siblings
   of one level do not import each other.
 - No function is longer than 60 lines (``end_lineno - lineno + 1``, docstring included).
 - No module imports a private name (``_x``) of another module, or reads one off an imported module.
@@ -28,11 +28,12 @@ STAGES: dict[str, int] = {
     "executors": 0,
     "progress": 0,
     "outdir": 0,
+    "options": 0,
     "cosim": 1,
     "monitors": 2,
     "reports": 3,
     "recording": 3,
-    "pipeline": 4,
+    "engine": 4,
     "campaign": 5,
     "paper": 5,
     "falsify": 6,
@@ -141,8 +142,8 @@ def test_the_checks_see_violations(tmp_path: Path) -> None:
     tree = ast.parse(f"def f():\n{body}\n")
     (node,) = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]
     assert node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES
-    imports = _imports(ast.parse("from slopeland.verification.pipeline import _x\n"), "slopeland.verification.cosim.a")
-    assert imports == [("slopeland.verification.pipeline", ["_x"], 1)] and _private("_x")
+    imports = _imports(ast.parse("from slopeland.verification.engine import _x\n"), "slopeland.verification.cosim.a")
+    assert imports == [("slopeland.verification.engine", ["_x"], 1)] and _private("_x")
     assert STAGES[_part(imports[0][0])] > STAGES["cosim"]
     rel = _imports(ast.parse("from ..monitors import stl\n"), "slopeland.verification.cosim.runner")
     assert rel[0][0] == "slopeland.verification.monitors"

@@ -18,6 +18,7 @@ from slopeland.errors import ConfigError
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.engine import default_scenarios_path
 from slopeland.verification.monitors.results import ScenarioResult
 from slopeland.verification.paper.claims import DECAY_RATIO_TOL, decay_numbers, evaluate_claims
 from slopeland.verification.paper.command import paper_report
@@ -31,7 +32,6 @@ from slopeland.verification.paper.reference import (
 )
 from slopeland.verification.paper.runs import PaperRuns, check_paper_set, default_paper_scenarios_path, run_paper
 from slopeland.verification.paper.tables import markdown_report, table1_rows, table2_rows
-from slopeland.verification.pipeline import default_scenarios_path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-reproduction.md"
 VERDICTS = {"holds": True, "does not hold": False}

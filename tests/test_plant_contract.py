@@ -348,7 +348,7 @@ def test_the_probe_cache_skips_the_child_only_for_the_same_fmu_mapping_and_start
     cold = probe.probe_fmu(binding)
     (cached,) = (tmp_path / "cache" / "probe").glob("*.json")
     monkeypatch.setattr(probe, "_REPORTS", {})
-    monkeypatch.setattr(executors, "PebbleExecutor", None)  # a warm cache starts no child
+    monkeypatch.setattr(executors, "supervise_one", None)  # a warm cache starts no child
     assert probe.probe_fmu(binding).to_dict() == cold.to_dict()
     mapping = tmp_path / "map.toml"
     mapping.write_text("# a mapping file of its own\n")

@@ -15,8 +15,8 @@ import pytest
 from slopeland.controller import IndiController
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.scenario import validate_scenario
+from slopeland.verification.engine import fly_and_check
 from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
-from slopeland.verification.pipeline import fly_and_check
 
 SLOPE20 = {"slope_deg": 20.0}  # the paper's literal drift compensation cuts thrust: a hard, tracking-poor landing
 NO_ROLL = {"slope_deg": 20.0, "controller": {"name": "indi", "epsilon_y_per_s": 10.0}}  # roll never engages

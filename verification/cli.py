@@ -14,10 +14,11 @@ import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, stop_on_signals
+from slopeland.verification.options import OPTIMIZERS, STOP_RULES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,6 +62,11 @@ def _add_requirements(p: argparse.ArgumentParser, default: str = "built-in") -> 
                         f"(default: {default})")  # fmt: skip
 
 
+def _add_only(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--only", action="append", metavar="REQ-ID[,..]",
+                   help=f"{what} only these requirements (comma-separated, or repeat the flag)")  # fmt: skip
+
+
 def _add_run(add: AddParser) -> None:
     run = add("run", help="fly one landing and print its summary")
     run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML file (flags override its values)")
@@ -79,6 +85,7 @@ def _add_run(add: AddParser) -> None:
     run.add_argument("--index", type=int, metavar="K", help="scenario index in --campaign")
     run.add_argument("--check", action="store_true", help="evaluate the requirements on the run, print the verdicts")
     _add_requirements(run)
+    _add_only(run, "with --check, evaluate")
     _add_timeout(run)
     _add_overwrite(run)
 
@@ -92,7 +99,7 @@ def _add_verify(add: AddParser) -> None:
     verify = add("verify", help="verify landing requirements over a scenario set")
     _add_requirements(verify)
     verify.add_argument("--scenarios", type=Path, metavar="FILE", help="scenario set TOML (default: built-in)")
-    verify.add_argument("--only", action="append", metavar="REQ-ID[,..]", help="verify only these requirements")
+    _add_only(verify, "verify")
     verify.add_argument("--tags", action="append", metavar="TAG[,..]", help="only scenarios with any of these tags")
     verify.add_argument("-k", dest="keyword", metavar="EXPR",
                         help="only scenarios whose id matches: words (substrings) with and, or, not, ( )")  # fmt: skip
@@ -139,6 +146,7 @@ def _add_campaign(add: AddParser) -> None:
     camp.add_argument("--samples", type=int, help="override the spec's sample count (scenario k is unchanged)")
     camp.add_argument("--timeout", type=float, metavar="S", help="per-scenario time limit [s] (default: the spec's)")
     _add_requirements(camp, "the spec's, else built-in")
+    _add_only(camp, "check")
     camp.add_argument("--junit-strict", action="store_true", help="JUnit: every FAIL a failure, every ERR an error")
     _add_plant_options(camp)
     camp.add_argument("--no-plots", action="store_true", help="skip histograms and plots")
@@ -149,16 +157,13 @@ def _add_campaign(add: AddParser) -> None:
 def _add_falsify(add: AddParser) -> None:
     fal = add("falsify", help="search a campaign spec's scenario space for landings that break requirements")
     fal.add_argument("spec", metavar="SPEC", help="campaign spec TOML, or a built-in campaign name (dispersed)")
-    fal.add_argument("--only", metavar="ID[,ID]", help="search only these requirement IDs (default: all)")
+    _add_only(fal, "search")
     _add_requirements(fal, "the spec's [falsify] or [campaign] ones, else built-in")
     fal.add_argument("--budget", metavar="N", help="simulations per requirement (default: spec, else 300)")
-    fal.add_argument("--optimizer", choices=("cma", "de", "random"), help="search method (default: spec, else cma)")
+    fal.add_argument("--optimizer", choices=tuple(OPTIMIZERS), help="search method (default: spec, else cma)")
     fal.add_argument("--seed", type=int, metavar="S", help="seed of the optimiser or random search (default 0)")
-    fal.add_argument(
-        "--stop",
-        choices=("first", "budget"),
-        help="stop at the first falsification (default) or spend the whole budget",
-    )
+    fal.add_argument("--stop", choices=tuple(STOP_RULES),
+                     help="stop at the first falsification (default) or spend the whole budget")  # fmt: skip
     fal.add_argument("--combined", action="store_true", help="one search minimising min_i(margin_i / scale_i)")
     _add_executor(fal)
     fal.add_argument("--timeout", type=float, metavar="S", help="per-landing time limit [s] (default: the spec's)")
@@ -246,39 +251,46 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     return EXIT_OK
 
 
+def _shared(args: argparse.Namespace) -> dict[str, Any]:
+    """The shared options (:class:`~slopeland.verification.options.Options`) from the flags a command has."""
+    from slopeland.verification.monitors.selection import split_list
+
+    shared = {"plant": args.plant, "fmi": args.fmi, "map_path": args.map, "out": args.out,
+              "overwrite": args.overwrite, "requirements": tuple(getattr(args, "requirements", None) or ()),
+              "only": split_list(getattr(args, "only", None), "--only"),
+              "timeout_s": getattr(args, "timeout", None)}  # fmt: skip
+    if hasattr(args, "no_plots"):  # a command flying many landings
+        from slopeland.verification.options import Where
+
+        shared |= {"plots": not args.no_plots, "recordings": not args.no_rrd,
+                   "where": Where(args.jobs or 0, getattr(args, "scheduler", None), getattr(args, "dask_local", None),
+                                  getattr(args, "serial", False))}  # fmt: skip
+    return shared
+
+
 def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.run import RunOptions, run_command
 
     flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
-             "out", "json", "rrd", "check", "overwrite")  # fmt: skip
-    opts = RunOptions(map_path=args.map, timeout_s=args.timeout, requirements=tuple(args.requirements or ()),
-                      **{name: getattr(args, name) for name in flags})  # fmt: skip
+             "json", "rrd", "check")  # fmt: skip
+    opts = RunOptions(**_shared(args), **{name: getattr(args, name) for name in flags})
     return run_command(opts, plant_path(args), shlex.join(argv))
 
 
 def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.monitors.selection import Selection, split_list
+    from slopeland.verification.monitors.selection import split_list
     from slopeland.verification.verify import VerifyOptions, verify_command
 
-    selection = Selection(split_list(args.only, "--only"), split_list(args.tags, "--tags"), args.keyword)
-    opts = VerifyOptions(
-        requirements=tuple(args.requirements or ()), scenarios=args.scenarios, map_path=args.map, jobs=args.jobs or 0,
-        out=args.out, plots=not args.no_plots, recordings=not args.no_rrd, timeout_s=args.timeout, selection=selection,
-        against=args.against, junit_strict=args.junit_strict, overwrite=args.overwrite, plant=args.plant, fmi=args.fmi,
-    )  # fmt: skip
+    opts = VerifyOptions(**_shared(args), scenarios=args.scenarios, tags=split_list(args.tags, "--tags"),
+                         keyword=args.keyword, against=args.against, junit_strict=args.junit_strict)  # fmt: skip
     return verify_command(opts, plant_path(args), argv)
 
 
 def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.campaign.command import CampaignOptions, campaign_command
 
-    opts = CampaignOptions(
-        spec=args.spec, out=args.out, jobs=args.jobs or 0, scheduler=args.scheduler, dask_local=args.dask_local,
-        serial=args.serial, resume=args.resume, retry_errors=args.retry_errors, samples=args.samples,
-        timeout_s=args.timeout, requirements=tuple(args.requirements or ()), plant=args.plant, map_path=args.map,
-        fmi=args.fmi, plots=not args.no_plots, recordings=not args.no_rrd, junit_strict=args.junit_strict,
-        overwrite=args.overwrite,
-    )  # fmt: skip
+    opts = CampaignOptions(**_shared(args), spec=args.spec, resume=args.resume, retry_errors=args.retry_errors,
+                           samples=args.samples, junit_strict=args.junit_strict)  # fmt: skip
     return campaign_command(opts, plant_path(args), argv)
 
 
@@ -292,20 +304,15 @@ def _cmd_compare(args: argparse.Namespace, argv: list[str]) -> int:
 def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
 
-    opts = FalsifyOptions(
-        spec=args.spec, only=args.only, requirements=tuple(args.requirements) if args.requirements else None,
-        budget=args.budget, optimizer=args.optimizer, seed=args.seed, stop=args.stop, combined=args.combined,
-        jobs=args.jobs or 0, scheduler=args.scheduler, dask_local=args.dask_local, serial=args.serial,
-        timeout_s=args.timeout, plant=args.plant, map_path=args.map, fmi=args.fmi, plots=not args.no_plots,
-        recordings=not args.no_rrd, out=args.out, resume=args.resume, overwrite=args.overwrite,
-    )  # fmt: skip
+    opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
+                          optimizer=args.optimizer, seed=args.seed, stop=args.stop, combined=args.combined)  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
 
 def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.paper.command import paper_command
+    from slopeland.verification.paper.command import PaperOptions, paper_command
 
-    return paper_command(args.out, plant_path(args), args.map, overwrite=args.overwrite, command=shlex.join(argv))
+    return paper_command(PaperOptions(**_shared(args)), plant_path(args), argv)
 
 
 def _cmd_view(args: argparse.Namespace, argv: list[str]) -> int:

@@ -27,6 +27,14 @@ def verdict_flags(failed_severities: Iterable[str], errored: bool) -> tuple[bool
     return "must" in failed, "should" in failed, errored
 
 
+def stage_line(text: str, stream: TextIO | None = None) -> None:
+    """One line on the progress stream saying what the command does now (``writing reports``), so a terminal is
+    never silent between the progress bars of two stages."""
+    stream = stream if stream is not None else sys.stderr
+    stream.write(f"{text}\n")
+    stream.flush()
+
+
 class Progress:
     """Call :meth:`update` once per finished item with one flag per category; :meth:`close` ends the line."""
 

@@ -16,16 +16,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slopeland.errors import SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.engine import Landing, RunInputs
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 from slopeland.verification.jsondata import dumps
-from slopeland.verification.monitors.requirements import RequirementSources
+from slopeland.verification.options import Options, param
 from slopeland.verification.reports.manifest import OutputFolder
 
 if TYPE_CHECKING:
-    from slopeland.verification.pipeline import PlantCheck
+    from slopeland.verification.engine import PlantCheck
+    from slopeland.verification.monitors.results import ScenarioResult
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -38,9 +39,9 @@ _FLAG_KEYS = {
 }
 
 
-@dataclass(frozen=True)
-class RunOptions:
-    """What ``slopeland run`` was asked to do (the CLI's flags, typed); None = not given."""
+@dataclass(frozen=True, kw_only=True)
+class RunOptions(Options):
+    """What ``slopeland run`` was asked to do beyond the shared options (the CLI's flags, typed); None = not given."""
 
     scenario: Path | None = None
     controller: str | None = None
@@ -52,14 +53,9 @@ class RunOptions:
     seed: int | None = None
     campaign: str | None = None
     index: int | None = None
-    map_path: Path | None = None
-    out: Path | None = None
     json: bool = False
     rrd: Path | None = None
-    timeout_s: float = DEFAULT_TIME_LIMIT_S
     check: bool = False
-    requirements: tuple[Path | str, ...] = ()
-    overwrite: bool = False
 
 
 def scenario_from_args(args: RunOptions) -> Scenario:
@@ -149,117 +145,69 @@ def save_trace(trace: Trace, out_dir: Path) -> None:
     write_text(out_dir / "metrics.json", json_metrics(trace.metrics) + "\n")
 
 
-def _fly_child(job: tuple[dict[str, Any], str, str, str | None, RequirementSources | None]) -> Trace | SlopelandError:
-    """In the supervised child: validate the scenario again, bind and instantiate the plant, make the controller (a
-    user's class is imported and made only here), check the requirements' signals against it, fly. An FMU that
-    cannot be loaded or a requirement naming a signal nobody has is bad input (returned, not raised, so the
-    parent knows it apart); the controller's failure is this run's (raised)."""
-    from slopeland.verification.cosim.plant import get_plant
-    from slopeland.verification.cosim.runner import controller_for, run_scenario
-
-    data, source, fmu_path, map_path, sources = job
-    try:
-        plant = get_plant(fmu_path, map_path)
-    except SlopelandError as exc:
-        return exc
-    scenario = validate_scenario(data, source)
-    controller = controller_for(scenario)
-    if sources is not None:
-        try:
-            _check_signals(sources, controller.signal_names)
-        except SlopelandError as exc:
-            return exc
-    return run_scenario(scenario, plant, controller)
-
-
-def _check_signals(sources: RequirementSources, signal_names: tuple[str, ...]) -> None:
-    """The requirements' signals against the standard ones and the controller's (raises SpecError)."""
-    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
-    from slopeland.verification.monitors.requirements import check_against
-    from slopeland.verification.pipeline import cached_requirements, known_controller_signals
-
-    requirements = cached_requirements(sources)
-    tags = {tag for r in requirements for tag in r.applies_to}  # one run checked alone: every tag may apply
-    check_against(requirements, set(STANDARD_SIGNALS) | known_controller_signals() | set(signal_names), tags)
-
-
-def fly_supervised(scenario: Scenario, plant_path: Path, map_path: Path | None, timeout_s: float,
-                   requirements: RequirementSources | None = None) -> Trace | str:  # fmt: skip
-    """The landing flown in a supervised child process: its trace, or why it has none (crash, exit, time limit,
-    controller error; the time limit covers making the controller too); raises SlopelandError when the FMU
-    cannot be loaded or a requirement of ``requirements`` (sources) names an unknown signal (bad input)."""
-    from slopeland.verification.executors import PebbleExecutor
-
-    job = (scenario.data, f"scenario {scenario.id}", str(plant_path), str(map_path) if map_path else None,
-           requirements)  # fmt: skip
-    # "fork": pebble starts a pool's first workers before its threads, so this one child (never replaced) is a
-    # copy of this single-threaded process with everything imported: no fork server to start (~1.5 s)
-    with PebbleExecutor(1, timeout_s, context="fork") as pool:
-        (outcome,) = pool.run(_fly_child, [(0, job)])
-    if isinstance(outcome.value, SlopelandError):
-        raise outcome.value
-    return outcome.value if outcome.error is None else outcome.error
-
-
-def _check_inputs(opts: RunOptions, scenario: Scenario,
-                  plant_path: Path) -> tuple[RequirementSources | None, PlantCheck]:  # fmt: skip
-    """Plant binding (the FMU loaded once in a child), parameters, the requirements of ``--check`` and the
-    ``--rrd`` path, before anything flies (raises SlopelandError); the requirement sources (or None) and what the
-    preflight found about the plant. The requirements' signals are checked in the child that makes the
-    controller (:func:`_fly_child`)."""
+def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> tuple[RunInputs, PlantCheck]:
+    """Plant binding (the FMU probed once in a child), parameters, the controller's and the requirements' signals
+    of ``--check`` (a user's controller made in a supervised child) and the ``--rrd`` path, before anything flies
+    (raises SlopelandError); the run's inputs and what the preflight found about the plant."""
+    from slopeland.verification.engine import cached_requirements, preflight
     from slopeland.verification.monitors.requirements import BUILTIN, as_sources
+    from slopeland.verification.monitors.selection import Selection
     from slopeland.verification.outdir import prepare_file
-    from slopeland.verification.pipeline import cached_requirements, preflight
 
-    sources = as_sources(opts.requirements or BUILTIN) if opts.check else None
-    requirements = cached_requirements(sources) if sources is not None else []
-    # one run checked alone: other tags do not apply; its controller is made in the flight's child
-    plant = preflight([scenario], requirements, plant_path, opts.map_path, check_tags=False, timeout_s=None)
+    sources = as_sources(opts.requirements or BUILTIN) if opts.check else ()
+    requirements = Selection(opts.only).requirements(cached_requirements(sources))  # an unknown id: one line
+    # one run checked alone: other tags do not apply
+    plant = preflight([scenario], requirements, plant_path, opts.map_path, check_tags=False, timeout_s=_timeout(opts))
     if opts.rrd:
         prepare_file(opts.rrd, "--rrd")
-    return sources, plant
+    return RunInputs.of(plant_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi), plant
+
+
+def _timeout(opts: RunOptions) -> float:
+    return param("timeout_s", opts.timeout_s, defaults={"timeout_s": DEFAULT_TIME_LIMIT_S})
 
 
 def run_command(opts: RunOptions, plant_path: Path, command: str = "slopeland run") -> int:
     """Run one landing; exit 0 when it flew (whatever its outcome), 1 when it could not, 2 on bad input.
 
-    With ``check`` the requirements are evaluated on the run, their verdict table printed (and logged into the
-    recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement fails.
-    ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
+    With ``check`` the requirements (``only`` those) are evaluated on the run, their verdict table printed (and
+    logged into the recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement
+    fails. ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
     """
+    from slopeland.verification.engine import Keep, Plan, fly_alone
     from slopeland.verification.reports.manifest import owned_output
 
     scenario = scenario_from_args(opts)
-    sources, plant = _check_inputs(opts, scenario, plant_path)
+    inputs, plant = _check_inputs(opts, scenario, plant_path)
     with contextlib.ExitStack() as stack:
         folder = None
         if opts.out:
             folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
             folder.claim(RUN_FILES)
-        trace = fly_supervised(scenario, plant_path, opts.map_path, opts.timeout_s, sources)
-        if isinstance(trace, str):
-            print(f"slopeland: error: scenario {scenario.id} did not complete: {trace}", file=sys.stderr)
+        landing = fly_alone(Plan.of([scenario], inputs, Keep(trace=True, only=opts.only)), _timeout(opts))
+        if landing.trace is None:
+            print(f"slopeland: error: scenario {scenario.id} did not complete: {landing.error}", file=sys.stderr)
             return 1
-        return _outputs(opts, trace, scenario, (plant_path, plant), sources, folder)
+        return _outputs(opts, landing, scenario, (plant_path, plant), inputs, folder)
 
 
-def _outputs(opts: RunOptions, trace: Trace, scenario: Scenario, plant: tuple[Path, PlantCheck],
-             sources: RequirementSources | None, folder: OutputFolder | None) -> int:  # fmt: skip
+def _outputs(opts: RunOptions, landing: Landing, scenario: Scenario, plant: tuple[Path, PlantCheck],
+             inputs: RunInputs, folder: OutputFolder | None) -> int:  # fmt: skip
     """The verdicts, the files asked for, the summary; the exit code. ``plant``: the FMU flown and what the
     preflight found about it."""
-    from slopeland.verification.monitors.requirements import evaluate_all
-    from slopeland.verification.pipeline import cached_requirements
+    from slopeland.verification.engine import cached_requirements, scenario_result
 
-    requirements = cached_requirements(sources) if sources is not None else None
     plant_path, check = plant
-    verdicts = [] if requirements is None else evaluate_all(requirements, trace, scenario.id, scenario.tags)
+    result = scenario_result(landing.record, scenario.data, landing.trace)
+    trace, verdicts = landing.trace, result.verdicts
+    requirements = [r for r in cached_requirements(inputs.requirements) if not opts.only or r.id in opts.only]
     if folder is not None:
         save_trace(trace, folder.root)
         folder.record(RUN_FILES)
     if opts.rrd:
         from slopeland.verification.recording import record_trace
 
-        record_trace(opts.rrd, trace, verdicts, requirements or ())
+        record_trace(opts.rrd, trace, verdicts, requirements)
     if opts.json:
         print(json_metrics({**trace.metrics, "plant": check.plant, "plant_warnings": list(check.warnings),
                             "plant_parameters_flown": trace.scenario.get("plant_parameters_flown")}))  # fmt: skip
@@ -267,18 +215,17 @@ def _outputs(opts: RunOptions, trace: Trace, scenario: Scenario, plant: tuple[Pa
         print(summary_text(trace, plant_path))
         if folder is not None:
             print(f"  trace written to {folder.root}/", file=sys.stdout)
-    if requirements is None:
+    if not opts.check:
         return 0
-    return _verdicts_report(requirements, trace, scenario, verdicts, to_stderr=opts.json)
+    return _verdicts_report(requirements, result, to_stderr=opts.json)
 
 
-def _verdicts_report(requirements: list, trace: Trace, scenario: Scenario, verdicts: list, *, to_stderr: bool) -> int:
+def _verdicts_report(requirements: list, result: ScenarioResult, *, to_stderr: bool) -> int:
     """Print the verdict table of the one run (on stderr beside ``--json``); return verify's exit code."""
-    from slopeland.verification.monitors.results import RunResults, ScenarioResult
-    from slopeland.verification.pipeline import run_error
+    from slopeland.verification.monitors.results import RunResults
     from slopeland.verification.reports.model import exit_code
     from slopeland.verification.reports.terminal import verdict_table
 
-    results = RunResults([ScenarioResult(scenario.id, trace.scenario, trace, verdicts, error=run_error(trace))])
+    results = RunResults([result])
     print("\n" + verdict_table(results, requirements), file=sys.stderr if to_stderr else sys.stdout)
     return exit_code(results)

@@ -193,13 +193,21 @@ def _process_folder() -> Path:
     return _PROCESS_FOLDER[0]
 
 
+_HASHES: dict[tuple[str, int, int], str] = {}
+"""SHA-256 of the files hashed in this process, by :func:`file_key`."""
+
+
 def sha256_file(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    sha = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(_CHUNK):
-            sha.update(chunk)
-    return sha.hexdigest()
+    """Hex SHA-256 of a file's bytes: the one hashing helper (run identity, manifests, provenance, the probe
+    cache, extraction folders), computed once per process for each content (:func:`file_key`)."""
+    key = file_key(path)
+    if key not in _HASHES:
+        sha = hashlib.sha256()
+        with open(path, "rb") as f:
+            while chunk := f.read(_CHUNK):
+                sha.update(chunk)
+        _HASHES[key] = sha.hexdigest()
+    return _HASHES[key]
 
 
 def file_key(path: str | Path) -> tuple[str, int, int]:

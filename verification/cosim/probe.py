@@ -124,7 +124,7 @@ def conformance_report(binding: PlantBinding, scenario: Scenario | None = None, 
                        timeout_s: float = PROBE_TIMEOUT_S) -> ConformanceReport:  # fmt: skip
     """The plant's conformance report, from the cache or flown in a supervised child; raises FMUError when the
     FMU cannot be loaded or initialised (or crashes, or hangs)."""
-    from slopeland.verification.executors import PebbleExecutor
+    from slopeland.verification.executors import supervise_one
 
     scenario = scenario or nominal_scenario()
     key = cache_key(binding, scenario)
@@ -133,9 +133,7 @@ def conformance_report(binding: PlantBinding, scenario: Scenario | None = None, 
         _REPORTS[key] = report
         return report
     args = (binding, scenario.plant_parameters(), scenario.step_s, start)
-    # "fork": a copy of this process with everything imported (no fork server to start); it is never replaced
-    with PebbleExecutor(1, timeout_s, context="fork") as pool:
-        (outcome,) = list(pool.run(_check_in_child, [(0, args)]))
+    outcome = supervise_one(_check_in_child, args, timeout_s)
     value = outcome.value if outcome.error is None else outcome.error
     if isinstance(value, str):
         raise FMUError(value if value.startswith(str(binding.fmu_path)) else f"{binding.fmu_path}: cannot be "

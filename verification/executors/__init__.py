@@ -36,8 +36,8 @@ from __future__ import annotations
 from slopeland.errors import ConfigError
 from slopeland.verification.executors.base import DEFAULT_TIME_LIMIT_S, Executor, Item, Outcome
 from slopeland.verification.executors.dask import DaskExecutor, check_scheduler_address
-from slopeland.verification.executors.interrupts import Interrupted, stop_on_signals
-from slopeland.verification.executors.local import PebbleExecutor, SerialExecutor
+from slopeland.verification.executors.interrupts import Interrupted, pause_at, signals_deferred, stop_on_signals
+from slopeland.verification.executors.local import PebbleExecutor, SerialExecutor, supervise_one
 from slopeland.verification.executors.supervision import describe_exception, killed_from_outside, worker_context
 from slopeland.verification.executors.worker import mark_phase, scratch_folder
 
@@ -55,8 +55,11 @@ __all__ = [
     "killed_from_outside",
     "make_executor",
     "mark_phase",
+    "pause_at",
     "scratch_folder",
+    "signals_deferred",
     "stop_on_signals",
+    "supervise_one",
     "worker_context",
 ]
 

@@ -1,14 +1,22 @@
 """SIGINT and SIGTERM in the main process: :class:`Interrupted`, raised where the run waits, and held back while
-workers start (:func:`signals_deferred`)."""
+workers start (:func:`signals_deferred`); :func:`pause_at`, the test hook that stops a run at a named stage."""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
-__all__ = ["Interrupted", "signals_deferred", "stop_on_signals"]
+__all__ = ["PAUSE_AT", "PAUSE_FILE", "Interrupted", "pause_at", "signals_deferred", "stop_on_signals"]
+
+PAUSE_AT = "SLOPELAND_TEST_PAUSE_AT"
+"""Test hook: the name of the stage at which a command stops and waits for a signal (:func:`pause_at`)."""
+PAUSE_FILE = "SLOPELAND_TEST_PAUSE_FILE"
+"""Test hook: the file a paused command writes (its pid and the stage) when it reaches the stage."""
 
 
 class Interrupted(KeyboardInterrupt):
@@ -69,3 +77,23 @@ def stop_on_signals() -> Iterator[None]:
     finally:
         for signum, previous in old.items():
             signal.signal(signum, previous)
+
+
+_PAUSED: list[str] = []
+
+
+def pause_at(stage: str) -> None:
+    """Test hook: when :data:`PAUSE_AT` names ``stage``, write :data:`PAUSE_FILE` and wait here until a signal
+    ends the wait (SIGINT/SIGTERM raise :class:`Interrupted`). Tests send the signal at each named stage of a
+    command this way, never by sleeping; nothing sets the variable in normal use. The stages: ``owned`` (the
+    output folder locked), ``planned`` (its files claimed), ``flying`` (the first landing finished), ``tail``
+    (re-simulation and the falsifying cases' replays), ``reports`` (before the reports are written). A process
+    pauses once: the partial reports written after the signal pass the same stage again without stopping."""
+    if os.environ.get(PAUSE_AT) != stage or _PAUSED:
+        return
+    _PAUSED.append(stage)
+    marker = os.environ.get(PAUSE_FILE)
+    if marker:
+        Path(marker).write_text(f"{os.getpid()} {stage}\n", encoding="utf-8")
+    while True:
+        time.sleep(0.02)

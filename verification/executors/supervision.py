@@ -83,8 +83,8 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None,
     return f"{type(exc).__name__}: {exc}"
 
 
-PRELOAD = ("numpy", "fmpy", "slopeland.verification.campaign.worker", "slopeland.verification.cosim.runner",
-           "slopeland.verification.monitors.requirements", "slopeland.verification.pipeline",
+PRELOAD = ("numpy", "fmpy", "slopeland.verification.engine.fly", "slopeland.verification.cosim.runner",
+           "slopeland.verification.monitors.requirements",
            "slopeland.verification.reports.plots")  # fmt: skip
 """Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds
 (matplotlib included: the workers draw the scenario plots)."""

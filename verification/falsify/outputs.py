@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from slopeland.verification.campaign.command import plant_words, sweep_scenarios
+from slopeland.verification.engine import Keep, Plan, RunInputs, fly, scenario_result, validated
 from slopeland.verification.executors import Executor
 from slopeland.verification.falsify.objective import Target
 from slopeland.verification.falsify.search import Search
@@ -24,7 +24,8 @@ from slopeland.verification.monitors.requirements import Requirement, requiremen
 from slopeland.verification.outdir import replacing, write_text
 
 if TYPE_CHECKING:
-    from slopeland.verification.falsify.command import FalsifyOptions, Plan
+    from slopeland.verification.falsify.command import FalsifyOptions
+    from slopeland.verification.falsify.prepare import Falsification
 
 __all__ = ["NOISE_RECHECK_SEEDS", "falsify_files", "noise_seeds", "replay_words", "requirement_entry", "write_outputs",
            "written_files"]  # fmt: skip
@@ -42,7 +43,7 @@ CASE_SUFFIXES = (".toml", ".parquet", ".png", ".rrd")
 """The files of a falsifying case, ``falsifying/<requirement id><suffix>``."""
 
 
-def falsify_files(plan: Plan) -> list[str]:
+def falsify_files(plan: Falsification) -> list[str]:
     """Every file a falsification may write beside its store (names in its folder)."""
     cases = [f"falsifying/{r.id}{suffix}" for r in plan.selected for suffix in CASE_SUFFIXES]
     return ["falsify.json", "convergence.png", *cases]
@@ -111,13 +112,12 @@ def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> d
     return entry
 
 
-def replay_words(toml: Path, requirement_sources: Sequence[str], plant: Path | None, map_path: Path | None,
-                 fmi: int) -> list[str]:  # fmt: skip
-    """``slopeland run FILE.toml --check`` with the search's requirement files (and plant options)."""
+def replay_words(toml: Path, inputs: RunInputs) -> list[str]:
+    """``slopeland run FILE.toml --check`` with the search's requirement files (and the run's plant words)."""
     words = ["slopeland", "run", str(toml.resolve()), "--check"]
-    for f in requirement_files(requirement_sources):
+    for f in requirement_files(inputs.requirements):
         words += ["--requirements", str(Path(f).resolve())]
-    return words + plant_words(plant, map_path, fmi)
+    return words + inputs.plant_words
 
 
 def write_scenario_toml(path: Path, data: Mapping[str, Any], header: Sequence[str]) -> Path:
@@ -128,14 +128,14 @@ def write_scenario_toml(path: Path, data: Mapping[str, Any], header: Sequence[st
     return write_text(path, text)
 
 
-def _falsifying_case(plan: Plan, opts: FalsifyOptions, requirement: Requirement, entry: dict[str, Any],
+def _falsifying_case(plan: Falsification, opts: FalsifyOptions, requirement: Requirement, entry: dict[str, Any],
                      searches: Sequence[Search], executor: Executor) -> None:  # fmt: skip
     """Write the falsifying scenario, replay it (trace, plot, recording) and re-check it under other noise."""
     n = entry["falsifying_simulation"]
     search, record = next((s, r) for m, s, r in _rows(searches) if m == n)
     data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
     toml = plan.out / "falsifying" / f"{requirement.id}.toml"
-    words = replay_words(toml, plan.inputs.requirements, opts.plant, opts.map_path, opts.fmi)
+    words = replay_words(toml, plan.inputs)
     stored = Target.single(requirement).verdicts(record)[0]
     write_scenario_toml(toml, data, [
         f"Falsifies {requirement.id} ({requirement.title}): margin {stored['margin']} {requirement.unit}",
@@ -143,44 +143,48 @@ def _falsifying_case(plan: Plan, opts: FalsifyOptions, requirement: Requirement,
         f"replay: {shlex.join(words)}",
     ])  # fmt: skip
     entry["scenario_toml"] = str(toml)
-    entry["replay"] = _replay(toml, requirement, stored, plan, opts)
+    entry["replay"] = _replay(toml, requirement, stored, plan, opts, executor)
     entry["replay"]["command"] = shlex.join(words)
     entry["noise_recheck"] = _noise_recheck(data, requirement, plan, executor)
 
 
-def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Plan,
-            opts: FalsifyOptions) -> dict[str, Any]:  # fmt: skip
-    """Fly the written TOML again (this process) and compare its verdict with the search's, bit for bit."""
+def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Falsification,
+            opts: FalsifyOptions, executor: Executor) -> dict[str, Any]:  # fmt: skip
+    """Fly the written TOML again on the engine and compare its verdict with the search's, bit for bit; its trace,
+    plot and recording written beside it (a replay that crashed or errored is not reproduced)."""
     from slopeland.verification.cosim.scenario import load_scenario
-    from slopeland.verification.jsondata import plain
-    from slopeland.verification.pipeline import fly_and_check
 
     scenario = load_scenario(toml)
-    trace, verdicts = fly_and_check(scenario, plan.inputs.fmu_path, plan.inputs.map_path, plan.inputs.requirements)
-    verdict = next(v for v in verdicts if v.requirement_id == requirement.id)
-    folder = toml.parent
-    with replacing(folder / f"{requirement.id}.parquet") as tmp:
+    (landing,) = fly(Plan.of([scenario], plan.inputs, Keep(trace=True)), executor)
+    verdict = next((v for v in landing.record["verdicts"] if v["requirement_id"] == requirement.id), None)
+    if landing.trace is not None:
+        verdicts = scenario_result(landing.record, scenario.data, landing.trace).verdicts
+        _write_case(toml.parent, requirement.id, landing.trace, verdicts, opts)
+    return {"reproduced": verdict == dict(stored), "margin": None if verdict is None else verdict["margin"],
+            "passed": None if verdict is None else verdict["passed"], "stored_margin": stored["margin"]}  # fmt: skip
+
+
+def _write_case(folder: Path, requirement_id: str, trace: Any, verdicts: list, opts: FalsifyOptions) -> None:
+    """The falsifying landing's trace, plot and recording, ``falsifying/<requirement id>.*``."""
+    with replacing(folder / f"{requirement_id}.parquet") as tmp:
         trace.to_parquet(tmp)
     if opts.plots:
         from slopeland.verification.reports.plots import ScenarioPlotter
 
-        ScenarioPlotter().plot(trace, folder / f"{requirement.id}.png", verdicts)
+        ScenarioPlotter().plot(trace, folder / f"{requirement_id}.png", verdicts)
     if opts.recordings:
         from slopeland.verification.recording import record_trace
 
-        record_trace(folder / f"{requirement.id}.rrd", trace, verdicts)
-    return {"reproduced": plain(verdict.to_dict()) == dict(stored), "margin": verdict.margin,
-            "passed": verdict.passed, "stored_margin": stored["margin"]}  # fmt: skip
+        record_trace(folder / f"{requirement_id}.rrd", trace, verdicts)
 
 
-def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Plan,
+def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Falsification,
                    executor: Executor) -> dict[str, Any]:  # fmt: skip
     """The falsifying input flown with other sensor seeds: how many still fail (errored counted apart)."""
     seeds = noise_seeds(plan.noise_seed)
     single = Target.single(requirement)
-    records: dict[int, dict[str, Any]] = {}
     scenarios = ((i, {**data, "seed": seed, "id": f"{data['id']}-noise{i}"}) for i, seed in enumerate(seeds))
-    sweep_scenarios(executor, scenarios, plan.inputs, lambda r: records.__setitem__(r["index"], r))
+    records = {x.index: x.record for x in fly(Plan(validated(scenarios), plan.inputs), executor)}
     ordered = [records[i] for i in range(len(seeds))]
     return {
         "seeds": seeds,
@@ -190,12 +194,14 @@ def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Plan
     }
 
 
-def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[Search]], executor: Executor,
-                  argv: list[str], wall_s: float, *, interrupted: str | None = None) -> dict[str, Any]:  # fmt: skip
-    """Falsifying cases, ``falsify.json`` and ``convergence.png``; print the summary; return the document.
+def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[str, list[Search]],
+                  workers: Mapping[str, Any], argv: list[str], wall_s: float, *, executor: Executor | None = None,
+                  interrupted: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Falsifying cases (replayed and re-checked on ``executor``), ``falsify.json`` and ``convergence.png``; print
+    the summary; return the document. ``workers``: the executor's name and number of workers.
 
-    ``interrupted`` (the signal's name): a partial summary of what was flown, without the falsifying cases'
-    re-flights (replay, noise re-check)."""
+    ``interrupted`` (the signal's name), or no ``executor``: a partial summary of what was flown, without the
+    falsifying cases' re-flights (replay, noise re-check)."""
     from slopeland.verification.jsondata import dumps
     from slopeland.verification.reports.results_json import collect_provenance
 
@@ -203,7 +209,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
     for requirement in plan.selected:
         mine = searches.get(requirement.id) or searches.get("combined") or []
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
-        if entry["falsified"] and interrupted is None:
+        if entry["falsified"] and interrupted is None and executor is not None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)
     manifest = plan.manifest
     doc = {
@@ -218,11 +224,11 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
         "interrupted": interrupted,
         "combined": _combined_entry(plan, searches) if opts.combined else None,
         "requirements": entries,
-        "executor": {"name": executor.name, "workers": executor.workers},
+        "executor": dict(workers),
         "wall_s": wall_s,
         "plant_warnings": list(plan.plant_warnings),
-        "provenance": collect_provenance(argv, plan.inputs.fmu_path, seeds={"optimizer": plan.seed,
-                                                                             "noise": plan.noise_seed}),
+        "provenance": collect_provenance(argv, plan.inputs.fmu_path, fmu_sha256=plan.inputs.fmu_sha256,
+                                         seeds={"optimizer": plan.seed, "noise": plan.noise_seed}),
     }  # fmt: skip
     write_text(plan.out / "falsify.json", dumps(doc, indent=2) + "\n")
     if opts.plots:
@@ -231,7 +237,7 @@ def write_outputs(plan: Plan, opts: FalsifyOptions, searches: Mapping[str, list[
     return doc
 
 
-def _combined_entry(plan: Plan, searches: Mapping[str, list[Search]]) -> dict[str, Any]:
+def _combined_entry(plan: Falsification, searches: Mapping[str, list[Search]]) -> dict[str, Any]:
     rows = _rows(searches["combined"])
     scores = [record["objective"] for _, _, record in rows]
     target = plan.targets[0]

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign.command import RunInputs, sweep_scenarios
+from slopeland.verification.engine import Plan, RunInputs, fly, validated
 from slopeland.verification.executors import Executor
 from slopeland.verification.falsify.objective import Target, errored_score
 from slopeland.verification.falsify.optimisers import SearchOver, optimise
@@ -42,6 +42,10 @@ class SearchContext:
     stop_first: bool
     ship_files: bool = False
     on_generation: Callable[[Search], None] | None = None
+
+    def __post_init__(self) -> None:
+        if self.ship_files:  # a remote scheduler's workers do not see this machine's files: they travel along
+            object.__setattr__(self, "inputs", self.inputs.shipped())
 
 
 @dataclass
@@ -95,9 +99,9 @@ class Search:
                 self._add(ready[next_n], next_n, coordinates[next_n], write=next_n in flown)
                 next_n += 1
 
-        scenarios = ((n, self._scenario(n, u)) for n, u in todo)
         if todo:
-            sweep_scenarios(self.ctx.executor, scenarios, self.ctx.inputs, on_record, ship_files=self.ctx.ship_files)
+            plan = Plan(validated((n, self._scenario(n, u)) for n, u in todo), self.ctx.inputs)
+            fly(plan, self.ctx.executor, lambda landing: on_record(landing.record))
         else:
             on_record(ready[candidates[0][0]])
         self.generation_size = len(candidates)

@@ -11,18 +11,24 @@ figures: :mod:`.figures`; published numbers and experiment ids: :mod:`.reference
 from __future__ import annotations
 
 import json
+import shlex
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from slopeland.verification.engine import owned_run
+from slopeland.verification.executors import Interrupted
+from slopeland.verification.options import Options
 from slopeland.verification.outdir import write_text
 from slopeland.verification.paper.claims import evaluate_claims
 from slopeland.verification.paper.figures import FIGURES
 from slopeland.verification.paper.runs import PaperRuns, run_paper
 from slopeland.verification.paper.tables import fig4_rows, markdown_report, table1_rows, table2_rows
+from slopeland.verification.reports.manifest import OutputFolder
 
-__all__ = ["paper_command", "paper_report", "write_paper_html"]
+__all__ = ["PaperOptions", "paper_command", "paper_report", "write_paper_html"]
 
 
 def paper_report(runs: PaperRuns) -> dict[str, Any]:
@@ -54,29 +60,47 @@ PAPER_FILES = ("paper.md", "paper.html", "paper.json", *FIGURES)
 """The files ``slopeland paper`` writes beside ``traces/``."""
 
 
-def paper_command(out: Path, fmu_path: Path, map_path: Path | None = None, *, overwrite: bool = False,
-                  command: str = "slopeland paper") -> int:  # fmt: skip
-    """Run the reproduction, write paper.md / paper.json / figures into ``out``, print the tables."""
-    from slopeland.verification.paper.figures import write_figures
-    from slopeland.verification.reports.manifest import owned_output
+@dataclass(frozen=True, kw_only=True)
+class PaperOptions(Options):
+    """What ``slopeland paper`` was asked to do: the shared options (plant, mapping, ``--out``, ``--overwrite``)."""
 
+
+def paper_command(opts: PaperOptions, fmu_path: Path, argv: list[str]) -> int:
+    """Run the reproduction, write paper.md / paper.json / figures into ``--out``, print the tables."""
     wall0 = time.perf_counter()
-    with owned_output(out, command, overwrite=overwrite) as folder:
-        out = folder.root
-        runs = run_paper(fmu_path, out, map_path=map_path, claim=lambda traces: folder.claim([*PAPER_FILES, *traces]))
-        report = paper_report(runs)
-        figures = write_figures(runs, out)
-        markdown = markdown_report(report, [p.name for p in figures])
-        write_text(out / "paper.md", markdown)
-        write_paper_html(out / "paper.html", markdown, figures)
-        report["figures"] = [p.name for p in figures]
-        report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
-        report["fmu"] = str(fmu_path)
-        write_text(out / "paper.json", json.dumps(report, indent=2) + "\n")
-        folder.record([*PAPER_FILES, *(out / "traces" / f"{sid}.parquet" for sid in runs.results)])
+    out = opts.out or Path("out/paper")
+    return owned_run(out, shlex.join(argv), lambda folder: _reproduce(folder, fmu_path, opts.map_path, wall0),
+                     _stopped, overwrite=opts.overwrite)  # fmt: skip
+
+
+def _reproduce(folder: OutputFolder, fmu_path: Path, map_path: Path | None, wall0: float) -> int:
+    from slopeland.verification.paper.figures import write_figures
+
+    out = folder.root
+    runs = run_paper(fmu_path, out, map_path=map_path, claim=lambda traces: folder.claim([*PAPER_FILES, *traces]))
+    report = paper_report(runs)
+    figures = write_figures(runs, out)
+    markdown = markdown_report(report, [p.name for p in figures])
+    write_text(out / "paper.md", markdown)
+    write_paper_html(out / "paper.html", markdown, figures)
+    report["figures"] = [p.name for p in figures]
+    report["timings_s"] = {"runs_wall": runs.wall_s, "total_wall": time.perf_counter() - wall0}
+    report["fmu"] = str(fmu_path)
+    write_text(out / "paper.json", json.dumps(report, indent=2) + "\n")
+    folder.record([*PAPER_FILES, *(out / "traces" / f"{sid}.parquet" for sid in runs.results)])
     print(markdown)
     print(
         f"wall {time.perf_counter() - wall0:.1f} s ({len(runs.results)} landings in {runs.wall_s:.1f} s); "
         f"wrote {out / 'paper.md'}, {out / 'paper.html'}, {out / 'paper.json'}, {', '.join(p.name for p in figures)}"
     )
     return 1 if report["errors"] else 0
+
+
+def _stopped(folder: OutputFolder, exc: Interrupted) -> int:
+    """An interrupt: the traces already written are recorded as this run's (the tables need every experiment)."""
+    import sys
+
+    folder.record(sorted((folder.root / "traces").glob("*.parquet")) if (folder.root / "traces").is_dir() else [])
+    print(f"slopeland: interrupted ({exc.signal_name}); the finished landings' traces are in {folder.root}/traces",
+          file=sys.stderr)  # fmt: skip
+    return exc.exit_code

@@ -1,14 +1,13 @@
-"""The paper's experiments flown through the verify pipeline: :class:`PaperRuns` and :func:`run_paper`.
+"""The paper's experiments flown through the engine like verify's: :class:`PaperRuns` and :func:`run_paper`.
 
 The experiments are the scenario set ``requirements/scenarios/paper.toml``; :func:`check_paper_set` makes sure it
-holds every experiment the tables and figures need, configured as its id says. Each one flies through the same
-unit as ``slopeland verify`` (:func:`~slopeland.verification.pipeline.verify_one`: runner, requirement monitors,
-Parquet trace) on supervised worker processes.
+holds every experiment the tables and figures need, configured as its id says. Each one flies through the engine
+like ``slopeland verify``'s (:func:`~slopeland.verification.engine.fly`: runner, requirement monitors, Parquet
+trace) on supervised worker processes.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -106,9 +105,10 @@ def run_paper(
 
     ``claim`` is told the traces this writes (paths in ``out_dir``) once everything is checked, before the first
     landing flies."""
-    from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, PebbleExecutor
+    from slopeland.verification.engine import Keep, Plan, RunInputs, executor_for, fly, preflight, scenario_result
+    from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
     from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.pipeline import Task, preflight, run_tasks
+    from slopeland.verification.options import Where
 
     wall0 = time.perf_counter()
     path = Path(scenarios_path) if scenarios_path else default_paper_scenarios_path()
@@ -119,9 +119,9 @@ def run_paper(
     preflight(scenarios, requirements, Path(fmu_path), Path(map_path) if map_path else None)
     if claim is not None:
         claim([f"traces/{s.id}.parquet" for s in scenarios])
-    tasks = [Task(s.data, f"{path} ({s.id})", str(fmu_path), str(map_path) if map_path else None, sources,
-                  str(out_dir)) for s in scenarios]  # fmt: skip
-    with PebbleExecutor(min(os.cpu_count() or 1, len(tasks)), DEFAULT_TIME_LIMIT_S) as pool:
-        results = run_tasks(tasks, pool)
-    by_id = {s.id: r for s, r in zip(scenarios, results, strict=True)}
+    inputs = RunInputs.of(Path(fmu_path), Path(map_path) if map_path else None, sources)
+    plan = Plan.of(scenarios, inputs, Keep(trace=True, folder=str(out_dir)))
+    with executor_for(Where(), len(scenarios), DEFAULT_TIME_LIMIT_S) as executor:
+        landings = {x.index: x for x in fly(plan, executor)}
+    by_id = {s.id: scenario_result(landings[i].record, s.data, landings[i].trace) for i, s in enumerate(scenarios)}
     return PaperRuns(by_id, requirements, time.perf_counter() - wall0)

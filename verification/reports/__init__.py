@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from time import perf_counter
 from typing import Any
@@ -27,24 +28,39 @@ from slopeland.verification.reports.model import (
     exit_code,
     plot_name,
     safe_name,
+    summarize,
 )
 from slopeland.verification.reports.plots import ScenarioPlotter
 from slopeland.verification.reports.requirement_plots import Failing, plot_requirement
 from slopeland.verification.reports.results_json import write_results_json
+from slopeland.verification.reports.terminal import verdict_table
 
-__all__ = ["exit_code", "write_plots", "write_reports"]
+__all__ = ["ReportSet", "exit_code", "write_plots", "write_reports"]
+
+
+@dataclass
+class ReportSet:
+    """What :func:`write_reports` wrote and said: the paths (keys ``junit``, ``json``, ``html``, ``plot:<scenario
+    id>``, ``requirement plot:<requirement id>``, with a comparison ``compare json`` and ``compare html``), the
+    terminal verdict table, the run's exit code (the comparison's with ``against``) and the comparison's table."""
+
+    paths: dict[str, Path]
+    table: str
+    exit_code: int
+    comparison: str | None = None
 
 
 def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *, plots: bool = True,
                   junit_strict: bool = False, title: str = "slopeland verify",
-                  scenario_plots: Mapping[str, Path] | None = None,
-                  foreign: Sequence[str] = ()) -> dict[str, Path]:  # fmt: skip
-    """Write ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``) into ``out_dir``.
+                  scenario_plots: Mapping[str, Path] | None = None, foreign: Sequence[str] = (),
+                  against: Any = None, interval: Any = None) -> ReportSet:  # fmt: skip
+    """The one entry writing a run's reports into ``out_dir``, from one view of the run (built once):
+    ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``), the terminal verdict
+    table, and with ``against`` (a loaded run, :func:`~.compare.load_run`) ``compare.json`` / ``compare.html``
+    with pass rates compared by ``interval``.
 
     ``scenario_plots``: per-scenario plots already drawn (by the workers), scenario id -> path; the others are
-    drawn here; ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Returns the
-    paths under keys ``junit``, ``json``, ``html``, ``plot:<scenario id>`` and ``requirement
-    plot:<requirement id>``. Adds
+    drawn here; ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Adds
     ``timings_s["plots"]`` and ``timings_s["reports"]`` (JUnit + HTML + JSON) to ``results``. The
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
@@ -57,25 +73,36 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
         "json": write_results_json(out / "results.json", results, requirements_meta, view=view),
     }
     reports_s = perf_counter() - start
-    plot_paths: dict[str, Path] = {}
-    requirement_plots: dict[str, Path] = {}
-    if plots:
-        start = perf_counter()
-        checks = _checks(requirements_meta)
-        plot_paths = dict(scenario_plots or {})
-        missing = RunResults([s for s in results.scenarios if s.scenario_id not in plot_paths])
-        plot_paths |= write_plots(out, missing, requirements_meta, keys=view.keys, checks=checks)
-        requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta, view=view,
-                                                    checks=checks)  # fmt: skip
-        results.timings_s["plots"] = perf_counter() - start
+    drawn = _write_all_plots(out, results, requirements_meta, view, scenario_plots) if plots else ({}, {})
     start = perf_counter()
-    paths["html"] = write_html(out / "report.html", results, requirements_meta, plot_paths,
-                               requirement_plots=requirement_plots, title=title, view=view,
-                               foreign=foreign)  # fmt: skip
+    paths["html"] = write_html(out / "report.html", results, requirements_meta, drawn[0], requirement_plots=drawn[1],
+                               title=title, view=view, foreign=foreign)  # fmt: skip
     results.timings_s["reports"] = reports_s + perf_counter() - start
     write_results_json(paths["json"], results, requirements_meta, view=view)
-    return (paths | {f"plot:{sid}": p for sid, p in plot_paths.items()}
-            | {f"requirement plot:{rid}": p for rid, p in requirement_plots.items()})  # fmt: skip
+    paths |= {f"plot:{sid}": p for sid, p in drawn[0].items()} | {f"requirement plot:{rid}": p
+                                                                  for rid, p in drawn[1].items()}  # fmt: skip
+    report = ReportSet(paths, verdict_table(results, requirements_meta, view=view), summarize(results, view).exit_code)
+    if against is not None:
+        from slopeland.verification.reports.compare import load_run, run_comparison
+
+        comparison, report.comparison, written = run_comparison(against, load_run(paths["json"]), out,
+                                                                interval=interval)  # fmt: skip
+        report.exit_code = comparison.exit_code
+        paths |= {"compare json": written[0], "compare html": written[1]}
+    return report
+
+
+def _write_all_plots(out: Path, results: RunResults, requirements_meta: Sequence[Any], view: ReportView,
+                     scenario_plots: Mapping[str, Path] | None) -> tuple[dict[str, Path], dict[str, Path]]:  # fmt: skip
+    """The scenario plots (those not drawn yet) and the failed requirements' plots; adds ``timings_s["plots"]``."""
+    start = perf_counter()
+    checks = _checks(requirements_meta)
+    plot_paths = dict(scenario_plots or {})
+    missing = RunResults([s for s in results.scenarios if s.scenario_id not in plot_paths])
+    plot_paths |= write_plots(out, missing, requirements_meta, keys=view.keys, checks=checks)
+    requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta, view=view, checks=checks)
+    results.timings_s["plots"] = perf_counter() - start
+    return plot_paths, requirement_plots
 
 
 def _checks(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:

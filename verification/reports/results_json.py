@@ -96,10 +96,10 @@ def artefacts(out: str | Path, scenario_id: str) -> dict[str, str | None]:
     return found
 
 
-def collect_provenance(
-    argv: Sequence[str], fmu_path: str | Path | None, *, seeds: Mapping[str, int] | None = None
-) -> dict[str, Any]:
-    """Where a run came from: git commit and dirty flag, package versions, platform, FMU hash, seeds, argv."""
+def collect_provenance(argv: Sequence[str], fmu_path: str | Path | None, *, fmu_sha256: str | None = None,
+                       seeds: Mapping[str, int] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Where a run came from: git commit and dirty flag, package versions, platform, FMU hash (``fmu_sha256``, the
+    run's inputs' hash; hashed here when not given), seeds, argv."""
     commit = _git("rev-parse", "HEAD")
     status = _git("status", "--porcelain") if commit is not None else None
     return {
@@ -110,7 +110,7 @@ def collect_provenance(
         "python": platform.python_version(),
         "platform": platform.platform(),
         "fmu_path": None if fmu_path is None else str(fmu_path),
-        "fmu_sha256": None if fmu_path is None else sha256_file(fmu_path),
+        "fmu_sha256": fmu_sha256 or (None if fmu_path is None else sha256_file(fmu_path)),
         "seeds": dict(seeds or {}),
         "command_line": list(argv),
         "timestamp_utc": datetime.now(UTC).isoformat(timespec="seconds"),

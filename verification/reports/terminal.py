@@ -27,15 +27,17 @@ def verdict_table(
     *,
     width: int = 120,
     colour: bool | None = None,
+    view: ReportView | None = None,
 ) -> str:
     """The verdict table, scenario legend and summary as text no wider than ``width`` (when labels allow).
 
     Columns are keyed ``S01``, ``S02``... (legend below the table; ``*`` marks baseline scenarios, which do
-    not set the exit code) and wrap into blocks when they do not fit. ``colour=None`` colours only on a TTY.
+    not set the exit code) and wrap into blocks when they do not fit. ``colour=None`` colours only on a TTY;
+    ``view``: the run's view when already built.
     """
     if colour is None:
         colour = sys.stdout.isatty()
-    view = build_view(results, requirements_meta)
+    view = build_view(results, requirements_meta) if view is None else view
     return "\n".join([*_table(view, width, colour), "", *_legend(view), "", *_summary(results, view, width)])
 
 

@@ -1,0 +1,70 @@
+"""Stage: the engine every command flies its landings through (``run``, ``verify``, ``campaign``, ``falsify``,
+``paper``): options -> plan -> engine -> reports.
+
+- :mod:`.inputs` :class:`RunInputs`: the plant FMU, mapping and requirement sources of a run, their SHA-256
+  (hashed once) and the replay words naming the plant; :mod:`.bundle` the same files as bytes for remote workers;
+- :mod:`.preflight` everything checked before the first landing (plant binding and conformance, parameters,
+  controllers' signals, requirement signals and tags): bad input is exit 2 with nothing flown;
+- :mod:`.plan` a :class:`Plan`: validated scenarios (validated once, in the parent; a campaign streams them
+  lazily), one ``RunInputs`` and what to :class:`Keep` per landing (trace returned, files written where);
+- :mod:`.landing` the one task type (:class:`LandingTask`) and the one outcome type (:class:`Landing`: record +
+  optional trace) and the one conversion into the reports' ``ScenarioResult``;
+- :mod:`.fly` the worker function (:func:`fly_one`: fly, check, write what is kept) on the process's plant;
+- :mod:`.run` the executor a command asked for (serial, processes, Dask) and :func:`fly` (the only caller of
+  ``Executor.run``), :func:`fly_alone` (one landing in a supervised child);
+- :mod:`.owned` the output folder owned with the interrupt guard armed from the instant the lock is held.
+
+Nothing else in slopeland hands work to the executors, beside the one supervision helper of a single flight or
+probe (:func:`~slopeland.verification.executors.supervise_one`); tests/test_layout.py checks it.
+"""
+
+from __future__ import annotations
+
+from slopeland.verification.engine.fly import cached_requirements, fly_and_check, run_error
+from slopeland.verification.engine.inputs import RunInputs, requirements_sha
+from slopeland.verification.engine.landing import (
+    TIMING_FIELDS,
+    Landing,
+    LandingTask,
+    errored_record,
+    scenario_result,
+)
+from slopeland.verification.engine.owned import owned_run
+from slopeland.verification.engine.plan import Invalid, Keep, Plan, default_scenarios_path, validated
+from slopeland.verification.engine.preflight import (
+    PlantCheck,
+    check_pairs,
+    controller_signals,
+    known_controller_signals,
+    preflight,
+)
+from slopeland.verification.engine.run import MAX_JOBS_PER_CORE, executor_for, fly, fly_alone, job_count
+
+__all__ = [
+    "MAX_JOBS_PER_CORE",
+    "TIMING_FIELDS",
+    "Invalid",
+    "Keep",
+    "Landing",
+    "LandingTask",
+    "Plan",
+    "PlantCheck",
+    "RunInputs",
+    "cached_requirements",
+    "check_pairs",
+    "controller_signals",
+    "default_scenarios_path",
+    "errored_record",
+    "executor_for",
+    "fly",
+    "fly_alone",
+    "fly_and_check",
+    "job_count",
+    "known_controller_signals",
+    "owned_run",
+    "preflight",
+    "requirements_sha",
+    "run_error",
+    "scenario_result",
+    "validated",
+]

@@ -1,0 +1,125 @@
+"""The worker side of the engine: fly one landing on the process's plant, check it, write what it keeps.
+
+:func:`fly_one` is the function every executor runs for every command (one :class:`LandingTask` in, one
+:class:`Landing` out). The plant is extracted and instantiated once per worker process (``get_plant``) and reused
+for every landing that process flies; the requirement specs are loaded once per process too. A batched
+``fly_batch(tasks)`` of landings in lockstep (same step, controller and plant) sits beside it later: the engine
+groups the plan's tasks and picks one or the other.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from pathlib import Path
+from typing import Any
+
+from slopeland.errors import OutputError, SlopelandError
+from slopeland.verification.cosim.scenario import Scenario
+from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.engine.landing import Landing, LandingTask, errored_record, flown_record
+from slopeland.verification.monitors.requirements import RequirementSources, as_sources
+from slopeland.verification.monitors.verdict import Verdict
+
+__all__ = ["cached_requirements", "fly_and_check", "fly_one", "run_error"]
+
+
+@functools.lru_cache(maxsize=4)
+def cached_requirements(sources: RequirementSources) -> list:
+    """The requirement specs of ``sources``, loaded once per process."""
+    from slopeland.verification.monitors.requirements import load_requirements
+
+    return load_requirements(sources)
+
+
+def fly_and_check(
+    scenario: Scenario,
+    fmu_path: str | Path,
+    map_path: str | Path | None,
+    requirements: str | Path | RequirementSources,
+    timings: dict[str, float] | None = None,
+    only: tuple[str, ...] = (),
+) -> tuple[Trace, list[Verdict]]:
+    """Run the landing on the process's plant instance and evaluate the requirements that apply to it.
+
+    ``timings`` (if given) receives the seconds spent in ``simulation`` and ``monitors``; ``only`` (if not
+    empty) restricts the requirements to these IDs.
+    """
+    from slopeland.verification.cosim.plant import get_plant
+    from slopeland.verification.cosim.runner import run_scenario
+    from slopeland.verification.monitors.requirements import evaluate_all
+
+    start = time.perf_counter()
+    trace = run_scenario(scenario, get_plant(fmu_path, map_path))
+    middle = time.perf_counter()
+    specs = [r for r in cached_requirements(as_sources(requirements)) if not only or r.id in only]
+    verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
+    if timings is not None:
+        timings["simulation"] = middle - start
+        timings["monitors"] = time.perf_counter() - middle
+    return trace, verdicts
+
+
+def run_error(trace: Trace) -> str | None:
+    """Why a run could not show its requirements (an FMI error ended it, or the plant broke its contract), or
+    None."""
+    reason = trace.metrics["end_reason"]
+    if reason == "fmi_error":
+        return f"FMI error: {trace.metrics['end_detail']}"
+    if reason == "plant_contract":
+        return f"plant contract violated: {trace.metrics['end_detail']}"
+    return None
+
+
+def fly_one(task: LandingTask) -> Landing:
+    """Fly one landing, check its requirements, write what the plan keeps; never raises for a bad landing (the
+    record says why), only for a full disk (:class:`~slopeland.errors.OutputError`: it stops the run)."""
+    scenario, keep = task.scenario, task.keep
+    fmu, mapping, sources = task.inputs.local_paths()
+    timings: dict[str, float] = {}
+    try:
+        trace, verdicts = fly_and_check(scenario, fmu, mapping, sources, timings, keep.only)
+        if keep.folder is not None:
+            _write_kept(task, trace, verdicts, sources, timings)
+    except OutputError:
+        raise  # a full disk stops the run; it is not this landing's failure
+    except SlopelandError as exc:
+        return Landing(task.index, scenario.id, errored_record(task.index, scenario.id, str(exc)), None, timings)
+    record = flown_record(task.index, trace, verdicts, run_error(trace))
+    return Landing(task.index, scenario.id, record, trace if keep.trace else None, timings)
+
+
+def _write_kept(task: LandingTask, trace: Trace, verdicts: list[Verdict], sources: RequirementSources,
+                timings: dict[str, float]) -> None:  # fmt: skip
+    """``traces/<id>.parquet``, the recording and the scenario plot the plan keeps, into its folder."""
+    from slopeland.verification.outdir import inside, replacing
+
+    keep, sid = task.keep, trace.info.scenario_id
+    out = Path(keep.folder)
+    start = time.perf_counter()
+    with replacing(inside(out, "traces", f"{sid}.parquet")) as tmp:
+        trace.to_parquet(tmp)
+    timings["traces"] = time.perf_counter() - start
+    if keep.recordings:
+        from slopeland.verification.recording import record_trace
+
+        start = time.perf_counter()
+        record_trace(inside(out, "recordings", f"{sid}.rrd"), trace, verdicts, cached_requirements(sources))
+        timings["recordings"] = time.perf_counter() - start
+    plot = keep.plots.get(sid)
+    if plot is not None and len(trace) > 1:
+        start = time.perf_counter()
+        plotter, hints, checks = _plotter(sources)
+        plotter.plot(trace, out / plot, verdicts, hints, checks)
+        timings["plots"] = time.perf_counter() - start
+
+
+@functools.lru_cache(maxsize=2)
+def _plotter(sources: RequirementSources) -> tuple[Any, dict[str, str], dict[str, list]]:
+    """This process's scenario plotter (its figure is drawn once) and the requirements' check summaries/signals."""
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.reports.plots import ScenarioPlotter
+
+    requirements = cached_requirements(sources)
+    hints = {r.id: r.check_summary for r in requirements}
+    return ScenarioPlotter(), hints, {r.id: checked_signals(r) for r in requirements}

@@ -1,0 +1,93 @@
+"""The parent side of the engine: the executor a command asked for, and a plan flown on it (the only place in
+slopeland, beside the one supervision helper, that hands work to the executors)."""
+
+from __future__ import annotations
+
+import sys
+from collections import deque
+from collections.abc import Callable, Iterator
+
+from slopeland.verification.engine.fly import fly_one
+from slopeland.verification.engine.landing import Landing, LandingTask, errored_record
+from slopeland.verification.engine.plan import Invalid, Plan
+from slopeland.verification.executors import Executor, Outcome, make_executor, supervise_one
+from slopeland.verification.options import Where
+
+__all__ = ["MAX_JOBS_PER_CORE", "executor_for", "fly", "fly_alone", "job_count"]
+
+MAX_JOBS_PER_CORE = 4
+"""Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
+
+
+def job_count(jobs: int | None, items: int | None = None, flag: str = "--jobs") -> int:
+    """Worker processes for ``items`` landings: ``jobs`` (None or 0: one per core), at most ``items`` and at most
+    the maximum (:data:`MAX_JOBS_PER_CORE` per core, or ``SLOPELAND_MAX_JOBS``; capping past it says so)."""
+    import os
+
+    from slopeland.verification.validation import env_limit
+
+    cores = os.cpu_count() or 1
+    limit = env_limit("SLOPELAND_MAX_JOBS", MAX_JOBS_PER_CORE * cores)
+    wanted = jobs if jobs else cores
+    if wanted > limit:
+        print(f"note: {flag} {wanted} capped at {limit} worker processes ({MAX_JOBS_PER_CORE} per core; "
+              "SLOPELAND_MAX_JOBS sets the maximum)", file=sys.stderr)  # fmt: skip
+        wanted = limit
+    return max(1, min(wanted, items) if items is not None else wanted)
+
+
+def executor_for(where: Where, landings: int, timeout_s: float | None) -> Executor:
+    """The executor ``where`` names for ``landings`` landings (workers capped at the landings and the maximum,
+    :func:`job_count`), each landing limited to ``timeout_s``; close it when done (a ``with`` block)."""
+    dask_local = job_count(where.dask_local, landings, "--dask-local") if where.dask_local else None
+    return make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
+                         serial=where.serial, timeout_s=timeout_s)  # fmt: skip
+
+
+def _landing(outcome: Outcome, ids: dict[int, str]) -> Landing:
+    """The landing of an executor's outcome: its value, or an errored landing with the reason."""
+    sid = ids.pop(outcome.index)
+    if outcome.error is None:
+        return outcome.value
+    return Landing(outcome.index, sid, errored_record(outcome.index, sid, outcome.error, retry=outcome.retry))
+
+
+def landings(plan: Plan, executor: Executor) -> Iterator[Landing]:
+    """The plan's landings on ``executor`` in completion order; an invalid item is an errored landing at once."""
+    ids: dict[int, str] = {}
+    invalid: deque[Landing] = deque()
+
+    def tasks() -> Iterator[tuple[int, LandingTask]]:
+        for index, item in plan.items:
+            if isinstance(item, Invalid):
+                invalid.append(Landing(index, item.scenario_id, errored_record(index, item.scenario_id, item.reason)))
+                continue
+            ids[index] = item.id
+            yield index, LandingTask(index, item, plan.keep, plan.inputs)
+
+    for outcome in executor.run(fly_one, tasks()):
+        while invalid:
+            yield invalid.popleft()
+        yield _landing(outcome, ids)
+    yield from invalid
+
+
+def fly(plan: Plan, executor: Executor, on_landing: Callable[[Landing], None] | None = None) -> list[Landing]:
+    """Fly the plan on ``executor``: every landing in completion order, ``on_landing`` called with each as it
+    arrives (an interrupt propagates; what ``on_landing`` saw is what finished)."""
+    out = []
+    for landing in landings(plan, executor):
+        out.append(landing)
+        if on_landing is not None:
+            on_landing(landing)
+    return out
+
+
+def fly_alone(plan: Plan, timeout_s: float) -> Landing:
+    """The plan's one landing flown in a supervised child (:func:`~slopeland.verification.executors.supervise_one`,
+    a forked copy of this process): a crash, an exit or a hang past ``timeout_s`` is its errored landing."""
+    ((index, scenario),) = plan.items
+    if isinstance(scenario, Invalid):
+        return Landing(index, scenario.scenario_id, errored_record(index, scenario.scenario_id, scenario.reason))
+    return _landing(supervise_one(fly_one, LandingTask(index, scenario, plan.keep, plan.inputs), timeout_s),
+                    {index: scenario.id})  # fmt: skip

@@ -1,0 +1,184 @@
+"""Everything ``slopeland falsify`` checks before its folder is owned: the spec and its ``[falsify]`` defaults (flag >
+spec > default), the requirements and the selection, the plant and the controllers; a :class:`Falsification`."""
+
+from __future__ import annotations
+
+import re
+import sys
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from slopeland.errors import ConfigError
+from slopeland.verification.campaign.spec import CampaignSpec, load_campaign, seed_value
+from slopeland.verification.engine import RunInputs
+from slopeland.verification.falsify.objective import OBJECTIVE_VERSION, Target
+from slopeland.verification.falsify.space import SearchSpace, search_space
+from slopeland.verification.monitors.requirements import BUILTIN, Requirement, applicable, as_sources
+from slopeland.verification.options import OPTIMIZERS, STOP_RULES, param
+from slopeland.verification.validation import Fields
+
+if TYPE_CHECKING:
+    from slopeland.verification.cosim.scenario import Scenario
+    from slopeland.verification.falsify.command import FalsifyOptions
+
+__all__ = ["DEFAULTS", "Falsification", "default_noise_seed", "manifest", "prepare", "refusal"]
+
+DEFAULTS: dict[str, Any] = {"budget": 300, "optimizer": "cma", "stop": "first", "seed": 0,
+                            "requirements": BUILTIN, "noise_seed": None}  # fmt: skip
+"""Defaults when neither a flag nor the spec says otherwise (the noise seed's: :func:`default_noise_seed`)."""
+
+
+@dataclass
+class Falsification:
+    """A falsification ready to run: what is searched, for which requirements, with which settings."""
+
+    spec: CampaignSpec
+    space: SearchSpace
+    requirements: list[Requirement]
+    selected: list[Requirement]
+    targets: list[Target]
+    inputs: RunInputs
+    budget: int
+    optimizer: str
+    seed: int
+    noise_seed: int
+    stop: str
+    out: Path
+    timeout_s: float
+    manifest: dict[str, Any] = field(default_factory=dict)
+    plant_warnings: tuple[str, ...] = ()
+    """What the preflight found about the plant (falsify.json and the summary carry it)."""
+
+
+def default_noise_seed(spec: CampaignSpec) -> int:
+    """The sensor seed every candidate flies with unless ``[falsify] noise_seed`` says otherwise."""
+    sequence = np.random.SeedSequence([spec.seed, zlib.crc32(b"falsify-noise")])
+    return int(sequence.generate_state(1, dtype=np.uint32)[0])
+
+
+def _budget(value: Any) -> int:
+    """``--budget`` as an integer >= 1 (the flag arrives as text: '1.5' or 'ten' is one clear line)."""
+    if isinstance(value, str):
+        if not re.fullmatch(r"[+-]?\d+", value.strip()):
+            raise ConfigError(f"--budget: must be an integer >= 1 (got {value!r})")
+        value = int(value)
+    return Fields().integer("--budget", value, ge=1)
+
+
+def refusal(requirement: Requirement, tags: tuple[str, ...], signals: frozenset[str] | None) -> str | None:
+    """Why a selected requirement cannot be searched for this spec (None: it can).
+
+    One condition per reason: n/a for the spec's tags; unverifiable when the spec's controller lacks a signal
+    the requirement reads (``signals``: the controller's signal names; None when a user's controller could not
+    be made to tell them), so no landing could falsify it.
+    """
+    if not applicable(requirement, tags):
+        return f"n/a for this spec: applies to {list(requirement.applies_to)}, its scenarios are tagged {list(tags)}"
+    missing = sorted(requirement.controller_signals - signals) if signals is not None else []
+    if missing:
+        return f"unverifiable: the spec's controller has no signal {', '.join(missing)}"
+    return None
+
+
+def _select(requirements: list[Requirement], only: tuple[str, ...], tags: tuple[str, ...],
+            signals: frozenset[str] | None) -> list[Requirement]:  # fmt: skip
+    """The requirements ``--only`` names, each refused when it cannot be searched; without ``--only`` every
+    requirement that can be (the others are named in one note; none left is refused)."""
+    by_id = {r.id: r for r in requirements}
+    refused: dict[str, str] = {}
+    for rid in only or by_id:
+        if rid not in by_id:
+            raise ConfigError(f"--only: unknown requirement ID {rid!r} (known: {', '.join(by_id)})")
+        why = refusal(by_id[rid], tags, signals)
+        if why:
+            refused[rid] = why
+    kept = [by_id[rid] for rid in dict.fromkeys(only or by_id) if rid not in refused]
+    if refused and (only or not kept):
+        rid, why = next(iter(refused.items()))
+        raise ConfigError(f"{by_id[rid].source} [{rid}]: cannot be falsified: {why}")
+    if refused:
+        print(f"note: not searched ({len(refused)}): " + "; ".join(f"{rid} {why}" for rid, why in refused.items()),
+              file=sys.stderr)  # fmt: skip
+    return kept
+
+
+def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:
+    """The search method and stop rule (flag > spec > default), each one of the registry's; a method whose
+    library is missing is refused here, before anything flies."""
+    from slopeland.verification.falsify.optimisers import staliro_missing
+
+    optimizer = fields.choice("--optimizer", param("optimizer", opts.optimizer, settings, defaults=DEFAULTS),
+                              OPTIMIZERS)  # fmt: skip
+    if optimizer == "staliro" and staliro_missing():
+        raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
+    return optimizer, fields.choice("--stop", param("stop", opts.stop, settings, defaults=DEFAULTS), STOP_RULES)
+
+
+def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
+    """Load and check everything; raises SlopelandError on bad input (nothing flies)."""
+    from slopeland.verification.engine import preflight
+    from slopeland.verification.monitors.requirements import load_requirements
+
+    spec = load_campaign(opts.spec)
+    settings, space, fields = dict(spec.falsify), search_space(spec), Fields()
+    optimizer, stop = _method(fields, opts, settings)
+    seed = seed_value(fields, "--seed", param("seed", opts.seed, settings, defaults=DEFAULTS))
+    sources = as_sources(param("requirements", opts.requirements or None, settings,
+                               {"requirements": spec.requirements}, defaults=DEFAULTS))  # fmt: skip
+    requirements = load_requirements(sources)
+    centres = _centre_scenarios(space)
+    timeout_s = param("timeout_s", opts.timeout_s, defaults={"timeout_s": spec.time_limit_s})
+    selected = _select(requirements, opts.only, tuple(spec.base.get("tags", ())), _signals(centres, timeout_s))
+    plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
+    return Falsification(
+        spec=spec, space=space, requirements=requirements, selected=selected,
+        targets=[Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected],
+        inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
+        budget=_budget(param("budget", opts.budget, settings, defaults=DEFAULTS)), optimizer=optimizer, seed=seed,
+        noise_seed=param("noise_seed", None, settings, defaults={"noise_seed": default_noise_seed(spec)}),
+        stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name), timeout_s=timeout_s,
+        plant_warnings=plant.warnings,
+    )  # fmt: skip
+
+
+def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
+    """The box centre on every enumerated point: what preflight and the signal check look at."""
+    from slopeland.verification.cosim.scenario import validate_scenario
+
+    centre = [0.5] * space.d
+    return [validate_scenario(space.scenario(centre, point, "preflight", 0), f"{space.spec.source} [centre]")
+            for point in space.points]  # fmt: skip
+
+
+def _signals(scenarios: list[Scenario], timeout_s: float) -> frozenset[str] | None:
+    """The signal names every candidate's controller has (those of each centre scenario's controller; a user's
+    made in a supervised child), None when a user's controller could not be made there."""
+    from slopeland.verification.engine import controller_signals
+
+    made = controller_signals(scenarios, timeout_s)
+    return None if None in made else frozenset.intersection(*map(frozenset, made))
+
+
+def manifest(plan: Falsification, combined: bool) -> dict[str, Any]:
+    """What the store's records depend on (a resume must match it; the budget may differ)."""
+    from slopeland.verification.falsify.optimisers import describe
+
+    return {
+        "name": plan.spec.name,
+        "spec_path": str(Path(plan.spec.source).resolve()),
+        "spec_identity": plan.spec.identity(),
+        "requirement_ids": [r.id for r in plan.selected],
+        "requirements_sha256": plan.inputs.requirements_sha256,
+        "combined": combined,
+        "optimizer": describe(plan.optimizer),
+        "seed": plan.seed,
+        "noise_seed": plan.noise_seed,
+        "objective_version": OBJECTIVE_VERSION,
+        "fmu_sha256": plan.inputs.fmu_sha256,
+        "map_sha256": plan.inputs.map_sha256,
+        "budget": plan.budget,
+    }
