@@ -39,11 +39,14 @@ kind = "uniform"
 low = 0.0
 high = 5.0
 """
-FALSIFY = CAMPAIGN + """[falsify]
+FALSIFY = (
+    CAMPAIGN
+    + """[falsify]
 budget = 6
 optimizer = "random"
 stop = "budget"
 """
+)
 WAIT_S = 120.0
 """How long a command may take to reach its stage: a command that never arrives is a hang (the test fails), not a
 timing oracle."""
@@ -95,5 +98,6 @@ def test_sigterm_at_each_named_stage_writes_partial_reports(tmp_path: Path, kind
     assert "Traceback" not in stderr, stderr
     assert _partial(kind, tmp_path / "out"), stdout
     assert not (tmp_path / "out" / ".slopeland.lock").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", "paused", next(
-        p.name for p in tmp_path.iterdir() if p.suffix == ".toml")])  # nothing else written, TMPDIR left empty
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["out", "paused", next(p.name for p in tmp_path.iterdir() if p.suffix == ".toml")]
+    )  # nothing else written, TMPDIR left empty
