@@ -3,19 +3,21 @@
 :class:`CommonConfig` holds what INDI and PID share (the controller's own vehicle model, actuator limits,
 setpoint, derivative filter, touchdown strategy, attitude hold); :class:`IndiConfig` and :class:`PidConfig`
 add their gains. Every field carries its documentation and bounds in ``metadata`` (``doc``, ``gt``, ``ge``,
-``lt``, ``le``, ``choices``); ``__post_init__`` checks them, so a config object is valid however it was built.
+``lt``, ``le``, ``choices``); ``__post_init__`` checks them with slopeland's one value checker
+(:class:`slopeland.fields.Fields`), so a config object is valid however it was built.
 :meth:`CommonConfig.from_settings` builds one from a scenario's ``[controller]`` table: unknown keys and bad
 values raise :class:`~slopeland.errors.ConfigError` naming the key.
 """
 
 from __future__ import annotations
 
-import math
+import functools
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import MISSING, Field, dataclass, field, fields
 from typing import Any, Self, get_type_hints
 
 from slopeland.errors import ConfigError
+from slopeland.fields import Fields
 
 SECTION = "controller"
 
@@ -35,37 +37,31 @@ def setting(
     return field(default=default, metadata={"doc": doc, "choices": choices, **bounds})
 
 
-_BOUND_CHECKS = {
-    "gt": (lambda v, b: v > b, ">"),
-    "ge": (lambda v, b: v >= b, ">="),
-    "lt": (lambda v, b: v < b, "<"),
-    "le": (lambda v, b: v <= b, "<="),
-}
+_FIELDS = Fields(prefix=f"{SECTION}.")
+"""The one value checker (:mod:`slopeland.fields`): messages read ``controller.k1_per_s: must be > 0 (got -1)``."""
 
 
-def _fail(name: str, problem: str, value: Any) -> ConfigError:
-    return ConfigError(f"{SECTION}.{name}: {problem} (got {value!r})")
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """The type hints of a settings class, resolved once per class (``get_type_hints`` costs milliseconds)."""
+    return get_type_hints(cls)
 
 
-def _coerce(name: str, value: Any, hint: Any) -> Any:
-    """Check ``value`` against the field's type hint; ints count as floats, nothing else is converted."""
+def _checked(f: Field, value: Any, hint: Any) -> Any:
+    """``value`` checked against the field's type hint and its ``metadata`` bounds and choices; ints count as
+    floats, nothing else is converted."""
     if value is None:
         if "None" in str(hint):
             return None
-        raise _fail(name, "must not be None", value)
+        raise _FIELDS.fail(f.name, "must not be None (got None)")
+    meta = f.metadata
     if hint is bool:
-        if not isinstance(value, bool):
-            raise _fail(name, "must be true or false", value)
-        return value
+        return _FIELDS.boolean(f.name, value)
+    if meta.get("choices") is not None:
+        return _FIELDS.choice(f.name, value, meta["choices"])
     if hint is str:
-        if not isinstance(value, str):
-            raise _fail(name, "must be a string", value)
-        return value
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(name, "must be a number", value)
-    if not math.isfinite(value):
-        raise _fail(name, "must be finite", value)
-    return float(value)
+        return _FIELDS.string(f.name, value)
+    return _FIELDS.number(f.name, value, gt=meta.get("gt"), ge=meta.get("ge"), lt=meta.get("lt"), le=meta.get("le"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -142,22 +138,13 @@ class CommonConfig:
     attitude_hold_kd_per_s: float = setting(8.0, "Attitude-hold damping [1/s].", gt=0.0)
 
     def __post_init__(self) -> None:
-        hints = get_type_hints(type(self))
+        hints = _hints(type(self))
         for f in fields(self):
-            value = _coerce(f.name, getattr(self, f.name), hints[f.name])
-            object.__setattr__(self, f.name, value)
-            choices = f.metadata.get("choices")
-            if choices is not None and value not in choices:
-                raise _fail(f.name, f"must be one of {', '.join(choices)}", value)
-            if isinstance(value, float):
-                for key, (check, symbol) in _BOUND_CHECKS.items():
-                    bound = f.metadata.get(key)
-                    if bound is not None and not check(value, bound):
-                        raise _fail(f.name, f"must be {symbol} {bound:g}", value)
+            object.__setattr__(self, f.name, _checked(f, getattr(self, f.name), hints[f.name]))
         if self.u1_min_N >= self.u1_max_N:
-            raise _fail("u1_min_N", f"must be < u1_max_N = {self.u1_max_N:g}", self.u1_min_N)
+            raise _FIELDS.fail("u1_min_N", f"must be < u1_max_N = {self.u1_max_N:g} (got {self.u1_min_N:g})")
         if self.u1_initial_N is not None and not self.u1_min_N <= self.u1_initial_N <= self.u1_max_N:
-            raise _fail("u1_initial_N", "must lie within [u1_min_N, u1_max_N]", self.u1_initial_N)
+            raise _FIELDS.fail("u1_initial_N", f"must lie within [u1_min_N, u1_max_N] (got {self.u1_initial_N:g})")
 
     @property
     def u1_reset_N(self) -> float:

@@ -39,12 +39,12 @@ def test_defaults_equal_plant_defaults_and_hover_reset():
 @pytest.mark.parametrize(
     ("settings", "match"),
     [
-        ({"k1_per_s": -1}, r"controller\.k1_per_s: must be > 0 \(got -1\.0\)"),
+        ({"k1_per_s": -1}, r"controller\.k1_per_s: must be > 0 \(got -1\)"),
         ({"setpoint_per_s": 0.1}, r"controller\.setpoint_per_s: must be < 0"),
-        ({"drift_min_abs_sin_phi": 1.0}, r"controller\.drift_min_abs_sin_phi: must be < 1"),
-        ({"k2_per_s": "2"}, r"controller\.k2_per_s: must be a number \(got '2'\)"),
-        ({"k2_per_s": True}, r"controller\.k2_per_s: must be a number"),
-        ({"k2_per_s": float("nan")}, r"controller\.k2_per_s: must be finite"),
+        ({"drift_min_abs_sin_phi": 1.0}, r"controller\.drift_min_abs_sin_phi: must be in \(0, 1\) \(got 1\)"),
+        ({"k2_per_s": "2"}, r"controller\.k2_per_s: must be a finite number \(got '2'\)"),
+        ({"k2_per_s": True}, r"controller\.k2_per_s: must be a finite number \(got True\)"),
+        ({"k2_per_s": float("nan")}, r"controller\.k2_per_s: must be a finite number \(got nan\)"),
         ({"attitude_hold": 1}, r"controller\.attitude_hold: must be true or false"),
         ({"derivative": "magic"}, r"controller\.derivative: must be one of butterworth2, finite_difference"),
         ({"drift_compensation": "on"}, r"controller\.drift_compensation: must be one of paper, off, wls"),
