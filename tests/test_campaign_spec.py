@@ -149,7 +149,14 @@ BAD = {
     "base-seed": ("h0_m = 5.0", "h0_m = 5.0\nseed = 3", "base.seed: set by the campaign"),
     "unknown-key": ("seed = 42", "seed = 42\nsample = 3", "campaign.sample: unknown key"),
     "weights": ("weights = [1, 1, 2]", "weights = [1, 2]", "weights: must be 3 numbers"),
-}
+    # every dimension over its whole range against the scenario bounds, at load (not draw by draw)
+    "uniform-past-bound": ("high = 30.0", "high = 120.0",
+                           r"dispersion #1 \(slope_deg\) at its high \(120\.0\): slope_deg: must be in"),
+    "normal-6-std-past-bound": ("std = 0.1", "std = 0.2",
+                                r"dispersion #2 \(plant\.m\) at its mean - 6 std \(-0\.1\d*\): plant\.m: must be"),
+    "grid-value-past-bound": ("values = [-0.1, -0.2]", "values = [-0.1, 0.2]",
+                              r"dispersion #4 \(setpoint_per_s\) at its values\[1\] \(0\.2\): setpoint_per_s: must"),
+}  # fmt: skip
 
 
 @pytest.mark.parametrize(("old", "new", "message"), BAD.values(), ids=BAD.keys())
@@ -159,6 +166,14 @@ def test_bad_specs_name_file_and_key(tmp_path, old, new, message):
     with pytest.raises(ConfigError, match=message) as info:
         load_campaign(path)
     assert str(path) in str(info.value)
+
+
+def test_a_range_up_to_the_bound_loads_and_reaches_it(tmp_path):
+    """The range check refuses only what leaves the bounds: a slope up to 80 deg and a mass factor normal whose
+    6 std stay positive load, and their extreme draws validate."""
+    spec = load_campaign(write(tmp_path, SPEC.replace("high = 30.0", "high = 80.0").replace("std = 0.1", "std = 0.15")))
+    assert spec.scenario_with({"slope_deg": 80.0}, "x", 0, "edge")["slope_deg"] == 80.0
+    assert max(spec.values(k)["slope_deg"] for k in range(spec.total)) <= 80.0
 
 
 def test_the_scenario_count_is_bounded(tmp_path, spec, monkeypatch):

@@ -57,6 +57,7 @@ from slopeland.verification.cosim.scenario import (
     with_controller_dir,
 )
 from slopeland.verification.monitors.requirements import BUILTIN
+from slopeland.verification.options import OPTIMIZERS, STOP_RULES
 from slopeland.verification.validation import Fields, env_limit, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path", "seed_value"]
@@ -73,8 +74,6 @@ _TABLES = ("plant", "sensors", "controller", "limits")
 _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
-FALSIFY_OPTIMIZERS = ("cma", "de", "random")
-FALSIFY_STOPS = ("first", "budget")
 _FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 MAX_SCENARIOS = 10_000_000
@@ -269,8 +268,38 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         falsify=_falsify_settings(fields, raw.get("falsify", {}), path),
     )
     _check_total(spec)
+    _check_ranges(spec)
     spec.scenario(0)  # field paths and value types are checked on a real draw
     return spec
+
+
+NORMAL_REACH_STD = 6.0
+"""An unclipped normal dispersion (no ``min``/``max``) is checked against the scenario bounds at mean +- 6 std:
+a draw beyond has a probability of 2e-9 (and is then an errored landing, as any invalid draw)."""
+
+
+def _extremes(d: Dispersion) -> tuple[tuple[str, Any], ...]:
+    """The raw values that bound what ``d`` can draw, each with its name in the messages."""
+    p = d.params
+    if d.kind == "uniform":
+        return (("low", p["low"]), ("high", p["high"]))
+    if d.kind == "normal":
+        reach = NORMAL_REACH_STD * p["std"]
+        return (("min", p["min"]) if "min" in p else ("mean - 6 std", p["mean"] - reach),
+                ("max", p["max"]) if "max" in p else ("mean + 6 std", p["mean"] + reach))  # fmt: skip
+    return tuple((f"values[{j}]", v) for j, v in enumerate(p["values"]))
+
+
+def _check_ranges(spec: CampaignSpec) -> None:
+    """Every dispersion over its whole range against the scenario bounds, at load: the base scenario with the
+    dispersion at each end of its range (every value of a choice or grid) must validate, so a range that reaches
+    past a bound (a slope uniform over 0-120 deg) is refused before anything flies, not landing by landing.
+    Each dimension is checked with the others at their base values."""
+    for i, d in enumerate(spec.dispersions):
+        for label, raw in _extremes(d):
+            value = spec.final_values({d.field: raw})[d.field]
+            where = f"{spec.source}: dispersion #{i + 1} ({d.field}) at its {label} ({value!r})"
+            validate_scenario(spec.scenario_with({d.field: raw}, spec.scenario_id(0), 0, where), where)
 
 
 def _check_total(spec: CampaignSpec) -> None:
@@ -332,7 +361,7 @@ def _falsify_settings(fields: Fields, table: Any, path: Path) -> dict[str, Any]:
         out["requirements"] = [s if s == BUILTIN else str((path.parent / s).resolve()) for s in sources]
     if "budget" in table:
         out["budget"] = fields.integer("budget", table["budget"], ge=1)
-    for key, choices in (("optimizer", FALSIFY_OPTIMIZERS), ("stop", FALSIFY_STOPS)):
+    for key, choices in (("optimizer", OPTIMIZERS), ("stop", STOP_RULES)):
         if key in table:
             out[key] = fields.choice(key, table[key], choices)
     for key in ("seed", "noise_seed"):
