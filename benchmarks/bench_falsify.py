@@ -39,9 +39,10 @@ import numpy as np
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.campaign.spec import load_campaign, resolve_spec_path
 from slopeland.verification.engine import Plan, RunInputs, executor_for, fly, requirements_sha, validated
-from slopeland.verification.falsify.command import DEFAULTS, FalsifyOptions, default_noise_seed, falsify_command
+from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
 from slopeland.verification.falsify.objective import Target
 from slopeland.verification.falsify.optimisers import describe, staliro_missing
+from slopeland.verification.falsify.prepare import DEFAULTS, default_noise_seed
 from slopeland.verification.falsify.space import search_space
 from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
 from slopeland.verification.options import Where
@@ -66,9 +67,9 @@ def load_pairs(path: Path) -> list[dict[str, Any]]:
 def run_one(pair: dict[str, Any], method: str, seed: int, work: str) -> int:
     """Simulations to falsify of one (method, seed), through falsify_command; B + 1 when it does not falsify."""
     out = Path(work) / f"{pair['name']}-{method}-{seed}"
-    opts = FalsifyOptions(spec=pair["spec"], only=pair["only"], requirements=(pair["requirements"],),
-                          budget=pair["budget"], optimizer=method, seed=seed, serial=True, plots=False,
-                          recordings=False, out=out)  # fmt: skip
+    opts = FalsifyOptions(spec=pair["spec"], only=(pair["only"],), requirements=(pair["requirements"],),
+                          budget=pair["budget"], optimizer=method, search_seed=seed, where=Where(serial=True),
+                          plots=False, recordings=False, out=out)  # fmt: skip
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         falsify_command(opts, ensure_fmu(3), ["bench_falsify.py"])
     doc = json.loads((out / "falsify.json").read_text())

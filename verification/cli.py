@@ -305,7 +305,8 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
     from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
 
     opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
-                          optimizer=args.optimizer, seed=args.seed, stop=args.stop, combined=args.combined)  # fmt: skip
+                          optimizer=args.optimizer, search_seed=args.seed, stop=args.stop,
+                          combined=args.combined)  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
 

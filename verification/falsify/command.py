@@ -38,7 +38,8 @@ class FalsifyOptions(SpecOptions):
 
     budget: str | int | None = None
     optimizer: str | None = None
-    seed: int | None = None
+    search_seed: int | None = None
+    """``--seed``: the optimiser's seed (``run --seed`` is a scenario's sensor seed: another field)."""
     stop: str | None = None
     combined: bool = False
 

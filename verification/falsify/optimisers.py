@@ -34,14 +34,15 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
+from slopeland.verification.options import OPTIMIZERS
 
-__all__ = ["OPTIMIZERS", "RANDOM_BATCH", "SearchOver", "describe", "optimise", "staliro_missing"]
+__all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "describe", "optimise", "staliro_missing"]
 
 Evaluate = Callable[[np.ndarray], list[float]]
 """A generation (k x d, rows in ask order) -> the objective of each row, in the same order."""
 
-RANDOM_BATCH = 16
-SIGMA0 = 0.3
+RANDOM_BATCH: int = OPTIMIZERS["random"].settings["batch"]
+SIGMA0: float = OPTIMIZERS["cma"].settings["sigma0"]
 
 
 class SearchOver(Exception):
@@ -110,25 +111,18 @@ def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
     DualAnnealing().optimize(Cost(), params)
 
 
-OPTIMIZERS: dict[str, tuple[Callable[[Evaluate, int, int, int], None], str, dict[str, Any]]] = {
-    "cma": (_run_cma, "cma", {"sigma0": SIGMA0, "x0": "uniform on [0, 1]^d from the seed",
-                              "popsize": "default 4 + floor(3 ln d)", "restarts": "IPOP (popsize x 2) until the "
-                              "budget is spent", "bounds": "[0, 1]^d, BoundTransform"}),
-    "de": (_run_de, "scipy", {"strategy": "best1bin", "popsize": 15, "init": "latinhypercube", "mutation": [0.5, 1],
-                              "recombination": 0.7, "polish": False, "updating": "deferred", "tol": 0.0, "atol": 0.0,
-                              "restarts": "new seed until the budget is spent"}),
-    "random": (_run_random, "numpy", {"distribution": "uniform on [0, 1]^d", "batch": RANDOM_BATCH}),
-    "staliro": (_run_staliro, "psy-taliro", {"algorithm": "DualAnnealing (no local search)", "batch": 1,
-                                             "restarts": "new seed until the budget is spent"}),
-}  # fmt: skip
-"""name -> (runner, distribution whose version is recorded, fixed settings)."""
+RUNNERS: dict[str, Callable[[Evaluate, int, int, int], None]] = {
+    "cma": _run_cma, "de": _run_de, "random": _run_random, "staliro": _run_staliro}  # fmt: skip
+"""name -> the runner of one restart; the names, libraries and fixed settings are the registry's
+(:data:`slopeland.verification.options.OPTIMIZERS`)."""
+assert RUNNERS.keys() == OPTIMIZERS.keys(), "every registered search method has a runner"
 
 
 def describe(name: str) -> dict[str, Any]:
     """The optimiser's name, library and version and its fixed settings (for the manifest and falsify.json)."""
     from importlib.metadata import PackageNotFoundError, version
 
-    _, library, settings = OPTIMIZERS[name]
+    library, settings = OPTIMIZERS[name].library, dict(OPTIMIZERS[name].settings)
     try:
         library_version = version(library)
     except PackageNotFoundError:
@@ -138,11 +132,11 @@ def describe(name: str) -> dict[str, Any]:
 
 def optimise(name: str, evaluate: Evaluate, d: int, seed: int) -> None:
     """Run optimiser ``name`` on the unit box until ``evaluate`` raises :class:`SearchOver` (then returns)."""
-    if name not in OPTIMIZERS:
+    if name not in RUNNERS:
         raise ConfigError(f"--optimizer: must be one of {', '.join(OPTIMIZERS)} (got {name!r})")
     if name == "staliro" and staliro_missing():
         raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
-    run = OPTIMIZERS[name][0]
+    run = RUNNERS[name]
     calls = 0
 
     def counted(X: np.ndarray) -> list[float]:

@@ -126,7 +126,7 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     spec = load_campaign(opts.spec)
     settings, space, fields = dict(spec.falsify), search_space(spec), Fields()
     optimizer, stop = _method(fields, opts, settings)
-    seed = seed_value(fields, "--seed", param("seed", opts.seed, settings, defaults=DEFAULTS))
+    seed = seed_value(fields, "--seed", param("seed", opts.search_seed, settings, defaults=DEFAULTS))
     sources = as_sources(param("requirements", opts.requirements or None, settings,
                                {"requirements": spec.requirements}, defaults=DEFAULTS))  # fmt: skip
     requirements = load_requirements(sources)
