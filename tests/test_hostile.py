@@ -979,7 +979,7 @@ PARSED_INPUTS = {
     "tags-empty": (lambda b: ["verify", "--tags", ",,"], r"--tags: names nothing \(got ',,'\)"),
     "keyword-empty": (lambda b: ["verify", "-k", ""], r"-k '': expected a word"),
     "falsify-only-empty": (lambda b: ["falsify", b.write("c.toml", KEEP_NONE), "--only", ""],
-                           r"--only: no requirement ID given \(got ''\)"),
+                           r"--only: names nothing \(got ''\); leave it out"),  # the one --only of every command
     "against-a-campaign": (lambda b: ["verify", "--against", b.write("summary.json", json.dumps(
                            {"all_must_passed": True, "requirements": []}))],
                            r"--against \S*summary\.json: a campaign run; verify compares with a verify run's"),

@@ -6,6 +6,9 @@
   of one level do not import each other.
 - No function is longer than 60 lines (``end_lineno - lineno + 1``, docstring included).
 - No module imports a private name (``_x``) of another module, or reads one off an imported module.
+- Nothing but the engine (``verification/engine``) and the one supervision helper of a single flight or probe
+  (``supervise_one``) hands work to the executors; each command module is under 200 lines; no option field is
+  declared in more than one options class.
 """
 
 from __future__ import annotations
@@ -136,6 +139,68 @@ def test_no_private_name_of_another_module_is_used(module: str, path: Path) -> N
     assert not problems, f"{path.relative_to(REPO)}: {'; '.join(problems)}"
 
 
+EXECUTOR_WORK = {"PebbleExecutor", "DaskExecutor", "SerialExecutor", "make_executor", "supervise", "run_item"}
+"""What hands work to the executors; only the engine imports it (``supervise_one`` is the single-flight helper)."""
+SUPERVISED = {"slopeland.verification.engine.run", "slopeland.verification.engine.preflight",
+              "slopeland.verification.cosim.probe"}  # fmt: skip
+"""The modules that supervise one flight or probe in a child (``run``'s flight, the preflight's user controller,
+the plant probe)."""
+
+
+def _executor_users(tree: ast.AST, module: str) -> tuple[set[str], bool]:
+    """The executor names ``module`` imports and whether it calls ``<something>.run(`` on an Executor value."""
+    names = {n for imported, ns, _ in _imports(tree, module) if imported.startswith("slopeland.verification.executors")
+             for n in ns}  # fmt: skip
+    calls = any(isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "run"
+                and isinstance(node.func.value, ast.Name) and "executor" in node.func.value.id.lower()
+                for node in ast.walk(tree))  # fmt: skip
+    return names, calls
+
+
+def test_only_the_engine_and_the_supervision_helper_use_the_executors() -> None:
+    users, supervisors = [], set()
+    for module, path in MODULES:
+        if _part(module) == "executors":
+            continue
+        names, calls = _executor_users(ast.parse(path.read_text(encoding="utf-8")), module)
+        if (names & EXECUTOR_WORK or calls) and module != "slopeland.verification.engine.run":
+            users.append(module)
+        if "supervise_one" in names:
+            supervisors.add(module)
+    assert users == [], f"hand work to the executors outside the engine: {users}"
+    assert supervisors <= SUPERVISED, f"supervise a single flight outside the known places: {supervisors - SUPERVISED}"
+
+
+COMMANDS = ["verify.py", "run.py", "campaign/command.py", "falsify/command.py", "paper/command.py", "compare.py"]
+MAX_COMMAND_LINES = 200
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_each_command_module_is_under_200_lines(name: str) -> None:
+    lines = len((REPO / "verification" / name).read_text(encoding="utf-8").splitlines())
+    assert lines < MAX_COMMAND_LINES, f"verification/{name}: {lines} lines (options, plan, engine, reports only)"
+
+
+def test_no_option_field_is_declared_in_more_than_one_options_class() -> None:
+    import dataclasses
+    import inspect
+
+    from slopeland.verification.campaign.command import CampaignOptions
+    from slopeland.verification.falsify.command import FalsifyOptions
+    from slopeland.verification.paper.command import PaperOptions
+    from slopeland.verification.run import RunOptions
+    from slopeland.verification.verify import VerifyOptions
+
+    classes = {c for leaf in (CampaignOptions, FalsifyOptions, PaperOptions, RunOptions, VerifyOptions)
+               for c in leaf.__mro__ if dataclasses.is_dataclass(c)}  # fmt: skip
+    declared: dict[str, list[str]] = {}
+    for cls in classes:
+        for name in inspect.get_annotations(cls):
+            declared.setdefault(name, []).append(cls.__name__)
+    twice = {name: owners for name, owners in declared.items() if len(owners) > 1}
+    assert twice == {}, f"option fields declared in more than one class: {twice}"
+
+
 def test_the_checks_see_violations(tmp_path: Path) -> None:
     """The measures themselves can fail: a long function, a private import and an upward import are caught."""
     body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES))
@@ -147,3 +212,7 @@ def test_the_checks_see_violations(tmp_path: Path) -> None:
     assert STAGES[_part(imports[0][0])] > STAGES["cosim"]
     rel = _imports(ast.parse("from ..monitors import stl\n"), "slopeland.verification.cosim.runner")
     assert rel[0][0] == "slopeland.verification.monitors"
+    pool = ast.parse("from slopeland.verification.executors import PebbleExecutor\nexecutor.run(f, items)\n")
+    names, calls = _executor_users(pool, "slopeland.verification.verify")
+    assert names & EXECUTOR_WORK and calls
+    assert _executor_users(ast.parse("from ..executors import make_executor\n"), "slopeland.verification.run.x")[0]

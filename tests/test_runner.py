@@ -22,7 +22,7 @@ from slopeland.verification.cosim.plant import camera_geometry, get_plant
 from slopeland.verification.cosim.runner import END_REASONS, controller_for, run_scenario
 from slopeland.verification.cosim.scenario import validate_scenario
 from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.run import json_metrics
+from slopeland.verification.reports.landing import json_metrics
 
 U2_MAX_NM, IXX_KGM2, M_KG, G_MPS2, H_CONTACT_M = 0.2, 0.01, 0.7, 3.721, 0.1  # contract defaults
 

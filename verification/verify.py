@@ -29,7 +29,7 @@ from slopeland.verification.monitors.selection import Selection
 from slopeland.verification.options import FleetOptions, JUnitOptions, param
 from slopeland.verification.reports.manifest import OutputFolder
 
-__all__ = ["VerifyOptions", "replay_commands", "verify_command"]
+__all__ = ["VerifyOptions", "verify_command"]
 
 REPORT_FILES = ("junit.xml", "results.json", "report.html")
 """The reports of a verify output folder (beside plots/, traces/ and recordings/)."""
@@ -74,6 +74,7 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     from slopeland.verification.cosim.scenario import load_scenario_set
     from slopeland.verification.engine import check_pairs, default_scenarios_path, preflight
     from slopeland.verification.monitors.requirements import load_requirements
+    from slopeland.verification.reports.compare import load_verify_run
     from slopeland.verification.reports.model import plot_name, scenario_keys
 
     wall0 = time.perf_counter()
@@ -81,7 +82,7 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     requirements = opts.selection.requirements(load_requirements(sources))
     every = load_scenario_set(opts.scenarios or default_scenarios_path())
     scenarios = opts.selection.scenarios(every, lambda s: s.tags, lambda s: s.id)
-    base = _base_run(opts.against)
+    base = load_verify_run(opts.against, "--against") if opts.against else None
     plant = preflight(every, requirements, fmu_path, opts.map_path, timeout_s=_timeout(opts))
     check_pairs(requirements, scenarios, sources)
     inputs = RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi)
@@ -94,19 +95,6 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
 
 def _timeout(opts: VerifyOptions) -> float:
     return param("timeout_s", opts.timeout_s, defaults={"timeout_s": DEFAULT_TIME_LIMIT_S})
-
-
-def _base_run(against: Path | None):
-    """The ``--against`` run, checked before anything flies: a verify run's results.json (or None)."""
-    from slopeland.errors import ConfigError
-    from slopeland.verification.reports.compare import load_run
-
-    if against is None:
-        return None
-    base = load_run(against)
-    if base.kind != "verify":
-        raise ConfigError(f"--against {against}: a {base.kind} run; verify compares with a verify run's results.json")
-    return base
 
 
 def _ready(run: _Run, folder: OutputFolder) -> None:
@@ -159,10 +147,12 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     """The reports of what finished (marked partial after an interrupt), the terminal table and the manifest of
     what was written, in one call each; the exit code."""
     from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.engine import scenario_result
+    from slopeland.verification.engine import default_scenarios_path, scenario_result
+    from slopeland.verification.engine.replay import verify_replays
     from slopeland.verification.monitors.results import RunResults
     from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.results_json import artefacts, collect_provenance
+    from slopeland.verification.reports.terminal import verify_timing_line
 
     if not run.ready:  # interrupted while the folder was made ready: now (a second interrupt ends it at once)
         _ready(run, folder)
@@ -177,7 +167,8 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     results.provenance = collect_provenance(run.argv, run.inputs.fmu_path, fmu_sha256=run.inputs.fmu_sha256,
                                             seeds={s.id: s.seed for s in run.scenarios})  # fmt: skip
     results.provenance["requirement_sources"] = list(run.inputs.requirements)
-    results.replay = replay_commands(run, [s.id for s in run.every], [s.id for s in run.scenarios])
+    results.replay = verify_replays(run.opts.scenarios or default_scenarios_path(), run.inputs, run.opts.only,
+                                    [s.id for s in run.every], [s.id for s in run.scenarios])  # fmt: skip
     for landing in landings:
         for key, value in landing.timings_s.items():
             results.timings_s[f"{key}_cpu"] = results.timings_s.get(f"{key}_cpu", 0.0) + value
@@ -190,7 +181,7 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     folder.record([*report.paths.values(), *(out / rel for s in results.scenarios
                                              for rel in artefacts(out, s.scenario_id).values() if rel)])  # fmt: skip
     print(report.table)
-    print(_timing_line(results.timings_s, run.jobs))
+    print(verify_timing_line(results.timings_s, run.jobs))
     print(f"reports: {report.paths['html']}, {report.paths['junit']}, {report.paths['json']}; traces and "
           f"recordings in {out}/")  # fmt: skip
     if report.comparison is not None:
@@ -199,29 +190,3 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
         print(f"PARTIAL: {results.partial}")
         return interrupted.exit_code
     return report.exit_code
-
-
-def replay_commands(run: _Run, every: list[str], selected: list[str]) -> dict[str, str]:
-    """Per scenario, the ``slopeland verify`` command that flies it alone: ``-k`` matching exactly its id."""
-    from slopeland.verification.engine import default_scenarios_path
-
-    words = ["slopeland", "verify", "--scenarios", str(Path(run.opts.scenarios or default_scenarios_path()).resolve())]
-    for source in run.inputs.requirements:
-        words += ["--requirements", source if source == BUILTIN else str(Path(source).resolve())]
-    words += run.inputs.plant_words + (["--only", ",".join(run.opts.only)] if run.opts.only else [])
-    commands = {}
-    for sid in selected:
-        if any(ch.isspace() or ch in "()" for ch in sid) or sid.lower() in ("and", "or", "not"):
-            continue  # no -k word can name it alone
-        others = [o for o in every if o != sid and sid.lower() in o.lower()]
-        commands[sid] = shlex.join([*words, "-k", " and not ".join([sid, *others]), "--out", f"out/replay/{sid}"])
-    return commands
-
-
-def _timing_line(t: dict[str, float], jobs: int) -> str:
-    return (
-        f"\nwall {t['total_wall']:.1f} s (campaign {t['campaign_wall']:.1f} s on {jobs} workers; CPU: simulation "
-        f"{t.get('simulation_cpu', 0):.1f} s, monitors {t.get('monitors_cpu', 0):.2f} s, recordings "
-        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; plots after the sweep "
-        f"{t.get('plots', 0):.1f} s)"
-    )

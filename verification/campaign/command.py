@@ -99,8 +99,8 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     the terminal summary with its timing line; the manifest of what was written, once; the exit code."""
     from slopeland.verification.campaign.finish import summary_text, timing_line, write_summary
     from slopeland.verification.campaign.summary import summarize_records
-    from slopeland.verification.campaign.sweep import replay_command
     from slopeland.verification.campaign.tail import mismatches, write_outputs
+    from slopeland.verification.engine.replay import campaign_replay
     from slopeland.verification.progress import stage_line
     from slopeland.verification.reports.model import exit_code
     from slopeland.verification.reports.results_json import collect_provenance
@@ -113,7 +113,7 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
         prep.store.close()
         prep.folder.clear("report/")  # no re-simulation: the previous report would not be this run's
     records, spec, inputs = _records(prep), prep.spec, run.checked.inputs
-    summary = summarize_records(records, run.checked.requirements, lambda k: replay_command(spec.source, k, inputs),
+    summary = summarize_records(records, run.checked.requirements, lambda k: campaign_replay(spec.source, k, inputs),
                                 worst_n=max(spec.keep_worst, 5))  # fmt: skip
     summary["resimulated"] = [x.index for x in run.kept]
     summary["resimulation_mismatches"] = mismatches({r["index"]: r for r in records}, run.kept)

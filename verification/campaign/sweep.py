@@ -3,26 +3,18 @@
 
 from __future__ import annotations
 
-import shlex
 import sys
 import time
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 from slopeland.verification.campaign.prepare import Prepared
 from slopeland.verification.campaign.spec import CampaignSpec
-from slopeland.verification.engine import Landing, Plan, RunInputs, fly, scenario_result, validated
+from slopeland.verification.engine import Landing, Plan, fly, scenario_result, validated
 from slopeland.verification.executors import Executor, pause_at
 from slopeland.verification.monitors.results import RunResults
 
-__all__ = ["records_to_results", "replay_command", "sweep"]
-
-
-def replay_command(spec_path: str | Path, index: int, inputs: RunInputs) -> str:
-    """The command that flies scenario ``index`` of the campaign again, alone (with the run's plant words)."""
-    words = ["slopeland", "run", "--campaign", str(Path(spec_path).resolve()), "--index", str(index)]
-    return shlex.join(words + inputs.plant_words)
+__all__ = ["records_to_results", "sweep"]
 
 
 def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> None:

@@ -9,8 +9,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from slopeland.verification.campaign.prepare import Prepared
-from slopeland.verification.campaign.sweep import records_to_results, replay_command
+from slopeland.verification.campaign.sweep import records_to_results
 from slopeland.verification.engine import TIMING_FIELDS, Keep, Landing, Plan, fly, scenario_result
+from slopeland.verification.engine.replay import campaign_replay
 from slopeland.verification.executors import Executor, pause_at
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.reports.model import safe_name
@@ -97,7 +98,7 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
     if kept:
         report = prep.out / "report"
         results = RunResults(_kept_results(prep, kept), provenance=provenance, kind="campaign",
-                             replay={x.scenario_id: replay_command(prep.spec.source, x.index, prep.checked.inputs)
+                             replay={x.scenario_id: campaign_replay(prep.spec.source, x.index, prep.checked.inputs)
                                      for x in kept}, plant_warnings=list(plant.warnings),
                              conformance=plant.conformance)  # fmt: skip
         drawn = {sid: report / name for sid, name in prep.plot_names.items() if (report / name).is_file()}

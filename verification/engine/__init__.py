@@ -12,6 +12,7 @@
 - :mod:`.fly` the worker function (:func:`fly_one`: fly, check, write what is kept) on the process's plant;
 - :mod:`.run` the executor a command asked for (serial, processes, Dask) and :func:`fly` (the only caller of
   ``Executor.run``), :func:`fly_alone` (one landing in a supervised child);
+- :mod:`.replay` the command lines that fly one landing of a run again (verify and campaign reports);
 - :mod:`.owned` the output folder owned with the interrupt guard armed from the instant the lock is held.
 
 Nothing else in slopeland hands work to the executors, beside the one supervision helper of a single flight or

@@ -32,8 +32,8 @@ from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
 from slopeland.verification.reports.model import FAIL, PASS, STATUSES, format_margin
 from slopeland.verification.reports.results_json import SCHEMA_VERSION
 
-__all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run", "rate_text",
-           "run_comparison"]  # fmt: skip
+__all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run",
+           "load_verify_run", "rate_text", "run_comparison"]  # fmt: skip
 
 DEFAULT_TOLERANCE = 0.05
 """Default margin tolerance: 5 % of each requirement's threshold."""
@@ -85,6 +85,15 @@ def load_run(path: str | Path) -> RunDoc:
         return _results_doc(path, doc)
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise ConfigError(f"{path}: malformed results.json ({type(exc).__name__}: {exc})") from None
+
+
+def load_verify_run(path: str | Path, flag: str) -> RunDoc:
+    """A verify run's results.json given to ``flag`` (``--against``), checked before anything flies: another
+    kind of run is refused with one line."""
+    base = load_run(path)
+    if base.kind != "verify":
+        raise ConfigError(f"{flag} {path}: a {base.kind} run; verify compares with a verify run's results.json")
+    return base
 
 
 def _kind(doc: Mapping[str, Any]) -> str:

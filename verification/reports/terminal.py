@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from slopeland.verification.monitors.results import RunResults
@@ -101,3 +101,13 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
     )
     lines.append(f"Exit {summary.exit_code}: {exit_meaning(summary.exit_code)}")
     return lines
+
+
+def verify_timing_line(t: Mapping[str, float], jobs: int) -> str:
+    """The timing line under verify's table: wall time, the campaign on ``jobs`` workers, CPU seconds per stage."""
+    return (
+        f"\nwall {t['total_wall']:.1f} s (campaign {t['campaign_wall']:.1f} s on {jobs} workers; CPU: simulation "
+        f"{t.get('simulation_cpu', 0):.1f} s, monitors {t.get('monitors_cpu', 0):.2f} s, recordings "
+        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; plots after the sweep "
+        f"{t.get('plots', 0):.1f} s)"
+    )
