@@ -7,7 +7,7 @@
       <- reports    view model, terminal, junit, results_json, html, plots
          recording  Rerun recordings: writer, scene, style, viewer
       <- engine     the one engine: inputs, preflight, plan, landing (the one task and outcome), fly (the worker),
-                    run (executors), owned (the output folder with its interrupt guard)
+                    run (executors), replay (command lines), owned (the output folder with its interrupt guard)
       <- campaign   Monte Carlo: command, prepare, sweep, tail, finish, spec, store, summary, report, wilson
          paper      the seed paper: command, runs, reference, tables, claims, figures
       <- run, verify (the commands), falsify (search for the falsifying landing: prepare, space, objective,
