@@ -335,7 +335,7 @@ def test_collect_provenance_hashes_fmu(tmp_path):
 
 def test_write_reports_outputs(tmp_path):
     results = _run()
-    paths = write_reports(tmp_path / "out", results, REQS)
+    paths = write_reports(tmp_path / "out", results, REQS).paths
     plots = {k: p for k, p in paths.items() if k.startswith("plot:")}
     assert set(plots) == {"plot:indi_flat", "plot:indi_slope_20", "plot:pid_slope_20"}
     assert all(p.read_bytes()[:8] == PNG_MAGIC for p in plots.values())
