@@ -7,7 +7,7 @@ In one run, per FMI version of the built-in Lander2D (median of ``--repeat`` run
 - ``fmu check`` cold: binding, the conformance manoeuvres flown in the supervised child, the report cached
   (an empty ``SLOPELAND_CACHE_DIR`` each time);
 - ``fmu check`` warm: the same with the cache filled: no child at all;
-- the preflight of every command (``pipeline.preflight`` on the default scenario set), cold and warm;
+- the preflight of every command (``engine.preflight`` on the default scenario set), cold and warm;
 - ``slopeland fmu check`` as a command (a new process: interpreter start-up and imports included), cold and warm.
 
 Run: ``.venv/bin/python benchmarks/bench_probe.py [--repeat N]``.
