@@ -1,13 +1,81 @@
-"""Session-wide test settings: the probe cache (``SLOPELAND_CACHE_DIR``) in a folder of this session only, so
-no test reads a pass another session left behind, and every child process the tests start shares it."""
+"""Session-wide test settings and fixtures.
+
+- The probe cache (``SLOPELAND_CACHE_DIR``) in a folder of this session only, so no test reads a pass another
+  session left behind, and every child process the tests start shares it.
+- ``slopeland``: the CLI in this process (``main([...])``), its output captured at the file descriptors (what its
+  workers print too), returned as the :class:`subprocess.CompletedProcess` a subprocess run gives. Tests use it
+  wherever the guarantee is not about processes; a subprocess only for signals, crashes, limits and locks.
+- ``default_verify``: ONE run of the default set (``slopeland verify`` with plots, no recordings) per session,
+  read by the report, page and golden tests instead of each flying its own.
+"""
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import io
 import os
 import shutil
+import subprocess
 import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
 
 _CACHE = tempfile.mkdtemp(prefix="slopeland-test-cache-")
 atexit.register(shutil.rmtree, _CACHE, True)
 os.environ["SLOPELAND_CACHE_DIR"] = _CACHE
+
+_PROCESS_WARNING_FILTERS = list(warnings.filters)
+"""The warning filters a ``slopeland`` process starts with (pytest changes them per test)."""
+
+Completed = subprocess.CompletedProcess
+Cli = Callable[..., Completed]
+
+
+def _main(argv: list[str]) -> int:
+    """``slopeland ARGV`` in this process: its exit code (``SystemExit``'s for argparse errors and ``--help``)."""
+    from slopeland.verification.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+
+
+def slopeland_in_process(*args: str | Path) -> Completed:
+    """``slopeland ARGS`` in this process, its Python-level output captured: for fixtures wider than one test
+    (the ``slopeland`` fixture captures at the file descriptors, and is per test)."""
+    argv = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = _main(argv)
+    return subprocess.CompletedProcess(["slopeland", *argv], code, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture
+def slopeland(capfd: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> Cli:
+    """``slopeland(*args, env=None, cwd=None)``: the CLI in this process, as a user's terminal would see it.
+
+    Exit code: what ``main`` returns, or the code of ``SystemExit`` (argparse's usage errors, ``--help``).
+    stdout/stderr: everything written to file descriptors 1 and 2 meanwhile (workers' output included), and the
+    warnings a process would print with Python's default filters. ``env`` entries stay set until the test ends.
+    """
+
+    def run(*args: str | Path, env: dict[str, str] | None = None, cwd: Path | None = None) -> Completed:
+        for name, value in (env or {}).items():
+            monkeypatch.setenv(name, value)
+        if cwd is not None:
+            monkeypatch.chdir(cwd)
+        argv = [str(a) for a in args]
+        capfd.readouterr()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.filters[:] = _PROCESS_WARNING_FILTERS
+            code = _main(argv)
+        out, err = capfd.readouterr()
+        err += "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno, w.line) for w in caught)
+        return subprocess.CompletedProcess(["slopeland", *argv], code, out, err)
+
+    return run

@@ -10,10 +10,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
 import re
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -39,7 +36,6 @@ from slopeland.verification.cosim.scenario import validate_scenario
 
 M_KG, G_MPS2 = 0.7, 3.721  # contract defaults (the controller's model too)
 DEG = math.pi / 180.0
-TESTS = Path(__file__).resolve().parent
 REQUIRED = ("u1", "u2", "Y", "Z", "phi", "vY", "vZ", "omega")
 
 
@@ -192,11 +188,6 @@ def test_two_contract_names_on_one_variable_are_refused(alt_variants, tmp_path):
 
 
 # ---------------------------------------------------------------- unloadable FMUs: exit 2 before any landing
-def slopeland(*args: str | Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", *map(str, args)]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, check=False)
-
-
 @pytest.fixture(scope="module")
 def broken(tmp_path_factory, alt_variants) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("broken")
@@ -237,7 +228,7 @@ def test_unloadable_fmu_fails_fmu_check_and_verify_with_exit_2(broken, tmp_path,
     assert not (out / "results.json").exists()
 
 
-def test_empty_requirement_file_is_refused(tmp_path):
+def test_empty_requirement_file_is_refused(slopeland, tmp_path):
     empty = tmp_path / "empty.toml"
     empty.write_text("# nothing here\n")
     proc = slopeland("verify", "--requirements", empty, "--out", tmp_path / "out")
@@ -265,13 +256,12 @@ class Hover:
         return (float(self.k),)
 
 
-def test_requirement_needing_a_missing_signal_is_unverifiable_not_a_crash(tmp_path):
+def test_requirement_needing_a_missing_signal_is_unverifiable_not_a_crash(slopeland, tmp_path):
     scenarios = tmp_path / "mine.toml"
     scenarios.write_text('[[scenario]]\nid = "mine"\ntags = ["indi"]\nh0_m = 2.0\nduration_s = 30.0\n'
                          'controller = { name = "test_binding:Hover" }\n')  # fmt: skip
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(TESTS)}
-    proc = slopeland("verify", "--scenarios", scenarios, "--out", out, "--no-plots", "--no-rrd", env=env)
+    proc = slopeland("verify", "--scenarios", scenarios, "--out", out, "--no-plots", "--no-rrd")
     assert proc.returncode in (0, 1), proc.stderr
     doc = json.loads((out / "results.json").read_text())
     (verdict,) = [v for v in doc["scenarios"][0]["verdicts"] if v["requirement_id"] == "LND-ATT-002"]
@@ -285,7 +275,7 @@ def test_requirement_needing_a_missing_signal_is_unverifiable_not_a_crash(tmp_pa
     assert "unverifiable" in proc.stdout
 
 
-def test_an_unverifiable_must_requirement_gates_like_an_error(tmp_path):
+def test_an_unverifiable_must_requirement_gates_like_an_error(slopeland, tmp_path):
     """A "must" requirement needing roll_engaged: unverifiable on a controller without it, JUnit <error>, exit 1."""
     spec = tmp_path / "needs.toml"
     spec.write_text('[LND-X-001]\ntitle = "t"\ntext = "x"\nrationale = "r"\nseverity = "must"\napplies_to = ["all"]\n'
@@ -294,9 +284,8 @@ def test_an_unverifiable_must_requirement_gates_like_an_error(tmp_path):
     scenarios.write_text('[[scenario]]\nid = "mine"\nh0_m = 2.0\nduration_s = 30.0\n'
                          'controller = { name = "test_binding:Hover" }\n')  # fmt: skip
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(TESTS)}
     proc = slopeland("verify", "--requirements", spec, "--scenarios", scenarios, "--out", out, "--no-plots",
-                     "--no-rrd", env=env)  # fmt: skip
+                     "--no-rrd")  # fmt: skip
     assert proc.returncode == 1, proc.stderr
     case = next(c for c in ET.parse(out / "junit.xml").iter("testcase") if c.get("name") == "LND-X-001")
     error = case.find("error")

@@ -1,6 +1,8 @@
-"""``slopeland run`` and ``slopeland fmu check`` as a user runs them (subprocess): output, files, bad input.
+"""``slopeland run`` and ``slopeland fmu check`` as a user runs them: output, files, bad input.
 
-Bad input of every kind must give exactly one line on stderr, exit code 2 and no traceback.
+Bad input of every kind must give exactly one line on stderr, exit code 2 and no traceback. The commands run in
+this process (the ``slopeland`` fixture of conftest.py: exit code and output as a terminal sees them); the console
+script itself starts in a subprocess once (``test_run_help_starts_without_the_heavy_libraries``).
 """
 
 from __future__ import annotations
@@ -10,7 +12,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 import tomllib
 import zipfile
 from pathlib import Path
@@ -33,12 +34,6 @@ _SCRIPT = Path(sys.executable).parent / "slopeland"
 COMMAND = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "slopeland.verification.cli"]
 REQUIRED_KEYS = {"end_reason", "touchdown", "t_touchdown", "vz_touchdown", "vy_touchdown", "phi_touchdown_deg",
                  "alpha_deg", "y_drift", "rmse_div", "rmse_y2", "steps", "wall_s"}  # fmt: skip
-
-
-def slopeland(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR)}  # user controllers "test_module:Class"
-    return subprocess.run([*COMMAND, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd,
-                          timeout=60, check=False)  # fmt: skip
 
 
 def strict_json(text: str) -> dict:
@@ -126,7 +121,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 @pytest.mark.parametrize(("argv", "match"), [b[1:] for b in BAD_INPUTS], ids=[b[0] for b in BAD_INPUTS])
-def test_bad_input_is_one_line_exit_2_no_traceback(fmus, tmp_path, argv, match):
+def test_bad_input_is_one_line_exit_2_no_traceback(slopeland, fmus, tmp_path, argv, match):
     words = argv(fmus, tmp_path)
     proc = slopeland(*words)
     assert proc.returncode == 2, proc.stderr
@@ -155,7 +150,7 @@ def test_a_mapping_with_two_problems_is_one_line_each_printed_once(fmus, tmp_pat
     assert "altitude" not in out  # each problem once: in the error, not in the table too
 
 
-def test_run_json_flags_and_saved_files(fmus, tmp_path):
+def test_run_json_flags_and_saved_files(slopeland, fmus, tmp_path):
     out = tmp_path / "out"
     proc = slopeland("run", "--controller", "indi", "--setpoint", "-0.2", "--slope", "20", "--plant", fmus["fmi2"],
                      "--out", out, "--json")  # fmt: skip
@@ -178,7 +173,7 @@ def test_run_json_flags_and_saved_files(fmus, tmp_path):
     assert header == list(trace.columns)
 
 
-def test_run_json_time_limit_has_nulls(fmus):
+def test_run_json_time_limit_has_nulls(slopeland, fmus):
     proc = slopeland("run", "--json", "--duration", "0.3", "--plant", fmus["fmi3"])
     assert proc.returncode == 0, proc.stderr
     m = strict_json(proc.stdout)
@@ -188,7 +183,7 @@ def test_run_json_time_limit_has_nulls(fmus):
         assert m[key] is None, key
 
 
-def test_scenario_file_with_flag_overrides(fmus, tmp_path):
+def test_scenario_file_with_flag_overrides(slopeland, fmus, tmp_path):
     path = tmp_path / "case.toml"
     path.write_text('slope_deg = 30\nduration_s = 0.5\n[controller]\nname = "pid"\n')
     proc = slopeland("run", path, "--slope", "10", "--json", "--plant", fmus["fmi3"])
@@ -197,13 +192,13 @@ def test_scenario_file_with_flag_overrides(fmus, tmp_path):
     assert m["alpha_deg"] == pytest.approx(10.0) and m["steps"] == 50
 
 
-def test_run_with_a_user_controller_class(fmus):
+def test_run_with_a_user_controller_class(slopeland, fmus):
     proc = slopeland("run", "--controller", "test_runner:MaxRoll", "--json", "--plant", fmus["fmi3"])
     assert proc.returncode == 0, proc.stderr
     assert strict_json(proc.stdout)["end_reason"] == "envelope"
 
 
-def test_run_alt_plant_through_its_mapping(fmus):
+def test_run_alt_plant_through_its_mapping(slopeland, fmus):
     args = ["run", "--json", "--slope", "20", "--setpoint", "-0.2"]
     alt = strict_json(slopeland(*args, "--plant", fmus["alt"], "--map", MAPPING).stdout)
     ref = strict_json(slopeland(*args, "--plant", fmus["fmi3"]).stdout)
@@ -212,13 +207,13 @@ def test_run_alt_plant_through_its_mapping(fmus):
     assert abs(alt["vy_touchdown"] - ref["vy_touchdown"]) < 1e-3
 
 
-def test_human_summary(fmus):
+def test_human_summary(slopeland, fmus):
     proc = slopeland("run", "--slope", "10", "--plant", fmus["fmi3"])
     assert proc.returncode == 0, proc.stderr
     assert "end: touchdown" in proc.stdout and "scenario run: controller indi" in proc.stdout
 
 
-def test_fmu_check_prints_the_binding(fmus):
+def test_fmu_check_prints_the_binding(slopeland, fmus):
     proc = slopeland("fmu", "check", fmus["alt"], "--map", MAPPING)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
@@ -243,7 +238,7 @@ def test_fmu_check_prints_the_binding(fmus):
     assert "scenario keys plant.tau_u1 will be refused" in rows["tau_u1"]
 
 
-def test_fmu_check_builtin_binds_every_contract_name_to_itself(fmus):
+def test_fmu_check_builtin_binds_every_contract_name_to_itself(slopeland, fmus):
     proc = slopeland("fmu", "check", fmus["fmi3"])
     assert proc.returncode == 0, proc.stderr
     md = fmpy.read_model_description(str(fmus["fmi3"]))
@@ -263,14 +258,20 @@ def md_units(md) -> dict[str, str]:
     return {v.name: v.unit or (v.declaredType.unit if v.declaredType else None) for v in md.modelVariables}
 
 
-def test_run_help_is_fast():
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        proc = slopeland("run", "--help")
-        best = min(best, time.perf_counter() - t0)
-        assert proc.returncode == 0 and "--controller" in proc.stdout
-    assert best < 1.0
+HEAVY = ("numpy", "scipy", "matplotlib", "fmpy", "rerun", "pyarrow", "dask", "distributed", "control", "pebble")
+"""Libraries a command imports only where it uses them: ``run --help`` needs none of them (start-up)."""
+
+
+def test_run_help_starts_without_the_heavy_libraries():
+    """The console script in its own process: ``--help`` exits 0 with the usage, having imported none of
+    :data:`HEAVY` (Python's own import log, ``-X importtime``; not a wall-clock limit)."""
+    env = {**os.environ, "PYTHONPROFILEIMPORTTIME": "1"}
+    proc = subprocess.run([*COMMAND, "run", "--help"], capture_output=True, text=True, env=env, timeout=60, check=False)
+    assert proc.returncode == 0 and "--controller" in proc.stdout, proc.stderr
+    imported = {line.rsplit("|", 1)[1].strip().split(".")[0] for line in proc.stderr.splitlines()
+                if line.startswith("import time:") and "|" in line}  # fmt: skip
+    assert "slopeland" in imported and "argparse" in imported  # the log is read
+    assert sorted(imported & set(HEAVY)) == []
 
 
 MINE = """
@@ -303,7 +304,7 @@ def _verdict_rows(stdout: str) -> dict[str, list[str]]:
             if "|" in line and not line.startswith("requirement")}  # fmt: skip
 
 
-def test_run_check_exits_with_the_verdict_of_the_must_requirements(fmus, tmp_path):
+def test_run_check_exits_with_the_verdict_of_the_must_requirements(slopeland, fmus, tmp_path):
     from slopeland.verification.monitors.requirements import default_requirements_path
 
     mine = tmp_path / "mine.toml"
@@ -319,7 +320,7 @@ def test_run_check_exits_with_the_verdict_of_the_must_requirements(fmus, tmp_pat
     assert rows["MINE-001"][0] == "PASS"
 
 
-def test_run_check_logs_the_verdicts_into_the_recording(fmus, tmp_path):
+def test_run_check_logs_the_verdicts_into_the_recording(slopeland, fmus, tmp_path):
     import rerun as rr
 
     mine = tmp_path / "mine.toml"

@@ -9,11 +9,10 @@ are fixed) and adds a requirement that fails everywhere (new failures, a require
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import Cli, slopeland_in_process
 from scipy.stats import binomtest
 
 from slopeland.verification.monitors.requirements import default_requirements_path
@@ -48,11 +47,6 @@ threshold = 0.001
 """
 
 
-def slopeland(*args: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-
-
 def cells(results: Path) -> set[tuple[str, str]]:
     """Every (requirement, scenario) pair of a results.json."""
     return {(rid, s["id"]) for s in json.loads(results.read_text())["scenarios"] for rid in s["cells"]}
@@ -80,15 +74,17 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     (tmp / "loose.toml").write_text(loose)
     (tmp / "extra.toml").write_text(EXTRA)
     fast = ("--no-plots", "--no-rrd", "--jobs", "2")
-    base = slopeland("verify", "--scenarios", str(tmp / "base.toml"), "--out", str(tmp / "base"), *fast)
+    base = slopeland_in_process("verify", "--scenarios", str(tmp / "base.toml"), "--out", str(tmp / "base"), *fast)
     assert base.returncode in (0, 1), base.stderr
-    new = slopeland("verify", "--scenarios", str(tmp / "new.toml"), "--requirements", str(tmp / "loose.toml"),
-                    "--requirements", str(tmp / "extra.toml"), "--out", str(tmp / "new"), *fast)  # fmt: skip
+    new = slopeland_in_process("verify", "--scenarios", tmp / "new.toml", "--requirements", tmp / "loose.toml",
+                               "--requirements", tmp / "extra.toml", "--out", tmp / "new", *fast)  # fmt: skip
     assert new.returncode in (0, 1), new.stderr
     return tmp / "base" / "results.json", tmp / "new" / "results.json"
 
 
-def test_compare_lists_exactly_the_new_and_fixed_failures(runs: tuple[Path, Path], tmp_path: Path) -> None:
+def test_compare_lists_exactly_the_new_and_fixed_failures(
+    slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path
+) -> None:
     base, new = runs
     before, after = failing(base), failing(new)
     expected_new = sorted(set(after) - set(before))
@@ -103,14 +99,14 @@ def test_compare_lists_exactly_the_new_and_fixed_failures(runs: tuple[Path, Path
     assert "EXTRA-001" in proc.stdout and (tmp_path / "compare.html").read_text().count("<tr>") >= len(expected_new)
 
 
-def test_compare_with_itself_is_empty_and_exit_0(runs: tuple[Path, Path]) -> None:
+def test_compare_with_itself_is_empty_and_exit_0(slopeland: Cli, runs: tuple[Path, Path]) -> None:
     base, _ = runs
     proc = slopeland("compare", str(base), str(base))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "new failures (0): none" in proc.stdout and "fixed failures (0): none" in proc.stdout
 
 
-def test_verify_against_exits_with_the_comparison(runs: tuple[Path, Path], tmp_path: Path) -> None:
+def test_verify_against_exits_with_the_comparison(slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path) -> None:
     base, _ = runs
     spec = tmp_path / "s.toml"
     spec.write_text(FLAT)
@@ -124,7 +120,7 @@ def test_verify_against_exits_with_the_comparison(runs: tuple[Path, Path], tmp_p
     assert doc["scenarios_removed"] == ["slope20-indi"]
 
 
-def test_compare_reads_a_schema_1_1_results_file(runs: tuple[Path, Path], tmp_path: Path) -> None:
+def test_compare_reads_a_schema_1_1_results_file(slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path) -> None:
     """A results.json of slopeland before schema 1.2 (no plant_warnings, conformance, flown parameters)."""
     base, new = runs
     old = json.loads(base.read_text())
@@ -149,7 +145,9 @@ def test_compare_reads_a_schema_1_1_results_file(runs: tuple[Path, Path], tmp_pa
      ('{"schema_version": "2.0", "scenarios": []}', "schema_version 2.0 is not supported")],
     ids=["not-json", "not-results", "schema"],
 )  # fmt: skip
-def test_bad_input_is_one_line_exit_2(runs: tuple[Path, Path], tmp_path: Path, content: str, message: str) -> None:
+def test_bad_input_is_one_line_exit_2(
+    slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path, content: str, message: str
+) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text(content)
     proc = slopeland("compare", str(runs[0]), str(bad))

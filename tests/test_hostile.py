@@ -252,15 +252,33 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("case", list(BAD_INPUT), ids=list(BAD_INPUT))
-def test_bad_input_is_one_line_exit_2_and_nothing_written(box, case):
-    build, pattern = BAD_INPUT[case]
-    argv = build(box)
-    start = time.monotonic()
-    proc = box.run(*argv, timeout=60)  # a FIFO read would block: the timeout turns that into a failure
+IN_A_PROCESS = ("fifo-set", "fifo-mapping", "fifo-fmu", "archive-bomb", "tiny-step", "huge-duration",
+                "huge-samples-spec", "huge-samples-flag")  # fmt: skip
+"""Cases run in a subprocess: a FIFO read would block (the subprocess's timeout turns a hang into a failure), and
+sizes must be refused before allocating (the subprocess's address-space limit turns an allocation into a failure)."""
+
+
+def _assert_bad_input(proc: subprocess.CompletedProcess, pattern: str, root: Path) -> None:
     one_error_line(proc, pattern)
-    assert proc.stdout == "" and time.monotonic() - start < 60
-    assert not (box.root / "escaped.txt").exists() and not (box.root / "out").is_dir()
+    assert proc.stdout == ""
+    assert not (root / "escaped.txt").exists() and not (root / "out").is_dir()
+
+
+@pytest.mark.parametrize("case", IN_A_PROCESS)
+def test_bad_input_that_could_block_or_allocate_is_one_line_exit_2_in_a_process(box, case):
+    build, pattern = BAD_INPUT[case]
+    proc = box.run(*build(box), timeout=60)  # a FIFO read would block: the timeout turns that into a failure
+    _assert_bad_input(proc, pattern, box.root)
+
+
+@pytest.mark.parametrize("case", [c for c in BAD_INPUT if c not in IN_A_PROCESS])
+def test_bad_input_is_one_line_exit_2_and_nothing_written(inproc, slopeland, case):
+    build, pattern = BAD_INPUT[case]
+    argv = build(inproc)
+    before = _listing(inproc.root)
+    proc = slopeland(*argv, env=inproc.env)
+    inproc.assert_contained(before, ())
+    _assert_bad_input(proc, pattern, inproc.root)
 
 
 # ------------------------------------------------------------------------------------------------ faulty FMUs

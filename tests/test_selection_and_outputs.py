@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import Cli
 
 from slopeland.errors import ConfigError
 from slopeland.verification.monitors.selection import keyword_matcher, split_list
@@ -97,20 +97,20 @@ controller = { name = "indi" }
 """
 
 
-def verify(spec: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "verify", "--scenarios", str(spec), "--out", str(out)]
-    return subprocess.run([*cmd, "--jobs", "2", *extra], capture_output=True, text=True, timeout=300)
+def verify(slopeland: Cli, spec: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    """``slopeland verify`` in this process (conftest.py's fixture), two worker processes."""
+    return slopeland("verify", "--scenarios", spec, "--out", out, "--jobs", "2", *extra)
 
 
-def test_rerun_into_the_same_out_leaves_no_file_of_the_earlier_run(tmp_path: Path) -> None:
+def test_rerun_into_the_same_out_leaves_no_file_of_the_earlier_run(slopeland: Cli, tmp_path: Path) -> None:
     spec = tmp_path / "set.toml"
     spec.write_text(FLAT + SLOPE)
     out = tmp_path / "out"
-    first = verify(spec, out)
+    first = verify(slopeland, spec, out)
     assert first.returncode in (0, 1), first.stderr
     assert (out / "traces" / "slope20-indi.parquet").is_file() and (out / "recordings" / "slope20-indi.rrd").is_file()
     (out / "my-notes.txt").write_text("kept")
-    second = verify(spec, out, "-k", "flat", "--only", "LND-TD-001,LND-TD-005")
+    second = verify(slopeland, spec, out, "-k", "flat", "--only", "LND-TD-001,LND-TD-005")
     assert second.returncode in (0, 1), second.stderr
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     assert not [f for f in files if "slope20" in f], files
@@ -134,20 +134,22 @@ def test_rerun_into_the_same_out_leaves_no_file_of_the_earlier_run(tmp_path: Pat
     ],
     ids=["k-empty", "tags-and-k-empty", "unknown-id", "unknown-tag", "bad-expression"],
 )
-def test_selection_errors_exit_2_with_one_line(tmp_path: Path, extra: tuple[str, ...], message: str) -> None:
+def test_selection_errors_exit_2_with_one_line(
+    slopeland: Cli, tmp_path: Path, extra: tuple[str, ...], message: str
+) -> None:
     spec = tmp_path / "set.toml"
     spec.write_text(FLAT + SLOPE)
-    proc = verify(spec, tmp_path / "out", *extra)
+    proc = verify(slopeland, spec, tmp_path / "out", *extra)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
     assert not (tmp_path / "out" / "results.json").exists()
 
 
-def test_a_foreign_out_folder_is_refused_before_anything_flies(tmp_path: Path) -> None:
+def test_a_foreign_out_folder_is_refused_before_anything_flies(slopeland: Cli, tmp_path: Path) -> None:
     spec = tmp_path / "set.toml"
     spec.write_text(FLAT)
     out = tmp_path / "out"
     out.mkdir()
     (out / "thesis.tex").write_text("x")
-    proc = verify(spec, out)
+    proc = verify(slopeland, spec, out)
     assert proc.returncode == 2 and "--overwrite" in proc.stderr and not (out / "results.json").exists()

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from conftest import Cli
 
 FLAT = """
 [[scenario]]
@@ -36,13 +36,12 @@ controller = { name = "pid" }
 """
 
 
-def verify(tmp_path: Path, scenarios: str, *extra: str) -> tuple[subprocess.CompletedProcess, Path]:
+def verify(slopeland: Cli, tmp_path: Path, scenarios: str, *extra: str) -> tuple[subprocess.CompletedProcess, Path]:
+    """``slopeland verify`` of ``scenarios`` (TOML text) in this process (conftest.py's fixture)."""
     spec = tmp_path / "scenarios.toml"
     spec.write_text(scenarios)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "verify", "--scenarios", str(spec), "--out", str(out)]
-    proc = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=300)
-    return proc, out
+    return slopeland("verify", "--scenarios", spec, "--out", out, *extra), out
 
 
 def gating_from_json(out: Path) -> list[tuple[str, str]]:
@@ -57,8 +56,8 @@ def gating_from_json(out: Path) -> list[tuple[str, str]]:
     ]
 
 
-def test_passing_set_exits_0_and_writes_every_output(tmp_path: Path) -> None:
-    proc, out = verify(tmp_path, FLAT + SLOPE_BASELINE, "--jobs", "2")
+def test_passing_set_exits_0_and_writes_every_output(slopeland: Cli, tmp_path: Path) -> None:
+    proc, out = verify(slopeland, tmp_path, FLAT + SLOPE_BASELINE, "--jobs", "2")
     assert gating_from_json(out) == []
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in ("junit.xml", "results.json", "report.html"):
@@ -77,8 +76,8 @@ def test_passing_set_exits_0_and_writes_every_output(tmp_path: Path) -> None:
     assert any(v["severity"] == "must" and not v["passed"] for v in baseline["verdicts"])
 
 
-def test_failing_must_requirement_exits_1(tmp_path: Path) -> None:
-    proc, out = verify(tmp_path, FLAT + SLOPE_INDI, "--jobs", "1", "--no-plots", "--no-rrd")
+def test_failing_must_requirement_exits_1(slopeland: Cli, tmp_path: Path) -> None:
+    proc, out = verify(slopeland, tmp_path, FLAT + SLOPE_INDI, "--jobs", "1", "--no-plots", "--no-rrd")
     failures = gating_from_json(out)
     assert failures, "the paper's drift law lands hard on a 20 deg slope"
     assert proc.returncode == 1
@@ -110,14 +109,14 @@ def test_failing_must_requirement_exits_1(tmp_path: Path) -> None:
     ids=["slope-range", "unknown-controller-key", "unknown-controller", "unknown-tag", "unknown-signal", "toml"],
 )
 def test_bad_input_exits_2_with_one_line(
-    tmp_path: Path, scenarios: str, requirements: str | None, message: str
+    slopeland: Cli, tmp_path: Path, scenarios: str, requirements: str | None, message: str
 ) -> None:
     extra: list[str] = []
     if requirements is not None:
         req = tmp_path / "reqs.toml"
         req.write_text(requirements)
         extra = ["--requirements", str(req)]
-    proc, out = verify(tmp_path, scenarios, *extra)
+    proc, out = verify(slopeland, tmp_path, scenarios, *extra)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr
