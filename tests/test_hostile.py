@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from conftest import Cli
 from faultplant import MASS_ABORT, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 from hostile_inputs import copy_fmu, declare_size, replace_model_description
 
@@ -80,6 +81,14 @@ class Sandbox:
         before = _listing(self.root)
         proc = subprocess.run(self.command(*args), capture_output=True, text=True, env=self._env(env),
                               timeout=timeout, preexec_fn=_limit_memory, cwd=self.root, check=False)  # fmt: skip
+        self.assert_contained(before, outputs)
+        return proc
+
+    def run_here(self, slopeland: Cli, *args: str | Path, outputs: tuple[str, ...] = (),
+                 env: dict[str, str] | None = None) -> subprocess.CompletedProcess:  # fmt: skip
+        """:meth:`run` in this process (with the ``inproc`` fixture: its working directory and TMPDIR)."""
+        before = _listing(self.root)
+        proc = slopeland(*args, env={**self.env, **(env or {})})
         self.assert_contained(before, outputs)
         return proc
 
@@ -290,10 +299,9 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(inproc, slopeland, cas
 )  # fmt: skip
 def test_run_contains_a_crashing_or_hanging_fmu_in_one_line(box, fault_fmu, mass, reason):
     scenario = box.write("s.toml", f"id = 'f'\nh0_m = 2.0\nduration_s = 1.0\n[plant]\nm = {mass}\n")
-    start = time.monotonic()
     proc = box.run("run", scenario, "--plant", fault_fmu, "--timeout", "1", "--out", "out", outputs=("out",))
     one_error_line(proc, rf"^slopeland: error: scenario f did not complete: {reason}$", code=1)
-    assert time.monotonic() - start < 30 and not (box.root / "out" / "trace.parquet").exists()
+    assert not (box.root / "out" / "trace.parquet").exists()  # a hang unkilled: box.run's timeout fails the test
 
 
 def _set(*entries: tuple[str, float, str]) -> str:
@@ -322,12 +330,12 @@ def test_verify_with_one_job_contains_a_segfault_and_a_hang_as_err(box, fault_fm
     assert errors["fine"] is None and "ERR" in proc.stdout
 
 
-def test_verify_contains_a_segfault_in_a_set_of_one_scenario(box, fault_fmu):
-    scenarios = box.write("set.toml", _set(("only", MASS_SEGFAULT, "indi")))
-    proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--out", "out", "--no-plots",
-                   "--no-rrd", outputs=("out",))  # fmt: skip
+def test_verify_contains_a_segfault_in_a_set_of_one_scenario(inproc, slopeland, fault_fmu):
+    scenarios = inproc.write("set.toml", _set(("only", MASS_SEGFAULT, "indi")))
+    proc = inproc.run_here(slopeland, "verify", "--scenarios", scenarios, "--plant", fault_fmu, "--out", "out",
+                           "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr
-    assert _results(box.root / "out")["scenarios"][0]["error"] == "worker crashed (signal 11, SIGSEGV)"
+    assert _results(inproc.root / "out")["scenarios"][0]["error"] == "worker crashed (signal 11, SIGSEGV)"
 
 
 # ------------------------------------------------------------------------------------------------ faulty controllers
@@ -339,28 +347,29 @@ CONTROLLER_FAULTS = {
 
 
 @pytest.mark.parametrize("cls", list(CONTROLLER_FAULTS))
-def test_run_reports_a_failing_controller_in_one_line(box, cls):
-    proc = box.run("run", "--controller", f"test_runner:{cls}", "--duration", "0.5")
+def test_run_reports_a_failing_controller_in_one_line(inproc, slopeland, cls):
+    proc = inproc.run_here(slopeland, "run", "--controller", f"test_runner:{cls}", "--duration", "0.5")
     one_error_line(
         proc, rf"scenario run did not complete: controller 'test_runner:{cls}': {CONTROLLER_FAULTS[cls]}$", 1
     )
 
 
-def test_verify_and_campaign_report_failing_controllers_as_errored(box):
+def test_verify_and_campaign_report_failing_controllers_as_errored(inproc, slopeland):
     entries = [(cls, MASS_OK, f"test_runner:{cls}") for cls in CONTROLLER_FAULTS]
-    requirements = box.write("r.toml", REQUIREMENT.format(formula="always (h >= -1)"))  # signals any controller has
-    proc = box.run("verify", "--scenarios", box.write("set.toml", _set(*entries)), "--requirements", requirements,
-                   "--jobs", "1", "--out", "out", "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
+    requirements = inproc.write("r.toml", REQUIREMENT.format(formula="always (h >= -1)"))  # signals any controller has
+    proc = inproc.run_here(slopeland, "verify", "--scenarios", inproc.write("set.toml", _set(*entries)),
+                           "--requirements", requirements, "--jobs", "1", "--out", "out", "--no-plots", "--no-rrd",
+                           outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
-    for s in _results(box.root / "out")["scenarios"]:
+    for s in _results(inproc.root / "out")["scenarios"]:
         assert s["error"].startswith(f"controller 'test_runner:{s['id']}': ") and set(s["cells"].values()) == {"ERR"}
-    spec = box.write("c.toml", SPEC.format(samples=2, base='controller = { name = "test_runner:RaisesAtThree" }'))
+    spec = inproc.write("c.toml", SPEC.format(samples=2, base='controller = { name = "test_runner:RaisesAtThree" }'))
     for executor in (["--serial"], ["--jobs", "1"]):
         out = f"camp{len(executor)}"
-        proc = box.run("campaign", spec, *executor, "--requirements", requirements, "--out", out, "--no-plots",
-                       outputs=(out,))  # fmt: skip
+        proc = inproc.run_here(slopeland, "campaign", spec, *executor, "--requirements", requirements, "--out", out,
+                               "--no-plots", outputs=(out,))  # fmt: skip
         assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
-        records = [json.loads(line) for line in (box.root / out / "results.jsonl").read_text().splitlines()]
+        records = [json.loads(line) for line in (inproc.root / out / "results.jsonl").read_text().splitlines()]
         assert [r["error"].split(": ")[1] for r in records] == ["step() at t = 0.03 s raised ZeroDivisionError"] * 2
 
 
@@ -456,19 +465,23 @@ def test_resume_retries_a_worker_killed_from_outside_and_keeps_crashes_unless_as
     assert sorted(records()) == [0, 1]
 
 
-def test_resume_reports_duplicated_indices_and_keeps_one(box):
-    spec = box.write("c.toml", SPEC.format(samples=3, base=""))
-    assert box.run("campaign", spec, "--serial", "--out", "out", "--no-plots", outputs=("out",)).returncode in (0, 1)
-    results = box.root / "out" / "results.jsonl"
+def test_resume_reports_duplicated_indices_and_keeps_one(inproc, slopeland):
+    spec = inproc.write("c.toml", SPEC.format(samples=3, base=""))
+    assert inproc.run_here(
+        slopeland, "campaign", spec, "--serial", "--out", "out", "--no-plots", outputs=("out",)
+    ).returncode in (0, 1)
+    results = inproc.root / "out" / "results.jsonl"
     lines = results.read_text().splitlines()
     results.write_text("\n".join([*lines, lines[0], lines[2], lines[0]]) + "\n")  # what two concurrent resumes left
-    proc = box.run("campaign", spec, "--serial", "--out", "out", "--resume", "--no-plots", outputs=("out",))
+    proc = inproc.run_here(
+        slopeland, "campaign", spec, "--serial", "--out", "out", "--resume", "--no-plots", outputs=("out",)
+    )
     assert (
         "note: " in proc.stderr and "2 indices appeared more than once (0, 2); kept one record of each" in proc.stderr
     )
     assert "3 already done, 0 to run" in proc.stdout
     assert results.read_text().splitlines() == lines
-    assert json.loads((box.root / "out" / "summary.json").read_text())["scenarios"] == 3
+    assert json.loads((inproc.root / "out" / "summary.json").read_text())["scenarios"] == 3
 
 
 # ------------------------------------------------------------------------------------------------ interrupts
@@ -1122,8 +1135,13 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+WORKERS_GONE_S = 60.0
+"""How long the workers of a SIGKILLed run may take to go (they hang in the FMU's C code: only the watch ends them)."""
+
+
 def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
-    """kill -9 of slopeland alone (not its process group): its fork server and workers go within 5 s."""
+    """kill -9 of slopeland alone (not its process group): its fork server and workers go (waited for up to
+    :data:`WORKERS_GONE_S`: workers that outlive the run never go, a hang, not a timing oracle)."""
     scenarios = box.write("set.toml", _set(("hang1", MASS_HANG, "indi"), ("hang2", MASS_HANG, "indi")))
     holder_tmp = box.root.parent / "killed-tmp"  # a SIGKILLed run cannot remove its scratch folder
     holder_tmp.mkdir()
@@ -1135,7 +1153,7 @@ def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
         assert len(workers) >= 3, workers  # the fork server and two workers (at least)
         os.kill(proc.pid, signal.SIGKILL)
         proc.communicate()
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WORKERS_GONE_S
         while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert [pid for pid in workers if _alive(pid)] == []

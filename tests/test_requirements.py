@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from python_calls import python_calls
 
 from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import Trace
@@ -131,14 +131,17 @@ def test_default_temporal_margins_match_rtamt_on_their_windows(trace: Trace) -> 
         assert verdict.passed == (expected >= 0)
 
 
-def test_default_set_is_fast_on_a_long_trace() -> None:
-    trace = landing_trace(n=5000, dt=0.004)
+def test_default_set_is_vectorised_on_a_long_trace() -> None:
+    """24 checks on 5000- and 20,000-sample traces: no Python loop over the samples (one would add at least one
+    Python call per sample; counted, not timed)."""
     requirements = rq.load_requirements(DEFAULT_SET) * 2  # 24 checks
-    rq.evaluate_all(requirements, trace, "long", ["sloped"])
-    start = time.perf_counter()
-    verdicts = rq.evaluate_all(requirements, trace, "long", ["sloped"])
-    assert time.perf_counter() - start < 0.1
-    assert len(verdicts) == len(requirements)
+
+    def calls(n: int) -> int:
+        trace = landing_trace(n=n, dt=0.004)
+        assert len(rq.evaluate_all(requirements, trace, "long", ["sloped"])) == len(requirements)
+        return python_calls(lambda: rq.evaluate_all(requirements, trace, "long", ["sloped"]))
+
+    assert calls(20_000) - calls(5000) < (20_000 - 5000) / 100
 
 
 # ---- duration checks and required signals ---------------------------------------------------------------

@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from python_calls import python_calls
 
 from slopeland.errors import SpecError
 from slopeland.verification.monitors.stl import MAX_NESTING, parse, sample_step
@@ -190,16 +191,17 @@ def test_unknown_signal_raises_with_name_and_position() -> None:
         parse("always (vzz <= 1)").evaluate(_ramp())
 
 
-def test_long_windows_are_fast() -> None:
-    """A 5000-sample trace with 2500-sample windows: vectorised, not O(n*w) Python."""
-    import time
-
-    n = 5000
-    columns = {"t": np.arange(n) * 0.002, "x": np.random.default_rng(1).normal(size=n)}
+def test_long_windows_are_vectorised() -> None:
+    """2500-sample windows on 5000- and 20,000-sample traces: vectorised, not O(n*w) Python (a loop over the
+    samples would add at least one Python call per sample; counted, not timed)."""
     formula = parse("always[0:5] ((x <= 3) until[0:5] (x >= 2)) and eventually[0:5] always (x <= 4)")
-    start = time.perf_counter()
-    formula.evaluate(columns)
-    assert time.perf_counter() - start < 0.1
+
+    def calls(n: int) -> int:
+        columns = {"t": np.arange(n) * 0.002, "x": np.random.default_rng(1).normal(size=n)}
+        formula.evaluate(columns)
+        return python_calls(lambda: formula.evaluate(columns))
+
+    assert calls(20_000) - calls(5000) < (20_000 - 5000) / 100
 
 
 @pytest.mark.parametrize(
