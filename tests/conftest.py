@@ -79,3 +79,14 @@ def slopeland(capfd: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> 
         return subprocess.CompletedProcess(["slopeland", *argv], code, out, err)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def default_verify(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
+    """ONE ``slopeland verify`` of the default set per session (`make verify` with plots, without recordings,
+    two workers): its exit code and output folder, read by the page and golden tests (``xdist_group``
+    ``default-verify`` keeps them on one worker, so it flies once)."""
+    out = tmp_path_factory.mktemp("default-verify") / "verify"
+    proc = slopeland_in_process("verify", "--out", out, "--jobs", "2", "--no-rrd")
+    assert proc.returncode in (0, 1), proc.stderr
+    return proc.returncode, out

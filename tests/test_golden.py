@@ -7,13 +7,20 @@ from __future__ import annotations
 import json
 
 import pytest
-from golden_support import RUNS, differences, load_golden, normalise, normalise_junit
+from golden_support import RUNS, differences, load_golden, normalise, normalise_junit, snapshot
+
+pytestmark = pytest.mark.xdist_group("default-verify")
 
 
 @pytest.mark.parametrize("name", sorted(RUNS))
-def test_run_matches_the_golden_baseline(name, tmp_path):
+def test_run_matches_the_golden_baseline(name, tmp_path, default_verify):
     golden = load_golden(name)
-    actual = json.loads(json.dumps(RUNS[name](tmp_path / name)))  # the file's JSON form (tuples as lists)
+    if name == "verify":  # the session's one `make verify` run (conftest.py); its plots change no verdict or trace
+        code, out = default_verify
+        snap = {"exit_code": code, **snapshot(out)}
+    else:
+        snap = RUNS[name](tmp_path / name)
+    actual = json.loads(json.dumps(snap))  # the file's JSON form (tuples as lists)
     diff = differences(golden, actual)
     assert not diff, f"{name} moved from tests/golden/{name}.json:\n" + "\n".join(diff)
     assert golden["traces"], "the golden run kept no trace"

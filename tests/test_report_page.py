@@ -13,7 +13,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from html import unescape
 from pathlib import Path
 
@@ -48,13 +47,13 @@ def chromium(*args: str, profile: Path) -> subprocess.CompletedProcess:
     return subprocess.run([CHROMIUM, *flags, *args], capture_output=True, text=True, timeout=120)
 
 
+pytestmark = pytest.mark.xdist_group("default-verify")
+
+
 @pytest.fixture(scope="module")
-def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("page") / "verify"
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "verify", "--out", str(out), "--jobs", "2", "--no-rrd"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode in (0, 1), proc.stderr
-    return out
+def report(default_verify: tuple[int, Path]) -> Path:
+    """The session's one verify run of the default set (conftest.py)."""
+    return default_verify[1]
 
 
 @pytest.fixture(scope="module")
