@@ -21,9 +21,10 @@ system-deps:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
 	    chromium chromium-driver >/dev/null; }
 
+# the suite on every core (pytest-xdist; tests sharing a module-scoped run stay on one worker: --dist loadgroup)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadgroup
 
 verify: $(STAMP)
 	$(VENV)/bin/slopeland verify --out $(OUT)/verify

@@ -1,7 +1,7 @@
 """Session-wide test settings and fixtures.
 
 - The probe cache (``SLOPELAND_CACHE_DIR``) in a folder of this session only, so no test reads a pass another
-  session left behind, and every child process the tests start shares it.
+  session left behind, and every child process the tests start (and every pytest-xdist worker) shares it.
 - ``slopeland``: the CLI in this process (``main([...])``), its output captured at the file descriptors (what its
   workers print too), returned as the :class:`subprocess.CompletedProcess` a subprocess run gives. Tests use it
   wherever the guarantee is not about processes; a subprocess only for signals, crashes, limits and locks.
@@ -24,8 +24,14 @@ from pathlib import Path
 
 import pytest
 
-_CACHE = tempfile.mkdtemp(prefix="slopeland-test-cache-")
-atexit.register(shutil.rmtree, _CACHE, True)
+_SESSION_CACHE = "SLOPELAND_TEST_SESSION_CACHE"
+"""The session's probe cache, set by the pytest process that starts the pytest-xdist workers (they share it)."""
+if os.environ.get("PYTEST_XDIST_WORKER") and os.path.isdir(os.environ.get(_SESSION_CACHE, "")):
+    _CACHE = os.environ[_SESSION_CACHE]  # reports are written atomically: two workers may write the same one
+else:
+    _CACHE = tempfile.mkdtemp(prefix="slopeland-test-cache-")
+    atexit.register(shutil.rmtree, _CACHE, True)
+    os.environ[_SESSION_CACHE] = _CACHE
 os.environ["SLOPELAND_CACHE_DIR"] = _CACHE
 
 _PROCESS_WARNING_FILTERS = list(warnings.filters)

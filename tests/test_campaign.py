@@ -150,6 +150,10 @@ def sweep(spec, executor, fmu: Path, indices=None, close: bool = True) -> dict[i
     return comparable(records)
 
 
+pytestmark = pytest.mark.xdist_group("campaign")
+"""Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
+
+
 @pytest.fixture(scope="module")
 def dask_executor():
     executor = DaskExecutor(local_workers=2, timeout_s=2.0)  # one LocalCluster for the module

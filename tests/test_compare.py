@@ -60,6 +60,10 @@ def failing(results: Path) -> dict[tuple[str, str], bool]:
             for rid, status in s["cells"].items() if status in ("FAIL", "ERR")}  # fmt: skip
 
 
+pytestmark = pytest.mark.xdist_group("compare")
+"""Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("compare")

@@ -12,6 +12,10 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 
 
+pytestmark = pytest.mark.xdist_group("packaging")
+"""Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
+
+
 @pytest.fixture(scope="module")
 def wheel_names(tmp_path_factory: pytest.TempPathFactory) -> set[str]:
     out = tmp_path_factory.mktemp("wheel")

@@ -59,6 +59,10 @@ def doc_claims(text: str) -> dict[str, str]:
 DOC_CLAIMS = doc_claims(DOC.read_text(encoding="utf-8"))
 
 
+pytestmark = pytest.mark.xdist_group("paper")
+"""Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> PaperRuns:
     return run_paper(ensure_fmu(3), tmp_path_factory.mktemp("paper"))
