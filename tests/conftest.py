@@ -34,6 +34,25 @@ else:
     os.environ[_SESSION_CACHE] = _CACHE
 os.environ["SLOPELAND_CACHE_DIR"] = _CACHE
 
+
+_OWN_BASETEMP: list[str | None] = [None]
+"""The base folder this session made (never one given with ``--basetemp``)."""
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_configure(config: pytest.Config) -> None:
+    """A short base folder for ``tmp_path`` (``/tmp/slt-XXXXXXXX``, removed after a session that passed): under
+    pytest-xdist the default one (``/tmp/pytest-of-USER/pytest-N/popen-gwN/...``) makes a TMPDIR the tests give
+    a command too long for the AF_UNIX socket of its fork server (at most 107 bytes)."""
+    if config.option.basetemp is None and not os.environ.get("PYTEST_XDIST_WORKER"):
+        config.option.basetemp = _OWN_BASETEMP[0] = tempfile.mkdtemp(prefix="slt-")
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if exitstatus == 0 and _OWN_BASETEMP[0]:  # a failed session keeps its folders to look at
+        shutil.rmtree(_OWN_BASETEMP[0], ignore_errors=True)
+
+
 _PROCESS_WARNING_FILTERS = list(warnings.filters)
 """The warning filters a ``slopeland`` process starts with (pytest changes them per test)."""
 
