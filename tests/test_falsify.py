@@ -81,10 +81,6 @@ def lines(out: Path) -> list[dict]:
     return out_lines
 
 
-pytestmark = pytest.mark.xdist_group("falsify")
-"""Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
-
-
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory) -> Path:
     return write(tmp_path_factory.mktemp("fspec"), SPEC, "fsmall.toml")
