@@ -58,7 +58,7 @@ def _command(kind: str, folder: Path) -> list[str]:
         return ["verify", "--scenarios", "set.toml", "--jobs", "1", "--no-plots", "--no-rrd", "--out", "out"]
     if kind == "campaign":
         (folder / "c.toml").write_text(CAMPAIGN)
-        return ["campaign", "c.toml", "--jobs", "1", "--no-plots", "--no-rrd", "--out", "out"]  # tail: keep_worst
+        return ["campaign", "c.toml", "--jobs", "1", "--no-rrd", "--out", "out"]  # plots: of a partial campaign too
     (folder / "f.toml").write_text(FALSIFY)
     return ["falsify", "f.toml", "--only", "LND-TD-001", "--jobs", "1", "--no-plots", "--no-rrd", "--out", "out"]
 
