@@ -150,12 +150,15 @@ def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> tup
     of ``--check`` (a user's controller made in a supervised child) and the ``--rrd`` path, before anything flies
     (raises SlopelandError); the run's inputs and what the preflight found about the plant."""
     from slopeland.verification.engine import cached_requirements, preflight
-    from slopeland.verification.monitors.requirements import BUILTIN, as_sources
-    from slopeland.verification.monitors.selection import Selection
+    from slopeland.verification.monitors.sources import BUILTIN, as_sources
     from slopeland.verification.outdir import prepare_file
 
     sources = as_sources(opts.requirements or BUILTIN) if opts.check else ()
-    requirements = Selection(opts.only).requirements(cached_requirements(sources))  # an unknown id: one line
+    requirements = cached_requirements(sources)
+    if opts.only:
+        from slopeland.verification.monitors.selection import Selection
+
+        requirements = Selection(opts.only).requirements(requirements)  # an unknown id: one line
     # one run checked alone: other tags do not apply
     plant = preflight([scenario], requirements, plant_path, opts.map_path, check_tags=False, timeout_s=_timeout(opts))
     if opts.rrd:

@@ -61,16 +61,11 @@ def _start_values(binding: PlantBinding, scenario: Scenario) -> dict[str, float]
 
 def cache_key(binding: PlantBinding, scenario: Scenario) -> str:
     """SHA-256 of everything a report depends on (docstring of this module)."""
-    from importlib.metadata import PackageNotFoundError, version
-
+    from slopeland import __version__
     from slopeland.verification.cosim.archive import sha256_file
 
-    try:
-        slopeland_version = version("slopeland")
-    except PackageNotFoundError:
-        slopeland_version = "unknown"
     doc = [sha256_file(binding.fmu_path), sha256_file(binding.map_path) if binding.map_path else None,
-           slopeland_version, CONFORMANCE_VERSION, sorted(scenario.plant_parameters().items()),
+           __version__, CONFORMANCE_VERSION, sorted(scenario.plant_parameters().items()),
            scenario.step_s]  # fmt: skip
     return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
 

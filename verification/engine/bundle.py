@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slopeland.errors import ConfigError
-from slopeland.verification.monitors.requirements import RequirementSources, requirement_files
+from slopeland.verification.monitors.sources import RequirementSources, requirement_files
 
 
 @dataclass(frozen=True)

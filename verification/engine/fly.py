@@ -18,7 +18,7 @@ from slopeland.errors import OutputError, SlopelandError
 from slopeland.verification.cosim.scenario import Scenario
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.engine.landing import Landing, LandingTask, errored_record, flown_record
-from slopeland.verification.monitors.requirements import RequirementSources, as_sources
+from slopeland.verification.monitors.sources import RequirementSources, as_sources
 from slopeland.verification.monitors.verdict import Verdict
 
 __all__ = ["cached_requirements", "fly_and_check", "fly_one", "run_error"]
@@ -26,7 +26,9 @@ __all__ = ["cached_requirements", "fly_and_check", "fly_one", "run_error"]
 
 @functools.lru_cache(maxsize=4)
 def cached_requirements(sources: RequirementSources) -> list:
-    """The requirement specs of ``sources``, loaded once per process."""
+    """The requirement specs of ``sources``, loaded once per process (none: the monitors are not imported)."""
+    if not sources:
+        return []
     from slopeland.verification.monitors.requirements import load_requirements
 
     return load_requirements(sources)
@@ -47,13 +49,16 @@ def fly_and_check(
     """
     from slopeland.verification.cosim.plant import get_plant
     from slopeland.verification.cosim.runner import run_scenario
-    from slopeland.verification.monitors.requirements import evaluate_all
 
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))
     middle = time.perf_counter()
     specs = [r for r in cached_requirements(as_sources(requirements)) if not only or r.id in only]
-    verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
+    verdicts: list[Verdict] = []
+    if specs:  # (none: the monitors are not imported)
+        from slopeland.verification.monitors.requirements import evaluate_all
+
+        verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
     if timings is not None:
         timings["simulation"] = middle - start
         timings["monitors"] = time.perf_counter() - middle

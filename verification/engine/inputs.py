@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from slopeland.verification.engine.bundle import FileBundle
-from slopeland.verification.monitors.requirements import RequirementSources, as_sources, requirement_files
+from slopeland.verification.monitors.sources import RequirementSources, as_sources, requirement_files
 
 __all__ = ["RunInputs", "requirements_sha"]
 

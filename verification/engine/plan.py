@@ -10,7 +10,7 @@ from typing import Any
 from slopeland.errors import SlopelandError
 from slopeland.verification.cosim.scenario import Scenario, validate_scenario
 from slopeland.verification.engine.inputs import RunInputs
-from slopeland.verification.monitors.requirements import default_requirements_path
+from slopeland.verification.monitors.sources import default_requirements_path
 
 __all__ = ["Invalid", "Item", "Keep", "Plan", "default_scenarios_path", "validated"]
 

@@ -47,8 +47,6 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     from slopeland.verification.cosim.mapping import bind_plant
     from slopeland.verification.cosim.probe import probe_fmu
     from slopeland.verification.cosim.runner import check_parameters_reachable
-    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
-    from slopeland.verification.monitors.requirements import check_against
 
     binding = bind_plant(fmu_path, map_path)
     scenarios = list(scenarios)
@@ -56,11 +54,8 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
         check_parameters_reachable(scenario, binding)
     report = probe_fmu(binding)
     made = controller_signals(scenarios, timeout_s)
-    signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
-    tags = {tag for s in scenarios for tag in s.tags}
-    if not check_tags:
-        tags |= {tag for r in requirements for tag in r.applies_to}
-    check_against(requirements, signals, tags)
+    if requirements:  # (none, as for a ``run`` without ``--check``: the monitors are not imported)
+        _check_requirements(requirements, scenarios, made, check_tags)
     conformance = {"skipped": report.skips, "contact_case": report.contact_case, "start": report.start}
     identity = binding.identity
     plant = {"fmu": str(identity.path), "map": None if map_path is None else str(map_path),
@@ -70,6 +65,20 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
         for warning in check.warnings:
             print(f"warning: plant {fmu_path.name}: {warning}", file=sys.stderr)
     return check
+
+
+def _check_requirements(requirements: list, scenarios: list[Scenario], made: list[tuple[str, ...] | None],
+                        check_tags: bool) -> None:  # fmt: skip
+    """The requirements' signals against the trace's and the controllers' (``made``: per scenario; None: not
+    known), their tags against the scenarios' (raises SpecError)."""
+    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
+    from slopeland.verification.monitors.requirements import check_against
+
+    signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
+    tags = {tag for s in scenarios for tag in s.tags}
+    if not check_tags:
+        tags |= {tag for r in requirements for tag in r.applies_to}
+    check_against(requirements, signals, tags)
 
 
 _USER_SIGNALS: dict[tuple[str, tuple[str, ...]], tuple[str, ...] | None] = {}

@@ -40,6 +40,13 @@ import numpy as np
 
 from slopeland.errors import SpecError
 from slopeland.verification.cosim.trace import STANDARD_SIGNALS, Trace
+from slopeland.verification.monitors.sources import (
+    BUILTIN,
+    RequirementSources,
+    as_sources,
+    default_requirements_path,
+    requirement_files,
+)
 from slopeland.verification.monitors.stl import Formula, parse, quoted, sample_step
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.validation import Fields, did_you_mean, read_toml
@@ -50,6 +57,7 @@ __all__ = [
     "DurationCheck",
     "MetricCheck",
     "Requirement",
+    "RequirementSources",
     "TemporalCheck",
     "applicable",
     "as_sources",
@@ -293,39 +301,6 @@ class Requirement:
     def controller_signals(self) -> frozenset[str]:
         """The signals its check needs that only a controller can provide (not standard trace columns)."""
         return frozenset(self.check.signals() - STANDARD_SIGNALS)
-
-
-BUILTIN = "builtin"
-"""The source token naming the requirement specs shipped with slopeland (``requirements/*.toml``)."""
-
-RequirementSources = tuple[str, ...]
-"""Where requirements come from: files, folders of ``*.toml`` files and :data:`BUILTIN`, in load order."""
-
-
-def default_requirements_path() -> Path:
-    """The built-in requirement specs (``requirements/*.toml`` shipped in the package)."""
-    import slopeland.requirements
-
-    return Path(slopeland.requirements.__file__).resolve().parent
-
-
-def as_sources(sources: str | Path | Sequence[str | Path]) -> RequirementSources:
-    """One source or several as a :data:`RequirementSources` tuple (plain strings: picklable, hashable)."""
-    if isinstance(sources, str | Path):
-        return (str(sources),)
-    return tuple(str(s) for s in sources)
-
-
-def requirement_files(sources: str | Path | Sequence[str | Path]) -> list[Path]:
-    """The requirement files of the sources in load order: a folder's ``*.toml`` sorted by name, then the next."""
-    files: list[Path] = []
-    for source in as_sources(sources):
-        path = default_requirements_path() if source == BUILTIN else Path(source)
-        found = sorted(path.glob("*.toml")) if path.is_dir() else [path]
-        if not found:
-            raise SpecError(f"{path}: no *.toml requirement files")
-        files += found
-    return files
 
 
 def load_requirements(sources: str | Path | Sequence[str | Path]) -> list[Requirement]:

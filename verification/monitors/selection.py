@@ -12,11 +12,13 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from slopeland.errors import ConfigError
-from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.validation import did_you_mean
+
+if TYPE_CHECKING:
+    from slopeland.verification.monitors.requirements import Requirement
 
 __all__ = ["Selection", "keyword_matcher", "split_list"]
 

@@ -32,7 +32,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import minimum_filter1d
 
 from slopeland.errors import SpecError
 from slopeland.verification.validation import env_limit
@@ -429,7 +428,10 @@ def sample_step(t: np.ndarray) -> float | None:
 
 
 def _window_min(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """out[k] = min(x[k+lo .. k+hi]) over the samples that exist, +inf where none do (O(n), van Herk)."""
+    """out[k] = min(x[k+lo .. k+hi]) over the samples that exist, +inf where none do (O(n), van Herk; scipy
+    imported here, by the first temporal check: a command that checks nothing never pays its import)."""
+    from scipy.ndimage import minimum_filter1d
+
     n = len(x)
     out = np.full(n, np.inf)
     if lo < n:

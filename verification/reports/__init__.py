@@ -5,6 +5,9 @@
   traceability report on :mod:`.page` (the shared self-contained page); :mod:`.plots` per-scenario PNG plots,
   :mod:`.requirement_plots` one per failed requirement; :mod:`.compare` / :mod:`.compare_html` two runs
   compared; :mod:`.manifest` the output folder's list of the files a run wrote.
+
+The writers are imported where they write (matplotlib only where plots are drawn), so a command that only needs
+the view or the manifest (``slopeland run``) does not pay their imports.
 """
 
 from __future__ import annotations
@@ -13,14 +16,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from time import perf_counter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from slopeland.verification.monitors.checked import CheckedSignal, checked_signals
-from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults
 from slopeland.verification.outdir import ensure_folder
-from slopeland.verification.reports.html import write_html
-from slopeland.verification.reports.junit import write_junit
 from slopeland.verification.reports.model import (
     ReportView,
     RequirementInfo,
@@ -30,10 +29,10 @@ from slopeland.verification.reports.model import (
     safe_name,
     summarize,
 )
-from slopeland.verification.reports.plots import ScenarioPlotter
-from slopeland.verification.reports.requirement_plots import Failing, plot_requirement
-from slopeland.verification.reports.results_json import write_results_json
-from slopeland.verification.reports.terminal import verdict_table
+
+if TYPE_CHECKING:
+    from slopeland.verification.monitors.checked import CheckedSignal
+    from slopeland.verification.reports.requirement_plots import Failing
 
 __all__ = ["ReportSet", "exit_code", "write_plots", "write_reports"]
 
@@ -65,6 +64,11 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
     """
+    from slopeland.verification.reports.html import write_html
+    from slopeland.verification.reports.junit import write_junit
+    from slopeland.verification.reports.results_json import write_results_json
+    from slopeland.verification.reports.terminal import verdict_table
+
     out = ensure_folder(out_dir)
     start = perf_counter()
     view = build_view(results, requirements_meta)
@@ -106,6 +110,9 @@ def _write_all_plots(out: Path, results: RunResults, requirements_meta: Sequence
 
 
 def _checks(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.monitors.requirements import Requirement
+
     return {r.id: checked_signals(r) for r in requirements_meta if isinstance(r, Requirement)}
 
 
@@ -116,6 +123,8 @@ def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Seq
 
     ``keys`` (scenario id -> key) and ``checks`` (requirement id -> checked signals) are derived when not given.
     """
+    from slopeland.verification.reports.plots import ScenarioPlotter  # (matplotlib: only where plots are drawn)
+
     keys = keys or build_view(results, requirements_meta).keys
     with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
     if not with_trace:
@@ -138,6 +147,8 @@ def write_requirement_plots(plot_dir: str | Path, results: RunResults, requireme
 
     ``view`` (of ``results``) and ``checks`` (requirement id -> checked signals) are derived when not given.
     """
+    from slopeland.verification.reports.requirement_plots import plot_requirement
+
     plot_dir = Path(plot_dir)
     view = build_view(results, requirements_meta) if view is None else view
     checks = _checks(requirements_meta) if checks is None else checks

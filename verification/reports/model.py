@@ -17,8 +17,6 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
-from slopeland.verification.monitors.checked import threshold_scale
-from slopeland.verification.monitors.requirements import Requirement
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 
@@ -77,6 +75,8 @@ class RequirementInfo:
     @classmethod
     def of(cls, req: Any) -> RequirementInfo:
         """Read ``id title text rationale severity applies_to unit check_summary`` of ``req``."""
+        from slopeland.verification.monitors.checked import threshold_scale  # (the monitors: only when needed)
+        from slopeland.verification.monitors.requirements import Requirement
 
         def get(name: str) -> Any:
             value = req.get(name) if isinstance(req, Mapping) else getattr(req, name, None)
