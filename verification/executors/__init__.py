@@ -15,6 +15,9 @@
   worker processes), items sent in small chunks per task, each Dask worker running them in its own supervised
   child (:mod:`.dask`).
 
+A single call (``slopeland run``'s landing, the plant probe, a user's controller made in the preflight) runs in
+one supervised child with the same guarantees and messages, without a pool: :func:`supervise_one` (:mod:`.child`).
+
 Every executor yields :class:`Outcome` objects (``index``, ``value`` or ``error``) in completion order; the
 values themselves do not depend on the executor (the function is the same pure function of its item). An item
 whose worker was killed from outside (SIGKILL or SIGTERM that slopeland did not send: the out-of-memory killer,
@@ -35,9 +38,10 @@ from __future__ import annotations
 
 from slopeland.errors import ConfigError
 from slopeland.verification.executors.base import DEFAULT_TIME_LIMIT_S, Executor, Item, Outcome
+from slopeland.verification.executors.child import supervise_one
 from slopeland.verification.executors.dask import DaskExecutor, check_scheduler_address
 from slopeland.verification.executors.interrupts import Interrupted, pause_at, signals_deferred, stop_on_signals
-from slopeland.verification.executors.local import PebbleExecutor, SerialExecutor, supervise_one
+from slopeland.verification.executors.local import PebbleExecutor, SerialExecutor
 from slopeland.verification.executors.supervision import describe_exception, killed_from_outside, worker_context
 from slopeland.verification.executors.worker import mark_phase, scratch_folder
 

@@ -14,7 +14,7 @@ from slopeland.verification.executors.interrupts import signals_deferred
 from slopeland.verification.executors.supervision import describe_exception, supervise, worker_context
 from slopeland.verification.executors.worker import new_scratch, start_worker, use_scratch
 
-__all__ = ["PebbleExecutor", "SerialExecutor", "supervise_one"]
+__all__ = ["PebbleExecutor", "SerialExecutor"]
 
 
 class SerialExecutor(Executor):
@@ -95,16 +95,3 @@ class PebbleExecutor(Executor):
             finally:
                 if hasattr(self, "_scratch"):
                     shutil.rmtree(self._scratch, ignore_errors=True)
-
-
-def supervise_one(fn: Callable[[Any], Any], arg: Any, timeout_s: float | None) -> Outcome:
-    """``fn(arg)`` in one supervised child process with a time limit of ``timeout_s``: its :class:`Outcome`.
-
-    The one supervision helper for a single flight or probe (``slopeland run``'s landing, the plant probe, a
-    user's controller made in the preflight). "fork": pebble starts a pool's first worker before its threads, so
-    the child is a copy of this single-threaded process with everything imported (no fork server to start); it
-    is never replaced.
-    """
-    with PebbleExecutor(1, timeout_s, context="fork") as pool:
-        (outcome,) = pool.run(fn, [(0, arg)])
-    return outcome

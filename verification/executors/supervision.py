@@ -23,7 +23,8 @@ from slopeland.errors import OutputError, SlopelandError
 from slopeland.verification.executors.base import Item, Outcome
 from slopeland.verification.executors.worker import process_alive, read_marker, run_item
 
-__all__ = ["PRELOAD", "describe_exception", "killed_from_outside", "supervise", "worker_context"]
+__all__ = ["PRELOAD", "describe_exception", "exit_text", "killed_from_outside", "outside_exit", "supervise",
+           "worker_context"]  # fmt: skip
 
 POLL_S = 0.5
 """How often the parent looks for vanished workers while it waits [s]."""
@@ -38,7 +39,21 @@ def killed_from_outside(exc: BaseException) -> bool:
     """True when a worker died of SIGKILL/SIGTERM it was not sent by slopeland (OOM killer, another process)."""
     import pebble
 
-    return isinstance(exc, pebble.ProcessExpired) and exc.exitcode is not None and -exc.exitcode in _OUTSIDE_SIGNALS
+    return isinstance(exc, pebble.ProcessExpired) and outside_exit(exc.exitcode)
+
+
+def outside_exit(exitcode: int | None) -> bool:
+    """True for the exit status of a worker killed by SIGKILL/SIGTERM (slopeland's own are never reported)."""
+    return exitcode is not None and -exitcode in _OUTSIDE_SIGNALS
+
+
+def exit_text(exitcode: int | None, phase: dict[str, Any] | None = None) -> str:
+    """One line for a worker that ended before its item returned, from its exit status (negative: the signal)."""
+    if outside_exit(exitcode):
+        return f"worker killed from outside ({_signal_text(-exitcode)}: out of memory, or another process)"
+    if exitcode is not None and exitcode < 0:
+        return _ended(f"crashed ({_signal_text(-exitcode)})", phase)
+    return _ended(f"exited with status {exitcode}", phase)
 
 
 def _signal_text(signum: int) -> str:
@@ -67,13 +82,8 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None,
         if phase and phase.get("subject"):
             return f"{phase['subject']} timed out {phase.get('when') or ''}: {text}"
         return f"timed out: {text}"
-    if killed_from_outside(exc):
-        return f"worker killed from outside ({_signal_text(-exc.exitcode)}: out of memory, or another process)"
     if isinstance(exc, pebble.ProcessExpired):
-        code = exc.exitcode
-        if code is not None and code < 0:
-            return _ended(f"crashed ({_signal_text(-code)})", phase)
-        return _ended(f"exited with status {code}", phase)
+        return exit_text(exc.exitcode, phase)
     if type(exc).__name__ == "KilledWorker":
         return f"worker crashed (Dask KilledWorker: {exc})"
     if isinstance(exc, concurrent.futures.CancelledError):
