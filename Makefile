@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_fmu_step.py
 	$(PY) benchmarks/bench_closed_loop.py
 	$(PY) benchmarks/bench_probe.py
+	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/bench_recording.py
 	$(PY) benchmarks/bench_campaign.py
 
