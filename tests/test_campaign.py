@@ -154,9 +154,14 @@ pytestmark = pytest.mark.xdist_group("campaign")
 """Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
 
 
+DASK_LIMIT_S = 8.0
+
+
 @pytest.fixture(scope="module")
 def dask_executor():
-    executor = DaskExecutor(local_workers=2, timeout_s=2.0)  # one LocalCluster for the module
+    # one LocalCluster for the module; the limit catches the hanging plant (hang versus return) and leaves a normal
+    # landing, a worker's first imports included, ample time on a loaded machine
+    executor = DaskExecutor(local_workers=2, timeout_s=DASK_LIMIT_S)
     yield executor
     executor.close()
 
@@ -239,7 +244,8 @@ def test_dask_contains_the_same_faults(tmp_path, fault_fmu, dask_executor):
     on_dask = sweep(spec, dask_executor, fault_fmu, close=False)
     for k, r in on_dask.items():
         expected = FAULT_ERRORS[k % 5]
-        assert r["error"] is None if expected is None else r["error"].startswith(expected.replace("1.5", "2")), k
+        expected = None if expected is None else expected.replace("1.5", f"{DASK_LIMIT_S:g}")
+        assert r["error"] is None if expected is None else r["error"].startswith(expected), k
     fine = [k for k in range(spec.total) if FAULT_ERRORS[k % 5] is None]
     assert {k: on_dask[k] for k in fine} == sweep(spec, SerialExecutor(), fault_fmu, fine)
 

@@ -495,14 +495,11 @@ def test_sigint_during_verify_writes_the_partial_reports_and_exits_130(box, faul
     entries = [(f"ok{i}", MASS_OK, "indi") for i in range(3)] + [("hang", MASS_HANG, "indi"), ("never", MASS_OK, "pid")]
     scenarios = box.write("set.toml", _set(*entries))
     before = _listing(box.root)
+    paused = box.root.parent / "paused"  # the run stops when its third result has arrived (no sleeping)
     proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "100",
-                     "--out", "out", "--no-plots")  # fmt: skip
-    traces = box.root / "out" / "traces"
-
-    def three_done() -> bool:  # a trace is written just before its result travels: give the result a moment
-        return traces.is_dir() and len(list(traces.iterdir())) >= 3 and time.sleep(1.0) is None
-
-    stdout, stderr = _interrupt_when(proc, three_done, signal.SIGINT)
+                     "--out", "out", "--no-plots",
+                     env={"SLOPELAND_TEST_PAUSE_AT": "flying:3", "SLOPELAND_TEST_PAUSE_FILE": str(paused)})  # fmt: skip
+    stdout, stderr = _interrupt_when(proc, paused.exists, signal.SIGINT)
     assert proc.returncode == 130 and TRACEBACK not in stderr, stderr
     results = _results(box.root / "out")
     assert results["partial"] is True and [s["id"] for s in results["scenarios"]] == ["ok0", "ok1", "ok2"]

@@ -79,19 +79,25 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(signum, previous)
 
 
-_PAUSED: list[str] = []
+_ARRIVALS: dict[str, int] = {}
 
 
 def pause_at(stage: str) -> None:
-    """Test hook: when :data:`PAUSE_AT` names ``stage``, write :data:`PAUSE_FILE` and wait here until a signal
-    ends the wait (SIGINT/SIGTERM raise :class:`Interrupted`). Tests send the signal at each named stage of a
-    command this way, never by sleeping; nothing sets the variable in normal use. The stages: ``owned`` (the
-    output folder locked), ``planned`` (its files claimed), ``flying`` (the first landing finished), ``tail``
-    (re-simulation and the falsifying cases' replays), ``reports`` (before the reports are written). A process
-    pauses once: the partial reports written after the signal pass the same stage again without stopping."""
-    if os.environ.get(PAUSE_AT) != stage or _PAUSED:
+    """Test hook: when :data:`PAUSE_AT` names ``stage`` (``flying``, or ``flying:3`` for its third arrival),
+    write :data:`PAUSE_FILE` and wait here until a signal ends the wait (SIGINT/SIGTERM raise
+    :class:`Interrupted`). Tests send the signal at each named stage of a command this way, never by sleeping;
+    nothing sets the variable in normal use. The stages: ``owned`` (the output folder locked), ``planned`` (its
+    files claimed), ``flying`` (a landing finished and handed to the command), ``tail`` (re-simulation and the
+    falsifying cases' replays), ``reports`` (before the reports are written). A process pauses once: the partial
+    reports written after the signal pass the same stage again without stopping."""
+    wanted = os.environ.get(PAUSE_AT, "")
+    name, _, nth = wanted.partition(":")
+    if name != stage or _ARRIVALS.get("paused"):
         return
-    _PAUSED.append(stage)
+    _ARRIVALS[stage] = arrival = _ARRIVALS.get(stage, 0) + 1
+    if arrival != (int(nth) if nth.isdigit() else 1):
+        return
+    _ARRIVALS["paused"] = 1
     marker = os.environ.get(PAUSE_FILE)
     if marker:
         Path(marker).write_text(f"{os.getpid()} {stage}\n", encoding="utf-8")

@@ -18,7 +18,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError
 from slopeland.verification.engine import Plan, RunInputs, fly, validated
-from slopeland.verification.executors import Executor
+from slopeland.verification.executors import Executor, signals_deferred
 from slopeland.verification.falsify.objective import Target, errored_score
 from slopeland.verification.falsify.optimisers import SearchOver, optimise
 from slopeland.verification.falsify.space import SearchSpace
@@ -138,8 +138,10 @@ class Search:
                       "generation": self.generations, "normalised": u,
                       "values": self.ctx.space.values(u, self.point), "objective": objective,
                       "falsified": falsified}  # fmt: skip
-            self.ctx.store.append(record)
-        self.records.append(record)
-        self.scores.append(objective)
+        with signals_deferred():  # the store and the count agree at any interrupt (the partial summary reads both)
+            if write:
+                self.ctx.store.append(record)
+            self.records.append(record)
+            self.scores.append(objective)
         if falsified and self.first_falsifying is None:
             self.first_falsifying = n
