@@ -12,6 +12,15 @@ import numpy as np
 
 def plain(value: Any) -> Any:
     """``value`` as JSON-ready data (mappings, sequences, numpy values); non-finite floats -> None."""
+    kind = type(value)  # the plain types first, by exact type (a campaign's results hold hundreds of thousands)
+    if kind is str or kind is int or kind is bool or value is None:
+        return value
+    if kind is float:
+        return value if math.isfinite(value) else None
+    if kind is dict:
+        return {str(k): plain(v) for k, v in value.items()}
+    if kind is list:
+        return [plain(v) for v in value]
     if isinstance(value, Mapping):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, np.ndarray):

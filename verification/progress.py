@@ -39,9 +39,11 @@ class Progress:
     """Call :meth:`update` once per finished item with one flag per category; :meth:`close` ends the line."""
 
     def __init__(self, total: int, label: str = "scenarios", stream: TextIO | None = None, width: int = 24,
-                 categories: Sequence[str] = VERDICT_CATEGORIES) -> None:  # fmt: skip
+                 categories: Sequence[str] = VERDICT_CATEGORIES, label_first: bool = False) -> None:  # fmt: skip
         self.total = total
         self.label = label
+        self.label_first = label_first
+        """The label before the count (``re-simulating 12/40``) rather than after it (``12/40 landings``)."""
         self.stream = stream if stream is not None else sys.stderr
         self.width = width
         self.categories = tuple(categories)
@@ -73,7 +75,9 @@ class Progress:
         filled = int(self.width * self.done / max(1, self.total))
         bar = "#" * filled + "-" * (self.width - filled)
         counts = ", ".join(f"{n} {name}" for name, n in zip(self.categories, self.counts, strict=True))
-        text = f"[{bar}] {self.done}/{self.total} {self.label}, {counts}, {rate:.1f}/s, ETA {eta:.0f} s"
+        count = f"{self.done}/{self.total}"
+        what = f"{self.label} {count}" if self.label_first else f"{count} {self.label}"
+        text = f"[{bar}] {what}, {counts}, {rate:.1f}/s, ETA {eta:.0f} s"
         return text + (f"  {note}" if note else "")
 
     def _write(self, line: str) -> None:

@@ -3,10 +3,11 @@
 Stages: options -> :func:`~.prepare.check_inputs` (spec, requirements, plant binding, controllers; bad input is
 exit 2 before anything flies) -> the owned folder and its store, fresh or resumed (:func:`~.prepare.open_store`)
 -> :func:`~.sweep.sweep` (records only, each appended to ``results.jsonl`` as it arrives) -> the kept landings
-re-simulated with traces, plots and recordings on the same workers (:func:`~.tail.resimulate`) -> every output
-from the records (:func:`~.tail.write_outputs`, :func:`~.finish.write_summary`: pass rates with Wilson 95 %
-intervals, margin histograms, worst scenarios with their replay commands, ``campaign.html``, ``summary.json``,
-and the JUnit / JSON outputs of ``slopeland verify`` over every scenario).
+re-simulated with traces, plots and recordings on the same workers (:func:`~.tail.resimulate`) -> every figure
+(histograms, sensitivity plots, the failed requirements' overlays) drawn on the same workers in parallel
+(:func:`~.tail.draw_figures`) -> every output from the records (:func:`~.tail.write_outputs`,
+:func:`~.finish.write_summary`: pass rates with Wilson 95 % intervals, worst scenarios with their replay commands,
+``campaign.html``, ``summary.json``, and the JUnit / JSON outputs of ``slopeland verify`` over every scenario).
 
 Exit code as ``slopeland verify``: 0 when every must requirement holds on every scenario (all of which
 completed), 1 otherwise, 2 on bad input. SIGINT/SIGTERM at any instant after the folder is owned stop the
@@ -23,8 +24,9 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.verification.campaign.prepare import Checked, Prepared, check_inputs, open_store
-from slopeland.verification.engine import Landing, executor_for, owned_run
-from slopeland.verification.executors import Interrupted, pause_at
+from slopeland.verification.campaign.tail import Kept
+from slopeland.verification.engine import executor_for, owned_run
+from slopeland.verification.executors import Executor, Interrupted, pause_at
 from slopeland.verification.options import JUnitOptions, SpecOptions, Where
 from slopeland.verification.reports.manifest import OutputFolder
 
@@ -50,7 +52,8 @@ class _Campaign:
     wall0: float
     prep: Prepared | None = None
     executor: dict[str, Any] = field(default_factory=lambda: {"name": "processes", "workers": 0})
-    kept: list[Landing] = field(default_factory=list)
+    kept: Kept = field(default_factory=Kept)
+    summary: dict[str, Any] | None = None
     flown: int = 0
 
 
@@ -64,29 +67,59 @@ def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> 
 
 
 def _fly(run: _Campaign, folder: OutputFolder) -> int:
-    """Open the store, sweep, re-simulate the kept landings (on the sweep's workers when they are local)."""
-    from slopeland.verification.campaign.summary import select_kept
+    """Open the store, sweep, then the tail (re-simulation and figures) on the sweep's workers when they are local
+    (a cluster's may not see this machine's files: local processes then)."""
     from slopeland.verification.campaign.sweep import sweep
-    from slopeland.verification.campaign.tail import resimulate
 
     prep = run.prep = open_store(run.checked, run.opts, folder)
     pause_at("planned")
-    spec, where = prep.spec, run.opts.where
+    where = run.opts.where
     run.flown = len(prep.todo)
-    with executor_for(where, len(prep.todo), run.checked.timeout_s) as executor:
+    with executor_for(where, len(prep.todo) + _tail_items(run), run.checked.timeout_s) as executor:
         run.executor = {"name": executor.name, "workers": executor.workers}
         # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
         sweep(prep, executor, ship_files=bool(where.scheduler))
-        kept = select_kept(_records(prep), spec.keep_worst, spec.keep_failures)
-        local = executor.name in ("processes", "serial")  # the same workers, warm (a cluster's may not see report/)
-        if local or not kept:
-            run.kept = resimulate(prep, executor, kept, recordings=spec.recordings and run.opts.recordings,
-                                  plots=run.opts.plots)  # fmt: skip
-    if not local and kept:
-        with executor_for(Where(jobs=where.jobs), len(kept), run.checked.timeout_s) as processes:
-            run.kept = resimulate(prep, processes, kept, recordings=spec.recordings and run.opts.recordings,
-                                  plots=run.opts.plots)  # fmt: skip
+        local = executor.name in ("processes", "serial")  # the same workers, warm
+        if local:
+            _tail(run, executor)
+    if not local:
+        with executor_for(Where(jobs=where.jobs), _tail_items(run), run.checked.timeout_s) as processes:
+            _tail(run, processes)
     return _finish(run, folder, None)
+
+
+def _tail_items(run: _Campaign) -> int:
+    """The most items the tail gives the workers: the kept landings and three figures per requirement (so a
+    resumed campaign with nothing left to fly still draws on every core)."""
+    spec, requirements = run.checked.spec, run.checked.requirements
+    return spec.keep_failures + (spec.keep_worst + 3) * len(requirements)
+
+
+def _tail(run: _Campaign, executor: Executor) -> None:
+    """The kept landings re-simulated (the longest first) and every figure drawn, on ``executor``'s workers."""
+    from slopeland.verification.campaign.summary import select_kept
+    from slopeland.verification.campaign.tail import draw_figures, kept_report, resimulate
+
+    prep, spec = run.prep, run.checked.spec
+    records = _records(prep)
+    kept = select_kept(records, spec.keep_worst, spec.keep_failures)
+    steps = {r["index"]: (r["metrics"] or {}).get("steps", 0) for r in records}
+    landings = resimulate(prep, executor, kept, recordings=spec.recordings and run.opts.recordings,
+                          plots=run.opts.plots, steps=steps)  # fmt: skip
+    run.kept = kept_report(prep, landings)
+    run.summary = _summary(run, records)
+    if run.opts.plots:
+        run.kept.figures = draw_figures(prep, executor, records, run.summary, run.kept)
+
+
+def _summary(run: _Campaign, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """The summary document of ``records`` (pass rates, margins, worst cases with their replay commands)."""
+    from slopeland.verification.campaign.summary import summarize_records
+    from slopeland.verification.campaign.sweep import replay_command
+
+    spec, inputs = run.checked.spec, run.checked.inputs
+    return summarize_records(records, run.checked.requirements, lambda k: replay_command(spec.source, k, inputs),
+                             worst_n=max(spec.keep_worst, 5))  # fmt: skip
 
 
 def _records(prep: Prepared) -> list[dict[str, Any]]:
@@ -98,8 +131,6 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     """Summary and every output from the records (marked partial after an interrupt: no re-simulation shown);
     the terminal summary with its timing line; the manifest of what was written, once; the exit code."""
     from slopeland.verification.campaign.finish import summary_text, timing_line, write_summary
-    from slopeland.verification.campaign.summary import summarize_records
-    from slopeland.verification.campaign.sweep import replay_command
     from slopeland.verification.campaign.tail import mismatches, write_outputs
     from slopeland.verification.progress import stage_line
     from slopeland.verification.reports.model import exit_code
@@ -109,14 +140,13 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     pause_at("reports")
     stage_line("writing reports")
     if interrupted is not None:
-        run.kept = []
+        run.kept, run.summary = Kept(), None
         prep.store.close()
         prep.folder.clear("report/")  # no re-simulation: the previous report would not be this run's
     records, spec, inputs = _records(prep), prep.spec, run.checked.inputs
-    summary = summarize_records(records, run.checked.requirements, lambda k: replay_command(spec.source, k, inputs),
-                                worst_n=max(spec.keep_worst, 5))  # fmt: skip
-    summary["resimulated"] = [x.index for x in run.kept]
-    summary["resimulation_mismatches"] = mismatches({r["index"]: r for r in records}, run.kept)
+    summary = run.summary or _summary(run, records)
+    summary["resimulated"] = [x.index for x in run.kept.landings]
+    summary["resimulation_mismatches"] = mismatches({r["index"]: r for r in records}, run.kept.landings)
     summary["partial"] = interrupted is not None
     summary["partial_reason"] = None if interrupted is None else (
         f"interrupted by {interrupted.signal_name} with {len(records)} of {spec.total} scenarios done; "
@@ -126,12 +156,12 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     results, written = write_outputs(prep, run.opts, records, summary, run.kept, provenance)
     prep.timings_s["total"] = time.perf_counter() - run.wall0
     written += write_summary(prep, run.executor, summary, provenance, run.flown,
-                             report_link="report/report.html" if run.kept else None)  # fmt: skip
+                             report_link="report/report.html" if run.kept.landings else None)  # fmt: skip
     folder.record([*prep.store.files, *written])
     print(summary_text(summary, prep.timings_s.get("sweep", 0.0), run.flown, run.executor))
     print(timing_line(prep.timings_s))
     print(f"outputs: {prep.out}/campaign.html, summary.json, junit.xml, results.json, results.jsonl"
-          + (f"; failures and worst cases in {prep.out}/report/" if run.kept else ""))  # fmt: skip
+          + (f"; failures and worst cases in {prep.out}/report/" if run.kept.landings else ""))  # fmt: skip
     if interrupted is not None:
         print(f"PARTIAL: {summary['partial_reason']}")
         return interrupted.exit_code

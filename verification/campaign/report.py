@@ -1,31 +1,37 @@
 """The campaign's own report: ``campaign.html``, margin histograms and sensitivity plots (one of each per requirement).
 
 Drawn from the summary document (:func:`~slopeland.verification.campaign.summary.summarize_records`) and the
-records; no pyplot (Agg canvas). Not-evaluable failures (no margin) are counted and drawn everywhere: a bar of
-their own beside each histogram, a band below each sensitivity panel, a column of every table. The page is one
-self-contained file (:mod:`slopeland.verification.reports.page`: images inline, plain JavaScript filters).
+records; no pyplot (Agg canvas, matplotlib imported where a figure is drawn). Not-evaluable failures (no margin)
+are counted and drawn everywhere: a bar of their own beside each histogram, a band below each sensitivity panel, a
+column of every table. Each plot is a :class:`~slopeland.verification.engine.Figure` (:func:`record_figures`: its
+data taken from the records here, drawn by :func:`histogram` / :func:`sensitivity` on the workers in parallel, or in
+this process by :func:`write_histograms` / :func:`write_sensitivity`). The page is one self-contained file
+(:mod:`slopeland.verification.reports.page`: images inline, plain JavaScript filters).
 """
 
 from __future__ import annotations
 
+import functools
 import html
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from slopeland.verification.campaign.summary import verdicts_by_requirement
+from slopeland.verification.engine import Figure, draw
 from slopeland.verification.outdir import ensure_folder, replacing, write_text
 from slopeland.verification.reports.model import safe_name
 from slopeland.verification.reports.page import details, filter_bar, image, page
 
-__all__ = ["write_campaign_html", "write_histograms", "write_sensitivity"]
+__all__ = ["histogram", "record_figures", "sensitivity", "write_campaign_html", "write_histograms",
+           "write_sensitivity"]  # fmt: skip
 
 PASS_COLOUR, FAIL_COLOUR, NE_COLOUR = "#4c9a4c", "#c23b3b", "#6d1010"
+KINDS = {"histogram": "histograms", "sensitivity": "sensitivity"}
+"""The record figures: kind -> the folder of a campaign's output holding one PNG of it per requirement."""
 
 
 def _rate_title(row: Mapping[str, Any]) -> str:
@@ -36,35 +42,80 @@ def _rate_title(row: Mapping[str, Any]) -> str:
             f"{row['not_evaluable']} not evaluable")  # fmt: skip
 
 
-def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
-                     summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
-    """One PNG per requirement: margin histogram (pass green, fail red, boundary at 0) and a not-evaluable bar."""
-    out = ensure_folder(out_dir)
-    paths: dict[str, Path] = {}
+def record_figures(folders: Mapping[str, Path], records: Sequence[Mapping[str, Any]],
+                   summary: Mapping[str, Any]) -> list[Figure]:  # fmt: skip
+    """The histogram and the sensitivity plot of every requirement with verdicts, each with its data, named
+    ``<kind> <requirement id>``; ``folders``: kind (of :data:`KINDS`) -> where its PNGs go (``<id>.png``), only
+    the kinds given."""
     by_requirement = verdicts_by_requirement(records)
+    parameters = _numeric_parameters(records)
+    by_index = {int(r["index"]): i for i, r in enumerate(records)}
+    columns = {name: np.array([_number((r.get("values") or {}).get(name)) for r in records]) for name in parameters}
+    figures = []
     for row in summary["requirements"]:
         pairs = by_requirement.get(row["id"])
         if not pairs:
             continue
-        values = np.array([v["margin"] for _, v in pairs if v["margin"] is not None], dtype=float)
-        fig = Figure(figsize=(7.0, 3.2), dpi=80)
-        FigureCanvasAgg(fig)
-        bar_ax, ax = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1, 7], "wspace": 0.04})
-        if values.size:
-            ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")
-            ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")
-            ax.legend(fontsize=8)
-        ax.axvline(0.0, color="k", lw=1.0)
-        bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6)
-        bar_ax.set_xticks([0], ["not\nevaluable"], fontsize=8)
-        bar_ax.set_ylabel("scenarios")
-        ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
-        fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
-        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
-        paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
-        with replacing(paths[row["id"]]) as tmp:
-            fig.savefig(tmp)
-    return paths
+        margin = np.array([np.nan if v["margin"] is None else float(v["margin"]) for _, v in pairs])
+        passed = np.array([bool(v["passed"]) for _, v in pairs])
+        title = {k: row[k] for k in ("id", "pass_rate", "wilson95", "scenarios", "failed_with_margin",
+                                     "not_evaluable", "unit")}  # fmt: skip
+        path = {kind: Path(folder) / f"{safe_name(row['id'])}.png" for kind, folder in folders.items()}
+        if "histogram" in folders:
+            figures.append(Figure(f"histogram {row['id']}", path["histogram"], histogram, (title, margin)))
+        if "sensitivity" in folders and parameters:
+            rows_of = np.array([by_index[int(r["index"])] for r, _ in pairs])
+            x = {name: columns[name][rows_of] for name in parameters}
+            args = (title, x, margin, passed)
+            figures.append(Figure(f"sensitivity {row['id']}", path["sensitivity"], sensitivity, args, cost=2.0))
+    return figures
+
+
+def _drawn(out_dir: str | Path, records: Sequence[Mapping[str, Any]], summary: Mapping[str, Any],
+           kind: str) -> dict[str, Path]:  # fmt: skip
+    """The ``kind`` figure of every requirement drawn in this process into ``out_dir``: requirement id -> PNG."""
+    figures = record_figures({kind: ensure_folder(out_dir)}, records, summary)
+    drawn = draw(figures)
+    return {f.name.split(" ", 1)[1]: drawn[f.name] for f in figures if f.name in drawn}
+
+
+def write_histograms(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+                     summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
+    """One PNG per requirement in ``out_dir``, drawn here: margin histogram (pass green, fail red, boundary at 0) and
+    a not-evaluable bar; requirement id -> path."""
+    return _drawn(out_dir, records, summary, "histogram")
+
+
+def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
+                      summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
+    """One PNG per requirement in ``out_dir``, drawn here: its margin against each dispersed parameter;
+    requirement id -> path."""
+    return _drawn(out_dir, records, summary, "sensitivity")
+
+
+def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
+    """Draw one requirement's margin histogram (``margin``: NaN where not evaluable) into ``path``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure as PlotFigure
+
+    values = margin[np.isfinite(margin)]
+    fig = PlotFigure(figsize=(7.0, 3.2), dpi=80)
+    FigureCanvasAgg(fig)
+    bar_ax, ax = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1, 7], "wspace": 0.04})
+    if values.size:
+        ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")
+        ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")
+        ax.legend(fontsize=8)
+    ax.axvline(0.0, color="k", lw=1.0)
+    bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6)
+    bar_ax.set_xticks([0], ["not\nevaluable"], fontsize=8)
+    bar_ax.set_ylabel("scenarios")
+    ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
+    fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
+    with replacing(path) as tmp:
+        fig.savefig(tmp)
+    return Path(path)
 
 
 def _range(values: np.ndarray) -> tuple[float, float]:
@@ -84,71 +135,83 @@ def _numeric_parameters(records: Sequence[Mapping[str, Any]]) -> list[str]:
     return [name for name, seen in names.items() if len(seen) > 1]
 
 
-def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
-                      summary: Mapping[str, Any]) -> dict[str, Path]:  # fmt: skip
-    """One PNG per requirement: its margin against each dispersed parameter (failures red; no margin: x marks in a
-    band below the others). One figure is laid out once and refilled per requirement (the parameters are the same)."""
-    out = ensure_folder(out_dir)
-    parameters = _numeric_parameters(records)
-    if not parameters:
-        return {}
+@functools.lru_cache(maxsize=1)
+def _sensitivity_layout(parameters: tuple[str, ...]) -> tuple[Any, list[_Panel]]:
+    """This process's sensitivity figure for ``parameters``, laid out once with every artist in place, refilled
+    per requirement."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure as PlotFigure
+
     cols = min(4, len(parameters))
     rows = -(-len(parameters) // cols)
-    fig = Figure(figsize=(3.3 * cols, 2.5 * rows + 0.5), dpi=72)
+    fig = PlotFigure(figsize=(3.3 * cols, 2.5 * rows + 0.5), dpi=72)
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False, sharey=True).ravel()
     for ax in axes[len(parameters) :]:
         ax.axis("off")
     fig.subplots_adjust(left=0.07, right=0.99, bottom=0.12 / rows + 0.04, top=1 - 0.5 / (2.5 * rows + 0.5),
                         hspace=0.55, wspace=0.08)  # fmt: skip
-    columns = {name: np.array([_number((r.get("values") or {}).get(name)) for r in records]) for name in parameters}
-    by_index = {int(r["index"]): i for i, r in enumerate(records)}
-    paths: dict[str, Path] = {}
-    by_requirement = verdicts_by_requirement(records)
-    for row in summary["requirements"]:
-        pairs = by_requirement.get(row["id"])
-        if not pairs:
-            continue
-        rows_of = np.array([by_index[int(r["index"])] for r, _ in pairs])
-        drawn = [artist for ax, name in zip(axes, parameters, strict=False)
-                 for artist in _scatter(ax, columns[name][rows_of], pairs, name, row["unit"])]  # fmt: skip
-        fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
-                             x=0.01, ha="left")  # fmt: skip
-        paths[row["id"]] = out / f"{safe_name(row['id'])}.png"
-        with replacing(paths[row["id"]]) as tmp:
-            fig.savefig(tmp)
-        for artist in drawn:
-            artist.remove()
-    return paths
+    return fig, [_Panel.of(ax, name) for ax, name in zip(axes, parameters, strict=False)]
+
+
+def sensitivity(path: Path, row: Mapping[str, Any], x: Mapping[str, np.ndarray], margin: np.ndarray,
+                passed: np.ndarray) -> Path:  # fmt: skip
+    """Draw one requirement's margin against each dispersed parameter (``x``: name -> values; failures red; no
+    margin, NaN: x marks in a band below the others) into ``path``."""
+    fig, panels = _sensitivity_layout(tuple(x))
+    for panel, values in zip(panels, x.values(), strict=True):
+        panel.fill(values, margin, passed, row["unit"])
+    panels[0].ax.autoscale_view(scalex=False)  # the panels share y: one autoscale sets it for all
+    fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
+                 x=0.01, ha="left")  # fmt: skip
+    with replacing(path) as tmp:
+        fig.savefig(tmp)
+    return Path(path)
 
 
 def _number(value: Any) -> float:
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else np.nan
 
 
-def _scatter(ax: Axes, x: np.ndarray, pairs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]], name: str,
-             unit: str) -> list:  # fmt: skip
-    """Passes, failures and not-evaluable failures of one requirement against parameter ``name``; the artists."""
-    margin = np.array([np.nan if v["margin"] is None else float(v["margin"]) for _, v in pairs])
-    passed = np.array([bool(v["passed"]) for _, v in pairs])
-    finite = np.isfinite(margin)
-    span = float(np.nanmax(margin) - np.nanmin(margin)) if finite.any() else 1.0
-    band = (float(np.nanmin(margin)) if finite.any() else 0.0) - 0.15 * (span or 1.0)
-    drawn = [
-        ax.scatter(x[finite & passed], margin[finite & passed], s=6, color=PASS_COLOUR, lw=0),
-        ax.scatter(x[finite & ~passed], margin[finite & ~passed], s=8, color=FAIL_COLOUR, lw=0),
-        ax.scatter(x[~finite], np.full(int((~finite).sum()), band), s=14, color=NE_COLOUR, marker="x", lw=0.8),
-        ax.axhline(0.0, color="k", lw=0.8),
-    ]
-    if (~finite).any():
-        drawn.append(ax.axhline(band + 0.07 * (span or 1.0), color="0.5", lw=0.6, ls="--"))
-    ax.relim()
-    ax.autoscale_view()
-    ax.set_xlabel(name, fontsize=8)
-    ax.tick_params(labelsize=7)
-    if ax.get_subplotspec().is_first_col():
-        ax.set_ylabel(f"margin [{unit}]" if unit else "margin", fontsize=8)
-    return drawn
+@dataclass(frozen=True)
+class _Panel:
+    """One sensitivity panel with its artists: passes, failures, not-evaluable marks, the zero line and the line
+    above the not-evaluable band."""
+
+    ax: Any
+    passes: Any
+    failures: Any
+    not_evaluable: Any
+    separator: Any
+
+    @classmethod
+    def of(cls, ax: Any, name: str) -> _Panel:
+        empty = np.empty((0,))
+        passes = ax.scatter(empty, empty, s=6, color=PASS_COLOUR, lw=0)
+        failures = ax.scatter(empty, empty, s=8, color=FAIL_COLOUR, lw=0)
+        marks = ax.scatter(empty, empty, s=14, color=NE_COLOUR, marker="x", lw=0.8)
+        ax.axhline(0.0, color="k", lw=0.8)
+        panel = cls(ax, passes, failures, marks, ax.axhline(0.0, color="0.5", lw=0.6, ls="--"))
+        ax.set_xlabel(name, fontsize=8)
+        ax.tick_params(labelsize=7)
+        return panel
+
+    def fill(self, x: np.ndarray, margin: np.ndarray, passed: np.ndarray, unit: str) -> None:
+        """One requirement's passes, failures and not-evaluable failures (NaN margin, marked in a band below the
+        others; margins in ``unit``) against this panel's parameter ``x``; the x limits fitted (y: shared, fitted
+        once for all)."""
+        if self.ax.get_subplotspec().is_first_col():
+            self.ax.set_ylabel(f"margin [{unit}]" if unit else "margin", fontsize=8)
+        finite = np.isfinite(margin)
+        span = float(np.nanmax(margin) - np.nanmin(margin)) if finite.any() else 1.0
+        band = (float(np.nanmin(margin)) if finite.any() else 0.0) - 0.15 * (span or 1.0)
+        self.passes.set_offsets(np.column_stack([x[finite & passed], margin[finite & passed]]))
+        self.failures.set_offsets(np.column_stack([x[finite & ~passed], margin[finite & ~passed]]))
+        self.not_evaluable.set_offsets(np.column_stack([x[~finite], np.full(int((~finite).sum()), band)]))
+        self.separator.set_visible(bool((~finite).any()))
+        self.separator.set_ydata([band + 0.07 * (span or 1.0)] * 2)
+        self.ax.relim(visible_only=True)
+        self.ax.autoscale_view(scaley=False)
 
 
 def _pct(x: float | None) -> str:

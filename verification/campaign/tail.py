@@ -1,28 +1,46 @@
 """Stages 3 and 4 of ``slopeland campaign``: the kept landings re-simulated with traces, plots and recordings
-(``report/``), then every output written from the records (the kept report, JUnit and results.json over every
-scenario, histograms, sensitivity plots), each stage on the progress line and timed."""
+(``report/``) and every figure drawn, both on the sweep's workers in parallel; then every output written from
+the records (the kept report, JUnit and results.json over every scenario, with the figures drawn), each stage on
+the progress line and timed."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from slopeland.verification.campaign.overlays import overlay_figures
 from slopeland.verification.campaign.prepare import Prepared
+from slopeland.verification.campaign.report import KINDS, record_figures
 from slopeland.verification.campaign.sweep import records_to_results, replay_command
-from slopeland.verification.engine import TIMING_FIELDS, Keep, Landing, Plan, fly, scenario_result
+from slopeland.verification.engine import TIMING_FIELDS, Figure, Keep, Landing, Plan, draw, fly, scenario_result
 from slopeland.verification.executors import Executor, pause_at
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.reports.model import safe_name
+from slopeland.verification.reports.model import ReportView, build_view, safe_name
 from slopeland.verification.reports.results_json import ARTEFACTS
 
-__all__ = ["mismatches", "resimulate", "write_outputs"]
+__all__ = ["Kept", "draw_figures", "kept_report", "mismatches", "resimulate", "write_outputs"]
 
 
-def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, recordings: bool,
-               plots: bool) -> list[Landing]:  # fmt: skip
+@dataclass
+class Kept:
+    """The re-simulated landings (index order) as the ``report/`` results with their one view, and the figures
+    drawn for the campaign: ``figures`` kind (``histogram``, ``sensitivity``, ``overlay``) -> requirement id ->
+    PNG (None: not drawn yet)."""
+
+    landings: list[Landing] = field(default_factory=list)
+    results: RunResults | None = None
+    view: ReportView | None = None
+    figures: dict[str, dict[str, Path]] | None = None
+
+
+def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, recordings: bool, plots: bool,
+               steps: Mapping[int, int] | None = None) -> list[Landing]:  # fmt: skip
     """Fly the kept scenarios again into ``report/`` (the previous report removed first) with traces, recordings
-    and (``plots``) each scenario's plot drawn by the workers; the landings in index order."""
+    and (``plots``) each scenario's plot drawn by the workers, the longest first (``steps``: each index's steps
+    in the sweep), so no worker is left with a long one at the end; the landings in index order."""
     from slopeland.verification.progress import Progress, verdict_flags
     from slopeland.verification.reports.model import plot_name, scenario_keys
 
@@ -38,18 +56,59 @@ def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, record
     prep.folder.claim([*(f"report/{p}" for p in names.values()), *requirement_plots,
                        *(f"report/{kind.format(sid)}" for sid in ids for kind in ARTEFACTS.values())])  # fmt: skip
     keep = Keep(trace=True, folder=str(prep.out / "report"), recordings=recordings, plots=names if plots else {})
-    progress = Progress(len(indices), label="landings re-simulated")
+    progress = Progress(len(indices), label="re-simulating", label_first=True)
 
     def on_landing(landing: Landing) -> None:
         progress.update(verdict_flags(landing.failed_severities, landing.error is not None), landing.scenario_id)
         pause_at("tail")
 
+    order = sorted(indices, key=lambda k: -(steps or {}).get(k, 0))
     try:
-        landings = fly(Plan([(k, spec.scenario(k)) for k in indices], prep.checked.inputs, keep), executor, on_landing)
+        landings = fly(Plan([(k, spec.scenario(k)) for k in order], prep.checked.inputs, keep), executor, on_landing)
     finally:
         progress.close()
         prep.timings_s["resimulation"] = time.perf_counter() - start
     return sorted(landings, key=lambda landing: landing.index)
+
+
+def kept_report(prep: Prepared, landings: list[Landing]) -> Kept:
+    """The re-simulated landings as ``report/``'s results (the plant parameters flown relabelled with the
+    dispersions; provenance added when the report is written) and their view, built once."""
+    if not landings:
+        return Kept()
+    plant = prep.checked.plant
+    results = RunResults(_kept_results(prep, landings), kind="campaign",
+                         replay={x.scenario_id: replay_command(prep.spec.source, x.index, prep.checked.inputs)
+                                 for x in landings}, plant_warnings=list(plant.warnings),
+                         conformance=plant.conformance)  # fmt: skip
+    return Kept(landings, results, build_view(results, prep.checked.requirements))
+
+
+def draw_figures(prep: Prepared, executor: Executor | None, records: list[dict[str, Any]],
+                 summary: Mapping[str, Any], kept: Kept) -> dict[str, dict[str, Path]]:  # fmt: skip
+    """Every figure of the campaign (the histograms and sensitivity plots of the records, the failed
+    requirements' overlays of the re-simulated scenarios) drawn on ``executor``'s workers in parallel (None: in
+    this process), with a progress line; kind -> requirement id -> PNG. Times ``prep.timings_s["plots"]``."""
+    from slopeland.verification.outdir import ensure_folder
+    from slopeland.verification.progress import Progress
+
+    start = time.perf_counter()
+    figures: list[Figure] = record_figures({kind: ensure_folder(prep.out / folder) for kind, folder in KINDS.items()},
+                                           records, summary)  # fmt: skip
+    if kept.view is not None:
+        figures += overlay_figures(kept.view, prep.checked.requirements, prep.out / "report",
+                                   prep.checked.inputs.requirements)  # fmt: skip
+    progress = Progress(len(figures), label="plots", label_first=True, categories=("not drawn",))
+    try:
+        drawn = draw(figures, executor, lambda figure, error: progress.update((error is not None,), figure.name))
+    finally:
+        progress.close()
+        prep.timings_s["plots"] = prep.timings_s.get("plots", 0.0) + time.perf_counter() - start
+    out: dict[str, dict[str, Path]] = {"histogram": {}, "sensitivity": {}, "overlay": {}}
+    for name, path in drawn.items():
+        kind, requirement_id = name.split(" ", 1)
+        out[kind][requirement_id] = path
+    return out
 
 
 def mismatches(records: Mapping[int, Mapping[str, Any]], kept: Sequence[Landing]) -> list[int]:
@@ -79,44 +138,40 @@ def _kept_results(prep: Prepared, kept: Sequence[Landing]) -> list[ScenarioResul
     return out
 
 
-def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summary: dict[str, Any],
-                  kept: Sequence[Landing], provenance: dict[str, Any]) -> tuple[RunResults, list]:  # fmt: skip
-    """``report/`` (the re-simulated scenarios' verify report, through the reports' one entry), JUnit and
-    results.json over every record (one view), the histograms and sensitivity plots; the results and the paths
-    written. Times the plots and the reports into ``prep.timings_s``."""
-    from slopeland.verification.campaign.report import write_histograms, write_sensitivity
+def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summary: dict[str, Any], kept: Kept,
+                  provenance: dict[str, Any]) -> tuple[RunResults, list]:  # fmt: skip
+    """``report/`` (the re-simulated scenarios' verify report, through the reports' one entry, with the plots the
+    workers drew), JUnit and results.json over every record (one view), and the figures (drawn here when the
+    workers did not: after an interrupt); the results and the paths written. Times the reports into
+    ``prep.timings_s`` (and the plots drawn here)."""
     from slopeland.verification.reports import write_reports
     from slopeland.verification.reports.junit import write_junit
-    from slopeland.verification.reports.model import build_view
     from slopeland.verification.reports.results_json import write_results_json
 
     out, requirements, plant = prep.out, prep.checked.requirements, prep.checked.plant
+    figures = kept.figures
+    if opts.plots and figures is None:
+        figures = draw_figures(prep, None, records, summary, kept)
     start = time.perf_counter()
     written: list = []
-    kept_plots_s = 0.0
-    if kept:
+    if kept.results is not None:
         report = prep.out / "report"
-        results = RunResults(_kept_results(prep, kept), provenance=provenance, kind="campaign",
-                             replay={x.scenario_id: replay_command(prep.spec.source, x.index, prep.checked.inputs)
-                                     for x in kept}, plant_warnings=list(plant.warnings),
-                             conformance=plant.conformance)  # fmt: skip
+        kept.results.provenance = provenance
         drawn = {sid: report / name for sid, name in prep.plot_names.items() if (report / name).is_file()}
-        paths = write_reports(report, results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
+        paths = write_reports(report, kept.results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
                               title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
-                              scenario_plots=drawn).paths  # fmt: skip
-        kept_plots_s = results.timings_s.get("plots", 0.0)
-        written += [*paths.values(), *(report / p.format(x.scenario_id) for x in kept for p in ARTEFACTS.values())]
+                              scenario_plots=drawn, requirement_plots=(figures or {}).get("overlay"),
+                              view=kept.view).paths  # fmt: skip
+        prep.timings_s["plots"] = prep.timings_s.get("plots", 0.0) + kept.results.timings_s.get("plots", 0.0)
+        written += [*paths.values(), *(report / p.format(x.scenario_id) for x in kept.landings
+                                       for p in ARTEFACTS.values())]  # fmt: skip
     results = records_to_results(records, prep.spec)
     results.provenance, results.partial = provenance, summary.get("partial_reason")
     results.plant_warnings, results.conformance = list(plant.warnings), plant.conformance
     view = build_view(results, requirements)
     written += [write_junit(out / "junit.xml", results, requirements, strict=opts.junit_strict, view=view),
                 write_results_json(out / "results.json", results, requirements, view=view)]  # fmt: skip
-    prep.timings_s["reports"] = time.perf_counter() - start - kept_plots_s
-    start = time.perf_counter()
-    summary["images"] = {} if not opts.plots else {
-        "histogram": write_histograms(out / "histograms", records, summary),
-        "sensitivity": write_sensitivity(out / "sensitivity", records, summary),
-    }  # fmt: skip
-    prep.timings_s["plots"] = kept_plots_s + time.perf_counter() - start
+    prep.timings_s["reports"] = time.perf_counter() - start - (kept.results.timings_s.get("plots", 0.0)
+                                                                if kept.results is not None else 0.0)  # fmt: skip
+    summary["images"] = {} if not opts.plots else {kind: (figures or {}).get(kind, {}) for kind in KINDS}
     return results, [*written, *(p for paths in summary["images"].values() for p in paths.values())]

@@ -10,8 +10,10 @@
 - :mod:`.landing` the one task type (:class:`LandingTask`) and the one outcome type (:class:`Landing`: record +
   optional trace) and the one conversion into the reports' ``ScenarioResult``;
 - :mod:`.fly` the worker function (:func:`fly_one`: fly, check, write what is kept) on the process's plant;
-- :mod:`.run` the executor a command asked for (serial, processes, Dask) and :func:`fly` (the only caller of
-  ``Executor.run``), :func:`fly_alone` (one landing in a supervised child);
+- :mod:`.run` the executor a command asked for (serial, processes, Dask) and :func:`fly` (with :func:`draw` the
+  only caller of ``Executor.run``), :func:`fly_alone` (one landing in a supervised child);
+- :mod:`.figures` a tail's figures (:class:`Figure`: a PNG and the function drawing it), which :func:`draw` shares
+  among the same workers once the landings are flown;
 - :mod:`.owned` the output folder owned with the interrupt guard armed from the instant the lock is held.
 
 Nothing else in slopeland hands work to the executors, beside the one supervision helper of a single flight or
@@ -20,6 +22,7 @@ probe (:func:`~slopeland.verification.executors.supervise_one`); tests/test_layo
 
 from __future__ import annotations
 
+from slopeland.verification.engine.figures import Figure
 from slopeland.verification.engine.fly import cached_requirements, fly_and_check, run_error
 from slopeland.verification.engine.inputs import RunInputs, requirements_sha
 from slopeland.verification.engine.landing import (
@@ -38,11 +41,12 @@ from slopeland.verification.engine.preflight import (
     known_controller_signals,
     preflight,
 )
-from slopeland.verification.engine.run import MAX_JOBS_PER_CORE, executor_for, fly, fly_alone, job_count
+from slopeland.verification.engine.run import MAX_JOBS_PER_CORE, draw, executor_for, fly, fly_alone, job_count
 
 __all__ = [
     "MAX_JOBS_PER_CORE",
     "TIMING_FIELDS",
+    "Figure",
     "Invalid",
     "Keep",
     "Landing",
@@ -54,6 +58,7 @@ __all__ = [
     "check_pairs",
     "controller_signals",
     "default_scenarios_path",
+    "draw",
     "errored_record",
     "executor_for",
     "fly",

@@ -3,17 +3,20 @@ slopeland, beside the one supervision helper, that hands work to the executors).
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
+from slopeland.verification.engine.figures import Figure, draw_figure
 from slopeland.verification.engine.fly import fly_one
 from slopeland.verification.engine.landing import Landing, LandingTask, errored_record
 from slopeland.verification.engine.plan import Invalid, Plan
-from slopeland.verification.executors import Executor, Outcome, make_executor, supervise_one
+from slopeland.verification.executors import Executor, Outcome, SerialExecutor, make_executor, supervise_one
 from slopeland.verification.options import Where
 
-__all__ = ["MAX_JOBS_PER_CORE", "executor_for", "fly", "fly_alone", "job_count"]
+__all__ = ["MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
 
 MAX_JOBS_PER_CORE = 4
 """Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
@@ -36,9 +39,10 @@ def job_count(jobs: int | None, items: int | None = None, flag: str = "--jobs") 
     return max(1, min(wanted, items) if items is not None else wanted)
 
 
-def executor_for(where: Where, landings: int, timeout_s: float | None) -> Executor:
-    """The executor ``where`` names for ``landings`` landings (workers capped at the landings and the maximum,
-    :func:`job_count`), each landing limited to ``timeout_s``; close it when done (a ``with`` block)."""
+def executor_for(where: Where, landings: int | None, timeout_s: float | None) -> Executor:
+    """The executor ``where`` names for ``landings`` landings (workers capped at the landings, None: not, and at
+    the maximum, :func:`job_count`), each landing limited to ``timeout_s``; close it when done (a ``with``
+    block)."""
     dask_local = job_count(where.dask_local, landings, "--dask-local") if where.dask_local else None
     return make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
                          serial=where.serial, timeout_s=timeout_s)  # fmt: skip
@@ -81,6 +85,26 @@ def fly(plan: Plan, executor: Executor, on_landing: Callable[[Landing], None] | 
         if on_landing is not None:
             on_landing(landing)
     return out
+
+
+def draw(figures: Sequence[Figure], executor: Executor | None = None,
+         on_drawn: Callable[[Figure, str | None], None] | None = None) -> dict[str, Path]:  # fmt: skip
+    """Draw ``figures`` on ``executor``'s workers in parallel (None: in this process), the dearest first; the path
+    of each drawn by its name, ``on_drawn(figure, error)`` called as each ends. A figure that fails is left out
+    with one warning line (what it would illustrate is written without it); a full disk stops the run."""
+    order = sorted(range(len(figures)), key=lambda i: -figures[i].cost)
+    drawn: dict[str, Path] = {}
+    with contextlib.ExitStack() as stack:
+        runner = executor or stack.enter_context(SerialExecutor(scratch=False))
+        for outcome in runner.run(draw_figure, [(i, figures[i]) for i in order]):
+            figure = figures[outcome.index]
+            if outcome.error is None:
+                drawn[figure.name] = outcome.value[0]
+            else:
+                print(f"warning: {figure.name} not drawn: {outcome.error}", file=sys.stderr)
+            if on_drawn is not None:
+                on_drawn(figure, outcome.error)
+    return drawn
 
 
 def fly_alone(plan: Plan, timeout_s: float) -> Landing:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 
@@ -29,5 +29,6 @@ class Verdict:
     unverifiable: bool = False
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form for JSON."""
-        return asdict(self)
+        """Plain-data form for JSON, in field order (every field is a plain value: a shallow copy is ``asdict``'s
+        deep one, at a fraction of its cost for a campaign's thousands of verdicts)."""
+        return dict(vars(self))

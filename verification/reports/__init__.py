@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from slopeland.verification.monitors.checked import CheckedSignal
     from slopeland.verification.reports.requirement_plots import Failing
 
-__all__ = ["ReportSet", "exit_code", "write_plots", "write_reports"]
+__all__ = ["ReportSet", "checks_of", "exit_code", "overlays", "write_plots", "write_reports"]
 
 
 @dataclass
@@ -51,15 +51,18 @@ class ReportSet:
 
 def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: Sequence[Any], *, plots: bool = True,
                   junit_strict: bool = False, title: str = "slopeland verify",
-                  scenario_plots: Mapping[str, Path] | None = None, foreign: Sequence[str] = (),
-                  against: Any = None, interval: Any = None) -> ReportSet:  # fmt: skip
+                  scenario_plots: Mapping[str, Path] | None = None,
+                  requirement_plots: Mapping[str, Path] | None = None, foreign: Sequence[str] = (),
+                  against: Any = None, interval: Any = None, view: ReportView | None = None) -> ReportSet:  # fmt: skip
     """The one entry writing a run's reports into ``out_dir``, from one view of the run (built once):
     ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``), the terminal verdict
     table, and with ``against`` (a loaded run, :func:`~.compare.load_run`) ``compare.json`` / ``compare.html``
     with pass rates compared by ``interval``.
 
     ``scenario_plots``: per-scenario plots already drawn (by the workers), scenario id -> path; the others are
-    drawn here; ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Adds
+    drawn here; ``requirement_plots``: the failed requirements' overlays already drawn (:func:`overlays`),
+    requirement id -> path (None: drawn here); ``view``: the view of ``results`` when the caller built it;
+    ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Adds
     ``timings_s["plots"]`` and ``timings_s["reports"]`` (JUnit + HTML + JSON) to ``results``. The
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
@@ -71,13 +74,14 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
 
     out = ensure_folder(out_dir)
     start = perf_counter()
-    view = build_view(results, requirements_meta)
+    view = build_view(results, requirements_meta) if view is None else view
     paths = {
         "junit": write_junit(out / "junit.xml", results, requirements_meta, strict=junit_strict, view=view),
         "json": write_results_json(out / "results.json", results, requirements_meta, view=view),
     }
     reports_s = perf_counter() - start
-    drawn = _write_all_plots(out, results, requirements_meta, view, scenario_plots) if plots else ({}, {})
+    drawn = _write_all_plots(out, results, requirements_meta, view, (scenario_plots, requirement_plots)) if plots \
+        else ({}, {})  # fmt: skip
     start = perf_counter()
     paths["html"] = write_html(out / "report.html", results, requirements_meta, drawn[0], requirement_plots=drawn[1],
                                title=title, view=view, foreign=foreign)  # fmt: skip
@@ -97,19 +101,23 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
 
 
 def _write_all_plots(out: Path, results: RunResults, requirements_meta: Sequence[Any], view: ReportView,
-                     scenario_plots: Mapping[str, Path] | None) -> tuple[dict[str, Path], dict[str, Path]]:  # fmt: skip
-    """The scenario plots (those not drawn yet) and the failed requirements' plots; adds ``timings_s["plots"]``."""
+                     drawn: tuple[Mapping[str, Path] | None, Mapping[str, Path] | None],
+                     ) -> tuple[dict[str, Path], dict[str, Path]]:  # fmt: skip
+    """The scenario plots and the failed requirements' plots, those not ``drawn`` yet (scenario plots, overlays)
+    drawn here; adds ``timings_s["plots"]``."""
     start = perf_counter()
-    checks = _checks(requirements_meta)
-    plot_paths = dict(scenario_plots or {})
+    checks = checks_of(requirements_meta)
+    plot_paths = dict(drawn[0] or {})
     missing = RunResults([s for s in results.scenarios if s.scenario_id not in plot_paths])
     plot_paths |= write_plots(out, missing, requirements_meta, keys=view.keys, checks=checks)
-    requirement_plots = write_requirement_plots(out / "plots", results, requirements_meta, view=view, checks=checks)
+    requirement_plots = dict(drawn[1]) if drawn[1] is not None else write_requirement_plots(
+        out / "plots", results, requirements_meta, view=view, checks=checks)  # fmt: skip
     results.timings_s["plots"] = perf_counter() - start
     return plot_paths, requirement_plots
 
 
-def _checks(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
+def checks_of(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
+    """The checked signals of each requirement (loaded ones; plain metadata has none) by id."""
     from slopeland.verification.monitors.checked import checked_signals
     from slopeland.verification.monitors.requirements import Requirement
 
@@ -123,14 +131,14 @@ def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Seq
 
     ``keys`` (scenario id -> key) and ``checks`` (requirement id -> checked signals) are derived when not given.
     """
-    from slopeland.verification.reports.plots import ScenarioPlotter  # (matplotlib: only where plots are drawn)
-
-    keys = keys or build_view(results, requirements_meta).keys
     with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
     if not with_trace:
         return {}
+    from slopeland.verification.reports.plots import ScenarioPlotter  # (matplotlib: only where plots are drawn)
+
+    keys = keys or build_view(results, requirements_meta).keys
     hints = {info.id: info.check for info in map(RequirementInfo.of, requirements_meta)}
-    checks = _checks(requirements_meta) if checks is None else checks
+    checks = checks_of(requirements_meta) if checks is None else checks
     plotter = ScenarioPlotter()
     return {
         s.scenario_id: plotter.plot(
@@ -149,17 +157,21 @@ def write_requirement_plots(plot_dir: str | Path, results: RunResults, requireme
     """
     from slopeland.verification.reports.requirement_plots import plot_requirement
 
-    plot_dir = Path(plot_dir)
     view = build_view(results, requirements_meta) if view is None else view
-    checks = _checks(requirements_meta) if checks is None else checks
+    checks = checks_of(requirements_meta) if checks is None else checks
+    return {rid: plot_requirement(path, title, checks[rid], failing)
+            for rid, (path, title, failing) in overlays(view, checks, plot_dir).items()}  # fmt: skip
+
+
+def overlays(view: ReportView, checks: Mapping[str, list[CheckedSignal]],
+             plot_dir: str | Path) -> dict[str, tuple[Path, str, list[Failing]]]:  # fmt: skip
+    """The overlay of every failed requirement with checked signals, in requirement order: its PNG in
+    ``plot_dir`` (``requirement_<id>.png``), its title and its failing scenarios with traces (label, trace,
+    verdict)."""
     failing: dict[str, list[Failing]] = {}
     for r, s, verdict in view.failed():
         if s.trace is not None and len(s.trace) > 1:
             failing.setdefault(r.id, []).append((f"{view.marked_key(s)} {s.scenario_id}", s.trace, verdict))
-    paths = {}
-    for r in view.requirements:
-        if failing.get(r.id) and checks.get(r.id):
-            title = f"{r.id}: {r.title}  ({len(failing[r.id])} failing; * = baseline)"
-            path = plot_dir / f"requirement_{safe_name(r.id)}.png"
-            paths[r.id] = plot_requirement(path, title, checks[r.id], failing[r.id])
-    return paths
+    return {r.id: (Path(plot_dir) / f"requirement_{safe_name(r.id)}.png",
+                   f"{r.id}: {r.title}  ({len(failing[r.id])} failing; * = baseline)", failing[r.id])
+            for r in view.requirements if failing.get(r.id) and checks.get(r.id)}  # fmt: skip

@@ -1,0 +1,43 @@
+"""The failed requirements' overlays of a campaign's re-simulated scenarios (``report/plots/requirement_<id>.png``,
+:func:`~slopeland.verification.reports.overlays`), each a :class:`~slopeland.verification.engine.Figure` a worker
+draws from the traces the re-simulation wrote (``report/traces/<id>.parquet``): the parent sends file names and
+verdicts, never traces."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from slopeland.verification.engine import Figure, cached_requirements
+from slopeland.verification.monitors.sources import RequirementSources
+from slopeland.verification.reports import checks_of, overlays
+from slopeland.verification.reports.model import ReportView
+from slopeland.verification.reports.results_json import ARTEFACTS
+
+__all__ = ["overlay", "overlay_figures"]
+
+
+def overlay_figures(view: ReportView, requirements: list, report_dir: Path,
+                    sources: RequirementSources) -> list[Figure]:  # fmt: skip
+    """One figure per failed requirement with checked signals (``overlay <id>``), from the ``report/`` view."""
+    figures = []
+    for requirement_id, (path, title, failing) in overlays(view, checks_of(requirements), report_dir / "plots").items():
+        entries = [(label, str(report_dir / ARTEFACTS["trace"].format(verdict.scenario_id)), verdict.to_dict())
+                   for label, _, verdict in failing]  # fmt: skip
+        figures.append(Figure(f"overlay {requirement_id}", path, overlay, (title, requirement_id, entries, sources),
+                              cost=1.0 + 0.1 * len(entries)))  # fmt: skip
+    return figures
+
+
+def overlay(path: Path, title: str, requirement_id: str, failing: list[tuple[str, str, dict[str, Any]]],
+            sources: RequirementSources) -> Path:  # fmt: skip
+    """Draw requirement ``requirement_id``'s overlay (``failing``: label, trace file, verdict as a dict) into
+    ``path``; the requirement (its checked signals) loaded once per worker from ``sources``."""
+    from slopeland.verification.cosim.trace import Trace
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.monitors.verdict import Verdict
+    from slopeland.verification.reports.requirement_plots import plot_requirement
+
+    (requirement,) = [r for r in cached_requirements(sources) if r.id == requirement_id]
+    traces = [(label, Trace.from_parquet(file), Verdict(**verdict)) for label, file, verdict in failing]
+    return plot_requirement(path, title, checked_signals(requirement), traces)
