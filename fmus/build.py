@@ -19,8 +19,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from slopeland.errors import FMUError
-from slopeland.fmus import modeldescription
-from slopeland.fmus.variables import MODEL_IDENTIFIER
+
+from . import modeldescription
+from .variables import MODEL_IDENTIFIER
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SOURCE_DIR = PACKAGE_DIR / "src"

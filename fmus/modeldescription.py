@@ -5,7 +5,8 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 from slopeland import __version__
-from slopeland.fmus.variables import (
+
+from .variables import (
     DEG_DISPLAY,
     INSTANTIATION_TOKEN,
     MODEL_IDENTIFIER,

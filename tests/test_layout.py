@@ -61,8 +61,9 @@ def _modules() -> list[tuple[str, Path]]:
 MODULES = _modules()
 
 
-def _imports(tree: ast.AST, module: str) -> list[tuple[str, list[str], int]]:
-    """(imported module, imported names, line) for every import statement, wherever it is in the module."""
+def _imports(tree: ast.AST, module: str, is_package: bool = False) -> list[tuple[str, list[str], int]]:
+    """(imported module, imported names, line) for every import statement, wherever it is in the module;
+    relative imports resolved from the module's package (``module`` itself for a package's ``__init__``)."""
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -70,7 +71,8 @@ def _imports(tree: ast.AST, module: str) -> list[tuple[str, list[str], int]]:
         elif isinstance(node, ast.ImportFrom) and node.module != "__future__":
             base = node.module or ""
             if node.level:
-                parent = module.split(".")[: -node.level] if not module.endswith("__init__") else module.split(".")
+                package = module.split(".") if is_package else module.split(".")[:-1]
+                parent = package[: len(package) - node.level + 1]
                 base = ".".join([*parent, *([base] if base else [])])
             found.append((base, [alias.name for alias in node.names], node.lineno))
     return found
@@ -96,7 +98,7 @@ def test_verification_top_level_is_a_handful_of_modules() -> None:
 def test_dependencies_point_one_way(module: str, path: Path) -> None:
     own = _part(module)
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    for imported, names, line in _imports(tree, module):
+    for imported, names, line in _imports(tree, module, path.name == "__init__.py"):
         targets = [imported] if _part(imported) else [f"{imported}.{n}" for n in names if _part(f"{imported}.{n}")]
         for target in targets:
             part = _part(target)
@@ -124,12 +126,13 @@ def _private(name: str) -> bool:
 @pytest.mark.parametrize(("module", "path"), MODULES, ids=[m[0] for m in MODULES])
 def test_no_private_name_of_another_module_is_used(module: str, path: Path) -> None:
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    problems = [f"line {line}: from {imported} import {n}" for imported, names, line in _imports(tree, module)
+    problems = [f"line {line}: from {imported} import {n}"
+                for imported, names, line in _imports(tree, module, path.name == "__init__.py")
                 for n in names if _private(n)]  # fmt: skip
     aliases = {alias.asname or alias.name.split(".")[0] for node in ast.walk(tree)
                if isinstance(node, ast.Import) for alias in node.names}  # fmt: skip
     aliases |= {alias.asname or alias.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
-                and node.module and node.module.startswith("slopeland") for alias in node.names}  # fmt: skip
+                and (node.level or (node.module or "").startswith("slopeland")) for alias in node.names}  # fmt: skip
     problems += [
         f"line {node.lineno}: {node.value.id}.{node.attr}"
         for node in ast.walk(tree)
@@ -147,10 +150,10 @@ SUPERVISED = {"slopeland.verification.engine.run", "slopeland.verification.engin
 the plant probe)."""
 
 
-def _executor_users(tree: ast.AST, module: str) -> tuple[set[str], bool]:
+def _executor_users(tree: ast.AST, module: str, is_package: bool = False) -> tuple[set[str], bool]:
     """The executor names ``module`` imports and whether it calls ``<something>.run(`` on an Executor value."""
-    names = {n for imported, ns, _ in _imports(tree, module) if imported.startswith("slopeland.verification.executors")
-             for n in ns}  # fmt: skip
+    names = {n for imported, ns, _ in _imports(tree, module, is_package)
+             if imported.startswith("slopeland.verification.executors") for n in ns}  # fmt: skip
     calls = any(isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "run"
                 and isinstance(node.func.value, ast.Name) and "executor" in node.func.value.id.lower()
                 for node in ast.walk(tree))  # fmt: skip
@@ -162,7 +165,7 @@ def test_only_the_engine_and_the_supervision_helper_use_the_executors() -> None:
     for module, path in MODULES:
         if _part(module) == "executors":
             continue
-        names, calls = _executor_users(ast.parse(path.read_text(encoding="utf-8")), module)
+        names, calls = _executor_users(ast.parse(path.read_text(encoding="utf-8")), module, path.name == "__init__.py")
         if (names & EXECUTOR_WORK or calls) and module != "slopeland.verification.engine.run":
             users.append(module)
         if "supervise_one" in names:
@@ -212,6 +215,10 @@ def test_the_checks_see_violations(tmp_path: Path) -> None:
     assert STAGES[_part(imports[0][0])] > STAGES["cosim"]
     rel = _imports(ast.parse("from ..monitors import stl\n"), "slopeland.verification.cosim.runner")
     assert rel[0][0] == "slopeland.verification.monitors"
+    own = _imports(ast.parse("from .plan import Plan\n"), "slopeland.verification.engine", is_package=True)
+    assert own[0][0] == "slopeland.verification.engine.plan"
+    up = _imports(ast.parse("from ...controller import base\n"), "slopeland.verification.cosim.runner")
+    assert up[0][0] == "slopeland.controller"
     pool = ast.parse("from slopeland.verification.executors import PebbleExecutor\nexecutor.run(f, items)\n")
     names, calls = _executor_users(pool, "slopeland.verification.verify")
     assert names & EXECUTOR_WORK and calls

@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
-from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, stop_on_signals
-from slopeland.verification.options import OPTIMIZERS, STOP_RULES
+
+from .executors import DEFAULT_TIME_LIMIT_S, stop_on_signals
+from .options import OPTIMIZERS, STOP_RULES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -198,7 +199,7 @@ def plant_path(args: argparse.Namespace) -> Path:
     """The plant FMU a command uses: ``--plant`` or the built-in Lander2D (built when missing or outdated)."""
     if args.plant is not None:
         return args.plant
-    from slopeland.fmus.build import ensure_fmu
+    from ..fmus.build import ensure_fmu
 
     return ensure_fmu(args.fmi)
 
@@ -206,7 +207,7 @@ def plant_path(args: argparse.Namespace) -> Path:
 def check_values(args: argparse.Namespace) -> None:
     """Every numeric flag within its range (raises ConfigError, one line): counts >= 1, ``--index`` >= 0,
     time limits finite and > 0, a ``--scheduler`` address of the form PROTOCOL://HOST:PORT."""
-    from slopeland.verification.validation import Fields
+    from .validation import Fields
 
     fields = Fields()
     for flag in ("jobs", "dask_local", "samples"):
@@ -217,7 +218,7 @@ def check_values(args: argparse.Namespace) -> None:
     if getattr(args, "timeout", None) is not None:
         fields.number("--timeout", args.timeout, gt=0.0, unit="s")
     if getattr(args, "scheduler", None) is not None:
-        from slopeland.verification.executors import check_scheduler_address
+        from .executors import check_scheduler_address
 
         check_scheduler_address(args.scheduler)
     if getattr(args, "retry_errors", False) and not args.resume:
@@ -226,8 +227,8 @@ def check_values(args: argparse.Namespace) -> None:
 
 def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
     if args.fmu_command == "build":
-        from slopeland.fmus.build import build_fmus
-        from slopeland.verification.outdir import prepare_folder
+        from ..fmus.build import build_fmus
+        from .outdir import prepare_folder
 
         if args.out is not None:
             prepare_folder(args.out)
@@ -236,9 +237,10 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
             print(f"FMI {version}.0: {path}")
         return EXIT_OK
     from slopeland.errors import FMUError
-    from slopeland.verification.cosim.check import check_plant
-    from slopeland.verification.cosim.problems import check_command, problem_text
-    from slopeland.verification.jsondata import dumps
+
+    from .cosim.check import check_plant
+    from .cosim.problems import check_command, problem_text
+    from .jsondata import dumps
 
     result = check_plant(args.path, args.map, args.scenario)
     print(dumps(result.to_json(), indent=2) if args.json else result.text())
@@ -253,14 +255,14 @@ def _cmd_fmu(args: argparse.Namespace, argv: list[str]) -> int:
 
 def _shared(args: argparse.Namespace) -> dict[str, Any]:
     """The shared options (:class:`~slopeland.verification.options.Options`) from the flags a command has."""
-    from slopeland.verification.monitors.selection import split_list
+    from .monitors.selection import split_list
 
     shared = {"plant": args.plant, "fmi": args.fmi, "map_path": args.map, "out": args.out,
               "overwrite": args.overwrite, "requirements": tuple(getattr(args, "requirements", None) or ()),
               "only": split_list(getattr(args, "only", None), "--only"),
               "timeout_s": getattr(args, "timeout", None)}  # fmt: skip
     if hasattr(args, "no_plots"):  # a command flying many landings
-        from slopeland.verification.options import Where
+        from .options import Where
 
         shared |= {"plots": not args.no_plots, "recordings": not args.no_rrd,
                    "where": Where(args.jobs or 0, getattr(args, "scheduler", None), getattr(args, "dask_local", None),
@@ -269,7 +271,7 @@ def _shared(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.run import RunOptions, run_command
+    from .run import RunOptions, run_command
 
     flags = ("scenario", "controller", "setpoint", "slope", "h0", "duration", "step", "seed", "campaign", "index",
              "json", "rrd", "check")  # fmt: skip
@@ -278,8 +280,8 @@ def _cmd_run(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.monitors.selection import split_list
-    from slopeland.verification.verify import VerifyOptions, verify_command
+    from .monitors.selection import split_list
+    from .verify import VerifyOptions, verify_command
 
     opts = VerifyOptions(**_shared(args), scenarios=args.scenarios, tags=split_list(args.tags, "--tags"),
                          keyword=args.keyword, against=args.against, junit_strict=args.junit_strict)  # fmt: skip
@@ -287,7 +289,7 @@ def _cmd_verify(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.campaign.command import CampaignOptions, campaign_command
+    from .campaign.command import CampaignOptions, campaign_command
 
     opts = CampaignOptions(**_shared(args), spec=args.spec, resume=args.resume, retry_errors=args.retry_errors,
                            samples=args.samples, junit_strict=args.junit_strict)  # fmt: skip
@@ -295,14 +297,14 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.compare import CompareOptions, compare_command
+    from .compare import CompareOptions, compare_command
 
     return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance, args.overwrite),
                            shlex.join(argv))  # fmt: skip
 
 
 def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
+    from .falsify.command import FalsifyOptions, falsify_command
 
     opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
                           optimizer=args.optimizer, search_seed=args.seed, stop=args.stop,
@@ -311,19 +313,19 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.paper.command import PaperOptions, paper_command
+    from .paper.command import PaperOptions, paper_command
 
     return paper_command(PaperOptions(**_shared(args)), plant_path(args), argv)
 
 
 def _cmd_view(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.verification.recording.viewer import view
+    from .recording.viewer import view
 
     return view(list(args.paths))
 
 
 def _cmd_controller(args: argparse.Namespace, argv: list[str]) -> int:
-    from slopeland.controller.pid_tuning import tuning_report
+    from ..controller.pid_tuning import tuning_report
 
     print(tuning_report())
     return EXIT_OK
@@ -363,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.close()
         return EXIT_OK
     except OSError as exc:  # a full disk or a file-size limit where no writer named its folder
-        from slopeland.verification.outdir import disk_full, write_error
+        from .outdir import disk_full, write_error
 
         if not disk_full(exc):
             raise

@@ -34,9 +34,9 @@ COMPARE_FILES = ("compare.json", "compare.html")
 def compare_command(opts: CompareOptions, command: str = "slopeland compare") -> int:
     """Compare NEW with BASE; print the result, write it into ``--out`` (owned by this run: locked, its two files
     claimed, nothing else touched); return the exit code."""
-    from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.reports.compare import DEFAULT_TOLERANCE, compare_runs, load_run, run_comparison
-    from slopeland.verification.reports.manifest import owned_output
+    from .campaign.wilson import wilson_interval
+    from .reports.compare import DEFAULT_TOLERANCE, compare_runs, load_run, run_comparison
+    from .reports.manifest import owned_output
 
     base, new = load_run(opts.base), load_run(opts.new)
     tolerance = DEFAULT_TOLERANCE if opts.tolerance is None else opts.tolerance

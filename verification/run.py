@@ -16,16 +16,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slopeland.verification.cosim.scenario import Scenario, load_scenario, validate_scenario
-from slopeland.verification.engine import Landing, RunInputs
-from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
-from slopeland.verification.options import Options, param
-from slopeland.verification.reports.landing import RUN_FILES, json_metrics, save_trace, summary_text
-from slopeland.verification.reports.manifest import OutputFolder
+from .cosim.scenario import Scenario, load_scenario, validate_scenario
+from .engine import Landing, RunInputs
+from .executors import DEFAULT_TIME_LIMIT_S
+from .options import Options, param
+from .reports.landing import RUN_FILES, json_metrics, save_trace, summary_text
+from .reports.manifest import OutputFolder
 
 if TYPE_CHECKING:
-    from slopeland.verification.engine import PlantCheck
-    from slopeland.verification.monitors.results import ScenarioResult
+    from .engine import PlantCheck
+    from .monitors.results import ScenarioResult
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -79,7 +79,8 @@ def scenario_from_args(args: RunOptions) -> Scenario:
 def _campaign_scenario(args: RunOptions) -> tuple[str, dict[str, Any]]:
     """Scenario ``--index`` of ``--campaign`` as plain data (exactly what the campaign's worker flew)."""
     from slopeland.errors import ConfigError
-    from slopeland.verification.campaign.spec import load_campaign
+
+    from .campaign.spec import load_campaign
 
     if args.campaign is None or args.index is None:
         raise ConfigError("--campaign and --index go together (slopeland run --campaign SPEC --index K)")
@@ -95,14 +96,14 @@ def _check_inputs(opts: RunOptions, scenario: Scenario, plant_path: Path) -> tup
     """Plant binding (the FMU probed once in a child), parameters, the controller's and the requirements' signals
     of ``--check`` (a user's controller made in a supervised child) and the ``--rrd`` path, before anything flies
     (raises SlopelandError); the run's inputs and what the preflight found about the plant."""
-    from slopeland.verification.engine import cached_requirements, preflight
-    from slopeland.verification.monitors.sources import BUILTIN, as_sources
-    from slopeland.verification.outdir import prepare_file
+    from .engine import cached_requirements, preflight
+    from .monitors.sources import BUILTIN, as_sources
+    from .outdir import prepare_file
 
     sources = as_sources(opts.requirements or BUILTIN) if opts.check else ()
     requirements = cached_requirements(sources)
     if opts.only:
-        from slopeland.verification.monitors.selection import Selection
+        from .monitors.selection import Selection
 
         requirements = Selection(opts.only).requirements(requirements)  # an unknown id: one line
     # one run checked alone: other tags do not apply
@@ -123,8 +124,8 @@ def run_command(opts: RunOptions, plant_path: Path, command: str = "slopeland ru
     logged into the recording), and the exit code is verify's for this one scenario: 1 when a "must" requirement
     fails. ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
     """
-    from slopeland.verification.engine import Keep, Plan, fly_alone
-    from slopeland.verification.reports.manifest import owned_output
+    from .engine import Keep, Plan, fly_alone
+    from .reports.manifest import owned_output
 
     scenario = scenario_from_args(opts)
     inputs, plant = _check_inputs(opts, scenario, plant_path)
@@ -144,7 +145,7 @@ def _outputs(opts: RunOptions, landing: Landing, scenario: Scenario, plant: tupl
              inputs: RunInputs, folder: OutputFolder | None) -> int:  # fmt: skip
     """The verdicts, the files asked for, the summary; the exit code. ``plant``: the FMU flown and what the
     preflight found about it."""
-    from slopeland.verification.engine import cached_requirements, scenario_result
+    from .engine import cached_requirements, scenario_result
 
     plant_path, check = plant
     result = scenario_result(landing.record, scenario.data, landing.trace)
@@ -154,7 +155,7 @@ def _outputs(opts: RunOptions, landing: Landing, scenario: Scenario, plant: tupl
         save_trace(trace, folder.root)
         folder.record(RUN_FILES)
     if opts.rrd:
-        from slopeland.verification.recording import record_trace
+        from .recording import record_trace
 
         record_trace(opts.rrd, trace, verdicts, requirements)
     if opts.json:
@@ -171,9 +172,9 @@ def _outputs(opts: RunOptions, landing: Landing, scenario: Scenario, plant: tupl
 
 def _verdicts_report(requirements: list, result: ScenarioResult, *, to_stderr: bool) -> int:
     """Print the verdict table of the one run (on stderr beside ``--json``); return verify's exit code."""
-    from slopeland.verification.monitors.results import RunResults
-    from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports.terminal import verdict_table
+    from .monitors.results import RunResults
+    from .reports.model import exit_code
+    from .reports.terminal import verdict_table
 
     results = RunResults([result])
     print("\n" + verdict_table(results, requirements), file=sys.stderr if to_stderr else sys.stdout)

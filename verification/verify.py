@@ -22,12 +22,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from slopeland.verification.engine import Keep, Landing, Plan, PlantCheck, RunInputs, owned_run
-from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S, Interrupted, pause_at
-from slopeland.verification.monitors.requirements import BUILTIN, as_sources
-from slopeland.verification.monitors.selection import Selection
-from slopeland.verification.options import FleetOptions, JUnitOptions, param
-from slopeland.verification.reports.manifest import OutputFolder
+from .engine import Keep, Landing, Plan, PlantCheck, RunInputs, owned_run
+from .executors import DEFAULT_TIME_LIMIT_S, Interrupted, pause_at
+from .monitors.requirements import BUILTIN, as_sources
+from .monitors.selection import Selection
+from .options import FleetOptions, JUnitOptions, param
+from .reports.manifest import OutputFolder
 
 __all__ = ["VerifyOptions", "verify_command"]
 
@@ -71,11 +71,11 @@ class _Run:
 
 def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
-    from slopeland.verification.cosim.scenario import load_scenario_set
-    from slopeland.verification.engine import check_pairs, default_scenarios_path, preflight
-    from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.reports.compare import load_verify_run
-    from slopeland.verification.reports.model import plot_name, scenario_keys
+    from .cosim.scenario import load_scenario_set
+    from .engine import check_pairs, default_scenarios_path, preflight
+    from .monitors.requirements import load_requirements
+    from .reports.compare import load_verify_run
+    from .reports.model import plot_name, scenario_keys
 
     wall0 = time.perf_counter()
     sources = as_sources(opts.requirements or BUILTIN)
@@ -101,9 +101,9 @@ def _ready(run: _Run, folder: OutputFolder) -> None:
     """The owned folder made ready: the previous run's files removed, this run's claimed, others' named."""
     import sys
 
-    from slopeland.verification.reports.manifest import shown
-    from slopeland.verification.reports.model import safe_name
-    from slopeland.verification.reports.results_json import ARTEFACTS
+    from .reports.manifest import shown
+    from .reports.model import safe_name
+    from .reports.results_json import ARTEFACTS
 
     opts = run.opts
     kinds = [p for kind, p in ARTEFACTS.items() if opts.recordings or kind != "recording"]
@@ -120,8 +120,8 @@ def _ready(run: _Run, folder: OutputFolder) -> None:
 
 def _fly(run: _Run, folder: OutputFolder) -> int:
     """In the owned folder: make it ready, fly every scenario with a progress line, write the reports."""
-    from slopeland.verification.engine import executor_for, fly
-    from slopeland.verification.progress import Progress, verdict_flags
+    from .engine import executor_for, fly
+    from .progress import Progress, verdict_flags
 
     _ready(run, folder)
     pause_at("planned")
@@ -146,13 +146,13 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
 def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) -> int:
     """The reports of what finished (marked partial after an interrupt), the terminal table and the manifest of
     what was written, in one call each; the exit code."""
-    from slopeland.verification.campaign.wilson import wilson_interval
-    from slopeland.verification.engine import default_scenarios_path, scenario_result
-    from slopeland.verification.engine.replay import verify_replays
-    from slopeland.verification.monitors.results import RunResults
-    from slopeland.verification.reports import write_reports
-    from slopeland.verification.reports.results_json import artefacts, collect_provenance
-    from slopeland.verification.reports.terminal import verify_timing_line
+    from .campaign.wilson import wilson_interval
+    from .engine import default_scenarios_path, scenario_result
+    from .engine.replay import verify_replays
+    from .monitors.results import RunResults
+    from .reports import write_reports
+    from .reports.results_json import artefacts, collect_provenance
+    from .reports.terminal import verify_timing_line
 
     if not run.ready:  # interrupted while the folder was made ready: now (a second interrupt ends it at once)
         _ready(run, folder)

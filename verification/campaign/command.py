@@ -23,12 +23,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.campaign.prepare import Checked, Prepared, check_inputs, open_store
-from slopeland.verification.campaign.tail import Kept
-from slopeland.verification.engine import executor_for, owned_run
-from slopeland.verification.executors import Executor, Interrupted, pause_at
-from slopeland.verification.options import JUnitOptions, SpecOptions, Where
-from slopeland.verification.reports.manifest import OutputFolder
+from ..engine import executor_for, owned_run
+from ..executors import Executor, Interrupted, pause_at
+from ..options import JUnitOptions, SpecOptions, Where
+from ..reports.manifest import OutputFolder
+from .prepare import Checked, Prepared, check_inputs, open_store
+from .tail import Kept
 
 __all__ = ["CampaignOptions", "campaign_command"]
 
@@ -69,7 +69,7 @@ def campaign_command(opts: CampaignOptions, fmu_path: Path, argv: list[str]) -> 
 def _fly(run: _Campaign, folder: OutputFolder) -> int:
     """Open the store, sweep, then the tail (re-simulation and figures) on the sweep's workers when they are local
     (a cluster's may not see this machine's files: local processes then)."""
-    from slopeland.verification.campaign.sweep import sweep
+    from .sweep import sweep
 
     prep = run.prep = open_store(run.checked, run.opts, folder)
     pause_at("planned")
@@ -97,8 +97,8 @@ def _tail_items(run: _Campaign) -> int:
 
 def _tail(run: _Campaign, executor: Executor) -> None:
     """The kept landings re-simulated (the longest first) and every figure drawn, on ``executor``'s workers."""
-    from slopeland.verification.campaign.summary import select_kept
-    from slopeland.verification.campaign.tail import draw_figures, kept_report, resimulate
+    from .summary import select_kept
+    from .tail import draw_figures, kept_report, resimulate
 
     prep, spec = run.prep, run.checked.spec
     records = _records(prep)
@@ -114,8 +114,8 @@ def _tail(run: _Campaign, executor: Executor) -> None:
 
 def _summary(run: _Campaign, records: list[dict[str, Any]]) -> dict[str, Any]:
     """The summary document of ``records`` (pass rates, margins, worst cases with their replay commands)."""
-    from slopeland.verification.campaign.summary import summarize_records
-    from slopeland.verification.engine.replay import campaign_replay
+    from ..engine.replay import campaign_replay
+    from .summary import summarize_records
 
     spec, inputs = run.checked.spec, run.checked.inputs
     return summarize_records(records, run.checked.requirements, lambda k: campaign_replay(spec.source, k, inputs),
@@ -130,11 +130,11 @@ def _records(prep: Prepared) -> list[dict[str, Any]]:
 def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | None) -> int:
     """Summary and every output from the records (marked partial after an interrupt: no re-simulation shown);
     the terminal summary with its timing line; the manifest of what was written, once; the exit code."""
-    from slopeland.verification.campaign.finish import summary_text, timing_line, write_summary
-    from slopeland.verification.campaign.tail import mismatches, write_outputs
-    from slopeland.verification.progress import stage_line
-    from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports.results_json import collect_provenance
+    from ..progress import stage_line
+    from ..reports.model import exit_code
+    from ..reports.results_json import collect_provenance
+    from .finish import summary_text, timing_line, write_summary
+    from .tail import mismatches, write_outputs
 
     prep = run.prep = run.prep or open_store(run.checked, run.opts, folder)
     pause_at("reports")

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from slopeland.verification.campaign.prepare import Prepared
+from .prepare import Prepared
 
 __all__ = ["summary_text", "timing_line", "write_summary"]
 
@@ -15,9 +15,9 @@ __all__ = ["summary_text", "timing_line", "write_summary"]
 def write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[str, Any], provenance: dict[str, Any],
                   flown: int, *, report_link: str | None) -> list[str]:  # fmt: skip
     """``campaign.html`` and ``summary.json``; ``executor``: its name and number of workers. The names written."""
-    from slopeland.verification.campaign.report import write_campaign_html
-    from slopeland.verification.jsondata import dumps
-    from slopeland.verification.outdir import write_text
+    from ..jsondata import dumps
+    from ..outdir import write_text
+    from .report import write_campaign_html
 
     images = summary.pop("images")
     meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor["name"],
@@ -88,7 +88,7 @@ def _margin_text(margin: float | None, unit: str) -> str:
 
 def _worst_case(summary: Mapping[str, Any]) -> tuple[Mapping[str, Any], Mapping[str, Any]] | None:
     """The worst failing case of a must requirement (else of any requirement, else the worst margin overall)."""
-    from slopeland.verification.monitors.ranking import worst_first_key
+    from ..monitors.ranking import worst_first_key
 
     candidates = [(row, row["worst"][0]) for row in summary["requirements"] if row["worst"]]
     for pool in ([c for c in candidates if c[0]["severity"] == "must" and not c[1]["passed"]],

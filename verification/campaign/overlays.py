@@ -8,11 +8,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.engine import Figure, cached_requirements
-from slopeland.verification.monitors.sources import RequirementSources
-from slopeland.verification.reports import checks_of, overlays
-from slopeland.verification.reports.model import ReportView
-from slopeland.verification.reports.results_json import ARTEFACTS
+from ..engine import Figure, cached_requirements
+from ..monitors.sources import RequirementSources
+from ..reports import checks_of, overlays
+from ..reports.model import ReportView
+from ..reports.results_json import ARTEFACTS
 
 __all__ = ["overlay", "overlay_figures"]
 
@@ -33,10 +33,10 @@ def overlay(path: Path, title: str, requirement_id: str, failing: list[tuple[str
             sources: RequirementSources) -> Path:  # fmt: skip
     """Draw requirement ``requirement_id``'s overlay (``failing``: label, trace file, verdict as a dict) into
     ``path``; the requirement (its checked signals) loaded once per worker from ``sources``."""
-    from slopeland.verification.cosim.trace import Trace
-    from slopeland.verification.monitors.checked import checked_signals
-    from slopeland.verification.monitors.verdict import Verdict
-    from slopeland.verification.reports.requirement_plots import plot_requirement
+    from ..cosim.trace import Trace
+    from ..monitors.checked import checked_signals
+    from ..monitors.verdict import Verdict
+    from ..reports.requirement_plots import plot_requirement
 
     (requirement,) = [r for r in cached_requirements(sources) if r.id == requirement_id]
     traces = [(label, Trace.from_parquet(file), Verdict(**verdict)) for label, file, verdict in failing]

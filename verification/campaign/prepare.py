@@ -10,16 +10,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slopeland.verification.campaign.spec import CampaignSpec, load_campaign, with_samples
-from slopeland.verification.campaign.store import CampaignStore
-from slopeland.verification.engine import PlantCheck, RunInputs
-from slopeland.verification.monitors.requirements import BUILTIN, as_sources
-from slopeland.verification.options import param
-from slopeland.verification.reports.manifest import OutputFolder
-from slopeland.verification.reports.model import safe_name
+from ..engine import PlantCheck, RunInputs
+from ..monitors.requirements import BUILTIN, as_sources
+from ..options import param
+from ..reports.manifest import OutputFolder
+from ..reports.model import safe_name
+from .spec import CampaignSpec, load_campaign, with_samples
+from .store import CampaignStore
 
 if TYPE_CHECKING:
-    from slopeland.verification.campaign.command import CampaignOptions
+    from .command import CampaignOptions
 
 __all__ = ["CAMPAIGN_FILES", "REPORT_FILES", "Checked", "Prepared", "campaign_files", "check_inputs", "open_store"]
 
@@ -76,8 +76,9 @@ def check_inputs(opts: CampaignOptions, fmu_path: Path) -> Checked:
     """Load and check the spec, its requirements and the plant before anything is owned or flown (raises
     SlopelandError on bad input). Precedence of the time limit and the requirements: flag > spec > default."""
     from slopeland.errors import ConfigError
-    from slopeland.verification.engine import check_pairs, preflight
-    from slopeland.verification.monitors.requirements import load_requirements
+
+    from ..engine import check_pairs, preflight
+    from ..monitors.requirements import load_requirements
 
     spec = load_campaign(opts.spec)
     if opts.samples is not None:

@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.campaign.summary import verdicts_by_requirement
-from slopeland.verification.engine import Figure, draw
-from slopeland.verification.outdir import ensure_folder, replacing, write_text
-from slopeland.verification.reports.model import safe_name
-from slopeland.verification.reports.page import details, filter_bar, image, page
+from ..engine import Figure, draw
+from ..outdir import ensure_folder, replacing, write_text
+from ..reports.model import safe_name
+from ..reports.page import details, filter_bar, image, page
+from .summary import verdicts_by_requirement
 
 __all__ = ["histogram", "record_figures", "sensitivity", "write_campaign_html", "write_histograms",
            "write_sensitivity"]  # fmt: skip

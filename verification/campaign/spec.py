@@ -49,16 +49,17 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.cosim.scenario import (
+
+from ..cosim.scenario import (
     PLANT_OVERRIDABLE,
     SCENARIO_FIELDS,
     Scenario,
     validate_scenario,
     with_controller_dir,
 )
-from slopeland.verification.monitors.requirements import BUILTIN
-from slopeland.verification.options import OPTIMIZERS, STOP_RULES
-from slopeland.verification.validation import Fields, env_limit, is_number, read_toml
+from ..monitors.requirements import BUILTIN
+from ..options import OPTIMIZERS, STOP_RULES
+from ..validation import Fields, env_limit, is_number, read_toml
 
 __all__ = ["CampaignSpec", "Dispersion", "builtin_campaigns_dir", "load_campaign", "resolve_spec_path", "seed_value"]
 
@@ -429,7 +430,7 @@ def _nominal(scenario: Scenario, field: str) -> float:
     elif ":" in scenario.controller_name:  # a user's class is never made in this process: its own value only
         value = scenario.controller_settings.get(key)
     else:
-        from slopeland.verification.cosim.runner import controller_for
+        from ..cosim.runner import controller_for
 
         value = getattr(getattr(controller_for(scenario), "config", None), key, None)
     if isinstance(value, bool) or not isinstance(value, int | float):

@@ -26,7 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.verification.validation import is_number
+
+from ..validation import is_number
 
 __all__ = ["MANIFEST_FORMAT", "CampaignStore", "check_campaign_record", "check_fields", "read_records", "scan_records"]
 
@@ -111,7 +112,7 @@ def check_campaign_record(record: Any) -> None:
 
 def _lines(path: Path, kind: str) -> bytes:
     """The bytes of a results file (bounded: :data:`~slopeland.verification.validation.MAX_RESULTS_BYTES`)."""
-    from slopeland.verification.validation import RESULTS_LIMIT, read_bytes
+    from ..validation import RESULTS_LIMIT, read_bytes
 
     if os.path.islink(path):
         raise ConfigError(f"{path}: is a symbolic link; slopeland does not read or write its store through links")
@@ -126,7 +127,7 @@ def scan_records(path: str | Path, *, repair: bool = False,
     campaign records by scenario index), each checked by ``check`` (a bad one names the file and line);
     ``repair`` truncates a half-written last line off the file. A repeated key keeps its first record, unless
     that one is marked ``retry`` and a later one is not."""
-    from slopeland.verification.validation import parse_json
+    from ..validation import parse_json
 
     path = Path(path)
     if not os.path.lexists(path):
@@ -169,7 +170,7 @@ def _line(record: Mapping[str, Any]) -> bytes:
 
 def _rewrite(path: Path, records: Mapping[Any, Mapping[str, Any]]) -> None:
     """Replace the results file by ``records`` (key order), atomically and durably."""
-    from slopeland.verification.outdir import replacing
+    from ..outdir import replacing
 
     with replacing(path) as tmp, open(tmp, "wb") as f:
         f.writelines(_line(records[k]) for k in sorted(records))
@@ -228,7 +229,7 @@ class CampaignStore:
 
     def stored_manifest(self) -> dict[str, Any]:
         """The manifest on disk (ConfigError naming it when it is not one of this kind's)."""
-        from slopeland.verification.validation import parse_json, read_text
+        from ..validation import parse_json, read_text
 
         text = read_text(self.manifest_path, kind=f"{self.kind} manifest")
         try:
@@ -255,7 +256,7 @@ class CampaignStore:
         A fresh start refuses a folder that already holds results; a resume refuses one whose manifest
         describes another campaign (spec, FMU, mapping or requirements differ).
         """
-        from slopeland.verification.outdir import write_text
+        from ..outdir import write_text
 
         manifest = {"format": self.manifest_format, **manifest}
         has_results = os.path.lexists(self.results_path) and os.lstat(self.results_path).st_size > 0
@@ -275,7 +276,7 @@ class CampaignStore:
 
     def _open_results(self) -> int:
         """``results.jsonl`` opened for appending, never through a link (nor anything but a regular file)."""
-        from slopeland.verification.outdir import write_error
+        from ..outdir import write_error
 
         flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK
         try:
@@ -294,7 +295,7 @@ class CampaignStore:
     def append(self, record: Mapping[str, Any]) -> None:
         """Write one record as one line and hand it to the OS now (fsync at most every fsync_interval_s); a full
         disk is an :class:`~slopeland.errors.OutputError` naming the folder (the records before it are kept)."""
-        from slopeland.verification.outdir import write_error
+        from ..outdir import write_error
 
         if self._fd is None:
             raise RuntimeError("CampaignStore.append before open")

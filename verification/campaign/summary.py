@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.campaign.wilson import wilson_interval
-from slopeland.verification.monitors.ranking import worst_first_key
-from slopeland.verification.reports.model import RequirementInfo
+from ..monitors.ranking import worst_first_key
+from ..reports.model import RequirementInfo
+from .wilson import wilson_interval
 
 __all__ = ["select_kept", "summarize_records", "verdicts_by_requirement", "worst_key"]
 

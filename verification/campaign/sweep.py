@@ -8,11 +8,11 @@ import time
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from slopeland.verification.campaign.prepare import Prepared
-from slopeland.verification.campaign.spec import CampaignSpec
-from slopeland.verification.engine import Landing, Plan, fly, scenario_result, validated
-from slopeland.verification.executors import Executor, pause_at
-from slopeland.verification.monitors.results import RunResults
+from ..engine import Landing, Plan, fly, scenario_result, validated
+from ..executors import Executor, pause_at
+from ..monitors.results import RunResults
+from .prepare import Prepared
+from .spec import CampaignSpec
 
 __all__ = ["records_to_results", "sweep"]
 
@@ -21,7 +21,7 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> None:
     """Fly every scenario not yet done on ``executor``, streaming records to the store with a progress line; the
     sweep's wall time goes into ``prep.timings_s["sweep"]`` (also when an interrupt stops it: it propagates, and
     what finished is already in the store). Draws are validated here, one at a time as the workers take them."""
-    from slopeland.verification.progress import Progress, verdict_flags
+    from ..progress import Progress, verdict_flags
 
     spec, todo = prep.spec, prep.todo
     stale = sorted(k for k in prep.done if k >= spec.total)
@@ -51,7 +51,7 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> None:
 def records_to_results(records: Iterable[Mapping[str, Any]], spec: CampaignSpec) -> RunResults:
     """Records as verify's :class:`RunResults` (metrics and verdicts, no trace columns) for JUnit/JSON; the plant
     parameters flown relabelled with the spec's dispersions as their sources."""
-    from slopeland.verification.cosim.flown import with_dispersion_sources
+    from ..cosim.flown import with_dispersion_sources
 
     dispersed = [d.field for d in spec.dispersions]
     out = []

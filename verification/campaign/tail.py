@@ -11,16 +11,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.campaign.overlays import overlay_figures
-from slopeland.verification.campaign.prepare import Prepared
-from slopeland.verification.campaign.report import KINDS, record_figures
-from slopeland.verification.campaign.sweep import records_to_results
-from slopeland.verification.engine import TIMING_FIELDS, Figure, Keep, Landing, Plan, draw, fly, scenario_result
-from slopeland.verification.engine.replay import campaign_replay
-from slopeland.verification.executors import Executor, pause_at
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.reports.model import ReportView, build_view, safe_name
-from slopeland.verification.reports.results_json import ARTEFACTS
+from ..engine import TIMING_FIELDS, Figure, Keep, Landing, Plan, draw, fly, scenario_result
+from ..engine.replay import campaign_replay
+from ..executors import Executor, pause_at
+from ..monitors.results import RunResults, ScenarioResult
+from ..reports.model import ReportView, build_view, safe_name
+from ..reports.results_json import ARTEFACTS
+from .overlays import overlay_figures
+from .prepare import Prepared
+from .report import KINDS, record_figures
+from .sweep import records_to_results
 
 __all__ = ["Kept", "draw_figures", "kept_report", "mismatches", "resimulate", "write_outputs"]
 
@@ -42,8 +42,8 @@ def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, record
     """Fly the kept scenarios again into ``report/`` (the previous report removed first) with traces, recordings
     and (``plots``) each scenario's plot drawn by the workers, the longest first (``steps``: each index's steps
     in the sweep), so no worker is left with a long one at the end; the landings in index order."""
-    from slopeland.verification.progress import Progress, verdict_flags
-    from slopeland.verification.reports.model import plot_name, scenario_keys
+    from ..progress import Progress, verdict_flags
+    from ..reports.model import plot_name, scenario_keys
 
     spec = prep.spec
     start = time.perf_counter()
@@ -90,8 +90,8 @@ def draw_figures(prep: Prepared, executor: Executor | None, records: list[dict[s
     """Every figure of the campaign (the histograms and sensitivity plots of the records, the failed
     requirements' overlays of the re-simulated scenarios) drawn on ``executor``'s workers in parallel (None: in
     this process), with a progress line; kind -> requirement id -> PNG. Times ``prep.timings_s["plots"]``."""
-    from slopeland.verification.outdir import ensure_folder
-    from slopeland.verification.progress import Progress
+    from ..outdir import ensure_folder
+    from ..progress import Progress
 
     start = time.perf_counter()
     figures: list[Figure] = record_figures({kind: ensure_folder(prep.out / folder) for kind, folder in KINDS.items()},
@@ -128,7 +128,7 @@ def mismatches(records: Mapping[int, Mapping[str, Any]], kept: Sequence[Landing]
 
 def _kept_results(prep: Prepared, kept: Sequence[Landing]) -> list[ScenarioResult]:
     """The re-simulated landings as results, the plant parameters flown relabelled with the dispersions."""
-    from slopeland.verification.cosim.flown import with_dispersion_sources
+    from ..cosim.flown import with_dispersion_sources
 
     dispersed = [d.field for d in prep.spec.dispersions]
     out = []
@@ -145,9 +145,9 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
     workers drew), JUnit and results.json over every record (one view), and the figures (drawn here when the
     workers did not: after an interrupt); the results and the paths written. Times the reports into
     ``prep.timings_s`` (and the plots drawn here)."""
-    from slopeland.verification.reports import write_reports
-    from slopeland.verification.reports.junit import write_junit
-    from slopeland.verification.reports.results_json import write_results_json
+    from ..reports import write_reports
+    from ..reports.junit import write_junit
+    from ..reports.results_json import write_results_json
 
     out, requirements, plant = prep.out, prep.checked.requirements, prep.checked.plant
     figures = kept.figures

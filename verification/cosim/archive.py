@@ -32,8 +32,9 @@ from pathlib import Path
 from typing import BinaryIO
 
 from slopeland.errors import FMUError
-from slopeland.verification.executors import scratch_folder
-from slopeland.verification.validation import env_limit, regular_file
+
+from ..executors import scratch_folder
+from ..validation import env_limit, regular_file
 
 __all__ = [
     "MAX_MEMBERS",

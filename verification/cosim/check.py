@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.fmus.variables import BY_NAME
-from slopeland.verification.cosim.conformance import FAIL, ConformanceReport
-from slopeland.verification.cosim.mapping import (
+from ...fmus.variables import BY_NAME
+from .conformance import FAIL, ConformanceReport
+from .mapping import (
     APPLIED,
     CONTACT_VALUES,
     CONTRACT_NAMES,
@@ -27,7 +27,7 @@ from slopeland.verification.cosim.mapping import (
     PlantBinding,
     inspect_binding,
 )
-from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY
+from .scenario import PARAMETERS_OF_KEY
 
 __all__ = ["CheckResult", "check_plant"]
 
@@ -147,8 +147,9 @@ def check_plant(fmu_path: str | Path, map_path: str | Path | None = None,
     """Bind the FMU, fly the conformance manoeuvres (from ``scenario_path``'s start values when given) and
     collect every problem (empty: the contract is satisfied)."""
     from slopeland.errors import FMUError
-    from slopeland.verification.cosim.probe import NOMINAL, conformance_report
-    from slopeland.verification.cosim.scenario import load_scenario
+
+    from .probe import NOMINAL, conformance_report
+    from .scenario import load_scenario
 
     scenario = load_scenario(scenario_path) if scenario_path is not None else None
     binding, problems = inspect_binding(fmu_path, map_path)

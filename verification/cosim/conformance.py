@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.cosim.freeflight import camera_geometry
-from slopeland.verification.cosim.manoeuvres import MANOEUVRE_S, Flight
-from slopeland.verification.cosim.mapping import GEOMETRY, PARAMETERS, ROW_INDEX, STATES, PlantBinding
-from slopeland.verification.cosim.plausibility import CONTACT_TOLERANCE_M
-from slopeland.verification.cosim.units import KNOWN_UNITS
+from .freeflight import camera_geometry
+from .manoeuvres import MANOEUVRE_S, Flight
+from .mapping import GEOMETRY, PARAMETERS, ROW_INDEX, STATES, PlantBinding
+from .plausibility import CONTACT_TOLERANCE_M
+from .units import KNOWN_UNITS
 
 ROW_NAMES = ("dphi_dt", "dY_dt", "dZ_dt", "geometry", "free_fall", "thrust_step", "torque_step", "contact")
 """The conformance rows, in table order (names of ``[conformance] skip``)."""
@@ -123,7 +123,7 @@ def unit_suspects(r: float, suspects: Sequence[tuple[str, str | None, bool]]) ->
 
 def _suspects(binding: PlantBinding, names: Sequence[tuple[str, bool]]) -> list[tuple[str, str | None, bool]]:
     """(name, contract unit, direct) of the bound ``names`` that declare no unit."""
-    from slopeland.fmus.variables import BY_NAME
+    from ...fmus.variables import BY_NAME
 
     out = []
     for name, direct in names:

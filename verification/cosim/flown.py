@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from slopeland.verification.cosim.mapping import PARAMETERS, PlantBinding
-from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY
+from .mapping import PARAMETERS, PlantBinding
+from .scenario import PARAMETERS_OF_KEY
 
 SCENARIO, DEFAULT, DISPERSION = "scenario", "default", "dispersion"
 FIXED, UNBOUND, RUNNER = "mapping (fixed: the plant's own value)", "plant (unbound)", "runner"

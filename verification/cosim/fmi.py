@@ -29,7 +29,7 @@ log = logging.getLogger("slopeland.fmu")
 def extract_once(fmu_path: Path) -> str:
     """The FMU's extracted folder: checked against the archive limits and extracted once per content and run
     (:func:`~slopeland.verification.cosim.archive.extract_shared`)."""
-    from slopeland.verification.cosim.archive import extract_shared
+    from .archive import extract_shared
 
     return str(extract_shared(fmu_path))
 

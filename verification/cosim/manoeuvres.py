@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slopeland.verification.cosim.mapping import ROW_INDEX
-from slopeland.verification.cosim.plant import Plant
+from .mapping import ROW_INDEX
+from .plant import Plant
 
 MANOEUVRE_S = 0.4
 """Length of the thrust and torque manoeuvres [s]: a 0.2 s settle and a 0.2 s measurement."""

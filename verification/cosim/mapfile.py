@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.fmus.variables import VARIABLES
-from slopeland.verification.validation import Fields, read_toml
+from ...fmus.variables import VARIABLES
+from ..validation import Fields, read_toml
 
 INPUTS = ("u1", "u2")
 STATES = ("Y", "Z", "phi", "vY", "vZ", "omega")
@@ -103,7 +103,7 @@ def _parse_entry(fields: Fields, contract: str, entry: Any) -> MappingEntry:
 
 def _parse_conformance(fields: Fields, table: Any) -> dict[str, str]:
     """``[conformance] skip = { row = "why" }``: each row a conformance row name, each reason non-empty."""
-    from slopeland.verification.cosim.conformance import ROW_NAMES
+    from .conformance import ROW_NAMES
 
     table = fields.table(CONFORMANCE_TABLE, table)
     fields.sub(f"{CONFORMANCE_TABLE}.").unknown(table, ("skip",))

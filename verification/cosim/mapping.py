@@ -22,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import FMUError
-from slopeland.fmus.build import platform_binary_dir
-from slopeland.fmus.variables import BY_NAME
-from slopeland.verification.cosim.fmi import FMUIdentity
-from slopeland.verification.cosim.mapfile import (
+
+from ...fmus.build import platform_binary_dir
+from ...fmus.variables import BY_NAME
+from .fmi import FMUIdentity
+from .mapfile import (
     INPUTS,
     PARAMETERS,
     REQUIRED,
@@ -34,8 +35,8 @@ from slopeland.verification.cosim.mapfile import (
     MappingFile,
     load_mapping_file,
 )
-from slopeland.verification.cosim.problems import check_command, problem_text
-from slopeland.verification.cosim.units import KNOWN_UNITS, Unit, fmu_units, resolve_unit
+from .problems import check_command, problem_text
+from .units import KNOWN_UNITS, Unit, fmu_units, resolve_unit
 
 GEOMETRY = ("h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R", "div_L", "div_R", "ventral_flow")
 APPLIED = ("u1_applied", "u2_applied")
@@ -160,7 +161,7 @@ class PlantBinding:
 def _read_description(fmu_path: Path):
     from fmpy import read_model_description
 
-    from slopeland.verification.cosim.archive import check_archive, fmi_version, one_line
+    from .archive import check_archive, fmi_version, one_line
 
     names = check_archive(fmu_path)  # a regular file, a zip within the size limits, with a modelDescription.xml
     version = fmi_version(fmu_path)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.cosim.trace import MetricValue, Trace
+from .trace import MetricValue, Trace
 
 
 def _rmse(x: np.ndarray) -> float | None:

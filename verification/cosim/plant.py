@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slopeland.verification.cosim.fmi import FMUInstance
-from slopeland.verification.cosim.freeflight import FreeFlight, camera_geometry
-from slopeland.verification.cosim.mapping import (
+from .fmi import FMUInstance
+from .freeflight import FreeFlight, camera_geometry
+from .mapping import (
     APPLIED,
     CONTACT_VALUES,
     GEOMETRY,
@@ -36,7 +36,7 @@ from slopeland.verification.cosim.mapping import (
     PlantBinding,
     bind_plant,
 )
-from slopeland.verification.cosim.touchdown import TouchdownLocator, foot_gap
+from .touchdown import TouchdownLocator, foot_gap
 
 __all__ = ["Plant", "camera_geometry", "get_plant"]
 
@@ -227,7 +227,7 @@ _PLANTS: dict[tuple, Plant] = {}
 
 def get_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> Plant:
     """The process-wide plant for this FMU and mapping: checked, extracted and instantiated once, then reused."""
-    from slopeland.verification.cosim.archive import file_key
+    from .archive import file_key
 
     fmu_path = Path(fmu_path).resolve()
     stamp = file_key(fmu_path) if fmu_path.exists() else (str(fmu_path), None, None)

@@ -23,10 +23,11 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import FMUError, SlopelandError
-from slopeland.verification.cosim.conformance import CONFORMANCE_VERSION, ConformanceReport
-from slopeland.verification.cosim.mapping import PlantBinding
-from slopeland.verification.cosim.problems import check_command, problem_text
-from slopeland.verification.cosim.scenario import Scenario, validate_scenario
+
+from .conformance import CONFORMANCE_VERSION, ConformanceReport
+from .mapping import PlantBinding
+from .problems import check_command, problem_text
+from .scenario import Scenario, validate_scenario
 
 __all__ = ["PROBE_TIMEOUT_S", "cache_dir", "conformance_report", "nominal_scenario", "probe_fmu"]
 
@@ -62,7 +63,8 @@ def _start_values(binding: PlantBinding, scenario: Scenario) -> dict[str, float]
 def cache_key(binding: PlantBinding, scenario: Scenario) -> str:
     """SHA-256 of everything a report depends on (docstring of this module)."""
     from slopeland import __version__
-    from slopeland.verification.cosim.archive import sha256_file
+
+    from .archive import sha256_file
 
     doc = [sha256_file(binding.fmu_path), sha256_file(binding.map_path) if binding.map_path else None,
            __version__, CONFORMANCE_VERSION, sorted(scenario.plant_parameters().items()),
@@ -95,9 +97,9 @@ def _values_text(values: dict[str, float]) -> str:
 
 def _check_in_child(args: tuple[PlantBinding, dict[str, float], float, str]) -> dict[str, Any] | str:
     """In the child: load the plant, initialise it, fly the manoeuvres; the report as plain data, or the error."""
-    from slopeland.verification.cosim.conformance import evaluate
-    from slopeland.verification.cosim.manoeuvres import fly_manoeuvres, initialise
-    from slopeland.verification.cosim.plant import Plant
+    from .conformance import evaluate
+    from .manoeuvres import fly_manoeuvres, initialise
+    from .plant import Plant
 
     binding, params, step_s, start = args
     try:
@@ -119,7 +121,7 @@ def conformance_report(binding: PlantBinding, scenario: Scenario | None = None, 
                        timeout_s: float = PROBE_TIMEOUT_S) -> ConformanceReport:  # fmt: skip
     """The plant's conformance report, from the cache or flown in a supervised child; raises FMUError when the
     FMU cannot be loaded or initialised (or crashes, or hangs)."""
-    from slopeland.verification.executors import supervise_one
+    from ..executors import supervise_one
 
     scenario = scenario or nominal_scenario()
     key = cache_key(binding, scenario)

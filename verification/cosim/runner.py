@@ -29,18 +29,19 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.controller import CONTROLLERS, make_controller
-from slopeland.controller.base import Controller, Measurements
 from slopeland.errors import ConfigError, ControllerError, FMIStepError, ended_by, foreign_exit
-from slopeland.verification.cosim.flown import flown_parameters, parameters_of_keys
-from slopeland.verification.cosim.mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
-from slopeland.verification.cosim.metrics import compute_metrics
-from slopeland.verification.cosim.plant import Plant
-from slopeland.verification.cosim.plausibility import contact_violation, step_violation
-from slopeland.verification.cosim.scenario import PARAMETERS_OF_KEY, Scenario
-from slopeland.verification.cosim.sensors import make_sensing
-from slopeland.verification.cosim.trace import MEASUREMENT_COLUMNS, Trace, derived_columns
-from slopeland.verification.executors import mark_phase
+
+from ...controller import CONTROLLERS, make_controller
+from ...controller.base import Controller, Measurements
+from ..executors import mark_phase
+from .flown import flown_parameters, parameters_of_keys
+from .mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
+from .metrics import compute_metrics
+from .plant import Plant
+from .plausibility import contact_violation, step_violation
+from .scenario import PARAMETERS_OF_KEY, Scenario
+from .sensors import make_sensing
+from .trace import MEASUREMENT_COLUMNS, Trace, derived_columns
 
 END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error", "plant_contract")
 """How a run ends; ``plant_contract``: the plant broke a contract invariant (:mod:`.plausibility`): ERR."""

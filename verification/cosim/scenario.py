@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.fmus.variables import BY_NAME, PARAMETER_DEFAULTS
-from slopeland.verification.validation import Fields, env_limit, read_toml
+
+from ...fmus.variables import BY_NAME, PARAMETER_DEFAULTS
+from ..validation import Fields, env_limit, read_toml
 
 _INF = math.inf
 #: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields.
@@ -188,7 +189,7 @@ def _validate_limits(fields: Fields, table: dict[str, Any]) -> dict[str, float]:
 
 def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
     """Validate a scenario dict (from TOML or Python) into a :class:`Scenario`; ``source`` names it in errors."""
-    from slopeland.verification.cosim.sensors import validate_sensors
+    from .sensors import validate_sensors
 
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{source or 'scenario'}: must be a table (got {type(raw).__name__})")
@@ -273,7 +274,7 @@ def _check_controller(source: str, name: str, settings: dict[str, Any], setpoint
     """Configure a built-in controller once, so bad settings are reported with the scenario's file. A user's
     ``module:Class`` is checked as a name only: its code is imported and run in the supervised child that
     flies the scenario, never in this process."""
-    from slopeland.controller import check_name, make_controller
+    from ...controller import check_name, make_controller
 
     try:
         if ":" in name:

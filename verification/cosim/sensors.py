@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.controller.base import Measurements
-from slopeland.verification.cosim.mapping import ROW_INDEX
-from slopeland.verification.validation import Fields
+from ...controller.base import Measurements
+from ..validation import Fields
+from .mapping import ROW_INDEX
 
 _NUMERIC: dict[str, float] = {
     "div_noise_std_per_s": 0.0,

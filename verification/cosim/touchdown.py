@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, MutableSequence, Sequence
 
-from slopeland.verification.cosim.freeflight import SUBSTEPS, FreeFlight, camera_geometry
-from slopeland.verification.cosim.mapping import GEOMETRY, ROW_INDEX, STATES
+from .freeflight import SUBSTEPS, FreeFlight, camera_geometry
+from .mapping import GEOMETRY, ROW_INDEX, STATES
 
 #: (value, its time derivative) pairs of the contract row, interpolated by cubic Hermite around a touchdown
 HERMITE_PAIRS = tuple(

@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.controller.outputs import divergence_outputs
-from slopeland.fmus.variables import BY_NAME
-from slopeland.verification.cosim.mapping import REAL_OUTPUTS
-from slopeland.verification.jsondata import dumps
+from ...controller.outputs import divergence_outputs
+from ...fmus.variables import BY_NAME
+from ..jsondata import dumps
+from .mapping import REAL_OUTPUTS
 
 MetricValue = float | int | bool | str | None
 

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from slopeland.fmus.variables import UNITS
+from ...fmus.variables import UNITS
 
 __all__ = ["KNOWN_UNITS", "Unit", "resolve_unit"]
 

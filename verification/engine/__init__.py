@@ -23,26 +23,26 @@ probe (:func:`~slopeland.verification.executors.supervise_one`); tests/test_layo
 
 from __future__ import annotations
 
-from slopeland.verification.engine.figures import Figure
-from slopeland.verification.engine.fly import cached_requirements, fly_and_check, run_error
-from slopeland.verification.engine.inputs import RunInputs, requirements_sha
-from slopeland.verification.engine.landing import (
+from .figures import Figure
+from .fly import cached_requirements, fly_and_check, run_error
+from .inputs import RunInputs, requirements_sha
+from .landing import (
     TIMING_FIELDS,
     Landing,
     LandingTask,
     errored_record,
     scenario_result,
 )
-from slopeland.verification.engine.owned import owned_run
-from slopeland.verification.engine.plan import Invalid, Keep, Plan, default_scenarios_path, validated
-from slopeland.verification.engine.preflight import (
+from .owned import owned_run
+from .plan import Invalid, Keep, Plan, default_scenarios_path, validated
+from .preflight import (
     PlantCheck,
     check_pairs,
     controller_signals,
     known_controller_signals,
     preflight,
 )
-from slopeland.verification.engine.run import MAX_JOBS_PER_CORE, draw, executor_for, fly, fly_alone, job_count
+from .run import MAX_JOBS_PER_CORE, draw, executor_for, fly, fly_alone, job_count
 
 __all__ = [
     "MAX_JOBS_PER_CORE",

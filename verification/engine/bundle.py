@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slopeland.errors import ConfigError
-from slopeland.verification.monitors.sources import RequirementSources, requirement_files
+
+from ..monitors.sources import RequirementSources, requirement_files
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class FileBundle:
 
     def materialize(self, root: Path | None = None) -> tuple[str, str | None, RequirementSources]:
         """Write the files under ``root`` (default: the temp folder) once; return (fmu, mapping, requirements)."""
-        from slopeland.verification.outdir import inside
+        from ..outdir import inside
 
         folder = (root or Path(tempfile.gettempdir()) / "slopeland-bundles") / self.digest()
         req_dir = folder / "requirements"

@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import OutputError, SlopelandError
-from slopeland.verification.cosim.scenario import Scenario
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.engine.landing import Landing, LandingTask, errored_record, flown_record
-from slopeland.verification.monitors.sources import RequirementSources, as_sources
-from slopeland.verification.monitors.verdict import Verdict
+
+from ..cosim.scenario import Scenario
+from ..cosim.trace import Trace
+from ..monitors.sources import RequirementSources, as_sources
+from ..monitors.verdict import Verdict
+from .landing import Landing, LandingTask, errored_record, flown_record
 
 __all__ = ["cached_requirements", "fly_and_check", "fly_one", "run_error"]
 
@@ -29,7 +30,7 @@ def cached_requirements(sources: RequirementSources) -> list:
     """The requirement specs of ``sources``, loaded once per process (none: the monitors are not imported)."""
     if not sources:
         return []
-    from slopeland.verification.monitors.requirements import load_requirements
+    from ..monitors.requirements import load_requirements
 
     return load_requirements(sources)
 
@@ -47,8 +48,8 @@ def fly_and_check(
     ``timings`` (if given) receives the seconds spent in ``simulation`` and ``monitors``; ``only`` (if not
     empty) restricts the requirements to these IDs.
     """
-    from slopeland.verification.cosim.plant import get_plant
-    from slopeland.verification.cosim.runner import run_scenario
+    from ..cosim.plant import get_plant
+    from ..cosim.runner import run_scenario
 
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))
@@ -56,7 +57,7 @@ def fly_and_check(
     specs = [r for r in cached_requirements(as_sources(requirements)) if not only or r.id in only]
     verdicts: list[Verdict] = []
     if specs:  # (none: the monitors are not imported)
-        from slopeland.verification.monitors.requirements import evaluate_all
+        from ..monitors.requirements import evaluate_all
 
         verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
     if timings is not None:
@@ -97,7 +98,7 @@ def fly_one(task: LandingTask) -> Landing:
 def _write_kept(task: LandingTask, trace: Trace, verdicts: list[Verdict], sources: RequirementSources,
                 timings: dict[str, float]) -> None:  # fmt: skip
     """``traces/<id>.parquet``, the recording and the scenario plot the plan keeps, into its folder."""
-    from slopeland.verification.outdir import inside, replacing
+    from ..outdir import inside, replacing
 
     keep, sid = task.keep, trace.info.scenario_id
     out = Path(keep.folder)
@@ -106,7 +107,7 @@ def _write_kept(task: LandingTask, trace: Trace, verdicts: list[Verdict], source
         trace.to_parquet(tmp)
     timings["traces"] = time.perf_counter() - start
     if keep.recordings:
-        from slopeland.verification.recording import record_trace
+        from ..recording import record_trace
 
         start = time.perf_counter()
         record_trace(inside(out, "recordings", f"{sid}.rrd"), trace, verdicts, cached_requirements(sources))
@@ -122,8 +123,8 @@ def _write_kept(task: LandingTask, trace: Trace, verdicts: list[Verdict], source
 @functools.lru_cache(maxsize=2)
 def _plotter(sources: RequirementSources) -> tuple[Any, dict[str, str], dict[str, list]]:
     """This process's scenario plotter (its figure is drawn once) and the requirements' check summaries/signals."""
-    from slopeland.verification.monitors.checked import checked_signals
-    from slopeland.verification.reports.plots import ScenarioPlotter
+    from ..monitors.checked import checked_signals
+    from ..reports.plots import ScenarioPlotter
 
     requirements = cached_requirements(sources)
     hints = {r.id: r.check_summary for r in requirements}

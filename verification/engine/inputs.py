@@ -6,15 +6,15 @@ import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from slopeland.verification.engine.bundle import FileBundle
-from slopeland.verification.monitors.sources import RequirementSources, as_sources, requirement_files
+from ..monitors.sources import RequirementSources, as_sources, requirement_files
+from .bundle import FileBundle
 
 __all__ = ["RunInputs", "requirements_sha"]
 
 
 def requirements_sha(sources: RequirementSources) -> str:
     """SHA-256 of every requirement file by file name, in load order (where the files live does not matter)."""
-    from slopeland.verification.cosim.archive import sha256_file
+    from ..cosim.archive import sha256_file
 
     hashes: dict[str, str] = {}
     for f in requirement_files(sources):
@@ -48,7 +48,7 @@ class RunInputs:
     def of(cls, fmu_path: Path, map_path: Path | None, requirements: RequirementSources, *,
            plant: Path | None = None, fmi: int = 3) -> RunInputs:  # fmt: skip
         """The inputs with their hashes (the one place the FMU, the mapping and the requirement files are hashed)."""
-        from slopeland.verification.cosim.archive import sha256_file
+        from ..cosim.archive import sha256_file
 
         sources = as_sources(requirements)
         return cls(Path(fmu_path), Path(map_path) if map_path else None, sources, sha256_file(fmu_path),

@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.cosim.scenario import Scenario
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.engine.inputs import RunInputs
-from slopeland.verification.engine.plan import Keep
-from slopeland.verification.jsondata import plain
-from slopeland.verification.monitors.results import ScenarioResult
-from slopeland.verification.monitors.verdict import Verdict
+from ..cosim.scenario import Scenario
+from ..cosim.trace import Trace
+from ..jsondata import plain
+from ..monitors.results import ScenarioResult
+from ..monitors.verdict import Verdict
+from .inputs import RunInputs
+from .plan import Keep
 
 __all__ = ["TIMING_FIELDS", "Landing", "LandingTask", "errored_record", "flown_record", "scenario_result"]
 

@@ -6,8 +6,8 @@ import contextlib
 from collections.abc import Callable
 from pathlib import Path
 
-from slopeland.verification.executors import Interrupted, pause_at, signals_deferred
-from slopeland.verification.reports.manifest import OutputFolder, owned_output
+from ..executors import Interrupted, pause_at, signals_deferred
+from ..reports.manifest import OutputFolder, owned_output
 
 __all__ = ["owned_run"]
 

@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import SlopelandError
-from slopeland.verification.cosim.scenario import Scenario, validate_scenario
-from slopeland.verification.engine.inputs import RunInputs
-from slopeland.verification.monitors.sources import default_requirements_path
+
+from ..cosim.scenario import Scenario, validate_scenario
+from ..monitors.sources import default_requirements_path
+from .inputs import RunInputs
 
 __all__ = ["Invalid", "Item", "Keep", "Plan", "default_scenarios_path", "validated"]
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.cosim.scenario import Scenario
-from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
+from ..cosim.scenario import Scenario
+from ..executors import DEFAULT_TIME_LIMIT_S
 
 __all__ = ["PlantCheck", "check_pairs", "controller_signals", "known_controller_signals", "preflight"]
 
@@ -44,9 +44,9 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     ``check_tags=False`` accepts requirement tags no scenario has (one run checked alone: they do not apply).
     The plant's warnings are printed on stderr (one line each) unless ``quiet``.
     """
-    from slopeland.verification.cosim.mapping import bind_plant
-    from slopeland.verification.cosim.probe import probe_fmu
-    from slopeland.verification.cosim.runner import check_parameters_reachable
+    from ..cosim.mapping import bind_plant
+    from ..cosim.probe import probe_fmu
+    from ..cosim.runner import check_parameters_reachable
 
     binding = bind_plant(fmu_path, map_path)
     scenarios = list(scenarios)
@@ -71,8 +71,8 @@ def _check_requirements(requirements: list, scenarios: list[Scenario], made: lis
                         check_tags: bool) -> None:  # fmt: skip
     """The requirements' signals against the trace's and the controllers' (``made``: per scenario; None: not
     known), their tags against the scenarios' (raises SpecError)."""
-    from slopeland.verification.cosim.trace import STANDARD_SIGNALS
-    from slopeland.verification.monitors.requirements import check_against
+    from ..cosim.trace import STANDARD_SIGNALS
+    from ..monitors.requirements import check_against
 
     signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
     tags = {tag for s in scenarios for tag in s.tags}
@@ -93,7 +93,7 @@ def _user_key(scenario: Scenario) -> tuple[str, tuple[str, ...]]:
 
 def _made_signals(scenario: Scenario) -> tuple[str, ...]:
     """In the child: make the scenario's controller (a user's class) and return its signal names."""
-    from slopeland.verification.cosim.runner import controller_for
+    from ..cosim.runner import controller_for
 
     return tuple(controller_for(scenario).signal_names)
 
@@ -103,8 +103,8 @@ def controller_signals(scenarios: Iterable[Scenario], timeout_s: float | None) -
     once per class (:func:`_user_key`, with the first such scenario's settings) in a supervised child with a time
     limit of ``timeout_s``, its code never run in this process; None for one that raised, exited, crashed or
     hung there (and for every user controller when ``timeout_s`` is None: none is made)."""
-    from slopeland.verification.cosim.runner import controller_for
-    from slopeland.verification.executors import supervise_one
+    from ..cosim.runner import controller_for
+    from ..executors import supervise_one
 
     scenarios = list(scenarios)
     for scenario in scenarios:
@@ -120,7 +120,7 @@ def controller_signals(scenarios: Iterable[Scenario], timeout_s: float | None) -
 def known_controller_signals() -> set[str]:
     """The signals of every built-in controller: a requirement may name one even when the scenarios' own
     controllers lack it (those scenarios then get it as unverifiable); any other name is a typo."""
-    from slopeland.controller import CONTROLLERS
+    from ...controller import CONTROLLERS
 
     return {name for cls in CONTROLLERS.values() for name in cls().signal_names}
 
@@ -128,7 +128,8 @@ def known_controller_signals() -> set[str]:
 def check_pairs(requirements: list, scenarios: Iterable[Scenario], sources: Iterable[str] = ()) -> None:
     """Refuse a run in which no requirement applies to any scenario (nothing would be verified)."""
     from slopeland.errors import SpecError
-    from slopeland.verification.monitors.requirements import applicable
+
+    from ..monitors.requirements import applicable
 
     scenarios = list(scenarios)
     if not requirements:

@@ -10,8 +10,8 @@ import shlex
 from collections.abc import Sequence
 from pathlib import Path
 
-from slopeland.verification.engine.inputs import RunInputs
-from slopeland.verification.monitors.requirements import BUILTIN
+from ..monitors.requirements import BUILTIN
+from .inputs import RunInputs
 
 __all__ = ["campaign_replay", "verify_replays"]
 

@@ -9,12 +9,12 @@ from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from slopeland.verification.engine.figures import Figure, draw_figure
-from slopeland.verification.engine.fly import fly_one
-from slopeland.verification.engine.landing import Landing, LandingTask, errored_record
-from slopeland.verification.engine.plan import Invalid, Plan
-from slopeland.verification.executors import Executor, Outcome, SerialExecutor, make_executor, supervise_one
-from slopeland.verification.options import Where
+from ..executors import Executor, Outcome, SerialExecutor, make_executor, supervise_one
+from ..options import Where
+from .figures import Figure, draw_figure
+from .fly import fly_one
+from .landing import Landing, LandingTask, errored_record
+from .plan import Invalid, Plan
 
 __all__ = ["MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
 
@@ -27,7 +27,7 @@ def job_count(jobs: int | None, items: int | None = None, flag: str = "--jobs") 
     the maximum (:data:`MAX_JOBS_PER_CORE` per core, or ``SLOPELAND_MAX_JOBS``; capping past it says so)."""
     import os
 
-    from slopeland.verification.validation import env_limit
+    from ..validation import env_limit
 
     cores = os.cpu_count() or 1
     limit = env_limit("SLOPELAND_MAX_JOBS", MAX_JOBS_PER_CORE * cores)

@@ -37,13 +37,14 @@ reaches the whole process group; only the main process decides).
 from __future__ import annotations
 
 from slopeland.errors import ConfigError
-from slopeland.verification.executors.base import DEFAULT_TIME_LIMIT_S, Executor, Item, Outcome
-from slopeland.verification.executors.child import supervise_one
-from slopeland.verification.executors.dask import DaskExecutor, check_scheduler_address
-from slopeland.verification.executors.interrupts import Interrupted, pause_at, signals_deferred, stop_on_signals
-from slopeland.verification.executors.local import PebbleExecutor, SerialExecutor
-from slopeland.verification.executors.supervision import describe_exception, killed_from_outside, worker_context
-from slopeland.verification.executors.worker import mark_phase, scratch_folder
+
+from .base import DEFAULT_TIME_LIMIT_S, Executor, Item, Outcome
+from .child import supervise_one
+from .dask import DaskExecutor, check_scheduler_address
+from .interrupts import Interrupted, pause_at, signals_deferred, stop_on_signals
+from .local import PebbleExecutor, SerialExecutor
+from .supervision import describe_exception, killed_from_outside, worker_context
+from .worker import mark_phase, scratch_folder
 
 __all__ = [
     "DEFAULT_TIME_LIMIT_S",

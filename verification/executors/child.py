@@ -22,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import OutputError
-from slopeland.verification.executors.base import Outcome
-from slopeland.verification.executors.interrupts import signals_deferred
-from slopeland.verification.executors.supervision import describe_exception, exit_text, outside_exit
-from slopeland.verification.executors.worker import new_scratch, read_marker, run_item, start_worker
+
+from .base import Outcome
+from .interrupts import signals_deferred
+from .supervision import describe_exception, exit_text, outside_exit
+from .worker import new_scratch, read_marker, run_item, start_worker
 
 __all__ = ["supervise_one"]
 

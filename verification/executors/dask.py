@@ -20,10 +20,11 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.verification.executors.base import Executor, Item, Outcome
-from slopeland.verification.executors.local import SerialExecutor
-from slopeland.verification.executors.supervision import describe_exception, supervise, worker_context
-from slopeland.verification.executors.worker import new_scratch, start_worker, watch_owner
+
+from .base import Executor, Item, Outcome
+from .local import SerialExecutor
+from .supervision import describe_exception, supervise, worker_context
+from .worker import new_scratch, start_worker, watch_owner
 
 __all__ = ["DaskExecutor", "check_scheduler_address"]
 

@@ -9,10 +9,11 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from slopeland.errors import OutputError, ended_by, foreign_exit
-from slopeland.verification.executors.base import Executor, Item, Outcome
-from slopeland.verification.executors.interrupts import signals_deferred
-from slopeland.verification.executors.supervision import describe_exception, supervise, worker_context
-from slopeland.verification.executors.worker import new_scratch, start_worker, use_scratch
+
+from .base import Executor, Item, Outcome
+from .interrupts import signals_deferred
+from .supervision import describe_exception, supervise, worker_context
+from .worker import new_scratch, start_worker, use_scratch
 
 __all__ = ["PebbleExecutor", "SerialExecutor"]
 

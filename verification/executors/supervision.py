@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import OutputError, SlopelandError
-from slopeland.verification.executors.base import Item, Outcome
-from slopeland.verification.executors.worker import process_alive, read_marker, run_item
+
+from .base import Item, Outcome
+from .worker import process_alive, read_marker, run_item
 
 __all__ = ["PRELOAD", "describe_exception", "exit_text", "killed_from_outside", "outside_exit", "supervise",
            "worker_context"]  # fmt: skip

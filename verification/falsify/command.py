@@ -18,13 +18,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.engine import executor_for, owned_run
-from slopeland.verification.executors import Executor, Interrupted, pause_at
-from slopeland.verification.falsify.prepare import Falsification, manifest, prepare
-from slopeland.verification.falsify.search import Search, SearchContext
-from slopeland.verification.falsify.store import FalsifyStore
-from slopeland.verification.options import SpecOptions
-from slopeland.verification.reports.manifest import OutputFolder
+from ..engine import executor_for, owned_run
+from ..executors import Executor, Interrupted, pause_at
+from ..options import SpecOptions
+from ..reports.manifest import OutputFolder
+from .prepare import Falsification, manifest, prepare
+from .search import Search, SearchContext
+from .store import FalsifyStore
 
 __all__ = ["FalsifyOptions", "falsify_command", "point_budgets", "run_searches"]
 
@@ -109,7 +109,7 @@ def falsify_command(opts: FalsifyOptions, fmu_path: Path, argv: list[str]) -> in
 
 def _open(run: _Falsify, folder: OutputFolder) -> dict:
     """The store in the owned folder, fresh or resumed (its files claimed); the stored records by key."""
-    from slopeland.verification.falsify.outputs import falsify_files
+    from .outputs import falsify_files
 
     plan = run.plan
     plan.out = folder.root
@@ -123,7 +123,7 @@ def _open(run: _Falsify, folder: OutputFolder) -> dict:
 
 def _fly(run: _Falsify, folder: OutputFolder) -> int:
     """Every search on one executor, then the outputs with the falsifying cases replayed on it."""
-    from slopeland.verification.falsify.outputs import NOISE_RECHECK_SEEDS, write_outputs, written_files
+    from .outputs import NOISE_RECHECK_SEEDS, write_outputs, written_files
 
     plan, opts = run.plan, run.opts
     stored = _open(run, folder)
@@ -154,7 +154,7 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
 
 def _stopped(run: _Falsify, folder: OutputFolder, exc: Interrupted) -> int:
     """The partial summary of what was flown (no re-flights); the store holds every finished landing."""
-    from slopeland.verification.falsify.outputs import write_outputs
+    from .outputs import write_outputs
 
     if run.store is None:
         _open(run, folder)
@@ -168,7 +168,7 @@ def _stopped(run: _Falsify, folder: OutputFolder, exc: Interrupted) -> int:
 
 
 def _print_plan(plan: Falsification, executor: Executor) -> None:
-    from slopeland.verification.falsify.optimisers import describe
+    from .optimisers import describe
 
     space = plan.space
     print(f"falsify {plan.spec.name}: {space.d} searched dimensions "

@@ -27,8 +27,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.verification.monitors.ranking import worst_first_key
-from slopeland.verification.monitors.requirements import DurationCheck, MetricCheck, Requirement
+
+from ..monitors.ranking import worst_first_key
+from ..monitors.requirements import DurationCheck, MetricCheck, Requirement
 
 __all__ = ["ERRORED_FIRST", "FLOOR", "OBJECTIVE_VERSION", "Target", "errored_score", "scale_of", "score"]
 

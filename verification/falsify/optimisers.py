@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.options import OPTIMIZERS
+
+from ..options import OPTIMIZERS
 
 __all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "describe", "optimise", "staliro_missing"]
 

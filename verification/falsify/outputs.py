@@ -15,17 +15,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from slopeland.verification.engine import Keep, Plan, RunInputs, fly, scenario_result, validated
-from slopeland.verification.executors import Executor
-from slopeland.verification.falsify.objective import Target
-from slopeland.verification.falsify.search import Search
-from slopeland.verification.falsify.store import MANIFEST_FORMAT
-from slopeland.verification.monitors.requirements import Requirement, requirement_files
-from slopeland.verification.outdir import replacing, write_text
+from ..engine import Keep, Plan, RunInputs, fly, scenario_result, validated
+from ..executors import Executor
+from ..monitors.requirements import Requirement, requirement_files
+from ..outdir import replacing, write_text
+from .objective import Target
+from .search import Search
+from .store import MANIFEST_FORMAT
 
 if TYPE_CHECKING:
-    from slopeland.verification.falsify.command import FalsifyOptions
-    from slopeland.verification.falsify.prepare import Falsification
+    from .command import FalsifyOptions
+    from .prepare import Falsification
 
 __all__ = ["NOISE_RECHECK_SEEDS", "falsify_files", "noise_seeds", "replay_words", "requirement_entry", "write_outputs",
            "written_files"]  # fmt: skip
@@ -152,7 +152,7 @@ def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], pla
             opts: FalsifyOptions, executor: Executor) -> dict[str, Any]:  # fmt: skip
     """Fly the written TOML again on the engine and compare its verdict with the search's, bit for bit; its trace,
     plot and recording written beside it (a replay that crashed or errored is not reproduced)."""
-    from slopeland.verification.cosim.scenario import load_scenario
+    from ..cosim.scenario import load_scenario
 
     scenario = load_scenario(toml)
     (landing,) = fly(Plan.of([scenario], plan.inputs, Keep(trace=True)), executor)
@@ -169,11 +169,11 @@ def _write_case(folder: Path, requirement_id: str, trace: Any, verdicts: list, o
     with replacing(folder / f"{requirement_id}.parquet") as tmp:
         trace.to_parquet(tmp)
     if opts.plots:
-        from slopeland.verification.reports.plots import ScenarioPlotter
+        from ..reports.plots import ScenarioPlotter
 
         ScenarioPlotter().plot(trace, folder / f"{requirement_id}.png", verdicts)
     if opts.recordings:
-        from slopeland.verification.recording import record_trace
+        from ..recording import record_trace
 
         record_trace(folder / f"{requirement_id}.rrd", trace, verdicts)
 
@@ -202,8 +202,8 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
 
     ``interrupted`` (the signal's name), or no ``executor``: a partial summary of what was flown, without the
     falsifying cases' re-flights (replay, noise re-check)."""
-    from slopeland.verification.jsondata import dumps
-    from slopeland.verification.reports.results_json import collect_provenance
+    from ..jsondata import dumps
+    from ..reports.results_json import collect_provenance
 
     entries: dict[str, dict[str, Any]] = {}
     for requirement in plan.selected:

@@ -13,17 +13,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign.spec import CampaignSpec, load_campaign, seed_value
-from slopeland.verification.engine import RunInputs
-from slopeland.verification.falsify.objective import OBJECTIVE_VERSION, Target
-from slopeland.verification.falsify.space import SearchSpace, search_space
-from slopeland.verification.monitors.requirements import BUILTIN, Requirement, applicable, as_sources
-from slopeland.verification.options import OPTIMIZERS, STOP_RULES, param
-from slopeland.verification.validation import Fields
+
+from ..campaign.spec import CampaignSpec, load_campaign, seed_value
+from ..engine import RunInputs
+from ..monitors.requirements import BUILTIN, Requirement, applicable, as_sources
+from ..options import OPTIMIZERS, STOP_RULES, param
+from ..validation import Fields
+from .objective import OBJECTIVE_VERSION, Target
+from .space import SearchSpace, search_space
 
 if TYPE_CHECKING:
-    from slopeland.verification.cosim.scenario import Scenario
-    from slopeland.verification.falsify.command import FalsifyOptions
+    from ..cosim.scenario import Scenario
+    from .command import FalsifyOptions
 
 __all__ = ["DEFAULTS", "Falsification", "default_noise_seed", "manifest", "prepare", "refusal"]
 
@@ -109,7 +110,7 @@ def _select(requirements: list[Requirement], only: tuple[str, ...], tags: tuple[
 def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:
     """The search method and stop rule (flag > spec > default), each one of the registry's; a method whose
     library is missing is refused here, before anything flies."""
-    from slopeland.verification.falsify.optimisers import staliro_missing
+    from .optimisers import staliro_missing
 
     optimizer = fields.choice("--optimizer", param("optimizer", opts.optimizer, settings, defaults=DEFAULTS),
                               OPTIMIZERS)  # fmt: skip
@@ -120,8 +121,8 @@ def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> t
 
 def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     """Load and check everything; raises SlopelandError on bad input (nothing flies)."""
-    from slopeland.verification.engine import preflight
-    from slopeland.verification.monitors.requirements import load_requirements
+    from ..engine import preflight
+    from ..monitors.requirements import load_requirements
 
     spec = load_campaign(opts.spec)
     settings, space, fields = dict(spec.falsify), search_space(spec), Fields()
@@ -147,7 +148,7 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
 
 def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
     """The box centre on every enumerated point: what preflight and the signal check look at."""
-    from slopeland.verification.cosim.scenario import validate_scenario
+    from ..cosim.scenario import validate_scenario
 
     centre = [0.5] * space.d
     return [validate_scenario(space.scenario(centre, point, "preflight", 0), f"{space.spec.source} [centre]")
@@ -157,7 +158,7 @@ def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
 def _signals(scenarios: list[Scenario], timeout_s: float) -> frozenset[str] | None:
     """The signal names every candidate's controller has (those of each centre scenario's controller; a user's
     made in a supervised child), None when a user's controller could not be made there."""
-    from slopeland.verification.engine import controller_signals
+    from ..engine import controller_signals
 
     made = controller_signals(scenarios, timeout_s)
     return None if None in made else frozenset.intersection(*map(frozenset, made))
@@ -165,7 +166,7 @@ def _signals(scenarios: list[Scenario], timeout_s: float) -> frozenset[str] | No
 
 def manifest(plan: Falsification, combined: bool) -> dict[str, Any]:
     """What the store's records depend on (a resume must match it; the budget may differ)."""
-    from slopeland.verification.falsify.optimisers import describe
+    from .optimisers import describe
 
     return {
         "name": plan.spec.name,

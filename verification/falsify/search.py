@@ -17,12 +17,13 @@ from typing import Any
 import numpy as np
 
 from slopeland.errors import ConfigError
-from slopeland.verification.engine import Plan, RunInputs, fly, validated
-from slopeland.verification.executors import Executor, signals_deferred
-from slopeland.verification.falsify.objective import Target, errored_score
-from slopeland.verification.falsify.optimisers import SearchOver, optimise
-from slopeland.verification.falsify.space import SearchSpace
-from slopeland.verification.falsify.store import FalsifyStore
+
+from ..engine import Plan, RunInputs, fly, validated
+from ..executors import Executor, signals_deferred
+from .objective import Target, errored_score
+from .optimisers import SearchOver, optimise
+from .space import SearchSpace
+from .store import FalsifyStore
 
 __all__ = ["Search", "SearchContext"]
 

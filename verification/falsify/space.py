@@ -23,8 +23,9 @@ from functools import cached_property
 from typing import Any
 
 from slopeland.errors import ConfigError
-from slopeland.verification.campaign.spec import CampaignSpec, Dispersion
-from slopeland.verification.validation import is_number
+
+from ..campaign.spec import CampaignSpec, Dispersion
+from ..validation import is_number
 
 __all__ = ["Dimension", "SearchSpace", "search_space"]
 

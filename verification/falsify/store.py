@@ -13,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from slopeland.verification.campaign.store import CampaignStore, Schema, check_campaign_record, check_fields
-from slopeland.verification.validation import is_number
+from ..campaign.store import CampaignStore, Schema, check_campaign_record, check_fields
+from ..validation import is_number
 
 __all__ = ["MANIFEST_FORMAT", "MUST_MATCH", "FalsifyStore", "check_falsify_record", "record_key"]
 

@@ -19,15 +19,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from slopeland.verification.cosim.trace import UNITS, Trace, signal_columns
-from slopeland.verification.monitors.requirements import (
+from ..cosim.trace import UNITS, Trace, signal_columns
+from .requirements import (
     METRICS,
     DurationCheck,
     MetricCheck,
     Requirement,
     TemporalCheck,
 )
-from slopeland.verification.monitors.stl import (
+from .stl import (
     Arith,
     Compare,
     Const,

@@ -39,17 +39,18 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from slopeland.errors import SpecError
-from slopeland.verification.cosim.trace import STANDARD_SIGNALS, Trace
-from slopeland.verification.monitors.sources import (
+
+from ..cosim.trace import STANDARD_SIGNALS, Trace
+from ..validation import Fields, did_you_mean, read_toml
+from .sources import (
     BUILTIN,
     RequirementSources,
     as_sources,
     default_requirements_path,
     requirement_files,
 )
-from slopeland.verification.monitors.stl import Formula, parse, quoted, sample_step
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.validation import Fields, did_you_mean, read_toml
+from .stl import Formula, parse, quoted, sample_step
+from .verdict import Verdict
 
 __all__ = [
     "BUILTIN",

@@ -6,8 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.monitors.verdict import Verdict
+from ..cosim.trace import Trace
+from .verdict import Verdict
 
 
 @dataclass

@@ -15,10 +15,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypeVar
 
 from slopeland.errors import ConfigError
-from slopeland.verification.validation import did_you_mean
+
+from ..validation import did_you_mean
 
 if TYPE_CHECKING:
-    from slopeland.verification.monitors.requirements import Requirement
+    from .requirements import Requirement
 
 __all__ = ["Selection", "keyword_matcher", "split_list"]
 

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from slopeland.errors import SpecError
-from slopeland.verification.validation import env_limit
+
+from ..validation import env_limit
 
 __all__ = ["MAX_NESTING", "MAX_TERMS", "Evaluation", "Formula", "nodes", "parse", "quoted", "sample_step"]
 

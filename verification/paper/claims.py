@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.paper.reference import CONTROLLERS, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
-from slopeland.verification.paper.runs import PaperRuns
+from .reference import CONTROLLERS, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
+from .runs import PaperRuns
 
 __all__ = ["CLAIMS", "DECAY_FINAL_FRACTION", "DECAY_RATIO_TOL", "DECAY_RESIDUAL_FRACTION", "Claim", "evaluate_claims"]
 

@@ -18,15 +18,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.engine import owned_run
-from slopeland.verification.executors import Interrupted
-from slopeland.verification.options import Options
-from slopeland.verification.outdir import write_text
-from slopeland.verification.paper.claims import evaluate_claims
-from slopeland.verification.paper.figures import FIGURES
-from slopeland.verification.paper.runs import PaperRuns, run_paper
-from slopeland.verification.paper.tables import fig4_rows, markdown_report, table1_rows, table2_rows
-from slopeland.verification.reports.manifest import OutputFolder
+from ..engine import owned_run
+from ..executors import Interrupted
+from ..options import Options
+from ..outdir import write_text
+from ..reports.manifest import OutputFolder
+from .claims import evaluate_claims
+from .figures import FIGURES
+from .runs import PaperRuns, run_paper
+from .tables import fig4_rows, markdown_report, table1_rows, table2_rows
 
 __all__ = ["PaperOptions", "paper_command", "paper_report", "write_paper_html"]
 
@@ -48,7 +48,7 @@ def write_paper_html(path: Path, markdown_text: str, figures: Sequence[Path]) ->
     ``path`` it references by name) inlined as a data URI."""
     import markdown
 
-    from slopeland.verification.reports.page import data_uri, page
+    from ..reports.page import data_uri, page
 
     body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
     for figure in figures:
@@ -74,7 +74,7 @@ def paper_command(opts: PaperOptions, fmu_path: Path, argv: list[str]) -> int:
 
 
 def _reproduce(folder: OutputFolder, fmu_path: Path, map_path: Path | None, wall0: float) -> int:
-    from slopeland.verification.paper.figures import write_figures
+    from .figures import write_figures
 
     out = folder.root
     runs = run_paper(fmu_path, out, map_path=map_path, claim=lambda traces: folder.claim([*PAPER_FILES, *traces]))

@@ -19,10 +19,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.outdir import replacing
-from slopeland.verification.paper.reference import SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
-from slopeland.verification.paper.runs import PaperRuns
+from ..cosim.trace import Trace
+from ..outdir import replacing
+from .reference import SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
+from .runs import PaperRuns
 
 #: Interval between vehicle snapshots in Fig. 4 [s].
 SNAPSHOT_S = 1.0

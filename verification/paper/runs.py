@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from slopeland.errors import ConfigError
-from slopeland.verification.cosim.scenario import Scenario, load_scenario_set
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.monitors.requirements import BUILTIN, as_sources, default_requirements_path
-from slopeland.verification.monitors.results import ScenarioResult
-from slopeland.verification.paper.reference import (
+
+from ..cosim.scenario import Scenario, load_scenario_set
+from ..cosim.trace import Trace
+from ..monitors.requirements import BUILTIN, as_sources, default_requirements_path
+from ..monitors.results import ScenarioResult
+from .reference import (
     CONTROLLERS,
     SETPOINTS_PER_S,
     SLOPE_SETPOINT_PER_S,
@@ -29,7 +30,7 @@ from slopeland.verification.paper.reference import (
 )
 
 if TYPE_CHECKING:
-    from slopeland.verification.monitors.requirements import Requirement
+    from ..monitors.requirements import Requirement
 
 __all__ = ["PaperRuns", "check_paper_set", "default_paper_scenarios_path", "run_paper"]
 
@@ -105,10 +106,10 @@ def run_paper(
 
     ``claim`` is told the traces this writes (paths in ``out_dir``) once everything is checked, before the first
     landing flies."""
-    from slopeland.verification.engine import Keep, Plan, RunInputs, executor_for, fly, preflight, scenario_result
-    from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
-    from slopeland.verification.monitors.requirements import load_requirements
-    from slopeland.verification.options import Where
+    from ..engine import Keep, Plan, RunInputs, executor_for, fly, preflight, scenario_result
+    from ..executors import DEFAULT_TIME_LIMIT_S
+    from ..monitors.requirements import load_requirements
+    from ..options import Where
 
     wall0 = time.perf_counter()
     path = Path(scenarios_path) if scenarios_path else default_paper_scenarios_path()

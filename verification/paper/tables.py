@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from slopeland.verification.paper.reference import (
+from .reference import (
     CONTROLLERS,
     FIG4_DRIFT_OFF_APPROX_M,
     SETPOINTS_PER_S,
@@ -21,7 +21,7 @@ from slopeland.verification.paper.reference import (
     flat_id,
     slope_id,
 )
-from slopeland.verification.paper.runs import PaperRuns
+from .runs import PaperRuns
 
 Row = dict[str, Any]
 _EXTRA = ("vz_touchdown", "vy_touchdown", "t_touchdown")

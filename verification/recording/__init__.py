@@ -26,11 +26,11 @@ os.environ.setdefault("MIMALLOC_ARENA_RESERVE", MIMALLOC_ARENA_RESERVE)
 
 def __getattr__(name: str) -> Any:
     if name in ("record_trace", "write_recording"):
-        from slopeland.verification.recording import writer
+        from . import writer
 
         return getattr(writer, name)
     if name == "view":
-        from slopeland.verification.recording.viewer import view
+        from .viewer import view
 
         return view
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

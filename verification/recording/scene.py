@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import rerun as rr
 
-from slopeland.verification.recording import style as st
+from . import style as st
 
 
 def camera_positions(Y: np.ndarray, Z: np.ndarray, phi: np.ndarray, b_c_m: float) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from slopeland.verification.cosim.trace import DRIFT
+from ..cosim.trace import DRIFT
 
 Rgb = tuple[int, int, int]
 

@@ -25,13 +25,13 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slopeland.verification.cosim.trace import Trace, signal_columns
-from slopeland.verification.monitors.checked import checked_signals
-from slopeland.verification.monitors.requirements import Requirement
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.outdir import replacing
-from slopeland.verification.recording import scene
-from slopeland.verification.recording import style as st
+from ..cosim.trace import Trace, signal_columns
+from ..monitors.checked import checked_signals
+from ..monitors.requirements import Requirement
+from ..monitors.verdict import Verdict
+from ..outdir import replacing
+from . import scene
+from . import style as st
 
 #: A text-log entry: (time [s], text, level).
 TextEvent = tuple[float, str, str]

@@ -18,9 +18,9 @@ from pathlib import Path
 from time import perf_counter
 from typing import TYPE_CHECKING, Any
 
-from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.outdir import ensure_folder
-from slopeland.verification.reports.model import (
+from ..monitors.results import RunResults
+from ..outdir import ensure_folder
+from .model import (
     ReportView,
     RequirementInfo,
     build_view,
@@ -31,8 +31,8 @@ from slopeland.verification.reports.model import (
 )
 
 if TYPE_CHECKING:
-    from slopeland.verification.monitors.checked import CheckedSignal
-    from slopeland.verification.reports.requirement_plots import Failing
+    from ..monitors.checked import CheckedSignal
+    from .requirement_plots import Failing
 
 __all__ = ["ReportSet", "checks_of", "exit_code", "overlays", "write_plots", "write_reports"]
 
@@ -67,10 +67,10 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
     with all timings.
     """
-    from slopeland.verification.reports.html import write_html
-    from slopeland.verification.reports.junit import write_junit
-    from slopeland.verification.reports.results_json import write_results_json
-    from slopeland.verification.reports.terminal import verdict_table
+    from .html import write_html
+    from .junit import write_junit
+    from .results_json import write_results_json
+    from .terminal import verdict_table
 
     out = ensure_folder(out_dir)
     start = perf_counter()
@@ -91,7 +91,7 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
                                                                   for rid, p in drawn[1].items()}  # fmt: skip
     report = ReportSet(paths, verdict_table(results, requirements_meta, view=view), summarize(results, view).exit_code)
     if against is not None:
-        from slopeland.verification.reports.compare import load_run, run_comparison
+        from .compare import load_run, run_comparison
 
         comparison, report.comparison, written = run_comparison(against, load_run(paths["json"]), out,
                                                                 interval=interval)  # fmt: skip
@@ -118,8 +118,8 @@ def _write_all_plots(out: Path, results: RunResults, requirements_meta: Sequence
 
 def checks_of(requirements_meta: Sequence[Any]) -> dict[str, list[CheckedSignal]]:
     """The checked signals of each requirement (loaded ones; plain metadata has none) by id."""
-    from slopeland.verification.monitors.checked import checked_signals
-    from slopeland.verification.monitors.requirements import Requirement
+    from ..monitors.checked import checked_signals
+    from ..monitors.requirements import Requirement
 
     return {r.id: checked_signals(r) for r in requirements_meta if isinstance(r, Requirement)}
 
@@ -134,7 +134,7 @@ def write_plots(out_dir: str | Path, results: RunResults, requirements_meta: Seq
     with_trace = [s for s in results.scenarios if s.trace is not None and len(s.trace) > 1]
     if not with_trace:
         return {}
-    from slopeland.verification.reports.plots import ScenarioPlotter  # (matplotlib: only where plots are drawn)
+    from .plots import ScenarioPlotter  # (matplotlib: only where plots are drawn)
 
     keys = keys or build_view(results, requirements_meta).keys
     hints = {info.id: info.check for info in map(RequirementInfo.of, requirements_meta)}
@@ -155,7 +155,7 @@ def write_requirement_plots(plot_dir: str | Path, results: RunResults, requireme
 
     ``view`` (of ``results``) and ``checks`` (requirement id -> checked signals) are derived when not given.
     """
-    from slopeland.verification.reports.requirement_plots import plot_requirement
+    from .requirement_plots import plot_requirement
 
     view = build_view(results, requirements_meta) if view is None else view
     checks = checks_of(requirements_meta) if checks is None else checks

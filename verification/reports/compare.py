@@ -29,8 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
-from slopeland.verification.reports.model import FAIL, PASS, STATUSES, format_margin
-from slopeland.verification.reports.results_json import SCHEMA_VERSION
+
+from .model import FAIL, PASS, STATUSES, format_margin
+from .results_json import SCHEMA_VERSION
 
 __all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run",
            "load_verify_run", "rate_text", "run_comparison"]  # fmt: skip
@@ -68,7 +69,7 @@ class RunDoc:
 
 def load_run(path: str | Path) -> RunDoc:
     """Read a results.json or summary.json; ConfigError (one line naming the file) for anything else."""
-    from slopeland.verification.validation import RESULTS_LIMIT, read_json
+    from ..validation import RESULTS_LIMIT, read_json
 
     path = Path(path)
     doc = read_json(path, ConfigError, "results file", RESULTS_LIMIT)  # bounded, regular file, nesting checked
@@ -249,7 +250,7 @@ def run_comparison(
 
     Returns the comparison, its terminal table (:func:`comparison_text`) and the paths written (None without out).
     """
-    from slopeland.verification.reports.compare_html import write_comparison  # it imports this module
+    from .compare_html import write_comparison  # it imports this module
 
     comparison = compare_runs(base, new, tolerance=tolerance, interval=interval)
     written = None if out is None else write_comparison(out, comparison)

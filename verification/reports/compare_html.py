@@ -5,11 +5,11 @@ from __future__ import annotations
 from html import escape
 from pathlib import Path
 
-from slopeland.verification.jsondata import dumps
-from slopeland.verification.outdir import write_text
-from slopeland.verification.reports.compare import Comparison, PairChange, rate_text
-from slopeland.verification.reports.model import STATUSES, format_margin
-from slopeland.verification.reports.page import page
+from ..jsondata import dumps
+from ..outdir import write_text
+from .compare import Comparison, PairChange, rate_text
+from .model import STATUSES, format_margin
+from .page import page
 
 __all__ = ["write_comparison"]
 

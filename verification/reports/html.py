@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from slopeland.verification.cosim.conformance import CONTACT_CASES
-from slopeland.verification.monitors.ranking import worst_first_key
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.outdir import write_text
-from slopeland.verification.reports.model import (
+from ..cosim.conformance import CONTACT_CASES
+from ..monitors.ranking import worst_first_key
+from ..monitors.results import RunResults, ScenarioResult
+from ..monitors.verdict import Verdict
+from ..outdir import write_text
+from .model import (
     STATUSES,
     Cell,
     ReportView,
@@ -39,8 +39,8 @@ from slopeland.verification.reports.model import (
     summarize,
     where_text,
 )
-from slopeland.verification.reports.page import details, filter_bar, image, kv_table, page, value_html
-from slopeland.verification.reports.results_json import artefacts
+from .page import details, filter_bar, image, kv_table, page, value_html
+from .results_json import artefacts
 
 __all__ = ["cell_html", "write_html"]
 

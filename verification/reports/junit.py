@@ -21,10 +21,10 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.outdir import replacing
-from slopeland.verification.reports.model import (
+from ..monitors.results import RunResults, ScenarioResult
+from ..monitors.verdict import Verdict
+from ..outdir import replacing
+from .model import (
     STATUSES,
     UNVERIFIABLE,
     Cell,

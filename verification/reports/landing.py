@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.jsondata import dumps
+from ..cosim.trace import Trace
+from ..jsondata import dumps
 
 __all__ = ["RUN_FILES", "json_metrics", "save_trace", "summary_text"]
 
@@ -56,7 +56,7 @@ RUN_FILES = ("trace.parquet", "trace.csv", "metrics.json")
 
 def save_trace(trace: Trace, out_dir: Path) -> None:
     """Write :data:`RUN_FILES` into ``out_dir``."""
-    from slopeland.verification.outdir import replacing, write_text
+    from ..outdir import replacing, write_text
 
     with replacing(out_dir / "trace.parquet") as tmp:
         trace.to_parquet(tmp)

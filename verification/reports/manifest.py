@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from slopeland.errors import ConfigError
-from slopeland.verification.outdir import LOCK_NAME, owned_folder, write_text
+
+from ..outdir import LOCK_NAME, owned_folder, write_text
 
 __all__ = ["MANIFEST_FORMAT", "MANIFEST_NAME", "OutputFolder", "owned_output", "shown"]
 
@@ -57,7 +58,7 @@ def _strings(doc: dict, key: str, manifest: Path) -> set[str]:
 
 def _read(manifest: Path) -> tuple[set[str], set[str]]:
     """(written, planned) of a manifest; ConfigError for anything that is not one."""
-    from slopeland.verification.validation import read_json
+    from ..validation import read_json
 
     doc = read_json(manifest, kind="output manifest")
     fmt = doc.get("format") if isinstance(doc, dict) else None
@@ -198,7 +199,7 @@ class OutputFolder:
 
     def save(self) -> Path:
         """Write the manifest (atomically)."""
-        from slopeland.verification.jsondata import dumps
+        from ..jsondata import dumps
 
         self.planned = {n for n in self.planned if n not in self.written}
         doc = {"format": MANIFEST_FORMAT, "written": sorted(self.written), "planned": sorted(self.planned),

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
-from slopeland.verification.monitors.results import RunResults, ScenarioResult
-from slopeland.verification.monitors.verdict import Verdict
+
+from ..monitors.results import RunResults, ScenarioResult
+from ..monitors.verdict import Verdict
 
 PASS, FAIL, ERR, NA, UNVERIFIABLE = "PASS", "FAIL", "ERR", "n/a", "unverifiable"
 
@@ -75,8 +76,8 @@ class RequirementInfo:
     @classmethod
     def of(cls, req: Any) -> RequirementInfo:
         """Read ``id title text rationale severity applies_to unit check_summary`` of ``req``."""
-        from slopeland.verification.monitors.checked import threshold_scale  # (the monitors: only when needed)
-        from slopeland.verification.monitors.requirements import Requirement
+        from ..monitors.checked import threshold_scale  # (the monitors: only when needed)
+        from ..monitors.requirements import Requirement
 
         def get(name: str) -> Any:
             value = req.get(name) if isinstance(req, Mapping) else getattr(req, name, None)

@@ -20,7 +20,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.reports.model import STATUSES
+from .model import STATUSES
 
 __all__ = ["data_uri", "details", "filter_bar", "image", "kv_table", "page", "value_html"]
 

@@ -22,11 +22,11 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import DRIFT, Trace, signal_columns
-from slopeland.verification.monitors.checked import CheckedSignal
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.outdir import replacing
-from slopeland.verification.reports.model import mentioned_signal
+from ..cosim.trace import DRIFT, Trace, signal_columns
+from ..monitors.checked import CheckedSignal
+from ..monitors.verdict import Verdict
+from ..outdir import replacing
+from .model import mentioned_signal
 
 """The plotted lateral drift Y - Y(0) [m]."""
 

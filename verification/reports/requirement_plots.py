@@ -17,10 +17,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slopeland.verification.cosim.trace import Trace
-from slopeland.verification.monitors.checked import CheckedSignal
-from slopeland.verification.monitors.verdict import Verdict
-from slopeland.verification.outdir import replacing
+from ..cosim.trace import Trace
+from ..monitors.checked import CheckedSignal
+from ..monitors.verdict import Verdict
+from ..outdir import replacing
 
 __all__ = ["BEFORE_EVENT_S", "Failing", "plot_requirement"]
 

@@ -11,11 +11,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from slopeland.verification.cosim.archive import sha256_file
-from slopeland.verification.jsondata import dumps
-from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.outdir import write_text
-from slopeland.verification.reports.model import ReportView, build_view, not_exercised, summarize
+from ..cosim.archive import sha256_file
+from ..jsondata import dumps
+from ..monitors.results import RunResults
+from ..outdir import write_text
+from .model import ReportView, build_view, not_exercised, summarize
 
 SCHEMA_VERSION = "1.2"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning.

@@ -7,8 +7,8 @@ import textwrap
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from slopeland.verification.monitors.results import RunResults
-from slopeland.verification.reports.model import (
+from ..monitors.results import RunResults
+from .model import (
     STATUSES,
     ReportView,
     build_view,
