@@ -89,10 +89,11 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
 
 
 def _tail_items(run: _Campaign) -> int:
-    """The most items the tail gives the workers: the kept landings and three figures per requirement (so a
-    resumed campaign with nothing left to fly still draws on every core)."""
+    """The most items the tail gives the workers: the kept landings (at most every scenario) and, with plots, three
+    figures per requirement (so a resumed campaign with nothing left to fly still draws on every core)."""
     spec, requirements = run.checked.spec, run.checked.requirements
-    return spec.keep_failures + (spec.keep_worst + 3) * len(requirements)
+    kept = min(spec.total, spec.keep_failures + spec.keep_worst * len(requirements))
+    return kept + (3 * len(requirements) if run.opts.plots else 0)
 
 
 def _tail(run: _Campaign, executor: Executor) -> None:
