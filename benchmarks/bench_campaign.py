@@ -1,11 +1,18 @@
-"""Benchmark: campaign throughput per executor and the time of a 1,000-landing campaign.
+"""Benchmark: campaign throughput per executor and the time of a 1,000-landing campaign, its tail as ratios.
 
 Throughput is measured on the default 100 Hz landing (flat terrain, setpoint -0.2 1/s, 10 m, ideal sensors:
 about 2,400 control steps, each a full sweep task: run, requirement monitors, a record back to the parent) in
 landings per second, after a warm-up batch that starts the workers and loads the FMU in each (so pool start-up
 is not counted). Speed-ups are relative to one local worker process. Target (issue 8): >= 1.7x with 2 workers
-on 2 cores. The 1,000-landing campaign is the built-in ``dispersed`` spec run end to end through the CLI
-(``slopeland campaign dispersed --jobs 2``: sweep, re-simulation of failures and worst cases, reports).
+on 2 cores.
+
+The 1,000-landing campaign is the built-in ``dispersed`` spec run end to end through the CLI (``slopeland
+campaign dispersed --jobs 2 --no-rrd``: sweep, re-simulation of failures and worst cases with their plots,
+the figures, the reports) on a pseudo-terminal, as a user sees it. From the campaign's own ``summary.json``
+(``timings_s``) it prints each stage of the tail (re-simulation, plots, reports) as a ratio to the sweep of the
+same run, and the tail's share of the whole; from the terminal, the longest stretch without output. Targets
+(issue 21): the tail at most 40 % of the end-to-end time, no silent stretch over 5 s (and 20 s end to end on
+the quiet reference machine, where the sweep took 10.8 s).
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--skip-1000]``.
 """
@@ -13,6 +20,7 @@ Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--skip-1000
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -56,13 +64,57 @@ def throughput(executor: Executor, spec, fmu: Path, landings: int) -> float:
     return landings / elapsed
 
 
-def campaign_1000(out: Path) -> float:
-    """Wall time of ``slopeland campaign dispersed --jobs 2`` (1,000 landings, end to end) [s]."""
+TAIL = (("resimulation", "re-simulation"), ("plots", "plots"), ("reports", "reports"))
+"""The tail's stages in ``summary.json``'s ``timings_s``, with their names on the timing line."""
+
+
+def on_terminal(cmd: list[str]) -> tuple[float, float]:
+    """Run ``cmd`` with its output on a pseudo-terminal; its wall time and the longest time without output [s]."""
+    import pty
+    import select
+
+    parent, child = pty.openpty()
+    start = last = time.perf_counter()
+    silent = 0.0
+    with subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=child, stderr=child) as proc:
+        os.close(child)
+        while True:
+            ready, _, _ = select.select([parent], [], [], 1.0)
+            now = time.perf_counter()
+            if ready:
+                try:
+                    if not os.read(parent, 65536):
+                        break
+                except OSError:  # the child closed the terminal
+                    break
+                silent, last = max(silent, now - last), now
+            elif proc.poll() is not None:
+                break
+    os.close(parent)
+    end = time.perf_counter()
+    return end - start, max(silent, end - last)
+
+
+def campaign_1000(out: Path) -> tuple[float, float, dict[str, float]]:
+    """``slopeland campaign dispersed --jobs 2 --no-rrd`` (1,000 landings) end to end on a terminal: its wall
+    time [s], the longest stretch without output [s] and its own stage timings (``summary.json``)."""
     cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", "dispersed", "--out", str(out),
            "--jobs", "2", "--no-rrd"]  # fmt: skip
-    start = time.perf_counter()
-    subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    wall, silent = on_terminal(cmd)
+    return wall, silent, json.loads((out / "summary.json").read_text())["timings_s"]
+
+
+def print_campaign(wall: float, silent: float, timings: dict[str, float]) -> None:
+    sweep = timings.get("sweep", 0.0)
+    tail = sum(timings.get(key, 0.0) for key, _ in TAIL)
+    print(f"\n1,000-landing campaign (slopeland campaign dispersed --jobs 2 --no-rrd, end to end): {wall:.1f} s "
+          f"(its own timing line: {timings.get('total', 0.0):.1f} s)")  # fmt: skip
+    print(f"{'stage':<16}{'s':>8}{'/ sweep':>9}{'/ total':>9}")
+    for key, label in (("sweep", "sweep"), *TAIL):
+        value = timings.get(key, 0.0)
+        print(f"{label:<16}{value:>8.1f}{value / sweep if sweep else 0.0:>9.2f}{value / wall:>8.0%} ")
+    print(f"{'tail':<16}{tail:>8.1f}{tail / sweep if sweep else 0.0:>9.2f}{tail / wall:>8.0%}  (target <= 40 %)")
+    print(f"longest stretch without output on the terminal: {silent:.1f} s (target <= 5 s)")
 
 
 def main() -> None:
@@ -87,8 +139,7 @@ def main() -> None:
         for name, workers, rate in rows:
             print(f"{name:30s} {workers:>7d} {rate:>11.1f} {rate / workers:>9.1f} {rate / one:>8.2f}x")
         if not args.skip_1000:
-            wall = campaign_1000(Path(tmp) / "dispersed")
-            print(f"\n1,000-landing campaign (slopeland campaign dispersed --jobs 2, end to end): {wall:.1f} s")
+            print_campaign(*campaign_1000(Path(tmp) / "dispersed"))
 
 
 if __name__ == "__main__":

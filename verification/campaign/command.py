@@ -54,6 +54,7 @@ class _Campaign:
     executor: dict[str, Any] = field(default_factory=lambda: {"name": "processes", "workers": 0})
     kept: Kept = field(default_factory=Kept)
     summary: dict[str, Any] | None = None
+    provenance: dict[str, Any] | None = None
     flown: int = 0
 
 
@@ -98,7 +99,7 @@ def _tail_items(run: _Campaign) -> int:
 def _tail(run: _Campaign, executor: Executor) -> None:
     """The kept landings re-simulated (the longest first) and every figure drawn, on ``executor``'s workers."""
     from slopeland.verification.campaign.summary import select_kept
-    from slopeland.verification.campaign.tail import draw_figures, kept_report, resimulate
+    from slopeland.verification.campaign.tail import beside, draw_figures, kept_report, record_reports, resimulate
 
     prep, spec = run.prep, run.checked.spec
     records = _records(prep)
@@ -108,8 +109,10 @@ def _tail(run: _Campaign, executor: Executor) -> None:
                           plots=run.opts.plots, steps=steps)  # fmt: skip
     run.kept = kept_report(prep, landings)
     run.summary = _summary(run, records)
-    if run.opts.plots:
+    if run.opts.plots:  # the reports over every record made in this process while the workers draw
+        reports = beside(record_reports, prep, run.opts, records, None, _provenance(run))
         run.kept.figures = draw_figures(prep, executor, records, run.summary, run.kept)
+        run.kept.record_reports = reports.result()
 
 
 def _summary(run: _Campaign, records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -120,6 +123,17 @@ def _summary(run: _Campaign, records: list[dict[str, Any]]) -> dict[str, Any]:
     spec, inputs = run.checked.spec, run.checked.inputs
     return summarize_records(records, run.checked.requirements, lambda k: replay_command(spec.source, k, inputs),
                              worst_n=max(spec.keep_worst, 5))  # fmt: skip
+
+
+def _provenance(run: _Campaign) -> dict[str, Any]:
+    """Where the run came from (git commit, packages, platform, FMU, seed, command line), collected once."""
+    from slopeland.verification.reports.results_json import collect_provenance
+
+    if run.provenance is None:
+        inputs = run.checked.inputs
+        run.provenance = collect_provenance(run.argv, inputs.fmu_path, fmu_sha256=inputs.fmu_sha256,
+                                            seeds={"campaign": run.checked.spec.seed})  # fmt: skip
+    return run.provenance
 
 
 def _records(prep: Prepared) -> list[dict[str, Any]]:
@@ -134,7 +148,6 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     from slopeland.verification.campaign.tail import mismatches, write_outputs
     from slopeland.verification.progress import stage_line
     from slopeland.verification.reports.model import exit_code
-    from slopeland.verification.reports.results_json import collect_provenance
 
     prep = run.prep = run.prep or open_store(run.checked, run.opts, folder)
     pause_at("reports")
@@ -143,7 +156,7 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
         run.kept, run.summary = Kept(), None
         prep.store.close()
         prep.folder.clear("report/")  # no re-simulation: the previous report would not be this run's
-    records, spec, inputs = _records(prep), prep.spec, run.checked.inputs
+    records, spec = _records(prep), prep.spec
     summary = run.summary or _summary(run, records)
     summary["resimulated"] = [x.index for x in run.kept.landings]
     summary["resimulation_mismatches"] = mismatches({r["index"]: r for r in records}, run.kept.landings)
@@ -151,8 +164,7 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
     summary["partial_reason"] = None if interrupted is None else (
         f"interrupted by {interrupted.signal_name} with {len(records)} of {spec.total} scenarios done; "
         "continue with --resume")  # fmt: skip
-    provenance = collect_provenance(run.argv, inputs.fmu_path, fmu_sha256=inputs.fmu_sha256,
-                                    seeds={"campaign": spec.seed})  # fmt: skip
+    provenance = _provenance(run)
     results, written = write_outputs(prep, run.opts, records, summary, run.kept, provenance)
     prep.timings_s["total"] = time.perf_counter() - run.wall0
     written += write_summary(prep, run.executor, summary, provenance, run.flown,

@@ -5,8 +5,10 @@ the progress line and timed."""
 
 from __future__ import annotations
 
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,18 @@ from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.reports.model import ReportView, build_view, safe_name
 from slopeland.verification.reports.results_json import ARTEFACTS
 
-__all__ = ["Kept", "draw_figures", "kept_report", "mismatches", "resimulate", "write_outputs"]
+__all__ = ["Kept", "RecordReports", "beside", "draw_figures", "kept_report", "mismatches", "record_reports",
+           "resimulate", "write_outputs"]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RecordReports:
+    """JUnit XML and results.json over every record, as their content (written by :func:`write_outputs`), and the
+    results they show."""
+
+    results: RunResults
+    junit: bytes
+    json: str
 
 
 @dataclass
@@ -34,6 +47,8 @@ class Kept:
     results: RunResults | None = None
     view: ReportView | None = None
     figures: dict[str, dict[str, Path]] | None = None
+    record_reports: RecordReports | None = None
+    """The reports over every record, made beside the drawing (None: made when they are written)."""
 
 
 def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, recordings: bool, plots: bool,
@@ -111,6 +126,39 @@ def draw_figures(prep: Prepared, executor: Executor | None, records: list[dict[s
     return out
 
 
+def beside(fn: Callable[..., Any], *args: Any) -> Future:
+    """``fn(*args)`` in a daemon thread of this process while it waits for its workers; its future. The thread
+    writes nothing (an interrupt never waits for it, nor races it for a file)."""
+    future: Future = Future()
+
+    def run() -> None:
+        try:
+            future.set_result(fn(*args))
+        except BaseException as exc:  # handed to whoever waits for the result
+            future.set_exception(exc)
+
+    threading.Thread(target=run, name="slopeland-reports", daemon=True).start()
+    return future
+
+
+def record_reports(prep: Prepared, opts: Any, records: list[dict[str, Any]], partial: str | None,
+                   provenance: dict[str, Any]) -> RecordReports:  # fmt: skip
+    """JUnit and results.json over every record (one view), ``partial`` the reason when interrupted."""
+    from slopeland.verification.reports.junit import junit_xml
+    from slopeland.verification.reports.results_json import results_json_text
+
+    requirements, plant = prep.checked.requirements, prep.checked.plant
+    results = records_to_results(records, prep.spec)
+    results.provenance, results.partial = provenance, partial
+    results.plant_warnings, results.conformance = list(plant.warnings), plant.conformance
+    view = build_view(results, requirements)
+    return RecordReports(
+        results,
+        junit_xml(results, requirements, strict=opts.junit_strict, view=view),
+        results_json_text(prep.out / "results.json", results, requirements, view=view),
+    )
+
+
 def mismatches(records: Mapping[int, Mapping[str, Any]], kept: Sequence[Landing]) -> list[int]:
     """Indices whose re-simulation disagrees with the sweep (metrics or verdicts; timings excluded)."""
     bad = []
@@ -144,11 +192,11 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
     workers drew), JUnit and results.json over every record (one view), and the figures (drawn here when the
     workers did not: after an interrupt); the results and the paths written. Times the reports into
     ``prep.timings_s`` (and the plots drawn here)."""
+    from slopeland.verification.outdir import replacing, write_text
+    from slopeland.verification.progress import stage_line
     from slopeland.verification.reports import write_reports
-    from slopeland.verification.reports.junit import write_junit
-    from slopeland.verification.reports.results_json import write_results_json
 
-    out, requirements, plant = prep.out, prep.checked.requirements, prep.checked.plant
+    out, requirements = prep.out, prep.checked.requirements
     figures = kept.figures
     if opts.plots and figures is None:
         figures = draw_figures(prep, None, records, summary, kept)
@@ -156,6 +204,7 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
     written: list = []
     if kept.results is not None:
         report = prep.out / "report"
+        stage_line(f"writing reports: report/ ({len(kept.landings)} re-simulated scenarios)")
         kept.results.provenance = provenance
         drawn = {sid: report / name for sid, name in prep.plot_names.items() if (report / name).is_file()}
         paths = write_reports(report, kept.results, requirements, plots=opts.plots, junit_strict=opts.junit_strict,
@@ -165,13 +214,12 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
         prep.timings_s["plots"] = prep.timings_s.get("plots", 0.0) + kept.results.timings_s.get("plots", 0.0)
         written += [*paths.values(), *(report / p.format(x.scenario_id) for x in kept.landings
                                        for p in ARTEFACTS.values())]  # fmt: skip
-    results = records_to_results(records, prep.spec)
-    results.provenance, results.partial = provenance, summary.get("partial_reason")
-    results.plant_warnings, results.conformance = list(plant.warnings), plant.conformance
-    view = build_view(results, requirements)
-    written += [write_junit(out / "junit.xml", results, requirements, strict=opts.junit_strict, view=view),
-                write_results_json(out / "results.json", results, requirements, view=view)]  # fmt: skip
+    stage_line(f"writing reports: junit.xml and results.json ({len(records)} scenarios)")
+    reports = kept.record_reports or record_reports(prep, opts, records, summary.get("partial_reason"), provenance)
+    with replacing(out / "junit.xml") as tmp:
+        tmp.write_bytes(reports.junit)
+    written += [out / "junit.xml", write_text(out / "results.json", reports.json)]
     prep.timings_s["reports"] = time.perf_counter() - start - (kept.results.timings_s.get("plots", 0.0)
                                                                 if kept.results is not None else 0.0)  # fmt: skip
     summary["images"] = {} if not opts.plots else {kind: (figures or {}).get(kind, {}) for kind in KINDS}
-    return results, [*written, *(p for paths in summary["images"].values() for p in paths.values())]
+    return reports.results, [*written, *(p for paths in summary["images"].values() for p in paths.values())]

@@ -42,7 +42,16 @@ _COUNTS = {"failures": "failure", "errors": "error", "skipped": "skipped"}
 
 def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequence[Any] = (), *,
                 strict: bool = False, view: ReportView | None = None) -> Path:  # fmt: skip
-    """Write the JUnit XML of ``results``; ``requirements_meta`` adds rows without verdicts (n/a).
+    """Write the JUnit XML of ``results`` (:func:`junit_xml`) into ``path``."""
+    with replacing(path) as tmp:
+        tmp.write_bytes(junit_xml(results, requirements_meta, strict=strict, view=view))
+    return Path(path)
+
+
+def junit_xml(results: RunResults, requirements_meta: Sequence[Any] = (), *, strict: bool = False,
+              view: ReportView | None = None) -> bytes:  # fmt: skip
+    """The JUnit XML of ``results`` (UTF-8, with its declaration); ``requirements_meta`` adds rows without
+    verdicts (n/a).
 
     ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
     """
@@ -61,11 +70,8 @@ def write_junit(path: str | Path, results: RunResults, requirements_meta: Sequen
         element.text = xml_text(element.text)
         for name, value in element.attrib.items():
             element.set(name, xml_text(value))
-    tree = ET.ElementTree(root)
-    ET.indent(tree)
-    with replacing(path) as tmp:
-        tree.write(tmp, encoding="utf-8", xml_declaration=True)
-    return Path(path)
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
 _NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")

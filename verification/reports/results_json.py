@@ -29,7 +29,14 @@ _REPO_DIR = Path(__file__).resolve().parent
 
 def write_results_json(path: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
                        view: ReportView | None = None) -> Path:  # fmt: skip
-    """Write ``results`` as JSON; NaN and infinities become null, numpy values plain numbers.
+    """Write ``results`` as JSON (:func:`results_json_text`) into ``path``."""
+    return write_text(path, results_json_text(path, results, requirements_meta, view=view))
+
+
+def results_json_text(path: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
+                      view: ReportView | None = None) -> str:  # fmt: skip
+    """``results`` as the JSON text of ``path`` (the trace and recording files named relative to its folder); NaN
+    and infinities become null, numpy values plain numbers.
 
     ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
     """
@@ -80,7 +87,7 @@ def write_results_json(path: str | Path, results: RunResults, requirements_meta:
             for s in view.scenarios
         ],
     }
-    return write_text(path, dumps(doc, indent=2) + "\n")
+    return dumps(doc, indent=2) + "\n"
 
 
 ARTEFACTS = {"trace": "traces/{}.parquet", "recording": "recordings/{}.rrd"}
