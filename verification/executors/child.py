@@ -17,15 +17,17 @@ import os
 import shutil
 import signal
 from collections.abc import Callable
-from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from slopeland.errors import OutputError
 from slopeland.verification.executors.base import Outcome
 from slopeland.verification.executors.interrupts import signals_deferred
 from slopeland.verification.executors.supervision import describe_exception, exit_text, outside_exit
 from slopeland.verification.executors.worker import new_scratch, read_marker, run_item, start_worker
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
 
 __all__ = ["supervise_one"]
 
@@ -72,6 +74,8 @@ def _child(send: Connection, fn: Callable[[Any], Any], arg: Any, scratch: str, o
 def _outcome(child: multiprocessing.process.BaseProcess, receive: Connection, marker: str,
              timeout_s: float | None) -> Outcome:  # fmt: skip
     """The value the child sends, else why it did not: its exit (status or signal) or the time limit."""
+    from multiprocessing.connection import wait  # (imported by the first single call, not by every command)
+
     ready = wait([receive, child.sentinel], timeout_s)
     if receive in ready or receive.poll():
         try:
