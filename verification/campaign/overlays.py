@@ -5,14 +5,19 @@ verdicts, never traces."""
 
 from __future__ import annotations
 
+import functools
+import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from slopeland.verification.engine import Figure, cached_requirements
 from slopeland.verification.monitors.sources import RequirementSources
 from slopeland.verification.reports import checks_of, overlays
 from slopeland.verification.reports.model import ReportView
 from slopeland.verification.reports.results_json import ARTEFACTS
+
+if TYPE_CHECKING:
+    from slopeland.verification.cosim.trace import Trace
 
 __all__ = ["overlay", "overlay_figures"]
 
@@ -33,11 +38,25 @@ def overlay(path: Path, title: str, requirement_id: str, failing: list[tuple[str
             sources: RequirementSources) -> Path:  # fmt: skip
     """Draw requirement ``requirement_id``'s overlay (``failing``: label, trace file, verdict as a dict) into
     ``path``; the requirement (its checked signals) loaded once per worker from ``sources``."""
-    from slopeland.verification.cosim.trace import Trace
     from slopeland.verification.monitors.checked import checked_signals
     from slopeland.verification.monitors.verdict import Verdict
     from slopeland.verification.reports.requirement_plots import plot_requirement
 
     (requirement,) = [r for r in cached_requirements(sources) if r.id == requirement_id]
-    traces = [(label, Trace.from_parquet(file), Verdict(**verdict)) for label, file, verdict in failing]
+    traces = [(label, _trace(file, _stamp(file)), Verdict(**verdict)) for label, file, verdict in failing]
     return plot_requirement(path, title, checked_signals(requirement), traces)
+
+
+def _stamp(file: str) -> tuple[int, int]:
+    status = os.stat(file)
+    return status.st_mtime_ns, status.st_size
+
+
+@functools.lru_cache(maxsize=64)
+def _trace(file: str, stamp: tuple[int, int]) -> Trace:
+    """A re-simulated trace, read once per worker (a scenario failing many requirements is in many overlays:
+    the dispersed campaign's 15 overlays show 32 traces 435 times); ``stamp`` (modification time, size) keys it
+    to the file's content."""
+    from slopeland.verification.cosim.trace import Trace
+
+    return Trace.from_parquet(file)
