@@ -93,26 +93,38 @@ def write_sensitivity(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
     return _drawn(out_dir, records, summary, "sensitivity")
 
 
-def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
-    """Draw one requirement's margin histogram (``margin``: NaN where not evaluable) into ``path``."""
+@functools.lru_cache(maxsize=1)
+def _histogram_layout() -> tuple[Any, Any, Any, list]:
+    """This process's histogram figure (the not-evaluable bar's axes, the margins' axes), laid out once; the list
+    holds the artists of the last requirement drawn."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure as PlotFigure
 
-    values = margin[np.isfinite(margin)]
     fig = PlotFigure(figsize=(7.0, 3.2), dpi=80)
     FigureCanvasAgg(fig)
     bar_ax, ax = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [1, 7], "wspace": 0.04})
-    if values.size:
-        ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")
-        ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")
-        ax.legend(fontsize=8)
     ax.axvline(0.0, color="k", lw=1.0)
-    bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6)
     bar_ax.set_xticks([0], ["not\nevaluable"], fontsize=8)
     bar_ax.set_ylabel("scenarios")
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
+    return fig, bar_ax, ax, []
+
+
+def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
+    """Draw one requirement's margin histogram (``margin``: NaN where not evaluable) into ``path``."""
+    fig, bar_ax, ax, drawn = _histogram_layout()
+    for artist in drawn:  # the previous requirement's
+        artist.remove()
+    for axes in (ax, bar_ax):
+        axes.relim()
+    values = margin[np.isfinite(margin)]
+    drawn[:] = bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6).patches
+    if values.size:
+        drawn += ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")[2]
+        drawn += ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")[2]
+        drawn.append(ax.legend(fontsize=8))
     ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
     fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
-    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
     with replacing(path) as tmp:
         fig.savefig(tmp)
     return Path(path)
