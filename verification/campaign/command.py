@@ -76,7 +76,8 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
     pause_at("planned")
     where = run.opts.where
     run.flown = len(prep.todo)
-    with executor_for(where, len(prep.todo) + _tail_items(run), run.checked.timeout_s) as executor:
+    # workers capped at the scenarios to fly (a resumed campaign with none left: at the tail's items)
+    with executor_for(where, len(prep.todo) or _tail_items(run), run.checked.timeout_s) as executor:
         run.executor = {"name": executor.name, "workers": executor.workers}
         # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
         sweep(prep, executor, ship_files=bool(where.scheduler))
@@ -90,8 +91,7 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
 
 
 def _tail_items(run: _Campaign) -> int:
-    """The most items the tail gives the workers: the kept landings and three figures per requirement (so a
-    resumed campaign with nothing left to fly still draws on every core)."""
+    """The most items the tail gives the workers: the kept landings and three figures per requirement."""
     spec, requirements = run.checked.spec, run.checked.requirements
     return spec.keep_failures + (spec.keep_worst + 3) * len(requirements)
 
