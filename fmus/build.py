@@ -12,14 +12,11 @@ import fcntl
 import hashlib
 import os
 import platform
-import subprocess
 import tempfile
-import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from slopeland.errors import FMUError
-from slopeland.fmus import modeldescription
 from slopeland.fmus.variables import MODEL_IDENTIFIER
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -83,6 +80,10 @@ def _binary_dir(fmi_version: int) -> str:
 
 
 def _compile(fmi_version: int, out_so: Path) -> None:
+    import subprocess
+
+    from slopeland.fmus import modeldescription  # (the build's modules: only when a build is due)
+
     sources = [str(SOURCE_DIR / name) for name in modeldescription.C_SOURCES[fmi_version]]
     cmd = [
         _compiler(),
@@ -108,6 +109,10 @@ def _compile(fmi_version: int, out_so: Path) -> None:
 
 
 def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
+    import zipfile
+
+    from slopeland.fmus import modeldescription
+
     md = modeldescription.model_description_fmi3() if fmi_version == 3 else modeldescription.model_description_fmi2()
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", md)

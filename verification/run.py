@@ -22,11 +22,11 @@ from slopeland.verification.engine import Landing, RunInputs
 from slopeland.verification.executors import DEFAULT_TIME_LIMIT_S
 from slopeland.verification.jsondata import dumps
 from slopeland.verification.options import Options, param
-from slopeland.verification.reports.manifest import OutputFolder
 
 if TYPE_CHECKING:
     from slopeland.verification.engine import PlantCheck
     from slopeland.verification.monitors.results import ScenarioResult
+    from slopeland.verification.reports.manifest import OutputFolder
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -178,13 +178,14 @@ def run_command(opts: RunOptions, plant_path: Path, command: str = "slopeland ru
     fails. ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
     """
     from slopeland.verification.engine import Keep, Plan, fly_alone
-    from slopeland.verification.reports.manifest import owned_output
 
     scenario = scenario_from_args(opts)
     inputs, plant = _check_inputs(opts, scenario, plant_path)
     with contextlib.ExitStack() as stack:
         folder = None
         if opts.out:
+            from slopeland.verification.reports.manifest import owned_output
+
             folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
             folder.claim(RUN_FILES)
         landing = fly_alone(Plan.of([scenario], inputs, Keep(trace=True, only=opts.only)), _timeout(opts))

@@ -15,13 +15,11 @@ mappings and campaign specs, ``SpecError`` for requirement specs).
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
 import re
 import stat
-import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -182,6 +180,8 @@ def check_depth(value: Any, where: str, error: type[SlopelandError]) -> None:
 
 def read_toml(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> dict[str, Any]:
     """Parse a TOML input file read by :func:`read_text` (nesting bounded); a syntax error names its line."""
+    import tomllib  # (a run from flags alone reads no TOML)
+
     text = read_text(path, error, kind)
     check_toml_nesting(text, str(path), error)
     try:
@@ -217,6 +217,8 @@ def read_json(path: str | Path, error: type[SlopelandError] = ConfigError, kind:
 
 def did_you_mean(name: str, known: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` with the closest of ``known`` to ``name``, or "" when none is close."""
+    import difflib
+
     close = difflib.get_close_matches(name, sorted(known), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
 

@@ -269,15 +269,37 @@ def _requested(
     return out
 
 
+_BINDINGS: dict[tuple, PlantBinding] = {}
+"""The bindings this process made, by the present content of their files (:func:`~.archive.file_key`): a forked
+child (``run``'s landing) takes its parent's instead of reading the archive again."""
+
+
 def bind_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> PlantBinding:
     """Check an FMU (and optional mapping file) against the plant contract; raise FMUError listing problems
     (one per line, :func:`~.problems.problem_text`)."""
+    key = _content_key(fmu_path, mapping_path)
+    if key in _BINDINGS:
+        return _BINDINGS[key]
     binding, problems = inspect_binding(fmu_path, mapping_path)
     if problems:
         mapped = f" with mapping {mapping_path}" if mapping_path else ""
         head = f"{fmu_path}: does not fit the plant contract{mapped}"
         raise FMUError(problem_text(head, problems, check_command(fmu_path, mapping_path)))
+    if key is not None:
+        _BINDINGS[key] = binding
     return binding
+
+
+def _content_key(fmu_path: str | Path, mapping_path: str | Path | None) -> tuple | None:
+    """What a binding depends on: both files as named (messages quote them), their size and modification time
+    (None: a file is missing)."""
+    from slopeland.verification.cosim.archive import file_key
+
+    try:
+        return (str(fmu_path), file_key(fmu_path), str(mapping_path),
+                None if mapping_path is None else file_key(mapping_path))  # fmt: skip
+    except OSError:
+        return None
 
 
 def _missing_variable(contract: str, name: str, variables: Mapping[str, Any]) -> str:

@@ -5,9 +5,12 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from slopeland.verification.executors import Interrupted, pause_at, signals_deferred
-from slopeland.verification.reports.manifest import OutputFolder, owned_output
+
+if TYPE_CHECKING:
+    from slopeland.verification.reports.manifest import OutputFolder
 
 __all__ = ["owned_run"]
 
@@ -23,6 +26,8 @@ def owned_run(path: str | Path, command: str, body: Callable[[OutputFolder], int
     raised only once the guard is armed. An interrupt before the lock is taken, or a second one while
     ``on_interrupt`` writes, ends the command at once.
     """
+    from slopeland.verification.reports.manifest import owned_output  # (the reports: only for a folder to own)
+
     folder: OutputFolder | None = None
     with contextlib.ExitStack() as stack:
         try:

@@ -14,8 +14,6 @@ import contextlib
 import multiprocessing
 import os
 import shutil
-import urllib.parse
-import uuid
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
@@ -112,6 +110,7 @@ class DaskExecutor(Executor):
     def __init__(self, address: str | None = None, local_workers: int | None = None,
                  timeout_s: float | None = None, isolate: bool = True, chunk: int = 4) -> None:  # fmt: skip
         import logging
+        import uuid
 
         import dask
         from distributed import Client, LocalCluster
@@ -226,6 +225,8 @@ def check_scheduler_address(address: str) -> str:
     text = address if "://" in address else f"tcp://{address}"
     problem = ""
     try:
+        import urllib.parse
+
         parts = urllib.parse.urlsplit(text)
         port = parts.port
     except ValueError as exc:
