@@ -11,7 +11,6 @@ Used by every loader in ``verification/`` (scenarios, mappings, campaign specs, 
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Iterable, Mapping
 from typing import Any
@@ -23,6 +22,8 @@ __all__ = ["Fields", "did_you_mean", "interval_text", "is_number"]
 
 def did_you_mean(name: str, known: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` with the closest of ``known`` to ``name``, or "" when none is close."""
+    import difflib
+
     close = difflib.get_close_matches(name, sorted(known), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
 

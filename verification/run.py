@@ -21,11 +21,11 @@ from .engine import Landing, RunInputs
 from .executors import DEFAULT_TIME_LIMIT_S
 from .options import Options, param
 from .reports.landing import RUN_FILES, json_metrics, save_trace, summary_text
-from .reports.manifest import OutputFolder
 
 if TYPE_CHECKING:
     from .engine import PlantCheck
     from .monitors.results import ScenarioResult
+    from .reports.manifest import OutputFolder
 
 #: Flags of ``slopeland run`` that override scenario keys.
 _FLAG_KEYS = {
@@ -125,13 +125,14 @@ def run_command(opts: RunOptions, plant_path: Path, command: str = "slopeland ru
     fails. ``--out`` is owned by this run (locked, :data:`RUN_FILES` claimed before it flies).
     """
     from .engine import Keep, Plan, fly_alone
-    from .reports.manifest import owned_output
 
     scenario = scenario_from_args(opts)
     inputs, plant = _check_inputs(opts, scenario, plant_path)
     with contextlib.ExitStack() as stack:
         folder = None
         if opts.out:
+            from .reports.manifest import owned_output
+
             folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
             folder.claim(RUN_FILES)
         landing = fly_alone(Plan.of([scenario], inputs, Keep(trace=True, only=opts.only)), _timeout(opts))

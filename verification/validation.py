@@ -19,7 +19,6 @@ import json
 import os
 import re
 import stat
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -180,6 +179,8 @@ def check_depth(value: Any, where: str, error: type[SlopelandError]) -> None:
 
 def read_toml(path: str | Path, error: type[SlopelandError] = ConfigError, kind: str = "file") -> dict[str, Any]:
     """Parse a TOML input file read by :func:`read_text` (nesting bounded); a syntax error names its line."""
+    import tomllib  # (a run from flags alone reads no TOML)
+
     text = read_text(path, error, kind)
     check_toml_nesting(text, str(path), error)
     try:

@@ -76,7 +76,8 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
     pause_at("planned")
     where = run.opts.where
     run.flown = len(prep.todo)
-    with executor_for(where, len(prep.todo) + _tail_items(run), run.checked.timeout_s) as executor:
+    # as many workers as the sweep or the tail can keep busy (a resumed campaign with none left: the tail's items)
+    with executor_for(where, max(len(prep.todo), _tail_items(run)), run.checked.timeout_s) as executor:
         run.executor = {"name": executor.name, "workers": executor.workers}
         # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
         sweep(prep, executor, ship_files=bool(where.scheduler))
