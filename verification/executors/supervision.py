@@ -94,11 +94,14 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None,
     return f"{type(exc).__name__}: {exc}"
 
 
-PRELOAD = ("numpy", "fmpy", "slopeland.verification.engine.fly", "slopeland.verification.cosim.runner",
-           "slopeland.verification.monitors.requirements",
+PRELOAD = ("numpy", "fmpy", "fmpy.validation", "lxml.etree", "scipy.ndimage", "slopeland.verification.engine.fly",
+           "slopeland.verification.cosim.runner", "slopeland.verification.monitors.requirements",
            "slopeland.verification.reports.plots")  # fmt: skip
-"""Modules the fork server imports once, so a replacement worker (after a crash or kill) starts in milliseconds
-(matplotlib included: the workers draw the scenario plots)."""
+"""Modules the fork server imports once, so every worker (the first of a pool and a replacement after a crash or
+kill) flies its first landing without importing anything: matplotlib (the workers draw the scenario plots), the
+FMPy model-description reader and lxml (the FMU is read on the first landing), scipy.ndimage (the duration
+checks' running minimum; 1.1 s to import). Without the last three a fresh worker's first landing took 0.7-1.0 s
+instead of 0.1 s."""
 
 
 def worker_context(name: str | None = None) -> multiprocessing.context.BaseContext:
