@@ -1,6 +1,6 @@
 """`slopeland paper`: the document's claim verdicts against fresh runs, tables against the reference, closed forms.
 
-The paper experiments fly once per module (15 landings, about 2 s); every claim in the claims table of
+The paper experiments fly once per module, through the CLI (15 landings); every claim in the claims table of
 docs/paper-reproduction.md is recomputed from those runs and must carry the same holds / does not hold.
 """
 
@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from slopeland.errors import ConfigError
-from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
 from slopeland.verification.cosim.trace import Trace
 from slopeland.verification.engine import default_scenarios_path
@@ -64,8 +63,36 @@ pytestmark = pytest.mark.xdist_group("paper")
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> PaperRuns:
-    return run_paper(ensure_fmu(3), tmp_path_factory.mktemp("paper"))
+def paper_cli(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path, Path, dict, PaperRuns]:
+    """ONE ``slopeland paper --out FOLDER --overwrite`` (in process) for the module, into a user's folder (files
+    matching every layout pattern, links to a victim folder at paper.md and paper.json): its exit code, the
+    folder, the victim, the victim's snapshot before, and the :class:`PaperRuns` the command flew (its own
+    ``run_paper`` call, passed through unchanged), which the other tests read instead of flying the 15 again."""
+    from hostile_inputs import snapshot, user_folder
+
+    from slopeland.verification.cli import main
+    from slopeland.verification.paper import command
+
+    base = tmp_path_factory.mktemp("paper-cli")
+    victim = base / "victim"
+    folder = user_folder(base / "out", victim, ("paper.md", "paper.json"))
+    before = snapshot(victim)
+    flown: list[PaperRuns] = []
+
+    def passed_through(*args, **kwargs) -> PaperRuns:
+        flown.append(run_paper(*args, **kwargs))
+        return flown[-1]
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(command, "run_paper", passed_through)
+        code = main(["paper", "--out", str(folder), "--overwrite"])
+    assert len(flown) == 1 and flown[0].results
+    return code, folder, victim, before, flown[0]
+
+
+@pytest.fixture(scope="module")
+def runs(paper_cli: tuple[int, Path, Path, dict, PaperRuns]) -> PaperRuns:
+    return paper_cli[4]
 
 
 @pytest.fixture(scope="module")
@@ -168,18 +195,15 @@ def test_markdown_report_has_every_row_and_claim(runs: PaperRuns) -> None:
     assert "0.0569" in text and "-1.75" in text  # published values beside ours
 
 
-def test_cli_writes_markdown_json_and_figures(tmp_path: Path, claims: dict[str, bool]) -> None:
+def test_cli_writes_markdown_json_and_figures(paper_cli: tuple[int, Path, Path, dict, PaperRuns],
+                                             claims: dict[str, bool]) -> None:  # fmt: skip
     """Into a user's folder (files matching every layout pattern, links to a victim folder at paper.md and
     paper.json) with --overwrite: the links are replaced, every user and victim file is byte-identical (the
     refusal without --overwrite: tests/test_hostile.py)."""
-    from hostile_inputs import USER_FILES, snapshot, user_folder
+    from hostile_inputs import USER_FILES, snapshot
 
-    from slopeland.verification.cli import main
-
-    victim = tmp_path.parent / f"{tmp_path.name}-victim"
-    tmp_path = user_folder(tmp_path, victim, ("paper.md", "paper.json"))
-    before = snapshot(victim)
-    assert main(["paper", "--out", str(tmp_path), "--overwrite"]) == 0
+    code, tmp_path, victim, before, _ = paper_cli
+    assert code == 0
     after = snapshot(tmp_path)
     assert {name: after[name] for name in USER_FILES} == USER_FILES and snapshot(victim) == before
     assert not (tmp_path / "paper.md").is_symlink() and not (tmp_path / "paper.json").is_symlink()
