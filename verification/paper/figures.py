@@ -1,4 +1,5 @@
-"""The paper's figures redrawn from our runs (matplotlib, Agg canvas, no pyplot), as PNG files.
+"""The paper's figures redrawn from our runs (matplotlib, Agg canvas, no pyplot), as PNG files. Each figure has
+fixed margins: matplotlib's constrained layout doubled its drawing time (Fig. 3: 4.0 s -> 2.2 s of CPU).
 
 - ``fig2_horizontal.png`` (Fig. 2): h, hdot, y1 (with setpoints) and u1 over time, INDI, setpoints -0.1/-0.2/-0.3.
 - ``fig3_slopes.png`` (Fig. 3): rows h, phi (with alpha), y2 (with the engagement band), u1, u2; columns the
@@ -44,7 +45,8 @@ def _missing(ax: Axes, label: str) -> None:
 def fig2_horizontal(runs: PaperRuns, path: Path) -> Path:
     """Fig. 2 layout: h, hdot, y1, u1 for the three setpoints on horizontal terrain (INDI)."""
 
-    fig = Figure(figsize=(15, 3.6), layout="constrained")
+    fig = Figure(figsize=(15, 3.6))
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.15, top=0.87, wspace=0.3)
     axes = fig.subplots(1, 4)
     panels = (("h", "h [m]"), ("hdot", "hdot [m/s]"), ("y1", "y1 [1/s]"), ("u1", "u1 [N]"))
     for i, sp in enumerate(SETPOINTS_PER_S):
@@ -70,7 +72,8 @@ def fig3_slopes(runs: PaperRuns, path: Path) -> Path:
     """Fig. 3 layout: h, phi, y2, u1, u2 (rows) for slopes 10/20/30 deg (columns), INDI at -0.2 1/s."""
 
     rows = (("h", "h [m]"), ("phi_deg", "phi [deg]"), ("y2", "y2 [1/s]"), ("u1", "u1 [N]"), ("u2", "u2 [N.m]"))
-    fig = Figure(figsize=(13, 11), layout="constrained")
+    fig = Figure(figsize=(13, 11))
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.05, top=0.94, wspace=0.22, hspace=0.1)
     axes = fig.subplots(len(rows), len(SLOPES_DEG), sharex="col")
     for j, slope in enumerate(SLOPES_DEG):
         trace = runs.trace(slope_id(slope, "indi"))
@@ -138,7 +141,8 @@ def _sites(ax: Axes, trace: Trace, alpha: float, color: str, labels: bool) -> No
 def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
     """Fig. 4 layout: (Y, Z) trajectories with snapshots for the three slopes, plus the uncompensated landings."""
 
-    fig = Figure(figsize=(16, 6.5), layout="constrained")
+    fig = Figure(figsize=(16, 6.5))
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.1, top=0.89, wspace=0.2)
     axes = fig.subplots(1, 4, gridspec_kw={"width_ratios": [1, 1, 1, 1.6]})
     for j, slope in enumerate(SLOPES_DEG):
         ax, alpha = axes[j], math.radians(slope)
