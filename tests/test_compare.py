@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pytest
 from conftest import Cli, slopeland_in_process
-from scipy.stats import binomtest
 
 from slopeland.verification.monitors.requirements import default_requirements_path
 from slopeland.verification.reports.compare import RunDoc, compare_runs
@@ -160,6 +159,8 @@ def test_bad_input_is_one_line_exit_2(
 
 
 def _wilson(k: int, n: int) -> tuple[float, float]:
+    from scipy.stats import binomtest  # (1.8 s to import: only on the worker that needs it, not at collection)
+
     ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
     return ci.low, ci.high
 

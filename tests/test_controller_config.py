@@ -16,7 +16,6 @@ from slopeland.controller import (
     make_controller,
 )
 from slopeland.controller.base import Controller
-from slopeland.controller.pid_tuning import tune_pid, tuning_report
 from slopeland.errors import ConfigError
 
 
@@ -104,6 +103,8 @@ def test_required_signal_names():
 
 
 def test_pid_defaults_are_the_tuning_result():
+    from slopeland.controller.pid_tuning import tune_pid, tuning_report  # (python-control: here, not at collection)
+
     gains, loops = tune_pid()
     defaults = PidConfig()
     assert gains == {key: getattr(defaults, key) for key in gains}
