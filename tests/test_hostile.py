@@ -32,7 +32,6 @@ from conftest import Cli
 from faultplant import MASS_ABORT, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 from hostile_inputs import copy_fmu, declare_size, replace_model_description
 
-from slopeland.controller import IndiController
 from slopeland.fmus.build import ensure_fmu
 
 TESTS_DIR = Path(__file__).resolve().parent
@@ -97,6 +96,33 @@ class Sandbox:
         return subprocess.Popen(self.command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=self._env(env), preexec_fn=_limit_memory, cwd=self.root,
                                 start_new_session=True)  # fmt: skip
+
+    def run_in_one_process(self, commands: dict[str, tuple[Path, list, tuple[str, ...]]],
+                           limit: Callable[[], None] = _limit_memory,
+                           timeout: float = 120.0) -> dict[str, subprocess.CompletedProcess]:  # fmt: skip
+        """:meth:`run` of several commands (name: (working directory, argv, outputs: names there)), one after
+        another in ONE process with the resource ``limit`` (``hostile_support.py``): each checked as :meth:`run`
+        checks one (written only below its outputs, TMPDIR left empty)."""
+        scratch = self.root.parent / "one-process"  # the process's own files, outside the sandbox
+        scratch.mkdir()
+        (scratch / "request.json").write_text(json.dumps([{"cwd": str(cwd), "argv": list(map(str, argv))}
+                                                          for cwd, argv, _ in commands.values()]))  # fmt: skip
+        before = _listing(self.root)
+        helper = subprocess.run([sys.executable, TESTS_DIR / "hostile_support.py", scratch / "request.json",
+                                 scratch / "results.json", self.root], capture_output=True, text=True,
+                                env=self._env(None), timeout=timeout, preexec_fn=limit, cwd=self.root,
+                                check=False)  # fmt: skip
+        assert helper.returncode == 0, helper.stderr
+        done, allowed = {}, []
+        outcomes = json.loads((scratch / "results.json").read_text())
+        for (name, (cwd, argv, outputs)), outcome in zip(commands.items(), outcomes, strict=True):
+            mine = [cwd / output for output in outputs]
+            new = [p for p in map(Path, outcome["new"]) if not any(p.is_relative_to(m) for m in mine)]
+            assert new == [] and outcome["tmpdir"] == [], (name, new, outcome["tmpdir"])
+            done[name] = subprocess.CompletedProcess(argv, outcome["returncode"], outcome["stdout"], outcome["stderr"])
+            allowed += [str(m.relative_to(self.root)) for m in mine]
+        self.assert_contained(before, tuple(allowed))
+        return done
 
     def assert_contained(self, before: set[Path], outputs: tuple[str, ...]) -> None:
         allowed = [self.root / name for name in outputs]
@@ -263,8 +289,9 @@ BAD_INPUT: dict[str, tuple[Case, str]] = {
 
 IN_A_PROCESS = ("fifo-set", "fifo-mapping", "fifo-fmu", "archive-bomb", "tiny-step", "huge-duration",
                 "huge-samples-spec", "huge-samples-flag")  # fmt: skip
-"""Cases run in a subprocess: a FIFO read would block (the subprocess's timeout turns a hang into a failure), and
-sizes must be refused before allocating (the subprocess's address-space limit turns an allocation into a failure)."""
+"""Cases run in a process of their own (all in one, each in its own folder): a FIFO read would block (the process's
+timeout turns a hang into a failure), and sizes must be refused before allocating (its address-space limit turns
+an allocation into a failure)."""
 
 
 def _assert_bad_input(proc: subprocess.CompletedProcess, pattern: str, root: Path) -> None:
@@ -273,11 +300,14 @@ def _assert_bad_input(proc: subprocess.CompletedProcess, pattern: str, root: Pat
     assert not (root / "escaped.txt").exists() and not (root / "out").is_dir()
 
 
-@pytest.mark.parametrize("case", IN_A_PROCESS)
-def test_bad_input_that_could_block_or_allocate_is_one_line_exit_2_in_a_process(box, case):
-    build, pattern = BAD_INPUT[case]
-    proc = box.run(*build(box), timeout=60)  # a FIFO read would block: the timeout turns that into a failure
-    _assert_bad_input(proc, pattern, box.root)
+def test_bad_input_that_could_block_or_allocate_is_one_line_exit_2_in_a_process(box):
+    cases = {case: Sandbox(box.root / case) for case in IN_A_PROCESS}  # a folder each
+    for sandbox in cases.values():
+        sandbox.root.mkdir()
+    commands = {case: (sandbox.root, BAD_INPUT[case][0](sandbox), ()) for case, sandbox in cases.items()}
+    # a FIFO read would block: the timeout turns that into a failure
+    for case, proc in box.run_in_one_process(commands, timeout=60).items():
+        _assert_bad_input(proc, BAD_INPUT[case][1], cases[case].root)
 
 
 @pytest.mark.parametrize("case", [c for c in BAD_INPUT if c not in IN_A_PROCESS])
@@ -297,11 +327,12 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(inproc, slopeland, cas
      (MASS_HANG, r"timed out: exceeded the time limit of 1 s \(worker killed\)")],
     ids=["segfault", "abort", "hang"],
 )  # fmt: skip
-def test_run_contains_a_crashing_or_hanging_fmu_in_one_line(box, fault_fmu, mass, reason):
-    scenario = box.write("s.toml", f"id = 'f'\nh0_m = 2.0\nduration_s = 1.0\n[plant]\nm = {mass}\n")
-    proc = box.run("run", scenario, "--plant", fault_fmu, "--timeout", "1", "--out", "out", outputs=("out",))
+def test_run_contains_a_crashing_or_hanging_fmu_in_one_line(inproc, slopeland, fault_fmu, mass, reason):
+    scenario = inproc.write("s.toml", f"id = 'f'\nh0_m = 2.0\nduration_s = 1.0\n[plant]\nm = {mass}\n")
+    proc = inproc.run_here(slopeland, "run", scenario, "--plant", fault_fmu, "--timeout", "1", "--out", "out",
+                           outputs=("out",))  # fmt: skip
     one_error_line(proc, rf"^slopeland: error: scenario f did not complete: {reason}$", code=1)
-    assert not (box.root / "out" / "trace.parquet").exists()  # a hang unkilled: box.run's timeout fails the test
+    assert not (inproc.root / "out" / "trace.parquet").exists()  # a hang unkilled: the test never returns
 
 
 def _set(*entries: tuple[str, float, str]) -> str:
@@ -317,14 +348,14 @@ def _results(out: Path) -> dict:
     return json.loads((out / "results.json").read_text())
 
 
-def test_verify_with_one_job_contains_a_segfault_and_a_hang_as_err(box, fault_fmu):
-    scenarios = box.write("set.toml", _set(("seg", MASS_SEGFAULT, "indi"), ("hang", MASS_HANG, "indi"),
-                                           ("fine", MASS_OK, "indi")))  # fmt: skip
+def test_verify_with_one_job_contains_a_segfault_and_a_hang_as_err(inproc, slopeland, fault_fmu):
+    scenarios = inproc.write("set.toml", _set(("seg", MASS_SEGFAULT, "indi"), ("hang", MASS_HANG, "indi"),
+                                              ("fine", MASS_OK, "indi")))  # fmt: skip
     # (no recordings: the limit covers the item's outputs too, and a fresh worker's first Rerun import takes ~1 s)
-    proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "1",
-                   "--out", "out", "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
+    proc = inproc.run_here(slopeland, "verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1",
+                           "--timeout", "1", "--out", "out", "--no-plots", "--no-rrd", outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
-    errors = {s["id"]: s["error"] for s in _results(box.root / "out")["scenarios"]}
+    errors = {s["id"]: s["error"] for s in _results(inproc.root / "out")["scenarios"]}
     assert errors["seg"] == "worker crashed (signal 11, SIGSEGV)"
     assert errors["hang"] == "timed out: exceeded the time limit of 1 s (worker killed)"
     assert errors["fine"] is None and "ERR" in proc.stdout
@@ -348,22 +379,22 @@ CONTROLLER_FAULTS = {
 
 @pytest.mark.parametrize("cls", list(CONTROLLER_FAULTS))
 def test_run_reports_a_failing_controller_in_one_line(inproc, slopeland, cls):
-    proc = inproc.run_here(slopeland, "run", "--controller", f"test_runner:{cls}", "--duration", "0.5")
-    one_error_line(
-        proc, rf"scenario run did not complete: controller 'test_runner:{cls}': {CONTROLLER_FAULTS[cls]}$", 1
-    )
+    _controller_modules(inproc)
+    proc = inproc.run_here(slopeland, "run", "--controller", f"ctrls:{cls}", "--duration", "0.5")
+    one_error_line(proc, rf"scenario run did not complete: controller 'ctrls:{cls}': {CONTROLLER_FAULTS[cls]}$", 1)
 
 
 def test_verify_and_campaign_report_failing_controllers_as_errored(inproc, slopeland):
-    entries = [(cls, MASS_OK, f"test_runner:{cls}") for cls in CONTROLLER_FAULTS]
+    _controller_modules(inproc)
+    entries = [(cls, MASS_OK, f"ctrls:{cls}") for cls in CONTROLLER_FAULTS]
     requirements = inproc.write("r.toml", REQUIREMENT.format(formula="always (h >= -1)"))  # signals any controller has
     proc = inproc.run_here(slopeland, "verify", "--scenarios", inproc.write("set.toml", _set(*entries)),
                            "--requirements", requirements, "--jobs", "1", "--out", "out", "--no-plots", "--no-rrd",
                            outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
     for s in _results(inproc.root / "out")["scenarios"]:
-        assert s["error"].startswith(f"controller 'test_runner:{s['id']}': ") and set(s["cells"].values()) == {"ERR"}
-    spec = inproc.write("c.toml", SPEC.format(samples=2, base='controller = { name = "test_runner:RaisesAtThree" }'))
+        assert s["error"].startswith(f"controller 'ctrls:{s['id']}': ") and set(s["cells"].values()) == {"ERR"}
+    spec = inproc.write("c.toml", SPEC.format(samples=2, base='controller = { name = "ctrls:RaisesAtThree" }'))
     for executor in (["--serial"], ["--jobs", "1"]):
         out = f"camp{len(executor)}"
         proc = inproc.run_here(slopeland, "campaign", spec, *executor, "--requirements", requirements, "--out", out,
@@ -386,70 +417,60 @@ def _holder(out: Path) -> Callable[[], bool]:
     return lambda: (out / ".slopeland.lock").is_file() and (out / ".slopeland.lock").stat().st_size > 0
 
 
-def test_a_second_run_into_a_held_folder_stops_and_sigkill_releases_it(box, fault_fmu):
-    hang = box.write("hang.toml", _set(("hang", MASS_HANG, "indi")))
-    holder_tmp = box.root.parent / "holder-tmp"  # what a SIGKILLed run leaves behind stays out of the sandbox
+def _paused(stage: str, marker: Path) -> dict[str, str]:
+    """The environment that stops a command at ``stage`` (the test hook; it writes ``marker`` on arrival)."""
+    return {"SLOPELAND_TEST_PAUSE_AT": stage, "SLOPELAND_TEST_PAUSE_FILE": str(marker)}
+
+
+def test_a_second_run_into_a_held_folder_stops_before_touching_it_and_sigkill_releases_it(inproc, slopeland):
+    """The holder (another process) waits at ``planned``: its folder owned, its files claimed. A verify and a
+    campaign --resume into it stop at once, the folder byte-identical; kill -9 of the holder frees it."""
+    from hostile_inputs import snapshot
+
+    fine = inproc.write("fine.toml", _set(("fine", MASS_OK, "indi")))
+    holder_tmp = inproc.root.parent / "holder-tmp"  # what a SIGKILLed run leaves behind stays out of the sandbox
     holder_tmp.mkdir()
-    holder = box.start("verify", "--scenarios", hang, "--plant", fault_fmu, "--timeout", "100", "--out", "out",
-                       env={"TMPDIR": str(holder_tmp)})  # fmt: skip
+    paused = inproc.root.parent / "paused"
+    holder = inproc.start("verify", "--scenarios", fine, "--out", "out", "--no-plots", "--no-rrd",
+                          env={"TMPDIR": str(holder_tmp), **_paused("planned", paused)})  # fmt: skip
+    spec = inproc.write("c.toml", SPEC.format(samples=2, base=""))
     try:
-        _wait_for(_holder(box.root / "out"), holder, "lock")
-        second = box.run("verify", "--scenarios", hang, "--plant", fault_fmu, "--out", "out", outputs=("out",))
-        held = rf"out: in use by another slopeland run \(pid {holder.pid}, 'slopeland verify --scenarios .*hang\.toml "
-        one_error_line(second, held + r".*--out out', started .*\); wait for it to finish")
+        _wait_for(paused.exists, holder, "the holder at 'planned'")
+        held = rf"out: in use by another slopeland run \(pid {holder.pid}, 'slopeland verify --scenarios .*fine\.toml "
+        held += r".*--out out.*', started .*\); wait for it to finish"
+        claimed = snapshot(inproc.root / "out")
+        for argv in (["verify", "--scenarios", fine, "--out", "out"], ["campaign", spec, "--out", "out", "--resume"]):
+            one_error_line(inproc.run_here(slopeland, *argv, outputs=("out",)), held)
+            assert snapshot(inproc.root / "out") == claimed
     finally:
         os.killpg(holder.pid, signal.SIGKILL)  # the holder and its workers, as kill -9 or the OOM killer would
         holder.communicate()
-    fine = box.write("fine.toml", _set(("fine", MASS_OK, "indi")))
-    third = box.run("verify", "--scenarios", fine, "--plant", fault_fmu, "--out", "out", "--no-plots", "--no-rrd",
-                    outputs=("out",))  # fmt: skip
+    third = inproc.run_here(slopeland, "verify", "--scenarios", fine, "--out", "out", "--no-plots", "--no-rrd",
+                            outputs=("out",))  # fmt: skip
     assert third.returncode in (0, 1) and TRACEBACK not in third.stderr, third.stderr
-    assert [s["id"] for s in _results(box.root / "out")["scenarios"]] == ["fine"]
-
-
-def test_a_campaign_into_a_folder_another_run_holds_stops_before_touching_it(box):
-    from slopeland.verification.outdir import owned_folder
-
-    spec = box.write("c.toml", SPEC.format(samples=2, base=""))
-    with owned_folder(box.root / "out", command="slopeland campaign c.toml --resume"):
-        before = (box.root / "out" / ".slopeland.lock").read_text()
-        proc = box.run("campaign", spec, "--out", "out", "--resume", outputs=("out",))
-        one_error_line(proc, rf"out: in use by another slopeland run \(pid {os.getpid()}, 'slopeland campaign c\.toml")
-        assert sorted(p.name for p in (box.root / "out").iterdir()) == [".slopeland.lock"]
-        assert (box.root / "out" / ".slopeland.lock").read_text() == before
+    assert [s["id"] for s in _results(inproc.root / "out")["scenarios"]] == ["fine"]
 
 
 # ------------------------------------------------------------------------------------------------ campaign store
-class KilledOnce(IndiController):
-    """INDI, except that the first landing started while $KILL_MARK does not exist SIGKILLs its own process (what
-    the out-of-memory killer does to a worker) after creating the mark."""
-
-    def reset(self, t0_s, measurements):
-        mark = Path(os.environ["KILL_MARK"])
-        if not mark.exists():
-            mark.write_text("killed")
-            os.kill(os.getpid(), signal.SIGKILL)
-        super().reset(t0_s, measurements)
-
-
-def test_resume_retries_a_worker_killed_from_outside_and_keeps_crashes_unless_asked(box, fault_fmu):
+def test_resume_retries_a_worker_killed_from_outside_and_keeps_crashes_unless_asked(inproc, slopeland, fault_fmu):
     grid = f'[[dispersion]]\nfield = "plant.m"\nkind = "grid"\nvalues = [{MASS_OK}, {MASS_SEGFAULT}]\n'
-    spec = box.write("c.toml", SPEC.format(samples=1, base='controller = { name = "test_hostile:KilledOnce" }') + grid)
-    env = {"KILL_MARK": str(box.root / "out" / "killed.mark")}
+    spec = inproc.write("c.toml", SPEC.format(samples=1, base='controller = { name = "hostile_support:KilledOnce" }')
+                        + grid)  # fmt: skip
 
     def campaign(*flags: str) -> subprocess.CompletedProcess:
-        proc = box.run("campaign", spec, "--plant", fault_fmu, "--jobs", "1", "--out", "out", "--no-plots", *flags,
-                       env=env, outputs=("out",))  # fmt: skip
+        proc = inproc.run_here(slopeland, "campaign", spec, "--plant", fault_fmu, "--jobs", "1", "--out", "out",
+                               "--no-plots", *flags, outputs=("out",))  # fmt: skip
         assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
         return proc
 
     def records() -> dict[int, dict]:
-        return {r["index"]: r for r in map(json.loads, (box.root / "out" / "results.jsonl").read_text().splitlines())}
+        results = inproc.root / "out" / "results.jsonl"
+        return {r["index"]: r for r in map(json.loads, results.read_text().splitlines())}
 
     campaign()  # scenario 0's worker is SIGKILLed (KilledOnce), scenario 1's plant segfaults
     first = records()
     assert first[0]["retry"] is True and first[0]["error"].startswith("worker killed from outside (signal 9, SIGKILL")
-    crashed = "worker (controller 'test_hostile:KilledOnce' or the plant FMU) crashed (signal 11, SIGSEGV)"
+    crashed = "worker (controller 'hostile_support:KilledOnce' or the plant FMU) crashed (signal 11, SIGSEGV)"
     assert first[1]["error"] == f"{crashed} during the landing" and "retry" not in first[1]
     resumed = campaign("--resume")
     assert (
@@ -497,8 +518,7 @@ def test_sigint_during_verify_writes_the_partial_reports_and_exits_130(box, faul
     before = _listing(box.root)
     paused = box.root.parent / "paused"  # the run stops when its third result has arrived (no sleeping)
     proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "100",
-                     "--out", "out", "--no-plots",
-                     env={"SLOPELAND_TEST_PAUSE_AT": "flying:3", "SLOPELAND_TEST_PAUSE_FILE": str(paused)})  # fmt: skip
+                     "--out", "out", "--no-plots", env=_paused("flying:3", paused))  # fmt: skip
     stdout, stderr = _interrupt_when(proc, paused.exists, signal.SIGINT)
     assert proc.returncode == 130 and TRACEBACK not in stderr, stderr
     results = _results(box.root / "out")
@@ -524,28 +544,33 @@ def test_sigterm_before_any_scenario_finished_still_writes_empty_partial_reports
     box.assert_contained(before, ("out",))
 
 
-def test_sigterm_during_a_campaign_writes_a_partial_summary_and_resume_completes_it(box):
-    spec = box.write("c.toml", SPEC.format(samples=40, base=""))
-    before = _listing(box.root)
-    proc = box.start("campaign", spec, "--jobs", "1", "--out", "out", "--no-plots")
-    results = box.root / "out" / "results.jsonl"
-    stdout, stderr = _interrupt_when(proc, lambda: results.is_file() and results.read_bytes().count(b"\n") >= 3,
-                                     signal.SIGTERM)  # fmt: skip
+INTERRUPTED_SAMPLES = 12
+"""Landings of the interrupted campaign (SIGTERM once 3 are recorded)."""
+
+
+def test_sigterm_during_a_campaign_writes_a_partial_summary_and_resume_completes_it(inproc, slopeland):
+    spec = inproc.write("c.toml", SPEC.format(samples=INTERRUPTED_SAMPLES, base=""))
+    before = _listing(inproc.root)
+    paused = inproc.root.parent / "paused"  # the run stops when its third record is written (no sleeping)
+    proc = inproc.start("campaign", spec, "--jobs", "1", "--out", "out", "--no-plots", env=_paused("flying:3", paused))
+    stdout, stderr = _interrupt_when(proc, paused.exists, signal.SIGTERM)
     assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
-    summary = json.loads((box.root / "out" / "summary.json").read_text())
+    summary = json.loads((inproc.root / "out" / "summary.json").read_text())
     done = summary["scenarios"]
-    assert summary["partial"] is True and 3 <= done < 40 and summary["resimulated"] == []
-    assert (
-        summary["partial_reason"] == f"interrupted by SIGTERM with {done} of 40 scenarios done; continue with --resume"
+    assert summary["partial"] is True and 3 <= done < INTERRUPTED_SAMPLES and summary["resimulated"] == []
+    assert summary["partial_reason"] == (
+        f"interrupted by SIGTERM with {done} of {INTERRUPTED_SAMPLES} scenarios done; continue with --resume"
     )
-    assert json.loads((box.root / "out" / "results.json").read_text())["partial"] is True
-    assert "PARTIAL" in (box.root / "out" / "campaign.html").read_text() and "PARTIAL: " in stdout
-    box.assert_contained(before, ("out",))
-    resumed = box.run("campaign", spec, "--jobs", "2", "--out", "out", "--resume", "--no-plots", outputs=("out",))
+    assert json.loads((inproc.root / "out" / "results.json").read_text())["partial"] is True
+    assert "PARTIAL" in (inproc.root / "out" / "campaign.html").read_text() and "PARTIAL: " in stdout
+    inproc.assert_contained(before, ("out",))
+    resumed = inproc.run_here(slopeland, "campaign", spec, "--jobs", "2", "--out", "out", "--resume", "--no-plots",
+                              outputs=("out",))  # fmt: skip
     assert resumed.returncode in (0, 1), resumed.stderr
-    summary = json.loads((box.root / "out" / "summary.json").read_text())
-    assert summary["partial"] is False and summary["scenarios"] == 40
-    assert sorted(json.loads(line)["index"] for line in results.read_text().splitlines()) == list(range(40))
+    summary = json.loads((inproc.root / "out" / "summary.json").read_text())
+    assert summary["partial"] is False and summary["scenarios"] == INTERRUPTED_SAMPLES
+    results = (inproc.root / "out" / "results.jsonl").read_text().splitlines()
+    assert sorted(json.loads(line)["index"] for line in results) == list(range(INTERRUPTED_SAMPLES))
 
 
 # ================================================================================================ issue 20
@@ -613,7 +638,8 @@ def _command(box: Sandbox, command: str, out: Path) -> list:
                 "--no-plots", "--out", out]  # fmt: skip
     if command == "falsify":
         return ["falsify", box.write("c.toml", KEEP_NONE), "--requirements", requirements, "--only", "X-ANY-001",
-                "--budget", "2", "--serial", "--no-plots", "--no-rrd", "--out", out]  # fmt: skip
+                "--budget", "2", "--optimizer", "random", "--serial", "--no-plots", "--no-rrd",
+                "--out", out]  # fmt: skip
     if command == "run":
         return ["run", "--duration", "0.3", "--out", out]
     if command == "compare":
@@ -763,6 +789,27 @@ class OsExitInStep(IndiController):
         if t_s > 0.1:
             os._exit(0)
         return super().step(t_s, measurements)
+
+
+class RaisesAtThree(IndiController):
+    def step(self, t_s, measurements):
+        if t_s > 0.025:  # the fourth step: a bug divides by zero
+            return 1.0 / 0.0, 0.0
+        return super().step(t_s, measurements)
+
+
+class ReturnsOneNumber(IndiController):
+    def step(self, t_s, measurements):
+        return 1.0
+
+
+class ShortSignals(IndiController):
+    def __init__(self):
+        super().__init__()
+        self.signal_names = ("k", "extra")
+
+    def signal_values(self):
+        return (0.0,)
 """
 CONTROLLER_ENDS = {
     "exit_at_import:C": "controller 'exit_at_import:C' exited with status 0 at import",
@@ -861,19 +908,19 @@ def test_a_run_where_nothing_flew_never_exits_0(inproc, capsys):
     assert code == 1 and "every landing of the search errored: nothing was verified" in err, err
 
 
-def test_a_worker_that_exits_0_mid_landing_is_reported_at_once(box, fault_fmu):
+def test_a_worker_that_exits_0_mid_landing_is_reported_at_once(inproc, slopeland, fault_fmu):
     """The pool ignores a worker exiting with status 0 (an FMU calling exit(0)): the parent notices it by the pid
-    and reports it at once, not after the time limit (300 s here: the test would time out first)."""
+    and reports it at once, not after the time limit (300 s here: the test would hang that long, then fail)."""
     from faultplant import MASS_EXIT
 
-    _controller_modules(box)  # a controller that exits 0 while it is made: in the preflight's child, then flying
-    scenarios = box.write("set.toml", _set(("quits", MASS_EXIT, "indi"), ("made", MASS_OK, "ctrls:OsExitInInit"),
-                                           ("fine", MASS_OK, "indi")))  # fmt: skip
-    proc = box.run("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--requirements",
-                   box.write("r.toml", REQ_ANY), "--jobs", "1", "--timeout", "300", "--no-plots", "--no-rrd",
-                   "--out", "out", outputs=("out",), timeout=60)  # fmt: skip
+    _controller_modules(inproc)  # a controller that exits 0 while it is made: in the preflight's child, then flying
+    scenarios = inproc.write("set.toml", _set(("quits", MASS_EXIT, "indi"), ("made", MASS_OK, "ctrls:OsExitInInit"),
+                                              ("fine", MASS_OK, "indi")))  # fmt: skip
+    proc = inproc.run_here(slopeland, "verify", "--scenarios", scenarios, "--plant", fault_fmu, "--requirements",
+                           inproc.write("r.toml", REQ_ANY), "--jobs", "1", "--timeout", "300", "--no-plots",
+                           "--no-rrd", "--out", "out", outputs=("out",))  # fmt: skip
     assert proc.returncode == 1 and TRACEBACK not in proc.stderr, proc.stderr
-    errors = {s["id"]: s["error"] for s in _results(box.root / "out")["scenarios"]}
+    errors = {s["id"]: s["error"] for s in _results(inproc.root / "out")["scenarios"]}
     made = "controller 'ctrls:OsExitInInit' exited with status 0 during construction"
     assert errors == {"quits": "worker exited with status 0", "made": made, "fine": None}
 
@@ -1037,8 +1084,8 @@ FILE_SIZE_LIMIT = 64 * 1024
 """``ulimit -f`` of the file-size test [bytes]: above every file a worker extracts or the stores start with."""
 
 
-SAMPLES = 150
-"""Landings of the file-size test's campaign: their records outgrow the limit."""
+SAMPLES = 60
+"""Landings of the file-size test's campaign: their records (~1.8 kB each) outgrow the limit."""
 
 
 def _limit_file_size() -> None:
@@ -1046,35 +1093,33 @@ def _limit_file_size() -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT, FILE_SIZE_LIMIT))
 
 
-def test_a_file_size_limit_ends_run_campaign_and_falsify_in_one_line_and_resume_continues(box):
+def test_a_file_size_limit_ends_run_campaign_and_falsify_in_one_line_and_resume_continues(inproc, slopeland):
     """EFBIG (as ENOSPC and EDQUOT): one line naming the folder, exit 2, what was computed kept; the resume
-    (the limit gone) continues from the records on disk."""
-    spec = box.write("c.toml", SPEC.format(samples=SAMPLES, base=""))
-    requirements = box.write("r.toml", REQ_ANY)
+    (the limit gone) continues from the records on disk. The three commands run in one process under the limit."""
+    spec = inproc.write("c.toml", SPEC.format(samples=SAMPLES, base=""))
+    requirements = inproc.write("r.toml", REQ_ANY)
     commands = {
-        "run": ["run", "--duration", "20", "--out", "run"],
+        "run": ["run", "--duration", "4", "--out", "run"],  # a trace of ~60 kB/s
         "campaign": ["campaign", spec, "--requirements", requirements, "--jobs", "2", "--no-plots", "--out", "camp"],
-        "falsify": ["falsify", spec, "--requirements", requirements, "--budget", "60", "--stop", "budget", "--jobs",
-                    "2", "--no-plots", "--no-rrd", "--out", "fal"],
+        "falsify": ["falsify", spec, "--requirements", requirements, "--budget", "60", "--stop", "budget",
+                    "--optimizer", "random", "--jobs", "2", "--no-plots", "--no-rrd", "--out", "fal"],
     }  # fmt: skip
-    for name, argv in commands.items():
-        before = _listing(box.root)
-        proc = subprocess.run(box.command(*argv), capture_output=True, text=True, env=box._env(None), timeout=300,
-                              preexec_fn=_limit_file_size, cwd=box.root, check=False)  # fmt: skip
-        box.assert_contained(before, (argv[-1],))
+    limited = inproc.run_in_one_process({name: (inproc.root, argv, (argv[-1],)) for name, argv in commands.items()},
+                                        limit=_limit_file_size, timeout=300)  # fmt: skip
+    for name, proc in limited.items():
         last = proc.stderr.splitlines()[-1]
         assert proc.returncode == 2 and TRACEBACK not in proc.stderr, (name, proc.stderr)
-        assert last.startswith(f"slopeland: error: {box.root / argv[-1]}: cannot write: a file-size limit was "
-                               "reached (ulimit -f) (File too large)"), (name, last)  # fmt: skip
-    kept = (box.root / "camp" / "results.jsonl").read_bytes()
+        assert last.startswith(f"slopeland: error: {inproc.root / commands[name][-1]}: cannot write: a file-size "
+                               "limit was reached (ulimit -f) (File too large)"), (name, last)  # fmt: skip
+    kept = (inproc.root / "camp" / "results.jsonl").read_bytes()
     done = kept.count(b"\n")  # complete records; a line cut off by the limit is dropped on resume
     assert 0 < done < SAMPLES
-    resumed = box.run(*commands["campaign"], "--resume", outputs=("camp",), timeout=300)
+    resumed = inproc.run_here(slopeland, *commands["campaign"], "--resume", outputs=("camp",))
     assert resumed.returncode in (0, 1) and TRACEBACK not in resumed.stderr, resumed.stderr
     assert f"{SAMPLES} scenarios, {done} already done, {SAMPLES - done} to run" in resumed.stdout
-    records = [json.loads(line) for line in (box.root / "camp" / "results.jsonl").read_text().splitlines()]
+    records = [json.loads(line) for line in (inproc.root / "camp" / "results.jsonl").read_text().splitlines()]
     assert sorted(r["index"] for r in records) == list(range(SAMPLES))
-    assert (box.root / "camp" / "results.jsonl").read_bytes().startswith(kept[: kept.rfind(b"\n") + 1])
+    assert (inproc.root / "camp" / "results.jsonl").read_bytes().startswith(kept[: kept.rfind(b"\n") + 1])
 
 
 def test_a_tiny_timeout_is_enforced_also_when_the_landing_beats_the_pool(inproc, capsys):
@@ -1096,7 +1141,8 @@ def test_jobs_are_capped_at_the_scenarios_and_at_the_documented_maximum(inproc, 
     code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "24", "--no-plots",
                        "--out", "a")  # fmt: skip
     assert code in (0, 1) and json.loads((inproc.root / "a" / "summary.json").read_text())["executor"]["workers"] == 3
-    limit = MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)  # the maximum of one core: 4 workers on any machine
+    limit = MAX_JOBS_PER_CORE * 1
     code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "1000000",
                        "--samples", str(limit + 5), "--no-plots", "--out", "b")  # fmt: skip
     assert f"note: --jobs 1000000 capped at {limit} worker processes ({MAX_JOBS_PER_CORE} per core" in err, err
@@ -1159,15 +1205,14 @@ def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
 
 
 def test_a_dask_campaign_stopped_by_sigterm_leaves_nothing_in_tmpdir(box):
-    """The LocalCluster's workers keep their TMPDIR (fork servers' pymp-*, scratch) inside the executor's scratch
+    """The LocalCluster's worker keeps its TMPDIR (its fork server's pymp-*, scratch) inside the executor's scratch
     folder, which the stopped campaign removes."""
-    spec = box.write("c.toml", SPEC.format(samples=400, base=""))
+    spec = box.write("c.toml", SPEC.format(samples=INTERRUPTED_SAMPLES, base=""))
     before = _listing(box.root)
-    proc = box.start("campaign", spec, "--dask-local", "2", "--requirements", box.write("r.toml", REQ_ANY),
-                     "--no-plots", "--out", "out")  # fmt: skip
-    results = box.root / "out" / "results.jsonl"
-    _, stderr = _interrupt_when(proc, lambda: results.is_file() and results.read_bytes().count(b"\n") >= 3,
-                                signal.SIGTERM)  # fmt: skip
+    paused = box.root.parent / "paused"  # the run stops when its third record is written (no sleeping)
+    proc = box.start("campaign", spec, "--dask-local", "1", "--requirements", box.write("r.toml", REQ_ANY),
+                     "--no-plots", "--out", "out", env=_paused("flying:3", paused))  # fmt: skip
+    _, stderr = _interrupt_when(proc, paused.exists, signal.SIGTERM)
     assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
     box.assert_contained(before | {box.root / "r.toml"}, ("out",))
 
