@@ -548,11 +548,19 @@ INTERRUPTED_SAMPLES = 12
 """Landings of the interrupted campaign (SIGTERM once 3 are recorded)."""
 
 
-def test_sigterm_during_a_campaign_writes_a_partial_summary_and_resume_completes_it(inproc, slopeland):
+def test_sigterm_during_a_dask_campaign_writes_a_partial_summary_leaves_tmpdir_empty_and_resume_completes_it(
+    inproc, slopeland
+):
+    """SIGTERM once 3 landings are recorded (the pause hook): the partial summary and pages, exit 143, nothing
+    written outside the folder and nothing left in TMPDIR (the LocalCluster's worker keeps its TMPDIR, its fork
+    server's pymp-* and scratch, inside the executor's scratch folder, which the stopped campaign removes). The
+    same signal with local workers: tests/test_interrupt_stages.py (campaign at each stage). The resume (local
+    workers) completes the campaign."""
     spec = inproc.write("c.toml", SPEC.format(samples=INTERRUPTED_SAMPLES, base=""))
     before = _listing(inproc.root)
     paused = inproc.root.parent / "paused"  # the run stops when its third record is written (no sleeping)
-    proc = inproc.start("campaign", spec, "--jobs", "1", "--out", "out", "--no-plots", env=_paused("flying:3", paused))
+    proc = inproc.start("campaign", spec, "--dask-local", "1", "--out", "out", "--no-plots",
+                        env=_paused("flying:3", paused))  # fmt: skip
     stdout, stderr = _interrupt_when(proc, paused.exists, signal.SIGTERM)
     assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
     summary = json.loads((inproc.root / "out" / "summary.json").read_text())
@@ -638,8 +646,7 @@ def _command(box: Sandbox, command: str, out: Path) -> list:
                 "--no-plots", "--out", out]  # fmt: skip
     if command == "falsify":
         return ["falsify", box.write("c.toml", KEEP_NONE), "--requirements", requirements, "--only", "X-ANY-001",
-                "--budget", "2", "--optimizer", "random", "--serial", "--no-plots", "--no-rrd",
-                "--out", out]  # fmt: skip
+                "--budget", "2", "--serial", "--no-plots", "--no-rrd", "--out", out]  # fmt: skip
     if command == "run":
         return ["run", "--duration", "0.3", "--out", out]
     if command == "compare":
@@ -648,6 +655,11 @@ def _command(box: Sandbox, command: str, out: Path) -> list:
     return ["paper", "--out", out]
 
 
+CMA = pytest.mark.xdist_group("hostile-cma")
+"""The tests whose falsify imports the CMA-ES optimiser (with SciPy's stats, seconds): on one xdist worker."""
+
+
+@CMA
 @pytest.mark.parametrize("command", list(WRITES))
 def test_commands_into_a_users_folder_leave_every_file_of_theirs_and_write_through_no_link(inproc, capsys, command):
     """The user's folder: files matching every slopeland layout pattern, links to a victim folder outside at the
@@ -892,6 +904,7 @@ def test_a_keyboard_interrupt_of_a_controller_is_its_error_not_a_ctrl_c(inproc, 
     assert json.loads((inproc.root / "out" / "summary.json").read_text())["partial"] is False
 
 
+@CMA
 def test_a_run_where_nothing_flew_never_exits_0(inproc, capsys):
     """Every scenario baseline (not gating) and errored: still exit 1; a falsification whose every landing
     errored: exit 1 with a line saying nothing was verified."""
@@ -1084,8 +1097,8 @@ FILE_SIZE_LIMIT = 64 * 1024
 """``ulimit -f`` of the file-size test [bytes]: above every file a worker extracts or the stores start with."""
 
 
-SAMPLES = 60
-"""Landings of the file-size test's campaign: their records (~1.8 kB each) outgrow the limit."""
+SAMPLES = 48
+"""Landings of the file-size test's campaign: their records (~1.8 kB each, 86 kB in all) outgrow the limit."""
 
 
 def _limit_file_size() -> None:
@@ -1136,15 +1149,15 @@ def test_a_tiny_timeout_is_enforced_also_when_the_landing_beats_the_pool(inproc,
 def test_jobs_are_capped_at_the_scenarios_and_at_the_documented_maximum(inproc, capsys, monkeypatch):
     from slopeland.verification.engine import MAX_JOBS_PER_CORE
 
-    spec = inproc.write("c.toml", SPEC.format(samples=3, base=""))
+    spec = inproc.write("c.toml", SPEC.format(samples=2, base=""))
     requirements = inproc.write("r.toml", REQ_ANY)
     code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "24", "--no-plots",
                        "--out", "a")  # fmt: skip
-    assert code in (0, 1) and json.loads((inproc.root / "a" / "summary.json").read_text())["executor"]["workers"] == 3
+    assert code in (0, 1) and json.loads((inproc.root / "a" / "summary.json").read_text())["executor"]["workers"] == 2
     monkeypatch.setattr(os, "cpu_count", lambda: 1)  # the maximum of one core: 4 workers on any machine
     limit = MAX_JOBS_PER_CORE * 1
     code, _, err = cli(capsys, "campaign", spec, "--requirements", requirements, "--jobs", "1000000",
-                       "--samples", str(limit + 5), "--no-plots", "--out", "b")  # fmt: skip
+                       "--samples", str(limit + 1), "--no-plots", "--out", "b")  # fmt: skip
     assert f"note: --jobs 1000000 capped at {limit} worker processes ({MAX_JOBS_PER_CORE} per core" in err, err
     assert json.loads((inproc.root / "b" / "summary.json").read_text())["executor"]["workers"] == limit
     monkeypatch.setenv("SLOPELAND_MAX_JOBS", "1")
@@ -1202,19 +1215,6 @@ def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
         assert [pid for pid in workers if _alive(pid)] == []
     finally:
         os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
-
-
-def test_a_dask_campaign_stopped_by_sigterm_leaves_nothing_in_tmpdir(box):
-    """The LocalCluster's worker keeps its TMPDIR (its fork server's pymp-*, scratch) inside the executor's scratch
-    folder, which the stopped campaign removes."""
-    spec = box.write("c.toml", SPEC.format(samples=INTERRUPTED_SAMPLES, base=""))
-    before = _listing(box.root)
-    paused = box.root.parent / "paused"  # the run stops when its third record is written (no sleeping)
-    proc = box.start("campaign", spec, "--dask-local", "1", "--requirements", box.write("r.toml", REQ_ANY),
-                     "--no-plots", "--out", "out", env=_paused("flying:3", paused))  # fmt: skip
-    _, stderr = _interrupt_when(proc, paused.exists, signal.SIGTERM)
-    assert proc.returncode == 143 and TRACEBACK not in stderr, stderr
-    box.assert_contained(before | {box.root / "r.toml"}, ("out",))
 
 
 # ------------------------------------------------------------------------------------------------ reports and specs
