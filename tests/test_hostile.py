@@ -422,35 +422,6 @@ def _paused(stage: str, marker: Path) -> dict[str, str]:
     return {"SLOPELAND_TEST_PAUSE_AT": stage, "SLOPELAND_TEST_PAUSE_FILE": str(marker)}
 
 
-def test_a_second_run_into_a_held_folder_stops_before_touching_it_and_sigkill_releases_it(inproc, slopeland):
-    """The holder (another process) waits at ``planned``: its folder owned, its files claimed. A verify and a
-    campaign --resume into it stop at once, the folder byte-identical; kill -9 of the holder frees it."""
-    from hostile_inputs import snapshot
-
-    fine = inproc.write("fine.toml", _set(("fine", MASS_OK, "indi")))
-    holder_tmp = inproc.root.parent / "holder-tmp"  # what a SIGKILLed run leaves behind stays out of the sandbox
-    holder_tmp.mkdir()
-    paused = inproc.root.parent / "paused"
-    holder = inproc.start("verify", "--scenarios", fine, "--out", "out", "--no-plots", "--no-rrd",
-                          env={"TMPDIR": str(holder_tmp), **_paused("planned", paused)})  # fmt: skip
-    spec = inproc.write("c.toml", SPEC.format(samples=2, base=""))
-    try:
-        _wait_for(paused.exists, holder, "the holder at 'planned'")
-        held = rf"out: in use by another slopeland run \(pid {holder.pid}, 'slopeland verify --scenarios .*fine\.toml "
-        held += r".*--out out.*', started .*\); wait for it to finish"
-        claimed = snapshot(inproc.root / "out")
-        for argv in (["verify", "--scenarios", fine, "--out", "out"], ["campaign", spec, "--out", "out", "--resume"]):
-            one_error_line(inproc.run_here(slopeland, *argv, outputs=("out",)), held)
-            assert snapshot(inproc.root / "out") == claimed
-    finally:
-        os.killpg(holder.pid, signal.SIGKILL)  # the holder and its workers, as kill -9 or the OOM killer would
-        holder.communicate()
-    third = inproc.run_here(slopeland, "verify", "--scenarios", fine, "--out", "out", "--no-plots", "--no-rrd",
-                            outputs=("out",))  # fmt: skip
-    assert third.returncode in (0, 1) and TRACEBACK not in third.stderr, third.stderr
-    assert [s["id"] for s in _results(inproc.root / "out")["scenarios"]] == ["fine"]
-
-
 # ------------------------------------------------------------------------------------------------ campaign store
 def test_resume_retries_a_worker_killed_from_outside_and_keeps_crashes_unless_asked(inproc, slopeland, fault_fmu):
     grid = f'[[dispersion]]\nfield = "plant.m"\nkind = "grid"\nvalues = [{MASS_OK}, {MASS_SEGFAULT}]\n'
@@ -1195,16 +1166,35 @@ WORKERS_GONE_S = 60.0
 """How long the workers of a SIGKILLed run may take to go (they hang in the FMU's C code: only the watch ends them)."""
 
 
-def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
-    """kill -9 of slopeland alone (not its process group): its fork server and workers go (waited for up to
-    :data:`WORKERS_GONE_S`: workers that outlive the run never go, a hang, not a timing oracle)."""
-    scenarios = box.write("set.toml", _set(("hang1", MASS_HANG, "indi"), ("hang2", MASS_HANG, "indi")))
-    holder_tmp = box.root.parent / "killed-tmp"  # a SIGKILLed run cannot remove its scratch folder
+def _refused_while_held(box: Sandbox, slopeland: Cli, holder: int) -> None:
+    """A verify and a campaign --resume into ``out``, which the verify ``holder`` (its pid) holds, stop at once with
+    one line naming it, the folder byte-identical."""
+    from hostile_inputs import snapshot
+
+    held = rf"out: in use by another slopeland run \(pid {holder}, 'slopeland verify --scenarios .*hang\.toml .*"
+    held += r"--out out', started .*\); wait for it to finish"
+    claimed = snapshot(box.root / "out")
+    spec = box.write("c.toml", SPEC.format(samples=2, base=""))
+    for argv in (["verify", "--scenarios", box.root / "hang.toml", "--out", "out"],
+                 ["campaign", spec, "--out", "out", "--resume"]):  # fmt: skip
+        one_error_line(box.run_here(slopeland, *argv, outputs=("out",)), held)
+        assert snapshot(box.root / "out") == claimed
+
+
+def test_a_sigkilled_run_holds_its_folder_until_then_and_its_workers_flying_a_hung_fmu_die_with_it(
+    inproc, slopeland, fault_fmu
+):
+    """A verify flying two hung FMUs holds its folder (:func:`_refused_while_held`). kill -9 of slopeland alone
+    (not its process group): its fork server and workers go (waited for up to :data:`WORKERS_GONE_S`: workers
+    that outlive the run never go, a hang, not a timing oracle), and the folder is free: the next run flies."""
+    scenarios = inproc.write("hang.toml", _set(("hang1", MASS_HANG, "indi"), ("hang2", MASS_HANG, "indi")))
+    holder_tmp = inproc.root.parent / "killed-tmp"  # a SIGKILLed run cannot remove its scratch folder
     holder_tmp.mkdir()
-    proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "2", "--timeout", "300",
-                     "--no-plots", "--no-rrd", "--out", "out", env={"TMPDIR": str(holder_tmp)})  # fmt: skip
+    proc = inproc.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "2", "--timeout", "300",
+                        "--no-plots", "--no-rrd", "--out", "out", env={"TMPDIR": str(holder_tmp)})  # fmt: skip
     try:
         _wait_for(lambda: len(list(holder_tmp.glob("slopeland-run-*/item-*"))) >= 2, proc, "two workers flying")
+        _refused_while_held(inproc, slopeland, proc.pid)
         workers = _descendants(proc.pid)
         assert len(workers) >= 3, workers  # the fork server and two workers (at least)
         os.kill(proc.pid, signal.SIGKILL)
@@ -1215,6 +1205,11 @@ def test_workers_flying_a_hung_fmu_die_with_a_sigkilled_parent(box, fault_fmu):
         assert [pid for pid in workers if _alive(pid)] == []
     finally:
         os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
+    fine = inproc.write("fine.toml", _set(("fine", MASS_OK, "indi")))
+    after = inproc.run_here(slopeland, "verify", "--scenarios", fine, "--out", "out", "--no-plots", "--no-rrd",
+                            outputs=("out",))  # fmt: skip
+    assert after.returncode in (0, 1) and TRACEBACK not in after.stderr, after.stderr
+    assert [s["id"] for s in _results(inproc.root / "out")["scenarios"]] == ["fine"]
 
 
 # ------------------------------------------------------------------------------------------------ reports and specs
