@@ -38,6 +38,9 @@ TESTS_DIR = Path(__file__).resolve().parent
 MEMORY_LIMIT_BYTES = 1024**3
 """Address-space limit of every slopeland process started here (``verify`` and ``run`` need ~600 MB)."""
 TRACEBACK = "Traceback (most recent call last)"
+HEAVY_IMPORTS = pytest.mark.xdist_group("hostile-heavy-imports")
+"""Tests whose commands import, in this process, the CMA-ES optimiser (with SciPy's stats) or the paper's figures
+(matplotlib), seconds each: on one xdist worker, so each import happens once."""
 
 
 def _limit_memory() -> None:
@@ -310,7 +313,8 @@ def test_bad_input_that_could_block_or_allocate_is_one_line_exit_2_in_a_process(
         _assert_bad_input(proc, BAD_INPUT[case][1], cases[case].root)
 
 
-@pytest.mark.parametrize("case", [c for c in BAD_INPUT if c not in IN_A_PROCESS])
+@pytest.mark.parametrize("case", [pytest.param(c, marks=HEAVY_IMPORTS) if c == "out-is-a-file-paper" else c
+                                  for c in BAD_INPUT if c not in IN_A_PROCESS])  # fmt: skip
 def test_bad_input_is_one_line_exit_2_and_nothing_written(inproc, slopeland, case):
     build, pattern = BAD_INPUT[case]
     argv = build(inproc)
@@ -626,11 +630,7 @@ def _command(box: Sandbox, command: str, out: Path) -> list:
     return ["paper", "--out", out]
 
 
-CMA = pytest.mark.xdist_group("hostile-cma")
-"""The tests whose falsify imports the CMA-ES optimiser (with SciPy's stats, seconds): on one xdist worker."""
-
-
-@CMA
+@HEAVY_IMPORTS
 @pytest.mark.parametrize("command", list(WRITES))
 def test_commands_into_a_users_folder_leave_every_file_of_theirs_and_write_through_no_link(inproc, capsys, command):
     """The user's folder: files matching every slopeland layout pattern, links to a victim folder outside at the
@@ -875,7 +875,7 @@ def test_a_keyboard_interrupt_of_a_controller_is_its_error_not_a_ctrl_c(inproc, 
     assert json.loads((inproc.root / "out" / "summary.json").read_text())["partial"] is False
 
 
-@CMA
+@HEAVY_IMPORTS
 def test_a_run_where_nothing_flew_never_exits_0(inproc, capsys):
     """Every scenario baseline (not gating) and errored: still exit 1; a falsification whose every landing
     errored: exit 1 with a line saying nothing was verified."""
