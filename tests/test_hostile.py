@@ -492,8 +492,10 @@ def test_sigint_during_verify_writes_the_partial_reports_and_exits_130(box, faul
     scenarios = box.write("set.toml", _set(*entries))
     before = _listing(box.root)
     paused = box.root.parent / "paused"  # the run stops when its third result has arrived (no sleeping)
+    # --no-rrd: this test is about the interrupt; under the address-space limit Rerun's batcher thread failed to
+    # spawn (os error 11) in 3 of about 8 runs on a loaded machine, a recording defect of its own (docs/security.md)
     proc = box.start("verify", "--scenarios", scenarios, "--plant", fault_fmu, "--jobs", "1", "--timeout", "100",
-                     "--out", "out", "--no-plots", env=_paused("flying:3", paused))  # fmt: skip
+                     "--out", "out", "--no-plots", "--no-rrd", env=_paused("flying:3", paused))  # fmt: skip
     stdout, stderr = _interrupt_when(proc, paused.exists, signal.SIGINT)
     assert proc.returncode == 130 and TRACEBACK not in stderr, stderr
     results = _results(box.root / "out")
