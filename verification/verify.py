@@ -135,7 +135,7 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
         pause_at("flying")
 
     try:
-        with executor_for(run.opts.where, len(run.scenarios), _timeout(run.opts)) as executor:
+        with executor_for(run.opts.where, len(run.scenarios), _timeout(run.opts), plots=run.opts.plots) as executor:
             run.jobs = executor.workers
             fly(Plan.of(run.scenarios, run.inputs, keep), executor, collect)
     finally:

@@ -77,7 +77,9 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
     where = run.opts.where
     run.flown = len(prep.todo)
     # as many workers as the sweep or the tail can keep busy (a resumed campaign with none left: the tail's items)
-    with executor_for(where, max(len(prep.todo), _tail_items(run)), run.checked.timeout_s) as executor:
+    with executor_for(
+        where, max(len(prep.todo), _tail_items(run)), run.checked.timeout_s, plots=run.opts.plots
+    ) as executor:
         run.executor = {"name": executor.name, "workers": executor.workers}
         # a remote scheduler's workers do not see this machine's files: the inputs travel with the tasks
         sweep(prep, executor, ship_files=bool(where.scheduler))
@@ -85,7 +87,9 @@ def _fly(run: _Campaign, folder: OutputFolder) -> int:
         if local:
             _tail(run, executor)
     if not local:
-        with executor_for(Where(jobs=where.jobs), _tail_items(run), run.checked.timeout_s) as processes:
+        with executor_for(
+            Where(jobs=where.jobs), _tail_items(run), run.checked.timeout_s, plots=run.opts.plots
+        ) as processes:
             _tail(run, processes)
     return _finish(run, folder, None)
 

@@ -39,13 +39,13 @@ def job_count(jobs: int | None, items: int | None = None, flag: str = "--jobs") 
     return max(1, min(wanted, items) if items is not None else wanted)
 
 
-def executor_for(where: Where, landings: int | None, timeout_s: float | None) -> Executor:
+def executor_for(where: Where, landings: int | None, timeout_s: float | None, *, plots: bool = True) -> Executor:
     """The executor ``where`` names for ``landings`` landings (workers capped at the landings, None: not, and at
     the maximum, :func:`job_count`), each landing limited to ``timeout_s``; close it when done (a ``with``
-    block)."""
+    block). ``plots``: its workers will draw."""
     dask_local = job_count(where.dask_local, landings, "--dask-local") if where.dask_local else None
     return make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
-                         serial=where.serial, timeout_s=timeout_s)  # fmt: skip
+                         serial=where.serial, timeout_s=timeout_s, plots=plots)  # fmt: skip
 
 
 def _landing(outcome: Outcome, ids: dict[int, str]) -> Landing:

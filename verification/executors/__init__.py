@@ -70,12 +70,13 @@ __all__ = [
 
 
 def make_executor(*, jobs: int | None = None, scheduler: str | None = None, dask_local: int | None = None,
-                  serial: bool = False, timeout_s: float | None = None) -> Executor:  # fmt: skip
-    """The executor a command asked for: ``serial``, a Dask cluster (``scheduler`` / ``dask_local``), or processes."""
+                  serial: bool = False, timeout_s: float | None = None, plots: bool = True) -> Executor:  # fmt: skip
+    """The executor a command asked for: ``serial``, a Dask cluster (``scheduler`` / ``dask_local``), or processes
+    (``plots``: their workers will draw)."""
     if sum(bool(x) for x in (serial, scheduler, dask_local)) > 1:
         raise ConfigError("choose one of --serial, --scheduler and --dask-local")
     if serial:
         return SerialExecutor()
     if scheduler or dask_local:
         return DaskExecutor(scheduler, dask_local, timeout_s)
-    return PebbleExecutor(jobs or None, timeout_s)
+    return PebbleExecutor(jobs or None, timeout_s, plots=plots)

@@ -59,13 +59,14 @@ class PebbleExecutor(Executor):
     """Supervised local worker processes with a per-item time limit (``timeout_s``, None = none).
 
     The workers die with this process (``PR_SET_PDEATHSIG``, also when it is SIGKILLed); see
-    :mod:`.supervision` for what the parent watches.
+    :mod:`.supervision` for what the parent watches. ``plots``: the workers will draw (the fork server preloads
+    matplotlib, :func:`~.supervision.worker_context`).
     """
 
     name = "processes"
 
     def __init__(self, workers: int | None = None, timeout_s: float | None = None,
-                 context: str | None = None) -> None:  # fmt: skip
+                 context: str | None = None, plots: bool = True) -> None:  # fmt: skip
         import pebble
 
         self.workers = max(1, workers or os.cpu_count() or 1)
@@ -76,7 +77,7 @@ class PebbleExecutor(Executor):
                 self._scratch = new_scratch()
                 self._pool = pebble.ProcessPool(max_workers=self.workers, max_tasks=0, initializer=start_worker,
                                                 initargs=(self._scratch, os.getpid()),
-                                                context=worker_context(context))  # fmt: skip
+                                                context=worker_context(context, plots))  # fmt: skip
                 self._pool.schedule(os.getpid)  # starts every worker now
         except BaseException:  # the deferred interrupt: nothing may outlive this executor
             self.close()

@@ -95,23 +95,25 @@ def describe_exception(exc: BaseException, timeout_s: float | None = None,
 
 
 PRELOAD = ("numpy", "fmpy", "fmpy.validation", "lxml.etree", "scipy.ndimage", "slopeland.verification.engine.fly",
-           "slopeland.verification.cosim.runner", "slopeland.verification.monitors.requirements",
-           "slopeland.verification.reports.plots")  # fmt: skip
+           "slopeland.verification.cosim.runner", "slopeland.verification.monitors.requirements")  # fmt: skip
 """Modules the fork server imports once, so every worker (the first of a pool and a replacement after a crash or
-kill) flies its first landing without importing anything: matplotlib (the workers draw the scenario plots), the
-FMPy model-description reader and lxml (the FMU is read on the first landing), scipy.ndimage (the duration
-checks' running minimum; 1.1 s to import). Without the last three a fresh worker's first landing took 0.7-1.0 s
-instead of 0.1 s."""
+kill) flies its first landing without importing anything: the FMPy model-description reader and lxml (the FMU is
+read on the first landing), scipy.ndimage (the duration checks' running minimum; 1.1 s to import). Without these
+three a fresh worker's first landing took 0.7-1.0 s instead of 0.1 s."""
+PLOT_PRELOAD = ("slopeland.verification.reports.plots",)
+"""Preloaded too when the workers draw (matplotlib, about 0.7 s): a run with ``--no-plots`` starts without it."""
 
 
-def worker_context(name: str | None = None) -> multiprocessing.context.BaseContext:
+def worker_context(name: str | None = None, plots: bool = True) -> multiprocessing.context.BaseContext:
     """Start method of worker processes: ``forkserver`` where available (children fork from a clean, single-
-    threaded server that has imported :data:`PRELOAD`, never from this possibly threaded process), else spawn."""
+    threaded server that has imported :data:`PRELOAD`, and :data:`PLOT_PRELOAD` when ``plots``, never from this
+    possibly threaded process), else spawn. A process has one fork server: the first pool's ``plots`` decides
+    (a later pool that draws imports matplotlib in each worker, on its first plot)."""
     if name is None:
         name = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     context = multiprocessing.get_context(name)
     if name == "forkserver":
-        context.set_forkserver_preload(list(PRELOAD))
+        context.set_forkserver_preload(list(PRELOAD + (PLOT_PRELOAD if plots else ())))
     return context
 
 

@@ -130,7 +130,7 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
     pause_at("planned")
     landings = max(plan.budget * len(plan.targets), NOISE_RECHECK_SEEDS)
     try:
-        with executor_for(opts.where, landings, plan.timeout_s) as executor:
+        with executor_for(opts.where, landings, plan.timeout_s, plots=False) as executor:  # plots: by the parent
             run.executor = {"name": executor.name, "workers": executor.workers}
             ctx = SearchContext(plan.space, plan.inputs, executor, run.store, stored, plan.optimizer, plan.seed,
                                 plan.noise_seed, plan.stop == "first", ship_files=bool(opts.where.scheduler),

@@ -122,7 +122,7 @@ def run_paper(
         claim([f"traces/{s.id}.parquet" for s in scenarios])
     inputs = RunInputs.of(Path(fmu_path), Path(map_path) if map_path else None, sources)
     plan = Plan.of(scenarios, inputs, Keep(trace=True, folder=str(out_dir)))
-    with executor_for(Where(), len(scenarios), DEFAULT_TIME_LIMIT_S) as executor:
+    with executor_for(Where(), len(scenarios), DEFAULT_TIME_LIMIT_S, plots=False) as executor:  # figures: here
         landings = {x.index: x for x in fly(plan, executor)}
     by_id = {s.id: scenario_result(landings[i].record, s.data, landings[i].trace) for i, s in enumerate(scenarios)}
     return PaperRuns(by_id, requirements, time.perf_counter() - wall0)
