@@ -1,22 +1,21 @@
 """SIGTERM at each named stage of verify, campaign and falsify ends with partial reports and exit 143.
 
-The commands stop at a stage through the test hook ``SLOPELAND_TEST_PAUSE_AT`` (they write
-``SLOPELAND_TEST_PAUSE_FILE`` on arrival and wait there): the signal lands at a known instant, never after a sleep.
-The promise tested: after the output folder is owned, an interrupt at any instant leaves the partial reports of
-what finished, no traceback, the lock released, and nothing outside the folder.
+The commands stop at a stage through the test hook ``SLOPELAND_TEST_PAUSE_AT`` (tests/falsify_support.py): the
+signal lands at a known instant, never after a sleep. The promise tested: after the output folder is owned, an
+interrupt at any instant leaves the partial reports of what finished, no traceback, the lock released, and nothing
+outside the folder. Each run is small (three or four landings of 2 s, one requirement) and the stages past the sweep
+fly without plots: the partial reports of a campaign are drawn with plots at the owned, planned and flying stages.
+falsify's ``flying`` stage is held by test_falsify.py::test_sigterm_writes_a_partial_summary_exits_143_and_resumes
+(the same promise, and the search resumed to the uninterrupted records).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
+from falsify_support import MARKER, signal_at_stage
 
 SET = "".join(
     f'[[scenario]]\nid = "s{i}"\nh0_m = 2.0\nduration_s = 2.0\ncontroller = {{ name = "indi" }}\n' for i in range(3)
@@ -47,20 +46,37 @@ optimizer = "random"
 stop = "budget"
 """
 )
-WAIT_S = 120.0
-"""How long a command may take to reach its stage: a command that never arrives is a hang (the test fails), not a
-timing oracle."""
+REQUIREMENTS = """[STG-DRF-001]
+title = "Lateral drift"
+text = "The vehicle shall stay within 0.5 m laterally of the point below the start position."
+rationale = "One requirement keeps the reports of these interrupted runs small."
+severity = "must"
+applies_to = ["all"]
+unit = "m"
+metric = "y_drift"
+op = "abs<="
+threshold = 0.5
+"""
+"""One requirement: every command's report (and a campaign's figures) is drawn for it alone."""
+WITHOUT_PLOTS = {"tail", "reports"}
+"""The campaign stages past the sweep: the same signal path with or without plots, flown without."""
+SERIAL = {("campaign", "tail"), ("campaign", "reports"), ("falsify", "tail")}
+"""Flown in the command's own process (``--serial``): the stages past the sweep. The signal with live workers in the
+process group is sent at each command's ``flying`` stage (``--jobs 1``); verify has no ``--serial``."""
 
 
-def _command(kind: str, folder: Path) -> list[str]:
+def _command(kind: str, stage: str, folder: Path) -> list[str]:
+    (folder / "reqs.toml").write_text(REQUIREMENTS)
+    where = ["--serial"] if (kind, stage) in SERIAL else ["--jobs", "1"]
+    shared = ["--requirements", "reqs.toml", *where, "--no-rrd", "--out", "out"]
     if kind == "verify":
         (folder / "set.toml").write_text(SET)
-        return ["verify", "--scenarios", "set.toml", "--jobs", "1", "--no-plots", "--no-rrd", "--out", "out"]
+        return ["verify", "--scenarios", "set.toml", *shared, "--no-plots"]
     if kind == "campaign":
         (folder / "c.toml").write_text(CAMPAIGN)
-        return ["campaign", "c.toml", "--jobs", "1", "--no-rrd", "--out", "out"]  # plots: of a partial campaign too
+        return ["campaign", "c.toml", *shared, *(["--no-plots"] if stage in WITHOUT_PLOTS else [])]
     (folder / "f.toml").write_text(FALSIFY)
-    return ["falsify", "f.toml", "--only", "LND-TD-001", "--jobs", "1", "--no-plots", "--no-rrd", "--out", "out"]
+    return ["falsify", "f.toml", *shared, "--no-plots"]
 
 
 def _partial(kind: str, out: Path) -> bool:
@@ -74,30 +90,16 @@ def _partial(kind: str, out: Path) -> bool:
 
 STAGES = [("verify", s) for s in ("owned", "planned", "flying", "reports")] + [
     ("campaign", s) for s in ("owned", "planned", "flying", "tail", "reports")
-] + [("falsify", s) for s in ("owned", "planned", "flying", "tail")]  # fmt: skip
+] + [("falsify", s) for s in ("owned", "planned", "tail")]  # fmt: skip
 
 
 @pytest.mark.parametrize(("kind", "stage"), STAGES, ids=[f"{k}-{s}" for k, s in STAGES])
 def test_sigterm_at_each_named_stage_writes_partial_reports(tmp_path: Path, kind: str, stage: str):
-    marker = tmp_path / "paused"
-    env = {**os.environ, "SLOPELAND_TEST_PAUSE_AT": stage, "SLOPELAND_TEST_PAUSE_FILE": str(marker),
-           "TMPDIR": str(tmp_path)}  # fmt: skip
-    proc = subprocess.Popen([sys.executable, "-m", "slopeland.verification.cli", *_command(kind, tmp_path)],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)  # fmt: skip
-    deadline = time.monotonic() + WAIT_S
-    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    if not marker.exists():
-        proc.kill()
-        stdout, stderr = proc.communicate()
-        pytest.fail(f"{kind} never reached stage {stage!r} (exit {proc.returncode}):\n{stdout}\n{stderr}")
-    os.killpg(proc.pid, signal.SIGTERM)  # as a terminal or a batch system would: the whole process group
-    stdout, stderr = proc.communicate(timeout=WAIT_S)
-    assert proc.returncode == 143, (stdout, stderr)
-    assert "Traceback" not in stderr, stderr
-    assert _partial(kind, tmp_path / "out"), stdout
+    args = _command(kind, stage, tmp_path)
+    inputs = sorted(p.name for p in tmp_path.iterdir())
+    ended = signal_at_stage(args, tmp_path, stage)
+    assert ended.returncode == 143, (ended.stdout, ended.stderr)
+    assert "Traceback" not in ended.stderr, ended.stderr
+    assert _partial(kind, tmp_path / "out"), ended.stdout
     assert not (tmp_path / "out" / ".slopeland.lock").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        ["out", "paused", next(p.name for p in tmp_path.iterdir() if p.suffix == ".toml")]
-    )  # nothing else written, TMPDIR left empty
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*inputs, "out", MARKER])  # TMPDIR left empty
