@@ -1,19 +1,17 @@
-"""slopeland falsify end to end: identical records on every executor, resume after SIGKILL, bit-for-bit replay of
-every falsifying case, errored landings, enumerated points, bad input (one line, exit 2)."""
+"""slopeland falsify end to end: identical records on every executor, resume after SIGKILL and SIGTERM (the child
+stopped between generations by the pause hook, tests/falsify_support.py), bit-for-bit replay of every falsifying
+case, errored landings, enumerated points, bad input (one line, exit 2). The searches fly a short landing."""
 
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import signal
-import subprocess
-import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
+from falsify_support import MARKER, signal_at_stage
 from faultplant import MASS_FMI_ERROR, MASS_OK, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
@@ -34,9 +32,9 @@ seed = 3
 time_limit_s = 30.0
 
 [base]
-setpoint_per_s = -0.3
+setpoint_per_s = -0.5
 duration_s = 12.0
-h0_m = 2.0
+h0_m = 0.3
 tags = ["indi"]
 
 [[dispersion]]
@@ -58,9 +56,12 @@ kind = "uniform"
 low = 0.0
 high = 0.05
 """
-SMOKE = ["dispersed", "--only", "LND-TD-001"]
-"""The smoke pair: the paper's INDI on the built-in dispersed campaign, soft touchdown (it fails almost always)."""
-SEARCH = [*SMOKE, "--budget", "40", "--stop", "budget", "--no-plots", "--no-rrd"]
+"""A short landing (INDI from 0.3 m at -0.5 1/s, about 2 s) dispersed over three dimensions."""
+BUDGET = 20
+"""The search of the executor, summary and resume tests: CMA-ES in generations of :data:`POPSIZE`, the third one
+cut short by the budget."""
+POPSIZE = 7
+"""pycma's default population for the spec's three searched dimensions, 4 + floor(3 ln 3)."""
 
 
 def write(folder: Path, text: str, name: str) -> Path:
@@ -87,24 +88,37 @@ def spec(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def serial_run(tmp_path_factory) -> Path:
+def search(spec) -> list[str]:
+    """The search: soft touchdown (LND-TD-001) of the short landing, which fails in about two thirds of it."""
+    return [str(spec), "--only", "LND-TD-001", "--budget", str(BUDGET), "--stop", "budget", "--no-plots", "--no-rrd"]
+
+
+SERIAL_RUN = pytest.mark.xdist_group("falsify_serial_run")
+"""The tests reading :func:`serial_run`: on one xdist worker, so the reference search is flown once."""
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory, search) -> Path:
     out = tmp_path_factory.mktemp("serial") / "out"
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) in (0, 1)
+    assert main(["falsify", *search, "--serial", "--out", str(out)]) in (0, 1)
     return out
 
 
-def test_forty_evaluations_give_identical_records_on_every_executor(serial_run, tmp_path):
+@SERIAL_RUN
+def test_a_search_gives_identical_records_on_every_executor(search, serial_run, tmp_path):
     reference = lines(serial_run)
-    assert [r["n"] for r in reference] == list(range(1, 41))  # written in ask order
-    assert len({tuple(r["normalised"]) for r in reference}) == 40
+    assert [r["n"] for r in reference] == list(range(1, BUDGET + 1))  # written in ask order
+    assert [r["generation"] for r in reference] == [1] * POPSIZE + [2] * POPSIZE + [3] * (BUDGET - 2 * POPSIZE)
+    assert len({tuple(r["normalised"]) for r in reference}) == BUDGET
     for flags in (["--jobs", "2"], ["--dask-local", "2"]):
         out = tmp_path / flags[0].strip("-")
-        assert main(["falsify", *SEARCH, *flags, "--out", str(out)]) in (0, 1)
+        assert main(["falsify", *search, *flags, "--out", str(out)]) in (0, 1)
         assert lines(out) == reference, flags
         doc = json.loads((out / "falsify.json").read_text())
         assert doc["executor"]["workers"] == 2
 
 
+@SERIAL_RUN
 def test_counts_and_summary_follow_the_records(serial_run):
     records = lines(serial_run)
     doc = json.loads((serial_run / "falsify.json").read_text())
@@ -113,37 +127,28 @@ def test_counts_and_summary_follow_the_records(serial_run):
     assert [v["requirement_id"] for v in records[0]["verdicts"]][2] == "LND-TD-001"
     assert entry["falsified"] == bool(falsifying)
     assert entry["simulations_to_falsify"] == (falsifying[0] if falsifying else None)
-    assert entry["simulations_used"] == 40 and entry["errored"] == 0
+    assert entry["simulations_used"] == BUDGET and entry["errored"] == 0
     objectives = [r["objective"] for r in records]
     assert entry["best_objective"] == min(objectives)
     best = records[objectives.index(min(objectives))]
     assert entry["best_values"] == best["values"] and entry["best_margin"] == best["verdicts"][2]["margin"]
-    running = [min(objectives[: n + 1]) for n in range(40)]
+    running = [min(objectives[: n + 1]) for n in range(BUDGET)]
     assert all(running[int(n) - 1] == b for n, b in entry["convergence"])
-    assert entry["convergence"][-1][0] == 40
+    assert entry["convergence"][-1][0] == BUDGET
     assert doc["optimizer"]["name"] == "cma" and doc["optimizer"]["settings"]["sigma0"] == 0.3
-    assert doc["budget"] == 40 and doc["stop"] == "budget" and doc["search_space"]["points"] == 1
+    assert doc["budget"] == BUDGET and doc["stop"] == "budget" and doc["search_space"]["points"] == 1
 
 
-def test_sigkill_mid_way_then_resume_ends_with_the_same_records(serial_run, tmp_path):
+@SERIAL_RUN
+def test_sigkill_mid_way_then_resume_ends_with_the_same_records(search, serial_run, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1",
-           "--out", str(out)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    results = out / "results.jsonl"
-    deadline = time.monotonic() + 90.0
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if results.exists() and results.read_bytes().count(b"\n") >= 12:
-                break
-            time.sleep(0.01)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-    before = read_records(results, key=record_key)
-    assert 12 <= len(before) < 40, "the search was not interrupted mid-way"
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    ended = signal_at_stage(["falsify", *search, "--serial", "--out", str(out)], tmp_path, "flying:2",
+                            signal.SIGKILL)  # fmt: skip
+    assert ended.returncode == -signal.SIGKILL
+    before = read_records(out / "results.jsonl", key=record_key)
+    assert len(before) == 2 * POPSIZE < BUDGET, "two generations on disk, each record flushed as written"
+    assert main(["falsify", *search, "--serial", "--out", str(out)]) == 2  # results exist: no --resume
+    assert main(["falsify", *search, "--serial", "--out", str(out), "--resume"]) in (0, 1)
     assert lines(out) == lines(serial_run)
     resumed = json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-001"]
     reference = json.loads((serial_run / "falsify.json").read_text())["requirements"]["LND-TD-001"]
@@ -151,42 +156,42 @@ def test_sigkill_mid_way_then_resume_ends_with_the_same_records(serial_run, tmp_
     assert resumed["simulations_to_falsify"] == reference["simulations_to_falsify"]
 
 
-def test_sigterm_writes_a_partial_summary_exits_143_and_resumes(serial_run, tmp_path):
+@SERIAL_RUN
+def test_sigterm_writes_a_partial_summary_exits_143_and_resumes(search, serial_run, tmp_path):
+    """SIGTERM to the command alone (its workers are its to stop) after the first generation; also falsify's
+    ``flying`` stage of test_interrupt_stages.py (no traceback, the lock released, nothing outside the folder)."""
     out = tmp_path / "terminated"
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "falsify", *SEARCH, "--jobs", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    results = out / "results.jsonl"
-    deadline = time.monotonic() + 90.0
-    while time.monotonic() < deadline and proc.poll() is None:
-        if results.exists() and results.read_bytes().count(b"\n") >= 6:
-            break
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143, err
-    assert "interrupted (SIGTERM)" in err and "--resume" in err
+    ended = signal_at_stage(["falsify", *search, "--jobs", "1", "--out", str(out)], tmp_path, "flying",
+                            group=False)  # fmt: skip
+    assert ended.returncode == 143, ended.stderr
+    assert "interrupted (SIGTERM)" in ended.stderr and "--resume" in ended.stderr and "Traceback" not in ended.stderr
+    assert not (out / ".slopeland.lock").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MARKER, out.name])  # TMPDIR left empty
     doc = json.loads((out / "falsify.json").read_text())
     written = lines(out)
-    assert doc["interrupted"] == "SIGTERM" and 6 <= len(written) < 40
+    assert doc["interrupted"] == "SIGTERM" and len(written) == POPSIZE
     assert doc["requirements"]["LND-TD-001"]["simulations_used"] == len(written)
     assert written == lines(serial_run)[: len(written)]
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) in (0, 1)
+    assert main(["falsify", *search, "--serial", "--out", str(out), "--resume"]) in (0, 1)
     assert lines(out) == lines(serial_run)
 
 
-def test_the_budget_may_grow_on_resume(serial_run, tmp_path):
+@SERIAL_RUN
+def test_the_budget_may_grow_on_resume(search, serial_run, tmp_path):
     grown = tmp_path / "grown"
     grown.mkdir()
     for name in ("manifest.json", "results.jsonl"):
         (grown / name).write_bytes((serial_run / name).read_bytes())
-    bigger = [w if w != "40" else "50" for w in SEARCH]
+    bigger = [w if w != str(BUDGET) else str(BUDGET + 5) for w in search]
     assert main(["falsify", *bigger, "--serial", "--out", str(grown), "--resume"]) in (0, 1)
     fresh = tmp_path / "fresh"
-    assert main(["falsify", *bigger, "--jobs", "2", "--out", str(fresh)]) in (0, 1)
-    assert lines(grown)[:40] == lines(serial_run) and lines(grown) == lines(fresh) and len(lines(fresh)) == 50
+    assert main(["falsify", *bigger, "--serial", "--out", str(fresh)]) in (0, 1)
+    assert lines(grown)[:BUDGET] == lines(serial_run) and lines(grown) == lines(fresh)
+    assert len(lines(fresh)) == BUDGET + 5
 
 
-def test_resume_refuses_a_regenerated_candidate_that_differs(serial_run, tmp_path, capsys):
+@SERIAL_RUN
+def test_resume_refuses_a_regenerated_candidate_that_differs(search, serial_run, tmp_path, capsys):
     out = tmp_path / "tampered"
     out.mkdir()
     for name in ("manifest.json", "results.jsonl"):
@@ -196,19 +201,19 @@ def test_resume_refuses_a_regenerated_candidate_that_differs(serial_run, tmp_pat
     record["normalised"][0] = 0.123
     text[4] = json.dumps(record)
     (out / "results.jsonl").write_text("\n".join(text) + "\n")
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume"]) == 2
+    assert main(["falsify", *search, "--serial", "--out", str(out), "--resume"]) == 2
     assert "cannot resume: candidate 5 of search LND-TD-001 is [" in capsys.readouterr().err
-    assert main(["falsify", *SEARCH, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
+    assert main(["falsify", *search, "--serial", "--out", str(out), "--resume", "--seed", "9"]) == 2
     assert "cannot resume: seed differs" in capsys.readouterr().err
 
 
 def test_every_falsifying_case_replays_bit_for_bit(spec, tmp_path, capsys):
     out = tmp_path / "replay"
-    code = main(["falsify", str(spec), "--only", "LND-TD-001,LND-TD-003,LND-DRF-001", "--budget", "12",
+    code = main(["falsify", str(spec), "--only", "LND-TD-001,LND-DRF-001", "--budget", "12",
                  "--optimizer", "random", "--seed", "2", "--jobs", "2", "--out", str(out)])  # fmt: skip
     doc = json.loads((out / "falsify.json").read_text())
     falsified = {rid: e for rid, e in doc["requirements"].items() if e["falsified"]}
-    assert code == (1 if falsified else 0) and falsified, "the small search should falsify something"
+    assert code == (1 if falsified else 0) and len(falsified) == 2, "the small search should falsify both"
     records = {r["n"] for r in lines(out)}
     assert records
     by_key = read_records(out / "results.jsonl", key=record_key)
@@ -335,8 +340,8 @@ def test_bad_input_exits_2_with_one_line(spec, tmp_path, capsys, args, message):
 
 def test_a_locked_folder_is_refused(tmp_path, capsys):
     out = tmp_path / "locked"
-    with owned_folder(out, "slopeland campaign held-by-a-test"):
-        assert main(["falsify", *SEARCH, "--serial", "--out", str(out)]) == 2
+    with owned_folder(out, "slopeland campaign held-by-a-test"):  # the built-in campaign, by its name
+        assert main(["falsify", "dispersed", "--only", "LND-TD-001", "--serial", "--out", str(out)]) == 2
     assert "in use by another slopeland run" in capsys.readouterr().err
 
 
