@@ -1,13 +1,13 @@
 """SIGTERM at each named stage of verify, campaign and falsify ends with partial reports and exit 143.
 
 The commands stop at a stage through the test hook ``SLOPELAND_TEST_PAUSE_AT`` (tests/falsify_support.py): the
-signal lands at a known instant, never after a sleep. The promise tested: after the output folder is owned, an
-interrupt at any instant leaves the partial reports of what finished, no traceback, the lock released, and nothing
-outside the folder. Each run is small (three or four landings of 2 s, one requirement) and the stages past the sweep
-fly without plots: the partial reports of a campaign are drawn with plots at the owned, planned and flying stages.
-falsify's ``flying`` stage is held by test_falsify.py::test_sigterm_writes_a_partial_summary_exits_143_and_resumes
-(the same promise, and the search resumed to the uninterrupted records).
-"""
+signal lands at a known instant, never after a sleep, and goes to the whole process group. The promise tested: after
+the output folder is owned, an interrupt at any instant leaves the partial reports of what finished, no traceback,
+the lock released, and nothing outside the folder. Each run is small (three or four landings of 2 s, one
+requirement); a campaign's partial reports are drawn with plots at the owned, planned and flying stages, the stages
+past its sweep fly without (the same path). falsify's ``flying`` stage is held by
+test_falsify.py::test_sigterm_writes_a_partial_summary_exits_143_and_resumes (the same promise, the signal sent to the
+command alone with its worker alive, and the search resumed to the uninterrupted records)."""
 
 from __future__ import annotations
 
@@ -60,14 +60,16 @@ threshold = 0.5
 """One requirement: every command's report (and a campaign's figures) is drawn for it alone."""
 WITHOUT_PLOTS = {"tail", "reports"}
 """The campaign stages past the sweep: the same signal path with or without plots, flown without."""
-SERIAL = {("campaign", "tail"), ("campaign", "reports"), ("falsify", "tail")}
-"""Flown in the command's own process (``--serial``): the stages past the sweep. The signal with live workers in the
-process group is sent at each command's ``flying`` stage (``--jobs 1``); verify has no ``--serial``."""
+SERIAL = {"campaign", "falsify"}
+"""The commands flown in their own process (``--serial``): campaign and falsify end through the same engine and
+interrupt guard as verify, which has no ``--serial`` and flies on a worker (``--jobs 1``), so the signal also lands
+with a live worker in the process group at verify's ``flying`` stage. falsify's SIGTERM to the command alone, with
+its worker alive, is test_falsify.py::test_sigterm_writes_a_partial_summary_exits_143_and_resumes."""
 
 
 def _command(kind: str, stage: str, folder: Path) -> list[str]:
     (folder / "reqs.toml").write_text(REQUIREMENTS)
-    where = ["--serial"] if (kind, stage) in SERIAL else ["--jobs", "1"]
+    where = ["--serial"] if kind in SERIAL else ["--jobs", "1"]
     shared = ["--requirements", "reqs.toml", *where, "--no-rrd", "--out", "out"]
     if kind == "verify":
         (folder / "set.toml").write_text(SET)
