@@ -25,18 +25,7 @@ from slopeland.verification.jsondata import plain
 from slopeland.verification.monitors.requirements import default_requirements_path
 from slopeland.verification.outdir import owned_folder
 
-SPEC = """
-[campaign]
-name = "fsmall"
-seed = 3
-time_limit_s = 30.0
-
-[base]
-setpoint_per_s = -0.5
-duration_s = 12.0
-h0_m = 0.3
-tags = ["indi"]
-
+DISPERSIONS = """
 [[dispersion]]
 field = "slope_deg"
 kind = "uniform"
@@ -56,7 +45,40 @@ kind = "uniform"
 low = 0.0
 high = 0.05
 """
-"""A short landing (INDI from 0.3 m at -0.5 1/s, about 2 s) dispersed over three dimensions."""
+SPEC = (
+    """
+[campaign]
+name = "fsmall"
+seed = 3
+time_limit_s = 30.0
+
+[base]
+setpoint_per_s = -0.3
+duration_s = 12.0
+h0_m = 2.0
+tags = ["indi"]
+"""
+    + DISPERSIONS
+)
+SHORT = (
+    """
+[campaign]
+name = "fshort"
+seed = 3
+time_limit_s = 30.0
+
+[base]
+setpoint_per_s = -0.5
+duration_s = 6.0
+h0_m = 0.3
+tags = ["indi"]
+limits = { max_abs_phi_deg = 5.0 }
+"""
+    + DISPERSIONS
+)
+"""The searches' spec: :data:`SPEC`'s dispersions over a short landing (INDI from 0.3 m at -0.5 1/s, about 2 s to
+touchdown); a roll beyond 5 deg ends the flight (an envelope exit: not evaluable, the worst case of a search that
+meets one, as the reference search does once)."""
 BUDGET = 20
 """The search of the executor, summary and resume tests: CMA-ES in generations of :data:`POPSIZE`, the third one
 cut short by the budget."""
@@ -88,9 +110,24 @@ def spec(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def search(spec) -> list[str]:
+def short_spec(tmp_path_factory) -> Path:
+    return write(tmp_path_factory.mktemp("fshort"), SHORT, "fshort.toml")
+
+
+@pytest.fixture(scope="module")
+def search(short_spec) -> list[str]:
     """The search: soft touchdown (LND-TD-001) of the short landing, which fails in about two thirds of it."""
-    return [str(spec), "--only", "LND-TD-001", "--budget", str(BUDGET), "--stop", "budget", "--no-plots", "--no-rrd"]
+    return [
+        str(short_spec),
+        "--only",
+        "LND-TD-001",
+        "--budget",
+        str(BUDGET),
+        "--stop",
+        "budget",
+        "--no-plots",
+        "--no-rrd",
+    ]
 
 
 SERIAL_RUN = pytest.mark.xdist_group("falsify_serial_run")
@@ -207,13 +244,15 @@ def test_resume_refuses_a_regenerated_candidate_that_differs(search, serial_run,
     assert "cannot resume: seed differs" in capsys.readouterr().err
 
 
-def test_every_falsifying_case_replays_bit_for_bit(spec, tmp_path, capsys):
+def test_every_falsifying_case_replays_bit_for_bit(short_spec, tmp_path, capsys):
     out = tmp_path / "replay"
-    code = main(["falsify", str(spec), "--only", "LND-TD-001,LND-DRF-001", "--budget", "12",
-                 "--optimizer", "random", "--seed", "2", "--jobs", "2", "--out", str(out)])  # fmt: skip
+    code = main(["falsify", str(short_spec), "--only", "LND-TD-001,LND-TD-003", "--budget", "12",
+                 "--optimizer", "random", "--seed", "4", "--jobs", "2", "--out", str(out)])  # fmt: skip
     doc = json.loads((out / "falsify.json").read_text())
     falsified = {rid: e for rid, e in doc["requirements"].items() if e["falsified"]}
     assert code == (1 if falsified else 0) and len(falsified) == 2, "the small search should falsify both"
+    cases = {e["falsifying_simulation"] for e in falsified.values()}
+    assert len(cases) == 2 and not any(e["not_evaluable"] for e in falsified.values()), "two margins to reproduce"
     records = {r["n"] for r in lines(out)}
     assert records
     by_key = read_records(out / "results.jsonl", key=record_key)
