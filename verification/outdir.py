@@ -29,8 +29,8 @@ import errno
 import fcntl
 import json
 import os
+import secrets
 import stat
-import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -57,6 +57,8 @@ DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
 """Errors of a full disk, a file-size limit (``ulimit -f``) and a quota: the folder is named, not the file."""
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+_TEMP_TRIES = 100
+"""Random temporary names tried before :func:`replacing` gives up (a clash is one in 4 billion)."""
 
 
 _REASONS = {errno.ENOSPC: "the disk is full", errno.EFBIG: "a file-size limit was reached (ulimit -f)",
@@ -167,18 +169,28 @@ def replacing(target: str | Path) -> Iterator[Path]:
     folder = ensure_folder(target.parent)
     if target.is_dir() and not target.is_symlink():
         raise ConfigError(f"{target}: is a folder; slopeland writes a file of that name there")
+    tmp: Path | None = None  # named before it is created: an interrupt at any instant still finds it to remove
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.stem[:48]}-", suffix=target.suffix, dir=folder)
-    except OSError as exc:
-        raise write_error(exc, folder) from None
-    try:
+        for _ in range(_TEMP_TRIES):
+            tmp = folder / f".{target.stem[:48]}-{secrets.token_hex(4)}{target.suffix}"
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600)
+                break
+            except FileExistsError:
+                tmp = None  # someone else's: not ours to remove
+            except OSError as exc:
+                tmp = None
+                raise write_error(exc, folder) from None
+        else:
+            raise OutputError(f"{folder}: no free temporary file name in {_TEMP_TRIES} tries")
         os.fchmod(fd, 0o666 & ~_UMASK)
         os.close(fd)
-        yield Path(tmp)
+        yield tmp
         os.replace(tmp, target)
     except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         if not isinstance(exc, OutputError) and disk_full(exc):
             raise write_error(exc, folder) from None
         raise
