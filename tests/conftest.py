@@ -5,8 +5,8 @@
 - ``slopeland``: the CLI in this process (``main([...])``), its output captured at the file descriptors (what its
   workers print too), returned as the :class:`subprocess.CompletedProcess` a subprocess run gives. Tests use it
   wherever the guarantee is not about processes; a subprocess only for signals, crashes, limits and locks.
-- ``default_verify``: ONE run of the default set (``slopeland verify`` with plots, no recordings) per session,
-  read by the report, page and golden tests instead of each flying its own.
+- ``default_verify``: ONE run of the default set (``slopeland verify --no-plots --no-rrd``) per session, read by
+  the page and golden tests instead of each flying its own.
 """
 
 from __future__ import annotations
@@ -108,10 +108,12 @@ def slopeland(capfd: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> 
 
 @pytest.fixture(scope="session")
 def default_verify(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
-    """ONE ``slopeland verify`` of the default set per session (`make verify` with plots, without recordings,
-    two workers): its exit code and output folder, read by the page and golden tests (``xdist_group``
-    ``default-verify`` keeps them on one worker, so it flies once)."""
+    """ONE ``slopeland verify`` of the default set per session (`make verify` without plots and recordings, two
+    workers): its exit code and output folder, read by the page and golden tests (``xdist_group``
+    ``default-verify`` keeps them on one worker, so it flies once). Without plots: every image of the report sits
+    in a collapsed ``<details>``, so the page as loaded measures the same; the plots cost two thirds of the run.
+    The embedded images are checked where a verify flies with plots (tests/test_verify_cli.py)."""
     out = tmp_path_factory.mktemp("default-verify") / "verify"
-    proc = slopeland_in_process("verify", "--out", out, "--jobs", "2", "--no-rrd")
+    proc = slopeland_in_process("verify", "--out", out, "--jobs", "2", "--no-plots", "--no-rrd")
     assert proc.returncode in (0, 1), proc.stderr
     return proc.returncode, out

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from slopeland.controller.actuator import FirstOrderLag
 from slopeland.controller.base import Measurements
@@ -48,6 +47,8 @@ def test_finite_difference():
 
 
 def test_butterworth2_matches_scipy_bilinear_and_tracks_a_ramp_slope():
+    from scipy import signal  # (2.3 s to import: here, not in every xdist worker's collection)
+
     fc, dt = 5.0, 0.01
     w = 2 * math.pi * fc
     a = np.array([[0.0, 1.0], [-w * w, -math.sqrt(2) * w]])

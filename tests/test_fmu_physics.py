@@ -27,7 +27,6 @@ from fmu_support import (
     open_lander,
     parameters,
 )
-from scipy.integrate import solve_ivp
 
 EXACT = 1e-10
 DEG = math.pi / 180.0
@@ -225,6 +224,8 @@ def test_non_polynomial_motion_is_independent_of_the_communication_step(version,
     with open_lander(version) as lander:
         lander.initialize(p, *ROLLING_INPUTS)
         traj = lander.trajectory(h, n, STATE_AND_ACTUATORS)
+    from scipy.integrate import solve_ivp  # (1 s to import: here, not in every xdist worker's collection)
+
     x0 = initial_state(p, *ROLLING_INPUTS)  # actuators start at the initial command
     ref = solve_ivp(lander_rhs(p, *ROLLING_INPUTS), (0, t[-1]), x0, "DOP853", t_eval=t, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(traj, ref.y.T, rtol=0, atol=1e-8)

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.xdist_group("default-verify")
 @pytest.mark.parametrize("name", sorted(RUNS))
 def test_run_matches_the_golden_baseline(name, tmp_path, default_verify):
     golden = load_golden(name)
-    if name == "verify":  # the session's one `make verify` run (conftest.py); its plots change no verdict or trace
+    if name == "verify":  # the session's one `make verify` run (conftest.py), flown as run_verify flies it
         code, out = default_verify
         snap = {"exit_code": code, **snapshot(out)}
     else:

@@ -84,10 +84,9 @@ def test_every_fail_cell_carries_its_reason(measured: dict, report: Path) -> Non
         assert any(t.startswith(f"FAIL {rid} on {sid}: ") and reason in t for t in titles), (rid, sid)
 
 
-def test_page_as_loaded_is_short_with_details_collapsed(measured: dict, report: Path) -> None:
+def test_page_as_loaded_is_short_with_details_collapsed(measured: dict) -> None:
     assert measured["openScenarioDetails"] == 0
     assert measured["height"] < 15_000
-    assert "<img src='data:image/png;base64," in (report / "report.html").read_text()  # self-contained
 
 
 def test_severity_filter_leaves_the_should_rows(measured: dict, report: Path) -> None:

@@ -66,6 +66,8 @@ def test_passing_set_exits_0_and_writes_every_output(slopeland: Cli, tmp_path: P
         assert (out / "traces" / f"{sid}.parquet").is_file()
         assert (out / "recordings" / f"{sid}.rrd").is_file()
     assert list((out / "plots").glob("*.png"))
+    page = (out / "report.html").read_text()
+    assert "<img src='data:image/png;base64," in page and "<img src='plots/" not in page  # self-contained
     suites = ET.parse(out / "junit.xml").getroot().iter("testsuite")
     cases = [c for s in suites for c in s.iter("testcase")]
     results = json.loads((out / "results.json").read_text())

@@ -24,7 +24,7 @@ from ..options import Options
 from ..outdir import write_text
 from ..reports.manifest import OutputFolder
 from .claims import evaluate_claims
-from .figures import FIGURES
+from .reference import FIGURES
 from .runs import PaperRuns, run_paper
 from .tables import fig4_rows, markdown_report, table1_rows, table2_rows
 

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 
 from ..cosim.trace import Trace
 from ..outdir import replacing
-from .reference import SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
+from .reference import FIGURES, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
 from .runs import PaperRuns
 
 #: Interval between vehicle snapshots in Fig. 4 [s].
@@ -195,10 +195,6 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
     ax.legend(fontsize=8, loc="lower right")
     fig.suptitle(f"Fig. 4 (reproduced): INDI landing trajectories, vehicle every {SNAPSHOT_S:g} s")
     return _save(fig, path)
-
-
-FIGURES = ("fig2_horizontal.png", "fig3_slopes.png", "fig4_trajectories.png")
-"""The file names of the figures, in order."""
 
 
 def write_figures(runs: PaperRuns, out: Path) -> list[Path]:

@@ -52,3 +52,8 @@ def flat_id(setpoint_per_s: float, controller: str) -> str:
 def slope_id(slope_deg: float, controller: str, drift_off: bool = False) -> str:
     """ID of the sloped landing (Table 2 / Fig. 3; ``drift_off``: Fig. 4 rightmost) in ``scenarios/paper.toml``."""
     return f"paper-slope{slope_deg:g}-{controller}" + ("-driftoff" if drift_off else "")
+
+
+FIGURES = ("fig2_horizontal.png", "fig3_slopes.png", "fig4_trajectories.png")
+"""The file names of the reproduced figures, in order (drawn by :mod:`.figures`: matplotlib is imported only when
+they are drawn)."""
