@@ -287,3 +287,26 @@ def test_resume_refuses_a_changed_campaign(tmp_path, small_spec):
     write_spec(tmp_path, SMALL.format(samples=2).replace("seed = 11", "seed = 12"), "two")
     assert main(["campaign", str(spec_path), "--out", str(out), "--resume", "--serial"]) == 2
     assert main(["campaign", str(spec_path), "--out", str(out), "--serial"]) == 2  # results exist: no --resume
+
+
+def test_only_selects_the_requirements_checked_and_a_resume_keeps_the_selection(tmp_path, capsys):
+    """``--only A,B`` (and a repeated ``--only``): the campaign checks exactly those requirements, on every record
+    and in every report; an unknown id is one line and exit 2; a resume with another selection is refused."""
+    spec_path = write_spec(tmp_path, SMALL.format(samples=2), "only")
+    out = tmp_path / "out"
+    argv = ["campaign", str(spec_path), "--out", str(out), "--serial", "--no-plots", "--no-rrd"]
+    assert main([*argv, "--only", "LND-TD-001", "--only", "LND-TD-003"]) in (0, 1)
+    records = read_records(out / "results.jsonl")
+    assert len(records) == 2
+    for record in records.values():
+        assert sorted(v["requirement_id"] for v in record["verdicts"]) == ["LND-TD-001", "LND-TD-003"]
+    assert [r["id"] for r in json.loads((out / "results.json").read_text())["requirements"]] == [
+        "LND-TD-001",
+        "LND-TD-003",
+    ]
+    capsys.readouterr()
+    assert main([*argv, "--resume", "--only", "LND-TD-001"]) == 2
+    assert "cannot resume: only differs" in capsys.readouterr().err
+    assert main([*argv, "--overwrite", "--only", "LND-TD-999"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown requirement 'LND-TD-999'" in err[0]

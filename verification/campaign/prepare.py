@@ -41,6 +41,8 @@ class Checked:
     inputs: RunInputs
     timeout_s: float
     plant: PlantCheck
+    only: tuple[str, ...] = ()
+    """``--only``: the requirement ids checked (empty: every requirement of the sources)."""
 
 
 @dataclass
@@ -79,13 +81,14 @@ def check_inputs(opts: CampaignOptions, fmu_path: Path) -> Checked:
 
     from ..engine import check_pairs, preflight
     from ..monitors.requirements import load_requirements
+    from ..monitors.selection import Selection
 
     spec = load_campaign(opts.spec)
     if opts.samples is not None:
         spec = with_samples(spec, opts.samples)
     sources = as_sources(param("requirements", opts.requirements or None, {"requirements": spec.requirements},
                                defaults={"requirements": BUILTIN}))  # fmt: skip
-    requirements = load_requirements(sources)
+    requirements = Selection(opts.only).requirements(load_requirements(sources))  # an unknown id: one line
     timeout_s = param("timeout_s", opts.timeout_s, defaults={"timeout_s": spec.time_limit_s})  # (120 s unset)
     scenarios = []
     for k in range(min(spec.total, PREFLIGHT_DRAWS)):
@@ -98,7 +101,7 @@ def check_inputs(opts: CampaignOptions, fmu_path: Path) -> Checked:
     plant = preflight(scenarios, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
     check_pairs(requirements, scenarios, sources)
     inputs = RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi)
-    return Checked(spec, requirements, inputs, timeout_s, plant)
+    return Checked(spec, requirements, inputs, timeout_s, plant, tuple(r.id for r in requirements) if opts.only else ())
 
 
 def campaign_files(checked: Checked, plots: bool) -> list[str]:
@@ -108,9 +111,10 @@ def campaign_files(checked: Checked, plots: bool) -> list[str]:
     return [*CAMPAIGN_FILES, *kept, *(images if plots else [])]
 
 
-def _manifest(spec: CampaignSpec, inputs: RunInputs) -> dict[str, Any]:
-    """What the campaign in the folder is (a resume must match it)."""
-    return {
+def _manifest(spec: CampaignSpec, inputs: RunInputs, only: tuple[str, ...]) -> dict[str, Any]:
+    """What the campaign in the folder is (a resume must match it; ``only``: a ``--only`` selection, a key only
+    when given, so a store of before it resumes as it did)."""
+    return ({"only": list(only)} if only else {}) | {
         "name": spec.name,
         "spec_path": str(Path(spec.source).resolve()),
         "spec_identity": spec.identity(),
@@ -136,7 +140,7 @@ def open_store(checked: Checked, opts: CampaignOptions, folder: OutputFolder) ->
     if opts.resume and store.holds_own_manifest():
         folder.adopt(store.files)
     folder.claim([*store.files, *campaign_files(checked, opts.plots)])
-    manifest = _manifest(checked.spec, checked.inputs)
+    manifest = _manifest(checked.spec, checked.inputs, checked.only)
     done = store.open(manifest, resume=opts.resume, retry_errors=opts.retry_errors)
     if store.duplicates:
         print(f"note: {store.results_path}: {len(store.duplicates)} indices appeared more than once "

@@ -32,8 +32,8 @@ from ..validation import is_number
 __all__ = ["MANIFEST_FORMAT", "CampaignStore", "check_campaign_record", "check_fields", "read_records", "scan_records"]
 
 MANIFEST_FORMAT = "slopeland-campaign/1"
-_MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requirements_sha256")
-"""Manifest fields a resumed campaign must share with the one on disk."""
+_MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requirements_sha256", "only")
+"""Manifest fields a resumed campaign must share with the one on disk (``only``: absent without ``--only``)."""
 
 
 def _keeps(old: Mapping[str, Any], new: Mapping[str, Any]) -> bool:

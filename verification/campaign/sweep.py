@@ -8,7 +8,7 @@ import time
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ..engine import Landing, Plan, fly, scenario_result, validated
+from ..engine import Keep, Landing, Plan, fly, scenario_result, validated
 from ..executors import Executor, pause_at
 from ..monitors.results import RunResults
 from .prepare import Prepared
@@ -41,7 +41,11 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> None:
         pause_at("flying")
 
     try:
-        fly(Plan(validated((k, spec.scenario_data(k)) for k in todo), inputs), executor, on_landing)
+        fly(
+            Plan(validated((k, spec.scenario_data(k)) for k in todo), inputs, Keep(only=prep.checked.only)),
+            executor,
+            on_landing,
+        )
     finally:
         progress.close()
         prep.store.close()

@@ -71,7 +71,13 @@ def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, record
     requirement_plots = [f"report/plots/requirement_{safe_name(r.id)}.png" for r in prep.checked.requirements]
     prep.folder.claim([*(f"report/{p}" for p in names.values()), *requirement_plots,
                        *(f"report/{kind.format(sid)}" for sid in ids for kind in ARTEFACTS.values())])  # fmt: skip
-    keep = Keep(trace=True, folder=str(prep.out / "report"), recordings=recordings, plots=names if plots else {})
+    keep = Keep(
+        trace=True,
+        folder=str(prep.out / "report"),
+        recordings=recordings,
+        plots=names if plots else {},
+        only=prep.checked.only,
+    )
     progress = Progress(len(indices), label="re-simulating", label_first=True)
 
     def on_landing(landing: Landing) -> None:
