@@ -110,7 +110,8 @@ def test_rerun_into_the_same_out_leaves_no_file_of_the_earlier_run(slopeland: Cl
     assert first.returncode in (0, 1), first.stderr
     assert (out / "traces" / "slope20-indi.parquet").is_file() and (out / "recordings" / "slope20-indi.rrd").is_file()
     (out / "my-notes.txt").write_text("kept")
-    second = verify(slopeland, spec, out, "-k", "flat", "--only", "LND-TD-001,LND-TD-005")
+    # the second run draws and records nothing: every plot and recording of the first must still go
+    second = verify(slopeland, spec, out, "-k", "flat", "--only", "LND-TD-001,LND-TD-005", "--no-plots", "--no-rrd")
     assert second.returncode in (0, 1), second.stderr
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     assert not [f for f in files if "slope20" in f], files
