@@ -310,3 +310,25 @@ def test_only_selects_the_requirements_checked_and_a_resume_keeps_the_selection(
     assert main([*argv, "--overwrite", "--only", "LND-TD-999"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown requirement 'LND-TD-999'" in err[0]
+
+
+def test_a_campaign_with_plots_draws_every_figure_on_its_workers(tmp_path):
+    """Plots on (the default): a histogram and a sensitivity plot per requirement, an overlay per failed
+    requirement over the re-simulated traces, a plot per kept scenario, each a PNG, the summary's figures
+    embedded in campaign.html; drawn by the sweep's workers while the reports are written beside them."""
+    only = ["LND-DRF-001", "LND-TD-001", "LND-TD-003"]
+    spec_path = write_spec(tmp_path, SMALL.format(samples=4), "figures")
+    out = tmp_path / "out"
+    argv = ["campaign", str(spec_path), "--out", str(out), "--jobs", "2", "--no-rrd", "--only", ",".join(only)]
+    assert main(argv) in (0, 1)
+    records = read_records(out / "results.jsonl")
+    failed = sorted({v["requirement_id"] for r in records.values() for v in r["verdicts"] if not v["passed"]})
+    assert failed, "the spec's landings must fail a requirement for an overlay to exist"
+    for kind in ("histograms", "sensitivity"):
+        assert sorted(p.stem for p in (out / kind).glob("*.png")) == only, kind
+    plots = out / "report" / "plots"
+    assert sorted(p.stem.removeprefix("requirement_") for p in plots.glob("requirement_*.png")) == failed
+    kept = json.loads((out / "summary.json").read_text())["resimulated"]
+    assert len(list(plots.glob("S*.png"))) == len(kept) > 0
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in out.rglob("*.png"))
+    assert "data:image/png;base64," in (out / "campaign.html").read_text()
