@@ -326,14 +326,16 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(inproc, slopeland, cas
 
 # ------------------------------------------------------------------------------------------------ faulty FMUs
 @pytest.mark.parametrize(
-    ("mass", "reason"),
-    [(MASS_SEGFAULT, r"worker crashed \(signal 11, SIGSEGV\)"), (MASS_ABORT, r"worker crashed \(signal 6, SIGABRT\)"),
-     (MASS_HANG, r"timed out: exceeded the time limit of 1 s \(worker killed\)")],
+    ("mass", "limit_s", "reason"),
+    [(MASS_SEGFAULT, "60", r"worker crashed \(signal 11, SIGSEGV\)"),
+     (MASS_ABORT, "60", r"worker crashed \(signal 6, SIGABRT\)"),
+     (MASS_HANG, "1", r"timed out: exceeded the time limit of 1 s \(worker killed\)")],
     ids=["segfault", "abort", "hang"],
 )  # fmt: skip
-def test_run_contains_a_crashing_or_hanging_fmu_in_one_line(inproc, slopeland, fault_fmu, mass, reason):
+def test_run_contains_a_crashing_or_hanging_fmu_in_one_line(inproc, slopeland, fault_fmu, mass, limit_s, reason):
+    # a crash ends at once: its limit (60 s) never decides the outcome; only the hang meets its limit (1 s)
     scenario = inproc.write("s.toml", f"id = 'f'\nh0_m = 2.0\nduration_s = 1.0\n[plant]\nm = {mass}\n")
-    proc = inproc.run_here(slopeland, "run", scenario, "--plant", fault_fmu, "--timeout", "1", "--out", "out",
+    proc = inproc.run_here(slopeland, "run", scenario, "--plant", fault_fmu, "--timeout", limit_s, "--out", "out",
                            outputs=("out",))  # fmt: skip
     one_error_line(proc, rf"^slopeland: error: scenario f did not complete: {reason}$", code=1)
     assert not (inproc.root / "out" / "trace.parquet").exists()  # a hang unkilled: the test never returns
