@@ -46,18 +46,8 @@ optimizer = "random"
 stop = "budget"
 """
 )
-REQUIREMENTS = """[STG-DRF-001]
-title = "Lateral drift"
-text = "The vehicle shall stay within 0.5 m laterally of the point below the start position."
-rationale = "One requirement keeps the reports of these interrupted runs small."
-severity = "must"
-applies_to = ["all"]
-unit = "m"
-metric = "y_drift"
-op = "abs<="
-threshold = 0.5
-"""
-"""One requirement: every command's report (and a campaign's figures) is drawn for it alone."""
+ONLY = ["--only", "LND-DRF-001"]
+"""One built-in requirement: every command's report (and a campaign's figures) is drawn for it alone."""
 WITHOUT_PLOTS = {"tail", "reports"}
 """The campaign stages past the sweep: the same signal path with or without plots, flown without."""
 SERIAL = {"campaign", "falsify"}
@@ -68,9 +58,8 @@ its worker alive, is test_falsify.py::test_sigterm_writes_a_partial_summary_exit
 
 
 def _command(kind: str, stage: str, folder: Path) -> list[str]:
-    (folder / "reqs.toml").write_text(REQUIREMENTS)
     where = ["--serial"] if kind in SERIAL else ["--jobs", "1"]
-    shared = ["--requirements", "reqs.toml", *where, "--no-rrd", "--out", "out"]
+    shared = [*ONLY, *where, "--no-rrd", "--out", "out"]
     if kind == "verify":
         (folder / "set.toml").write_text(SET)
         return ["verify", "--scenarios", "set.toml", *shared, "--no-plots"]

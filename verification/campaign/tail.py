@@ -209,6 +209,7 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
         figures = draw_figures(prep, None, records, summary, kept)
     start = time.perf_counter()
     written: list = []
+    kept_plots_s = 0.0  # the report/ plots drawn while its reports were written: plots, not reports
     if kept.results is not None:
         report = prep.out / "report"
         stage_line(f"writing reports: report/ ({len(kept.landings)} re-simulated scenarios)")
@@ -218,7 +219,8 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
                               title=f"campaign {prep.spec.name}: failures and worst cases, re-simulated",
                               scenario_plots=drawn, requirement_plots=(figures or {}).get("overlay"),
                               view=kept.view).paths  # fmt: skip
-        prep.timings_s["plots"] = prep.timings_s.get("plots", 0.0) + kept.results.timings_s.get("plots", 0.0)
+        kept_plots_s = kept.results.timings_s.get("plots", 0.0)
+        prep.timings_s["plots"] = prep.timings_s.get("plots", 0.0) + kept_plots_s
         written += [*paths.values(), *(report / p.format(x.scenario_id) for x in kept.landings
                                        for p in ARTEFACTS.values())]  # fmt: skip
     stage_line(f"writing reports: junit.xml and results.json ({len(records)} scenarios)")
@@ -226,7 +228,6 @@ def write_outputs(prep: Prepared, opts: Any, records: list[dict[str, Any]], summ
     with replacing(out / "junit.xml") as tmp:
         tmp.write_bytes(reports.junit)
     written += [out / "junit.xml", write_text(out / "results.json", reports.json)]
-    prep.timings_s["reports"] = time.perf_counter() - start - (kept.results.timings_s.get("plots", 0.0)
-                                                                if kept.results is not None else 0.0)  # fmt: skip
+    prep.timings_s["reports"] = time.perf_counter() - start - kept_plots_s
     summary["images"] = {} if not opts.plots else {kind: (figures or {}).get(kind, {}) for kind in KINDS}
     return reports.results, [*written, *(p for paths in summary["images"].values() for p in paths.values())]
