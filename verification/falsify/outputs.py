@@ -250,6 +250,8 @@ def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optim
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from ..reports.lean_axes import lean
+
     fig = Figure(figsize=(8, 4.5))
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -262,6 +264,7 @@ def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optim
     ax.set(xlabel="simulations", ylabel="best objective (margin)", title=f"falsification ({optimizer})")
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=7)
+    lean(fig.axes)
     with replacing(path) as tmp:
         fig.savefig(tmp, dpi=90)
     return path

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 
 from ..cosim.trace import Trace
 from ..outdir import replacing
+from ..reports.lean_axes import lean
 from .reference import FIGURES, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
 from .runs import PaperRuns
 
@@ -33,6 +34,7 @@ _DPI = 110
 
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
+    lean(fig.axes)
     with replacing(path) as tmp:
         fig.savefig(tmp, dpi=_DPI)
     return path

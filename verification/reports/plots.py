@@ -26,6 +26,7 @@ from ..cosim.trace import DRIFT, Trace, signal_columns
 from ..monitors.checked import CheckedSignal
 from ..monitors.verdict import Verdict
 from ..outdir import replacing
+from .lean_axes import lean
 from .model import mentioned_signal
 
 """The plotted lateral drift Y - Y(0) [m]."""
@@ -149,6 +150,7 @@ class ScenarioPlotter:
         for ax in self._axes[-2:]:
             ax.set_xlabel("t [s]")
             ax.xaxis.set_tick_params(labelbottom=True)
+        lean(self._axes)
 
     def plot(self, trace: Trace, path: str | Path, verdicts: Iterable[Verdict] = (),
              hints: Mapping[str, str] | None = None,
