@@ -9,6 +9,9 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
+
+from slopeland.verification.campaign import report
 from slopeland.verification.campaign.report import write_campaign_html, write_histograms, write_sensitivity
 from slopeland.verification.campaign.summary import select_kept, summarize_records
 from slopeland.verification.progress import Progress
@@ -72,6 +75,28 @@ def test_histograms_sensitivity_and_page_show_not_evaluable(tmp_path: Path) -> N
     assert "<td class='num'>2/6</td><td class='num'>1</td><td class='num'>3</td>" in rates  # passed, failed, n/e
     assert page.count("data:image/png;base64,") == 4 and "src='histograms/" not in page
     assert "slope_deg = 29" in page and "<code>replay 3</code>" in page
+
+
+def test_every_sensitivity_point_lies_inside_its_panel(tmp_path: Path) -> None:
+    """Each panel's limits are fitted to its own parameter's values (matplotlib's relim skips scatter plots: the
+    panels once all showed -0.05..0.05) and the shared margin axis shows every margin and the not-evaluable marks
+    below them, for each requirement drawn into the one reused figure."""
+    doc = summary()
+    for requirement_id, unit in (("TD-5", "s"), ("ACT-1", "N")):
+        row = next(r for r in doc["requirements"] if r["id"] == requirement_id)
+        pairs = [(r, v) for r in RECORDS for v in r["verdicts"] if v["requirement_id"] == requirement_id]
+        margin = np.array([np.nan if v["margin"] is None else v["margin"] for _, v in pairs], dtype=float)
+        x = {name: np.array([float(r["values"][name]) for r, _ in pairs]) for name in ("slope_deg", "h0_m")}
+        report.sensitivity(
+            tmp_path / f"{requirement_id}.png", row, x, margin, np.array([v["passed"] for _, v in pairs])
+        )
+        _fig, panels = report._sensitivity_layout(("slope_deg", "h0_m"))
+        for panel, values in zip(panels, x.values(), strict=True):
+            (x0, x1), (y0, y1) = panel.ax.get_xlim(), panel.ax.get_ylim()
+            points = np.concatenate([c.get_offsets() for c in (panel.passes, panel.failures, panel.not_evaluable)])
+            assert len(points) == len(values) and x0 < values.min() and values.max() < x1
+            assert (y0 < points[:, 1]).all() and (points[:, 1] < y1).all(), (requirement_id, y0, y1, points)
+        assert panels[0].ax.get_ylabel() == f"margin [{unit}]"
 
 
 def test_progress_separates_must_and_should_and_is_throttled_off_a_terminal() -> None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..engine import Figure, draw
 from ..outdir import ensure_folder, replacing, write_text
+from ..reports.lean_axes import lean
 from ..reports.model import safe_name
 from ..reports.page import details, filter_bar, image, page
 from .summary import verdicts_by_requirement
@@ -106,7 +107,9 @@ def _histogram_layout() -> tuple[Any, Any, Any, list]:
     ax.axvline(0.0, color="k", lw=1.0)
     bar_ax.set_xticks([0], ["not\nevaluable"], fontsize=8)
     bar_ax.set_ylabel("scenarios")
+    ax.set_xlabel("margin")  # each requirement's unit added when drawn
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.2, top=0.87)
+    lean((bar_ax, ax))
     return fig, bar_ax, ax, []
 
 
@@ -119,9 +122,13 @@ def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
         axes.relim()
     values = margin[np.isfinite(margin)]
     drawn[:] = bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6).patches
-    if values.size:
-        drawn += ax.hist(values[values >= 0], bins=40, range=_range(values), color=PASS_COLOUR, label="pass")[2]
-        drawn += ax.hist(values[values < 0], bins=40, range=_range(values), color=FAIL_COLOUR, label="fail")[2]
+    if values.size:  # one filled step patch per class (ax.hist's 40 bar patches each took half the drawing time)
+        for subset, colour, label in (
+            (values[values >= 0], PASS_COLOUR, "pass"),
+            (values[values < 0], FAIL_COLOUR, "fail"),
+        ):
+            counts, edges = np.histogram(subset, bins=40, range=_range(values))
+            drawn.append(ax.stairs(counts, edges, fill=True, color=colour, label=label))
         drawn.append(ax.legend(fontsize=8))
     ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
     fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
@@ -163,7 +170,9 @@ def _sensitivity_layout(parameters: tuple[str, ...]) -> tuple[Any, list[_Panel]]
         ax.axis("off")
     fig.subplots_adjust(left=0.07, right=0.99, bottom=0.12 / rows + 0.04, top=1 - 0.5 / (2.5 * rows + 0.5),
                         hspace=0.55, wspace=0.08)  # fmt: skip
-    return fig, [_Panel.of(ax, name) for ax, name in zip(axes, parameters, strict=False)]
+    panels = [_Panel.of(ax, name) for ax, name in zip(axes, parameters, strict=False)]
+    lean(axes)
+    return fig, panels
 
 
 def sensitivity(path: Path, row: Mapping[str, Any], x: Mapping[str, np.ndarray], margin: np.ndarray,
@@ -171,14 +180,32 @@ def sensitivity(path: Path, row: Mapping[str, Any], x: Mapping[str, np.ndarray],
     """Draw one requirement's margin against each dispersed parameter (``x``: name -> values; failures red; no
     margin, NaN: x marks in a band below the others) into ``path``."""
     fig, panels = _sensitivity_layout(tuple(x))
+    band = _not_evaluable_band(margin)
     for panel, values in zip(panels, x.values(), strict=True):
-        panel.fill(values, margin, passed, row["unit"])
-    panels[0].ax.autoscale_view(scalex=False)  # the panels share y: one autoscale sets it for all
+        panel.fill(values, margin, passed, row["unit"], band)
+    finite = margin[np.isfinite(margin)]
+    top = max(float(finite.max()) if finite.size else 0.0, 0.0)
+    panels[0].ax.set_ylim(*_padded(band[0], top))  # the panels share y: set once for all
     fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
                  x=0.01, ha="left")  # fmt: skip
     with replacing(path) as tmp:
         fig.savefig(tmp)
     return Path(path)
+
+
+def _padded(lo: float, hi: float) -> tuple[float, float]:
+    """Axis limits showing [lo, hi] with 5 % to spare on each side (a single value: +-0.5 around it)."""
+    pad = 0.05 * (hi - lo) if hi > lo else 0.5
+    return lo - pad, hi + pad
+
+
+def _not_evaluable_band(margin: np.ndarray) -> tuple[float, float]:
+    """Where a sensitivity plot marks the not-evaluable failures (NaN margin): their height below every margin
+    and the dashed line between them and the margins."""
+    finite = margin[np.isfinite(margin)]
+    low = float(finite.min()) if finite.size else 0.0
+    span = (float(finite.max()) - low if finite.size else 0.0) or 1.0
+    return low - 0.15 * span, low - 0.08 * span
 
 
 def _number(value: Any) -> float:
@@ -205,25 +232,27 @@ class _Panel:
         ax.axhline(0.0, color="k", lw=0.8)
         panel = cls(ax, passes, failures, marks, ax.axhline(0.0, color="0.5", lw=0.6, ls="--"))
         ax.set_xlabel(name, fontsize=8)
+        if ax.get_subplotspec().is_first_col():
+            ax.set_ylabel("margin", fontsize=8)  # each requirement's unit added when filled
         ax.tick_params(labelsize=7)
         return panel
 
-    def fill(self, x: np.ndarray, margin: np.ndarray, passed: np.ndarray, unit: str) -> None:
-        """One requirement's passes, failures and not-evaluable failures (NaN margin, marked in a band below the
-        others; margins in ``unit``) against this panel's parameter ``x``; the x limits fitted (y: shared, fitted
-        once for all)."""
+    def fill(self, x: np.ndarray, margin: np.ndarray, passed: np.ndarray, unit: str,
+             band: tuple[float, float]) -> None:  # fmt: skip
+        """One requirement's passes, failures and not-evaluable failures (NaN margin, marked at ``band``'s height
+        below the others, its dashed line above them; margins in ``unit``) against this panel's parameter ``x``;
+        the x limits fitted to ``x`` (scatter plots are not in matplotlib's ``relim``; y: shared, set once)."""
         if self.ax.get_subplotspec().is_first_col():
             self.ax.set_ylabel(f"margin [{unit}]" if unit else "margin", fontsize=8)
         finite = np.isfinite(margin)
-        span = float(np.nanmax(margin) - np.nanmin(margin)) if finite.any() else 1.0
-        band = (float(np.nanmin(margin)) if finite.any() else 0.0) - 0.15 * (span or 1.0)
         self.passes.set_offsets(np.column_stack([x[finite & passed], margin[finite & passed]]))
         self.failures.set_offsets(np.column_stack([x[finite & ~passed], margin[finite & ~passed]]))
-        self.not_evaluable.set_offsets(np.column_stack([x[~finite], np.full(int((~finite).sum()), band)]))
+        self.not_evaluable.set_offsets(np.column_stack([x[~finite], np.full(int((~finite).sum()), band[0])]))
         self.separator.set_visible(bool((~finite).any()))
-        self.separator.set_ydata([band + 0.07 * (span or 1.0)] * 2)
-        self.ax.relim(visible_only=True)
-        self.ax.autoscale_view(scaley=False)
+        self.separator.set_ydata([band[1]] * 2)
+        shown = x[np.isfinite(x)]
+        if shown.size:
+            self.ax.set_xlim(*_padded(float(shown.min()), float(shown.max())))
 
 
 def _pct(x: float | None) -> str:
