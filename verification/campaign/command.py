@@ -54,6 +54,8 @@ class _Campaign:
     executor: dict[str, Any] = field(default_factory=lambda: {"name": "processes", "workers": 0})
     kept: Kept = field(default_factory=Kept)
     summary: dict[str, Any] | None = None
+    records: list[dict[str, Any]] | None = None
+    """Every record of the finished sweep, read from the store once by the tail (None: not read yet)."""
     provenance: dict[str, Any] | None = None
     flown: int = 0
 
@@ -108,7 +110,7 @@ def _tail(run: _Campaign, executor: Executor) -> None:
     from .tail import beside, draw_figures, kept_report, record_reports, resimulate
 
     prep, spec = run.prep, run.checked.spec
-    records = _records(prep)
+    records = run.records = _records(prep)
     kept = select_kept(records, spec.keep_worst, spec.keep_failures)
     steps = {r["index"]: (r["metrics"] or {}).get("steps", 0) for r in records}
     landings = resimulate(prep, executor, kept, recordings=spec.recordings and run.opts.recordings,
@@ -162,7 +164,8 @@ def _finish(run: _Campaign, folder: OutputFolder, interrupted: Interrupted | Non
         run.kept, run.summary = Kept(), None
         prep.store.close()
         prep.folder.clear("report/")  # no re-simulation: the previous report would not be this run's
-    records, spec = _records(prep), prep.spec
+    records = run.records if interrupted is None and run.records is not None else _records(prep)
+    spec = prep.spec
     summary = run.summary or _summary(run, records)
     summary["resimulated"] = [x.index for x in run.kept.landings]
     summary["resimulation_mismatches"] = mismatches({r["index"]: r for r in records}, run.kept.landings)

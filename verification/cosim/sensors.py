@@ -149,7 +149,8 @@ class SensorLayer:
         self.noise_omega = (draws[7] * math.radians(s["imu_omega_noise_std_dps"])).tolist()
         self.dropped = (rng.random(n) < s["dropout_prob"]).tolist()
         rate = s["camera_rate_hz"]
-        self.frame_index = [math.floor(k * step_s * rate + 1e-9) if rate > 0 else k for k in range(n)]
+        steps = np.arange(n)
+        self.frame_index = (np.floor(steps * step_s * rate + 1e-9).astype(np.int64) if rate > 0 else steps).tolist()
         self.cam_delay = [_DelayLine(s["camera_delay_s"], step_s, n_steps) for _ in range(3)]
         self.imu_delay = [_DelayLine(s["imu_delay_s"], step_s, n_steps) for _ in range(2)]
         self.div_bias = s["div_bias_per_s"]

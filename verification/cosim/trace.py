@@ -215,7 +215,7 @@ class Trace:
 
         import pyarrow.parquet as pq
 
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()  # (read_table: the dataset layer, twice the time per trace)
         meta = table.schema.metadata or {}
         cols = {name: table.column(name).to_numpy() for name in table.column_names}
         return cls(
