@@ -818,6 +818,7 @@ CONTROLLER_ENDS = {
                           "landing",
 }  # fmt: skip
 """A user's controller that ends badly, and the reason its scenario is ERR with."""
+HANG = "ctrls:HangInInit"
 
 
 def _controller_modules(box: Sandbox) -> None:
@@ -831,15 +832,21 @@ def test_user_controllers_that_exit_crash_hang_or_raise_are_their_scenarios_err(
     os._exit(0) or a segfault at import or in the constructor), its scenario is ERR with the reason in words,
     the others fly, and verify exits 1 - nothing is taken for verified, the command never dies or hangs."""
     _controller_modules(inproc)
-    entries = [(name.replace(":", "-"), MASS_OK, name) for name in CONTROLLER_ENDS] + [("fine", MASS_OK, "indi")]
-    scenarios = inproc.write("set.toml", _set(*entries))
+    requirements = inproc.write("r.toml", REQ_ANY)
+    # the hang alone under a 2 s limit; everything else under 60 s, which only a hang could meet (a loaded
+    # machine never turns another ending into a time-out)
+    others = [(name.replace(":", "-"), MASS_OK, name) for name in CONTROLLER_ENDS if name != HANG]
+    runs = {"out": ("60", inproc.write("set.toml", _set(*others, ("fine", MASS_OK, "indi")))),
+            "hang": ("2", inproc.write("hang.toml", _set((HANG.replace(":", "-"), MASS_OK, HANG))))}  # fmt: skip
     before = _listing(inproc.root)
-    code, _out, err = cli(capsys, "verify", "--scenarios", scenarios, "--requirements", inproc.write("r.toml", REQ_ANY),
-                         "--jobs", "2", "--timeout", "2", "--no-plots", "--no-rrd", "--out", "out")  # fmt: skip
-    assert code == 1 and TRACEBACK not in err, err
-    errors = {s["id"]: s["error"] for s in _results(inproc.root / "out")["scenarios"]}
+    errors = {}
+    for out, (limit, scenarios) in runs.items():
+        code, _out, err = cli(capsys, "verify", "--scenarios", scenarios, "--requirements", requirements, "--jobs",
+                              "2", "--timeout", limit, "--no-plots", "--no-rrd", "--out", out)  # fmt: skip
+        assert code == 1 and TRACEBACK not in err, err
+        errors |= {s["id"]: s["error"] for s in _results(inproc.root / out)["scenarios"]}
     assert errors == {name.replace(":", "-"): reason for name, reason in CONTROLLER_ENDS.items()} | {"fine": None}
-    inproc.assert_contained(before | {inproc.root / "r.toml"}, ("out",))
+    inproc.assert_contained(before, tuple(runs))
 
 
 @pytest.mark.parametrize(
