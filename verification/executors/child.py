@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 __all__ = ["supervise_one"]
 
 
+EXIT_GRACE_S = 0.5
+"""How long a child that has sent its outcome may take to exit on its own before it is killed [s]."""
+
+
 def supervise_one(fn: Callable[[Any], Any], arg: Any, timeout_s: float | None) -> Outcome:
     """``fn(arg)`` in one supervised child process with a time limit of ``timeout_s`` (None: none): its
     :class:`Outcome` (index 0). A full disk in the child (:class:`~slopeland.errors.OutputError`) is raised here;
@@ -48,8 +52,10 @@ def supervise_one(fn: Callable[[Any], Any], arg: Any, timeout_s: float | None) -
         finally:
             send.close()
     try:
-        return _outcome(child, receive, marker, timeout_s)
-    finally:
+        outcome = _outcome(child, receive, marker, timeout_s)
+        child.join(EXIT_GRACE_S)  # its own exit first (its exit handlers run: coverage.py saves its data there)
+        return outcome
+    finally:  # an interrupt, a time limit or a child still there after its grace: killed at once
         if child.is_alive():
             child.kill()
         child.join()
