@@ -9,7 +9,6 @@ legend says so); a time metric (``t_touchdown``) against time with the limit as 
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -44,21 +43,12 @@ def _event_time(trace: Trace, event: str) -> float | None:
     return None if value is None else float(value)
 
 
-@functools.lru_cache(maxsize=4)
-def _figure(height_in: float) -> Figure:
-    """This process's overlay figure of that height, cleared and refilled per overlay: its canvas keeps its
-    renderer, whose text measurements (the legend's scenario labels, the same in many overlays) it caches."""
-    fig = Figure(figsize=(14, height_in))
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSignal], failing: Sequence[Failing],
                      dpi: int = 72) -> Path:  # fmt: skip
     """Draw the overlay of ``failing`` for ``checks`` into the PNG at ``path``."""
     height_in = 0.7 + 3.0 * len(checks)
-    fig = _figure(height_in)
-    fig.clf()
+    fig = Figure(figsize=(14, height_in))
+    FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.06, right=0.7, top=1 - 0.55 / height_in, bottom=0.5 / height_in, hspace=0.45)
     axes = fig.subplots(len(checks), 1, squeeze=False)[:, 0]
     for ax, check in zip(axes, checks, strict=True):
