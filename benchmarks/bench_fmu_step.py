@@ -30,11 +30,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 import fmpy
+import numpy as np
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from slopeland.fmus.build import ensure_fmu
+from slopeland.fmus.build import ensure_fmu, platform_binary_dir
 from slopeland.fmus.variables import BY_NAME, PARAMETER_DEFAULTS, VARIABLES
+from slopeland.verification.cosim.batch_step import BatchStep
+from slopeland.verification.cosim.plant import get_plant
 
 INPUT_VRS = (1, 2)
 OUTPUT_VRS = tuple(v.value_reference for v in VARIABLES if v.causality == "output" and not v.discrete)
@@ -48,12 +51,7 @@ HARNESS_C = r"""
 #include <stdlib.h>
 #include <time.h>
 #include "fmi2FunctionTypes.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    (void)env; (void)name; (void)status; (void)category;
-    fprintf(stderr, "FMU: %s\n", message);
-}
+#include "fmi3FunctionTypes.h"
 
 static double now_ns(void) {
     struct timespec ts;
@@ -63,7 +61,26 @@ static double now_ns(void) {
 
 #define LOAD(T, name) T *name = (T *)dlsym(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 2; }
 
-/* usage: harness LIB GUID MODE(step|io) N REPEAT H U1 -> one line per repeat: ns per step */
+#if FMI_VERSION == 2
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env; (void)name; (void)status; (void)category;
+    fprintf(stderr, "FMU: %s\n", message);
+}
+#define SET(c, vr, n, v) fmi2SetReal(c, vr, n, v)
+#define GET(c, vr, n, v) fmi2GetReal(c, vr, n, v)
+#define STEP(c, t, h) fmi2DoStep(c, t, h, fmi2True)
+#else
+static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+    (void)env; (void)status; (void)category;
+    fprintf(stderr, "FMU: %s\n", message);
+}
+#define SET(c, vr, n, v) fmi3SetFloat64(c, vr, n, v, n)
+#define GET(c, vr, n, v) fmi3GetFloat64(c, vr, n, v, n)
+#define STEP(c, t, h) fmi3DoStep(c, t, h, fmi3True, &event, &terminate, &early, &last)
+#endif
+
+/* usage: harness LIB TOKEN MODE(step|io) N REPEAT H U1 -> one line per repeat: ns per step */
 int main(int argc, char **argv) {
     if (argc != 8) return 2;
     const char *mode = argv[3];
@@ -71,6 +88,10 @@ int main(int argc, char **argv) {
     const double h = atof(argv[6]), u1 = atof(argv[7]);
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    const unsigned int in_vr[2] = {1, 2};
+    const unsigned int out_vr[17] = {30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46};
+    double in[2] = {u1, 0.0}, out[17];
+#if FMI_VERSION == 2
     LOAD(fmi2InstantiateTYPE, fmi2Instantiate)
     LOAD(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
@@ -82,29 +103,47 @@ int main(int argc, char **argv) {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);
     if (!c) return 3;
-    const fmi2ValueReference in_vr[2] = {1, 2};
-    const fmi2ValueReference out_vr[17] = {30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46};
-    fmi2Real in[2] = {u1, 0.0}, out[17];
-    double sink = 0.0;
-    long k, r, step = 0;
     fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    fmi2SetReal(c, in_vr, 2, in);
+    SET(c, in_vr, 2, in);
     fmi2EnterInitializationMode(c);
     if (fmi2ExitInitializationMode(c) != fmi2OK) return 4;
+#else
+    LOAD(fmi3InstantiateCoSimulationTYPE, fmi3InstantiateCoSimulation)
+    LOAD(fmi3EnterInitializationModeTYPE, fmi3EnterInitializationMode)
+    LOAD(fmi3ExitInitializationModeTYPE, fmi3ExitInitializationMode)
+    LOAD(fmi3SetFloat64TYPE, fmi3SetFloat64)
+    LOAD(fmi3GetFloat64TYPE, fmi3GetFloat64)
+    LOAD(fmi3DoStepTYPE, fmi3DoStep)
+    LOAD(fmi3FreeInstanceTYPE, fmi3FreeInstance)
+    fmi3Boolean event, terminate, early;
+    fmi3Float64 last;
+    fmi3Instance c = fmi3InstantiateCoSimulation("bench", argv[2], "", fmi3False, fmi3False, fmi3False, fmi3False,
+                                                 NULL, 0, NULL, logger, NULL);
+    if (!c) return 3;
+    SET(c, in_vr, 2, in);
+    fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+    if (fmi3ExitInitializationMode(c) != fmi3OK) return 4;
+#endif
+    double sink = 0.0;
+    long k, r, step = 0;
     for (r = 0; r < repeat; r++) {
         const int io = mode[0] == 'i';
         double t0 = now_ns();
         for (k = 0; k < n; k++, step++) {
-            if (io && fmi2SetReal(c, in_vr, 2, in) != fmi2OK) return 5;
-            if (fmi2DoStep(c, (double)step * h, h, fmi2True) != fmi2OK) return 5;
+            if (io && SET(c, in_vr, 2, in) != 0) return 5;
+            if (STEP(c, (double)step * h, h) != 0) return 5;
             if (io) {
-                if (fmi2GetReal(c, out_vr, 17, out) != fmi2OK) return 5;
+                if (GET(c, out_vr, 17, out) != 0) return 5;
                 sink += out[1];
             }
         }
         printf("%.3f\n", (now_ns() - t0) / (double)n);
     }
+#if FMI_VERSION == 2
     fmi2FreeInstance(c);
+#else
+    fmi3FreeInstance(c);
+#endif
     return sink == 42.0; /* keeps the outputs live */
 }
 """
@@ -236,22 +275,73 @@ def time_python_loops(loops: dict[str, Callable[[int, float], None]], n: int, re
     return {label: (statistics.median(s), min(s)) for label, s in samples.items()}
 
 
-def time_c_loops(unzip_dir: str, work: Path, n: int, repeat: int, h: float) -> dict[str, tuple[float, float]]:
-    """Compile the harness, run it on the FMI 2 binary: (median, min) us per step of the 'step' and 'io' loops."""
-    source, exe = work / "harness.c", work / "harness"
+def time_batch(batch: Batch, instance_steps: int, repeat: int, h: float) -> tuple[float, float]:
+    """(median, min) over ``repeat`` runs of the cost of one instance-step of ``batch``, in microseconds; each run
+    steps about ``instance_steps`` instance-steps (one warm-up run first)."""
+    n = max(20, instance_steps // batch.k)
+    samples = []
+    for run in range(repeat + 1):
+        t0 = time.perf_counter_ns()
+        batch.io(n, h)
+        if run:
+            samples.append((time.perf_counter_ns() - t0) / (n * batch.k) / 1e3)
+    return statistics.median(samples), min(samples)
+
+
+def time_c_loops(unzip: dict[int, str], work: Path, n: int, repeat: int, h: float) -> dict[tuple[str, int], tuple]:
+    """Compile the harness per FMI version, run it on that version's binary: (median, min) us per step of the
+    'step' and 'io' loops, keyed (mode, version)."""
+    source = work / "harness.c"
     source.write_text(HARNESS_C)
     headers = Path(fmpy.__file__).parent / "c-code"
     cc = os.environ.get("CC", "cc")
-    subprocess.run([cc, "-std=c99", "-O2", f"-I{headers}", str(source), "-o", str(exe), "-ldl"], check=True)
-    lib = Path(unzip_dir) / "binaries" / "linux64" / "Lander2D.so"
-    guid = fmpy.read_model_description(unzip_dir).guid
     result = {}
-    for mode in ("step", "io"):
-        args = [str(exe), str(lib), guid, mode, str(n), str(repeat + 1), repr(h), repr(HOVER_N)]
-        proc = subprocess.run(args, capture_output=True, text=True, check=True)
-        per_step_us = [float(x) / 1e3 for x in proc.stdout.split()][1:]  # the first repeat warms up
-        result[mode] = (statistics.median(per_step_us), min(per_step_us))
+    for version, unzip_dir in unzip.items():
+        exe = work / f"harness{version}"
+        cmd = [cc, "-std=c99", "-O2", f"-DFMI_VERSION={version}", f"-I{headers}", str(source), "-o", str(exe), "-ldl"]
+        subprocess.run(cmd, check=True)
+        lib = Path(unzip_dir) / "binaries" / platform_binary_dir(version) / "Lander2D.so"
+        token = fmpy.read_model_description(unzip_dir).guid
+        for mode in ("step", "io"):
+            args = [str(exe), str(lib), token, mode, str(n), str(repeat + 1), repr(h), repr(HOVER_N)]
+            proc = subprocess.run(args, capture_output=True, text=True, check=True)
+            per_step_us = [float(x) / 1e3 for x in proc.stdout.split()][1:]  # the first repeat warms up
+            result[mode, version] = (statistics.median(per_step_us), min(per_step_us))
     return result
+
+
+class Batch:
+    """K hovering instances of the built-in plant stepped by slopeland's batched shim (``BatchStep``): set both
+    inputs + doStep + get the 17 Real outputs and the contact flag of every instance, one native call per step."""
+
+    def __init__(self, version: int, k: int) -> None:
+        plant = get_plant(ensure_fmu(version))
+        self.instances = [plant.make_instance() for _ in range(k)]
+        for inst in self.instances:
+            inst.begin({}, 0.0)
+            inst.set_inputs(HOVER_N, 0.0)
+            inst.end_initialization()
+        self.batch = BatchStep(self.instances)
+        assert self.batch.reals.shape == (k, 17)
+        self.batch.inputs[:] = (HOVER_N, 0.0)
+        self.k = k
+        self.step_index = 0
+
+    def io(self, n: int, h: float) -> None:
+        """``n`` steps of the K instances (the timer divides by n K: the cost per instance-step)."""
+        step, inputs, k0 = self.batch.step, self.batch.inputs, self.step_index
+        for k in range(k0, k0 + n):
+            inputs[:, 0] = HOVER_N  # the caller's per-step write of the commands
+            if step(k * h, h):
+                raise RuntimeError(f"batched step failed: {self.batch.error(int(np.argmax(self.batch.status)))}")
+        self.step_index += n
+
+    def close(self) -> None:
+        if self.batch.bools[:, 0].any():
+            raise RuntimeError("a batched lander touched down: the timed steps were not all full RK4 steps")
+        for inst in self.instances:
+            inst.terminate()
+            inst.free()
 
 
 PYTHON_LOOPS = {
@@ -261,7 +351,8 @@ PYTHON_LOOPS = {
     "direct ctypes, reused buffers: doStep": "direct_step",
     "direct ctypes, reused buffers: set + doStep + get 17": "direct_io",
 }
-C_LOOPS = {"C harness (dlopen FMI 2 binary): doStep": "step", "C harness: set + doStep + get 17": "io"}
+C_LOOPS = {"C harness (dlopen the binary): doStep": "step", "C harness: set + doStep + get 17": "io"}
+BATCH_SIZES = (1, 16, 64, 256)
 
 
 def main() -> None:
@@ -277,20 +368,24 @@ def main() -> None:
 
     unzip = {v: fmpy.extract(str(ensure_fmu(v))) for v in (2, 3)}
     work = Path(tempfile.mkdtemp(prefix="bench_fmu_step_"))
-    plants = []
+    plants: list[Plant] = []
+    batches: list[Batch] = []
     try:
-        c_cost = time_c_loops(unzip[2], work, args.c_steps, args.repeat, args.step)
+        c_cost = time_c_loops(unzip, work, args.c_steps, args.repeat, args.step)
         plants = [Plant(version, unzip[version]) for version in (2, 3)]
         loops = {(label, p.version): getattr(p, method) for label, method in PYTHON_LOOPS.items() for p in plants}
         py_cost = time_python_loops(loops, args.steps, args.repeat, args.step)
+        batches = [Batch(version, k) for version in (2, 3) for k in BATCH_SIZES]
+        batch_cost = {(b.k, b.instances[0].fmi_version): time_batch(b, args.steps, args.repeat, args.step)
+                      for b in batches}  # fmt: skip
     finally:
-        for plant in plants:
+        for plant in [*plants, *batches]:
             plant.close()
         shutil.rmtree(work, ignore_errors=True)
         for d in unzip.values():
             shutil.rmtree(d, ignore_errors=True)
 
-    ref = c_cost["step"][0]
+    ref = c_cost["step", 2][0]
     sub_steps = round(args.step / PARAMETER_DEFAULTS["internal_step"])
     print(f"Lander2D co-simulation step: h = {args.step} s ({sub_steps} RK4 sub-steps); us/step as median (min)")
     print(f"of {args.repeat} runs; ratio = median / median of the C doStep loop ({ref:.3f} us)\n")
@@ -304,7 +399,18 @@ def main() -> None:
     for label in PYTHON_LOOPS:
         print(row.format(label, *cells(py_cost[label, 2]), *cells(py_cost[label, 3])))
     for label, mode in C_LOOPS.items():
-        print(row.format(label, *cells(c_cost[mode]), *cells(None)))
+        print(row.format(label, *cells(c_cost[mode, 2]), *cells(c_cost[mode, 3])))
+    print("\nbatched shim (verification/cosim/batch_step.c): set + doStep + get 17 + contact flag of K instances in")
+    print("one call per step; us per instance-step, median (min); ratio = median / median of the C harness's")
+    print("set + doStep + get 17 loop of the same FMI version")
+    print(row.format("K", "FMI 2 us/step", "ratio", "FMI 3 us/step", "ratio"))
+    print("-" * 108)
+    for k in BATCH_SIZES:
+        per_version = []
+        for version in (2, 3):
+            cost, floor = batch_cost[k, version], c_cost["io", version][0]
+            per_version += [f"{cost[0]:.3f} ({cost[1]:.3f})", f"{cost[0] / floor:.2f}"]
+        print(row.format(f"K = {k}", *per_version))
 
 
 if __name__ == "__main__":

@@ -49,7 +49,8 @@ def _fmi_header_dir() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def _compiler() -> str:
+def compiler() -> str:
+    """The C compiler builds use: ``$CC``, else ``cc``."""
     return os.environ.get("CC", "cc")
 
 
@@ -60,7 +61,7 @@ def sources_hash() -> str:
         digest.update((SOURCE_DIR / name).read_bytes())
     for module in ("modeldescription.py", "variables.py", "build.py"):
         digest.update((PACKAGE_DIR / module).read_bytes())
-    digest.update(_compiler().encode())
+    digest.update(compiler().encode())
     return digest.hexdigest()
 
 
@@ -81,21 +82,28 @@ def _binary_dir(fmi_version: int) -> str:
 
 
 def _compile(fmi_version: int, out_so: Path) -> None:
-    import subprocess
-
     from . import modeldescription  # (the build's modules: only when a build is due)
 
-    sources = [str(SOURCE_DIR / name) for name in modeldescription.C_SOURCES[fmi_version]]
+    sources = [SOURCE_DIR / name for name in modeldescription.C_SOURCES[fmi_version]]
+    compile_shared(sources, out_so, f"the FMI {fmi_version} binary")
+
+
+def compile_shared(sources: list[Path], out_so: Path, what: str) -> None:
+    """Compile C ``sources`` into the shared library ``out_so`` with the system compiler, the FMI headers FMPy
+    ships and the sources' own folder on the include path (symbols hidden unless marked); FMUError naming
+    ``what`` when the compiler is missing or fails."""
+    import subprocess
+
     cmd = [
-        _compiler(),
+        compiler(),
         "-std=c99",
         "-O2",
         "-fPIC",
         "-shared",
         "-fvisibility=hidden",
         f"-I{_fmi_header_dir()}",
-        f"-I{SOURCE_DIR}",
-        *sources,
+        *sorted({f"-I{Path(s).parent}" for s in sources}),
+        *map(str, sources),
         "-o",
         str(out_so),
         "-lm",
@@ -103,10 +111,10 @@ def _compile(fmi_version: int, out_so: Path) -> None:
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     except FileNotFoundError as exc:
-        raise FMUError(f"C compiler '{_compiler()}' not found (set $CC): {exc}") from None
+        raise FMUError(f"C compiler '{compiler()}' not found (set $CC): {exc}") from None
     if proc.returncode != 0:
         tail = "; ".join(proc.stderr.strip().splitlines()[-5:])
-        raise FMUError(f"compiling the FMI {fmi_version} binary failed: {tail}")
+        raise FMUError(f"compiling {what} failed: {tail}")
 
 
 def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
@@ -125,7 +133,8 @@ def _package(fmi_version: int, so_path: Path, fmu_path: Path) -> None:
 
 
 @contextmanager
-def _locked(directory: Path):
+def build_lock(directory: Path):
+    """Hold the build folder's file lock (``directory`` created): one builder at a time across processes."""
     directory.mkdir(parents=True, exist_ok=True)
     with open(directory / ".build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -164,7 +173,7 @@ def build_fmus(out_dir: Path | None = None, *, force: bool = False) -> dict[int,
     digest = sources_hash()
     paths: dict[int, Path] = {}
     try:
-        with _locked(out_dir):
+        with build_lock(out_dir):
             for version in (3, 2):
                 path = out_dir / FMU_NAMES[version]
                 current = not force and _is_current(path, digest)

@@ -35,6 +35,11 @@ def test_wheel_ships_the_fmu_sources(wheel_names: set[str]) -> None:
         assert f"slopeland/fmus/src/{name.name}" in wheel_names
 
 
+def test_wheel_ships_the_batched_stepping_shim_source(wheel_names: set[str]) -> None:
+    (source,) = (REPO / "verification").rglob("*.c")  # compiled on first use (verification/cosim/batch_step.py)
+    assert f"slopeland/verification/{source.relative_to(REPO / 'verification').as_posix()}" in wheel_names
+
+
 def test_wheel_ships_the_default_requirement_and_scenario_files(wheel_names: set[str]) -> None:
     data = [p for p in (REPO / "requirements").rglob("*.toml")]
     assert data

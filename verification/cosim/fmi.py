@@ -77,6 +77,20 @@ class FMUIdentity:
     token: str
 
 
+@dataclass(frozen=True)
+class NativeCalls:
+    """What a native loop needs to step one instance: the FMI version, the instance handle, the addresses of
+    set Real, doStep, get Real and get Boolean (FMI 3: the Float64 calls), and the value references of the two
+    inputs, the Real reads and the Boolean reads."""
+
+    fmi_version: int
+    instance: int
+    functions: tuple[int, int, int, int]
+    input_vrs: tuple[int, ...]
+    read_vrs: tuple[int, ...]
+    bool_vrs: tuple[int, ...]
+
+
 class FMUInstance:
     """One instantiated FMU. ``read_vrs``/``bool_vrs`` are read by :meth:`read` into :attr:`reals`/:attr:`bools`."""
 
@@ -99,7 +113,7 @@ class FMUInstance:
             raise
         except Exception as exc:  # OSError from dlopen, FMPy's bare Exception on instantiate
             reason = str(exc).replace(f"{unzip}/", "")  # the scratch folder says nothing: paths inside the FMU
-            raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {reason}{self._last_messages()}") from None
+            raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {reason}{self.last_messages()}") from None
         self.initialized = False
         self._fresh = True
         self._vr_in = (ctypes.c_uint * 2)(*input_vrs)
@@ -129,7 +143,8 @@ class FMUInstance:
         if status == 1:
             log.warning("%s: %s", self.fmu_path.name, text)
 
-    def _last_messages(self) -> str:
+    def last_messages(self) -> str:
+        """The FMU's last three log messages as a suffix of an error line (empty without messages)."""
         return f" (FMU says: {' | '.join(self.messages[-3:])})" if self.messages else ""
 
     def _load(self, unzip: str, model_identifier: str, token: str, instance_name: str) -> None:
@@ -172,6 +187,26 @@ class FMUInstance:
             self._last_ref = ctypes.byref(self._last_time)
         self._comp = comp
 
+    # ---------------------------------------------------------------- batched stepping
+    def entry_points(self) -> NativeCalls:
+        """The per-step FMI functions of this instance's binary as native addresses, its instance handle and
+        its read buffers' value references, for a native loop over many instances (:mod:`.batch_step`)."""
+        dll = self._fmu.dll
+        names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean") if self.fmi_version == 2 else (
+            "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3GetBoolean")  # fmt: skip
+        functions = tuple(ctypes.cast(dll[name], ctypes.c_void_p).value or 0 for name in names)
+        return NativeCalls(self.fmi_version, self._comp, functions, tuple(self._vr_in), tuple(self._vr_read),
+                           tuple(self._vr_bool)[: self._n_bool])  # fmt: skip
+
+    def fail(self, call: str, status: int) -> FMIStepError:
+        """The error of ``call`` having returned FMI ``status`` (Discard or worse), with the FMU's messages."""
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else f"status {status}"
+        return FMIStepError(f"{call} returned {label}{self.last_messages()}")
+
+    def termination(self, t_s: float) -> FMIStepError:
+        """The error of an FMI 3 doStep at ``t_s`` that asked to terminate the simulation."""
+        return FMIStepError(f"fmi3DoStep at t = {t_s:.6g} s: the FMU requested termination{self.last_messages()}")
+
     # ---------------------------------------------------------------- status policy
     def _check(self, status: int, call: str) -> None:
         """The one place FMI status codes are handled."""
@@ -179,8 +214,7 @@ class FMUInstance:
             return
         if status == 1:
             return  # the logger has already recorded the warning
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else f"status {status}"
-        raise FMIStepError(f"{call} returned {label}{self._last_messages()}")
+        raise self.fail(call, status)
 
     def _lifecycle(self, call: str, fn, *args) -> None:
         from fmpy.fmi1 import FMICallException
@@ -188,7 +222,7 @@ class FMUInstance:
         try:
             fn(*args)
         except FMICallException as exc:
-            raise FMIStepError(f"{call} failed: {exc}{self._last_messages()}") from None
+            raise FMIStepError(f"{call} failed: {exc}{self.last_messages()}") from None
 
     # ---------------------------------------------------------------- run lifecycle
     def begin(self, parameters: dict[int, float], start_time: float) -> None:
@@ -229,7 +263,7 @@ class FMUInstance:
             f = self._flag_refs
             status = self._do_step3(self._comp, t, h, True, f[0], f[1], f[2], self._last_ref)
             if self._flags[1].value:
-                raise FMIStepError(f"fmi3DoStep at t = {t:.6g} s: the FMU requested termination{self._last_messages()}")
+                raise self.termination(t)
         if status:
             self._check(status, f"doStep at t = {t:.6g} s")
 
@@ -249,7 +283,7 @@ class FMUInstance:
         try:
             return list(fmu.getReal(vrs) if self.fmi_version == 2 else fmu.getFloat64(vrs))
         except Exception as exc:
-            raise FMIStepError(f"reading variables {vrs} failed: {exc}{self._last_messages()}") from None
+            raise FMIStepError(f"reading variables {vrs} failed: {exc}{self.last_messages()}") from None
 
     def terminate(self) -> None:
         if self.initialized:

@@ -86,7 +86,7 @@ class Plant:
         """Instantiate the FMU and bind :attr:`values`, the contract row of the last read (REAL_OUTPUTS order):
         the FMU's own read buffer for the built-in plant, else a row this object fills. The built-in plant's
         inputs go straight to the FMU (:meth:`set_inputs` is then the instance's own)."""
-        self._instance = self._make_instance()
+        self._instance = self.make_instance()
         self.values = self._instance.reals if self._direct else self._own_row
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
         if self._inputs_identity and self._contact_mode == CONTACT_VALUES_MODE:
@@ -94,7 +94,9 @@ class Plant:
         else:
             self.__dict__.pop("set_inputs", None)
 
-    def _make_instance(self) -> FMUInstance:
+    def make_instance(self) -> FMUInstance:
+        """A new instance of this plant's FMU reading what this binding reads (the Real outputs bound, a Real
+        contact flag after them, a Boolean one apart)."""
         b = self.binding.bindings
         bool_vrs = (b["contact"].value_reference,) if "contact" in b and b["contact"].boolean else ()
         reads = tuple(b[n].value_reference for n in self._read_names)
