@@ -10,26 +10,57 @@ import pytest
 from slopeland.controller.base import Measurements
 from slopeland.errors import ConfigError
 from slopeland.verification.cosim.mapping import ROW_INDEX
-from slopeland.verification.cosim.sensors import SensorLayer, is_ideal, validate_sensors
+from slopeland.verification.cosim.sensor_batch import SensorBatch
+from slopeland.verification.cosim.sensors import is_ideal, make_sensing, validate_sensors
 
 DT_S = 0.01
 N = 40_000  # samples for the statistics; standard error of a std estimate ~ 1 / sqrt(2 N) = 0.35 %
 
 
-def run_layer(settings, truth, seed=0, step_s=DT_S):
-    """Feed per-step truth arrays (dict of name -> array) through a SensorLayer; return measured arrays."""
-    n = len(truth["div_L"])
-    layer = SensorLayer(validate_sensors(settings), step_s, n - 1, seed, alpha_rad=truth.get("alpha", 0.1))
-    out = {k: np.empty(n) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha")}
-    m = Measurements()
-    rows = np.zeros((n, len(ROW_INDEX)))  # contract rows, as the plant delivers them
+BATCH_PREFIX = 1500
+"""Steps of each run also flown through the batched layer (the same draws: the batch draws every step up front;
+numpy on one landing costs about 15x the scalar layer per step, so not all 40,000)."""
+FIELDS = ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha", "frame_time_s", "new_frame")
+
+
+def truth_rows(truth, n):
+    """Contract rows (n x outputs), as the plant delivers them, from per-step truth arrays (name -> array)."""
+    rows = np.zeros((n, len(ROW_INDEX)))
     for name in ("div_L", "div_R", "ventral_flow", "phi", "omega"):
         rows[:, ROW_INDEX[name]] = truth.get(name, np.zeros(n))
     rows[:, ROW_INDEX["h"]] = truth.get("h", np.ones(n))
+    return rows
+
+
+def run_one(settings, rows, seed, step_s, alpha_rad):
+    """Each step's measurements of the one-landing layer (make_sensing: ideal or SensorLayer): name -> array."""
+    n = len(rows)
+    layer = make_sensing(settings, step_s, n - 1, seed, alpha_rad)
+    out = {k: np.empty(n, dtype=bool if k == "new_frame" else float) for k in FIELDS}
+    m = Measurements()
     for k in range(n):
         layer.measure(k, rows[k], m)
         for name in out:
             out[name][k] = getattr(m, name)
+    return out
+
+
+def run_layer(settings, truth, seed=0, step_s=DT_S):
+    """Feed per-step truth arrays (dict of name -> array) through the sensor layer; return measured arrays. The
+    batched layer at K = 1 is flown beside it and must measure the same, bit for bit (so every closed form below
+    holds for both)."""
+    n = len(truth["div_L"])
+    settings, rows, alpha = validate_sensors(settings), truth_rows(truth, n), truth.get("alpha", 0.1)
+    out = run_one(settings, rows, seed, step_s, alpha)
+    batch = SensorBatch([settings], step_s, [n - 1], [seed], [alpha])
+    prefix = min(n, BATCH_PREFIX)
+    measured = {name: np.empty_like(out[name][:prefix]) for name in FIELDS}
+    for k in range(prefix):
+        m = batch.measure(k, rows[k : k + 1])
+        for name in FIELDS:
+            measured[name][k] = getattr(m, name)[0]
+    for name in FIELDS:
+        np.testing.assert_array_equal(measured[name], out[name][:prefix], err_msg=f"{name}: batched != one landing")
     return out
 
 
@@ -187,3 +218,31 @@ def test_bad_sensor_settings_are_named(table, match):
         validate_sensors(table, "s.toml")
     with pytest.raises(ConfigError, match=r"^s\.toml: sensors\."):
         validate_sensors(table, "s.toml")
+
+
+def test_a_batch_measures_each_landing_as_it_measures_alone():
+    """K landings with their own settings, seeds, step counts and slopes in one batch (ideal sensing among them)."""
+    cases = [
+        ({}, 3, 120, 0.2),
+        ({"div_noise_std_per_s": 0.05, "div_noise_prop": 0.1, "camera_rate_hz": 30.0, "dropout_prob": 0.2},
+         1, 150, 0.0),
+        ({"camera_delay_s": 0.035, "imu_delay_s": 0.02, "ventral_noise_std_per_s": 0.02, "ventral_bias_per_s": -0.01,
+          "imu_phi_noise_std_deg": 0.5, "imu_omega_bias_dps": 0.3}, 7, 90, 0.3),
+        ({"height_source": "scaled", "height_scale": 1.1, "slope_source": "assumed", "slope_assumed_deg": -4.0,
+          "div_bias_per_s": 0.02, "camera_rate_hz": 17.0, "camera_delay_s": 0.05}, 7, 150, 0.1),
+    ]  # fmt: skip
+    rng = np.random.default_rng(5)
+    n_max = max(steps for *_, steps, _ in cases) + 1
+    truth = rng.normal(size=(len(cases), n_max, len(ROW_INDEX)))
+    truth[:, :, ROW_INDEX["h"]] = rng.uniform(0.5, 10.0, (len(cases), n_max))
+    settings = [validate_sensors(c[0]) for c in cases]
+    batch = SensorBatch(settings, DT_S, [c[2] for c in cases], [c[1] for c in cases], [c[3] for c in cases])
+    alone = [
+        run_one(x, truth[i, : c[2] + 1], c[1], DT_S, c[3]) for i, (x, c) in enumerate(zip(settings, cases, strict=True))
+    ]
+    for k in range(n_max):
+        m = batch.measure(k, truth[:, k])
+        for i, (_, _, steps, _) in enumerate(cases):
+            if k <= steps:  # a landing's steps end with it (the batch's rows after that are not its own)
+                for name in FIELDS:
+                    assert getattr(m, name)[i] == alone[i][name][k], (i, name, k)

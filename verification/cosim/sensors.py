@@ -33,7 +33,7 @@ from ...controller.base import Measurements
 from ..validation import Fields
 from .mapping import ROW_INDEX
 
-_NUMERIC: dict[str, float] = {
+NUMERIC_DEFAULTS: dict[str, float] = {  # the numeric settings and their defaults
     "div_noise_std_per_s": 0.0,
     "div_noise_prop": 0.0,
     "div_bias_per_s": 0.0,
@@ -66,9 +66,9 @@ _PHI, _OMEGA, _H = ROW_INDEX["phi"], ROW_INDEX["omega"], ROW_INDEX["h"]
 def validate_sensors(table: Mapping[str, Any], source: str = "") -> dict[str, Any]:
     """Validate a ``[sensors]`` table; return the complete settings (defaults filled in)."""
     fields = Fields(source, "sensors.")
-    fields.unknown(table, [*_NUMERIC, *_CHOICES])
+    fields.unknown(table, [*NUMERIC_DEFAULTS, *_CHOICES])
     out: dict[str, Any] = {}
-    for key, default in _NUMERIC.items():
+    for key, default in NUMERIC_DEFAULTS.items():
         out[key] = fields.number(key, table.get(key, default), ge=None if key in _SIGNED else 0.0)
     out["dropout_prob"] = fields.number("dropout_prob", out["dropout_prob"], ge=0.0, lt=1.0)
     out["height_scale"] = fields.number("height_scale", out["height_scale"], gt=0.0)

@@ -1,0 +1,141 @@
+"""The sensor layer over K landings flown in lockstep (issue 22's batched path): one array operation per channel
+and step for all K, each landing with its own settings, seed, step count and slope.
+
+It computes what :class:`~slopeland.verification.cosim.sensors.SensorLayer` computes for one landing (the module
+docstring there lists the settings), in the same order of floating-point operations, so that landing i of a
+batch measures bit for bit what it measures alone (tests/test_sensors.py flies both). Each landing's noise is
+drawn up front from its own ``numpy.random.default_rng(seed)`` in the one-landing layer's channel order; a landing
+whose settings change nothing (the paper's ideal sensing) draws nothing and measures plant truth, as
+:class:`~slopeland.verification.cosim.sensors.IdealSensing` does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .mapping import ROW_INDEX
+from .sensors import NUMERIC_DEFAULTS, is_ideal
+
+__all__ = ["MeasurementBatch", "SensorBatch"]
+
+_DIV_L, _DIV_R, _VENTRAL = ROW_INDEX["div_L"], ROW_INDEX["div_R"], ROW_INDEX["ventral_flow"]
+_PHI, _OMEGA, _H = ROW_INDEX["phi"], ROW_INDEX["omega"], ROW_INDEX["h"]
+_CAMERA, _IMU = (_DIV_L, _DIV_R, _VENTRAL), (_PHI, _OMEGA)
+
+
+class MeasurementBatch:
+    """What the K vehicles measure at one control instant: the fields of
+    :class:`~slopeland.controller.base.Measurements` as arrays over the landings (float64, ``new_frame`` bool)."""
+
+    __slots__ = ("alpha", "div_L", "div_R", "frame_time_s", "h", "new_frame", "omega", "phi", "ventral_flow")
+
+    def __init__(self, k: int) -> None:
+        for name in self.__slots__:
+            setattr(self, name, np.zeros(k, dtype=bool if name == "new_frame" else np.float64))
+
+
+class _DelayLines:
+    """Pure delays of sampled signals, one line per (landing, channel): lag ``delay_s / step_s`` samples, the
+    fractional part by linear interpolation, the first sample held before the delay has passed. Lines without
+    delay pass their samples through; a batch without any delay keeps no history."""
+
+    def __init__(self, delays_s: np.ndarray, step_s: float, n: int) -> None:
+        lag = (delays_s / step_s).ravel()  # (K, channels) flattened: one take per gather
+        self.shape = delays_s.shape
+        self.any = bool(lag.any())
+        self.lag = np.floor(lag).astype(np.int64)
+        self.frac = lag - self.lag
+        self.exact = self.frac == 0.0
+        self.all_exact = bool(self.exact.all())
+        self.width = lag.size
+        self.lines = np.arange(lag.size)
+        self.history = np.zeros((n + 1) * lag.size if self.any else 0)
+
+    def push(self, k: int, values: np.ndarray) -> np.ndarray:
+        """Store step k's samples (K, channels); the delayed samples of step k."""
+        if not self.any:
+            return values
+        h, w = self.history, self.width
+        h[k * w : (k + 1) * w] = values.ravel()
+        i = k - self.lag
+        at = h.take(np.maximum(i, 0) * w + self.lines)
+        if not self.all_exact:
+            before = h.take(np.maximum(i - 1, 0) * w + self.lines)
+            at = np.where(self.exact, at, at + self.frac * (before - at))
+        return np.where(i <= 0, h[:w], at).reshape(self.shape)
+
+
+class SensorBatch:
+    """Turns the K landings' plant truth at step k (contract rows, K x outputs) into their measurements."""
+
+    def __init__(self, settings: Sequence[Mapping[str, Any]], step_s: float, n_steps: Sequence[int],
+                 seeds: Sequence[int], alpha_rad: Sequence[float]) -> None:  # fmt: skip
+        k, n = len(settings), max(n_steps) + 1
+        self.step_s = step_s
+        s = {key: np.array([float(x[key]) for x in settings]) for key in NUMERIC_DEFAULTS}
+        self._draw(settings, n_steps, seeds, n, s)
+        self._frames(s["camera_rate_hz"], s["camera_delay_s"], n)
+        self.camera_delay = _DelayLines(np.repeat(s["camera_delay_s"][:, None], 3, axis=1), step_s, n - 1)
+        self.imu_delay = _DelayLines(np.repeat(s["imu_delay_s"][:, None], 2, axis=1), step_s, n - 1)
+        self.camera_bias = np.stack([s["div_bias_per_s"], s["div_bias_per_s"], s["ventral_bias_per_s"]], axis=1)
+        self.imu_bias = np.stack([np.radians(s["imu_phi_bias_deg"]), np.radians(s["imu_omega_bias_dps"])], axis=1)
+        scaled = np.array([x["height_source"] == "scaled" for x in settings])
+        self.height_scale = np.where(scaled, s["height_scale"], 1.0)
+        assumed = np.array([x["slope_source"] == "assumed" for x in settings])
+        self.alpha = np.where(assumed, np.radians(s["slope_assumed_deg"]), np.asarray(alpha_rad, dtype=np.float64))
+        self.frame = np.zeros((k, 3))
+        self.m = MeasurementBatch(k)
+
+    def _frames(self, rate_hz: np.ndarray, delay_s: np.ndarray, n: int) -> None:
+        """Which steps bring each landing a fresh frame (a new frame index, not dropped; step 0 always) and the
+        capture time of the frame held at every step (its step time less the camera delay, at least 0), as
+        (steps, K) tables; ``all_fresh[k]``: every landing's frame is fresh at step k."""
+        steps = np.arange(n)
+        frame = np.floor(steps[None, :] * self.step_s * rate_hz[:, None] + 1e-9).astype(np.int64)
+        index = np.where(rate_hz[:, None] > 0, frame, steps[None, :])
+        fresh = np.ones(index.shape, dtype=bool)
+        fresh[:, 1:] = (index[:, 1:] != index[:, :-1]) & ~self.dropped[:, 1:]
+        captured = np.maximum(0.0, steps[None, :] * self.step_s - delay_s[:, None])
+        last_fresh = np.maximum.accumulate(np.where(fresh, steps[None, :], 0), axis=1)
+        self.fresh = np.ascontiguousarray(fresh.T)
+        self.frame_time_s = np.ascontiguousarray(np.take_along_axis(captured, last_fresh, axis=1).T)
+        self.all_fresh = self.fresh.all(axis=1).tolist()
+
+    def _draw(self, settings: Sequence[Mapping[str, Any]], n_steps: Sequence[int], seeds: Sequence[int], n: int,
+              s: Mapping[str, np.ndarray]) -> None:  # fmt: skip
+        """Each landing's draws, from its own generator in the one-landing layer's order: additive L, R, ventral;
+        proportional L, R, ventral; phi, omega (standard normals, n_i = steps + 1 each); then frame dropouts."""
+        k = len(settings)
+        unit = np.zeros((k, 8, n))
+        self.dropped = np.zeros((k, n), dtype=bool)
+        for i, (x, steps, seed) in enumerate(zip(settings, n_steps, seeds, strict=True)):
+            if is_ideal(x):
+                continue  # zero noise and unit gains: truth, as IdealSensing measures it
+            rng = np.random.default_rng(seed)
+            unit[i, :, : steps + 1] = rng.standard_normal((8, steps + 1))
+            self.dropped[i, : steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
+        std = np.stack([s["div_noise_std_per_s"], s["div_noise_std_per_s"], s["ventral_noise_std_per_s"]], axis=1)
+        prop = np.stack([s["div_noise_prop"], s["div_noise_prop"], s["ventral_noise_prop"]], axis=1)
+        imu = np.stack([np.radians(s["imu_phi_noise_std_deg"]), np.radians(s["imu_omega_noise_std_dps"])], axis=1)
+        unit = unit.transpose(2, 0, 1)  # (n, K, 8): each step's draws contiguous
+        self.camera_noise = np.ascontiguousarray(unit[:, :, 0:3] * std)  # (n, K, 3)
+        self.camera_gain = np.ascontiguousarray(1.0 + unit[:, :, 3:6] * prop)
+        self.imu_noise = np.ascontiguousarray(unit[:, :, 6:8] * imu)
+
+    def measure(self, k: int, rows: np.ndarray) -> MeasurementBatch:
+        """The measurements of control step k from the truth of that step (``rows``: K contract rows)."""
+        m = self.m
+        delayed = self.camera_delay.push(k, rows[:, _CAMERA])
+        frame = delayed * self.camera_gain[k] + self.camera_noise[k] + self.camera_bias
+        fresh = self.fresh[k]
+        self.frame = frame if self.all_fresh[k] else np.where(fresh[:, None], frame, self.frame)
+        m.div_L, m.div_R, m.ventral_flow = self.frame.T
+        m.frame_time_s, m.new_frame = self.frame_time_s[k], fresh
+        imu = self.imu_delay.push(k, rows[:, _IMU]) + self.imu_bias + self.imu_noise[k]
+        m.phi, m.omega = imu[:, 0], imu[:, 1]
+        m.h = rows[:, _H] * self.height_scale
+        m.alpha = self.alpha
+        return m
