@@ -22,27 +22,29 @@ def outputs(m: Measurements) -> tuple[float, float, float]:
     return y1, y2, m.ventral_flow
 
 
-def thrust_factor(exact: bool, phi_rad: float, alpha_rad: float) -> float:
+def thrust_factor(exact: bool, phi_rad: Any, alpha_rad: Any, xp: Any = math) -> Any:
     """Thrust factor d(h_cam_ddot)/d(u1/m): 1 + phi tan(alpha) (`eq:height_derivation_Right_dy`) or exact.
 
     The exact factor cos(phi - alpha)/cos(alpha) is the derivative of the exact camera heights (`eq:height`)
     instead of the small-angle ones (`eq:height_small`); it also multiplies the roll moment's effect b_c/Ixx.
+    ``xp`` is the math of the arguments: :mod:`math` for floats, :mod:`numpy` for arrays over landings.
     """
     if exact:
-        return math.cos(phi_rad - alpha_rad) / math.cos(alpha_rad)
-    return 1.0 + phi_rad * math.tan(alpha_rad)
+        return xp.cos(phi_rad - alpha_rad) / xp.cos(alpha_rad)
+    return 1.0 + phi_rad * xp.tan(alpha_rad)
 
 
 def effectiveness(
-    exact: bool, phi_rad: float, alpha_rad: float, h_m: float, *, m_kg: float, Ixx_kgm2: float, b_c_m: float
-) -> tuple[float, float, float]:
+    exact: bool, phi_rad: Any, alpha_rad: Any, h_m: Any, *, m_kg: Any, Ixx_kgm2: Any, b_c_m: Any, xp: Any = math
+) -> tuple[Any, Any, Any]:
     """(g1, g2, g3): d(y1_dot)/du1 [1/(N.s^2)], d(y2_dot)/du2 [1/(N.m.s^2)], d(y3_dot)/du1 [1/(N.s^2)].
 
     g1 and g2 from `eq:y1_derivative` (b_c << h, so h_L ~ h_R ~ h = Z - Y*tan(alpha)), g3 from `eq:y3`.
     With ``exact`` the factor of :func:`thrust_factor` also scales g2 (the paper's small-angle g2 has 1).
+    Floats (``xp`` = :mod:`math`) or arrays over landings (``xp`` = :mod:`numpy`) alike.
     """
-    factor = thrust_factor(exact, phi_rad, alpha_rad)
+    factor = thrust_factor(exact, phi_rad, alpha_rad, xp)
     g1 = factor / (m_kg * h_m)
     g2 = 2.0 * b_c_m * (factor if exact else 1.0) / (Ixx_kgm2 * h_m)
-    g3 = -math.sin(phi_rad) / (m_kg * h_m)
+    g3 = -xp.sin(phi_rad) / (m_kg * h_m)
     return g1, g2, g3

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
+
+import numpy as np
 
 from .config import PidConfig
 from .stepper import LandingController, StepInputs
@@ -25,11 +27,21 @@ class IncrementalPid:
         self._e_prev = 0.0
         self._edot_prev = 0.0
 
-    def increment(self, e: float, e_dot: float, dt_s: float) -> tuple[float, float, float]:
-        """The (P, I, D) parts of the increment for error ``e`` and its rate ``e_dot``."""
+    def increment(self, e: Any, e_dot: Any, dt_s: float) -> tuple[Any, Any, Any]:
+        """The (P, I, D) parts of the increment for error ``e`` and its rate ``e_dot`` (floats, or arrays over
+        landings with array gains)."""
         terms = (self._kp * (e - self._e_prev), self._ki * e * dt_s, self._kd * (e_dot - self._edot_prev))
         self._e_prev, self._edot_prev = e, e_dot
         return terms
+
+    def increment_where(self, active: np.ndarray, e: np.ndarray, e_dot: np.ndarray,
+                        dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """:meth:`increment` for the landings ``active`` (arrays over landings); the others are reset, as
+        :meth:`reset` does for one landing, and get no increment."""
+        terms = self.increment(e, e_dot, dt_s)
+        self._e_prev = np.where(active, self._e_prev, 0.0)
+        self._edot_prev = np.where(active, self._edot_prev, 0.0)
+        return tuple(np.where(active, term, 0.0) for term in terms)  # type: ignore[return-value]
 
 
 class PidController(LandingController):

@@ -112,10 +112,10 @@ def test_a_failing_instance_leaves_the_batch_with_its_reason_and_the_others_fly_
         inst.free()
 
 
-def test_instances_of_different_fmus_are_not_batched():
+def test_instances_of_different_fmi_versions_are_not_batched():
     a = started(get_plant(ensure_fmu(3)), parameters(), (0.0, 0.0))
     b = started(get_plant(ensure_fmu(2)), parameters(), (0.0, 0.0))
-    with pytest.raises(ValueError, match="one FMU binary"):
+    with pytest.raises(ValueError, match="one FMI version"):
         BatchStep([a, b])
     a.free()
     b.free()

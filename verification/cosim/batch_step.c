@@ -2,7 +2,8 @@
  * inputs, doStep, read its Real outputs and (if any) its Boolean outputs, through the FMU's own FMI entry points.
  *
  * The instances are created and initialised by the caller (FMPy); this file only loops over the per-step calls
- * so that a batch of K landings pays one call from Python per step instead of 3 K. Instance i's inputs are
+ * so that a batch of K landings pays one call from Python per step instead of 3 K. Each instance comes with its
+ * own entry points (instances of one FMU loaded from two extracted copies have two sets). Instance i's inputs are
  * u[i * n_in ...], its outputs land in y[i * n_out ...] and b[i * n_bool ...]; status[i] is 0 when every call
  * returned fmiOK or fmiWarning, else (call << 8) | the FMI status of the first call that did not, with call
  * 1 set, 2 doStep, 3 get Real, 4 get Boolean, 5 doStep asked to terminate (FMI 3). An instance that fails is
@@ -24,7 +25,8 @@ static int bad(int fmi_status) { return fmi_status > 1; }
 
 EXPORT size_t slopeland_batch_step_fmi2(
     size_t k, void *const *instances, unsigned char *active, int *status,
-    fmi2SetRealTYPE *set_real, fmi2DoStepTYPE *do_step, fmi2GetRealTYPE *get_real, fmi2GetBooleanTYPE *get_bool,
+    fmi2SetRealTYPE *const *set_real, fmi2DoStepTYPE *const *do_step, fmi2GetRealTYPE *const *get_real,
+    fmi2GetBooleanTYPE *const *get_bool,
     const fmi2ValueReference *vr_in, size_t n_in, const double *u, double t, double h,
     const fmi2ValueReference *vr_out, size_t n_out, double *y,
     const fmi2ValueReference *vr_bool, size_t n_bool, fmi2Boolean *b) {
@@ -33,10 +35,10 @@ EXPORT size_t slopeland_batch_step_fmi2(
         if (!active[i]) continue;
         fmi2Component c = instances[i];
         int s, code = 0;
-        if (bad(s = set_real(c, vr_in, n_in, u + i * n_in))) code = failed(CALL_SET, s);
-        else if (bad(s = do_step(c, t, h, fmi2True))) code = failed(CALL_STEP, s);
-        else if (bad(s = get_real(c, vr_out, n_out, y + i * n_out))) code = failed(CALL_GET_REAL, s);
-        else if (n_bool && bad(s = get_bool(c, vr_bool, n_bool, b + i * n_bool))) code = failed(CALL_GET_BOOL, s);
+        if (bad(s = set_real[i](c, vr_in, n_in, u + i * n_in))) code = failed(CALL_SET, s);
+        else if (bad(s = do_step[i](c, t, h, fmi2True))) code = failed(CALL_STEP, s);
+        else if (bad(s = get_real[i](c, vr_out, n_out, y + i * n_out))) code = failed(CALL_GET_REAL, s);
+        else if (n_bool && bad(s = get_bool[i](c, vr_bool, n_bool, b + i * n_bool))) code = failed(CALL_GET_BOOL, s);
         status[i] = code;
         if (code) {
             active[i] = 0;
@@ -48,8 +50,8 @@ EXPORT size_t slopeland_batch_step_fmi2(
 
 EXPORT size_t slopeland_batch_step_fmi3(
     size_t k, void *const *instances, unsigned char *active, int *status,
-    fmi3SetFloat64TYPE *set_real, fmi3DoStepTYPE *do_step, fmi3GetFloat64TYPE *get_real,
-    fmi3GetBooleanTYPE *get_bool,
+    fmi3SetFloat64TYPE *const *set_real, fmi3DoStepTYPE *const *do_step, fmi3GetFloat64TYPE *const *get_real,
+    fmi3GetBooleanTYPE *const *get_bool,
     const fmi3ValueReference *vr_in, size_t n_in, const double *u, double t, double h,
     const fmi3ValueReference *vr_out, size_t n_out, double *y,
     const fmi3ValueReference *vr_bool, size_t n_bool, fmi3Boolean *b) {
@@ -60,11 +62,11 @@ EXPORT size_t slopeland_batch_step_fmi3(
         fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
         fmi3Float64 last = t;
         int s, code = 0;
-        if (bad(s = set_real(c, vr_in, n_in, u + i * n_in, n_in))) code = failed(CALL_SET, s);
-        else if (bad(s = do_step(c, t, h, fmi3True, &event, &terminate, &early, &last))) code = failed(CALL_STEP, s);
+        if (bad(s = set_real[i](c, vr_in, n_in, u + i * n_in, n_in))) code = failed(CALL_SET, s);
+        else if (bad(s = do_step[i](c, t, h, fmi3True, &event, &terminate, &early, &last))) code = failed(CALL_STEP, s);
         else if (terminate) code = failed(CALL_TERMINATE, s);
-        else if (bad(s = get_real(c, vr_out, n_out, y + i * n_out, n_out))) code = failed(CALL_GET_REAL, s);
-        else if (n_bool && bad(s = get_bool(c, vr_bool, n_bool, b + i * n_bool, n_bool)))
+        else if (bad(s = get_real[i](c, vr_out, n_out, y + i * n_out, n_out))) code = failed(CALL_GET_REAL, s);
+        else if (n_bool && bad(s = get_bool[i](c, vr_bool, n_bool, b + i * n_bool, n_bool)))
             code = failed(CALL_GET_BOOL, s);
         status[i] = code;
         if (code) {

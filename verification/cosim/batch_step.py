@@ -56,7 +56,7 @@ def native_library() -> ctypes.CDLL:
 
 
 class BatchStep:
-    """K initialised instances of one FMU (the same binary and value references) stepped together.
+    """K initialised instances of one FMU (the same FMI version and value references) stepped together.
 
     Per step the caller fills :attr:`inputs` (K x 2, the FMU's units) and calls :meth:`step`; the instances still
     :attr:`active` are set, stepped and read, their Real outputs into :attr:`reals` (K x reads) and their Boolean
@@ -69,9 +69,9 @@ class BatchStep:
             raise ValueError("a batch needs at least one instance")
         first = calls[0]
         for c in calls[1:]:
-            if (c.fmi_version, c.functions, c.input_vrs, c.read_vrs, c.bool_vrs) != (
-                first.fmi_version, first.functions, first.input_vrs, first.read_vrs, first.bool_vrs):  # fmt: skip
-                raise ValueError("a batch steps instances of one FMU binary reading the same variables")
+            if (c.fmi_version, c.input_vrs, c.read_vrs, c.bool_vrs) != (
+                first.fmi_version, first.input_vrs, first.read_vrs, first.bool_vrs):  # fmt: skip
+                raise ValueError("a batch steps instances of one FMI version reading the same variables")
         k, n_in, n_out, n_bool = len(calls), len(first.input_vrs), len(first.read_vrs), len(first.bool_vrs)
         self.instances = list(instances)
         self.inputs = np.zeros((k, n_in))
@@ -81,13 +81,15 @@ class BatchStep:
         self.status = np.zeros(k, dtype=np.int32)
         self._failed_at_s = np.full(k, np.nan)
         vrs = ctypes.c_uint
-        self._keep = (
+        functions = [(ctypes.c_void_p * k)(*(c.functions[j] for c in calls)) for j in range(4)]
+        self._keep = (  # the ctypes arrays the native call reads: alive as long as this object
             (ctypes.c_void_p * k)(*(c.instance for c in calls)),
             (vrs * n_in)(*first.input_vrs),
             (vrs * n_out)(*first.read_vrs),
             (vrs * max(1, n_bool))(*first.bool_vrs),
         )
         handles, vr_in, vr_out, vr_bool = self._keep
+        self._entry_points = functions
         step = native_library()[f"slopeland_batch_step_fmi{first.fmi_version}"]
         step.argtypes, step.restype = None, ctypes.c_size_t
         self._step = step
@@ -97,7 +99,7 @@ class BatchStep:
             handles,
             pointer(self.active.ctypes.data),
             pointer(self.status.ctypes.data),
-            *(pointer(f) for f in first.functions),
+            *functions,
             vr_in,
             size(n_in),
             pointer(self.inputs.ctypes.data),

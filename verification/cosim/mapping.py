@@ -112,6 +112,8 @@ class PlantBinding:
     """Conformance rows the mapping skips, with the reason (``[conformance] skip``)."""
     map_path: Path | None = None
     """The mapping file (None: bound by name only)."""
+    once_per_process: bool = False
+    """The FMU says ``canBeInstantiatedOnlyOncePerProcess``: its landings fly one at a time (no batches)."""
 
     def has(self, contract: str) -> bool:
         return contract in self.bindings
@@ -356,7 +358,8 @@ def inspect_binding(fmu_path: str | Path, mapping_path: str | Path | None = None
     token = md.instantiationToken if version == 3 else md.guid
     identity = FMUIdentity(fmu_path, version, md.coSimulation.modelIdentifier, token)
     binding = PlantBinding(identity, bindings, offered, tuple(notes), mapfile.fixed, mapfile.skips,
-                           Path(mapping_path) if mapping_path is not None else None)  # fmt: skip
+                           Path(mapping_path) if mapping_path is not None else None,
+                           bool(md.coSimulation.canBeInstantiatedOnlyOncePerProcess))  # fmt: skip
     return binding, problems
 
 

@@ -38,7 +38,7 @@ from .mapping import (
 )
 from .touchdown import TouchdownLocator, foot_gap
 
-__all__ = ["Plant", "camera_geometry", "get_plant"]
+__all__ = ["Plant", "camera_geometry", "get_plant", "get_plants"]
 
 _N = len(REAL_OUTPUTS)
 CONTACT_NONE, CONTACT_FLAG, CONTACT_VALUES_MODE = 0, 1, 2
@@ -188,6 +188,24 @@ class Plant:
             self._locator.locate(t, self.values, self._u)
         return True
 
+    # ---------------------------------------------------------------- batched stepping
+    @property
+    def batchable(self) -> bool:
+        """Whether landings on this plant may fly in lockstep batches: the FMU's read buffer is the contract row
+        and its flag and contact values tell the touchdown (Lander2D-like), so a batch needs no per-landing
+        conversion or touchdown location (:mod:`.lockstep`), and the FMU may be instantiated more than once."""
+        return self._builtin_like and not self.binding.once_per_process
+
+    @property
+    def instance(self) -> FMUInstance:
+        """The FMU instance this plant steps (a new one after a failed run)."""
+        return self._instance
+
+    def contact_row(self, row: np.ndarray) -> None:
+        """The batched path saw this plant's contact flag raised in the contract row ``row``: remember the foot
+        gap there, as :meth:`read` does."""
+        self.flag_gap_m = foot_gap(row, self._h_contact)
+
     def _fill_from_fmu(self) -> None:
         raw, vals = self._instance.reals, self.values
         for i_contract, i_raw, scale, offset in self._conv:
@@ -227,13 +245,30 @@ class Plant:
 _PLANTS: dict[tuple, Plant] = {}
 
 
-def get_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> Plant:
-    """The process-wide plant for this FMU and mapping: checked, extracted and instantiated once, then reused."""
+_MORE_PLANTS: dict[tuple, list[Plant]] = {}
+
+
+def _plant_key(fmu_path: Path, mapping_path: str | Path | None) -> tuple:
     from .archive import file_key
 
-    fmu_path = Path(fmu_path).resolve()
     stamp = file_key(fmu_path) if fmu_path.exists() else (str(fmu_path), None, None)
-    key = (*stamp, str(mapping_path) if mapping_path else None)
+    return (*stamp, str(mapping_path) if mapping_path else None)
+
+
+def get_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> Plant:
+    """The process-wide plant for this FMU and mapping: checked, extracted and instantiated once, then reused."""
+    fmu_path = Path(fmu_path).resolve()
+    key = _plant_key(fmu_path, mapping_path)
     if key not in _PLANTS:
         _PLANTS[key] = Plant(bind_plant(fmu_path, mapping_path))
     return _PLANTS[key]
+
+
+def get_plants(fmu_path: str | Path, mapping_path: str | Path | None, k: int) -> list[Plant]:
+    """``k`` process-wide plants of this FMU and mapping for a batch (:func:`get_plant`'s first, then more
+    instances of the same binding, each created once and reused)."""
+    first = get_plant(fmu_path, mapping_path)
+    more = _MORE_PLANTS.setdefault(_plant_key(Path(fmu_path).resolve(), mapping_path), [])
+    while len(more) < k - 1:
+        more.append(Plant(first.binding))
+    return [first, *more[: k - 1]]

@@ -225,7 +225,7 @@ class RowRecorder:
 
 
 @dataclasses.dataclass
-class _End:
+class End:
     """How a run ended: the reason, the touchdown state (None: no touchdown), the wall time of the loop."""
 
     reason: str = "time_limit"
@@ -241,7 +241,7 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
     params = scenario.plant_parameters()
     check_parameters_reachable(scenario, plant.binding)
     recorder = RowRecorder(scenario.n_steps)
-    end = _End()
+    end = End()
     user = isinstance(ctrl, CheckedController)
     if user:  # a worker that dies now: the user's code or the plant's
         mark_phase(f"worker (controller {ctrl.name!r} or the plant FMU)", "during the landing")
@@ -258,17 +258,25 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
         if user:
             mark_phase(None)
     end.wall_s = time.perf_counter() - wall0
+    return finish_landing(scenario, plant, ctrl, params, recorder, end)
+
+
+def finish_landing(scenario: Scenario, plant: Plant, ctrl: Controller, params: dict[str, float], recorder: Any,
+                   end: End) -> Trace:  # fmt: skip
+    """After the last step of a landing (flown alone or in a batch): the contact values, the plant terminated,
+    the trace assembled from ``recorder`` (a :class:`RowRecorder` or anything with its column methods), the
+    parameters flown, and the plant contract's invariants checked on the trace."""
     end.contact = plant.contact_values() if end.touchdown else None
     with contextlib.suppress(FMIStepError):  # the run's reason is already recorded
         plant.terminate()
-    trace = _assemble_trace(scenario, ctrl, params, recorder, end)
+    trace = assemble_trace(scenario, ctrl, params, recorder, end)
     named = parameters_of_keys(scenario.explicit_keys())
     trace.scenario["plant_parameters_flown"] = flown_parameters(params, plant.flown, plant.binding, named)
-    _check_plausible(trace, plant, scenario.step_s, end)
+    check_plausible(trace, plant, scenario.step_s, end)
     return trace
 
 
-def _check_plausible(trace: Trace, plant: Plant, step_s: float, end: _End) -> None:
+def check_plausible(trace: Trace, plant: Plant, step_s: float, end: End) -> None:
     """End the run as ``plant_contract`` when the finished trace breaks a contract invariant (:mod:`.plausibility`):
     a contact flag with both feet clear, or a step before contact whose positions disagree with their rates."""
     if end.reason == "fmi_error":
@@ -281,7 +289,7 @@ def _check_plausible(trace: Trace, plant: Plant, step_s: float, end: _End) -> No
 
 
 def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str, float],
-         recorder: RowRecorder, end: _End) -> None:  # fmt: skip
+         recorder: RowRecorder, end: End) -> None:  # fmt: skip
     """The master loop: initialise, then read -> envelope -> measure -> control -> set -> doStep until a stop."""
     n_max, dt, t0 = scenario.n_steps, scenario.step_s, 0.0
     alpha = params["alpha"]
@@ -313,7 +321,7 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
         phi, h, Y = vals[_I_PHI], vals[_I_H], vals[_I_Y]
         sensing.measure(k, vals, m)
         if not (abs(phi) <= phi_lim and abs(Y - Y0) <= drift_lim and h <= h_lim):
-            end.reason, end.detail = _envelope_reason(phi, h, Y - Y0, lim)
+            end.reason, end.detail = envelope_reason(phi, h, Y - Y0, lim)
             recorder.record(row, m, u1, u2, ctrl.signal_values())
             return
         u1, u2 = ctrl.step(t, m)
@@ -327,7 +335,7 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
         end.reason = "touchdown"
 
 
-def _envelope_reason(phi: float, h: float, drift: float, lim: dict[str, float]) -> tuple[str, str]:
+def envelope_reason(phi: float, h: float, drift: float, lim: dict[str, float]) -> tuple[str, str]:
     if not (math.isfinite(phi) and math.isfinite(h) and math.isfinite(drift)):
         return "non_finite", f"plant outputs not finite (phi = {phi}, h = {h}, Y - Y0 = {drift})"
     if abs(phi) > math.radians(lim["max_abs_phi_deg"]):
@@ -344,8 +352,8 @@ def _first_time(t: np.ndarray, flag: np.ndarray | None) -> float | None:
     return float(t[on[0]]) if on.size else None
 
 
-def _assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float], recorder: RowRecorder,
-                    end: _End) -> Trace:  # fmt: skip
+def assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float], recorder: RowRecorder,
+                    end: End) -> Trace:  # fmt: skip
     """The trace of the recorded rows: standard columns, the controller's signals, derived columns, events."""
     n, contact = len(recorder), end.contact
     t = np.arange(n) * scenario.step_s
