@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol
 
+import numpy as np
+
 BUTTERWORTH_DAMPING = 1.0 / math.sqrt(2.0)
 
 
@@ -25,15 +27,20 @@ class DerivativeFilter(Protocol):
         ...
 
 
+def _zero_like(x0: Any) -> Any:
+    """0.0 for a sample, zeros for samples of many landings (so the first derivative is an array too)."""
+    return np.zeros_like(x0, dtype=np.float64) if isinstance(x0, np.ndarray) else 0.0
+
+
 class FiniteDifference:
     """Unfiltered: value x_k, derivative (x_k - x_{k-1})/dt (the mean derivative over the last period)."""
 
     def __init__(self) -> None:
         self.reset(0.0)
 
-    def reset(self, x0: float) -> None:
+    def reset(self, x0: Any) -> None:
         self._x = x0
-        self._rate = 0.0
+        self._rate = _zero_like(x0)
 
     def update(self, x: float, dt_s: float) -> tuple[float, float]:
         if dt_s > 0.0:
@@ -58,7 +65,7 @@ class Butterworth2:
     def reset(self, x0: Any) -> None:
         self._x = x0
         self._v = x0
-        self._r = 0.0
+        self._r = _zero_like(x0)
 
     def _tustin(self, dt_s: float) -> tuple[Any, ...]:
         """The Tustin coefficients of period dt_s, computed once per distinct period (the periods of a landing,

@@ -108,12 +108,13 @@ class LockstepController:
         self._u1_N, self._u2_Nm = p.u1_reset_N.copy(), np.zeros(self.k)
         self.roll = np.zeros(self.k, dtype=bool)
         self.drift = np.zeros(self.k, dtype=bool)
+        self._zeros, self._off = np.zeros(self.k), np.zeros(self.k, dtype=bool)  # constants: never written
         self._signals: tuple[np.ndarray, ...] = ()
 
     def reset(self, t0_s: float, m: Any) -> None:
         """Start the landings at ``t0_s``: outputs at rest at their first values, u1 = ``u1_reset_N``, u2 = 0."""
         y1, y2 = divergence_outputs(m.div_L, m.div_R)
-        self._output_filter.reset(np.stack((y1, y2, m.ventral_flow)).astype(np.float64))
+        self._output_filter.reset(np.array((y1, y2, m.ventral_flow), dtype=np.float64))
         self._u1_N, self._u2_Nm = self.p.u1_reset_N.copy(), np.zeros(self.k)
         self._actuator1.reset(self._u1_N)
         self._actuator2.reset(self._u2_Nm)
@@ -129,22 +130,26 @@ class LockstepController:
         x = self._sense(t_s, m)
         base1, du1, base2, du2, law_values = self._increments(x)
         nu3 = -p.k3_per_s * x.y3  # eq:virtual_in3
-        du1_total, du1_drift = du1, np.zeros(self.k)
+        du1_total, du1_drift = du1, self._zeros
         if self._drift_mode != "off" and self.drift.any():
             g3 = np.where(self.drift, x.g3, 1.0)  # (sin(phi) may be 0 where drift is off: those values go unused)
             total, share = allocate_thrust(self._drift_mode, du1, x.g1, nu3 - x.y3_dot, g3, p.drift_weight)
             du1_total, du1_drift = np.where(self.drift, total, du1), np.where(self.drift, share, 0.0)
         u1_raw = base1 + du1_total  # eq:control_input / eq:control_input3
-        hold = ~x.roll & fixed.attitude_hold
-        held = attitude_hold_Nm(m.phi, m.omega, p.attitude_hold_kp_per_s2, p.attitude_hold_kd_per_s, p.Ixx_kgm2)
-        u2_raw = np.where(x.roll, base2 + du2, np.where(hold, held, 0.0))  # eq:control_input
+        if fixed.attitude_hold:
+            hold = ~x.roll
+            held = attitude_hold_Nm(m.phi, m.omega, p.attitude_hold_kp_per_s2, p.attitude_hold_kd_per_s, p.Ixx_kgm2)
+            u2_raw = np.where(x.roll, base2 + du2, np.where(hold, held, 0.0))  # eq:control_input
+        else:
+            hold = self._off
+            u2_raw = np.where(x.roll, base2 + du2, 0.0)
         u1 = np.minimum(np.maximum(u1_raw, p.u1_min_N), p.u1_max_N)  # a NaN demand passes, as in touchdown.clamp
         u2 = np.minimum(np.maximum(u2_raw, -p.u2_max_Nm), p.u2_max_Nm)
         self._u1_N, self._u2_Nm = u1, u2
         signals = (
             x.y1, x.y2, x.y3, x.y1_dot, x.y2_dot, x.y3_dot, nu3, x.g1, x.g2, x.g3,
             du1, np.where(x.roll, du2, 0.0), du1_drift, u1_raw, u2_raw,
-            1.0 * (u1 != u1_raw), 1.0 * (u2 != u2_raw), 1.0 * x.roll, 1.0 * self.drift, 1.0 * hold, *law_values,
+            u1 != u1_raw, u2 != u2_raw, x.roll, self.drift, hold, *law_values,
         )  # fmt: skip
         self._signals = signals
         return u1, u2
@@ -161,12 +166,12 @@ class LockstepController:
         y1, y2 = divergence_outputs(m.div_L, m.div_R)
         y3 = m.ventral_flow
         x = SimpleNamespace(m=m, t_s=t_s, dt_s=dt_s, y1=y1, y2=y2, y3=y3)
-        x.y1_dot, x.y2_dot, x.y3_dot = np.broadcast_to(self._output_filter.update(np.stack((y1, y2, y3)), dt_s)[1],
-                                                       (3, self.k))  # fmt: skip
+        x.y1_dot, x.y2_dot, x.y3_dot = self._output_filter.update(np.array((y1, y2, y3)), dt_s)[1]
         x.a1_N = self._actuator1.advance(self._u1_N, dt_s)
         x.a2_Nm = self._actuator2.advance(self._u2_Nm, dt_s)
         self.roll = self.roll | (np.abs(y2) > p.epsilon_y_per_s)  # engages and latches (touchdown.Engagement)
-        self.drift = self.roll & (self._drift_mode != "off") & (np.abs(np.sin(m.phi)) >= p.drift_min_abs_sin_phi)
+        if self._drift_mode != "off":
+            self.drift = self.roll & (np.abs(np.sin(m.phi)) >= p.drift_min_abs_sin_phi)
         x.roll = self.roll
         x.h_m = np.where(m.h > p.h_min_m, m.h, p.h_min_m)
         x.g1, x.g2, x.g3 = effectiveness(self._exact, m.phi, m.alpha, x.h_m, m_kg=p.m_kg, Ixx_kgm2=p.Ixx_kgm2,
@@ -174,7 +179,8 @@ class LockstepController:
         return x
 
     def signal_values(self) -> tuple[np.ndarray, ...]:
-        """Signals of the last step, aligned with :attr:`signal_names`, each an array over the landings."""
+        """Signals of the last step, aligned with :attr:`signal_names`, each an array over the landings (the
+        mode flags as bool arrays: 1.0/0.0 once recorded)."""
         return self._signals
 
     def initial_command(self) -> tuple[np.ndarray, np.ndarray]:
@@ -205,11 +211,11 @@ class LockstepIndi(LockstepController):
         self._input_filter = make_filter(self.fixed.derivative, self.p.derivative_cutoff_hz)  # (u1, u2) x landings
 
     def _reset_law(self) -> None:
-        self._input_filter.reset(np.stack((self._u1_N, self._u2_Nm)))
+        self._input_filter.reset(np.array((self._u1_N, self._u2_Nm)))
 
     def _increments(self, x: SimpleNamespace) -> tuple[Any, Any, Any, Any, tuple[np.ndarray, ...]]:
         p = self.p
-        u1_fs, u2_fs = self._input_filter.update(np.stack((x.a1_N, x.a2_Nm)), x.dt_s)[0]
+        u1_fs, u2_fs = self._input_filter.update(np.array((x.a1_N, x.a2_Nm)), x.dt_s)[0]
         nu1 = p.k1_per_s * (p.setpoint_per_s - x.y1)  # eq:virtual_in2
         nu2 = -p.k2_per_s * x.y2
         du1 = indi_increment(nu1, x.y1_dot, x.g1)  # eq:delta_virtual_in2

@@ -14,6 +14,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from faultlander2d import build_faultlander2d
 from faultplant import MASS_ABORT, MASS_FMI_ERROR, MASS_HANG, MASS_OK, MASS_SEGFAULT, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
@@ -23,7 +24,7 @@ from slopeland.verification.cli import main
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
 from slopeland.verification.engine import TIMING_FIELDS, Keep, LandingTask, Plan, RunInputs, fly, validated
-from slopeland.verification.engine.fly import fly_one
+from slopeland.verification.engine.fly import fly_batch, fly_one
 from slopeland.verification.executors import DaskExecutor, PebbleExecutor, SerialExecutor
 from slopeland.verification.monitors.requirements import default_requirements_path
 from slopeland.verification.run import RunOptions, scenario_from_args
@@ -212,6 +213,39 @@ def test_replay_command_reproduces_scenario_k(small_spec, serial_records, k):
     trace = run_scenario(scenario_from_args(RunOptions(campaign=small_spec.source, index=k)), get_plant(ensure_fmu(3)))
     metrics = {n: v for n, v in json.loads(json.dumps(trace.metrics)).items() if n not in TIMING_FIELDS}
     assert {n: (None if v != v else v) for n, v in metrics.items()} == serial_records[k]["metrics"]
+
+
+def test_faults_inside_batches_cost_only_their_own_landings(tmp_path):
+    """FaultLander2D (the built-in plant with injected faults) flies in batches: the batches that crash are flown
+    again one landing at a time, so each landing's record is what it is when every landing flies alone."""
+    spec = write_spec(tmp_path, FAULTS, "faults")
+    plant = build_faultlander2d(tmp_path / "fmu")
+    out = tmp_path / "out"
+    main(["campaign", str(spec), "--plant", str(plant), "--out", str(out), "--jobs", "2", "--no-plots", "--batch", "5"])
+    records = read_records(out / "results.jsonl")
+    assert sorted(records) == list(range(10))
+    for k, r in records.items():
+        expected = FAULT_ERRORS[k % 5]
+        if expected is None:  # as it flies alone
+            assert r["error"] is None and r["metrics"]["steps"] == 100
+            alone = run_scenario(load_campaign(spec).scenario(k), get_plant(plant))
+            assert r["metrics"]["y_drift"] == alone.metrics["y_drift"]
+        else:
+            assert r["error"].startswith(expected), (k, r["error"])
+
+
+def test_a_batch_with_an_fmi_error_ends_that_landing_alone(tmp_path):
+    """No crash: the batch goes on without the landing whose instance returned an error; every record is the one
+    of its landing flown alone."""
+    plant = build_faultlander2d(tmp_path / "fmu")
+    spec = load_campaign(write_spec(tmp_path, FAULTS.replace(
+        f"{MASS_SEGFAULT}, {MASS_HANG}, {MASS_ABORT}", f"{MASS_OK}, {MASS_OK}, {MASS_OK}"), "errors"))  # fmt: skip
+    inputs = RunInputs.of(plant, None, (str(default_requirements_path()),))
+    tasks = tuple(LandingTask(k, spec.scenario(k), Keep(), inputs) for k in range(spec.total))
+    batched = fly_batch(tasks)
+    alone = [fly_one(task) for task in tasks]
+    assert [x.record["error"] for x in batched].count(None) == 8
+    assert comparable(x.record for x in batched) == comparable(x.record for x in alone)
 
 
 def test_faulting_plant_errors_are_recorded_and_the_campaign_completes(tmp_path, fault_fmu):

@@ -9,6 +9,7 @@ plant dispersions, every end reason the draws reach).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,15 +17,19 @@ import pytest
 
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.campaign.spec import load_campaign, resolve_spec_path
+from slopeland.verification.cosim import lockstep
 from slopeland.verification.cosim.lockstep import fly_lockstep, group_key
 from slopeland.verification.cosim.plant import get_plant, get_plants
 from slopeland.verification.cosim.runner import run_scenario
-from slopeland.verification.cosim.scenario import load_scenario_set
+from slopeland.verification.cosim.scenario import load_scenario_set, validate_scenario
+from slopeland.verification.engine import Keep, LandingTask, RunInputs
+from slopeland.verification.engine.fly import fly_batch
 from slopeland.verification.engine.plan import default_scenarios_path
-from slopeland.verification.monitors.requirements import evaluate_all, load_requirements
 from slopeland.verification.monitors.sources import BUILTIN, as_sources
 
 RTOL = 1e-9
+DURATION_S = 8.0
+"""The dispersed draws' time limit here (the campaign's is 60 s): the landings that hover end at 800 steps."""
 TIMING = {"wall_s"}
 
 
@@ -67,25 +72,58 @@ def grouped(scenarios):
     return list(groups.values())
 
 
-def test_the_default_sets_indi_and_pid_scenarios_land_as_they_land_alone():
-    requirements = load_requirements(as_sources(BUILTIN))
+@pytest.fixture
+def whole_batches(monkeypatch):
+    """Batches fly until their last landing ends (no stragglers flown again alone)."""
+    monkeypatch.setattr(lockstep, "STRAGGLERS", 0)
+
+
+pytestmark = pytest.mark.xdist_group("default-verify")
+"""Beside the session's one ``slopeland verify`` of the default set (its landings flew one at a time)."""
+
+
+def test_the_default_sets_indi_and_pid_scenarios_land_as_they_landed_alone(default_verify):
+    """The engine's worker function on the default set's groups (a batch each; a verify set is too small to
+    batch by default, so ``slopeland verify`` flew them one at a time): the same end reasons, metrics, events
+    and verdicts as in its results.json."""
+    _, out = default_verify
+    verified = {s["id"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
+    inputs = RunInputs.of(ensure_fmu(3), None, as_sources(BUILTIN))
     groups = grouped(load_scenario_set(default_scenarios_path()))
     assert sum(len(g) for g in groups) >= 15 and len(groups) >= 2  # INDI and PID variants, more than one group
     for group in groups:
-        batched, alone = fly_both(group)
-        for b, a, s in zip(batched, alone, group, strict=True):
-            assert_same_landing(b, a)
-            va, vb = (evaluate_all(requirements, t, s.id, s.tags) for t in (a, b))
-            assert [(v.requirement_id, v.passed) for v in vb] == [(v.requirement_id, v.passed) for v in va]
+        for landing in fly_batch(tuple(LandingTask(k, s, Keep(), inputs) for k, s in enumerate(group))):
+            record, alone = landing.record, verified[landing.scenario_id]
+            assert record["error"] == alone["error"] and record["events"].keys() == alone["events"].keys()
+            assert record["metrics"]["end_reason"] == alone["metrics"]["end_reason"], landing.scenario_id
+            for name, value in alone["metrics"].items():
+                if name not in TIMING:
+                    assert close(record["metrics"][name], value), (landing.scenario_id, name)
+            assert [(v["requirement_id"], v["passed"]) for v in record["verdicts"]] == [
+                (v["requirement_id"], v["passed"]) for v in alone["verdicts"]], landing.scenario_id  # fmt: skip
 
 
 @pytest.mark.parametrize("version", [3, 2])
-def test_dispersed_draws_land_as_they_land_alone(version):
+def test_dispersed_draws_land_as_they_land_alone(version, whole_batches):
     spec = load_campaign(resolve_spec_path("dispersed"))
-    scenarios = [spec.scenario(k) for k in range(100 if version == 3 else 30)]
+    scenarios = [validate_scenario({**spec.scenario_data(k), "duration_s": DURATION_S}, f"scenario {k}")
+                 for k in range(200 if version == 3 else 16)]  # fmt: skip
     (group,) = grouped(scenarios)
     batched, alone = fly_both(group, version)
     reasons = {a.metrics["end_reason"] for a in alone}
     assert len(reasons) >= 2, reasons  # landings end differently within one batch
     for b, a in zip(batched, alone, strict=True):
         assert_same_landing(b, a)
+
+
+def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone():
+    spec = load_campaign(resolve_spec_path("dispersed"))
+    (group,) = grouped([spec.scenario(k) for k in range(40)])
+    batched, alone = fly_both(group)
+    steps = np.array([len(a) for a in alone])
+    left = [i for i, b in enumerate(batched) if b is None]
+    assert 0 < len(left) <= min(lockstep.STRAGGLERS, len(group) // 8)  # the batch stopped with these few flying
+    assert steps[left].min() >= np.delete(steps, left).max()  # those were the longest landings
+    for b, a in zip(batched, alone, strict=True):
+        if b is not None:
+            assert_same_landing(b, a)

@@ -106,6 +106,7 @@ def _add_verify(add: AddParser) -> None:
                         help="only scenarios whose id matches: words (substrings) with and, or, not, ( )")  # fmt: skip
     _add_plant_options(verify)
     verify.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    _add_batch(verify)
     _add_timeout(verify)
     verify.add_argument("--out", type=Path, default=Path("out/verify"), help="output folder (default out/verify)")
     verify.add_argument("--no-plots", action="store_true", help="skip the per-scenario PNG plots")
@@ -127,8 +128,19 @@ def _add_compare(add: AddParser) -> None:
     _add_overwrite(cmp)
 
 
+def _add_batch(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--batch",
+        type=int,
+        metavar="K",
+        help="landings of one group flown in lockstep per batch (default: 64 when every worker gets two "
+        "batches, else 1: one at a time)",
+    )
+
+
 def _add_executor(p: argparse.ArgumentParser) -> None:
     """Where the landings of a campaign or a falsification run (one of four, default local processes)."""
+    _add_batch(p)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--jobs", type=int, help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, tcp://HOST:PORT")
@@ -210,7 +222,7 @@ def check_values(args: argparse.Namespace) -> None:
     from .validation import Fields
 
     fields = Fields()
-    for flag in ("jobs", "dask_local", "samples"):
+    for flag in ("jobs", "dask_local", "samples", "batch"):
         if getattr(args, flag, None) is not None:
             fields.integer(f"--{flag.replace('_', '-')}", getattr(args, flag), ge=1)
     if getattr(args, "index", None) is not None:
@@ -266,7 +278,7 @@ def _shared(args: argparse.Namespace) -> dict[str, Any]:
 
         shared |= {"plots": not args.no_plots, "recordings": not args.no_rrd,
                    "where": Where(args.jobs or 0, getattr(args, "scheduler", None), getattr(args, "dask_local", None),
-                                  getattr(args, "serial", False))}  # fmt: skip
+                                  getattr(args, "serial", False), args.batch)}  # fmt: skip
     return shared
 
 

@@ -33,12 +33,14 @@ def param(key: str, flag: Any, *tables: Mapping[str, Any] | None, defaults: Mapp
 @dataclass(frozen=True)
 class Where:
     """Where the landings of a command fly: ``jobs`` local worker processes (0: one per core), a Dask scheduler
-    at ``scheduler``, a Dask LocalCluster of ``dask_local`` workers, or ``serial`` in this process."""
+    at ``scheduler``, a Dask LocalCluster of ``dask_local`` workers, or ``serial`` in this process; ``batch``
+    landings of one group flown in lockstep per worker item (None: the engine's choice; 1: one at a time)."""
 
     jobs: int = 0
     scheduler: str | None = None
     dask_local: int | None = None
     serial: bool = False
+    batch: int | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

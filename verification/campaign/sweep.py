@@ -42,7 +42,7 @@ def sweep(prep: Prepared, executor: Executor, *, ship_files: bool) -> None:
 
     try:
         fly(
-            Plan(validated((k, spec.scenario_data(k)) for k in todo), inputs, Keep(only=prep.checked.only)),
+            Plan(validated((k, spec.scenario_data(k)) for k in todo), inputs, Keep(only=prep.checked.only), len(todo)),
             executor,
             on_landing,
         )

@@ -15,6 +15,9 @@ time a landing records is its share of the batch's (the loop's wall time over th
 
 from __future__ import annotations
 
+import contextlib
+import os
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -25,6 +28,7 @@ from slopeland.errors import FMIStepError, SlopelandError
 
 from ...controller.config import CommonConfig
 from ...controller.lockstep import LockstepController, LockstepIndi, LockstepPid, batch_key
+from ..executors import mark_phase
 from .batch_step import BatchStep
 from .mapping import REAL_OUTPUTS, ROW_INDEX
 from .plant import Plant
@@ -37,6 +41,9 @@ __all__ = ["LOCKSTEP_CONTROLLERS", "fly_lockstep", "group_key"]
 
 LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {"indi": LockstepIndi, "pid": LockstepPid}
 """The built-in controllers that fly in batches (the others, and users' own, one landing at a time)."""
+STRAGGLERS = 4
+"""A batch of K landings stops when this many (at most K // 8) or fewer still fly; those are flown again alone
+from the start."""
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 _MEASURED = tuple(c.name.removeprefix("meas_") for c in MEASUREMENT_COLUMNS)
 
@@ -121,18 +128,27 @@ class _Batch:
         self.drift_lim = np.array([lim["max_abs_drift_m"] for lim in limits])
         self.h_lim = np.array([lim["max_height_m"] for lim in limits])
         self.n_max = np.array([s.n_steps for s in scenarios])
+        self.n_min = int(self.n_max.min())
+        self.cut = min(STRAGGLERS, k // 8)
+        """The batch stops when this many landings or fewer still fly (they fly again alone: a batch step costs
+        about what a step of a few landings alone costs)."""
 
-    def end(self, mask: np.ndarray, reason: str, detail: Any = "") -> None:
-        """End the flying landings of ``mask`` with ``reason`` (``detail``: a text, or a function of the index)."""
+    def end(self, mask: np.ndarray, rows: int, reason: str, detail: Any = "") -> None:
+        """End the flying landings of ``mask`` with ``reason`` (``detail``: a text, or a function of the index)
+        and their first ``rows`` rows."""
         for i in np.flatnonzero(mask & self.flying):
             self.ends[i].reason = reason
             self.ends[i].detail = detail(i) if callable(detail) else detail
+            self.rows[i] = rows
         self.flying &= ~mask
 
 
-def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant]) -> list[Trace | Exception]:
+def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
+                 stall_s: float | None = None) -> list[Trace | Exception | None]:  # fmt: skip
     """Fly ``scenarios`` (one group, :func:`group_key`) in lockstep, landing i on ``plants[i]``; their traces in
-    order, or the error that stopped a landing before it flew (a parameter the plant cannot take)."""
+    order, the error that stopped a landing before it flew (a parameter the plant cannot take), or None for a
+    landing still flying when the batch stopped (:data:`STRAGGLERS`: fly it alone). ``stall_s``: the time limit
+    of one landing, which no step of the batch may exceed (:class:`_Watchdog`)."""
     batch = _Batch(scenarios, plants)
     configs = [_config(s) for s in scenarios]
     ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs)
@@ -147,16 +163,25 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant]) -> list
     ctrl.reset(0.0, m)
     u1, u2 = ctrl.step(0.0, m)
     batch.recorded.record(rows, m, u1, u2, ctrl.signal_values())
-    batch.rows[batch.flying] = 1
     for i in np.flatnonzero(touchdown & batch.flying):
         batch.ends[i].touchdown = True
-    _check_commands(batch, u1, u2, touchdown, 0.0)
-    batch.flying &= ~touchdown
+    batch.end(touchdown, 1, "time_limit")  # (its reason: touchdown, set when the traces are made)
+    _check_commands(batch, u1, u2, 1, 0.0)
     batch.y0 = rows[:, _I_Y].copy()
-    _loop(batch, ctrl, sensing, u1, u2)
+    watchdog = _Watchdog(stall_s) if stall_s is not None else None
+    try:
+        _loop(batch, ctrl, sensing, u1, u2, watchdog)
+    finally:
+        if watchdog is not None:
+            watchdog.done = True
     wall_s = (time.perf_counter() - wall0) / len(scenarios)
-    out: list[Trace | Exception] = []
+    out: list[Trace | Exception | None] = []
     for i, rows_of in enumerate(batch.recorded.landings(batch.rows)):
+        if batch.flying[i]:
+            with contextlib.suppress(FMIStepError):
+                plants[i].terminate()
+            out.append(None)
+            continue
         end = batch.ends[i]
         end.wall_s = wall_s
         if end.touchdown and end.reason == "time_limit":
@@ -165,6 +190,26 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant]) -> list
         view = _LandingController(ctrl.signal_names, configs[i])
         out.append(error or finish_landing(scenarios[i], plants[i], view, params[i], rows_of, end))
     return out
+
+
+class _Watchdog:
+    """Ends this worker (``abort()``: it crashed, for the engine) when no step of the batch has finished within one
+    landing's time limit. A hung plant instance holds the whole batch (its native call cannot be interrupted);
+    the engine flies the landings of a batch whose worker died again one at a time, each with its own limit, so
+    the hung one times out alone after one limit instead of after the batch's K."""
+
+    def __init__(self, limit_s: float) -> None:
+        self.limit_s = limit_s
+        self.last_s = time.monotonic()
+        self.done = False
+        threading.Thread(target=self._watch, name="slopeland-batch-watchdog", daemon=True).start()
+
+    def _watch(self) -> None:
+        while not self.done:
+            time.sleep(min(0.5, self.limit_s / 4))
+            if not self.done and time.monotonic() - self.last_s > self.limit_s:
+                mark_phase("a batch", f"stalled: no step within the {self.limit_s:g} s limit of one landing")
+                os.abort()
 
 
 class _LandingController:
@@ -193,21 +238,24 @@ def _start(batch: _Batch, params: Sequence[dict[str, float]], ctrl: LockstepCont
             plant.end_initialization()
             touchdown[i] = plant.read(0.0)
         except FMIStepError as exc:
-            batch.end(only, "fmi_error", str(exc))
+            batch.end(only, 0, "fmi_error", str(exc))
         except SlopelandError as exc:  # a parameter the plant lacks, or an FMU that cannot be instantiated
             batch.errors[i] = exc
             batch.flying[i] = False
     return touchdown
 
 
-def _check_commands(batch: _Batch, u1: np.ndarray, u2: np.ndarray, touchdown: np.ndarray, t_s: float) -> None:
-    """End the flying landings (not touching down) whose commands are not finite: the controller's failure."""
-    bad = ~(np.isfinite(u1) & np.isfinite(u2)) & ~touchdown
-    batch.end(bad, "non_finite", lambda i: f"controller returned u1 = {float(u1[i])}, u2 = {float(u2[i])} at t = "
-                                           f"{t_s:g} s")  # fmt: skip
+def _check_commands(batch: _Batch, u1: np.ndarray, u2: np.ndarray, rows: int, t_s: float) -> None:
+    """End the flying landings whose commands are not finite (the controller's failure) with their ``rows``."""
+    if np.isfinite(u1 + u2).all():  # (a finite sum: both finite)
+        return
+    bad = ~(np.isfinite(u1) & np.isfinite(u2))
+    batch.end(bad, rows, "non_finite", lambda i: f"controller returned u1 = {float(u1[i])}, u2 = {float(u2[i])} at "
+                                                 f"t = {t_s:g} s")  # fmt: skip
 
 
-def _loop(batch: _Batch, ctrl: LockstepController, sensing: SensorBatch, u1: np.ndarray, u2: np.ndarray) -> None:
+def _loop(batch: _Batch, ctrl: LockstepController, sensing: SensorBatch, u1: np.ndarray, u2: np.ndarray,
+          watchdog: _Watchdog | None) -> None:  # fmt: skip
     """The master loop over the batch: set -> doStep -> read -> envelope -> measure -> control, until every
     landing has ended (the landings that ended ride along in the arrays, their rows no longer recorded)."""
     plants, recorded, y0, dt = batch.plants, batch.recorded, batch.y0, batch.scenarios[0].step_s
@@ -215,18 +263,21 @@ def _loop(batch: _Batch, ctrl: LockstepController, sensing: SensorBatch, u1: np.
     signals = ctrl.signal_values()
     k = 0
     with np.errstate(all="ignore"):  # the landings that ended compute on their last rows, unused
-        while batch.flying.any():
+        while batch.flying.sum() > batch.cut:
             stepper.active[:] = batch.flying
             stepper.inputs[:, 0], stepper.inputs[:, 1] = u1, u2
             if stepper.step(k * dt, dt):
-                batch.end(batch.flying & (stepper.active == 0), "fmi_error", lambda i: str(stepper.error(i)))
+                batch.end(stepper.active == 0, k + 1, "fmi_error", lambda i: str(stepper.error(i)))
             k += 1
             t = k * dt
-            rows, flying = stepper.reals, batch.flying.copy()
+            if watchdog is not None:
+                watchdog.last_s = time.monotonic()
+            rows, flying = stepper.reals, batch.flying
             touchdown = flying & (stepper.bools[:, 0] != 0)
-            for i in np.flatnonzero(touchdown):
-                plants[i].contact_row(rows[i])
-                batch.ends[i].touchdown = True
+            if touchdown.any():
+                for i in np.flatnonzero(touchdown):
+                    plants[i].contact_row(rows[i])
+                    batch.ends[i].touchdown = True
             m = sensing.measure(k, rows)
             phi, h, drift = rows[:, _I_PHI], rows[:, _I_H], rows[:, _I_Y] - y0
             out = flying & ~((np.abs(phi) <= batch.phi_lim) & (np.abs(drift) <= batch.drift_lim) & (h <= batch.h_lim))
@@ -239,11 +290,11 @@ def _loop(batch: _Batch, ctrl: LockstepController, sensing: SensorBatch, u1: np.
                 for i in np.flatnonzero(out):
                     reason, detail = envelope_reason(float(phi[i]), float(h[i]), float(drift[i]),
                                                      batch.scenarios[i].limits)  # fmt: skip
-                    batch.end(np.arange(len(out)) == i, reason, detail)
+                    batch.end(np.arange(len(out)) == i, k + 1, reason, detail)
             else:
                 recorded.record(rows, m, new1, new2, new_signals)
-            batch.rows[flying] += 1
-            batch.flying &= ~touchdown
-            _check_commands(batch, new1, new2, touchdown, t)
-            batch.end(batch.n_max <= k, "time_limit")
+            batch.end(touchdown, k + 1, "time_limit")  # (touchdown: set when the traces are made)
+            _check_commands(batch, new1, new2, k + 1, t)
+            if k >= batch.n_min:
+                batch.end(batch.n_max <= k, k + 1, "time_limit")
             u1, u2, signals = new1, new2, new_signals

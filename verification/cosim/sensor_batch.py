@@ -23,7 +23,9 @@ __all__ = ["MeasurementBatch", "SensorBatch"]
 
 _DIV_L, _DIV_R, _VENTRAL = ROW_INDEX["div_L"], ROW_INDEX["div_R"], ROW_INDEX["ventral_flow"]
 _PHI, _OMEGA, _H = ROW_INDEX["phi"], ROW_INDEX["omega"], ROW_INDEX["h"]
-_CAMERA, _IMU = (_DIV_L, _DIV_R, _VENTRAL), (_PHI, _OMEGA)
+_CAMERA = slice(_DIV_L, _VENTRAL + 1)  # (div_L, div_R, ventral_flow): adjacent in the contract row
+_IMU = (_PHI, _OMEGA)
+assert (_DIV_R, _VENTRAL) == (_DIV_L + 1, _DIV_L + 2)
 
 
 class MeasurementBatch:
@@ -47,11 +49,14 @@ class _DelayLines:
         self.shape = delays_s.shape
         self.any = bool(lag.any())
         self.lag = np.floor(lag).astype(np.int64)
+        self.lag_max = int(self.lag.max()) if lag.size else 0
         self.frac = lag - self.lag
         self.exact = self.frac == 0.0
         self.all_exact = bool(self.exact.all())
         self.width = lag.size
         self.lines = np.arange(lag.size)
+        self.offset = self.lines - self.lag * lag.size
+        """Where line j's sample of step k is, less k * width (once every line has passed its delay)."""
         self.history = np.zeros((n + 1) * lag.size if self.any else 0)
 
     def push(self, k: int, values: np.ndarray) -> np.ndarray:
@@ -60,6 +65,12 @@ class _DelayLines:
             return values
         h, w = self.history, self.width
         h[k * w : (k + 1) * w] = values.ravel()
+        if k > self.lag_max:  # every line has passed its delay: index arithmetic once, no clipping
+            at = h.take(self.offset + k * w)
+            if not self.all_exact:
+                before = h.take(self.offset + (k - 1) * w)
+                at = np.where(self.exact, at, at + self.frac * (before - at))
+            return at.reshape(self.shape)
         i = k - self.lag
         at = h.take(np.maximum(i, 0) * w + self.lines)
         if not self.all_exact:
@@ -117,24 +128,25 @@ class SensorBatch:
             rng = np.random.default_rng(seed)
             unit[i, :, : steps + 1] = rng.standard_normal((8, steps + 1))
             self.dropped[i, : steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
-        std = np.stack([s["div_noise_std_per_s"], s["div_noise_std_per_s"], s["ventral_noise_std_per_s"]], axis=1)
-        prop = np.stack([s["div_noise_prop"], s["div_noise_prop"], s["ventral_noise_prop"]], axis=1)
-        imu = np.stack([np.radians(s["imu_phi_noise_std_deg"]), np.radians(s["imu_omega_noise_std_dps"])], axis=1)
-        unit = unit.transpose(2, 0, 1)  # (n, K, 8): each step's draws contiguous
-        self.camera_noise = np.ascontiguousarray(unit[:, :, 0:3] * std)  # (n, K, 3)
-        self.camera_gain = np.ascontiguousarray(1.0 + unit[:, :, 3:6] * prop)
-        self.imu_noise = np.ascontiguousarray(unit[:, :, 6:8] * imu)
+        self.unit = unit  # (K, 8, n): scaled step by step (fewer operations than scaling every step up front)
+        self.camera_std = np.stack([s["div_noise_std_per_s"], s["div_noise_std_per_s"], s["ventral_noise_std_per_s"]],
+                                   axis=1)  # fmt: skip
+        self.camera_prop = np.stack([s["div_noise_prop"], s["div_noise_prop"], s["ventral_noise_prop"]], axis=1)
+        self.imu_std = np.stack([np.radians(s["imu_phi_noise_std_deg"]), np.radians(s["imu_omega_noise_std_dps"])],
+                                axis=1)  # fmt: skip
 
     def measure(self, k: int, rows: np.ndarray) -> MeasurementBatch:
         """The measurements of control step k from the truth of that step (``rows``: K contract rows)."""
         m = self.m
+        unit = self.unit[:, :, k]
         delayed = self.camera_delay.push(k, rows[:, _CAMERA])
-        frame = delayed * self.camera_gain[k] + self.camera_noise[k] + self.camera_bias
+        gain = 1.0 + unit[:, 3:6] * self.camera_prop
+        frame = delayed * gain + unit[:, 0:3] * self.camera_std + self.camera_bias
         fresh = self.fresh[k]
         self.frame = frame if self.all_fresh[k] else np.where(fresh[:, None], frame, self.frame)
         m.div_L, m.div_R, m.ventral_flow = self.frame.T
         m.frame_time_s, m.new_frame = self.frame_time_s[k], fresh
-        imu = self.imu_delay.push(k, rows[:, _IMU]) + self.imu_bias + self.imu_noise[k]
+        imu = self.imu_delay.push(k, rows[:, _IMU]) + self.imu_bias + unit[:, 6:8] * self.imu_std
         m.phi, m.omega = imu[:, 0], imu[:, 1]
         m.h = rows[:, _H] * self.height_scale
         m.alpha = self.alpha

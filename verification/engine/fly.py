@@ -2,9 +2,9 @@
 
 :func:`fly_one` is the function every executor runs for every command (one :class:`LandingTask` in, one
 :class:`Landing` out). The plant is extracted and instantiated once per worker process (``get_plant``) and reused
-for every landing that process flies; the requirement specs are loaded once per process too. A batched
-``fly_batch(tasks)`` of landings in lockstep (same step, controller and plant) sits beside it later: the engine
-groups the plan's tasks and picks one or the other.
+for every landing that process flies; the requirement specs are loaded once per process too. :func:`fly_batch`
+flies a tuple of tasks of one group in lockstep (same step size, controller and plant; docs/batching.md): the
+engine groups the plan's tasks and hands the executors single tasks or batches.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from ..monitors.sources import RequirementSources, as_sources
 from ..monitors.verdict import Verdict
 from .landing import Landing, LandingTask, errored_record, flown_record
 
-__all__ = ["cached_requirements", "fly_and_check", "fly_one", "run_error"]
+__all__ = ["cached_requirements", "check", "fly_and_check", "fly_batch", "fly_one", "run_error"]
 
 
 @functools.lru_cache(maxsize=4)
@@ -53,7 +53,16 @@ def fly_and_check(
 
     start = time.perf_counter()
     trace = run_scenario(scenario, get_plant(fmu_path, map_path))
-    middle = time.perf_counter()
+    if timings is not None:
+        timings["simulation"] = time.perf_counter() - start
+    return trace, check(trace, scenario, requirements, timings, only)
+
+
+def check(trace: Trace, scenario: Scenario, requirements: str | Path | RequirementSources,
+          timings: dict[str, float] | None = None, only: tuple[str, ...] = ()) -> list[Verdict]:  # fmt: skip
+    """The verdicts of the requirements that apply to ``scenario`` on its ``trace`` (``only``: these IDs);
+    ``timings["monitors"]`` the seconds it took."""
+    start = time.perf_counter()
     specs = [r for r in cached_requirements(as_sources(requirements)) if not only or r.id in only]
     verdicts: list[Verdict] = []
     if specs:  # (none: the monitors are not imported)
@@ -61,9 +70,8 @@ def fly_and_check(
 
         verdicts = evaluate_all(specs, trace, scenario.id, scenario.tags)
     if timings is not None:
-        timings["simulation"] = middle - start
-        timings["monitors"] = time.perf_counter() - middle
-    return trace, verdicts
+        timings["monitors"] = time.perf_counter() - start
+    return verdicts
 
 
 def run_error(trace: Trace) -> str | None:
@@ -80,19 +88,70 @@ def run_error(trace: Trace) -> str | None:
 def fly_one(task: LandingTask) -> Landing:
     """Fly one landing, check its requirements, write what the plan keeps; never raises for a bad landing (the
     record says why), only for a full disk (:class:`~slopeland.errors.OutputError`: it stops the run)."""
-    scenario, keep = task.scenario, task.keep
     fmu, mapping, sources = task.inputs.local_paths()
     timings: dict[str, float] = {}
     try:
-        trace, verdicts = fly_and_check(scenario, fmu, mapping, sources, timings, keep.only)
-        if keep.folder is not None:
-            _write_kept(task, trace, verdicts, sources, timings)
+        trace, verdicts = fly_and_check(task.scenario, fmu, mapping, sources, timings, task.keep.only)
+        return _landing(task, trace, verdicts, timings)
     except OutputError:
         raise  # a full disk stops the run; it is not this landing's failure
     except SlopelandError as exc:
-        return Landing(task.index, scenario.id, errored_record(task.index, scenario.id, str(exc)), None, timings)
+        return _errored(task, exc, timings)
+
+
+def fly_batch(tasks: tuple[LandingTask, ...]) -> list[Landing]:
+    """Fly the landings of one group (:func:`~slopeland.verification.cosim.lockstep.group_key`) in lockstep on
+    this process's plants, check each and write what the plan keeps, as :func:`fly_one` does for one; a plant
+    that cannot batch (:attr:`~slopeland.verification.cosim.plant.Plant.batchable`) flies them one at a time,
+    and so do the landings still flying when the batch is cut short (see :func:`~..cosim.lockstep.fly_lockstep`)."""
+    from ..cosim.lockstep import fly_lockstep
+    from ..cosim.plant import get_plants
+    from ..executors import landing_time_limit_s
+    from .batches import fitting
+
+    if len(tasks) == 1:
+        return [fly_one(tasks[0])]
+    fmu, mapping, sources = tasks[0].inputs.local_paths()
+    if not get_plants(fmu, mapping, 1)[0].batchable:
+        return [fly_one(task) for task in tasks]
+    parts = fitting(tasks)
+    if len(parts) > 1:  # the address space holds less than the whole batch at once
+        return [landing for part in parts for landing in fly_batch(part)]
+    plants = get_plants(fmu, mapping, len(tasks))
+    start = time.perf_counter()
+    traces = fly_lockstep([task.scenario for task in tasks], plants, landing_time_limit_s())
+    simulation_s = (time.perf_counter() - start) / len(tasks)
+    out = []
+    for task, trace in zip(tasks, traces, strict=True):
+        timings = {"simulation": simulation_s}
+        if trace is None:
+            out.append(fly_one(task))
+            continue
+        try:
+            if isinstance(trace, SlopelandError):
+                raise trace
+            out.append(_landing(task, trace, check(trace, task.scenario, sources, timings, task.keep.only), timings))
+        except OutputError:
+            raise
+        except SlopelandError as exc:
+            out.append(_errored(task, exc, timings))
+    return out
+
+
+def _errored(task: LandingTask, exc: SlopelandError, timings: dict[str, float]) -> Landing:
+    """The errored landing of a task that could not fly or be checked (its record says why)."""
+    sid = task.scenario.id
+    return Landing(task.index, sid, errored_record(task.index, sid, str(exc)), None, timings)
+
+
+def _landing(task: LandingTask, trace: Trace, verdicts: list[Verdict], timings: dict[str, float]) -> Landing:
+    """The landing of a flown task, with what its plan keeps written (a full disk raises OutputError: it stops
+    the run)."""
+    keep = task.keep
+    if keep.folder is not None:
+        _write_kept(task, trace, verdicts, task.inputs.local_paths()[2], timings)
     record = flown_record(task.index, trace, verdicts, run_error(trace))
-    return Landing(task.index, scenario.id, record, trace if keep.trace else None, timings)
+    return Landing(task.index, task.scenario.id, record, trace if keep.trace else None, timings)
 
 
 def _write_kept(task: LandingTask, trace: Trace, verdicts: list[Verdict], sources: RequirementSources,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +57,12 @@ class Plan:
     items: Iterable[Item]
     inputs: RunInputs
     keep: Keep = field(default_factory=Keep)
+    size: int | None = None
+    """How many items there are, when ``items`` is a stream (batches are sized by it); a list says itself."""
+
+    def count(self) -> int | None:
+        """How many landings the plan flies, if known."""
+        return self.size if self.size is not None else len(self.items) if isinstance(self.items, Sized) else None
 
     @classmethod
     def of(cls, scenarios: Iterable[Scenario], inputs: RunInputs, keep: Keep | None = None) -> Plan:

@@ -6,18 +6,21 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 from ..executors import Executor, Outcome, SerialExecutor, make_executor, supervise_one
 from ..options import Where
+from .batches import batched
 from .figures import Figure, draw_figure
-from .fly import fly_one
+from .fly import fly_batch, fly_one
 from .landing import Landing, LandingTask, errored_record
 from .plan import Invalid, Plan
 
-__all__ = ["MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
+__all__ = ["BATCH", "MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
 
+BATCH = 64
+"""Landings of one group a batch holds by default, for plans large enough (``--batch`` sets it)."""
 MAX_JOBS_PER_CORE = 4
 """Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
 
@@ -44,8 +47,10 @@ def executor_for(where: Where, landings: int | None, timeout_s: float | None, *,
     the maximum, :func:`job_count`), each landing limited to ``timeout_s``; close it when done (a ``with``
     block). ``plots``: its workers will draw."""
     dask_local = job_count(where.dask_local, landings, "--dask-local") if where.dask_local else None
-    return make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
-                         serial=where.serial, timeout_s=timeout_s, plots=plots)  # fmt: skip
+    executor = make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
+                             serial=where.serial, timeout_s=timeout_s, plots=plots)  # fmt: skip
+    executor.batch = where.batch
+    return executor
 
 
 def _landing(outcome: Outcome, ids: dict[int, str]) -> Landing:
@@ -57,23 +62,61 @@ def _landing(outcome: Outcome, ids: dict[int, str]) -> Landing:
 
 
 def landings(plan: Plan, executor: Executor) -> Iterator[Landing]:
-    """The plan's landings on ``executor`` in completion order; an invalid item is an errored landing at once."""
+    """The plan's landings on ``executor`` in completion order; an invalid item is an errored landing at once.
+
+    Landings of one group (:func:`~slopeland.verification.cosim.lockstep.group_key`) fly in batches of up to
+    ``executor.batch`` (default :data:`BATCH`) in lockstep, each batch one executor item with the time limit of
+    all its landings; a batch whose worker crashed, hung or exited is flown again one landing at a time, so the
+    faulty landing alone is errored."""
     ids: dict[int, str] = {}
     invalid: deque[Landing] = deque()
+    batches: dict[int, tuple[LandingTask, ...]] = {}
+    again: list[LandingTask] = []
 
-    def tasks() -> Iterator[tuple[int, LandingTask]]:
+    def tasks() -> Iterator[LandingTask]:
         for index, item in plan.items:
             if isinstance(item, Invalid):
                 invalid.append(Landing(index, item.scenario_id, errored_record(index, item.scenario_id, item.reason)))
                 continue
             ids[index] = item.id
-            yield index, LandingTask(index, item, plan.keep, plan.inputs)
+            yield LandingTask(index, item, plan.keep, plan.inputs)
 
-    for outcome in executor.run(fly_one, tasks()):
+    def units(source: Iterable[LandingTask], k: int) -> Iterator[tuple[int, tuple[LandingTask, ...]]]:
+        for unit in batched(source, k):
+            batches[unit[0].index] = unit
+            yield unit[0].index, unit
+
+    for outcome in executor.run(fly_batch, units(tasks(), _batch_size(executor, plan.count()))):
         while invalid:
             yield invalid.popleft()
-        yield _landing(outcome, ids)
+        unit = batches.pop(outcome.index)
+        if outcome.error is not None and len(unit) > 1:
+            again += unit  # who of the batch failed: each flies again alone
+            continue
+        yield from _landings(outcome, unit, ids)
     yield from invalid
+    if again:
+        for outcome in executor.run(fly_batch, units(again, 1)):
+            yield from _landings(outcome, batches.pop(outcome.index), ids)
+
+
+def _batch_size(executor: Executor, landings: int | None) -> int:
+    """``--batch`` when given; else :data:`BATCH` landings for a plan large enough to give every worker at least
+    two full batches, and one at a time for smaller plans (a verify set, a campaign's re-simulated cases, a
+    falsification generation): a batch pays off only over many landings (docs/batching.md)."""
+    if executor.batch:
+        return executor.batch
+    return BATCH if landings is not None and landings >= 2 * executor.workers * BATCH else 1
+
+
+def _landings(outcome: Outcome, unit: tuple[LandingTask, ...], ids: dict[int, str]) -> list[Landing]:
+    """The landings of an executor's outcome for ``unit``: its values, or each landing errored with the reason."""
+    for task in unit:
+        ids.pop(task.index)
+    if outcome.error is None:
+        return outcome.value
+    return [Landing(t.index, t.scenario.id, errored_record(t.index, t.scenario.id, outcome.error, retry=outcome.retry))
+            for t in unit]  # fmt: skip
 
 
 def fly(plan: Plan, executor: Executor, on_landing: Callable[[Landing], None] | None = None) -> list[Landing]:

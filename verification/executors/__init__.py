@@ -44,7 +44,7 @@ from .dask import DaskExecutor, check_scheduler_address
 from .interrupts import Interrupted, pause_at, signals_deferred, stop_on_signals
 from .local import PebbleExecutor, SerialExecutor
 from .supervision import describe_exception, killed_from_outside, worker_context
-from .worker import mark_phase, scratch_folder
+from .worker import landing_time_limit_s, mark_phase, scratch_folder
 
 __all__ = [
     "DEFAULT_TIME_LIMIT_S",
@@ -58,6 +58,7 @@ __all__ = [
     "check_scheduler_address",
     "describe_exception",
     "killed_from_outside",
+    "landing_time_limit_s",
     "make_executor",
     "mark_phase",
     "pause_at",

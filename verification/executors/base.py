@@ -6,13 +6,19 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["DEFAULT_TIME_LIMIT_S", "Executor", "Item", "Outcome"]
+__all__ = ["DEFAULT_TIME_LIMIT_S", "Executor", "Item", "Outcome", "time_units"]
 
 DEFAULT_TIME_LIMIT_S = 300.0
 """Wall-clock limit per scenario of ``run``, ``verify`` and ``paper`` [s] (``--timeout`` changes it)."""
 
 Item = tuple[int, Any]
 """An item to run: its index and the (picklable) argument of the function."""
+
+
+def time_units(argument: Any) -> int:
+    """How many of an executor's per-item time limits an item's argument gets: one per landing of a batch (a
+    tuple of landings flown together), else one."""
+    return max(1, len(argument)) if isinstance(argument, tuple) else 1
 
 
 @dataclass(frozen=True)
@@ -32,6 +38,8 @@ class Executor:
     name = "executor"
     crash_safe = True
     workers = 1
+    batch: int | None = None
+    """Landings of one group its items may hold (``--batch``; None: the engine's choice, 1: one per item)."""
 
     def run(self, fn: Callable[[Any], Any], items: Iterable[Item]) -> Iterator[Outcome]:
         raise NotImplementedError

@@ -21,7 +21,7 @@ from typing import Any
 
 from slopeland.errors import OutputError, SlopelandError
 
-from .base import Item, Outcome
+from .base import Item, Outcome, time_units
 from .worker import process_alive, read_marker, run_item
 
 __all__ = ["PRELOAD", "describe_exception", "exit_text", "killed_from_outside", "outside_exit", "supervise",
@@ -143,9 +143,9 @@ def _outcome(index: int, future: concurrent.futures.Future, marker: Path, timeou
 def supervise(pool: Any, fn: Callable[[Any], Any], items: Iterable[Item], timeout_s: float | None, scratch: str,
               window: int) -> Iterator[Outcome]:  # fmt: skip
     """Run ``fn`` on ``items`` on the pebble ``pool`` (at most ``window`` in flight), each in
-    :func:`~slopeland.verification.executors.worker.run_item` with its marker in ``scratch``; yield the outcomes
-    in completion order."""
-    pending: dict[concurrent.futures.Future, tuple[int, Path]] = {}
+    :func:`~slopeland.verification.executors.worker.run_item` with its marker in ``scratch`` and ``timeout_s``
+    per landing it flies (:func:`~.base.time_units`); yield the outcomes in completion order."""
+    pending: dict[concurrent.futures.Future, tuple[int, Path, float | None]] = {}
     gone: dict[concurrent.futures.Future, int] = {}
     source, numbers, exhausted = iter(items), itertools.count(), False
     while True:
@@ -156,15 +156,17 @@ def supervise(pool: Any, fn: Callable[[Any], Any], items: Iterable[Item], timeou
                 exhausted = True
                 break
             marker = Path(scratch, f"item-{next(numbers)}")
-            pending[pool.schedule(run_item, args=(fn, item, str(marker)), timeout=timeout_s)] = (index, marker)
+            limit_s = None if timeout_s is None else timeout_s * time_units(item)
+            future = pool.schedule(run_item, args=(fn, item, str(marker), timeout_s), timeout=limit_s)
+            pending[future] = (index, marker, limit_s)
         if not pending:
             return
         done, _ = concurrent.futures.wait(pending, timeout=POLL_S, return_when=concurrent.futures.FIRST_COMPLETED)
         for future in sorted(done, key=lambda f: pending[f][0]):
             gone.pop(future, None)
-            index, marker = pending.pop(future)
-            yield _outcome(index, future, marker, timeout_s)
-        for future, (index, marker) in list(pending.items()):
+            index, marker, limit_s = pending.pop(future)
+            yield _outcome(index, future, marker, limit_s)
+        for future, (index, marker, _) in list(pending.items()):
             if not future.done() and _vanished(marker):
                 gone[future] = gone.get(future, 0) + 1
                 if gone[future] > VANISHED_POLLS:  # the pool reports a non-zero exit itself; exit 0 never

@@ -22,8 +22,8 @@ from typing import Any
 
 from slopeland.errors import SlopelandError, ended_by, foreign_exit
 
-__all__ = ["ItemFailed", "die_with_parent", "mark_phase", "new_scratch", "process_alive", "read_marker", "run_item",
-           "scratch_folder", "start_worker", "use_scratch", "watch_owner"]  # fmt: skip
+__all__ = ["ItemFailed", "die_with_parent", "landing_time_limit_s", "mark_phase", "new_scratch", "process_alive",
+           "read_marker", "run_item", "scratch_folder", "start_worker", "use_scratch", "watch_owner"]  # fmt: skip
 
 PR_SET_PDEATHSIG = 1
 """``prctl`` option (Linux): the signal a process gets when its parent dies."""
@@ -34,6 +34,14 @@ _SCRATCH: list[str] = []
 """The scratch folder of the executor whose item this process runs (set in each worker at its start)."""
 _MARKER: list[str] = []
 """The marker file of the item this process runs now (empty outside an item)."""
+_LANDING_LIMIT_S: list[float | None] = [None]
+"""The time limit of one landing of the item this process runs now (None: none, or outside an item)."""
+
+
+def landing_time_limit_s() -> float | None:
+    """The time limit of one landing of the item this worker runs now [s] (an item of K landings has K of them;
+    None outside a supervised worker's item, or without a limit): what a batch watches its steps against."""
+    return _LANDING_LIMIT_S[0]
 
 
 class ItemFailed(SlopelandError, RuntimeError):
@@ -143,9 +151,12 @@ def read_marker(path: str | Path) -> dict[str, Any] | None:
     return value if isinstance(value, dict) else None
 
 
-def run_item(fn: Callable[[Any], Any], item: Any, marker: str) -> tuple[Any, float]:
+def run_item(
+    fn: Callable[[Any], Any], item: Any, marker: str, landing_limit_s: float | None = None
+) -> tuple[Any, float]:
     """Run ``fn(item)`` in a pool worker whose SIGTERM takes effect at once, even inside a hung C call; return the
-    value and the seconds it took (the parent enforces the time limit on those too).
+    value and the seconds it took (the parent enforces the time limit on those too); ``landing_limit_s`` the time
+    limit of each landing of the item (:func:`landing_time_limit_s`).
 
     pebble's workers handle SIGTERM in Python (clean exit), which a thread stuck in an FMU never runs, so a
     timed-out item would cost pebble's 3 s grace before SIGKILL, during which its pool manager waits. Our
@@ -155,6 +166,7 @@ def run_item(fn: Callable[[Any], Any], item: Any, marker: str) -> tuple[Any, flo
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # pebble's workers ignore it too; only the main process decides
     _MARKER[:] = [marker]
+    _LANDING_LIMIT_S[0] = landing_limit_s
     _write_marker(marker, None)
     start = time.monotonic()
     try:
@@ -167,5 +179,6 @@ def run_item(fn: Callable[[Any], Any], item: Any, marker: str) -> tuple[Any, flo
         raise ItemFailed(f"{where}{ended_by(exc)} {phase.get('when') or ''}".rstrip()) from None
     finally:
         _MARKER.clear()
+        _LANDING_LIMIT_S[0] = None
         with contextlib.suppress(OSError):
             os.unlink(marker)

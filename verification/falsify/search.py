@@ -101,7 +101,7 @@ class Search:
                 next_n += 1
 
         if todo:
-            plan = Plan(validated((n, self._scenario(n, u)) for n, u in todo), self.ctx.inputs)
+            plan = Plan(validated((n, self._scenario(n, u)) for n, u in todo), self.ctx.inputs, size=len(todo))
             fly(plan, self.ctx.executor, lambda landing: on_record(landing.record))
         else:
             on_record(ready[candidates[0][0]])
