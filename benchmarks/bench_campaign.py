@@ -14,7 +14,13 @@ same run, and the tail's share of the whole; from the terminal, the longest stre
 (issue 21): the tail at most 40 % of the end-to-end time, no silent stretch over 5 s (and 20 s end to end on
 the quiet reference machine, where the sweep took 10.8 s).
 
-Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--skip-1000]``.
+Batched lockstep landings (issue 22, docs/batching.md): the campaign's worker function in this process on the
+first 256 ``dispersed`` draws, one at a time and in batches of K = 16, 64, 256, as landing-steps per second and
+per landing-step as a ratio to the C harness's set + doStep + get 17 (``bench_fmu_step.py``'s loop, FMI 3, in the
+same run); and the sweep of the 1,000-landing campaign on 2 workers with ``--batch 1`` and with the default
+batches.
+
+Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--batched N] [--skip-1000]``.
 """
 
 from __future__ import annotations
@@ -117,10 +123,71 @@ def print_campaign(wall: float, silent: float, timings: dict[str, float]) -> Non
     print(f"longest stretch without output on the terminal: {silent:.1f} s (target <= 5 s)")
 
 
+BATCH_SIZES = (1, 16, 64, 256)
+
+
+def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
+    """The worker function of a campaign sweep in this process on the first ``landings`` draws of ``dispersed``
+    (their sensor noise, delays and dispersions, each flown, checked and recorded), in batches of K (K = 1: one
+    landing at a time, ``fly_one``): K -> (seconds, landing-steps flown)."""
+    from slopeland.verification.campaign.spec import resolve_spec_path
+    from slopeland.verification.engine import Keep, LandingTask
+    from slopeland.verification.engine.fly import fly_batch, fly_one
+
+    spec = load_campaign(resolve_spec_path("dispersed"))
+    inputs = RunInputs.of(ensure_fmu(3), None, (str(default_requirements_path()),))
+    tasks = [LandingTask(k, spec.scenario(k), Keep(), inputs) for k in range(landings)]
+    fly_batch(tuple(tasks[: max(BATCH_SIZES)]))  # warm-up: every plant instance made, the monitors imported
+    out = {}
+    for k in BATCH_SIZES:
+        start = time.perf_counter()
+        if k == 1:
+            records = [fly_one(task).record for task in tasks]
+        else:
+            records = [x.record for j in range(0, landings, k) for x in fly_batch(tuple(tasks[j : j + k]))]
+        out[k] = (time.perf_counter() - start, sum(r["metrics"]["steps"] for r in records))
+    return out
+
+
+def print_batched(costs: dict[int, tuple[float, int]], floor_us: float, landings: int) -> None:
+    print(f"\nbatched lockstep, in this process ({landings} dispersed draws flown, checked and recorded; the C "
+          f"harness's set + doStep + get 17 = {floor_us:.2f} us, FMI 3)")  # fmt: skip
+    print(f"{'K':>5}{'s':>8}{'landing-steps/s':>17}{'us/landing-step':>17}{'/ C harness':>13}{'/ K = 1':>9}")
+    one = costs[1][0]
+    for k, (seconds, steps) in costs.items():
+        us = 1e6 * seconds / steps
+        print(f"{k:>5}{seconds:>8.2f}{steps / seconds:>17,.0f}{us:>17.1f}{us / floor_us:>13.1f}{one / seconds:>8.2f}x")
+
+
+def sweep_seconds(out: Path, batch: int | None) -> float:
+    """The sweep of ``slopeland campaign dispersed --jobs 2 --no-plots --no-rrd`` (``--batch``) [s]."""
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", "dispersed", "--out", str(out), "--jobs",
+           "2", "--no-plots", "--no-rrd", *(["--batch", str(batch)] if batch else [])]  # fmt: skip
+    subprocess.run(cmd, capture_output=True, check=False)
+    return json.loads((out / "summary.json").read_text())["timings_s"]["sweep"]
+
+
+def c_floor_us() -> float:
+    """The C harness's set + doStep + get 17 outputs of the FMI 3 plant [us] (bench_fmu_step.py's loop)."""
+    import shutil
+
+    import fmpy
+    from bench_fmu_step import time_c_loops
+
+    unzip = fmpy.extract(str(ensure_fmu(3)))
+    work = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
+    try:
+        return time_c_loops({3: unzip}, work, 200_000, 5, 0.01)["io", 3][0]
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--landings", type=int, default=60, help="timed landings per executor (default 60)")
-    parser.add_argument("--skip-1000", action="store_true", help="skip the 1,000-landing campaign")
+    parser.add_argument("--skip-1000", action="store_true", help="skip the 1,000-landing campaigns")
+    parser.add_argument("--batched", type=int, default=256, help="dispersed draws of the batched rows (default 256)")
     args = parser.parse_args()
     fmu = ensure_fmu(3)
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,7 +205,11 @@ def main() -> None:
         print(f"{'executor':30s} {'workers':>7} {'landings/s':>11} {'per core':>9} {'speed-up':>9}")
         for name, workers, rate in rows:
             print(f"{name:30s} {workers:>7d} {rate:>11.1f} {rate / workers:>9.1f} {rate / one:>8.2f}x")
+        print_batched(batched_closed_loop(args.batched), c_floor_us(), args.batched)
         if not args.skip_1000:
+            one, batched = (sweep_seconds(Path(tmp) / f"sweep-{b}", b) for b in (1, None))
+            print(f"\nsweep of slopeland campaign dispersed (1,000 landings, 2 workers, --no-plots --no-rrd): "
+                  f"--batch 1 {one:.1f} s, default batches {batched:.1f} s ({one / batched:.2f}x)")  # fmt: skip
             print_campaign(*campaign_1000(Path(tmp) / "dispersed"))
 
 
