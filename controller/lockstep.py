@@ -29,7 +29,7 @@ from .filters import make_filter
 from .indi import indi_increment
 from .outputs import divergence_outputs, effectiveness
 from .pid import IncrementalPid
-from .stepper import COMMON_SIGNALS
+from .stepper import COMMON_SIGNALS, control_period_s
 from .touchdown import allocate_thrust, attitude_hold_Nm
 
 __all__ = ["LockstepController", "LockstepIndi", "LockstepPid", "batch_key"]
@@ -156,11 +156,7 @@ class LockstepController:
 
     def _sense(self, t_s: float, m: Any) -> SimpleNamespace:
         """Outputs, derivative estimates, actuator model, engagement and effectiveness of this step."""
-        if self._t_prev_s is None:
-            raise RuntimeError("controller: reset() must be called before step()")
-        dt_s = t_s - self._t_prev_s
-        if dt_s < 0.0:
-            raise ValueError(f"controller: time went backwards (t = {t_s!r} s after {self._t_prev_s!r} s)")
+        dt_s = control_period_s(t_s, self._t_prev_s)
         self._t_prev_s = t_s
         p = self.p
         y1, y2 = divergence_outputs(m.div_L, m.div_R)

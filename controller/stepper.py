@@ -41,6 +41,17 @@ COMMON_SIGNALS = (
 )
 
 
+def control_period_s(t_s: float, t_prev_s: float | None) -> float:
+    """The control period ending at ``t_s``: the time since the previous step (or the reset) [s]; raises when
+    the controller was not reset, or when time went backwards."""
+    if t_prev_s is None:
+        raise RuntimeError("controller: reset() must be called before step()")
+    dt_s = t_s - t_prev_s
+    if dt_s < 0.0:
+        raise ValueError(f"controller: time went backwards (t = {t_s!r} s after {t_prev_s!r} s)")
+    return dt_s
+
+
 class StepInputs:
     """What a control law sees in one step (one object per controller, refilled every step).
 
@@ -136,11 +147,7 @@ class LandingController:
 
     def _sense(self, t_s: float, m: Measurements) -> StepInputs:
         """Outputs, derivative estimates, actuator model, engagement and effectiveness of this step."""
-        if self._t_prev_s is None:
-            raise RuntimeError("controller: reset() must be called before step()")
-        dt_s = t_s - self._t_prev_s
-        if dt_s < 0.0:
-            raise ValueError(f"controller: time went backwards (t = {t_s!r} s after {self._t_prev_s!r} s)")
+        dt_s = control_period_s(t_s, self._t_prev_s)
         self._t_prev_s = t_s
         cfg = self.config
         x = self._inputs
