@@ -127,3 +127,15 @@ def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone():
     for b, a in zip(batched, alone, strict=True):
         if b is not None:
             assert_same_landing(b, a)
+
+
+def test_a_batch_beyond_the_maximum_is_capped_with_a_note(capsys):
+    from slopeland.verification.engine.run import MAX_BATCH, executor_for
+    from slopeland.verification.options import Where
+
+    with executor_for(Where(serial=True, batch=MAX_BATCH + 1), 10, None) as executor:
+        assert executor.batch == MAX_BATCH
+    assert f"--batch {MAX_BATCH + 1} capped at {MAX_BATCH}" in capsys.readouterr().err
+    with executor_for(Where(serial=True, batch=7), 10, None) as executor:
+        assert executor.batch == 7
+    assert capsys.readouterr().err == ""

@@ -17,10 +17,12 @@ from .fly import fly_batch, fly_one
 from .landing import Landing, LandingTask, errored_record
 from .plan import Invalid, Plan
 
-__all__ = ["BATCH", "MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
+__all__ = ["BATCH", "MAX_BATCH", "MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
 
 BATCH = 64
 """Landings of one group a batch holds by default, for plans large enough (``--batch`` sets it)."""
+MAX_BATCH = 1024
+"""Most landings of one batch (``--batch`` beyond it is capped, with a note)."""
 MAX_JOBS_PER_CORE = 4
 """Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
 
@@ -50,6 +52,10 @@ def executor_for(where: Where, landings: int | None, timeout_s: float | None, *,
     executor = make_executor(jobs=job_count(where.jobs, landings), scheduler=where.scheduler, dask_local=dask_local,
                              serial=where.serial, timeout_s=timeout_s, plots=plots)  # fmt: skip
     executor.batch = where.batch
+    if where.batch is not None and where.batch > MAX_BATCH:
+        print(f"note: --batch {where.batch} capped at {MAX_BATCH} landings per batch (a batch's tables grow with "
+              "it, and it flies on one worker)", file=sys.stderr)  # fmt: skip
+        executor.batch = MAX_BATCH
     return executor
 
 
