@@ -41,8 +41,6 @@ __all__ = ["LOCKSTEP_CONTROLLERS", "fly_lockstep", "group_key"]
 
 LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {"indi": LockstepIndi, "pid": LockstepPid}
 """The built-in controllers that fly in batches (the others, and users' own, one landing at a time)."""
-CHUNK = 256
-"""Steps per chunk of a batch's recorded rows."""
 STRAGGLERS = 4
 """A batch of K landings stops when this many (at most K // 8) or fewer still fly; those are flown again alone
 from the start."""
@@ -65,59 +63,52 @@ def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
 
 
 class _Rows:
-    """The rows of a batch as they are produced: per step one block (columns x K landings) of the plant outputs,
-    the measurements, the commands and the controller's signals, written into chunks of :data:`CHUNK` steps
-    (one assignment per column and step, where converting the step's arrays afterwards costs twice that)."""
+    """The rows of a batch as they are produced, one block per step over the K landings."""
 
-    def __init__(self, k: int, signals: int) -> None:
-        self.k, self.width = k, len(REAL_OUTPUTS) + len(_MEASURED) + 2 + signals
-        self.chunks: list[np.ndarray] = []
-        self.used = CHUNK
+    def __init__(self) -> None:
+        self.plant: list[np.ndarray] = []
+        self.io: list[tuple[np.ndarray, ...]] = []
+        self.signals: list[tuple[np.ndarray, ...]] = []
 
     def record(self, rows: np.ndarray, m: Any, u1: np.ndarray, u2: np.ndarray, signals: tuple) -> None:
         """Row k of every landing: the plant outputs read at t_k, what the controller got and what it returned."""
-        if self.used == CHUNK:
-            self.chunks.append(np.empty((CHUNK, self.width, self.k)))
-            self.used = 0
-        block = self.chunks[-1][self.used]
-        self.used += 1
-        block[: len(REAL_OUTPUTS)] = rows.T
-        j = len(REAL_OUTPUTS)
-        for value in (*(getattr(m, name) for name in _MEASURED), u1, u2, *signals):
-            block[j] = value
-            j += 1
+        self.plant.append(rows.copy())
+        self.io.append((*(getattr(m, name) for name in _MEASURED), u1, u2))
+        self.signals.append(signals)
 
     def landings(self, counts: Sequence[int]) -> list[_LandingRows]:
         """Each landing's first ``counts[i]`` rows, as a RowRecorder gives them to the trace."""
-        steps = (len(self.chunks) - 1) * CHUNK + self.used if self.chunks else 0
-        table = np.concatenate(self.chunks)[:steps] if steps else None
-        return [_LandingRows(table, i, n) for i, n in enumerate(counts)]
+        if not self.plant:
+            return [_LandingRows(None, i, 0) for i in range(len(counts))]
+        stacked = (np.stack(self.plant), np.array(self.io, dtype=float), np.array(self.signals, dtype=float))
+        return [_LandingRows(stacked, i, n) for i, n in enumerate(counts)]
 
 
 class _LandingRows:
     """Landing i's first ``n`` rows of a batch, with the column methods of :class:`~.runner.RowRecorder`."""
 
-    def __init__(self, table: np.ndarray | None, i: int, n: int) -> None:
-        self._table, self._i, self._n = table, i, n
+    def __init__(self, stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None, i: int, n: int) -> None:
+        self._stacked, self._i, self._n = stacked, i, n
 
     def __len__(self) -> int:
         return self._n
 
-    def _column(self, j: int) -> np.ndarray:
-        return np.empty(0) if self._table is None else self._table[: self._n, j, self._i].copy()
+    def _column(self, which: int, j: int) -> np.ndarray:
+        if self._stacked is None:
+            return np.empty(0)
+        block = self._stacked[which]
+        return (block[: self._n, self._i, j] if which == 0 else block[: self._n, j, self._i]).copy()
 
     def plant_columns(self) -> dict[str, np.ndarray]:
-        return {name: self._column(j) for j, name in enumerate(REAL_OUTPUTS)}
+        return {name: self._column(0, j) for j, name in enumerate(REAL_OUTPUTS)}
 
     def io_columns(self) -> dict[str, np.ndarray]:
-        first = len(REAL_OUTPUTS)
-        cols = {c.name: self._column(first + j) for j, c in enumerate(MEASUREMENT_COLUMNS)}
-        cols["u1"], cols["u2"] = self._column(first + len(_MEASURED)), self._column(first + len(_MEASURED) + 1)
+        cols = {c.name: self._column(1, j) for j, c in enumerate(MEASUREMENT_COLUMNS)}
+        cols["u1"], cols["u2"] = self._column(1, len(_MEASURED)), self._column(1, len(_MEASURED) + 1)
         return cols
 
     def signal_columns(self, signal_names: tuple[str, ...]) -> dict[str, np.ndarray]:
-        first = len(REAL_OUTPUTS) + len(_MEASURED) + 2
-        return {name: self._column(first + j) for j, name in enumerate(signal_names)}
+        return {name: self._column(2, j) for j, name in enumerate(signal_names)}
 
 
 class _Batch:
@@ -125,7 +116,7 @@ class _Batch:
 
     def __init__(self, scenarios: Sequence[Scenario], plants: Sequence[Plant]) -> None:
         self.scenarios, self.plants = scenarios, plants
-        self.recorded: _Rows
+        self.recorded = _Rows()
         self.y0 = np.zeros(len(scenarios))
         k = len(scenarios)
         self.ends = [End() for _ in range(k)]
@@ -161,7 +152,6 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
     batch = _Batch(scenarios, plants)
     configs = [_config(s) for s in scenarios]
     ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs)
-    batch.recorded = _Rows(len(scenarios), len(ctrl.signal_names))
     params = [s.plant_parameters() for s in scenarios]
     touchdown = _start(batch, params, ctrl)
     rows = np.array([p.values_np for p in plants])
