@@ -246,3 +246,37 @@ def test_a_batch_measures_each_landing_as_it_measures_alone():
             if k <= steps:  # a landing's steps end with it (the batch's rows after that are not its own)
                 for name in FIELDS:
                     assert getattr(m, name)[i] == alone[i][name][k], (i, name, k)
+
+
+@pytest.mark.parametrize("key", ["height_source", "slope_source"])
+def test_an_oracle_switched_off_measures_nan_and_the_other_channels_are_unchanged(key):
+    rng = np.random.default_rng(3)
+    truth = {k: rng.normal(size=300) for k in ("div_L", "div_R", "ventral_flow", "phi", "omega")}
+    truth["h"] = rng.uniform(0.5, 10.0, 300)
+    settings = {"div_noise_std_per_s": 0.02, "camera_rate_hz": 30.0}
+    on, off = run_layer(settings, truth), run_layer({**settings, key: "none"}, truth)  # both layers, bit for bit
+    switched = "h" if key == "height_source" else "alpha"
+    assert np.isnan(off[switched]).all() and np.isfinite(on[switched]).all()
+    for name in ("div_L", "div_R", "ventral_flow", "phi", "omega", "h", "alpha"):
+        if name != switched:
+            np.testing.assert_array_equal(off[name], on[name], err_msg=name)
+
+
+@pytest.mark.parametrize("controller", ["indi", "pid", "indi-soft"])
+@pytest.mark.parametrize("key", ["height_source", "slope_source"])
+def test_a_built_in_controller_without_an_oracle_it_needs_is_refused_in_one_line(controller, key):
+    from slopeland.verification.cosim.scenario import validate_scenario
+
+    with pytest.raises(
+        ConfigError, match=rf'^my.toml: sensors.{key} = "none": the controller \'{controller}\' needs it'
+    ):
+        validate_scenario({"controller": {"name": controller}, "sensors": {key: "none"}}, "my.toml")
+
+
+def test_a_users_controller_flies_without_the_oracles_and_reports_say_so(tmp_path):
+    from slopeland.verification.cosim.scenario import validate_scenario
+
+    (tmp_path / "blind.py").write_text("from slopeland.controller import IndiController as Blind\n")
+    scenario = validate_scenario({"controller": {"name": "blind:Blind"}, "controller_dir": str(tmp_path),
+                                  "sensors": {"height_source": "none", "slope_source": "none"}}, "my.toml")  # fmt: skip
+    assert scenario.oracle_summary() == "height source: none; slope source: none"

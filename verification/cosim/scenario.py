@@ -189,7 +189,7 @@ def _validate_limits(fields: Fields, table: dict[str, Any]) -> dict[str, float]:
 
 def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
     """Validate a scenario dict (from TOML or Python) into a :class:`Scenario`; ``source`` names it in errors."""
-    from .sensors import validate_sensors
+    from .sensors import check_oracles, validate_sensors
 
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{source or 'scenario'}: must be a table (got {type(raw).__name__})")
@@ -225,6 +225,8 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         "controller": {"name": name, **controller},
         "limits": tables["limits"],
     }
+    sensors = validate_sensors(tables["sensors"], source)
+    check_oracles(name, sensors, source)
     return Scenario(
         id=scenario_id,
         **numbers,
@@ -232,7 +234,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         tags=tuple(tags),
         description=description,
         plant=_validate_plant(fields.sub("plant."), tables["plant"]),
-        sensors=validate_sensors(tables["sensors"], source),
+        sensors=sensors,
         controller_name=name,
         controller_settings=controller,
         limits=_validate_limits(fields.sub("limits."), tables["limits"]),

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .mapping import ROW_INDEX
-from .sensors import NUMERIC_DEFAULTS, is_ideal
+from .sensors import NUMERIC_DEFAULTS, height_factor, is_ideal, slope_measured_rad
 
 __all__ = ["MeasurementBatch", "SensorBatch"]
 
@@ -93,10 +93,8 @@ class SensorBatch:
         self.imu_delay = _DelayLines(np.repeat(s["imu_delay_s"][:, None], 2, axis=1), step_s, n - 1)
         self.camera_bias = np.stack([s["div_bias_per_s"], s["div_bias_per_s"], s["ventral_bias_per_s"]], axis=1)
         self.imu_bias = np.stack([np.radians(s["imu_phi_bias_deg"]), np.radians(s["imu_omega_bias_dps"])], axis=1)
-        scaled = np.array([x["height_source"] == "scaled" for x in settings])
-        self.height_scale = np.where(scaled, s["height_scale"], 1.0)
-        assumed = np.array([x["slope_source"] == "assumed" for x in settings])
-        self.alpha = np.where(assumed, np.radians(s["slope_assumed_deg"]), np.asarray(alpha_rad, dtype=np.float64))
+        self.height_scale = np.array([height_factor(x) for x in settings])
+        self.alpha = np.array([slope_measured_rad(x, a) for x, a in zip(settings, alpha_rad, strict=True)])
         self.frame = np.zeros((k, 3))
         self.m = MeasurementBatch(k)
 

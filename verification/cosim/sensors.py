@@ -13,9 +13,10 @@ Each measurement carries the held frame's capture time (``frame_time_s`` = frame
 whether the step brought a new frame (``new_frame``).
 IMU: ``imu_phi_noise_std_deg``, ``imu_omega_noise_std_dps``, ``imu_phi_bias_deg``, ``imu_omega_bias_dps``,
 ``imu_delay_s``.
-Oracle inputs of the paper's INDI (shown in reports): ``height_source`` = "truth" (default) or "scaled"
-(truth * ``height_scale``, a constant height-estimate error); ``slope_source`` = "truth" (default) or "assumed"
-(the constant ``slope_assumed_deg``).
+Oracle inputs of the paper's INDI (shown in reports): ``height_source`` = "truth" (default), "scaled"
+(truth * ``height_scale``, a constant height-estimate error) or "none" (no height: the controller receives NaN);
+``slope_source`` = "truth" (default), "assumed" (the constant ``slope_assumed_deg``) or "none" (NaN). A built-in
+controller that needs a source set to "none" is refused when the scenario loads (:data:`NEEDED_ORACLES`).
 
 All random draws are made up front from ``numpy.random.default_rng(seed)`` in a fixed channel order, so the
 same scenario and seed give the same measurements on every machine.
@@ -58,7 +59,7 @@ _SIGNED = {
     "imu_omega_bias_dps",
     "slope_assumed_deg",
 }
-_CHOICES = {"height_source": ("truth", "scaled"), "slope_source": ("truth", "assumed")}
+_CHOICES = {"height_source": ("truth", "scaled", "none"), "slope_source": ("truth", "assumed", "none")}
 _DIV_L, _DIV_R, _VENTRAL = ROW_INDEX["div_L"], ROW_INDEX["div_R"], ROW_INDEX["ventral_flow"]
 _PHI, _OMEGA, _H = ROW_INDEX["phi"], ROW_INDEX["omega"], ROW_INDEX["h"]
 
@@ -77,6 +78,40 @@ def validate_sensors(table: Mapping[str, Any], source: str = "") -> dict[str, An
     for key, choices in _CHOICES.items():
         out[key] = fields.choice(key, table.get(key, choices[0]), choices)
     return out
+
+
+NEEDED_ORACLES: dict[str, tuple[str, ...]] = {
+    "indi": ("height_source", "slope_source"),
+    "pid": ("height_source", "slope_source"),
+    "indi-soft": ("height_source", "slope_source"),
+}
+"""The oracle sources each built-in controller needs (its control effectiveness, its drift allocation, its final
+phase): a scenario setting one of them to "none" for it is refused. A user's controller gets NaN and decides."""
+
+
+def check_oracles(controller_name: str, settings: Mapping[str, Any], source: str = "") -> None:
+    """Raise ConfigError (one line) when a built-in controller would fly without an oracle input it needs."""
+    from slopeland.errors import ConfigError
+
+    for key in NEEDED_ORACLES.get(controller_name, ()):
+        if settings[key] == "none":
+            where = f"{source}: " if source else ""
+            raise ConfigError(f'{where}sensors.{key} = "none": the controller {controller_name!r} needs it (it '
+                              "uses the height and the slope sources)")  # fmt: skip
+
+
+def height_factor(settings: Mapping[str, Any]) -> float:
+    """What the height source is of the truth: ``height_scale`` when "scaled", NaN when "none", else 1."""
+    source = settings["height_source"]
+    return settings["height_scale"] if source == "scaled" else math.nan if source == "none" else 1.0
+
+
+def slope_measured_rad(settings: Mapping[str, Any], alpha_rad: float) -> float:
+    """The slope source [rad]: the terrain's ``alpha_rad`` ("truth"), the assumed slope, or NaN ("none")."""
+    source = settings["slope_source"]
+    if source == "truth":
+        return alpha_rad
+    return math.nan if source == "none" else math.radians(settings["slope_assumed_deg"])
 
 
 def is_ideal(settings: Mapping[str, Any]) -> bool:
@@ -157,8 +192,8 @@ class SensorLayer:
         self.ventral_bias = s["ventral_bias_per_s"]
         self.phi_bias = math.radians(s["imu_phi_bias_deg"])
         self.omega_bias = math.radians(s["imu_omega_bias_dps"])
-        self.height_scale = s["height_scale"] if s["height_source"] == "scaled" else 1.0
-        self.alpha = alpha_rad if s["slope_source"] == "truth" else math.radians(s["slope_assumed_deg"])
+        self.height_scale = height_factor(s)
+        self.alpha = slope_measured_rad(s, alpha_rad)
         self.frame = (0.0, 0.0, 0.0)
         self.step_s = step_s
         self.cam_delay_s = s["camera_delay_s"]
