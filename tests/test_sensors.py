@@ -230,6 +230,8 @@ def test_a_batch_measures_each_landing_as_it_measures_alone():
           "imu_phi_noise_std_deg": 0.5, "imu_omega_bias_dps": 0.3}, 7, 90, 0.3),
         ({"height_source": "scaled", "height_scale": 1.1, "slope_source": "assumed", "slope_assumed_deg": -4.0,
           "div_bias_per_s": 0.02, "camera_rate_hz": 17.0, "camera_delay_s": 0.05}, 7, 150, 0.1),
+        ({"height_noise_std_m": 0.02, "height_delay_s": 0.015, "height_rate_hz": 20.0, "camera_rate_hz": 30.0},
+         11, 110, 0.05),
     ]  # fmt: skip
     rng = np.random.default_rng(5)
     n_max = max(steps for *_, steps, _ in cases) + 1
@@ -280,3 +282,30 @@ def test_a_users_controller_flies_without_the_oracles_and_reports_say_so(tmp_pat
     scenario = validate_scenario({"controller": {"name": "blind:Blind"}, "controller_dir": str(tmp_path),
                                   "sensors": {"height_source": "none", "slope_source": "none"}}, "my.toml")  # fmt: skip
     assert scenario.oracle_summary() == "height source: none; slope source: none"
+
+
+def test_height_noise_has_its_std_and_its_own_stream():
+    truth = constant(0.25)
+    truth["h"] = np.full(N, 4.0)
+    noisy_cameras = {"div_noise_std_per_s": 0.03, "imu_phi_noise_std_deg": 0.5, "dropout_prob": 0.1}
+    plain = run_layer(noisy_cameras, truth, seed=7)
+    out = run_layer({**noisy_cameras, "height_noise_std_m": 0.05}, truth, seed=7)
+    e = out["h"] - 4.0
+    assert np.std(e) == pytest.approx(0.05, rel=4 / math.sqrt(2 * N))
+    assert abs(np.mean(e)) < 4 * 0.05 / math.sqrt(N)
+    for name in ("div_L", "div_R", "ventral_flow", "phi", "omega", "frame_time_s", "new_frame"):
+        np.testing.assert_array_equal(out[name], plain[name], err_msg=name)  # the other draws did not shift
+
+
+def test_height_delay_and_rate_delay_and_hold_the_height_source():
+    n = 300
+    h = 5.0 - np.arange(n) * DT_S  # a descent at 1 m/s
+    truth = {**ramp(n), "h": h}
+    out = run_layer({"height_delay_s": 0.05, "height_source": "scaled", "height_scale": 1.1}, truth)
+    t = np.arange(n) * DT_S
+    np.testing.assert_allclose(out["h"][t >= 0.05], 1.1 * (5.0 - (t[t >= 0.05] - 0.05)), rtol=1e-12)
+    np.testing.assert_array_equal(out["h"][t < 0.05], 1.1 * h[0])
+    held = run_layer({"height_rate_hz": 10.0}, truth)  # a sample every 10 control steps
+    k = np.arange(n)
+    np.testing.assert_array_equal(held["h"], h[10 * (k // 10)])
+    np.testing.assert_array_equal(held["div_L"], truth["div_L"])  # the cameras at the control rate still

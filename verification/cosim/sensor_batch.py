@@ -17,7 +17,15 @@ from typing import Any
 import numpy as np
 
 from .mapping import ROW_INDEX
-from .sensors import NUMERIC_DEFAULTS, height_factor, is_ideal, slope_measured_rad
+from .sensors import (
+    NUMERIC_DEFAULTS,
+    height_factor,
+    height_noise,
+    is_ideal,
+    plain_height,
+    sample_index,
+    slope_measured_rad,
+)
 
 __all__ = ["MeasurementBatch", "SensorBatch"]
 
@@ -94,9 +102,30 @@ class SensorBatch:
         self.camera_bias = np.stack([s["div_bias_per_s"], s["div_bias_per_s"], s["ventral_bias_per_s"]], axis=1)
         self.imu_bias = np.stack([np.radians(s["imu_phi_bias_deg"]), np.radians(s["imu_omega_bias_dps"])], axis=1)
         self.height_scale = np.array([height_factor(x) for x in settings])
+        self._height_tables(settings, seeds, n, s)
         self.alpha = np.array([slope_measured_rad(x, a) for x, a in zip(settings, alpha_rad, strict=True)])
         self.frame = np.zeros((k, 3))
         self.m = MeasurementBatch(k)
+
+    def _height_tables(self, settings: Sequence[Mapping[str, Any]], seeds: Sequence[int], n: int,
+                       s: Mapping[str, np.ndarray]) -> None:  # fmt: skip
+        """The height oracle's noise (its own stream per landing), delay line and fresh samples, when any landing
+        has them (``plain``: none has)."""
+        self.plain_height = all(plain_height(x) for x in settings)
+        if self.plain_height:
+            return
+        k = len(settings)
+        self.height_noise = np.zeros((n, k))
+        fresh = np.ones((n, k), dtype=bool)
+        for i, (x, seed) in enumerate(zip(settings, seeds, strict=True)):
+            noise = height_noise(x, seed, n)
+            if noise is not None:
+                self.height_noise[:, i] = noise
+            index = sample_index(x["height_rate_hz"], self.step_s, n)
+            fresh[1:, i] = index[1:] != index[:-1]
+        self.height_fresh = fresh
+        self.height_delay = _DelayLines(s["height_delay_s"][:, None], self.step_s, n - 1)
+        self.height_held = np.zeros(k)
 
     def _frames(self, rate_hz: np.ndarray, delay_s: np.ndarray, n: int) -> None:
         """Which steps bring each landing a fresh frame (a new frame index, not dropped; step 0 always) and the
@@ -146,6 +175,12 @@ class SensorBatch:
         m.frame_time_s, m.new_frame = self.frame_time_s[k], fresh
         imu = self.imu_delay.push(k, rows[:, _IMU]) + self.imu_bias + unit[:, 6:8] * self.imu_std
         m.phi, m.omega = imu[:, 0], imu[:, 1]
-        m.h = rows[:, _H] * self.height_scale
+        if self.plain_height:
+            m.h = rows[:, _H] * self.height_scale
+        else:
+            delayed = self.height_delay.push(k, rows[:, _H : _H + 1])[:, 0]
+            value = delayed * self.height_scale + self.height_noise[k]
+            self.height_held = np.where(self.height_fresh[k], value, self.height_held)
+            m.h = self.height_held
         m.alpha = self.alpha
         return m

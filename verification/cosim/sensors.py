@@ -17,9 +17,13 @@ Oracle inputs of the paper's INDI (shown in reports): ``height_source`` = "truth
 (truth * ``height_scale``, a constant height-estimate error) or "none" (no height: the controller receives NaN);
 ``slope_source`` = "truth" (default), "assumed" (the constant ``slope_assumed_deg``) or "none" (NaN). A built-in
 controller that needs a source set to "none" is refused when the scenario loads (:data:`NEEDED_ORACLES`).
+The height source, when on, may be realistic too: ``height_noise_std_m`` additive white noise [m],
+``height_delay_s`` pure delay (as the cameras'), ``height_rate_hz`` its sample rate (0 = every control step; the
+last sample is held between samples). Its noise comes from a stream of its own
+(``default_rng([seed, HEIGHT_STREAM])``), so switching it on leaves every other channel's draws as they were.
 
-All random draws are made up front from ``numpy.random.default_rng(seed)`` in a fixed channel order, so the
-same scenario and seed give the same measurements on every machine.
+All random draws are made up front from ``numpy.random.default_rng(seed)`` in a fixed channel order (the
+height oracle's from its own stream), so the same scenario and seed give the same measurements on every machine.
 """
 
 from __future__ import annotations
@@ -50,6 +54,9 @@ NUMERIC_DEFAULTS: dict[str, float] = {  # the numeric settings and their default
     "imu_omega_bias_dps": 0.0,
     "imu_delay_s": 0.0,
     "height_scale": 1.0,
+    "height_noise_std_m": 0.0,
+    "height_delay_s": 0.0,
+    "height_rate_hz": 0.0,
     "slope_assumed_deg": 0.0,
 }
 _SIGNED = {
@@ -87,6 +94,29 @@ NEEDED_ORACLES: dict[str, tuple[str, ...]] = {
 }
 """The oracle sources each built-in controller needs (its control effectiveness, its drift allocation, its final
 phase): a scenario setting one of them to "none" for it is refused. A user's controller gets NaN and decides."""
+
+
+HEIGHT_STREAM = 1
+"""Second entropy word of the height oracle's random stream (``default_rng([seed, HEIGHT_STREAM])``)."""
+
+
+def height_noise(settings: Mapping[str, Any], seed: int, n: int) -> np.ndarray | None:
+    """The height oracle's noise of ``n`` steps [m] from its own stream, or None without noise."""
+    std = settings["height_noise_std_m"]
+    if std == 0.0:
+        return None
+    return np.random.default_rng([seed, HEIGHT_STREAM]).standard_normal(n) * std
+
+
+def sample_index(rate_hz: float, step_s: float, n: int) -> np.ndarray:
+    """Index of the sample a channel of ``rate_hz`` (0: every step) holds at each of ``n`` control steps."""
+    steps = np.arange(n)
+    return np.floor(steps * step_s * rate_hz + 1e-9).astype(np.int64) if rate_hz > 0 else steps
+
+
+def plain_height(settings: Mapping[str, Any]) -> bool:
+    """True when the height source is the truth (scaled, or NaN) at every step: no noise, delay or rate."""
+    return all(settings[k] == 0.0 for k in ("height_noise_std_m", "height_delay_s", "height_rate_hz"))
 
 
 def check_oracles(controller_name: str, settings: Mapping[str, Any], source: str = "") -> None:
@@ -183,9 +213,7 @@ class SensorLayer:
         self.noise_phi = (draws[6] * math.radians(s["imu_phi_noise_std_deg"])).tolist()
         self.noise_omega = (draws[7] * math.radians(s["imu_omega_noise_std_dps"])).tolist()
         self.dropped = (rng.random(n) < s["dropout_prob"]).tolist()
-        rate = s["camera_rate_hz"]
-        steps = np.arange(n)
-        self.frame_index = (np.floor(steps * step_s * rate + 1e-9).astype(np.int64) if rate > 0 else steps).tolist()
+        self.frame_index = sample_index(s["camera_rate_hz"], step_s, n).tolist()
         self.cam_delay = [_DelayLine(s["camera_delay_s"], step_s, n_steps) for _ in range(3)]
         self.imu_delay = [_DelayLine(s["imu_delay_s"], step_s, n_steps) for _ in range(2)]
         self.div_bias = s["div_bias_per_s"]
@@ -194,6 +222,12 @@ class SensorLayer:
         self.omega_bias = math.radians(s["imu_omega_bias_dps"])
         self.height_scale = height_factor(s)
         self.alpha = slope_measured_rad(s, alpha_rad)
+        self.plain_height = plain_height(s)
+        noise = height_noise(s, seed, n)
+        self.height_noise = [0.0] * n if noise is None else noise.tolist()
+        self.height_index = sample_index(s["height_rate_hz"], step_s, n).tolist()
+        self.height_delay = _DelayLine(s["height_delay_s"], step_s, n_steps)
+        self.height_held = 0.0
         self.frame = (0.0, 0.0, 0.0)
         self.step_s = step_s
         self.cam_delay_s = s["camera_delay_s"]
@@ -218,8 +252,15 @@ class SensorLayer:
         m.frame_time_s, m.new_frame = self.frame_time_s, fresh
         m.phi = self.imu_delay[0].push(k, row[_PHI]) + self.phi_bias + self.noise_phi[k]
         m.omega = self.imu_delay[1].push(k, row[_OMEGA]) + self.omega_bias + self.noise_omega[k]
-        m.h = row[_H] * self.height_scale
+        m.h = row[_H] * self.height_scale if self.plain_height else self._height(k, row[_H])
         m.alpha = self.alpha
+
+    def _height(self, k: int, h_m: float) -> float:
+        """The height source of step k from the truth ``h_m``: delayed, scaled, noisy, held between samples."""
+        delayed = self.height_delay.push(k, h_m)
+        if k == 0 or self.height_index[k] != self.height_index[k - 1]:
+            self.height_held = delayed * self.height_scale + self.height_noise[k]
+        return self.height_held
 
 
 def make_sensing(settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int,
