@@ -423,3 +423,15 @@ def test_missing_required_state_is_named(alt_fmu, tmp_path):
 def test_alt_fmu_without_mapping_lacks_the_contract(alt_fmu):
     with pytest.raises(FMUError, match=r"required contract variables not mapped: u1, u2, Y, Z, phi, vY, vZ, omega"):
         bind_plant(alt_fmu)
+
+
+@pytest.mark.parametrize("name", ["indi", "pid", "indi-soft"])
+def test_the_resolved_settings_are_every_field_of_the_controllers_config(name):
+    import dataclasses
+
+    from slopeland.controller import make_controller
+    from slopeland.verification.cosim.runner import controller_settings
+
+    ctrl = make_controller(name, {"setpoint_per_s": -0.3})
+    assert controller_settings(ctrl) == dataclasses.asdict(ctrl.config)
+    assert controller_settings(ctrl)["setpoint_per_s"] == -0.3

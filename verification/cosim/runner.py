@@ -31,7 +31,7 @@ import numpy as np
 
 from slopeland.errors import ConfigError, ControllerError, FMIStepError, ended_by, foreign_exit
 
-from ...controller import CONTROLLERS, make_controller
+from ...controller import CONTROLLERS, CommonConfig, make_controller
 from ...controller.base import Controller, Measurements
 from ..executors import mark_phase
 from .flown import flown_parameters, parameters_of_keys
@@ -186,6 +186,8 @@ def initial_command(ctrl: Controller, params: Mapping[str, float]) -> tuple[floa
 def controller_settings(ctrl: Controller) -> dict[str, Any]:
     """The controller's complete resolved settings when it exposes a dataclass ``config`` (ours do), else {}."""
     config = getattr(ctrl, "config", None)
+    if isinstance(config, CommonConfig):  # ours are flat (numbers, strings, booleans, None): no deep copy needed
+        return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
     return dataclasses.asdict(config) if dataclasses.is_dataclass(config) else {}
 
 
