@@ -44,6 +44,7 @@ def test_a_declared_size_past_the_limit_is_refused_before_extraction(fmu2, tmp_p
 
 
 def test_limits_follow_their_environment_variables(fmu2, monkeypatch):
+    bind_plant(fmu2)  # bound once under the default limits (a binding is kept per process): checked again below
     monkeypatch.setenv("SLOPELAND_MAX_FMU_MEMBERS", "3")
     with pytest.raises(FMUError, match=r"6 archive members, more than the limit of 3 \(SLOPELAND_MAX_FMU_MEMBERS\)"):
         bind_plant(fmu2)

@@ -211,6 +211,16 @@ def sha256_file(path: str | Path) -> str:
     return _HASHES[key]
 
 
+LIMIT_VARIABLES = ("SLOPELAND_MAX_FMU_MEMBERS", "SLOPELAND_MAX_FMU_UNPACKED_BYTES",
+                   "SLOPELAND_MAX_MODEL_DESCRIPTION_BYTES")  # fmt: skip
+"""The environment variables that set the archive limits: an archive checked under other limits is checked again."""
+
+
+def limits_key() -> tuple[str | None, ...]:
+    """The archive limits as set now (the values of :data:`LIMIT_VARIABLES`, None where unset)."""
+    return tuple(os.environ.get(name) for name in LIMIT_VARIABLES)
+
+
 def file_key(path: str | Path) -> tuple[str, int, int]:
     """A cache key of a file's present content: (resolved path, size, mtime [ns]); OSError when it is missing."""
     resolved = Path(path).resolve()

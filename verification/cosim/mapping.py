@@ -294,13 +294,13 @@ def bind_plant(fmu_path: str | Path, mapping_path: str | Path | None = None) -> 
 
 
 def _content_key(fmu_path: str | Path, mapping_path: str | Path | None) -> tuple | None:
-    """What a binding depends on: both files as named (messages quote them), their size and modification time
-    (None: a file is missing)."""
-    from .archive import file_key
+    """What a binding depends on: both files as named (messages quote them), their size and modification time,
+    and the archive limits it was checked under (None: a file is missing)."""
+    from .archive import file_key, limits_key
 
     try:
         return (str(fmu_path), file_key(fmu_path), str(mapping_path),
-                None if mapping_path is None else file_key(mapping_path))  # fmt: skip
+                None if mapping_path is None else file_key(mapping_path), limits_key())  # fmt: skip
     except OSError:
         return None
 
