@@ -5,7 +5,8 @@ the same stages in the same order: outputs (`eq:output`, `eq:y3`), derivative es
 engagement, effectiveness (`eq:y1_derivative`, `eq:y3`), the law's increments, drift allocation
 (`eq:control_input3`), saturation. The shared pieces are the same code as for one landing (the derivative
 filters, :func:`~.outputs.divergence_outputs`, :func:`~.outputs.effectiveness` with ``xp = numpy``,
-:func:`~.touchdown.allocate_thrust`, :func:`~.touchdown.attitude_hold_Nm`, :func:`~.indi.indi_increment`,
+:class:`~.touchdown.Engagement`, :func:`~.touchdown.allocate_thrust`, :func:`~.touchdown.attitude_hold_Nm`,
+:func:`~.indi.indi_increment`,
 :class:`~.pid.IncrementalPid`); what a branch per landing decides there is a mask here.
 
 Each landing has its own settings: numeric ones become arrays over the landings (a campaign's setpoints, gains),
@@ -30,7 +31,7 @@ from .indi import indi_increment
 from .outputs import divergence_outputs, effectiveness
 from .pid import IncrementalPid
 from .stepper import COMMON_SIGNALS, control_period_s
-from .touchdown import allocate_thrust, attitude_hold_Nm
+from .touchdown import Engagement, allocate_thrust, attitude_hold_Nm
 
 __all__ = ["LockstepController", "LockstepIndi", "LockstepPid", "batch_key"]
 
@@ -54,7 +55,6 @@ class _Lags:
     def __init__(self, tau_s: np.ndarray) -> None:
         self.ideal = tau_s == 0.0
         self.all_ideal = bool(self.ideal.all())
-        self._rate_per_s = np.where(self.ideal, 0.0, -1.0 / np.where(self.ideal, 1.0, tau_s))
         self._tau_s = tau_s
         self._dt_s = np.nan
         self.output = np.zeros_like(tau_s)
@@ -103,12 +103,12 @@ class LockstepController:
         self._actuator1, self._actuator2 = _Lags(p.tau_u1_s), _Lags(p.tau_u2_s)
         self._exact = first.effectiveness == "exact"
         self._drift_mode = first.drift_compensation
+        self._engagement = Engagement(p.epsilon_y_per_s, self._drift_mode != "off", p.drift_min_abs_sin_phi, xp=np)
         self._configure_law()
         self._t_prev_s: float | None = None
         self._u1_N, self._u2_Nm = p.u1_reset_N.copy(), np.zeros(self.k)
-        self.roll = np.zeros(self.k, dtype=bool)
-        self.drift = np.zeros(self.k, dtype=bool)
         self._zeros, self._off = np.zeros(self.k), np.zeros(self.k, dtype=bool)  # constants: never written
+        self._engagement.reset(self._zeros)
         self._signals: tuple[np.ndarray, ...] = ()
 
     def reset(self, t0_s: float, m: Any) -> None:
@@ -118,8 +118,7 @@ class LockstepController:
         self._u1_N, self._u2_Nm = self.p.u1_reset_N.copy(), np.zeros(self.k)
         self._actuator1.reset(self._u1_N)
         self._actuator2.reset(self._u2_Nm)
-        self.roll = np.zeros(self.k, dtype=bool)
-        self.drift = np.zeros(self.k, dtype=bool)
+        self._engagement.reset(self._zeros)
         self._reset_law()
         self._t_prev_s = t0_s
         self._signals = ()
@@ -131,10 +130,11 @@ class LockstepController:
         base1, du1, base2, du2, law_values = self._increments(x)
         nu3 = -p.k3_per_s * x.y3  # eq:virtual_in3
         du1_total, du1_drift = du1, self._zeros
-        if self._drift_mode != "off" and self.drift.any():
-            g3 = np.where(self.drift, x.g3, 1.0)  # (sin(phi) may be 0 where drift is off: those values go unused)
+        drift = self._engagement.drift
+        if self._drift_mode != "off" and drift.any():
+            g3 = np.where(drift, x.g3, 1.0)  # (sin(phi) may be 0 where drift is off: those values go unused)
             total, share = allocate_thrust(self._drift_mode, du1, x.g1, nu3 - x.y3_dot, g3, p.drift_weight)
-            du1_total, du1_drift = np.where(self.drift, total, du1), np.where(self.drift, share, 0.0)
+            du1_total, du1_drift = np.where(drift, total, du1), np.where(drift, share, 0.0)
         u1_raw = base1 + du1_total  # eq:control_input / eq:control_input3
         if fixed.attitude_hold:
             hold = ~x.roll
@@ -149,7 +149,7 @@ class LockstepController:
         signals = (
             x.y1, x.y2, x.y3, x.y1_dot, x.y2_dot, x.y3_dot, nu3, x.g1, x.g2, x.g3,
             du1, np.where(x.roll, du2, 0.0), du1_drift, u1_raw, u2_raw,
-            u1 != u1_raw, u2 != u2_raw, x.roll, self.drift, hold, *law_values,
+            u1 != u1_raw, u2 != u2_raw, x.roll, drift, hold, *law_values,
         )  # fmt: skip
         self._signals = signals
         return u1, u2
@@ -165,10 +165,8 @@ class LockstepController:
         x.y1_dot, x.y2_dot, x.y3_dot = self._output_filter.update(np.array((y1, y2, y3)), dt_s)[1]
         x.a1_N = self._actuator1.advance(self._u1_N, dt_s)
         x.a2_Nm = self._actuator2.advance(self._u2_Nm, dt_s)
-        self.roll = self.roll | (np.abs(y2) > p.epsilon_y_per_s)  # engages and latches (touchdown.Engagement)
-        if self._drift_mode != "off":
-            self.drift = self.roll & (np.abs(np.sin(m.phi)) >= p.drift_min_abs_sin_phi)
-        x.roll = self.roll
+        self._engagement.update(y2, m.phi)
+        x.roll = self._engagement.roll
         x.h_m = np.where(m.h > p.h_min_m, m.h, p.h_min_m)
         x.g1, x.g2, x.g3 = effectiveness(self._exact, m.phi, m.alpha, x.h_m, m_kg=p.m_kg, Ixx_kgm2=p.Ixx_kgm2,
                                          b_c_m=p.b_c_m, xp=np)  # fmt: skip

@@ -6,31 +6,35 @@ Shared by INDI and PID so both engage and compensate drift by the same rule.
 from __future__ import annotations
 
 import math
+from typing import Any
+
+import numpy as np
 
 
 class Engagement:
     """Roll engages (and latches) once |y2| > epsilon_y; drift runs with roll while |sin(phi)| >= s_min.
 
     `eq:delta_in3` divides by sin(phi), which is 0 at the instant roll engages over a level attitude; the
-    guard ``min_abs_sin_phi`` keeps the drift increment's 1/sin(phi) amplification bounded.
+    guard ``min_abs_sin_phi`` keeps the drift increment's 1/sin(phi) amplification bounded. One landing (floats,
+    ``xp`` = :mod:`math`) or many (arrays over the landings, ``xp`` = :mod:`numpy`; the flags are then bool arrays).
     """
 
-    def __init__(self, epsilon_y_per_s: float, drift_enabled: bool, min_abs_sin_phi: float) -> None:
+    def __init__(self, epsilon_y_per_s: Any, drift_enabled: bool, min_abs_sin_phi: Any, xp: Any = math) -> None:
         self._epsilon_y = epsilon_y_per_s
         self._drift_enabled = drift_enabled
         self._min_abs_sin_phi = min_abs_sin_phi
-        self.roll = False
-        self.drift = False
+        self._xp = xp
+        self.reset()
 
-    def reset(self) -> None:
-        """Disengage both (start of a landing)."""
-        self.roll = False
-        self.drift = False
+    def reset(self, like: Any = None) -> None:
+        """Disengage both (start of a landing); ``like``: an array over the landings, whose shape the flags take."""
+        self.roll = self.drift = False if like is None else np.zeros(np.shape(like), dtype=bool)
 
-    def update(self, y2: float, phi_rad: float) -> None:
+    def update(self, y2: Any, phi_rad: Any) -> None:
         """Update the flags from this step's y2 [1/s] and roll angle [rad]."""
-        self.roll = self.roll or abs(y2) > self._epsilon_y
-        self.drift = self.roll and self._drift_enabled and abs(math.sin(phi_rad)) >= self._min_abs_sin_phi
+        self.roll = self.roll | (abs(y2) > self._epsilon_y)
+        if self._drift_enabled:
+            self.drift = self.roll & (abs(self._xp.sin(phi_rad)) >= self._min_abs_sin_phi)
 
 
 def allocate_thrust(

@@ -16,6 +16,7 @@ time a landing records is its share of the batch's (the loop's wall time over th
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 import time
@@ -49,9 +50,16 @@ _MEASURED = tuple(c.name.removeprefix("meas_") for c in MEASUREMENT_COLUMNS)
 
 
 def _config(scenario: Scenario) -> CommonConfig:
-    """The scenario's controller settings with its setpoint, validated (the batched controllers take configs)."""
-    cls = LOCKSTEP_CONTROLLERS[scenario.controller_name].config_type
-    return cls.from_settings({**scenario.controller_settings, "setpoint_per_s": scenario.setpoint_per_s})
+    """The scenario's controller settings with its setpoint, validated (the batched controllers take configs);
+    parsed once per distinct settings in a process (a campaign's landings mostly share theirs)."""
+    items = tuple(sorted(scenario.controller_settings.items()))  # (validated: numbers, strings, booleans)
+    return _parsed(scenario.controller_name, items, scenario.setpoint_per_s)
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(name: str, items: tuple[tuple[str, Any], ...], setpoint_per_s: float) -> CommonConfig:
+    """The frozen, validated config of controller ``name`` with settings ``items`` and the setpoint."""
+    return LOCKSTEP_CONTROLLERS[name].config_type.from_settings({**dict(items), "setpoint_per_s": setpoint_per_s})
 
 
 def group_key(scenario: Scenario) -> tuple[Any, ...] | None:

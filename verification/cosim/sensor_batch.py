@@ -116,14 +116,13 @@ class SensorBatch:
             return
         k = len(settings)
         self.height_noise = np.zeros((n, k))
-        fresh = np.ones((n, k), dtype=bool)
         for i, (x, seed) in enumerate(zip(settings, seeds, strict=True)):
             noise = height_noise(x, seed, n)
             if noise is not None:
                 self.height_noise[:, i] = noise
-            index = sample_index(x["height_rate_hz"], self.step_s, n)
-            fresh[1:, i] = index[1:] != index[:-1]
-        self.height_fresh = fresh
+        index = sample_index(s["height_rate_hz"], self.step_s, n)
+        self.height_fresh = np.ones((n, k), dtype=bool)
+        self.height_fresh[1:] = (index[:, 1:] != index[:, :-1]).T
         self.height_delay = _DelayLines(s["height_delay_s"][:, None], self.step_s, n - 1)
         self.height_held = np.zeros(k)
 
@@ -132,8 +131,7 @@ class SensorBatch:
         capture time of the frame held at every step (its step time less the camera delay, at least 0), as
         (steps, K) tables; ``all_fresh[k]``: every landing's frame is fresh at step k."""
         steps = np.arange(n)
-        frame = np.floor(steps[None, :] * self.step_s * rate_hz[:, None] + 1e-9).astype(np.int64)
-        index = np.where(rate_hz[:, None] > 0, frame, steps[None, :])
+        index = sample_index(rate_hz, self.step_s, n)
         fresh = np.ones(index.shape, dtype=bool)
         fresh[:, 1:] = (index[:, 1:] != index[:, :-1]) & ~self.dropped[:, 1:]
         captured = np.maximum(0.0, steps[None, :] * self.step_s - delay_s[:, None])

@@ -108,10 +108,12 @@ def height_noise(settings: Mapping[str, Any], seed: int, n: int) -> np.ndarray |
     return np.random.default_rng([seed, HEIGHT_STREAM]).standard_normal(n) * std
 
 
-def sample_index(rate_hz: float, step_s: float, n: int) -> np.ndarray:
-    """Index of the sample a channel of ``rate_hz`` (0: every step) holds at each of ``n`` control steps."""
+def sample_index(rate_hz: Any, step_s: float, n: int) -> np.ndarray:
+    """Index of the sample a channel of ``rate_hz`` (0: every step) holds at each of ``n`` control steps: n
+    indices for one rate, K x n for the rates of K landings (an array)."""
     steps = np.arange(n)
-    return np.floor(steps * step_s * rate_hz + 1e-9).astype(np.int64) if rate_hz > 0 else steps
+    rate = np.asarray(rate_hz, dtype=np.float64)[..., None]
+    return np.where(rate > 0, np.floor(steps * step_s * rate + 1e-9).astype(np.int64), steps)
 
 
 def plain_height(settings: Mapping[str, Any]) -> bool:

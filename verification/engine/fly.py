@@ -92,7 +92,7 @@ def fly_one(task: LandingTask) -> Landing:
     timings: dict[str, float] = {}
     try:
         trace, verdicts = fly_and_check(task.scenario, fmu, mapping, sources, timings, task.keep.only)
-        return _landing(task, trace, verdicts, timings)
+        return _landing(task, trace, verdicts, sources, timings)
     except OutputError:
         raise  # a full disk stops the run; it is not this landing's failure
     except SlopelandError as exc:
@@ -105,14 +105,14 @@ def fly_batch(tasks: tuple[LandingTask, ...]) -> list[Landing]:
     that cannot batch (:attr:`~slopeland.verification.cosim.plant.Plant.batchable`) flies them one at a time,
     and so do the landings still flying when the batch is cut short (see :func:`~..cosim.lockstep.fly_lockstep`)."""
     from ..cosim.lockstep import fly_lockstep
-    from ..cosim.plant import get_plants
+    from ..cosim.plant import get_plant, get_plants
     from ..executors import landing_time_limit_s
     from .batches import fitting
 
     if len(tasks) == 1:
         return [fly_one(tasks[0])]
     fmu, mapping, sources = tasks[0].inputs.local_paths()
-    if not get_plants(fmu, mapping, 1)[0].batchable:
+    if not get_plant(fmu, mapping).batchable:
         return [fly_one(task) for task in tasks]
     parts = fitting(tasks)
     if len(parts) > 1:  # the address space holds less than the whole batch at once
@@ -130,7 +130,8 @@ def fly_batch(tasks: tuple[LandingTask, ...]) -> list[Landing]:
         try:
             if isinstance(trace, SlopelandError):
                 raise trace
-            out.append(_landing(task, trace, check(trace, task.scenario, sources, timings, task.keep.only), timings))
+            verdicts = check(trace, task.scenario, sources, timings, task.keep.only)
+            out.append(_landing(task, trace, verdicts, sources, timings))
         except OutputError:
             raise
         except SlopelandError as exc:
@@ -144,12 +145,13 @@ def _errored(task: LandingTask, exc: SlopelandError, timings: dict[str, float]) 
     return Landing(task.index, sid, errored_record(task.index, sid, str(exc)), None, timings)
 
 
-def _landing(task: LandingTask, trace: Trace, verdicts: list[Verdict], timings: dict[str, float]) -> Landing:
+def _landing(task: LandingTask, trace: Trace, verdicts: list[Verdict], sources: RequirementSources,
+             timings: dict[str, float]) -> Landing:  # fmt: skip
     """The landing of a flown task, with what its plan keeps written (a full disk raises OutputError: it stops
     the run)."""
     keep = task.keep
     if keep.folder is not None:
-        _write_kept(task, trace, verdicts, task.inputs.local_paths()[2], timings)
+        _write_kept(task, trace, verdicts, sources, timings)
     record = flown_record(task.index, trace, verdicts, run_error(trace))
     return Landing(task.index, task.scenario.id, record, trace if keep.trace else None, timings)
 
