@@ -103,23 +103,37 @@ def test_the_default_sets_indi_and_pid_scenarios_land_as_they_landed_alone(defau
                 (v["requirement_id"], v["passed"]) for v in alone["verdicts"]], landing.scenario_id  # fmt: skip
 
 
-@pytest.mark.parametrize("version", [3, 2])
-def test_dispersed_draws_land_as_they_land_alone(version, whole_batches):
+def dispersed(count: int) -> list:
+    """The first ``count`` draws of the dispersed campaign, each with the time limit :data:`DURATION_S`."""
     spec = load_campaign(resolve_spec_path("dispersed"))
-    scenarios = [validate_scenario({**spec.scenario_data(k), "duration_s": DURATION_S}, f"scenario {k}")
-                 for k in range(200 if version == 3 else 16)]  # fmt: skip
-    (group,) = grouped(scenarios)
-    batched, alone = fly_both(group, version)
+    return [validate_scenario({**spec.scenario_data(k), "duration_s": DURATION_S}, f"scenario {k}")
+            for k in range(count)]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def dispersed_alone() -> tuple[list, list]:
+    """200 dispersed draws and their landings flown one at a time (the FMI 3 plant), once for the module."""
+    (group,) = grouped(dispersed(200))
+    return group, [run_scenario(s, get_plant(ensure_fmu(3))) for s in group]
+
+
+@pytest.mark.parametrize("version", [3, 2])
+def test_dispersed_draws_land_as_they_land_alone(version, whole_batches, dispersed_alone):
+    if version == 3:
+        group, alone = dispersed_alone
+        batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, len(group)))
+    else:
+        (group,) = grouped(dispersed(16))
+        batched, alone = fly_both(group, version)
     reasons = {a.metrics["end_reason"] for a in alone}
     assert len(reasons) >= 2, reasons  # landings end differently within one batch
     for b, a in zip(batched, alone, strict=True):
         assert_same_landing(b, a)
 
 
-def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone():
-    spec = load_campaign(resolve_spec_path("dispersed"))
-    (group,) = grouped([spec.scenario(k) for k in range(40)])
-    batched, alone = fly_both(group)
+def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone(dispersed_alone):
+    group, alone = (x[:40] for x in dispersed_alone)
+    batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, len(group)))
     steps = np.array([len(a) for a in alone])
     left = [i for i, b in enumerate(batched) if b is None]
     assert 0 < len(left) <= min(lockstep.STRAGGLERS, len(group) // 8)  # the batch stopped with these few flying
