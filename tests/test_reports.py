@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from slopeland.verification.cosim.trace import Trace
+from slopeland.verification.jsondata import dumps_outline
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports import exit_code, write_reports
@@ -320,6 +321,19 @@ def test_results_json_round_trips_without_nan(tmp_path):
     assert scenarios["indi_slope_30"]["error"] == ERROR and scenarios["indi_slope_30"]["metrics"] is None
     assert scenarios["indi_slope_20"]["verdicts"][1] == results.scenarios[1].verdicts[1].to_dict()
     assert doc["timings_s"] == {"simulation": 1.5, "monitors": 0.25}
+    lines = path.read_text().splitlines()
+    for scenario in doc["scenarios"]:  # one line per scenario: a diff of two runs names the scenarios that moved
+        assert lines.count("    " + json.dumps(scenario) + ",") + lines.count("    " + json.dumps(scenario)) == 1
+
+
+def test_outline_json_is_the_document_with_two_levels_one_item_per_line():
+    doc = {"a": 1, "rows": [{"x": [1, 2.5], "y": None}, {"x": []}, "s"], "e": {}, "l": [], "m": {"k": {"z": -0.0}}}
+    text = dumps_outline(doc)
+    assert json.loads(text) == doc and text == dumps_outline(json.loads(text))
+    assert text.splitlines() == ['{', '  "a": 1,', '  "rows": [', '    {"x": [1, 2.5], "y": null},', '    {"x": []},',
+                                 '    "s"', '  ],', '  "e": {},', '  "l": [],', '  "m": {', '    "k": {"z": -0.0}',
+                                 '  }', '}']  # fmt: skip
+    assert dumps_outline({"bad": math.nan}) == '{\n  "bad": null\n}'  # non-finite: null, as every JSON writer
 
 
 def test_collect_provenance_hashes_fmu(tmp_path):

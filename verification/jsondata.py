@@ -39,3 +39,22 @@ def plain(value: Any) -> Any:
 def dumps(value: Any, **kwargs: Any) -> str:
     """``json.dumps`` of :func:`plain` data, refusing NaN/inf."""
     return json.dumps(plain(value), allow_nan=False, **kwargs)
+
+
+def dumps_outline(value: Any, depth: int = 2) -> str:
+    """JSON of :func:`plain` ``value`` (NaN/inf refused) with the containers of its first ``depth`` levels one item
+    per line, indented two spaces a level, and each deeper value on one line: ``results.json`` shows one scenario
+    per line (readable, and a diff of two runs names the scenarios that changed). The lines come from json's C
+    encoder, which ``indent`` turns off: a 1,000-landing campaign's 12 MB results.json took 0.54 s with
+    ``indent=2`` and 0.15 s on one line."""
+    return _outline(plain(value), 0, depth)
+
+
+def _outline(value: Any, level: int, depth: int) -> str:
+    if level >= depth or not value or not isinstance(value, dict | list):
+        return json.dumps(value, allow_nan=False)
+    pad, end = "\n" + "  " * (level + 1), "\n" + "  " * level
+    if isinstance(value, dict):
+        items = [f"{json.dumps(key)}: {_outline(item, level + 1, depth)}" for key, item in value.items()]
+        return "{" + pad + ("," + pad).join(items) + end + "}"
+    return "[" + pad + ("," + pad).join(_outline(item, level + 1, depth) for item in value) + end + "]"

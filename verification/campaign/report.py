@@ -21,10 +21,11 @@ from typing import Any
 import numpy as np
 
 from ..engine import Figure, draw
-from ..outdir import ensure_folder, replacing, write_text
+from ..outdir import ensure_folder, write_text
 from ..reports.lean_axes import lean
 from ..reports.model import safe_name
 from ..reports.page import details, filter_bar, image, page
+from ..reports.png import save_png
 from .summary import verdicts_by_requirement
 
 __all__ = ["histogram", "record_figures", "sensitivity", "write_campaign_html", "write_histograms",
@@ -132,9 +133,7 @@ def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
         drawn.append(ax.legend(fontsize=8))
     ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
     fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
-    with replacing(path) as tmp:
-        fig.savefig(tmp)
-    return Path(path)
+    return save_png(fig, path)
 
 
 def _range(values: np.ndarray) -> tuple[float, float]:
@@ -188,9 +187,7 @@ def sensitivity(path: Path, row: Mapping[str, Any], x: Mapping[str, np.ndarray],
     panels[0].ax.set_ylim(*_padded(band[0], top))  # the panels share y: set once for all
     fig.suptitle(_rate_title(row) + "  (red: fail; x below the dashed line: not evaluable)", fontsize=9,
                  x=0.01, ha="left")  # fmt: skip
-    with replacing(path) as tmp:
-        fig.savefig(tmp)
-    return Path(path)
+    return save_png(fig, path)
 
 
 def _padded(lo: float, hi: float) -> tuple[float, float]:
@@ -225,10 +222,11 @@ class _Panel:
 
     @classmethod
     def of(cls, ax: Any, name: str) -> _Panel:
-        empty = np.empty((0,))
-        passes = ax.scatter(empty, empty, s=6, color=PASS_COLOUR, lw=0)
-        failures = ax.scatter(empty, empty, s=8, color=FAIL_COLOUR, lw=0)
-        marks = ax.scatter(empty, empty, s=14, color=NE_COLOUR, marker="x", lw=0.8)
+        # markers of a line, not a scatter: Agg stamps one marker image (a scatter's path collection measured the
+        # circle's Bezier extents per draw; 35-40 % of the figure's drawing time)
+        (passes,) = ax.plot([], [], "o", ms=6**0.5, color=PASS_COLOUR, mew=0)
+        (failures,) = ax.plot([], [], "o", ms=8**0.5, color=FAIL_COLOUR, mew=0)
+        (marks,) = ax.plot([], [], "x", ms=14**0.5, color=NE_COLOUR, mew=0.8)
         ax.axhline(0.0, color="k", lw=0.8)
         panel = cls(ax, passes, failures, marks, ax.axhline(0.0, color="0.5", lw=0.6, ls="--"))
         ax.set_xlabel(name, fontsize=8)
@@ -241,13 +239,13 @@ class _Panel:
              band: tuple[float, float]) -> None:  # fmt: skip
         """One requirement's passes, failures and not-evaluable failures (NaN margin, marked at ``band``'s height
         below the others, its dashed line above them; margins in ``unit``) against this panel's parameter ``x``;
-        the x limits fitted to ``x`` (scatter plots are not in matplotlib's ``relim``; y: shared, set once)."""
+        the x limits fitted to ``x`` (y: shared, set once)."""
         if self.ax.get_subplotspec().is_first_col():
             self.ax.set_ylabel(f"margin [{unit}]" if unit else "margin", fontsize=8)
         finite = np.isfinite(margin)
-        self.passes.set_offsets(np.column_stack([x[finite & passed], margin[finite & passed]]))
-        self.failures.set_offsets(np.column_stack([x[finite & ~passed], margin[finite & ~passed]]))
-        self.not_evaluable.set_offsets(np.column_stack([x[~finite], np.full(int((~finite).sum()), band[0])]))
+        self.passes.set_data(x[finite & passed], margin[finite & passed])
+        self.failures.set_data(x[finite & ~passed], margin[finite & ~passed])
+        self.not_evaluable.set_data(x[~finite], np.full(int((~finite).sum()), band[0]))
         self.separator.set_visible(bool((~finite).any()))
         self.separator.set_ydata([band[1]] * 2)
         shown = x[np.isfinite(x)]

@@ -77,6 +77,9 @@ _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "req
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
 _FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
+DRAWS_KEPT = 65_536
+"""Most scenarios whose draws a campaign spec keeps (about 1 kB each): a larger campaign draws its reports'
+scenarios again."""
 MAX_SCENARIOS = 10_000_000
 """Most scenarios one campaign may hold, samples x grid points (override with ``SLOPELAND_MAX_SCENARIOS``):
 checked before the index lists of the sweep are built."""
@@ -139,6 +142,11 @@ class CampaignSpec:
     falsify: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     """The optional ``[falsify]`` table, validated (``slopeland falsify`` defaults; campaigns ignore it, and it is
     not part of :meth:`identity`)."""
+    _draws: dict[int, tuple[dict[str, Any], int]] = dataclasses.field(
+        default_factory=dict, init=False, compare=False, repr=False
+    )
+    """Scenario k's raw draws and sensor seed, once drawn (a sweep draws every k, its reports again): at most
+    :data:`DRAWS_KEPT` indices, then forgotten."""
 
     @property
     def grid(self) -> tuple[Dispersion, ...]:
@@ -163,8 +171,21 @@ class CampaignSpec:
 
     def raw_values(self, k: int) -> dict[str, Any]:
         """The raw draw (or grid value) of every dispersion in scenario ``k``, by field, before ``apply``."""
+        return dict(self._drawn(k)[0])
+
+    def _drawn(self, k: int) -> tuple[dict[str, Any], int]:
+        """Scenario ``k``'s raw draws and sensor seed, drawn once (each is eleven seeded generators for the
+        dispersed campaign: 0.45 ms; its 1,000 scenarios' reports re-drew them all after the sweep)."""
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ConfigError(f"{self.source}: scenario index must be an integer >= 0 (got {k!r})")
+        drawn = self._draws.get(k)
+        if drawn is None:
+            if len(self._draws) >= DRAWS_KEPT:
+                self._draws.clear()
+            drawn = self._draws[k] = (self._draw(k), self._sensor_seed(k))
+        return drawn
+
+    def _draw(self, k: int) -> dict[str, Any]:
         grid = self.grid
         point: dict[str, Any] = {}
         if grid:
@@ -199,12 +220,15 @@ class CampaignSpec:
 
     def sensor_seed(self, k: int) -> int:
         """Seed of scenario k's sensor layer."""
+        return self._drawn(k)[1]
+
+    def _sensor_seed(self, k: int) -> int:
         return int(_seed_of(self.seed, k, _field_key("seed")).generate_state(1, dtype=np.uint32)[0])
 
     def scenario_data(self, k: int) -> dict[str, Any]:
         """Scenario k as plain data (the base with the dispersed values set), not yet validated."""
-        return self.scenario_with(self.raw_values(k), self.scenario_id(k), self.sensor_seed(k),
-                                  f"campaign {self.name}, scenario {k}")  # fmt: skip
+        raws, seed = self._drawn(k)
+        return self.scenario_with(raws, self.scenario_id(k), seed, f"campaign {self.name}, scenario {k}")
 
     def scenario(self, k: int) -> Scenario:
         """Scenario k, validated (raises ConfigError naming the campaign and index)."""

@@ -19,6 +19,7 @@ from ..engine import Keep, Plan, RunInputs, fly, scenario_result, validated
 from ..executors import Executor
 from ..monitors.requirements import Requirement, requirement_files
 from ..outdir import replacing, write_text
+from ..reports.png import save_png
 from .objective import Target
 from .search import Search
 from .store import MANIFEST_FORMAT
@@ -265,9 +266,7 @@ def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optim
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=7)
     lean(fig.axes)
-    with replacing(path) as tmp:
-        fig.savefig(tmp, dpi=90)
-    return path
+    return save_png(fig, path, 90)
 
 
 def summary_text(doc: Mapping[str, Any], out: Path) -> str:

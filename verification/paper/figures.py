@@ -21,8 +21,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..cosim.trace import Trace
-from ..outdir import replacing
 from ..reports.lean_axes import lean
+from ..reports.png import save_png
 from .reference import FIGURES, SETPOINTS_PER_S, SLOPES_DEG, flat_id, slope_id
 from .runs import PaperRuns
 
@@ -35,9 +35,7 @@ _DPI = 110
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
     lean(fig.axes)
-    with replacing(path) as tmp:
-        fig.savefig(tmp, dpi=_DPI)
-    return path
+    return save_png(fig, path, _DPI)
 
 
 def _missing(ax: Axes, label: str) -> None:

@@ -25,9 +25,9 @@ from matplotlib.figure import Figure
 from ..cosim.trace import DRIFT, Trace, signal_columns
 from ..monitors.checked import CheckedSignal
 from ..monitors.verdict import Verdict
-from ..outdir import replacing
 from .lean_axes import lean
 from .model import mentioned_signal
+from .png import save_png
 
 """The plotted lateral drift Y - Y(0) [m]."""
 
@@ -177,11 +177,10 @@ class ScenarioPlotter:
             ax.autoscale_view()
         if len(t) > 1:
             self._axes[0].set_xlim(t[0], t[-1])
-        with replacing(path) as tmp:
-            self._fig.savefig(tmp, dpi=self._dpi, format="png", pil_kwargs={"compress_level": 1})
+        out = save_png(self._fig, path, self._dpi)
         for artist in transient:
             artist.remove()
-        return Path(path)
+        return out
 
     def _set_events(self, events: Mapping[str, float | None]) -> None:
         for per_axis in self._events:

@@ -20,8 +20,8 @@ from matplotlib.figure import Figure
 from ..cosim.trace import Trace
 from ..monitors.checked import CheckedSignal
 from ..monitors.verdict import Verdict
-from ..outdir import replacing
 from .lean_axes import lean
+from .png import save_png
 
 __all__ = ["BEFORE_EVENT_S", "Failing", "plot_requirement"]
 
@@ -67,9 +67,7 @@ def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSigna
                   frameon=False)  # fmt: skip
     fig.suptitle(title, x=0.07, ha="left", fontsize=12, fontweight="bold")
     lean(axes)
-    with replacing(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1})
-    return Path(path)
+    return save_png(fig, path, dpi)
 
 
 def _at_event(ax: Axes, check: CheckedSignal, label: str, trace: Trace, verdict: Verdict, colour: str) -> None:

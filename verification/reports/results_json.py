@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cosim.archive import sha256_file
-from ..jsondata import dumps
+from ..jsondata import dumps_outline
 from ..monitors.results import RunResults
 from ..outdir import write_text
 from .model import ReportView, build_view, not_exercised, summarize
@@ -87,7 +87,7 @@ def results_json_text(path: str | Path, results: RunResults, requirements_meta: 
             for s in view.scenarios
         ],
     }
-    return dumps(doc, indent=2) + "\n"
+    return dumps_outline(doc) + "\n"
 
 
 ARTEFACTS = {"trace": "traces/{}.parquet", "recording": "recordings/{}.rrd"}
