@@ -85,6 +85,19 @@ def test_draws_follow_the_documented_streams(spec, k):
     assert values["sensors.camera_delay_s"] == [0.0, 0.033, 0.067][choice]
 
 
+def test_kept_draws_are_the_draws_and_cannot_be_changed_through_a_result(spec, monkeypatch):
+    import slopeland.verification.campaign.spec as spec_module
+
+    first = [spec.scenario_data(k) for k in range(8)]  # drawn once, then kept
+    spec.raw_values(3)["slope_deg"] = 99.0  # a caller's copy, not the kept draw
+    first[3]["slope_deg"] = 98.0
+    monkeypatch.setattr(spec_module, "DRAWS_KEPT", 2)  # forgotten every two indices: drawn again
+    fresh = load_campaign(spec.source)
+    assert [spec.scenario_data(k) for k in range(8)] == [fresh.scenario_data(k) for k in range(8)]
+    assert spec.scenario_data(3) != first[3]
+    assert spec.values(3)["slope_deg"] == rng(42, 3, "slope_deg").uniform(0.0, 30.0)
+
+
 def test_grid_points_cycle_in_product_order(spec):
     expected = list(itertools.product([-0.1, -0.2], [1.0, 2.0, 3.0]))
     for k in range(spec.total):
