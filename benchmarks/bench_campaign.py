@@ -128,11 +128,14 @@ BATCH_SIZES = (1, 16, 64, 256)
 
 def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
     """The worker function of a campaign sweep in this process on the first ``landings`` draws of ``dispersed``
-    (their sensor noise, delays and dispersions, each flown, checked and recorded), in batches of K (K = 1: one
-    landing at a time, ``fly_one``): K -> (seconds, landing-steps flown)."""
+    (their sensor noise, delays and dispersions, each flown, checked and recorded), in batches of K slots refilled
+    from items as large as the engine makes them for one worker (K = 1: one landing at a time, ``fly_one``):
+    K -> (seconds, landing-steps flown)."""
     from slopeland.verification.campaign.spec import resolve_spec_path
     from slopeland.verification.engine import Keep, LandingTask
     from slopeland.verification.engine.fly import fly_batch, fly_one
+    from slopeland.verification.engine.run import item_size
+    from slopeland.verification.executors import SerialExecutor
 
     spec = load_campaign(resolve_spec_path("dispersed"))
     inputs = RunInputs.of(ensure_fmu(3), None, (str(default_requirements_path()),))
@@ -144,7 +147,8 @@ def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
         if k == 1:
             records = [fly_one(task).record for task in tasks]
         else:
-            records = [x.record for j in range(0, landings, k) for x in fly_batch(tuple(tasks[j : j + k]))]
+            size = item_size(k, SerialExecutor(), landings)  # K slots refilled from items of this many, as the engine
+            records = [x.record for j in range(0, landings, size) for x in fly_batch(tuple(tasks[j : j + size]), k)]
         out[k] = (time.perf_counter() - start, sum(r["metrics"]["steps"] for r in records))
     return out
 

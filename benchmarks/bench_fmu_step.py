@@ -329,10 +329,11 @@ class Batch:
 
     def io(self, n: int, h: float) -> None:
         """``n`` steps of the K instances (the timer divides by n K: the cost per instance-step)."""
-        step, inputs, k0 = self.batch.step, self.batch.inputs, self.step_index
+        step, inputs, times, k0 = self.batch.step, self.batch.inputs, self.batch.times_s, self.step_index
         for k in range(k0, k0 + n):
-            inputs[:, 0] = HOVER_N  # the caller's per-step write of the commands
-            if step(k * h, h):
+            inputs[:, 0] = HOVER_N  # the caller's per-step write of the commands and times
+            times[:] = k * h
+            if step(h):
                 raise RuntimeError(f"batched step failed: {self.batch.error(int(np.argmax(self.batch.status)))}")
         self.step_index += n
 

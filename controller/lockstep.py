@@ -50,28 +50,28 @@ def batch_key(config: CommonConfig) -> tuple[Any, ...]:
 
 class _Lags:
     """First-order actuator lags a' = (u - a)/tau of the landings, the command held over each period (exact
-    discretisation; tau = 0: ideal), as :class:`~.actuator.FirstOrderLag` per landing."""
+    discretisation; tau = 0: ideal), as :class:`~.actuator.FirstOrderLag` per landing; a period per landing."""
 
     def __init__(self, tau_s: np.ndarray) -> None:
-        self.ideal = tau_s == 0.0
-        self.all_ideal = bool(self.ideal.all())
-        self._tau_s = tau_s
-        self._dt_s = np.nan
+        self._tau_s = tau_s  # (the controller's own array: a landing put in a slot changes it, then :meth:`tune`)
+        self.tune()
         self.output = np.zeros_like(tau_s)
 
-    def reset(self, a0: np.ndarray) -> None:
-        self.output = np.array(a0, dtype=np.float64)
+    def tune(self) -> None:
+        """Take the time constants as they are now."""
+        self.ideal = self._tau_s == 0.0
+        self.all_ideal = bool(self.ideal.all())
 
-    def advance(self, command: np.ndarray, dt_s: float) -> np.ndarray:
+    def reset_where(self, starting: np.ndarray, a0: np.ndarray) -> None:
+        self.output = np.where(starting, a0, self.output)
+
+    def advance(self, command: np.ndarray, dt_s: np.ndarray) -> np.ndarray:
         if self.all_ideal:
             self.output = command
-        elif dt_s > 0.0:
-            if dt_s != self._dt_s:  # the period's decay, once per period length
-                self._dt_s = dt_s
-                self._decay = np.exp(-dt_s / np.where(self.ideal, 1.0, self._tau_s))
-            self.output = np.where(self.ideal, command, command + (self.output - command) * self._decay)
-        else:
-            self.output = np.where(self.ideal, command, self.output)
+            return command
+        decay = np.exp(-dt_s / np.where(self.ideal, 1.0, self._tau_s))
+        lagged = np.where(dt_s > 0.0, command + (self.output - command) * decay, self.output)
+        self.output = np.where(self.ideal, command, lagged)
         return self.output
 
 
@@ -105,26 +105,46 @@ class LockstepController:
         self._drift_mode = first.drift_compensation
         self._engagement = Engagement(p.epsilon_y_per_s, self._drift_mode != "off", p.drift_min_abs_sin_phi, xp=np)
         self._configure_law()
-        self._t_prev_s: float | None = None
+        self._t_prev_s: np.ndarray | None = None
         self._u1_N, self._u2_Nm = p.u1_reset_N.copy(), np.zeros(self.k)
         self._zeros, self._off = np.zeros(self.k), np.zeros(self.k, dtype=bool)  # constants: never written
         self._engagement.reset(self._zeros)
         self._signals: tuple[np.ndarray, ...] = ()
 
+    def load(self, i: int, config: CommonConfig) -> None:
+        """Landing ``i`` of the batch takes ``config`` (settings that differ from the batch's only in numbers)
+        from its next :meth:`reset_where` on; the other landings fly on."""
+        if batch_key(config) != batch_key(self.fixed):
+            raise ValueError(f"{type(self).__name__}: the landing's settings differ in more than numbers")
+        p = self.p
+        for name, values in vars(p).items():
+            values[i] = float(config.u1_reset_N if name == "u1_reset_N" else getattr(config, name))
+        self._output_filter.tune(p.derivative_cutoff_hz)
+        self._actuator1.tune()
+        self._actuator2.tune()
+        self._tune_law()
+
     def reset(self, t0_s: float, m: Any) -> None:
         """Start the landings at ``t0_s``: outputs at rest at their first values, u1 = ``u1_reset_N``, u2 = 0."""
-        y1, y2 = divergence_outputs(m.div_L, m.div_R)
-        self._output_filter.reset(np.array((y1, y2, m.ventral_flow), dtype=np.float64))
-        self._u1_N, self._u2_Nm = self.p.u1_reset_N.copy(), np.zeros(self.k)
-        self._actuator1.reset(self._u1_N)
-        self._actuator2.reset(self._u2_Nm)
-        self._engagement.reset(self._zeros)
-        self._reset_law()
-        self._t_prev_s = t0_s
-        self._signals = ()
+        self._t_prev_s = np.full(self.k, t0_s)
+        self.reset_where(np.ones(self.k, dtype=bool), self._t_prev_s, m)
 
-    def step(self, t_s: float, m: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Commands (u1 [N], u2 [N.m]) of every landing for the period starting at ``t_s``."""
+    def reset_where(self, starting: np.ndarray, t0_s: np.ndarray, m: Any) -> None:
+        """Start the landings ``starting`` (a mask) at their ``t0_s`` as :meth:`reset` starts every landing; the
+        others fly on."""
+        y1, y2 = divergence_outputs(m.div_L, m.div_R)
+        self._output_filter.reset_where(starting, np.array((y1, y2, m.ventral_flow), dtype=np.float64))
+        self._u1_N = np.where(starting, self.p.u1_reset_N, self._u1_N)
+        self._u2_Nm = np.where(starting, 0.0, self._u2_Nm)
+        self._actuator1.reset_where(starting, self._u1_N)
+        self._actuator2.reset_where(starting, self._u2_Nm)
+        self._engagement.reset_where(starting)
+        self._reset_law_where(starting)
+        self._t_prev_s = np.where(starting, t0_s, self._zeros if self._t_prev_s is None else self._t_prev_s)
+
+    def step(self, t_s: np.ndarray, m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Commands (u1 [N], u2 [N.m]) of every landing for the period starting at its ``t_s`` (one time per
+        landing: each counts its own steps)."""
         p, fixed = self.p, self.fixed
         x = self._sense(t_s, m)
         base1, du1, base2, du2, law_values = self._increments(x)
@@ -154,7 +174,7 @@ class LockstepController:
         self._signals = signals
         return u1, u2
 
-    def _sense(self, t_s: float, m: Any) -> SimpleNamespace:
+    def _sense(self, t_s: np.ndarray, m: Any) -> SimpleNamespace:
         """Outputs, derivative estimates, actuator model, engagement and effectiveness of this step."""
         dt_s = control_period_s(t_s, self._t_prev_s)
         self._t_prev_s = t_s
@@ -186,8 +206,12 @@ class LockstepController:
     def _configure_law(self) -> None:
         """Build the law's own components from ``self.p``."""
 
-    def _reset_law(self) -> None:
-        """Clear the law's own state (``self._u1_N`` / ``self._u2_Nm`` already hold the reset commands)."""
+    def _tune_law(self) -> None:
+        """Take ``self.p`` as it is now (a landing put in a slot changed it)."""
+
+    def _reset_law_where(self, starting: np.ndarray) -> None:
+        """Clear the law's own state of the landings ``starting`` (``self._u1_N`` / ``self._u2_Nm`` already hold
+        their reset commands)."""
 
     def _increments(self, x: SimpleNamespace) -> tuple[Any, Any, Any, Any, tuple[np.ndarray, ...]]:
         """(base1 [N], du1 [N], base2 [N.m], du2 [N.m], law signal values) as arrays; u = base + du."""
@@ -204,8 +228,11 @@ class LockstepIndi(LockstepController):
     def _configure_law(self) -> None:
         self._input_filter = make_filter(self.fixed.derivative, self.p.derivative_cutoff_hz)  # (u1, u2) x landings
 
-    def _reset_law(self) -> None:
-        self._input_filter.reset(np.array((self._u1_N, self._u2_Nm)))
+    def _tune_law(self) -> None:
+        self._input_filter.tune(self.p.derivative_cutoff_hz)
+
+    def _reset_law_where(self, starting: np.ndarray) -> None:
+        self._input_filter.reset_where(starting, np.array((self._u1_N, self._u2_Nm)))
 
     def _increments(self, x: SimpleNamespace) -> tuple[Any, Any, Any, Any, tuple[np.ndarray, ...]]:
         p = self.p
@@ -228,9 +255,9 @@ class LockstepPid(LockstepController):
         self._pid1 = IncrementalPid(p.kp1_Ns, p.ki1_N, p.kd1_Ns2)
         self._pid2 = IncrementalPid(p.kp2_Nms, p.ki2_Nm, p.kd2_Nms2)
 
-    def _reset_law(self) -> None:
-        self._pid1.reset()
-        self._pid2.reset()
+    def _reset_law_where(self, starting: np.ndarray) -> None:
+        self._pid1.reset_where(starting)
+        self._pid2.reset_where(starting)
 
     def _increments(self, x: SimpleNamespace) -> tuple[Any, Any, Any, Any, tuple[np.ndarray, ...]]:
         e1 = self.p.setpoint_per_s - x.y1

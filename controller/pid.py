@@ -27,7 +27,12 @@ class IncrementalPid:
         self._e_prev = 0.0
         self._edot_prev = 0.0
 
-    def increment(self, e: Any, e_dot: Any, dt_s: float) -> tuple[Any, Any, Any]:
+    def reset_where(self, starting: np.ndarray) -> None:
+        """:meth:`reset` for the landings ``starting`` (arrays over landings); the others keep their errors."""
+        self._e_prev = np.where(starting, 0.0, self._e_prev)
+        self._edot_prev = np.where(starting, 0.0, self._edot_prev)
+
+    def increment(self, e: Any, e_dot: Any, dt_s: Any) -> tuple[Any, Any, Any]:
         """The (P, I, D) parts of the increment for error ``e`` and its rate ``e_dot`` (floats, or arrays over
         landings with array gains)."""
         terms = (self._kp * (e - self._e_prev), self._ki * e * dt_s, self._kd * (e_dot - self._edot_prev))
@@ -35,7 +40,7 @@ class IncrementalPid:
         return terms
 
     def increment_where(self, active: np.ndarray, e: np.ndarray, e_dot: np.ndarray,
-                        dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+                        dt_s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
         """:meth:`increment` for the landings ``active`` (arrays over landings); the others are reset, as
         :meth:`reset` does for one landing, and get no increment."""
         terms = self.increment(e, e_dot, dt_s)

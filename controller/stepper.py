@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numpy as np
+
 from .actuator import FirstOrderLag
 from .base import Measurements
 from .config import CommonConfig
@@ -47,7 +49,7 @@ def control_period_s(t_s: float, t_prev_s: float | None) -> float:
     if t_prev_s is None:
         raise RuntimeError("controller: reset() must be called before step()")
     dt_s = t_s - t_prev_s
-    if dt_s < 0.0:
+    if (dt_s < 0.0).any() if isinstance(dt_s, np.ndarray) else dt_s < 0.0:  # (arrays: a time per landing)
         raise ValueError(f"controller: time went backwards (t = {t_s!r} s after {t_prev_s!r} s)")
     return dt_s
 

@@ -30,6 +30,10 @@ class Engagement:
         """Disengage both (start of a landing); ``like``: an array over the landings, whose shape the flags take."""
         self.roll = self.drift = False if like is None else np.zeros(np.shape(like), dtype=bool)
 
+    def reset_where(self, starting: np.ndarray) -> None:
+        """Disengage both for the landings ``starting`` (arrays over the landings); the others keep theirs."""
+        self.roll, self.drift = self.roll & ~starting, self.drift & ~starting
+
     def update(self, y2: Any, phi_rad: Any) -> None:
         """Update the flags from this step's y2 [1/s] and roll angle [rad]."""
         self.roll = self.roll | (abs(y2) > self._epsilon_y)

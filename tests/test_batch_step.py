@@ -53,7 +53,7 @@ def test_a_batch_steps_every_instance_as_fmpy_steps_it_alone(version):
     rows = np.empty((n, len(CASES), len(read)))
     contact = np.empty((n, len(CASES)), dtype=bool)
     for k in range(n):
-        assert batch.step(k * STEP_S, STEP_S) == 0
+        assert step(batch, k) == 0
         rows[k], contact[k] = batch.reals, batch.bools[:, 0] != 0
     assert contact[-1].any() and not contact[-1].all()  # some landed, some still flying: both paths compared
     for i, (p, u) in enumerate(CASES):
@@ -73,15 +73,38 @@ def test_an_inactive_instance_is_left_where_it_was(version):
     batch = BatchStep(instances)
     batch.inputs[:] = [u for _, u in CASES[:2]]
     for k in range(10):
-        batch.step(k * STEP_S, STEP_S)
+        step(batch, k)
     batch.active[1] = 0
     held = batch.reals[1].copy()
     for k in range(10, 20):
-        batch.step(k * STEP_S, STEP_S)
+        step(batch, k)
     np.testing.assert_array_equal(batch.reals[1], held)
     instances[1].read()  # the instance itself did not move either: its own read gives the held row
     np.testing.assert_array_equal(np.frombuffer(instances[1].reals), held)
     assert batch.error(1) is None
+    for inst in instances:
+        inst.free()
+
+
+def step(batch: BatchStep, k: int) -> int:
+    """Step k of every instance of ``batch`` (all at t = k * STEP_S)."""
+    batch.times_s[:] = k * STEP_S
+    return batch.step(STEP_S)
+
+
+@pytest.mark.parametrize("version", FMI_VERSIONS, ids=fmi_id)
+def test_each_instance_steps_from_its_own_time(version, tmp_path):
+    plant = get_plant(build_faultplant(tmp_path, version))
+    instances = [started(plant, {"m": MASS_FMI_ERROR}, (1.0, 0.0)) for _ in range(2)]
+    batch = BatchStep(instances)
+    batch.inputs[:] = 1.0, 0.0
+    batch.times_s[:] = 0.0, 0.03  # the second landing started three steps earlier
+    failed = []
+    for _ in range(8):
+        failed.append(batch.step(STEP_S))
+        batch.times_s += STEP_S
+    assert failed == [0, 0, 1, 0, 0, 1, 0, 0]  # each instance's fault in its own doStep from t = 0.05 s
+    assert "0.05" in str(batch.error(0)) and "0.05" in str(batch.error(1))
     for inst in instances:
         inst.free()
 
@@ -94,7 +117,7 @@ def test_a_failing_instance_leaves_the_batch_with_its_reason_and_the_others_fly_
     instances = [started(plant, {"m": m}, u) for m, u in zip(masses, inputs, strict=True)]
     batch = BatchStep(instances)
     batch.inputs[:] = inputs
-    failed = [batch.step(k * STEP_S, STEP_S) for k in range(20)]
+    failed = [step(batch, k) for k in range(20)]
     assert failed == [0] * 5 + [1] + [0] * 14  # the fault strikes in the doStep starting at t = 0.05 s
     assert batch.active.tolist() == [1, 0, 1]
     assert batch.error(0) is None and batch.error(2) is None

@@ -78,9 +78,9 @@ def test_histograms_sensitivity_and_page_show_not_evaluable(tmp_path: Path) -> N
 
 
 def test_every_sensitivity_point_lies_inside_its_panel(tmp_path: Path) -> None:
-    """Each panel's limits are fitted to its own parameter's values (matplotlib's relim skips scatter plots: the
-    panels once all showed -0.05..0.05) and the shared margin axis shows every margin and the not-evaluable marks
-    below them, for each requirement drawn into the one reused figure."""
+    """Each panel's limits are fitted to its own parameter's values (the points are set after the layout, which
+    matplotlib does not refit: the panels once all showed -0.05..0.05) and the shared margin axis shows every
+    margin and the not-evaluable marks below them, for each requirement drawn into the one reused figure."""
     doc = summary()
     for requirement_id, unit in (("TD-5", "s"), ("ACT-1", "N")):
         row = next(r for r in doc["requirements"] if r["id"] == requirement_id)
@@ -93,7 +93,8 @@ def test_every_sensitivity_point_lies_inside_its_panel(tmp_path: Path) -> None:
         _fig, panels = report._sensitivity_layout(("slope_deg", "h0_m"))
         for panel, values in zip(panels, x.values(), strict=True):
             (x0, x1), (y0, y1) = panel.ax.get_xlim(), panel.ax.get_ylim()
-            points = np.concatenate([c.get_offsets() for c in (panel.passes, panel.failures, panel.not_evaluable)])
+            points = np.concatenate([np.column_stack(c.get_data()) for c in (panel.passes, panel.failures,
+                                                                             panel.not_evaluable)])  # fmt: skip
             assert len(points) == len(values) and x0 < values.min() and values.max() < x1
             assert (y0 < points[:, 1]).all() and (points[:, 1] < y1).all(), (requirement_id, y0, y1, points)
         assert panels[0].ax.get_ylabel() == f"margin [{unit}]"

@@ -143,6 +143,18 @@ def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone(disper
             assert_same_landing(b, a)
 
 
+def test_slots_refilled_as_landings_end_fly_each_landing_as_it_flies_alone(dispersed_alone):
+    """200 landings through 16 slots: each landing that ends gives its slot to the next (its own settings,
+    noise, delays, parameters and step count from step 0), and every landing flies as it flies alone."""
+    group, alone = dispersed_alone
+    batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, 16))
+    left = [i for i, b in enumerate(batched) if b is None]
+    assert len(left) <= min(lockstep.STRAGGLERS, 16 // 8)  # only those still flying when none waited
+    for b, a in zip(batched, alone, strict=True):
+        if b is not None:
+            assert_same_landing(b, a)
+
+
 def test_a_batch_beyond_the_maximum_is_capped_with_a_note(capsys):
     from slopeland.verification.engine.run import MAX_BATCH, executor_for
     from slopeland.verification.options import Where

@@ -220,19 +220,53 @@ def test_bad_sensor_settings_are_named(table, match):
         validate_sensors(table, "s.toml")
 
 
+SLOT_CASES = [
+    ({}, 3, 120, 0.2),
+    ({"div_noise_std_per_s": 0.05, "div_noise_prop": 0.1, "camera_rate_hz": 30.0, "dropout_prob": 0.2}, 1, 150, 0.0),
+    ({"camera_delay_s": 0.035, "imu_delay_s": 0.02, "ventral_noise_std_per_s": 0.02, "ventral_bias_per_s": -0.01,
+      "imu_phi_noise_std_deg": 0.5, "imu_omega_bias_dps": 0.3}, 7, 90, 0.3),
+    ({"height_source": "scaled", "height_scale": 1.1, "slope_source": "assumed", "slope_assumed_deg": -4.0,
+      "div_bias_per_s": 0.02, "camera_rate_hz": 17.0, "camera_delay_s": 0.05}, 7, 150, 0.1),
+    ({"height_noise_std_m": 0.02, "height_delay_s": 0.015, "height_rate_hz": 20.0, "camera_rate_hz": 30.0}, 11, 110,
+     0.05),
+]  # fmt: skip
+"""(settings, seed, steps, slope [rad]) of landings measured in one batch: ideal sensing, noise and dropouts,
+delays, oracle scale and assumed slope, the height oracle's own noise, delay and rate."""
+
+
+def test_slots_refilled_at_their_own_steps_measure_each_landing_as_it_measures_alone():
+    """Two slots fly the five landings one after another, each slot counting its own landing's steps: a landing
+    put in a slot mid-batch (other delays, noise, rates) measures bit for bit what it measures alone."""
+    rng = np.random.default_rng(8)
+    n_max = max(steps for *_, steps, _ in SLOT_CASES) + 1
+    truth = rng.normal(size=(len(SLOT_CASES), n_max, len(ROW_INDEX)))
+    truth[:, :, ROW_INDEX["h"]] = rng.uniform(0.5, 10.0, (len(SLOT_CASES), n_max))
+    settings = [validate_sensors(c[0]) for c in SLOT_CASES]
+    steps = [c[2] for c in SLOT_CASES]
+    batch = SensorBatch(settings, DT_S, steps, [c[1] for c in SLOT_CASES], [c[3] for c in SLOT_CASES], slots=2)
+    alone = [run_one(x, truth[i, : c[2] + 1], c[1], DT_S, c[3])
+             for i, (x, c) in enumerate(zip(settings, SLOT_CASES, strict=True))]  # fmt: skip
+    held, k, queue, checked = [0, 1], np.zeros(2, dtype=np.int64), [2, 3, 4], 0
+    while any(j is not None for j in held):
+        m = batch.measure(k.copy(), np.stack([truth[j or 0, k[i]] for i, j in enumerate(held)]))
+        for i, j in enumerate(held):
+            if j is not None:
+                for name in FIELDS:
+                    assert getattr(m, name)[i] == alone[j][name][k[i]], (j, name, int(k[i]))
+                checked += 1
+        k += 1
+        for i, j in enumerate(held):
+            if j is not None and k[i] > steps[j]:  # its last step measured: the next landing takes the slot
+                held[i] = queue.pop(0) if queue else None
+                k[i] = 0
+                if held[i] is not None:
+                    batch.load(i, held[i])
+    assert checked == sum(s + 1 for s in steps)
+
+
 def test_a_batch_measures_each_landing_as_it_measures_alone():
     """K landings with their own settings, seeds, step counts and slopes in one batch (ideal sensing among them)."""
-    cases = [
-        ({}, 3, 120, 0.2),
-        ({"div_noise_std_per_s": 0.05, "div_noise_prop": 0.1, "camera_rate_hz": 30.0, "dropout_prob": 0.2},
-         1, 150, 0.0),
-        ({"camera_delay_s": 0.035, "imu_delay_s": 0.02, "ventral_noise_std_per_s": 0.02, "ventral_bias_per_s": -0.01,
-          "imu_phi_noise_std_deg": 0.5, "imu_omega_bias_dps": 0.3}, 7, 90, 0.3),
-        ({"height_source": "scaled", "height_scale": 1.1, "slope_source": "assumed", "slope_assumed_deg": -4.0,
-          "div_bias_per_s": 0.02, "camera_rate_hz": 17.0, "camera_delay_s": 0.05}, 7, 150, 0.1),
-        ({"height_noise_std_m": 0.02, "height_delay_s": 0.015, "height_rate_hz": 20.0, "camera_rate_hz": 30.0},
-         11, 110, 0.05),
-    ]  # fmt: skip
+    cases = SLOT_CASES
     rng = np.random.default_rng(5)
     n_max = max(steps for *_, steps, _ in cases) + 1
     truth = rng.normal(size=(len(cases), n_max, len(ROW_INDEX)))

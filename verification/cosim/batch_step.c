@@ -7,7 +7,8 @@
  * u[i * n_in ...], its outputs land in y[i * n_out ...] and b[i * n_bool ...]; status[i] is 0 when every call
  * returned fmiOK or fmiWarning, else (call << 8) | the FMI status of the first call that did not, with call
  * 1 set, 2 doStep, 3 get Real, 4 get Boolean, 5 doStep asked to terminate (FMI 3). An instance that fails is
- * marked inactive (active[i] = 0) and not called again; the function returns the number that failed. */
+ * marked inactive (active[i] = 0) and not called again; the function returns the number that failed. Instance i
+ * steps from its own time t[i] (the landings of a batch start at different steps) by h. */
 
 #include <stddef.h>
 
@@ -27,7 +28,7 @@ EXPORT size_t slopeland_batch_step_fmi2(
     size_t k, void *const *instances, unsigned char *active, int *status,
     fmi2SetRealTYPE *const *set_real, fmi2DoStepTYPE *const *do_step, fmi2GetRealTYPE *const *get_real,
     fmi2GetBooleanTYPE *const *get_bool,
-    const fmi2ValueReference *vr_in, size_t n_in, const double *u, double t, double h,
+    const fmi2ValueReference *vr_in, size_t n_in, const double *u, const double *t, double h,
     const fmi2ValueReference *vr_out, size_t n_out, double *y,
     const fmi2ValueReference *vr_bool, size_t n_bool, fmi2Boolean *b) {
     size_t n_failed = 0;
@@ -36,7 +37,7 @@ EXPORT size_t slopeland_batch_step_fmi2(
         fmi2Component c = instances[i];
         int s, code = 0;
         if (bad(s = set_real[i](c, vr_in, n_in, u + i * n_in))) code = failed(CALL_SET, s);
-        else if (bad(s = do_step[i](c, t, h, fmi2True))) code = failed(CALL_STEP, s);
+        else if (bad(s = do_step[i](c, t[i], h, fmi2True))) code = failed(CALL_STEP, s);
         else if (bad(s = get_real[i](c, vr_out, n_out, y + i * n_out))) code = failed(CALL_GET_REAL, s);
         else if (n_bool && bad(s = get_bool[i](c, vr_bool, n_bool, b + i * n_bool))) code = failed(CALL_GET_BOOL, s);
         status[i] = code;
@@ -52,7 +53,7 @@ EXPORT size_t slopeland_batch_step_fmi3(
     size_t k, void *const *instances, unsigned char *active, int *status,
     fmi3SetFloat64TYPE *const *set_real, fmi3DoStepTYPE *const *do_step, fmi3GetFloat64TYPE *const *get_real,
     fmi3GetBooleanTYPE *const *get_bool,
-    const fmi3ValueReference *vr_in, size_t n_in, const double *u, double t, double h,
+    const fmi3ValueReference *vr_in, size_t n_in, const double *u, const double *t, double h,
     const fmi3ValueReference *vr_out, size_t n_out, double *y,
     const fmi3ValueReference *vr_bool, size_t n_bool, fmi3Boolean *b) {
     size_t n_failed = 0;
@@ -60,10 +61,10 @@ EXPORT size_t slopeland_batch_step_fmi3(
         if (!active[i]) continue;
         fmi3Instance c = instances[i];
         fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
-        fmi3Float64 last = t;
+        fmi3Float64 last = t[i];
         int s, code = 0;
         if (bad(s = set_real[i](c, vr_in, n_in, u + i * n_in, n_in))) code = failed(CALL_SET, s);
-        else if (bad(s = do_step[i](c, t, h, fmi3True, &event, &terminate, &early, &last))) code = failed(CALL_STEP, s);
+        else if (bad(s = do_step[i](c, t[i], h, fmi3True, &event, &terminate, &early, &last))) code = failed(CALL_STEP, s);
         else if (terminate) code = failed(CALL_TERMINATE, s);
         else if (bad(s = get_real[i](c, vr_out, n_out, y + i * n_out, n_out))) code = failed(CALL_GET_REAL, s);
         else if (n_bool && bad(s = get_bool[i](c, vr_bool, n_bool, b + i * n_bool, n_bool)))

@@ -77,6 +77,8 @@ class BatchStep:
         self.inputs = np.zeros((k, n_in))
         self.reals = np.zeros((k, n_out))
         self.bools = np.zeros((k, max(1, n_bool)), dtype=np.uint8 if first.fmi_version == 3 else np.int32)
+        self.times_s = np.zeros(k)
+        """Each instance's current time [s], the start of its next step (the caller keeps it)."""
         self.active = np.ones(k, dtype=np.uint8)
         self.status = np.zeros(k, dtype=np.int32)
         self._failed_at_s = np.full(k, np.nan)
@@ -104,15 +106,27 @@ class BatchStep:
             size(n_in),
             pointer(self.inputs.ctypes.data),
         )
+        self._times = pointer(self.times_s.ctypes.data)
         self._tail = (vr_out, size(n_out), pointer(self.reals.ctypes.data), vr_bool, size(n_bool),
                       pointer(self.bools.ctypes.data))  # fmt: skip
 
-    def step(self, t_s: float, h_s: float) -> int:
-        """One communication step [t_s, t_s + h_s) of every active instance; the number that failed in it."""
-        failed = self._step(*self._head, ctypes.c_double(t_s), ctypes.c_double(h_s), *self._tail)
+    def step(self, h_s: float) -> int:
+        """One communication step [t, t + h_s) of every active instance from its time in :attr:`times_s`; the
+        number that failed in it."""
+        failed = self._step(*self._head, self._times, ctypes.c_double(h_s), *self._tail)
         if failed:
-            self._failed_at_s[(self.status != 0) & np.isnan(self._failed_at_s)] = t_s
+            new = (self.status != 0) & np.isnan(self._failed_at_s)
+            self._failed_at_s[new] = self.times_s[new]
         return failed
+
+    def replace(self, i: int, instance: FMUInstance) -> None:
+        """Instance ``i`` is now ``instance`` (of the same FMU: a plant made a new one after a failed run), active."""
+        calls = instance.entry_points()
+        self.instances[i] = instance
+        self._keep[0][i] = calls.instance
+        for table, function in zip(self._entry_points, calls.functions, strict=False):
+            table[i] = function
+        self.status[i], self._failed_at_s[i], self.active[i] = 0, np.nan, 1
 
     def error(self, i: int) -> FMIStepError | None:
         """Why instance ``i`` left the batch (the FMU's own messages included), or None while it has not."""

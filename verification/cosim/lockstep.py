@@ -1,16 +1,18 @@
-"""Fly K landings in lockstep (issue 22's batched path, docs/batching.md): the runner's loop over arrays.
+"""Fly landings in lockstep in K slots (issue 22's batched path, docs/batching.md): the runner's loop over arrays.
 
 The same master loop as :func:`~slopeland.verification.cosim.runner.run_scenario` flies for one landing: read ->
-envelope -> measure -> control -> set -> doStep until a stop. Here each stage is one call for all K landings:
-the plant through :class:`~.batch_step.BatchStep` (one native call per step), the sensor layer through
+envelope -> measure -> control -> set -> doStep until a stop. Here each stage is one call for all K slots: the
+plant through :class:`~.batch_step.BatchStep` (one native call per step), the sensor layer through
 :class:`~.sensor_batch.SensorBatch`, the controller through :mod:`slopeland.controller.lockstep`. Each landing
-ends on its own (touchdown, time limit, envelope, non-finite values, an FMI error of its instance) and leaves
-the batch while the others fly on; its trace is assembled as a landing flown alone is (``finish_landing``).
+ends on its own (touchdown, time limit, envelope, non-finite values, an FMI error of its instance); its trace is
+assembled then, as a landing flown alone is (``finish_landing``), and the next waiting landing takes its slot
+(the slot's plant instance reset, its sensor tables and controller state those of the new landing, which counts
+its own steps and time from 0), so the batch stays full until none waits.
 
 A batch is one group (:func:`group_key`): the same step size and controller, settings that differ only in
 numbers, the same plant, which must be :attr:`~.plant.Plant.batchable` (for other plants and for users' own
-controllers the landings fly one at a time). Each landing has its own FMU instance (``get_plants``). The wall
-time a landing records is its share of the batch's (the loop's wall time over the landings flown).
+controllers the landings fly one at a time). Each slot has its own FMU instance (``get_plants``). The wall time a
+landing records is its share of the batch's (the loop's wall time over the landings flown).
 """
 
 from __future__ import annotations
@@ -43,8 +45,8 @@ __all__ = ["LOCKSTEP_CONTROLLERS", "fly_lockstep", "group_key"]
 LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {"indi": LockstepIndi, "pid": LockstepPid}
 """The built-in controllers that fly in batches (the others, and users' own, one landing at a time)."""
 STRAGGLERS = 4
-"""A batch of K landings stops when this many (at most K // 8) or fewer still fly; those are flown again alone
-from the start."""
+"""A batch of K slots stops when no landing waits and this many (times K // 64 from K = 64 on; at most K // 8) or
+fewer still fly; those are flown again alone from the start."""
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 _MEASURED = tuple(c.name.removeprefix("meas_") for c in MEASUREMENT_COLUMNS)
 
@@ -71,41 +73,65 @@ def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
 
 
 class _Rows:
-    """The rows of a batch as they are produced, one block per step over the K landings."""
+    """Each slot's rows for the landing it holds, as they are produced: a block of :data:`CHUNK` steps over the
+    slots, moved into each landing's own pieces when it is full; a landing that ends takes its rows from both."""
 
-    def __init__(self) -> None:
-        self.plant: list[np.ndarray] = []
-        self.io: list[tuple[np.ndarray, ...]] = []
-        self.signals: list[tuple[np.ndarray, ...]] = []
+    CHUNK = 64
 
-    def record(self, rows: np.ndarray, m: Any, u1: np.ndarray, u2: np.ndarray, signals: tuple) -> None:
-        """Row k of every landing: the plant outputs read at t_k, what the controller got and what it returned."""
-        self.plant.append(rows.copy())
-        self.io.append((*(getattr(m, name) for name in _MEASURED), u1, u2))
-        self.signals.append(signals)
+    def __init__(self, slots: int, signals: int) -> None:
+        self.plant = np.zeros((self.CHUNK, slots, len(REAL_OUTPUTS)))
+        self.io = np.zeros((self.CHUNK, len(_MEASURED) + 2, slots))
+        self.signals = np.zeros((self.CHUNK, signals, slots))
+        self.w = 0
+        """The block's next row."""
+        self.first = np.zeros(slots, dtype=np.int64)
+        """Where the slot's landing starts in the block (0: before it)."""
+        self.pieces: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in range(slots)]
 
-    def landings(self, counts: Sequence[int]) -> list[_LandingRows]:
-        """Each landing's first ``counts[i]`` rows, as a RowRecorder gives them to the trace."""
-        if not self.plant:
-            return [_LandingRows(None, i, 0) for i in range(len(counts))]
-        stacked = (np.stack(self.plant), np.array(self.io, dtype=float), np.array(self.signals, dtype=float))
-        return [_LandingRows(stacked, i, n) for i, n in enumerate(counts)]
+    def start(self, slot: int) -> None:
+        """The slot's next row is the first of a new landing."""
+        self.pieces[slot] = []
+        self.first[slot] = self.w
+
+    def record(self, rows: np.ndarray, m: Any, u1: np.ndarray, u2: np.ndarray, signals: tuple,
+               holding: np.ndarray) -> None:  # fmt: skip
+        """Row k of every slot: the plant outputs read at t_k, what the controller got and what it returned
+        (``holding``: the slots holding a landing, whose rows a full block moves into their pieces)."""
+        w = self.w
+        self.plant[w] = rows
+        self.io[w] = (*(getattr(m, name) for name in _MEASURED), u1, u2)
+        self.signals[w] = signals
+        self.w = w + 1
+        if self.w == self.CHUNK:
+            for slot in np.flatnonzero(holding):
+                self.pieces[slot].append(self._part(slot))
+            self.w = 0
+            self.first[:] = 0
+
+    def _part(self, slot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, b = self.first[slot], self.w
+        return self.plant[a:b, slot].copy(), self.io[a:b, :, slot].copy(), self.signals[a:b, :, slot].copy()
+
+    def landing(self, slot: int, n: int) -> _LandingRows:
+        """The first ``n`` rows of the slot's landing."""
+        pieces = [*self.pieces[slot], self._part(slot)]
+        if n == 0:
+            return _LandingRows(None, 0)
+        return _LandingRows(tuple(np.concatenate([piece[j] for piece in pieces])[:n] for j in range(3)), n)
 
 
 class _LandingRows:
-    """Landing i's first ``n`` rows of a batch, with the column methods of :class:`~.runner.RowRecorder`."""
+    """A landing's ``n`` rows (plant outputs, measurements and commands, signals: one array each, a row per
+    step), with the column methods of :class:`~.runner.RowRecorder`."""
 
-    def __init__(self, stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None, i: int, n: int) -> None:
-        self._stacked, self._i, self._n = stacked, i, n
+    def __init__(self, blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None, n: int) -> None:
+        self._blocks, self._n = blocks, n
 
     def __len__(self) -> int:
         return self._n
 
     def _column(self, which: int, j: int) -> np.ndarray:
-        if self._stacked is None:
-            return np.empty(0)
-        block = self._stacked[which]
-        return (block[: self._n, self._i, j] if which == 0 else block[: self._n, j, self._i]).copy()
+        return np.empty(0) if self._blocks is None else self._blocks[which][:, j].copy()
 
     def plant_columns(self) -> dict[str, np.ndarray]:
         return {name: self._column(0, j) for j, name in enumerate(REAL_OUTPUTS)}
@@ -120,84 +146,148 @@ class _LandingRows:
 
 
 class _Batch:
-    """A batch in flight: the landings still flying, how each ended, the rows each has."""
+    """A batch in flight: which landing each slot holds and its step, how each landing ended, their traces."""
 
-    def __init__(self, scenarios: Sequence[Scenario], plants: Sequence[Plant]) -> None:
-        self.scenarios, self.plants = scenarios, plants
-        self.recorded = _Rows()
-        self.y0 = np.zeros(len(scenarios))
-        k = len(scenarios)
-        self.ends = [End() for _ in range(k)]
-        self.flying = np.ones(k, dtype=bool)
-        self.rows = np.zeros(k, dtype=np.int64)
-        self.errors: list[Exception | None] = [None] * k
-        limits = [s.limits for s in scenarios]
-        self.phi_lim = np.radians([lim["max_abs_phi_deg"] for lim in limits])
-        self.drift_lim = np.array([lim["max_abs_drift_m"] for lim in limits])
-        self.h_lim = np.array([lim["max_height_m"] for lim in limits])
-        self.n_max = np.array([s.n_steps for s in scenarios])
-        self.n_min = int(self.n_max.min())
-        self.cut = min(STRAGGLERS, k // 8)
-        """The batch stops when this many landings or fewer still fly (they fly again alone: a batch step costs
-        about what a step of a few landings alone costs)."""
+    def __init__(self, scenarios: Sequence[Scenario], plants: Sequence[Plant], ctrl: LockstepController,
+                 sensing: SensorBatch, configs: Sequence[CommonConfig]) -> None:  # fmt: skip
+        self.scenarios, self.plants, self.ctrl, self.sensing, self.configs = scenarios, plants, ctrl, sensing, configs
+        n, s = len(scenarios), len(plants)
+        self.params = [sc.plant_parameters() for sc in scenarios]
+        self.ends = [End() for _ in range(n)]
+        self.out: list[Trace | Exception | None] = [None] * n
+        self.queued = 0
+        """The next landing to put in a slot."""
+        self.holds = np.full(s, -1)
+        """The landing each slot holds (-1: none)."""
+        self.sensed = list(range(s))  # the landing the sensor layer and the controller hold in each slot
+        self.k = np.zeros(s, dtype=np.int64)
+        """Each slot's step: the row its landing reads next, counted from its start."""
+        self.flying = np.zeros(s, dtype=bool)
+        self.starting = np.zeros(s, dtype=bool)
+        """Slots whose landing measures its first row this step (read at initialisation: not stepped)."""
+        self.first_rows = np.zeros((s, len(REAL_OUTPUTS)))
+        self.first_touchdown = np.zeros(s, dtype=bool)
+        self.ended = np.zeros(s, dtype=bool)
+        """Slots whose landing ended this step (its trace made, the slot refilled, once the step is recorded)."""
+        self.rows = np.zeros(s, dtype=np.int64)
+        """The rows of each slot's landing once it ended."""
+        self.u1, self.u2 = np.zeros(s), np.zeros(s)
+        self.y0, self.phi_lim, self.drift_lim, self.h_lim = np.zeros(s), np.zeros(s), np.zeros(s), np.zeros(s)
+        self.n_max = np.zeros(s, dtype=np.int64)
+        self.cut = min(STRAGGLERS * max(1, s // 64), s // 8)
+        """The batch stops when no landing waits and this many or fewer still fly (they fly again alone: a step
+        of a batch of K slots costs about what a step of K / 16 landings alone costs)."""
+        self.recorded = _Rows(s, len(ctrl.signal_names))
+        self.stepper: BatchStep | None = None
 
-    def end(self, mask: np.ndarray, rows: int, reason: str, detail: Any = "") -> None:
-        """End the flying landings of ``mask`` with ``reason`` (``detail``: a text, or a function of the index)
-        and their first ``rows`` rows."""
+    def end(self, mask: np.ndarray, rows: np.ndarray | int, reason: str, detail: Any = "") -> None:
+        """End the landings flying in the slots of ``mask`` with ``reason`` (``detail``: a text, or a function of
+        the slot) and their first ``rows`` rows (an array over the slots, or one count)."""
         for i in np.flatnonzero(mask & self.flying):
-            self.ends[i].reason = reason
-            self.ends[i].detail = detail(i) if callable(detail) else detail
-            self.rows[i] = rows
+            end = self.ends[self.holds[i]]
+            end.reason = reason
+            end.detail = detail(i) if callable(detail) else detail
+            self.rows[i] = rows[i] if isinstance(rows, np.ndarray) else rows
+            self.ended[i] = True
         self.flying &= ~mask
+
+    def fill(self, slot: int) -> None:
+        """Put the next waiting landing in ``slot`` (initialised with the controller's initial command, its first
+        row read); a landing whose plant cannot take its parameters does not fly (its error), one whose FMU
+        refuses them ends as ``fmi_error`` with no rows, as a landing flown alone does; no landing left: empty."""
+        while self.queued < len(self.scenarios):
+            j = self.queued
+            self.queued += 1
+            if self._start(slot, j):
+                return
+        self.holds[slot] = -1
+
+    def _start(self, slot: int, j: int) -> bool:
+        scenario, plant, params = self.scenarios[j], self.plants[slot], self.params[j]
+        if self.sensed[slot] != j:
+            self.sensing.load(slot, j)
+            self.ctrl.load(slot, self.configs[j])
+            self.sensed[slot] = j
+        u1, u2 = (float(u[slot]) for u in self.ctrl.initial_command())
+        self.holds[slot], self.k[slot] = j, 0
+        try:
+            check_parameters_reachable(scenario, plant.binding)
+            plant.begin(params, 0.0)
+            plant.set_inputs(u1, u2)
+            plant.end_initialization()
+            self.first_touchdown[slot] = plant.read(0.0)
+        except FMIStepError as exc:
+            self.ends[j].reason, self.ends[j].detail = "fmi_error", str(exc)
+            self.out[j] = self._finish(slot, j, _LandingRows(None, 0))
+            return False
+        except SlopelandError as exc:  # a parameter the plant lacks, or an FMU that cannot be instantiated
+            self.out[j] = exc
+            return False
+        if self.stepper is not None and plant.instance is not self.stepper.instances[slot]:
+            self.stepper.replace(slot, plant.instance)  # (a plant starts a new instance after a failed run)
+        lim = scenario.limits
+        self.first_rows[slot] = plant.values_np
+        self.y0[slot] = self.first_rows[slot, _I_Y]
+        self.phi_lim[slot] = np.radians(lim["max_abs_phi_deg"])
+        self.drift_lim[slot], self.h_lim[slot] = lim["max_abs_drift_m"], lim["max_height_m"]
+        self.n_max[slot] = scenario.n_steps
+        self.flying[slot] = self.starting[slot] = True
+        self.recorded.start(slot)
+        return True
+
+    def _finish(self, slot: int, j: int, rows: _LandingRows) -> Trace:
+        end = self.ends[j]
+        if end.touchdown and end.reason == "time_limit":
+            end.reason = "touchdown"
+        view = _LandingController(self.ctrl.signal_names, self.configs[j])
+        return finish_landing(self.scenarios[j], self.plants[slot], view, self.params[j], rows, end)
+
+    def close_ended(self) -> None:
+        """Make the traces of the landings that ended this step and put the next waiting landings in their slots."""
+        if not self.ended.any():
+            return
+        for slot in np.flatnonzero(self.ended):
+            j = int(self.holds[slot])
+            self.out[j] = self._finish(slot, j, self.recorded.landing(slot, int(self.rows[slot])))
+            self.fill(slot)
+        self.ended[:] = False
 
 
 def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
                  stall_s: float | None = None) -> list[Trace | Exception | None]:  # fmt: skip
-    """Fly ``scenarios`` (one group, :func:`group_key`) in lockstep, landing i on ``plants[i]``; their traces in
+    """Fly ``scenarios`` (one group, :func:`group_key`) in lockstep in ``len(plants)`` slots, one plant each:
+    when a landing ends, the next one takes its slot, so the batch stays full until none waits. Their traces in
     order, the error that stopped a landing before it flew (a parameter the plant cannot take), or None for a
     landing still flying when the batch stopped (:data:`STRAGGLERS`: fly it alone). ``stall_s``: the time limit
     of one landing, which no step of the batch may exceed (:class:`_Watchdog`)."""
-    batch = _Batch(scenarios, plants)
+    slots = min(len(plants), len(scenarios))
+    plants = plants[:slots]
     configs = [_config(s) for s in scenarios]
-    ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs)
-    params = [s.plant_parameters() for s in scenarios]
-    touchdown = _start(batch, params, ctrl)
-    rows = np.array([p.values_np for p in plants])
-    dt = scenarios[0].step_s
-    sensing = SensorBatch([s.sensors for s in scenarios], dt, batch.n_max, [s.seed for s in scenarios],
-                          [p["alpha"] for p in params])  # fmt: skip
+    ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs[:slots])
+    sensing = SensorBatch([s.sensors for s in scenarios], scenarios[0].step_s, [s.n_steps for s in scenarios],
+                          [s.seed for s in scenarios], [s.plant_parameters()["alpha"] for s in scenarios],
+                          slots)  # fmt: skip
+    batch = _Batch(scenarios, plants, ctrl, sensing, configs)
+    for slot in range(slots):
+        batch.fill(slot)
+    batch.stepper = BatchStep([p.instance for p in plants])
     wall0 = time.perf_counter()
-    m = sensing.measure(0, rows)
-    ctrl.reset(0.0, m)
-    u1, u2 = ctrl.step(0.0, m)
-    batch.recorded.record(rows, m, u1, u2, ctrl.signal_values())
-    for i in np.flatnonzero(touchdown & batch.flying):
-        batch.ends[i].touchdown = True
-    batch.end(touchdown, 1, "time_limit")  # (its reason: touchdown, set when the traces are made)
-    _check_commands(batch, u1, u2, 1, 0.0)
-    batch.y0 = rows[:, _I_Y].copy()
     watchdog = _Watchdog(stall_s) if stall_s is not None else None
     try:
-        _loop(batch, ctrl, sensing, u1, u2, watchdog)
+        _loop(batch, watchdog)
     finally:
         if watchdog is not None:
             watchdog.done = True
     wall_s = (time.perf_counter() - wall0) / len(scenarios)
-    out: list[Trace | Exception | None] = []
-    for i, rows_of in enumerate(batch.recorded.landings(batch.rows)):
-        if batch.flying[i]:
-            with contextlib.suppress(FMIStepError):
-                plants[i].terminate()
-            out.append(None)
-            continue
-        end = batch.ends[i]
+    for slot in np.flatnonzero(batch.flying):  # stopped with a few still flying: they fly again alone
+        with contextlib.suppress(FMIStepError):
+            plants[slot].terminate()
+    for end in batch.ends:
         end.wall_s = wall_s
-        if end.touchdown and end.reason == "time_limit":
-            end.reason = "touchdown"
-        error = batch.errors[i]
-        view = _LandingController(ctrl.signal_names, configs[i])
-        out.append(error or finish_landing(scenarios[i], plants[i], view, params[i], rows_of, end))
-    return out
+    for trace in batch.out:
+        if isinstance(trace, Trace):
+            trace.metrics["wall_s"] = wall_s
+    return batch.out
 
 
 class _Watchdog:
@@ -230,79 +320,67 @@ class _LandingController:
         self.config = config
 
 
-def _start(batch: _Batch, params: Sequence[dict[str, float]], ctrl: LockstepController) -> np.ndarray:
-    """Initialise each landing's plant with the controller's initial command and read its first row (the
-    touchdown flags of those rows); a landing whose plant cannot take its parameters does not fly (its error),
-    one whose FMU refuses them ends as ``fmi_error``, as a landing flown alone does."""
-    u1, u2 = ctrl.initial_command()
-    plants = batch.plants
-    touchdown = np.zeros(len(plants), dtype=bool)
-    for i, (scenario, plant) in enumerate(zip(batch.scenarios, plants, strict=True)):
-        only = np.arange(len(plants)) == i
-        try:
-            check_parameters_reachable(scenario, plant.binding)
-            plant.begin(params[i], 0.0)
-            plant.set_inputs(float(u1[i]), float(u2[i]))
-            plant.end_initialization()
-            touchdown[i] = plant.read(0.0)
-        except FMIStepError as exc:
-            batch.end(only, 0, "fmi_error", str(exc))
-        except SlopelandError as exc:  # a parameter the plant lacks, or an FMU that cannot be instantiated
-            batch.errors[i] = exc
-            batch.flying[i] = False
-    return touchdown
-
-
-def _check_commands(batch: _Batch, u1: np.ndarray, u2: np.ndarray, rows: int, t_s: float) -> None:
-    """End the flying landings whose commands are not finite (the controller's failure) with their ``rows``."""
+def _check_commands(batch: _Batch, u1: np.ndarray, u2: np.ndarray, t_s: np.ndarray) -> None:
+    """End the flying landings whose commands are not finite (the controller's failure) with this step's row."""
     if np.isfinite(u1 + u2).all():  # (a finite sum: both finite)
         return
     bad = ~(np.isfinite(u1) & np.isfinite(u2))
-    batch.end(bad, rows, "non_finite", lambda i: f"controller returned u1 = {float(u1[i])}, u2 = {float(u2[i])} at "
-                                                 f"t = {t_s:g} s")  # fmt: skip
+    batch.end(bad, batch.k + 1, "non_finite", lambda i: f"controller returned u1 = {float(u1[i])}, u2 = "
+                                                         f"{float(u2[i])} at t = {float(t_s[i]):g} s")  # fmt: skip
 
 
-def _loop(batch: _Batch, ctrl: LockstepController, sensing: SensorBatch, u1: np.ndarray, u2: np.ndarray,
-          watchdog: _Watchdog | None) -> None:  # fmt: skip
-    """The master loop over the batch: set -> doStep -> read -> envelope -> measure -> control, until every
-    landing has ended (the landings that ended ride along in the arrays, their rows no longer recorded)."""
-    plants, recorded, y0, dt = batch.plants, batch.recorded, batch.y0, batch.scenarios[0].step_s
-    stepper = BatchStep([p.instance for p in plants])
+def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
+    """The master loop over the slots: set -> doStep -> read -> envelope -> measure -> control, each landing at
+    its own step, until no landing waits and at most :attr:`_Batch.cut` fly (the slots without a flying landing
+    ride along in the arrays, their rows not recorded)."""
+    plants, recorded, ctrl, sensing = batch.plants, batch.recorded, batch.ctrl, batch.sensing
+    stepper, dt = batch.stepper, batch.scenarios[0].step_s
+    zeros = np.zeros(len(plants))
     signals = ctrl.signal_values()
-    k = 0
-    with np.errstate(all="ignore"):  # the landings that ended compute on their last rows, unused
-        while batch.flying.sum() > batch.cut:
-            stepper.active[:] = batch.flying
+    u1, u2 = batch.u1, batch.u2
+    with np.errstate(all="ignore"):  # the slots without a landing compute on their last rows, unused
+        while batch.flying.any() and (batch.queued < len(batch.scenarios) or batch.flying.sum() > batch.cut):
+            starting = batch.starting.copy()
+            stepping = batch.flying & ~starting
+            stepper.active[:] = stepping
             stepper.inputs[:, 0], stepper.inputs[:, 1] = u1, u2
-            if stepper.step(k * dt, dt):
-                batch.end(stepper.active == 0, k + 1, "fmi_error", lambda i: str(stepper.error(i)))
-            k += 1
-            t = k * dt
+            stepper.times_s[:] = batch.k * dt
+            if stepping.any() and stepper.step(dt):
+                batch.end(stepping & (stepper.active == 0), batch.k + 1, "fmi_error", lambda i: str(stepper.error(i)))
+            batch.k += stepping
+            t = batch.k * dt
             if watchdog is not None:
                 watchdog.last_s = time.monotonic()
-            rows, flying = stepper.reals, batch.flying
-            touchdown = flying & (stepper.bools[:, 0] != 0)
+            flying = batch.flying
+            rows = np.where(starting[:, None], batch.first_rows, stepper.reals) if starting.any() else stepper.reals
+            touchdown = flying & np.where(starting, batch.first_touchdown, stepper.bools[:, 0] != 0)
             if touchdown.any():
-                for i in np.flatnonzero(touchdown):
+                for i in np.flatnonzero(touchdown & ~starting):
                     plants[i].contact_row(rows[i])
-                    batch.ends[i].touchdown = True
-            m = sensing.measure(k, rows)
-            phi, h, drift = rows[:, _I_PHI], rows[:, _I_H], rows[:, _I_Y] - y0
-            out = flying & ~((np.abs(phi) <= batch.phi_lim) & (np.abs(drift) <= batch.drift_lim) & (h <= batch.h_lim))
+                for i in np.flatnonzero(touchdown):
+                    batch.ends[batch.holds[i]].touchdown = True
+            m = sensing.measure(batch.k.copy(), rows)
+            if starting.any():
+                ctrl.reset_where(starting, zeros, m)
+                batch.starting &= ~starting
+            phi, h, drift = rows[:, _I_PHI], rows[:, _I_H], rows[:, _I_Y] - batch.y0
+            inside = (np.abs(phi) <= batch.phi_lim) & (np.abs(drift) <= batch.drift_lim) & (h <= batch.h_lim)
+            out = flying & ~starting & ~inside
             new1, new2 = ctrl.step(t, m)
             new_signals = ctrl.signal_values()
+            holding = batch.holds >= 0
             if out.any():  # a landing leaving the envelope records its row with the last commands, no new step
                 kept = tuple(np.where(out, a, b) for a, b in zip((u1, u2, *signals), (new1, new2, *new_signals),
                                                                   strict=True))  # fmt: skip
-                recorded.record(rows, m, kept[0], kept[1], kept[2:])
+                recorded.record(rows, m, kept[0], kept[1], kept[2:], holding)
                 for i in np.flatnonzero(out):
                     reason, detail = envelope_reason(float(phi[i]), float(h[i]), float(drift[i]),
-                                                     batch.scenarios[i].limits)  # fmt: skip
-                    batch.end(np.arange(len(out)) == i, k + 1, reason, detail)
+                                                     batch.scenarios[batch.holds[i]].limits)  # fmt: skip
+                    batch.end(np.arange(len(out)) == i, batch.k + 1, reason, detail)
             else:
-                recorded.record(rows, m, new1, new2, new_signals)
-            batch.end(touchdown, k + 1, "time_limit")  # (touchdown: set when the traces are made)
-            _check_commands(batch, new1, new2, k + 1, t)
-            if k >= batch.n_min:
-                batch.end(batch.n_max <= k, k + 1, "time_limit")
+                recorded.record(rows, m, new1, new2, new_signals, holding)
+            batch.end(touchdown, batch.k + 1, "time_limit")  # (touchdown: set when the trace is made)
+            _check_commands(batch, new1, new2, t)
+            batch.end(batch.k >= batch.n_max, batch.k + 1, "time_limit")
             u1, u2, signals = new1, new2, new_signals
+            batch.close_ended()

@@ -48,137 +48,168 @@ class MeasurementBatch:
 
 
 class _DelayLines:
-    """Pure delays of sampled signals, one line per (landing, channel): lag ``delay_s / step_s`` samples, the
-    fractional part by linear interpolation, the first sample held before the delay has passed. Lines without
-    delay pass their samples through; a batch without any delay keeps no history."""
+    """Pure delays of sampled signals, one line per (slot, channel): lag ``delay_s / step_s`` samples, the
+    fractional part by linear interpolation, the first sample held before the delay has passed. Each slot's lines
+    take the delays of the landing :meth:`load` puts there and count its own steps; a batch whose landings have
+    no delay at all keeps no history."""
 
-    def __init__(self, delays_s: np.ndarray, step_s: float, n: int) -> None:
-        lag = (delays_s / step_s).ravel()  # (K, channels) flattened: one take per gather
-        self.shape = delays_s.shape
+    def __init__(self, delays_s: np.ndarray, step_s: float, n: int, slots: int) -> None:
+        lag = delays_s / step_s  # (landings, channels): every landing that may fly in a slot
+        self.step_s, self.channels = step_s, delays_s.shape[1]
         self.any = bool(lag.any())
-        self.lag = np.floor(lag).astype(np.int64)
-        self.lag_max = int(self.lag.max()) if lag.size else 0
-        self.frac = lag - self.lag
-        self.exact = self.frac == 0.0
-        self.all_exact = bool(self.exact.all())
-        self.width = lag.size
-        self.lines = np.arange(lag.size)
-        self.offset = self.lines - self.lag * lag.size
-        """Where line j's sample of step k is, less k * width (once every line has passed its delay)."""
-        self.history = np.zeros((n + 1) * lag.size if self.any else 0)
+        self.lag_max = int(np.floor(lag).max()) if lag.size else 0
+        self.all_exact = bool((lag == np.floor(lag)).all())
+        self.width = slots * self.channels
+        self.lines = np.arange(self.width)
+        self.lag = np.zeros(self.width, dtype=np.int64)
+        self.frac = np.zeros(self.width)
+        self.exact = np.ones(self.width, dtype=bool)
+        self.history = np.zeros((n + 1) * self.width if self.any else 0)
 
-    def push(self, k: int, values: np.ndarray) -> np.ndarray:
-        """Store step k's samples (K, channels); the delayed samples of step k."""
+    def load(self, slot: int, delays_s: np.ndarray) -> None:
+        """Slot ``slot``'s lines take these delays (one per channel) from its next step 0 on."""
+        lag = delays_s / self.step_s
+        lines = slice(slot * self.channels, (slot + 1) * self.channels)
+        self.lag[lines] = np.floor(lag)
+        self.frac[lines] = lag - np.floor(lag)
+        self.exact[lines] = self.frac[lines] == 0.0
+
+    def push(self, k: int | np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Store the samples (slots, channels) of step k (one step for every slot, or each slot's own); the
+        delayed samples of that step."""
         if not self.any:
             return values
         h, w = self.history, self.width
-        h[k * w : (k + 1) * w] = values.ravel()
-        if k > self.lag_max:  # every line has passed its delay: index arithmetic once, no clipping
-            at = h.take(self.offset + k * w)
+        if isinstance(k, np.ndarray):
+            k_line = np.repeat(k, self.channels)
+            h[k_line * w + self.lines] = values.ravel()
+            passed = int(k.min()) > self.lag_max
+        else:
+            k_line = k
+            h[k * w : (k + 1) * w] = values.ravel()
+            passed = k > self.lag_max
+        i = k_line - self.lag
+        if passed:  # every line has passed its delay: no clipping
+            at = h.take(i * w + self.lines)
             if not self.all_exact:
-                before = h.take(self.offset + (k - 1) * w)
+                before = h.take((i - 1) * w + self.lines)
                 at = np.where(self.exact, at, at + self.frac * (before - at))
-            return at.reshape(self.shape)
-        i = k - self.lag
+            return at.reshape(values.shape)
         at = h.take(np.maximum(i, 0) * w + self.lines)
         if not self.all_exact:
             before = h.take(np.maximum(i - 1, 0) * w + self.lines)
             at = np.where(self.exact, at, at + self.frac * (before - at))
-        return np.where(i <= 0, h[:w], at).reshape(self.shape)
+        return np.where(i <= 0, h[:w], at).reshape(values.shape)
 
 
 class SensorBatch:
-    """Turns the K landings' plant truth at step k (contract rows, K x outputs) into their measurements."""
+    """Turns the truth of the landings in its slots (contract rows, slots x outputs) into their measurements.
+
+    ``settings``, ``n_steps``, ``seeds`` and ``alpha_rad`` describe every landing that may fly in a slot (a
+    batch's queue); slot i holds landing i until :meth:`load` puts another there (``slots``: how many, all the
+    landings when None). A slot counts its own landing's steps: :meth:`measure` takes one step for all slots or
+    each slot's own.
+    """
 
     def __init__(self, settings: Sequence[Mapping[str, Any]], step_s: float, n_steps: Sequence[int],
-                 seeds: Sequence[int], alpha_rad: Sequence[float]) -> None:  # fmt: skip
-        k, n = len(settings), max(n_steps) + 1
-        self.step_s = step_s
+                 seeds: Sequence[int], alpha_rad: Sequence[float], slots: int | None = None) -> None:  # fmt: skip
+        self.settings, self.n_steps, self.seeds, self.alpha_rad = settings, n_steps, seeds, alpha_rad
+        k = len(settings) if slots is None else slots
+        n = max(n_steps) + 1
+        self.step_s, self._n, self._slots = step_s, n, np.arange(k)
         s = {key: np.array([float(x[key]) for x in settings]) for key in NUMERIC_DEFAULTS}
-        self._draw(settings, n_steps, seeds, n, s)
-        self._frames(s["camera_rate_hz"], s["camera_delay_s"], n)
-        self.camera_delay = _DelayLines(np.repeat(s["camera_delay_s"][:, None], 3, axis=1), step_s, n - 1)
-        self.imu_delay = _DelayLines(np.repeat(s["imu_delay_s"][:, None], 2, axis=1), step_s, n - 1)
-        self.camera_bias = np.stack([s["div_bias_per_s"], s["div_bias_per_s"], s["ventral_bias_per_s"]], axis=1)
-        self.imu_bias = np.stack([np.radians(s["imu_phi_bias_deg"]), np.radians(s["imu_omega_bias_dps"])], axis=1)
-        self.height_scale = np.array([height_factor(x) for x in settings])
-        self._height_tables(settings, seeds, n, s)
-        self.alpha = np.array([slope_measured_rad(x, a) for x, a in zip(settings, alpha_rad, strict=True)])
+        self._numeric = s
+        self.camera_delay = _DelayLines(np.repeat(s["camera_delay_s"][:, None], 3, axis=1), step_s, n - 1, k)
+        self.imu_delay = _DelayLines(np.repeat(s["imu_delay_s"][:, None], 2, axis=1), step_s, n - 1, k)
+        self.plain_height = all(plain_height(x) for x in settings)
+        if not self.plain_height:
+            self.height_noise, self.height_fresh = np.zeros((n, k)), np.ones((n, k), dtype=bool)
+            self.height_delay = _DelayLines(s["height_delay_s"][:, None], step_s, n - 1, k)
+            self.height_held = np.zeros(k)
+        self.unit = np.zeros((k, 8, n))  # standard normals, scaled step by step (fewer operations than up front)
+        self.fresh, self.frame_time_s = np.ones((n, k), dtype=bool), np.zeros((n, k))
+        for name, width in (("camera_std", 3), ("camera_prop", 3), ("camera_bias", 3), ("imu_std", 2),
+                            ("imu_bias", 2)):  # fmt: skip
+            setattr(self, name, np.zeros((k, width)))
+        self.height_scale, self.alpha = np.ones(k), np.zeros(k)
+        for slot in range(k):
+            self.load(slot, slot)
         self.frame = np.zeros((k, 3))
         self.m = MeasurementBatch(k)
 
-    def _height_tables(self, settings: Sequence[Mapping[str, Any]], seeds: Sequence[int], n: int,
-                       s: Mapping[str, np.ndarray]) -> None:  # fmt: skip
-        """The height oracle's noise (its own stream per landing), delay line and fresh samples, when any landing
-        has them (``plain``: none has)."""
-        self.plain_height = all(plain_height(x) for x in settings)
-        if self.plain_height:
-            return
-        k = len(settings)
-        self.height_noise = np.zeros((n, k))
-        for i, (x, seed) in enumerate(zip(settings, seeds, strict=True)):
-            noise = height_noise(x, seed, n)
-            if noise is not None:
-                self.height_noise[:, i] = noise
-        index = sample_index(s["height_rate_hz"], self.step_s, n)
-        self.height_fresh = np.ones((n, k), dtype=bool)
-        self.height_fresh[1:] = (index[:, 1:] != index[:, :-1]).T
-        self.height_delay = _DelayLines(s["height_delay_s"][:, None], self.step_s, n - 1)
-        self.height_held = np.zeros(k)
+    def load(self, slot: int, landing: int) -> None:
+        """Put ``landing`` (an index into the lists given) in ``slot``: its settings, its draws from its own
+        generator, its frame and height-sample tables; it measures its step 0 next."""
+        x, steps, seed = self.settings[landing], self.n_steps[landing], self.seeds[landing]
+        v = {key: float(values[landing]) for key, values in self._numeric.items()}
+        self._draw(slot, x, steps, seed)
+        self.camera_std[slot] = (v["div_noise_std_per_s"], v["div_noise_std_per_s"], v["ventral_noise_std_per_s"])
+        self.camera_prop[slot] = (v["div_noise_prop"], v["div_noise_prop"], v["ventral_noise_prop"])
+        self.camera_bias[slot] = (v["div_bias_per_s"], v["div_bias_per_s"], v["ventral_bias_per_s"])
+        self.imu_std[slot] = np.radians([v["imu_phi_noise_std_deg"], v["imu_omega_noise_std_dps"]])
+        self.imu_bias[slot] = np.radians([v["imu_phi_bias_deg"], v["imu_omega_bias_dps"]])
+        self.camera_delay.load(slot, np.full(3, v["camera_delay_s"]))
+        self.imu_delay.load(slot, np.full(2, v["imu_delay_s"]))
+        self._frames(slot, v["camera_rate_hz"], v["camera_delay_s"])
+        self.height_scale[slot] = height_factor(x)
+        self.alpha[slot] = slope_measured_rad(x, self.alpha_rad[landing])
+        if not self.plain_height:
+            self._height_tables(slot, x, seed, v)
 
-    def _frames(self, rate_hz: np.ndarray, delay_s: np.ndarray, n: int) -> None:
-        """Which steps bring each landing a fresh frame (a new frame index, not dropped; step 0 always) and the
-        capture time of the frame held at every step (its step time less the camera delay, at least 0), as
-        (steps, K) tables; ``all_fresh[k]``: every landing's frame is fresh at step k."""
-        steps = np.arange(n)
-        index = sample_index(rate_hz, self.step_s, n)
-        fresh = np.ones(index.shape, dtype=bool)
-        fresh[:, 1:] = (index[:, 1:] != index[:, :-1]) & ~self.dropped[:, 1:]
-        captured = np.maximum(0.0, steps[None, :] * self.step_s - delay_s[:, None])
-        last_fresh = np.maximum.accumulate(np.where(fresh, steps[None, :], 0), axis=1)
-        self.fresh = np.ascontiguousarray(fresh.T)
-        self.frame_time_s = np.ascontiguousarray(np.take_along_axis(captured, last_fresh, axis=1).T)
-        self.all_fresh = self.fresh.all(axis=1).tolist()
+    def _height_tables(self, slot: int, x: Mapping[str, Any], seed: int, v: Mapping[str, float]) -> None:
+        """The height oracle's noise (its own stream), delay line and fresh samples of the slot's landing."""
+        noise = height_noise(x, seed, self._n)
+        self.height_noise[:, slot] = 0.0 if noise is None else noise
+        index = sample_index(v["height_rate_hz"], self.step_s, self._n)
+        self.height_fresh[1:, slot] = index[1:] != index[:-1]
+        self.height_delay.load(slot, np.array([v["height_delay_s"]]))
 
-    def _draw(self, settings: Sequence[Mapping[str, Any]], n_steps: Sequence[int], seeds: Sequence[int], n: int,
-              s: Mapping[str, np.ndarray]) -> None:  # fmt: skip
-        """Each landing's draws, from its own generator in the one-landing layer's order: additive L, R, ventral;
-        proportional L, R, ventral; phi, omega (standard normals, n_i = steps + 1 each); then frame dropouts."""
-        k = len(settings)
-        unit = np.zeros((k, 8, n))
-        self.dropped = np.zeros((k, n), dtype=bool)
-        for i, (x, steps, seed) in enumerate(zip(settings, n_steps, seeds, strict=True)):
-            if is_ideal(x):
-                continue  # zero noise and unit gains: truth, as IdealSensing measures it
-            rng = np.random.default_rng(seed)
-            unit[i, :, : steps + 1] = rng.standard_normal((8, steps + 1))
-            self.dropped[i, : steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
-        self.unit = unit  # (K, 8, n): scaled step by step (fewer operations than scaling every step up front)
-        self.camera_std = np.stack([s["div_noise_std_per_s"], s["div_noise_std_per_s"], s["ventral_noise_std_per_s"]],
-                                   axis=1)  # fmt: skip
-        self.camera_prop = np.stack([s["div_noise_prop"], s["div_noise_prop"], s["ventral_noise_prop"]], axis=1)
-        self.imu_std = np.stack([np.radians(s["imu_phi_noise_std_deg"]), np.radians(s["imu_omega_noise_std_dps"])],
-                                axis=1)  # fmt: skip
+    def _frames(self, slot: int, rate_hz: float, delay_s: float) -> None:
+        """Which steps bring the slot's landing a fresh frame (a new frame index, not dropped; step 0 always) and
+        the capture time of the frame held at every step (its step time less the camera delay, at least 0)."""
+        steps = np.arange(self._n)
+        index = sample_index(rate_hz, self.step_s, self._n)
+        fresh = np.ones(self._n, dtype=bool)
+        fresh[1:] = (index[1:] != index[:-1]) & ~self._dropped[1:]
+        captured = np.maximum(0.0, steps * self.step_s - delay_s)
+        self.fresh[:, slot] = fresh
+        self.frame_time_s[:, slot] = captured[np.maximum.accumulate(np.where(fresh, steps, 0))]
 
-    def measure(self, k: int, rows: np.ndarray) -> MeasurementBatch:
-        """The measurements of control step k from the truth of that step (``rows``: K contract rows)."""
+    def _draw(self, slot: int, x: Mapping[str, Any], steps: int, seed: int) -> None:
+        """The landing's draws, from its own generator in the one-landing layer's order: additive L, R, ventral;
+        proportional L, R, ventral; phi, omega (standard normals, n = steps + 1 each); then frame dropouts."""
+        self.unit[slot] = 0.0
+        self._dropped = np.zeros(self._n, dtype=bool)
+        if is_ideal(x):
+            return  # zero noise and unit gains: truth, as IdealSensing measures it
+        rng = np.random.default_rng(seed)
+        self.unit[slot, :, : steps + 1] = rng.standard_normal((8, steps + 1))
+        self._dropped[: steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
+
+    def measure(self, k: int | np.ndarray, rows: np.ndarray) -> MeasurementBatch:
+        """The measurements of control step k (one for all slots, or each slot's own) from the truth of that
+        step (``rows``: a contract row per slot)."""
         m = self.m
-        unit = self.unit[:, :, k]
+        per_slot = isinstance(k, np.ndarray)
+        unit = self.unit[self._slots, :, k] if per_slot else self.unit[:, :, k]
         delayed = self.camera_delay.push(k, rows[:, _CAMERA])
         gain = 1.0 + unit[:, 3:6] * self.camera_prop
         frame = delayed * gain + unit[:, 0:3] * self.camera_std + self.camera_bias
-        fresh = self.fresh[k]
-        self.frame = frame if self.all_fresh[k] else np.where(fresh[:, None], frame, self.frame)
+        fresh = self.fresh[k, self._slots] if per_slot else self.fresh[k]
+        self.frame = frame if fresh.all() else np.where(fresh[:, None], frame, self.frame)
         m.div_L, m.div_R, m.ventral_flow = self.frame.T
-        m.frame_time_s, m.new_frame = self.frame_time_s[k], fresh
+        m.frame_time_s = self.frame_time_s[k, self._slots] if per_slot else self.frame_time_s[k]
+        m.new_frame = fresh
         imu = self.imu_delay.push(k, rows[:, _IMU]) + self.imu_bias + unit[:, 6:8] * self.imu_std
         m.phi, m.omega = imu[:, 0], imu[:, 1]
         if self.plain_height:
             m.h = rows[:, _H] * self.height_scale
         else:
             delayed = self.height_delay.push(k, rows[:, _H : _H + 1])[:, 0]
-            value = delayed * self.height_scale + self.height_noise[k]
-            self.height_held = np.where(self.height_fresh[k], value, self.height_held)
+            noise = self.height_noise[k, self._slots] if per_slot else self.height_noise[k]
+            value = delayed * self.height_scale + noise
+            fresh_h = self.height_fresh[k, self._slots] if per_slot else self.height_fresh[k]
+            self.height_held = np.where(fresh_h, value, self.height_held)
             m.h = self.height_held
         m.alpha = self.alpha
         return m

@@ -99,25 +99,26 @@ def fly_one(task: LandingTask) -> Landing:
         return _errored(task, exc, timings)
 
 
-def fly_batch(tasks: tuple[LandingTask, ...]) -> list[Landing]:
+def fly_batch(tasks: tuple[LandingTask, ...], slots: int | None = None) -> list[Landing]:
     """Fly the landings of one group (:func:`~slopeland.verification.cosim.lockstep.group_key`) in lockstep on
-    this process's plants, check each and write what the plan keeps, as :func:`fly_one` does for one; a plant
-    that cannot batch (:attr:`~slopeland.verification.cosim.plant.Plant.batchable`) flies them one at a time,
-    and so do the landings still flying when the batch is cut short (see :func:`~..cosim.lockstep.fly_lockstep`)."""
+    this process's plants, ``slots`` at a time (None: all; a landing that ends gives its slot to the next), check
+    each and write what the plan keeps, as :func:`fly_one` does for one; a plant that cannot batch
+    (:attr:`~slopeland.verification.cosim.plant.Plant.batchable`) flies them one at a time, and so do the landings
+    still flying when the batch is cut short (see :func:`~..cosim.lockstep.fly_lockstep`)."""
     from ..cosim.lockstep import fly_lockstep
     from ..cosim.plant import get_plant, get_plants
     from ..executors import landing_time_limit_s
     from .batches import fitting
 
-    if len(tasks) == 1:
-        return [fly_one(tasks[0])]
+    if len(tasks) == 1 or slots == 1:
+        return [fly_one(task) for task in tasks]
     fmu, mapping, sources = tasks[0].inputs.local_paths()
     if not get_plant(fmu, mapping).batchable:
         return [fly_one(task) for task in tasks]
     parts = fitting(tasks)
     if len(parts) > 1:  # the address space holds less than the whole batch at once
-        return [landing for part in parts for landing in fly_batch(part)]
-    plants = get_plants(fmu, mapping, len(tasks))
+        return [landing for part in parts for landing in fly_batch(part, slots)]
+    plants = get_plants(fmu, mapping, min(slots or len(tasks), len(tasks)))
     start = time.perf_counter()
     traces = fly_lockstep([task.scenario for task in tasks], plants, landing_time_limit_s())
     simulation_s = (time.perf_counter() - start) / len(tasks)

@@ -4,6 +4,7 @@ slopeland, beside the one supervision helper, that hands work to the executors).
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -17,10 +18,24 @@ from .fly import fly_batch, fly_one
 from .landing import Landing, LandingTask, errored_record
 from .plan import Invalid, Plan
 
-__all__ = ["BATCH", "MAX_BATCH", "MAX_JOBS_PER_CORE", "draw", "executor_for", "fly", "fly_alone", "job_count"]
+__all__ = [
+    "BATCH",
+    "MAX_BATCH",
+    "MAX_JOBS_PER_CORE",
+    "REFILL",
+    "draw",
+    "executor_for",
+    "fly",
+    "fly_alone",
+    "item_size",
+    "job_count",
+]
 
 BATCH = 64
-"""Landings of one group a batch holds by default, for plans large enough (``--batch`` sets it)."""
+"""Landings of one group a batch flies in lockstep by default, for plans large enough (``--batch`` sets it)."""
+REFILL = 4
+"""A batch of K slots is one executor item of up to this many times K landings: a landing that ends gives its
+slot to the next, so the batch stays full (docs/batching.md); as long as every worker still gets two items."""
 MAX_BATCH = 1024
 """Most landings of one batch (``--batch`` beyond it is capped, with a note)."""
 MAX_JOBS_PER_CORE = 4
@@ -70,10 +85,10 @@ def _landing(outcome: Outcome, ids: dict[int, str]) -> Landing:
 def landings(plan: Plan, executor: Executor) -> Iterator[Landing]:
     """The plan's landings on ``executor`` in completion order; an invalid item is an errored landing at once.
 
-    Landings of one group (:func:`~slopeland.verification.cosim.lockstep.group_key`) fly in batches of up to
-    ``executor.batch`` (default :data:`BATCH`) in lockstep, each batch one executor item with the time limit of
-    all its landings; a batch whose worker crashed, hung or exited is flown again one landing at a time, so the
-    faulty landing alone is errored."""
+    Landings of one group (:func:`~slopeland.verification.cosim.lockstep.group_key`) fly in batches of
+    ``executor.batch`` (default :data:`BATCH`) slots in lockstep, refilled from an executor item of up to
+    :data:`REFILL` times as many landings with the time limit of all its landings; a batch whose worker crashed,
+    hung or exited is flown again one landing at a time, so the faulty landing alone is errored."""
     ids: dict[int, str] = {}
     invalid: deque[Landing] = deque()
     batches: dict[int, tuple[LandingTask, ...]] = {}
@@ -92,7 +107,9 @@ def landings(plan: Plan, executor: Executor) -> Iterator[Landing]:
             batches[unit[0].index] = unit
             yield unit[0].index, unit
 
-    for outcome in executor.run(fly_batch, units(tasks(), _batch_size(executor, plan.count()))):
+    slots = _batch_size(executor, plan.count())
+    size = item_size(slots, executor, plan.count())
+    for outcome in executor.run(functools.partial(fly_batch, slots=slots), units(tasks(), size)):
         while invalid:
             yield invalid.popleft()
         unit = batches.pop(outcome.index)
@@ -113,6 +130,14 @@ def _batch_size(executor: Executor, landings: int | None) -> int:
     if executor.batch:
         return executor.batch
     return BATCH if landings is not None and landings >= 2 * executor.workers * BATCH else 1
+
+
+def item_size(slots: int, executor: Executor, landings: int | None) -> int:
+    """Landings per executor item for batches of ``slots`` in lockstep: up to :data:`REFILL` times as many,
+    while every worker still gets two items."""
+    if slots == 1 or landings is None:
+        return slots
+    return max(slots, min(REFILL * slots, landings // (2 * executor.workers)))
 
 
 def _landings(outcome: Outcome, unit: tuple[LandingTask, ...], ids: dict[int, str]) -> list[Landing]:
