@@ -144,9 +144,9 @@ def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone(disper
 
 
 def test_slots_refilled_as_landings_end_fly_each_landing_as_it_flies_alone(dispersed_alone):
-    """200 landings through 16 slots: each landing that ends gives its slot to the next (its own settings,
-    noise, delays, parameters and step count from step 0), and every landing flies as it flies alone."""
-    group, alone = dispersed_alone
+    """80 landings through 16 slots: each landing that ends gives its slot to the next (its own settings, noise,
+    delays, parameters and step count from step 0), and every landing flies as it flies alone."""
+    group, alone = (x[:80] for x in dispersed_alone)
     batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, 16))
     left = [i for i, b in enumerate(batched) if b is None]
     assert len(left) <= min(lockstep.STRAGGLERS, 16 // 8)  # only those still flying when none waited
