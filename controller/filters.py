@@ -107,29 +107,27 @@ class Butterworth2:
         return coefficients
 
     def update(self, x: Any, dt_s: Any) -> tuple[Any, Any]:
-        if isinstance(dt_s, np.ndarray):  # a period per landing: the coefficients per landing, not cached
+        if isinstance(dt_s, np.ndarray):  # a period per landing: its coefficients, not cached
             w, half = self._w, 0.5 * dt_s
             d = 2.0 * BUTTERWORTH_DAMPING * w
-            v, r = self._advance(x, (half, 1.0 - half * d, half * w * w, 1.0 + half * d,
-                                     1.0 + half * d + half * half * w * w))  # fmt: skip
+            decay, gain, grow, det = 1.0 - half * d, half * w * w, 1.0 + half * d, 1.0 + half * d + half * half * w * w
             moving = dt_s > 0.0  # (0: that landing's step at its reset, which keeps its state)
-            if moving.all():
-                self._v, self._r, self._x = v, r, x
-            else:
-                self._v, self._r = np.where(moving, v, self._v), np.where(moving, r, self._r)
-                self._x = np.where(moving, x, self._x)
         elif dt_s > 0.0:
-            self._v, self._r = self._advance(x, self._tustin(dt_s))
-            self._x = x
-        return self._v, self._r
-
-    def _advance(self, x: Any, coefficients: tuple[Any, ...]) -> tuple[Any, Any]:
-        """The state after sample ``x``: (I - A dt/2) s_k = (I + A dt/2) s_{k-1} + B dt/2 (x_{k-1} + x_k) with
-        A = [[0, 1], [-w^2, -d]], B = [0, w^2], s = (v, r)."""
-        half, decay, gain, grow, det = coefficients
+            half, decay, gain, grow, det = self._tustin(dt_s)
+            moving = None
+        else:
+            return self._v, self._r
+        # (I - A dt/2) s_k = (I + A dt/2) s_{k-1} + B dt/2 (x_{k-1} + x_k)
+        # with A = [[0, 1], [-w^2, -d]], B = [0, w^2], s = (v, r)
         rhs_v = self._v + half * self._r
         rhs_r = decay * self._r - gain * (self._v - self._x - x)
-        return (grow * rhs_v + half * rhs_r) / det, (rhs_r - gain * rhs_v) / det
+        v, r = (grow * rhs_v + half * rhs_r) / det, (rhs_r - gain * rhs_v) / det
+        if moving is None or moving.all():
+            self._v, self._r, self._x = v, r, x
+        else:
+            self._v, self._r = np.where(moving, v, self._v), np.where(moving, r, self._r)
+            self._x = np.where(moving, x, self._x)
+        return self._v, self._r
 
 
 def make_filter(kind: str, cutoff_hz: float) -> DerivativeFilter:
