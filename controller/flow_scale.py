@@ -24,7 +24,7 @@ alpha)/cos(alpha) and their rates (the roll rate term b_c omega cos(phi - alpha)
     tan(alpha) = (h y2 / 2 + b_c (y1 sin(phi) - omega cos(phi))) / (b_c (omega sin(phi) + y1 cos(phi)))
 
 so a height error is a slope error of the same ratio in tan(alpha) (phi = omega = 0), and the slope is
-unobservable without descent (y1 = 0). :func:`slope_from_flow` is that inversion at one instant; :class:`SlopeFit`
+unobservable without descent (y1 = 0). :func:`slope_terms` are its two sides at one instant; :class:`SlopeFit`
 fits the one slope of a landing to all its instants by weighted least squares on the same relation (its noise
 grows with the height: weights 1/h; 1/h^2 let the last few instants decide). With divergence noise of 0.05 1/s
 the difference y2 of a 20 deg slope is about 1 % of the noise at 10 m (y2 = 2 b_c y1 tan(alpha)/h): then the
@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["HeightScale", "SlopeFit", "slope_from_flow"]
+__all__ = ["HeightScale", "SlopeFit", "slope_terms"]
 
 
 class HeightScale:
@@ -104,15 +104,12 @@ class HeightScale:
         self.h_m, self.sigma_h_m = h0 * e, self.sigma_h0_m * e
 
 
-def slope_from_flow(h_m: float, y1_per_s: float, y2_per_s: float, phi_rad: float, omega_rad_s: float,
-                    b_c_m: float) -> float:  # fmt: skip
-    """The terrain slope [rad] the divergences show at height ``h_m`` (the module docstring's exact inversion of
-    the camera geometry); NaN where it is unobservable (no descent and no roll rate)."""
+def slope_terms(h_m: float, y1_per_s: float, y2_per_s: float, phi_rad: float, omega_rad_s: float,
+                b_c_m: float) -> tuple[float, float]:  # fmt: skip
+    """(numerator, denominator) of the module docstring's tan(alpha) at height ``h_m``: the slope the divergences
+    show is atan of their ratio (unobservable where the denominator is 0: no descent and no roll rate)."""
     s, c = math.sin(phi_rad), math.cos(phi_rad)
-    across = b_c_m * (omega_rad_s * s + y1_per_s * c)
-    if across == 0.0:
-        return math.nan
-    return math.atan((0.5 * h_m * y2_per_s + b_c_m * (y1_per_s * s - omega_rad_s * c)) / across)
+    return 0.5 * h_m * y2_per_s + b_c_m * (y1_per_s * s - omega_rad_s * c), b_c_m * (omega_rad_s * s + y1_per_s * c)
 
 
 class SlopeFit:
@@ -136,9 +133,7 @@ class SlopeFit:
         """Take one instant (skipped while the height is not known)."""
         if not (math.isfinite(h_m) and h_m > 0.0):
             return
-        s, c = math.sin(phi_rad), math.cos(phi_rad)
-        across = self.b_c_m * (omega_rad_s * s + y1_per_s * c)
-        lhs = 0.5 * h_m * y2_per_s + self.b_c_m * (y1_per_s * s - omega_rad_s * c)
+        lhs, across = slope_terms(h_m, y1_per_s, y2_per_s, phi_rad, omega_rad_s, self.b_c_m)
         w = 1.0 / h_m
         sums = self._sums
         sums[0] += w * across * across

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from slopeland.controller.flow_scale import HeightScale, SlopeFit, slope_from_flow
+from slopeland.controller.flow_scale import HeightScale, SlopeFit, slope_terms
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.cosim.plant import get_plant
 from slopeland.verification.cosim.runner import run_scenario
@@ -73,6 +73,12 @@ def test_a_hover_never_identifies_the_scale():
 def sloped_landing():
     scenario = validate_scenario({"id": "slope", "slope_deg": 20.0, "h0_m": 8.0, "setpoint_per_s": -0.3}, "test")
     return run_scenario(scenario, get_plant(ensure_fmu(3)))
+
+
+def slope_from_flow(*args: float) -> float:
+    """The slope one instant shows (NaN where unobservable)."""
+    numerator, denominator = slope_terms(*args)
+    return math.atan(numerator / denominator) if denominator != 0.0 else math.nan
 
 
 def test_the_slope_inverts_the_plants_camera_geometry(sloped_landing):
