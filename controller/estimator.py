@@ -208,6 +208,11 @@ class FlowEstimator:
         self.v_z_mps = self.v_h_mps + ta * self.v_y_mps
         self.a_z_mps2 = self.a_h_mps2 + ta * self.a_y_mps2
 
+    def model_velocity_change(self, t_s: float) -> float:
+        """The model's vertical (h) velocity change from the reset to ``t_s`` [m/s], without bias (the recent
+        history's; earlier instants clamp to its oldest)."""
+        return self._history.at(t_s)[2]
+
     @property
     def bias_h_mps2(self) -> float:
         """Estimated vertical (h) acceleration bias [m/s^2]."""

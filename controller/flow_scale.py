@@ -7,7 +7,9 @@ integral of the vertical acceleration, which the controller models from its own 
 
     h(0) (E(t) y1(t) - y1(0)) = int_0^t a_model + b t,    a_model = (u1 / m) cos(phi) - g
 
-(``u1`` the controller's model of the applied thrust, ``m`` its mass, phi from the IMU). ``b`` is a constant
+(``u1`` the controller's model of the applied thrust, ``m`` its mass, phi from the IMU; each camera frame at its
+capture instant, with the model's velocity change to then, and carried on to the control instant at its
+divergence: the camera delay would otherwise bias the height by the divergence times the delay). ``b`` is a constant
 error of that model: a mass error (10 % of the mass is about 10 % of g near hover), a thrust-factor error, the
 slope's share of the thrust before the roll ((u1/m) sin(phi) tan(alpha), small while phi is held near 0). The
 relation is linear in (h(0), b): :class:`HeightScale` solves it by least squares over the control instants (three
@@ -39,13 +41,14 @@ __all__ = ["HeightScale", "SlopeFit", "slope_terms"]
 
 
 class HeightScale:
-    """Least squares of (h(0), b) from the divergence and the modelled vertical acceleration, step by step.
+    """Least squares of (h(0), b) from the divergence and the modelled vertical velocity change, frame by frame.
 
-    :meth:`update` takes each control instant's time, mean divergence y1 [1/s] (filtered by the caller: noise in
-    y1 biases the fit towards 0) and modelled vertical acceleration [m/s^2] over the period ending there;
-    :attr:`h_m` and :attr:`sigma_h_m` are the current height estimate and its standard deviation (inf until the
-    motion identifies the scale). ``estimate_bias=False`` trusts the model (b = 0): then a free fall from rest,
-    whose psi is proportional to t, identifies h(0) too (with b it cannot: h(0) and b trade off exactly).
+    :meth:`update` takes each camera frame's capture time, its mean divergence y1 [1/s] (noise in y1 biases the
+    fit towards 0) and the model's vertical velocity change from the start to that instant [m/s];
+    :attr:`h_m` and :attr:`sigma_h_m` are the height estimate at the last frame and its standard deviation (inf
+    until the motion identifies the scale), :meth:`predicted` carries them to a later instant.
+    ``estimate_bias=False`` trusts the model (b = 0): then a free fall from rest, whose psi is proportional to t,
+    identifies h(0) too (with b it cannot: h(0) and b trade off exactly).
     """
 
     def __init__(self, estimate_bias: bool = True) -> None:
@@ -55,33 +58,42 @@ class HeightScale:
     def reset(self, t0_s: float, y1_per_s: float) -> None:
         """Start at ``t0_s`` with the first divergence (the integrals start there)."""
         self._t0_s, self._t_prev_s, self._y1_0, self._y1_prev = t0_s, t0_s, y1_per_s, y1_per_s
-        self._log_e = 0.0  # log E(t) = int y1
-        self._dv = 0.0  # int a_model [m/s]
+        self.log_e = 0.0
+        """log E at the last frame, the divergence's integral since the start: h = h(0) exp(log_e)."""
         self._n = 0
         self._sums = [0.0] * 6  # S_pp, S_pt, S_tt, S_pv, S_tv, S_vv (p = psi, t = -time, v = dv)
         self.h0_m, self.b_mps2 = math.nan, math.nan
         self.sigma_h0_m = math.inf
         self.h_m, self.sigma_h_m = math.nan, math.inf
 
-    def update(self, t_s: float, y1_per_s: float, a_model_mps2: float, fit: bool = True) -> None:
-        """Take the instant ``t_s``: y1 there, the modelled vertical acceleration over the period ending there;
-        ``fit=False``: the fit is kept as it is and only carried along the divergence's integral (h = h(0) E)."""
+    def update(self, t_s: float, y1_per_s: float, dv_mps: float, fit: bool = True) -> None:
+        """Take the frame captured at ``t_s``: its y1, the model's velocity change since the start to then;
+        ``fit=False``: the fit is kept as it is and only carried along the divergence's integral."""
         dt = t_s - self._t_prev_s
         if dt <= 0.0:
             return
-        self._log_e += 0.5 * (y1_per_s + self._y1_prev) * dt  # trapezoid: y1 is sampled
-        self._dv += a_model_mps2 * dt
+        self.log_e += 0.5 * (y1_per_s + self._y1_prev) * dt  # trapezoid: y1 is sampled
         self._t_prev_s, self._y1_prev = t_s, y1_per_s
-        e = math.exp(self._log_e)
+        e = math.exp(self.log_e)
         if not fit:
             self.h_m, self.sigma_h_m = self.h0_m * e, self.sigma_h0_m * e
             return
-        psi, tau, dv = e * y1_per_s - self._y1_0, -(t_s - self._t0_s), self._dv
+        psi, tau = e * y1_per_s - self._y1_0, -(t_s - self._t0_s)
         s = self._sums
-        for i, value in enumerate((psi * psi, psi * tau, tau * tau, psi * dv, tau * dv, dv * dv)):
+        for i, value in enumerate((psi * psi, psi * tau, tau * tau, psi * dv_mps, tau * dv_mps, dv_mps * dv_mps)):
             s[i] += value
         self._n += 1
         self._solve(e)
+
+    def shape(self, t_s: float) -> float:
+        """E at ``t_s`` (the last frame's, carried on at its divergence): h(t) = h(0) E(t)."""
+        return math.exp(self.log_e + self._y1_prev * (t_s - self._t_prev_s))
+
+    def predicted(self, t_s: float) -> tuple[float, float]:
+        """(height [m], sigma [m]) at ``t_s``, after the last frame (the camera delay): carried on at its
+        divergence."""
+        e = self.shape(t_s)
+        return self.h0_m * e, self.sigma_h0_m * e
 
     def _solve(self, e: float) -> None:
         s_pp, s_pt, s_tt, s_pv, s_tv, s_vv = self._sums

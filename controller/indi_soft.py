@@ -124,13 +124,13 @@ class IndiSoftController(LandingController):
         cfg = self.config
         est = self._estimator
         est.update(t_s, m, x.a1_N)
-        scale = self._scale  # the flow-only estimates (module docstring): the height fitted during the descent
-        scale.update(t_s, x.y1, x.a1_N / cfg.m_kg * math.cos(m.phi) - cfg.g_mps2, fit=not self._final)
         self._imu.append((t_s, m.phi, m.omega))
-        if self._roll is None and m.new_frame:  # each frame once, with the IMU of its capture instant
+        if m.new_frame:  # the flow-only estimates (module docstring), each frame at its capture instant
             t_f = min(m.frame_time_s, t_s)
-            _, phi_f, omega_f = min(self._imu, key=lambda row: abs(row[0] - t_f))
-            self._slope.update(scale.h_m, x.y1, x.y2, phi_f, omega_f)
+            self._scale.update(t_f, x.y1, est.model_velocity_change(t_f), fit=not self._final)
+            if self._roll is None:
+                _, phi_f, omega_f = min(self._imu, key=lambda row: abs(row[0] - t_f))
+                self._slope.update(self._scale.h_m, x.y1, x.y2, phi_f, omega_f)
         if not self._final and m.h <= cfg.final_height_m:
             self._final = True
             self._plan = self._make_plan(m.alpha)
@@ -176,8 +176,8 @@ class IndiSoftController(LandingController):
     def _flow_estimates(self) -> tuple[float, float, float, float]:
         """(h_est [m], its sigma, alpha_est [rad], its sigma) from the flows, the IMU and the thrust model; NaN
         where not identified yet."""
-        scale, slope = self._scale, self._slope
-        values = (scale.h_m, scale.sigma_h_m, slope.alpha_rad, slope.sigma_rad)
+        slope = self._slope
+        values = (*self._scale.predicted(self._t_prev_s), slope.alpha_rad, slope.sigma_rad)
         h, sigma_h, alpha, sigma_alpha = (v if math.isfinite(v) else math.nan for v in values)
         return h, sigma_h, alpha, sigma_alpha
 

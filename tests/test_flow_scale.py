@@ -19,10 +19,12 @@ G_MPS2, STEP_S = 9.81, 0.01
 
 
 def fly(estimator: HeightScale, y1, mean_accel, steps: int) -> HeightScale:
-    """Feed ``steps`` control instants: y1(t) and the mean model acceleration over the period ending at t."""
+    """Feed ``steps`` frames: y1(t) and the model's velocity change to t (``mean_accel``: over each period)."""
     estimator.reset(0.0, y1(0.0))
+    dv = 0.0
     for k in range(1, steps + 1):
-        estimator.update(k * STEP_S, y1(k * STEP_S), mean_accel(k * STEP_S))
+        dv += mean_accel(k * STEP_S) * STEP_S
+        estimator.update(k * STEP_S, y1(k * STEP_S), dv)
     return estimator
 
 
