@@ -16,8 +16,9 @@ from typing import Any
 from slopeland.errors import ConfigError, ended_by, foreign_exit
 
 from .base import Controller, Measurements
-from .config import CommonConfig, IndiConfig, IndiSoftConfig, PidConfig
+from .config import CommonConfig, IndiConfig, IndiFlowConfig, IndiSoftConfig, PidConfig
 from .indi import IndiController
+from .indi_flow import IndiFlowController
 from .indi_soft import IndiSoftController
 from .pid import PidController
 
@@ -27,6 +28,8 @@ __all__ = [
     "Controller",
     "IndiConfig",
     "IndiController",
+    "IndiFlowConfig",
+    "IndiFlowController",
     "IndiSoftConfig",
     "IndiSoftController",
     "Measurements",
@@ -40,6 +43,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "indi": IndiController,
     "pid": PidController,
     "indi-soft": IndiSoftController,
+    "indi-flow": IndiFlowController,
 }
 
 

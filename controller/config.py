@@ -274,3 +274,20 @@ class IndiSoftConfig(CommonConfig):
     bias_psd_m2ps5: float = setting(
         0.05, "Estimator: random-walk PSD of the model acceleration bias [m^2/s^5].", gt=0.0
     )
+
+
+@dataclass(frozen=True, kw_only=True)
+class IndiFlowConfig(IndiSoftConfig):
+    """``indi-flow``: ``indi-soft`` on its own height and slope estimates from the flows, the IMU and its thrust
+    (:mod:`.flow_scale`), never the oracle's; these are what it assumes before the flows identify them."""
+
+    h_prior_m: float = setting(
+        10.0, "Height assumed until the flows identify it [m] (carried along the divergence's integral).", gt=0.0
+    )
+    h_identified_rel: float = setting(
+        0.05, "The height estimate is used once its sigma is below this fraction of it [-].", gt=0.0
+    )
+    alpha_prior_deg: float = setting(0.0, "Slope assumed until the flows identify it [deg].", ge=-60.0, le=60.0)
+    alpha_identified_deg: float = setting(
+        10.0, "The slope estimate is used once its sigma (one frame's scatter, a bound) is below this [deg].", gt=0.0
+    )

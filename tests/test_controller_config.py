@@ -10,6 +10,7 @@ from slopeland.controller import (
     CONTROLLERS,
     IndiConfig,
     IndiController,
+    IndiFlowController,
     IndiSoftController,
     PidConfig,
     PidController,
@@ -77,7 +78,8 @@ def test_config_is_frozen_and_validated_on_direct_construction():
 
 
 def test_registry_and_user_class():
-    assert {"indi": IndiController, "pid": PidController, "indi-soft": IndiSoftController} == CONTROLLERS
+    assert {"indi": IndiController, "pid": PidController, "indi-soft": IndiSoftController,
+            "indi-flow": IndiFlowController} == CONTROLLERS  # fmt: skip
     ctrl = make_controller("indi", {"k1_per_s": 1.5, "setpoint_per_s": -0.3})
     assert isinstance(ctrl, Controller) and ctrl.config.k1_per_s == 1.5
     user = make_controller("slopeland.controller.pid:PidController", {"kp1_Ns": 2})

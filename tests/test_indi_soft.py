@@ -293,7 +293,8 @@ def test_soft_scenarios_are_their_indi_counterparts_with_the_other_controller():
     by_id = {s.id: s for s in load_scenario_set(default_scenarios_path())}
     soft_ids = [sid for sid in by_id if sid.startswith("soft-")]
     assert soft_ids == list(SOFT_COUNTERPARTS)  # appended after the existing ones, in this order
-    assert list(by_id).index(soft_ids[0]) == len(by_id) - len(soft_ids)
+    flow_ids = [sid for sid in by_id if sid.startswith("flow-")]  # (appended after them: test_indi_flow.py)
+    assert list(by_id).index(soft_ids[0]) == len(by_id) - len(soft_ids) - len(flow_ids)
     requirements = load_requirements(BUILTIN)
     for soft_id, indi_id in SOFT_COUNTERPARTS.items():
         soft, indi = by_id[soft_id], by_id[indi_id]
