@@ -270,7 +270,9 @@ def test_faulting_plant_errors_are_recorded_and_the_campaign_completes(tmp_path,
     assert replay.endswith(f"--index 2 --plant {fault_fmu}")
     junit = ET.parse(out / "junit.xml").getroot()
     must = sum(r["severity"] == "must" for r in json.loads((out / "results.json").read_text())["requirements"])
-    assert len(junit) == 10 and int(junit.get("errors")) == 8 * must  # the errored runs' gating cells
+    assert (
+        len(junit.findall("testsuite")) == 10 and int(junit.get("errors")) == 8 * must
+    )  # the errored runs' gating cells
 
 
 def test_dask_contains_the_same_faults(tmp_path, fault_fmu, dask_executor):

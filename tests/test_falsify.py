@@ -23,6 +23,7 @@ from slopeland.verification.falsify.objective import ERRORED_FIRST
 from slopeland.verification.falsify.store import record_key
 from slopeland.verification.jsondata import plain
 from slopeland.verification.monitors.requirements import default_requirements_path
+from slopeland.verification.monitors.sources import BUILTIN_FILES
 from slopeland.verification.outdir import owned_folder
 
 DISPERSIONS = """
@@ -259,7 +260,7 @@ def test_every_falsifying_case_replays_bit_for_bit(short_spec, tmp_path, capsys)
         assert toml == out / "falsifying" / f"{rid}.toml"
         for suffix in (".parquet", ".png", ".rrd"):
             assert toml.with_suffix(suffix).stat().st_size > 0
-        files = [default_requirements_path() / name for name in ("landing.toml", "strict.toml")]  # the built-in set
+        files = [default_requirements_path() / name for name in BUILTIN_FILES]  # the built-in set, file by file
         flags = " ".join(f"--requirements {f}" for f in files)
         assert entry["replay"]["command"] == f"slopeland run {toml.resolve()} --check {flags}"
         stored = by_key[(rid, entry["falsifying_simulation"])]

@@ -15,7 +15,8 @@ from slopeland.verification.monitors import requirements as rq
 from slopeland.verification.monitors.stl import parse
 
 DEFAULT_SET = Path(__file__).resolve().parents[1] / "requirements"
-TAGS = {"paper", "horizontal", "sloped", "indi", "pid", "baseline", "sensing", "noise", "delay", "drift_off"}
+TAGS = {"paper", "horizontal", "sloped", "indi", "pid", "baseline", "sensing", "noise", "delay", "drift_off",
+        "indi-flow"}  # fmt: skip
 SIGNALS = {
     # trace.py standard columns
     *("t", "Y", "Z", "phi", "vY", "vZ", "omega", "h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R"),
@@ -24,7 +25,7 @@ SIGNALS = {
     *("u1", "u2", "phi_deg", "alpha_deg", "roll_error_deg", "track_error", "u1_demand", "u2_demand"),
     # controller signals
     *("y1", "y2", "y3", "y1_dot", "y2_dot", "nu1", "nu2", "nu3", "du1", "du2", "du1_drift"),
-    *("roll_engaged", "drift_engaged"),
+    *("roll_engaged", "drift_engaged", "h_est", "alpha_est"),
 }
 COMMON = """title = "t"
 text = "x"
@@ -54,6 +55,8 @@ def landing_trace(n: int = 300, dt: float = 0.05) -> Trace:
         "phi_deg": np.where(rolling, 20.0 * (1.0 - np.exp(-(t - 10.0) / 0.7)) + 0.5, 0.0),
         "h": 10.0 * np.exp(-0.2 * t) + 0.2,
         "roll_engaged": rolling.astype(float),
+        "h_est": (10.0 * np.exp(-0.2 * t) + 0.2) * (1.0 + 0.03 * np.sin(t)),  # a flow-only controller's estimates
+        "alpha_est": np.radians(20.0) + 0.01 * np.cos(t),
     }
     events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "touchdown": 14.0, "descent_end": 14.0, "end": float(t[-1])}
     metrics = {
@@ -138,8 +141,9 @@ def test_default_set_is_vectorised_on_a_long_trace() -> None:
 
     def calls(n: int) -> int:
         trace = landing_trace(n=n, dt=0.004)
-        assert len(rq.evaluate_all(requirements, trace, "long", ["sloped"])) == len(requirements)
-        return python_calls(lambda: rq.evaluate_all(requirements, trace, "long", ["sloped"]))
+        tags = ["sloped", "indi-flow"]  # every requirement applies
+        assert len(rq.evaluate_all(requirements, trace, "long", tags)) == len(requirements)
+        return python_calls(lambda: rq.evaluate_all(requirements, trace, "long", tags))
 
     assert calls(20_000) - calls(5000) < (20_000 - 5000) / 100
 
@@ -410,3 +414,10 @@ def test_checked_signals_and_threshold_scale_walk_a_3000_term_chain_without_recu
     (signal,) = checked_signals(requirement)  # one signal, its limit from the last comparison
     assert (signal.label, signal.signals, signal.lower, signal.upper) == ("u1", ("u1",), None, 2999.0)
     assert threshold_scale(requirement) == 2999.0
+
+
+def test_the_builtin_load_order_names_every_shipped_spec() -> None:
+    from slopeland.verification.monitors.sources import BUILTIN_FILES, requirement_files
+
+    assert sorted(BUILTIN_FILES) == sorted(p.name for p in DEFAULT_SET.glob("*.toml"))
+    assert [p.name for p in requirement_files(rq.BUILTIN)] == list(BUILTIN_FILES)  # the landing set first

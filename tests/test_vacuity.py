@@ -2,8 +2,9 @@
 
 A check that cannot fail on any trace is a defect (LND-ACT-001/002 once checked the already clipped command and
 could not). For each requirement of ``requirements/landing.toml`` one scenario below flies a landing whose
-trace violates it, and the test asserts FAIL with a margin or reason that shows why; a requirement added to the
-file without a case here fails :func:`test_every_builtin_requirement_has_a_violating_landing`.
+trace violates it, and the test asserts FAIL with a margin or reason that shows why (and so for
+``requirements/estimation.toml`` and ``strict.toml``); a requirement added to a file without a case here fails
+:func:`test_every_builtin_requirement_has_a_violating_landing`.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ SLOPE20 = {"slope_deg": 20.0}  # the paper's literal drift compensation cuts thr
 NO_ROLL = {"slope_deg": 20.0, "controller": {"name": "indi", "epsilon_y_per_s": 10.0}}  # roll never engages
 DELAYED = {"slope_deg": 20.0, "duration_s": 40.0, "sensors": {"camera_rate_hz": 30.0, "camera_delay_s": 0.067}}
 NOISY = {"seed": 2, "sensors": {"div_noise_std_per_s": 0.05}}  # raw |y2| engagement under noise: the vehicle flips
+FLOW = {"slope_deg": 20.0, "tags": ["indi-flow"], "controller": {"name": "indi-flow"}}  # both oracles off:
+ORACLES_OFF = {"height_source": "none", "slope_source": "none"}  # the estimator requirements apply
 #: requirement id -> (scenario keys, why the landing violates it)
 CASES: dict[str, tuple[dict, str]] = {
     "LND-TRK-001": (SLOPE20, "the thrust cut of the drift law drags y1 far from the setpoint"),
@@ -37,6 +40,17 @@ CASES: dict[str, tuple[dict, str]] = {
     "LND-ATT-001": ({"phi0_deg": 15.0}, "starts 15 deg off a flat terrain"),
     "LND-ATT-002": (NOISY, "noise on y2 engages roll at the top of the descent"),
     "LND-FP-001": ({"controller": {"name": "test_vacuity:EarlyFinalPhase"}}, "declares its final phase at 10 m"),
+    "EST-H-001": (
+        {**FLOW, "plant": {"m": 0.9}, "sensors": ORACLES_OFF},
+        "a 29 % mass error: the model error varies with the thrust, not the constant the fit takes",
+    ),
+    "EST-A-001": (
+        {
+            **FLOW,
+            "sensors": {"camera_rate_hz": 30.0, "div_noise_std_per_s": 0.05, "div_noise_prop": 0.1, **ORACLES_OFF},
+        },
+        "divergence noise drowns the slope's share of y2",
+    ),
     "STR-TD-001": (SLOPE20, "touchdown at about 1.6 m/s"),
     "STR-TD-002": (SLOPE20, "sliding down the slope at touchdown"),
     "STR-TD-003": (NO_ROLL, "level attitude on a 20 deg slope"),

@@ -69,7 +69,7 @@ def test_passing_set_exits_0_and_writes_every_output(slopeland: Cli, tmp_path: P
     page = (out / "report.html").read_text()
     assert "<img src='data:image/png;base64," in page and "<img src='plots/" not in page  # self-contained
     suites = ET.parse(out / "junit.xml").getroot().iter("testsuite")
-    cases = [c for s in suites for c in s.iter("testcase")]
+    cases = [c for s in suites for c in s.iter("testcase") if c.find("skipped") is None]  # (n/a: no verdict)
     results = json.loads((out / "results.json").read_text())
     assert len(cases) == sum(len(s["verdicts"]) for s in results["scenarios"])
     assert results["provenance"]["fmu_sha256"]

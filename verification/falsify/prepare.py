@@ -101,10 +101,19 @@ def _select(requirements: list[Requirement], only: tuple[str, ...], tags: tuple[
     if refused and (only or not kept):
         rid, why = next(iter(refused.items()))
         raise ConfigError(f"{by_id[rid].source} [{rid}]: cannot be falsified: {why}")
-    if refused:
-        print(f"note: not searched ({len(refused)}): " + "; ".join(f"{rid} {why}" for rid, why in refused.items()),
+    noted = {rid: why for rid, why in refused.items() if not _for_other_controllers(by_id[rid], tags)}
+    if noted:
+        print(f"note: not searched ({len(noted)}): " + "; ".join(f"{rid} {why}" for rid, why in noted.items()),
               file=sys.stderr)  # fmt: skip
     return kept
+
+
+def _for_other_controllers(requirement: Requirement, tags: tuple[str, ...]) -> bool:
+    """Whether ``requirement`` applies only to the scenarios of built-in controllers the spec does not fly (as
+    requirements/estimation.toml's to ``indi-flow``): not worth a note."""
+    from slopeland.controller import CONTROLLERS
+
+    return not applicable(requirement, tags) and set(requirement.applies_to) <= set(CONTROLLERS)
 
 
 def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:

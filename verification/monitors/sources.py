@@ -34,11 +34,19 @@ def as_sources(sources: str | Path | Sequence[str | Path]) -> RequirementSources
     return tuple(str(s) for s in sources)
 
 
+BUILTIN_FILES = ("landing.toml", "strict.toml", "estimation.toml")
+"""The built-in specs in load order (the order they were added: reports and tables list the landing set first)."""
+
+
 def requirement_files(sources: str | Path | Sequence[str | Path]) -> list[Path]:
-    """The requirement files of the sources in load order: a folder's ``*.toml`` sorted by name, then the next."""
+    """The requirement files of the sources in load order: the built-in ones in :data:`BUILTIN_FILES` order, a
+    folder's ``*.toml`` sorted by name, then the next source."""
     files: list[Path] = []
     for source in as_sources(sources):
-        path = default_requirements_path() if source == BUILTIN else Path(source)
+        if source == BUILTIN:
+            files += [default_requirements_path() / name for name in BUILTIN_FILES]
+            continue
+        path = Path(source)
         found = sorted(path.glob("*.toml")) if path.is_dir() else [path]
         if not found:
             raise SpecError(f"{path}: no *.toml requirement files")
