@@ -78,10 +78,14 @@ class HeightScale:
         if not fit:
             self.h_m, self.sigma_h_m = self.h0_m * e, self.sigma_h0_m * e
             return
-        psi, tau = e * y1_per_s - self._y1_0, -(t_s - self._t0_s)
+        psi, tau, dv = e * y1_per_s - self._y1_0, -(t_s - self._t0_s), dv_mps
         s = self._sums
-        for i, value in enumerate((psi * psi, psi * tau, tau * tau, psi * dv_mps, tau * dv_mps, dv_mps * dv_mps)):
-            s[i] += value
+        s[0] += psi * psi
+        s[1] += psi * tau
+        s[2] += tau * tau
+        s[3] += psi * dv
+        s[4] += tau * dv
+        s[5] += dv * dv
         self._n += 1
         self._solve(e)
 

@@ -1,23 +1,33 @@
 """``indi-flow``: :mod:`.indi_soft` flown on the vehicle's own height and slope, never the oracle's (issue 23).
 
-Each step the controller replaces the oracle inputs of the measurements (``h``, ``alpha``) with its estimates
-from the flows, the IMU and its own thrust (:mod:`.flow_scale`, which ``indi-soft`` already records as
-``h_est`` / ``alpha_est``), so the descent, the final-phase trigger, the touchdown plan and the effectiveness all
-run on them. Until the flows identify the height (its sigma under ``h_identified_rel`` of it) the controller
-assumes ``h_prior_m`` carried along the divergence's integral; until they identify the slope (sigma under
-``alpha_identified_deg``) it assumes ``alpha_prior_deg``. The estimates come from the frames before this step's
-(the height carried on to the step from the last of them at its divergence). Whatever the scenario's oracle
-sources are, it reads neither.
+Each step the controller estimates the height and the slope from the cameras, the IMU and its own thrust
+(:mod:`.flow_scale`): the height scale fitted over the descent's camera frames, each at its capture instant with
+the model's velocity change to then (:meth:`~.estimator.FlowEstimator.model_velocity_change`), and carried along
+the divergence's integral; the slope fitted over the frames until the roll starts, each with the IMU of its
+capture instant. It records them as signals (``h_est``, ``h_est_sigma``, ``alpha_est``, ``alpha_est_sigma``) and
+replaces the oracle inputs of the measurements (``h``, ``alpha``) with them, so the descent, the final-phase
+trigger, the touchdown plan and the effectiveness all run on them. Until the flows identify the height (its
+sigma under ``h_identified_rel`` of it) the controller assumes ``h_prior_m`` carried along the divergence's
+integral; until they identify the slope (sigma under ``alpha_identified_deg``) it assumes ``alpha_prior_deg``. The
+estimates come from the frames before this step's (the height carried on to the step from the last of them at
+its divergence). Whatever the scenario's oracle sources are, it reads neither.
 """
 
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from collections import deque
+from typing import Any, ClassVar
 
 from .base import Measurements
 from .config import IndiFlowConfig
+from .flow_scale import HeightScale, SlopeFit
 from .indi_soft import IndiSoftController
+from .stepper import StepInputs
+
+IMU_ROWS = 32
+"""Control instants of IMU readings kept to pair each camera frame with the roll of its capture instant: 0.3 s
+at the 100 Hz default rate, beyond the longest camera delay the sensor layer is run with."""
 
 
 class IndiFlowController(IndiSoftController):
@@ -25,14 +35,45 @@ class IndiFlowController(IndiSoftController):
 
     config_type: ClassVar[type[IndiFlowConfig]] = IndiFlowConfig
     config: IndiFlowConfig
+    law_signals: ClassVar[tuple[str, ...]] = (*IndiSoftController.law_signals, "h_est", "h_est_sigma", "alpha_est",
+                                              "alpha_est_sigma")  # fmt: skip
+
+    def _configure_law(self) -> None:
+        super()._configure_law()
+        self._scale = HeightScale()
+        self._slope = SlopeFit(self.config.b_c_m)
+        self._imu: deque[tuple[float, float, float]] = deque(maxlen=IMU_ROWS)
+        self._m = Measurements()
 
     def reset(self, t0_s: float, measurements: Measurements) -> None:
         """Start on the priors."""
-        self._m = Measurements()
-        super().reset(t0_s, self._own(measurements, self.config.h_prior_m, math.radians(self.config.alpha_prior_deg)))
+        cfg = self.config
+        super().reset(t0_s, self._own(measurements, cfg.h_prior_m, math.radians(cfg.alpha_prior_deg)))
+        self._scale.reset(t0_s, 0.5 * (measurements.div_L + measurements.div_R))
+        self._slope.reset()
+        self._imu.clear()
 
     def step(self, t_s: float, measurements: Measurements) -> tuple[float, float]:
         return super().step(t_s, self._own(measurements, *self._estimates(t_s)))
+
+    def _sense(self, t_s: float, m: Measurements) -> StepInputs:
+        """The ``indi-soft`` stage, then this step's frame into the estimates."""
+        final, rolling = self._final, self._roll is not None  # (as they were when the frame arrived)
+        x = super()._sense(t_s, m)
+        self._imu.append((t_s, m.phi, m.omega))
+        if m.new_frame:
+            t_f = min(m.frame_time_s, t_s)
+            self._scale.update(t_f, x.y1, self._estimator.model_velocity_change(t_f), fit=not final)
+            if not rolling:
+                _, phi_f, omega_f = self._imu_at(t_f, t_s, x.dt_s)
+                self._slope.update(self._scale.h_m, x.y1, x.y2, phi_f, omega_f)
+        return x
+
+    def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[Any, ...]]:
+        base1, du1, base2, du2, values = super()._increments(x)
+        h, sigma_h = self._scale.predicted(x.t_s)
+        estimates = (h, sigma_h, self._slope.alpha_rad, self._slope.sigma_rad)
+        return base1, du1, base2, du2, (*values, *(v if math.isfinite(v) else math.nan for v in estimates))
 
     def _estimates(self, t_s: float) -> tuple[float, float]:
         """(height [m], slope [rad]) to fly on at ``t_s``: the estimates once identified (the height carried on
@@ -43,6 +84,11 @@ class IndiFlowController(IndiSoftController):
             h = cfg.h_prior_m * scale.shape(t_s)
         identified = math.isfinite(slope.alpha_rad) and slope.sigma_rad < math.radians(cfg.alpha_identified_deg)
         return h, slope.alpha_rad if identified else math.radians(cfg.alpha_prior_deg)
+
+    def _imu_at(self, t_f: float, t_s: float, dt_s: float) -> tuple[float, float, float]:
+        """The IMU row of the control instant nearest ``t_f`` (the instants are a period apart)."""
+        back = round((t_s - t_f) / dt_s) if dt_s > 0.0 else 0
+        return self._imu[-1 - min(back, len(self._imu) - 1)]
 
     def _own(self, m: Measurements, h_m: float, alpha_rad: float) -> Measurements:
         """``m`` with the oracle inputs replaced (one object, refilled)."""

@@ -18,33 +18,20 @@ Per step (on top of the shared frame of :mod:`.stepper`):
 The sensed inputs are those of the paper's vehicle (two local divergences, ventral flow, IMU roll and rate) and
 the paper's height and slope oracle (``Measurements.h`` as the flows' metric scale and in the effectiveness,
 ``Measurements.alpha`` as the alignment target); it never reads plant truth.
-
-Beside the law, it estimates the height and the slope from the flows, the IMU and its own thrust alone
-(:mod:`.flow_scale`; issue 23) and records them as signals (``h_est``, ``alpha_est`` and their sigmas) to set
-against the oracle and the truth; the law does not use them yet. The height scale is fitted during the descent
-on the measured mean divergence and then carried along the divergence's integral (the roll couples the slope
-into the vertical acceleration the fit models); the slope is fitted until the roll starts (in the roll the
-camera frames' delay against the IMU's roll rate would dominate the relation it fits).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import ClassVar
 
 from .base import Measurements
 from .config import IndiSoftConfig
 from .estimator import FlowEstimator
 from .final_phase import RollProfile, TouchdownPlan, plan_touchdown, terminal_descent_speed
-from .flow_scale import HeightScale, SlopeFit
 from .indi import indi_increment
 from .stepper import LandingController, StepInputs
 from .touchdown import attitude_hold_Nm, clamp
-
-IMU_ROWS = 32
-"""Control instants of IMU readings kept to pair each camera frame with the roll of its capture instant: 0.3 s
-at the 100 Hz default rate, beyond the longest camera delay the sensor layer is run with."""
 
 
 class IndiSoftController(LandingController):
@@ -64,10 +51,6 @@ class IndiSoftController(LandingController):
         "t_go",
         "phi_cmd",
         "vz_ref",
-        "h_est",
-        "h_est_sigma",
-        "alpha_est",
-        "alpha_est_sigma",
     )
     event_names: ClassVar[tuple[str, ...]] = ("final_phase",)  # roll/drift engagement are events always
 
@@ -86,9 +69,6 @@ class IndiSoftController(LandingController):
         self._roll_accel_rad_s2 = cfg.roll_torque_fraction * cfg.u2_max_Nm / cfg.Ixx_kgm2
         self._tilt_max_rad = math.radians(cfg.tilt_max_deg)
         self._attitude_lag_s = cfg.attitude_hold_kd_per_s / cfg.attitude_hold_kp_per_s2
-        self._scale = HeightScale()
-        self._slope = SlopeFit(cfg.b_c_m)
-        self._imu: deque[tuple[float, float, float]] = deque(maxlen=IMU_ROWS)
         self._reset_law()
 
     def _reset_law(self) -> None:
@@ -106,9 +86,6 @@ class IndiSoftController(LandingController):
         """
         super().reset(t0_s, measurements)
         self._estimator.reset(t0_s, measurements)
-        self._scale.reset(t0_s, 0.5 * (measurements.div_L + measurements.div_R))
-        self._slope.reset()
-        self._imu.clear()
         self._plan = self._make_plan(measurements.alpha)
 
     def _make_plan(self, alpha_rad: float) -> TouchdownPlan:
@@ -124,13 +101,6 @@ class IndiSoftController(LandingController):
         cfg = self.config
         est = self._estimator
         est.update(t_s, m, x.a1_N)
-        self._imu.append((t_s, m.phi, m.omega))
-        if m.new_frame:  # the flow-only estimates (module docstring), each frame at its capture instant
-            t_f = min(m.frame_time_s, t_s)
-            self._scale.update(t_f, x.y1, est.model_velocity_change(t_f), fit=not self._final)
-            if self._roll is None:
-                _, phi_f, omega_f = min(self._imu, key=lambda row: abs(row[0] - t_f))
-                self._slope.update(self._scale.h_m, x.y1, x.y2, phi_f, omega_f)
         if not self._final and m.h <= cfg.final_height_m:
             self._final = True
             self._plan = self._make_plan(m.alpha)
@@ -169,17 +139,8 @@ class IndiSoftController(LandingController):
             du1 = indi_increment(nu_h, est.a_h_mps2, x.g1 * h_m)
         u2, phi_cmd = self._roll_moment(x)
         values = (float(self._final), y1, y1_dot, est.v_h_mps, est.v_y_mps, est.v_z_mps, est.y_m,
-                  est.bias_h_mps2, min(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps,
-                  *self._flow_estimates())  # fmt: skip
+                  est.bias_h_mps2, min(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps)  # fmt: skip
         return x.a1_N, du1, 0.0, u2, values
-
-    def _flow_estimates(self) -> tuple[float, float, float, float]:
-        """(h_est [m], its sigma, alpha_est [rad], its sigma) from the flows, the IMU and the thrust model; NaN
-        where not identified yet."""
-        slope = self._slope
-        values = (*self._scale.predicted(self._t_prev_s), slope.alpha_rad, slope.sigma_rad)
-        h, sigma_h, alpha, sigma_alpha = (v if math.isfinite(v) else math.nan for v in values)
-        return h, sigma_h, alpha, sigma_alpha
 
     def _overdue(self, t_s: float) -> bool:
         """No contact yet at ``t_s`` although the planned hold after the roll has passed by ``contact_watchdog_s``."""
