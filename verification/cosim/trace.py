@@ -56,6 +56,7 @@ MEASUREMENT_COLUMNS: tuple[Column, ...] = (
 DERIVED_COLUMNS: tuple[Column, ...] = (
     Column("phi_deg", "deg", "roll angle phi in degrees", "derived"),
     Column("alpha_deg", "deg", "terrain slope alpha in degrees", "derived"),
+    Column("alpha_est_deg", "deg", "the controller's own slope estimate alpha_est in degrees (indi-flow)", "derived"),
     Column("roll_error_deg", "deg", "roll alignment error phi - alpha", "derived"),
     Column("track_error", "1/s", "divergence tracking error y1 - setpoint", "derived"),
     Column("y1", "1/s", "mean measured divergence (eq:output), unless the controller reports its own", "derived"),
@@ -105,7 +106,7 @@ def derived_columns(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         y1, y2 = divergence_outputs(cols["meas_div_L"], cols["meas_div_R"])
         cols.setdefault("y1", y1)
         cols.setdefault("y2", y2)
-    for deg, rad in (("phi_deg", "phi"), ("alpha_deg", "alpha")):
+    for deg, rad in (("phi_deg", "phi"), ("alpha_deg", "alpha"), ("alpha_est_deg", "alpha_est")):
         if deg not in cols and rad in cols:
             cols[deg] = np.degrees(cols[rad])
     if "roll_error_deg" not in cols and "phi_deg" in cols and "alpha_deg" in cols:

@@ -85,7 +85,7 @@ def _command_plot(key: str, title: str) -> Plot:
 #: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), then the flow observables.
 #: (Plain ASCII where the viewer's font lacks a glyph: it has no combining dot for ḣ.)
 PLOTS: tuple[Plot, ...] = (
-    Plot("h", "height h [m]", (Series("h", "h", BLUE),)),
+    Plot("h", "height h [m]", (Series("h", "h", BLUE), Series("h_est", "h estimate", ORANGE))),
     Plot("hdot", "vertical speed vZ and dh/dt [m/s]", (Series("vZ", "vZ", BLUE), Series("hdot", "dh/dt", GREY, 1.0))),
     Plot("y1", "mean divergence y1 [1/s]", (Series("y1", "y1", BLUE), Series("setpoint", "θ*", GREY))),
     Plot(
@@ -99,7 +99,11 @@ PLOTS: tuple[Plot, ...] = (
     ),
     Plot("drift", "lateral drift Y − Y(0) [m]", (Series(DRIFT, "Y − Y(0)", BLUE),)),
     Plot("vY", "lateral speed vY [m/s]", (Series("vY", "vY", BLUE),)),
-    Plot("phi", "roll φ and slope α [deg]", (Series("phi_deg", "φ", BLUE), Series("alpha_deg", "α", GREY))),
+    Plot(
+        "phi",
+        "roll φ and slope α [deg]",
+        (Series("phi_deg", "φ", BLUE), Series("alpha_deg", "α", GREY), Series("alpha_est_deg", "α estimate", ORANGE)),
+    ),
     Plot("roll_error", "roll error φ − α [deg]", (Series("roll_error_deg", "φ − α", BLUE),)),
     _command_plot("u1", "thrust u1 [N]"),
     _command_plot("u2", "moment u2 [N·m]"),

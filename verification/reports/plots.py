@@ -55,7 +55,11 @@ class Panel:
 
 
 PANELS = (
-    Panel("height h [m]", (Series("h", "h"),), ("h_L", "h_R", "meas_h", "h_roll_engaged_m")),
+    Panel(
+        "height h [m], its estimate h_est (dotted)",
+        (Series("h", "h"), Series("h_est", "h_est", ":")),
+        ("h_L", "h_R", "meas_h", "h_roll_engaged_m"),
+    ),
     Panel(
         "vertical speed [m/s]: vZ (solid), dh/dt (dashed)",
         (Series("vZ", "vZ"), Series("hdot", "hdot", "--")),
@@ -70,8 +74,8 @@ PANELS = (
     Panel("lateral drift Y - Y(0) [m]", (Series(DRIFT, "Y - Y(0)"),), ("Y", "y_drift")),
     Panel("lateral speed vY [m/s]", (Series("vY", "vY"),), ("vy_touchdown", "v_tangential_touchdown")),
     Panel(
-        "roll phi (solid), slope alpha (dashed) [deg]",
-        (Series("phi_deg", "phi"), Series("alpha_deg", "alpha", "--")),
+        "roll phi (solid), slope alpha (dashed), its estimate (dotted) [deg]",
+        (Series("phi_deg", "phi"), Series("alpha_deg", "alpha", "--"), Series("alpha_est_deg", "alpha_est", ":")),
         ("phi", "alpha", "meas_phi", "phi_touchdown_deg", "max_abs_phi_deg"),
     ),
     Panel("roll error phi - alpha [deg]", (Series("roll_error_deg", "phi - alpha"),), ("roll_error_touchdown_deg",)),
