@@ -5,15 +5,16 @@ every height at the same time to contact. Its integral fixes the height's *shape
 E(t) = exp(int_0^t y1), so the vertical speed is v(t) = y1 h = h(0) E(t) y1(t), and its change over [0, t] is the
 integral of the vertical acceleration, which the controller models from its own thrust:
 
-    h(0) (E(t) y1(t) - y1(0)) = int_0^t a_model + b t,    a_model = (u1 / m) cos(phi) - g
+    h(0) (E(t) y1(t) - y1(0)) = dv_model(t) + b t
 
-(``u1`` the controller's model of the applied thrust, ``m`` its mass, phi from the IMU; each camera frame at its
-capture instant, with the model's velocity change to then, and carried on to the control instant at its
-divergence: the camera delay would otherwise bias the height by the divergence times the delay). ``b`` is a constant
-error of that model: a mass error (10 % of the mass is about 10 % of g near hover), a thrust-factor error, the
-slope's share of the thrust before the roll ((u1/m) sin(phi) tan(alpha), small while phi is held near 0). The
-relation is linear in (h(0), b): :class:`HeightScale` solves it by least squares over the control instants (three
-running sums: no differentiation of the divergence, O(1) per step) and reports the covariance from the residuals.
+(``dv_model`` the model's velocity change from the start, the integral of its thrust over its mass along the
+terrain normal less g: :meth:`~.estimator.FlowEstimator.model_velocity_change`; each camera frame at its capture
+instant, and the estimate carried on to the control instant at the frame's divergence: the camera delay would
+otherwise bias the height by the divergence times the delay). ``b`` is a constant error of that model: a
+thrust-factor error, the slope's share of the thrust while phi is held near 0. A mass error scales with the
+thrust, so it is a constant only near a steady thrust (docs/controller.md measures what is left of it). The
+relation is linear in (h(0), b): :class:`HeightScale` solves it by least squares over the frames (six running
+sums: no differentiation of the divergence, O(1) per frame) and reports the covariance from the residuals.
 What excites it is a change of the time to contact under a known thrust: a descent at constant divergence does
 (v = h y1 changes as h does), a hover does not (y1 = 0, nothing to scale), and then the sigma stays unbounded.
 Its residuals are correlated in time (the left side is an integral), so the sigma understates the error; the
