@@ -92,6 +92,17 @@ def test_dask_records_a_task_that_kills_its_worker_once_as_errored():
     assert got[1][0] is None and got[1][1].startswith("worker crashed (Dask KilledWorker")
 
 
+def test_dask_runs_of_one_executor_at_the_same_indices_get_their_own_results():
+    """Each run's chunks are new tasks: a run of four items right after a run of one (falsify's replay, then its
+    noise re-check) once got the earlier run's one outcome for its first chunk, whose key named the same first
+    index, and lost the other three."""
+    with DaskExecutor(local_workers=1) as executor:
+        for value in range(2, 12):
+            assert [o.value for o in executor.run(job, [(0, value)])] == [value * value]
+            got = {o.index: o.value for o in executor.run(job, enumerate(range(value, value + 4)))}
+            assert got == {i: (value + i) ** 2 for i in range(4)}, value
+
+
 def test_make_executor_refuses_two_choices():
     with pytest.raises(ValueError, match="choose one of"):
         make_executor(serial=True, dask_local=2)

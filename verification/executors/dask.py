@@ -161,6 +161,7 @@ class DaskExecutor(Executor):
                 own = multiprocessing.util.get_temp_dir()  # a spawned worker may share this process's: not theirs
                 self._leftovers = sorted({f for folders in made.values() for f in folders} - {own})
         self._token = uuid.uuid4().hex[:8]
+        self._runs = 0
         self._closed = False
 
     @property
@@ -175,12 +176,15 @@ class DaskExecutor(Executor):
         source = iter(items)
         chunks: dict[str, list[int]] = {}
         queue = as_completed()
+        self._runs += 1
+        run = self._runs  # in every key: a later run's chunk starting at the same index is another task (a key
+        # of an earlier run, released but not yet forgotten by the scheduler, would give that run's result)
 
         def submit_next() -> None:
             chunk = list(itertools.islice(source, self.chunk))
             if not chunk:
                 return
-            key = f"slopeland-{self._token}-{chunk[0][0]}"
+            key = f"slopeland-{self._token}-{run}-{chunk[0][0]}"
             future = self._client.submit(
                 _supervised, fn, chunk, self.timeout_s, self.isolate, key=key, retries=0, pure=False
             )
