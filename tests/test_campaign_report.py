@@ -127,3 +127,21 @@ def test_campaign_manifest_hashes_every_requirement_file(tmp_path: Path) -> None
     files = [*sorted(default_requirements_path().glob("*.toml")), extra]
     assert sorted(hashes.values()) == sorted(hashlib.sha256(f.read_bytes()).hexdigest() for f in files)
     assert len(hashes) == len(files)
+
+
+def test_a_group_passes_jointly_only_where_its_requirements_apply() -> None:
+    """The joint rate of a requirement file's group: every verdict of the group passed, errored landings
+    counted as failures; a group with no verdict in any landing (another controller's requirements) has no rate."""
+    from types import SimpleNamespace
+
+    from slopeland.verification.campaign.summary import group_pass_rates
+
+    metas = [SimpleNamespace(id="TD-5", severity="must", source="/r/landing.toml"),
+             SimpleNamespace(id="ACT-1", severity="should", source="/r/landing.toml"),
+             SimpleNamespace(id="EST-1", severity="must", source="/r/estimation.toml")]  # fmt: skip
+    errored = {"index": 6, "id": "c-6", "error": "worker crashed", "metrics": None, "events": None, "verdicts": []}
+    groups = group_pass_rates([*RECORDS, errored], metas)
+    passed = sum(all(v["passed"] for v in r["verdicts"]) for r in RECORDS)  # TD-5 and ACT-1 both passed
+    assert groups["landing"]["passed"] == groups["landing (must)"]["passed"] == passed == 2
+    assert groups["landing"]["scenarios"] == 7  # the errored landing counts as a failure
+    assert "estimation" not in groups and "estimation (must)" not in groups  # applies to none: no 7/7

@@ -125,7 +125,9 @@ def _requirement_row(info: RequirementInfo, verdicts: Pairs, errored: int, repla
 def group_pass_rates(records: Sequence[Mapping[str, Any]], requirements_meta: Sequence[Any]) -> dict[str, Any]:
     """Joint pass rate of each requirement group (the requirement file's name, e.g. ``landing``, ``strict``) and of
     its "must" requirements: a landing counts as passed only when it completed and every verdict of the group
-    passed; errored and not-evaluable landings count as failures (Wilson 95 % intervals)."""
+    passed; errored and not-evaluable landings count as failures (Wilson 95 % intervals). A group none of whose
+    requirements applies to any completed landing (``estimation`` in a campaign of another controller) has no
+    rate: it is left out, not counted as passed."""
     groups: dict[str, list[str]] = {}
     for req in requirements_meta:
         source = getattr(req, "source", None)
@@ -135,7 +137,7 @@ def group_pass_rates(records: Sequence[Mapping[str, Any]], requirements_meta: Se
     for name, reqs in groups.items():
         for label, members in ((name, reqs), (f"{name} (must)", [r for r in reqs if r.severity == "must"])):
             ids = {r.id for r in members}
-            if not ids:
+            if not ids or not any(v["requirement_id"] in ids for r in records for v in r["verdicts"] or ()):
                 continue
             passed = sum(
                 r.get("error") is None and all(v["passed"] for v in r["verdicts"] if v["requirement_id"] in ids)
