@@ -114,9 +114,9 @@ class _Rows:
 
     def landing(self, slot: int, n: int) -> _LandingRows:
         """The first ``n`` rows of the slot's landing."""
-        pieces = [*self.pieces[slot], self._part(slot)]
         if n == 0:
             return _LandingRows(None, 0)
+        pieces = [*self.pieces[slot], self._part(slot)]
         return _LandingRows(tuple(np.concatenate([piece[j] for piece in pieces])[:n] for j in range(3)), n)
 
 
@@ -149,10 +149,11 @@ class _Batch:
     """A batch in flight: which landing each slot holds and its step, how each landing ended, their traces."""
 
     def __init__(self, scenarios: Sequence[Scenario], plants: Sequence[Plant], ctrl: LockstepController,
-                 sensing: SensorBatch, configs: Sequence[CommonConfig]) -> None:  # fmt: skip
+                 sensing: SensorBatch, configs: Sequence[CommonConfig],
+                 params: Sequence[dict[str, float]]) -> None:  # fmt: skip
         self.scenarios, self.plants, self.ctrl, self.sensing, self.configs = scenarios, plants, ctrl, sensing, configs
         n, s = len(scenarios), len(plants)
-        self.params = [sc.plant_parameters() for sc in scenarios]
+        self.params = params
         self.ends = [End() for _ in range(n)]
         self.out: list[Trace | Exception | None] = [None] * n
         self.queued = 0
@@ -263,11 +264,11 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
     slots = min(len(plants), len(scenarios))
     plants = plants[:slots]
     configs = [_config(s) for s in scenarios]
+    params = [s.plant_parameters() for s in scenarios]
     ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs[:slots])
     sensing = SensorBatch([s.sensors for s in scenarios], scenarios[0].step_s, [s.n_steps for s in scenarios],
-                          [s.seed for s in scenarios], [s.plant_parameters()["alpha"] for s in scenarios],
-                          slots)  # fmt: skip
-    batch = _Batch(scenarios, plants, ctrl, sensing, configs)
+                          [s.seed for s in scenarios], [p["alpha"] for p in params], slots)  # fmt: skip
+    batch = _Batch(scenarios, plants, ctrl, sensing, configs, params)
     for slot in range(slots):
         batch.fill(slot)
     batch.stepper = BatchStep([p.instance for p in plants])
@@ -282,9 +283,7 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
     for slot in np.flatnonzero(batch.flying):  # stopped with a few still flying: they fly again alone
         with contextlib.suppress(FMIStepError):
             plants[slot].terminate()
-    for end in batch.ends:
-        end.wall_s = wall_s
-    for trace in batch.out:
+    for trace in batch.out:  # (made as each landing ended: its share of the loop's time is known only now)
         if isinstance(trace, Trace):
             trace.metrics["wall_s"] = wall_s
     return batch.out

@@ -142,7 +142,7 @@ class SensorBatch:
         generator, its frame and height-sample tables; it measures its step 0 next."""
         x, steps, seed = self.settings[landing], self.n_steps[landing], self.seeds[landing]
         v = {key: float(values[landing]) for key, values in self._numeric.items()}
-        self._draw(slot, x, steps, seed)
+        dropped = self._draw(slot, x, steps, seed)
         self.camera_std[slot] = (v["div_noise_std_per_s"], v["div_noise_std_per_s"], v["ventral_noise_std_per_s"])
         self.camera_prop[slot] = (v["div_noise_prop"], v["div_noise_prop"], v["ventral_noise_prop"])
         self.camera_bias[slot] = (v["div_bias_per_s"], v["div_bias_per_s"], v["ventral_bias_per_s"])
@@ -150,7 +150,7 @@ class SensorBatch:
         self.imu_bias[slot] = np.radians([v["imu_phi_bias_deg"], v["imu_omega_bias_dps"]])
         self.camera_delay.load(slot, np.full(3, v["camera_delay_s"]))
         self.imu_delay.load(slot, np.full(2, v["imu_delay_s"]))
-        self._frames(slot, v["camera_rate_hz"], v["camera_delay_s"])
+        self._frames(slot, v["camera_rate_hz"], v["camera_delay_s"], dropped)
         self.height_scale[slot] = height_factor(x)
         self.alpha[slot] = slope_measured_rad(x, self.alpha_rad[landing])
         if not self.plain_height:
@@ -164,27 +164,29 @@ class SensorBatch:
         self.height_fresh[1:, slot] = index[1:] != index[:-1]
         self.height_delay.load(slot, np.array([v["height_delay_s"]]))
 
-    def _frames(self, slot: int, rate_hz: float, delay_s: float) -> None:
-        """Which steps bring the slot's landing a fresh frame (a new frame index, not dropped; step 0 always) and
-        the capture time of the frame held at every step (its step time less the camera delay, at least 0)."""
+    def _frames(self, slot: int, rate_hz: float, delay_s: float, dropped: np.ndarray) -> None:
+        """Which steps bring the slot's landing a fresh frame (a new frame index, not ``dropped``; step 0 always)
+        and the capture time of the frame held at every step (its step time less the camera delay, at least 0)."""
         steps = np.arange(self._n)
         index = sample_index(rate_hz, self.step_s, self._n)
         fresh = np.ones(self._n, dtype=bool)
-        fresh[1:] = (index[1:] != index[:-1]) & ~self._dropped[1:]
+        fresh[1:] = (index[1:] != index[:-1]) & ~dropped[1:]
         captured = np.maximum(0.0, steps * self.step_s - delay_s)
         self.fresh[:, slot] = fresh
         self.frame_time_s[:, slot] = captured[np.maximum.accumulate(np.where(fresh, steps, 0))]
 
-    def _draw(self, slot: int, x: Mapping[str, Any], steps: int, seed: int) -> None:
+    def _draw(self, slot: int, x: Mapping[str, Any], steps: int, seed: int) -> np.ndarray:
         """The landing's draws, from its own generator in the one-landing layer's order: additive L, R, ventral;
-        proportional L, R, ventral; phi, omega (standard normals, n = steps + 1 each); then frame dropouts."""
+        proportional L, R, ventral; phi, omega (standard normals, n = steps + 1 each), into the slot's table;
+        then frame dropouts, returned (which steps drop their frame)."""
         self.unit[slot] = 0.0
-        self._dropped = np.zeros(self._n, dtype=bool)
+        dropped = np.zeros(self._n, dtype=bool)
         if is_ideal(x):
-            return  # zero noise and unit gains: truth, as IdealSensing measures it
+            return dropped  # zero noise and unit gains: truth, as IdealSensing measures it
         rng = np.random.default_rng(seed)
         self.unit[slot, :, : steps + 1] = rng.standard_normal((8, steps + 1))
-        self._dropped[: steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
+        dropped[: steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
+        return dropped
 
     def measure(self, k: int | np.ndarray, rows: np.ndarray) -> MeasurementBatch:
         """The measurements of control step k (one for all slots, or each slot's own) from the truth of that
