@@ -10,7 +10,9 @@ The runner (``slopeland.verification``) calls, per landing:
    order of ``signal_names`` (plain floats; mode flags as 0.0/1.0).
 
 Optional: a class attribute ``event_names`` (e.g. ``("final_phase",)``) names signals that are 0/1 flags; the
-trace event of each is the first time its signal is 1 (``roll_engaged`` and ``drift_engaged`` always are).
+trace event of each is the first time its signal is 1 (``roll_engaged`` and ``drift_engaged`` always are). A
+controller that declares an ``abort`` event has given up the landing when it raises it: a flight that then runs
+out its time ends with ``end_reason`` ``abort`` instead of ``time_limit`` (``indi-flow``'s safe envelope).
 
 A controller knows nothing of FMUs, files or logging; it is deterministic and cheap per step (plain floats,
 no per-step numpy on scalars). The runner reuses one :class:`Measurements` object and mutates it in place.

@@ -61,6 +61,8 @@ def _checked(f: Field, value: Any, hint: Any) -> Any:
         return _FIELDS.choice(f.name, value, meta["choices"])
     if hint is str:
         return _FIELDS.string(f.name, value)
+    if hint is int:
+        return _FIELDS.integer(f.name, value, ge=meta.get("ge"), le=meta.get("le"))
     return _FIELDS.number(f.name, value, gt=meta.get("gt"), ge=meta.get("ge"), lt=meta.get("lt"), le=meta.get("le"))
 
 
@@ -291,3 +293,15 @@ class IndiFlowConfig(IndiSoftConfig):
     alpha_identified_deg: float = setting(
         10.0, "The slope estimate is used once its sigma (one frame's scatter, a bound) is below this [deg].", gt=0.0
     )
+    max_slope_deg: float = setting(
+        50.0, "Steepest slope the vehicle lands on: steeper and the landing is aborted [deg] (docs/controller.md).",
+        gt=0.0, lt=90.0,
+    )  # fmt: skip
+    abort_min_frames: int = setting(
+        30, "Camera frames in the slope fit before it may abort a landing (its scatter needs them) [-].", ge=3
+    )
+    abort_sigmas: float = setting(
+        2.0, "Abort only when the slope estimate less this many of its sigmas exceeds max_slope_deg [-].", ge=0.0
+    )
+    abort_climb_mps: float = setting(0.3, "World vertical speed of the climb after an abort [m/s].", gt=0.0)
+    abort_climb_s: float = setting(5.0, "Duration of the climb after an abort, then a hover [s].", ge=0.0)

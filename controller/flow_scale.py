@@ -145,6 +145,14 @@ class SlopeFit:
         self._sums = [0.0, 0.0, 0.0]  # S_w.across^2, S_w.across.lhs, S_w.lhs^2
         self._n = 0
         self.alpha_rad = self.sigma_rad = math.nan
+        self.tan_alpha = self.sigma_tan = math.nan
+        """The fit in tan(alpha), where its errors are Gaussian (the sigma in angle is its linearisation, which
+        squeezes the interval of a steep fit: bounds are atan of tan_alpha +- k sigma_tan)."""
+
+    @property
+    def instants(self) -> int:
+        """The instants in the fit."""
+        return self._n
 
     def update(self, h_m: float, y1_per_s: float, y2_per_s: float, phi_rad: float, omega_rad_s: float) -> None:
         """Take one instant (skipped while the height is not known)."""
@@ -162,5 +170,6 @@ class SlopeFit:
         tan = sums[1] / sums[0]
         rss = max(sums[2] - tan * sums[1], 0.0)
         sigma_tan = math.sqrt(rss / sums[0])  # one instant's scatter about the fit (module docstring)
+        self.tan_alpha, self.sigma_tan = tan, sigma_tan
         self.alpha_rad = math.atan(tan)
         self.sigma_rad = sigma_tan / (1.0 + tan * tan)

@@ -11,6 +11,16 @@ sigma under ``h_identified_rel`` of it) the controller assumes ``h_prior_m`` car
 integral; until they identify the slope (sigma under ``alpha_identified_deg``) it assumes ``alpha_prior_deg``. The
 estimates come from the frames before this step's (the height carried on to the step from the last of them at
 its divergence). Whatever the scenario's oracle sources are, it reads neither.
+
+**Safe envelope.** The vehicle lands on slopes up to ``max_slope_deg``. During the descent (above the
+final-phase height) it aborts as soon as its slope fit (of ``abort_min_frames`` frames or more: a scatter of
+a few frames says nothing) is confidently steeper: |tan(alpha_est)| -
+``abort_sigmas`` sigma_tan > tan(``max_slope_deg``), in tan(alpha) where the fit's errors are Gaussian (the
+sigma in angle is the linearisation at the estimate, which squeezes the interval of a steep, poorly determined
+fit). Then the ``abort`` event (signal ``abort`` 0 -> 1), a climb at ``abort_climb_mps`` world vertical speed for
+``abort_climb_s`` and a hover (INDI on the estimated vertical speed, the final phase's law, the roll held
+level); no final phase after an abort. An unidentified slope is no reason to abort: the landing goes on on the
+prior (docs/controller.md).
 """
 
 from __future__ import annotations
@@ -22,8 +32,10 @@ from typing import Any, ClassVar
 from .base import Measurements
 from .config import IndiFlowConfig
 from .flow_scale import HeightScale, SlopeFit
+from .indi import indi_increment
 from .indi_soft import IndiSoftController
 from .stepper import StepInputs
+from .touchdown import attitude_hold_Nm
 
 IMU_ROWS = 32
 """Control instants of IMU readings kept to pair each camera frame with the roll of its capture instant: 0.3 s
@@ -36,7 +48,8 @@ class IndiFlowController(IndiSoftController):
     config_type: ClassVar[type[IndiFlowConfig]] = IndiFlowConfig
     config: IndiFlowConfig
     law_signals: ClassVar[tuple[str, ...]] = (*IndiSoftController.law_signals, "h_est", "h_est_sigma", "alpha_est",
-                                              "alpha_est_sigma")  # fmt: skip
+                                              "alpha_est_sigma", "abort")  # fmt: skip
+    event_names: ClassVar[tuple[str, ...]] = (*IndiSoftController.event_names, "abort")
 
     def _configure_law(self) -> None:
         super()._configure_law()
@@ -44,6 +57,11 @@ class IndiFlowController(IndiSoftController):
         self._slope = SlopeFit(self.config.b_c_m)
         self._imu: deque[tuple[float, float, float]] = deque(maxlen=IMU_ROWS)
         self._m = Measurements()
+        self._phi_cmd = IndiSoftController.law_signals.index("phi_cmd")  # (vz_ref follows it)
+
+    def _reset_law(self) -> None:
+        super()._reset_law()
+        self._abort_t0_s: float | None = None
 
     def reset(self, t0_s: float, measurements: Measurements) -> None:
         """Start on the priors."""
@@ -69,11 +87,42 @@ class IndiFlowController(IndiSoftController):
                 self._slope.update(self._scale.h_m, x.y1, x.y2, phi_f, omega_f)
         return x
 
+    def _advance_phase(self, t_s: float, m: Measurements, x: StepInputs) -> None:
+        """Abort when the slope is confidently beyond the envelope (only above the final phase), else the
+        ``indi-soft`` phases; after an abort, none."""
+        if self._abort_t0_s is None and not self._final and self._beyond_envelope():
+            self._abort_t0_s = t_s
+        if self._abort_t0_s is None:
+            super()._advance_phase(t_s, m, x)
+
+    def _beyond_envelope(self) -> bool:
+        """The slope is steeper than max_slope_deg at ``abort_sigmas`` of the fit (in tan(alpha), where the fit's
+        errors are Gaussian: |tan| - k sigma_tan > tan(max_slope)); False before ``abort_min_frames`` frames."""
+        cfg, slope = self.config, self._slope
+        if slope.instants < cfg.abort_min_frames:
+            return False
+        lower_tan = abs(slope.tan_alpha) - cfg.abort_sigmas * slope.sigma_tan
+        return lower_tan > math.tan(math.radians(cfg.max_slope_deg))  # (NaN: False)
+
     def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[Any, ...]]:
         base1, du1, base2, du2, values = super()._increments(x)
         h, sigma_h = self._scale.predicted(x.t_s)
         estimates = (h, sigma_h, self._slope.alpha_rad, self._slope.sigma_rad)
-        return base1, du1, base2, du2, (*values, *(v if math.isfinite(v) else math.nan for v in estimates))
+        if self._abort_t0_s is not None:
+            du1, du2, v_ref = self._abort_law(x)
+            values = (*values[: self._phi_cmd], 0.0, v_ref, *values[self._phi_cmd + 2 :])
+        return base1, du1, base2, du2, (*values, *(v if math.isfinite(v) else math.nan for v in estimates),
+                                        float(self._abort_t0_s is not None))  # fmt: skip
+
+    def _abort_law(self, x: StepInputs) -> tuple[float, float, float]:
+        """(du1 [N], u2 [N.m], vertical speed reference [m/s, up]) after an abort: the climb then the hover on
+        the final phase's vertical-speed INDI, the roll held level."""
+        cfg, est, m = self.config, self._estimator, x.m
+        climbing = x.t_s - (self._abort_t0_s or 0.0) < cfg.abort_climb_s
+        v_ref = cfg.abort_climb_mps if climbing else 0.0
+        du1 = indi_increment(cfg.k_vz_per_s * (v_ref - est.v_z_mps), est.a_z_mps2, math.cos(m.phi) / cfg.m_kg)
+        u2 = attitude_hold_Nm(m.phi, m.omega, cfg.attitude_hold_kp_per_s2, cfg.attitude_hold_kd_per_s, cfg.Ixx_kgm2)
+        return du1, u2, v_ref
 
     def _estimates(self, t_s: float) -> tuple[float, float]:
         """(height [m], slope [rad]) to fly on at ``t_s``: the estimates once identified (the height carried on

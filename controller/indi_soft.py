@@ -98,9 +98,15 @@ class IndiSoftController(LandingController):
     def _sense(self, t_s: float, m: Measurements) -> StepInputs:
         """The shared stage, then estimation and the phase logic; roll engagement is the manoeuvre's start."""
         x = super()._sense(t_s, m)
+        self._estimator.update(t_s, m, x.a1_N)
+        self._advance_phase(t_s, m, x)
+        x.roll = self._roll is not None
+        return x
+
+    def _advance_phase(self, t_s: float, m: Measurements, x: StepInputs) -> None:
+        """The final phase from ``final_height_m`` down, and the roll start when the predicted t_go reaches 0."""
         cfg = self.config
         est = self._estimator
-        est.update(t_s, m, x.a1_N)
         if not self._final and m.h <= cfg.final_height_m:
             self._final = True
             self._plan = self._make_plan(m.alpha)
@@ -110,8 +116,6 @@ class IndiSoftController(LandingController):
             if self._t_go_s <= 0.5 * x.dt_s:  # the control instant nearest the planned roll start
                 self._roll = RollProfile(m.phi, m.alpha, self._roll_accel_rad_s2)
                 self._roll_t0_s = t_s
-        x.roll = self._roll is not None
-        return x
 
     def _increments(self, x: StepInputs) -> tuple[float, float, float, float, tuple[float, ...]]:
         cfg = self.config

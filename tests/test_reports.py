@@ -307,7 +307,7 @@ def test_results_json_round_trips_without_nan(tmp_path):
     results.scenarios[0].verdicts.append(_verdict(REQS[2], "indi_flat", math.inf))
     path = write_results_json(tmp_path / "results.json", results, REQS)
     doc = json.loads(path.read_text(), parse_constant=_reject_constant)
-    assert doc["schema_version"] == "1.2" and doc["kind"] == "verify"
+    assert doc["schema_version"] == "1.3" and doc["kind"] == "verify"
     assert doc["summary"]["exit_code"] == 1
     assert doc["summary"]["gating_failures"] == [{"requirement_id": "R-VZ", "scenario_id": "indi_slope_20"}]
     assert doc["summary"]["errored_gating_scenarios"] == ["indi_slope_30"]

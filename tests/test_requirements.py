@@ -16,7 +16,7 @@ from slopeland.verification.monitors.stl import parse
 
 DEFAULT_SET = Path(__file__).resolve().parents[1] / "requirements"
 TAGS = {"paper", "horizontal", "sloped", "indi", "pid", "baseline", "sensing", "noise", "delay", "drift_off",
-        "indi-flow"}  # fmt: skip
+        "indi-flow", rq.BEYOND_ENVELOPE}  # fmt: skip
 SIGNALS = {
     # trace.py standard columns
     *("t", "Y", "Z", "phi", "vY", "vZ", "omega", "h", "h_L", "h_R", "hdot", "hdot_L", "hdot_R"),
@@ -25,7 +25,7 @@ SIGNALS = {
     *("u1", "u2", "phi_deg", "alpha_deg", "roll_error_deg", "track_error", "u1_demand", "u2_demand"),
     # controller signals
     *("y1", "y2", "y3", "y1_dot", "y2_dot", "nu1", "nu2", "nu3", "du1", "du2", "du1_drift"),
-    *("roll_engaged", "drift_engaged", "h_est", "alpha_est"),
+    *("roll_engaged", "drift_engaged", "h_est", "alpha_est", "abort"),
 }
 COMMON = """title = "t"
 text = "x"
@@ -57,8 +57,10 @@ def landing_trace(n: int = 300, dt: float = 0.05) -> Trace:
         "roll_engaged": rolling.astype(float),
         "h_est": (10.0 * np.exp(-0.2 * t) + 0.2) * (1.0 + 0.03 * np.sin(t)),  # a flow-only controller's estimates
         "alpha_est": np.radians(20.0) + 0.01 * np.cos(t),
+        "abort": (t >= 12.0).astype(float),  # (an abort before the touchdown: the envelope checks have windows)
     }
-    events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "touchdown": 14.0, "descent_end": 14.0, "end": float(t[-1])}
+    events = {"roll_engaged": 10.0, "drift_engaged": 10.5, "abort": 12.0, "touchdown": 14.0, "descent_end": 14.0,
+              "end": float(t[-1])}  # fmt: skip
     metrics = {
         "touchdown": True,
         "t_touchdown": 14.0,
@@ -135,15 +137,13 @@ def test_default_temporal_margins_match_rtamt_on_their_windows(trace: Trace) -> 
 
 
 def test_default_set_is_vectorised_on_a_long_trace() -> None:
-    """24 checks on 5000- and 20,000-sample traces: no Python loop over the samples (one would add at least one
-    Python call per sample; counted, not timed)."""
-    requirements = rq.load_requirements(DEFAULT_SET) * 2  # 24 checks
+    """Every check twice on 5000- and 20,000-sample traces: no Python loop over the samples (one would add at
+    least one Python call per sample; counted, not timed)."""
+    requirements = rq.load_requirements(DEFAULT_SET) * 2
 
     def calls(n: int) -> int:
         trace = landing_trace(n=n, dt=0.004)
-        tags = ["sloped", "indi-flow"]  # every requirement applies
-        assert len(rq.evaluate_all(requirements, trace, "long", tags)) == len(requirements)
-        return python_calls(lambda: rq.evaluate_all(requirements, trace, "long", tags))
+        return python_calls(lambda: [rq.evaluate(r, trace, "long") for r in requirements])
 
     assert calls(20_000) - calls(5000) < (20_000 - 5000) / 100
 
@@ -336,6 +336,8 @@ def test_applicable_and_evaluate_all(tmp_path: Path) -> None:
         (COMMON + METRIC.replace("0.5", '"0.5"'), r"threshold: must be a finite number"),
         (COMMON.replace('["all"]', "[]") + METRIC, r"applies_to: must be a non-empty list"),
         (COMMON.replace('"t"', "3") + METRIC, r"title: must be a non-empty string \(got 3\)"),
+        (COMMON + METRIC + 'excludes = "beyond-envelope"\n', r"excludes: must be a list of scenario tags"),
+        (COMMON + METRIC + 'excludes = ["all"]\n', r"excludes: must be a list of scenario tags"),
     ],
     ids=[
         "toml-syntax",
@@ -353,6 +355,8 @@ def test_applicable_and_evaluate_all(tmp_path: Path) -> None:
         "bad-threshold",
         "empty-tags",
         "bad-type",
+        "excludes-not-a-list",
+        "excludes-all",
     ],
 )
 def test_spec_errors_name_file_and_id(tmp_path: Path, body: str, message: str) -> None:
@@ -391,6 +395,25 @@ def test_unknown_signal_and_tag_against_the_run(tmp_path: Path) -> None:
     tagged = load_one(tmp_path, COMMON.replace('["all"]', '["slopped"]') + METRIC)
     with pytest.raises(SpecError, match=r"\[LND-X-001\]: unknown tag 'slopped' in applies_to \(did you mean"):
         rq.check_against([tagged], SIGNALS, TAGS)
+
+
+def test_excludes_wins_over_applies_to_and_its_tags_are_checked(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + METRIC + 'excludes = ["beyond-envelope", "lunar"]\n')
+    assert rq.applicable(requirement, ["sloped"]) and not rq.applicable(requirement, ["sloped", "beyond-envelope"])
+    assert not rq.applicable(requirement, ("lunar",))
+    rq.check_against([requirement], SIGNALS, TAGS | {"lunar"})
+    with pytest.raises(SpecError, match=r"\[LND-X-001\]: unknown tag 'lunar' in excludes$"):
+        rq.check_against([requirement], SIGNALS, TAGS)
+
+
+def test_a_window_from_the_abort_needs_the_controllers_abort_signal(tmp_path: Path) -> None:
+    requirement = load_one(tmp_path, COMMON + 'formula = "always (h >= 1)"\nfrom = "abort"\n')
+    trace = landing_trace()  # aborts at 12 s, touches down at 14 s
+    verdict = rq.evaluate(requirement, trace, "s")
+    h_after = trace.columns["h"][trace.t >= 12.0]
+    assert verdict.margin == pytest.approx(h_after.min() - 1.0) and not verdict.passed  # it comes down below 1 m
+    del trace.columns["abort"]
+    assert rq.evaluate(requirement, trace, "s").unverifiable  # a controller with no abort signal: never passed
 
 
 def test_check_summary_states_the_formal_check_in_one_line(tmp_path):

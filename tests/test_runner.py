@@ -260,7 +260,7 @@ def test_fmu_warning_is_logged_and_the_run_goes_on(alt, caplog):
 
 
 def test_end_reasons_are_the_documented_set():
-    assert END_REASONS == ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error", "plant_contract")
+    assert END_REASONS == ("touchdown", "time_limit", "abort", "non_finite", "envelope", "fmi_error", "plant_contract")
 
 
 # ---------------------------------------------------------------- events and metrics

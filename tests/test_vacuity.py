@@ -3,8 +3,8 @@
 A check that cannot fail on any trace is a defect (LND-ACT-001/002 once checked the already clipped command and
 could not). For each requirement of ``requirements/landing.toml`` one scenario below flies a landing whose
 trace violates it, and the test asserts FAIL with a margin or reason that shows why (and so for
-``requirements/estimation.toml`` and ``strict.toml``); a requirement added to a file without a case here fails
-:func:`test_every_builtin_requirement_has_a_violating_landing`.
+``requirements/estimation.toml``, ``envelope.toml`` and ``strict.toml``); a requirement added to a file without
+a case here fails :func:`test_every_builtin_requirement_has_a_violating_landing`.
 """
 
 from __future__ import annotations
@@ -51,6 +51,24 @@ CASES: dict[str, tuple[dict, str]] = {
         },
         "divergence noise drowns the slope's share of y2",
     ),
+    "LND-ABT-001": (
+        {
+            **FLOW,
+            "slope_deg": 60.0,
+            "tags": ["indi-flow", "beyond-envelope"],
+            "sensors": ORACLES_OFF,
+            "controller": {"name": "indi-flow", "max_slope_deg": 85.0},
+        },
+        "an envelope declared wider than the vehicle's: it attempts the 60 deg slope instead of aborting",
+    ),
+    "LND-ABT-002": (
+        {"tags": ["beyond-envelope"], "controller": {"name": "test_vacuity:AbortAndLand"}},
+        "raises its abort from the first step and lands all the same",
+    ),
+    "LND-ABT-003": (
+        {**FLOW, "sensors": ORACLES_OFF, "controller": {"name": "indi-flow", "max_slope_deg": 10.0}},
+        "an envelope declared narrower than the terrain: it aborts the 20 deg slope",
+    ),
     "STR-TD-001": (SLOPE20, "touchdown at about 1.6 m/s"),
     "STR-TD-002": (SLOPE20, "sliding down the slope at touchdown"),
     "STR-TD-003": (NO_ROLL, "level attitude on a 20 deg slope"),
@@ -66,6 +84,19 @@ class EarlyFinalPhase(IndiController):
     def __init__(self) -> None:
         super().__init__()
         self.signal_names = (*self.signal_names, "final_phase")
+
+    def signal_values(self) -> tuple[float, ...]:
+        return (*super().signal_values(), 1.0)
+
+
+class AbortAndLand(IndiController):
+    """The paper's INDI that raises an abort from the first step and lands all the same."""
+
+    event_names = ("roll_engaged", "drift_engaged", "abort")
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signal_names = (*self.signal_names, "abort")
 
     def signal_values(self) -> tuple[float, ...]:
         return (*super().signal_values(), 1.0)

@@ -8,8 +8,9 @@ start-up transient of one time constant; none for ideal actuators).
 
 Per control period k (t_k = t0 + k * step_s, never accumulated): read the plant outputs, pass them through the
 sensor layer, call the controller, set u1/u2, doStep(t_k, step_s). Stop conditions: touchdown, time limit,
-non-finite values, leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`). Whatever was
-computed before a stop is kept in the trace.
+non-finite values, leaving the envelope, FMI error (``end_reason`` one of :data:`END_REASONS`; a flight that runs
+out its time after the controller's ``abort`` event ends as ``abort``). Whatever was computed before a stop is
+kept in the trace.
 
 A user's controller (``module:Class``) runs behind :class:`CheckedController`: an exception it raises, commands
 that are not two numbers, or signal values that do not match its ``signal_names`` end the landing with
@@ -43,7 +44,7 @@ from .scenario import PARAMETERS_OF_KEY, Scenario
 from .sensors import make_sensing
 from .trace import MEASUREMENT_COLUMNS, Trace, derived_columns
 
-END_REASONS = ("touchdown", "time_limit", "non_finite", "envelope", "fmi_error", "plant_contract")
+END_REASONS = ("touchdown", "time_limit", "abort", "non_finite", "envelope", "fmi_error", "plant_contract")
 """How a run ends; ``plant_contract``: the plant broke a contract invariant (:mod:`.plausibility`): ERR."""
 _I_Y, _I_PHI, _I_H = ROW_INDEX["Y"], ROW_INDEX["phi"], ROW_INDEX["h"]
 
@@ -378,10 +379,13 @@ def assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float
         events.setdefault(name, _first_time(t, cols.get(name)))
     final_phase = events.get("final_phase")
     events["descent_end"] = final_phase if final_phase is not None else events["touchdown"]
+    reason, detail = end.reason, end.detail
+    if reason == "time_limit" and events.get("abort") is not None:  # an aborted landing that ran out its time
+        reason, detail = "abort", f"the controller aborted the landing at t = {events['abort']:.2f} s"
     data = dict(scenario.data)
     data["plant_parameters"] = dict(params)
     data["oracle"] = scenario.oracle_summary()
     data["controller_resolved"] = controller_settings(ctrl)
     trace = Trace(cols, events, {}, data)
-    trace.metrics = compute_metrics(trace, params, end.reason, end.detail, contact, end.wall_s)
+    trace.metrics = compute_metrics(trace, params, reason, detail, contact, end.wall_s)
     return trace

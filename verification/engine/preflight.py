@@ -70,17 +70,18 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
 def _check_requirements(requirements: list, scenarios: list[Scenario], made: list[tuple[str, ...] | None],
                         check_tags: bool) -> None:  # fmt: skip
     """The requirements' signals against the trace's and the controllers' (``made``: per scenario; None: not
-    known), their tags against the scenarios' and the built-in controllers' names (a requirement on one
-    controller's scenarios, as requirements/estimation.toml's, is n/a in a set without them; raises SpecError)."""
+    known), their tags against the scenarios', the built-in controllers' names and ``beyond-envelope`` (a
+    requirement on one controller's scenarios, as requirements/estimation.toml's, is n/a in a set without them;
+    raises SpecError)."""
     from slopeland.controller import CONTROLLERS
 
     from ..cosim.trace import STANDARD_SIGNALS
-    from ..monitors.requirements import check_against
+    from ..monitors.requirements import BEYOND_ENVELOPE, check_against
 
     signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
-    tags = {tag for s in scenarios for tag in s.tags} | set(CONTROLLERS)  # (a built-in controller's name: known)
+    tags = {tag for s in scenarios for tag in s.tags} | set(CONTROLLERS) | {BEYOND_ENVELOPE}  # (known everywhere)
     if not check_tags:
-        tags |= {tag for r in requirements for tag in r.applies_to}
+        tags |= {tag for r in requirements for tag in (*r.applies_to, *r.excludes)}
     check_against(requirements, signals, tags)
 
 

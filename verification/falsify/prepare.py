@@ -78,7 +78,9 @@ def refusal(requirement: Requirement, tags: tuple[str, ...], signals: frozenset[
     be made to tell them), so no landing could falsify it.
     """
     if not applicable(requirement, tags):
-        return f"n/a for this spec: applies to {list(requirement.applies_to)}, its scenarios are tagged {list(tags)}"
+        excludes = f", excludes {list(requirement.excludes)}" if requirement.excludes else ""
+        return (f"n/a for this spec: applies to {list(requirement.applies_to)}{excludes}, its scenarios are tagged "
+                f"{list(tags)}")  # fmt: skip
     missing = sorted(requirement.controller_signals - signals) if signals is not None else []
     if missing:
         return f"unverifiable: the spec's controller has no signal {', '.join(missing)}"
@@ -101,19 +103,23 @@ def _select(requirements: list[Requirement], only: tuple[str, ...], tags: tuple[
     if refused and (only or not kept):
         rid, why = next(iter(refused.items()))
         raise ConfigError(f"{by_id[rid].source} [{rid}]: cannot be falsified: {why}")
-    noted = {rid: why for rid, why in refused.items() if not _for_other_controllers(by_id[rid], tags)}
+    noted = {rid: why for rid, why in refused.items() if not _for_other_kinds(by_id[rid], tags)}
     if noted:
         print(f"note: not searched ({len(noted)}): " + "; ".join(f"{rid} {why}" for rid, why in noted.items()),
               file=sys.stderr)  # fmt: skip
     return kept
 
 
-def _for_other_controllers(requirement: Requirement, tags: tuple[str, ...]) -> bool:
+def _for_other_kinds(requirement: Requirement, tags: tuple[str, ...]) -> bool:
     """Whether ``requirement`` applies only to the scenarios of built-in controllers the spec does not fly (as
-    requirements/estimation.toml's to ``indi-flow``): not worth a note."""
+    requirements/estimation.toml's to ``indi-flow``) or beyond the envelope (requirements/envelope.toml's): not
+    worth a note."""
     from slopeland.controller import CONTROLLERS
 
-    return not applicable(requirement, tags) and set(requirement.applies_to) <= set(CONTROLLERS)
+    from ..monitors.requirements import BEYOND_ENVELOPE
+
+    kinds = {*CONTROLLERS, BEYOND_ENVELOPE}
+    return not applicable(requirement, tags) and set(requirement.applies_to) <= kinds
 
 
 def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:

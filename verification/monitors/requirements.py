@@ -8,6 +8,7 @@ A spec file holds one table per requirement, named by its stable ID::
     rationale = "..."
     severity = "must"            # "must" gates a run, "should" is reported
     applies_to = ["all"]         # scenario tags, any of them; "all" = every scenario
+    excludes = ["beyond-envelope"]  # optional: not on a scenario with any of these tags
     unit = "m/s"
     metric = "vz_touchdown"      # metric check: a scalar of trace.metrics ...
     op = "abs<="                 # ... compared with "<=", ">=" or "abs<=" ...
@@ -15,7 +16,8 @@ A spec file holds one table per requirement, named by its stable ID::
 
 or, for a temporal check, ``formula = "always (abs(u2) <= 0.2)"`` (STL, see :mod:`.stl`) with an optional
 window ``from = "start"|"roll_engaged"|"drift_engaged"|"touchdown"`` and
-``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"``; its margin is the robustness at the window start;
+``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"`` (and ``from = "abort"``, a controller's abort event);
+its margin is the robustness at the window start;
 or, for a duration check, ``condition = "abs(u2_demand) <= 0.21"`` with ``max_violation_s = 0.5``: the total
 time in the window during which the condition does not hold may be at most that long (margin in seconds).
 Nothing passes vacuously: a missing event, an empty window, a metric that is None or a non-finite robustness
@@ -25,6 +27,10 @@ A requirement needs the signals its check reads: the trace's standard columns, a
 outside :data:`~slopeland.verification.cosim.trace.STANDARD_SIGNALS`, and the 0/1 signals behind the events
 ``roll_engaged``/``drift_engaged`` it refers to). On a scenario whose controller lacks one, its verdict is
 *unverifiable* with that reason, never n/a (which means "does not apply by its tags").
+
+The tag :data:`BEYOND_ENVELOPE` is known in every scenario set: a scenario on terrain the vehicle is not meant
+to land on (steeper than its declared envelope), where the landing requirements do not apply (they exclude it)
+and the abort requirements do (requirements/envelope.toml).
 """
 
 from __future__ import annotations
@@ -53,6 +59,7 @@ from .stl import Formula, parse, quoted, sample_step
 from .verdict import Verdict
 
 __all__ = [
+    "BEYOND_ENVELOPE",
     "BUILTIN",
     "METRICS",
     "DurationCheck",
@@ -112,21 +119,23 @@ _MARGINS = {
     ">=": lambda value, limit: value - limit,
     "abs<=": lambda value, limit: limit - abs(value),
 }
-WINDOW_STARTS = ("start", "roll_engaged", "drift_engaged", "descent_end", "touchdown")
+WINDOW_STARTS = ("start", "roll_engaged", "drift_engaged", "descent_end", "touchdown", "abort")
 WINDOW_ENDS = ("roll_engaged", "drift_engaged", "descent_end", "touchdown", "end")
 _TRACE_ENDS = ("start", "end")
 SEVERITIES = ("must", "should")
 ALL_TAGS = "all"
+BEYOND_ENVELOPE = "beyond-envelope"
+"""The tag of a scenario beyond the vehicle's landing envelope (module docstring): known in every set."""
 
 _ID = re.compile(r"[A-Z][A-Z0-9]*(-[A-Z0-9]+)+")
 _COMMON = ("title", "text", "rationale", "severity", "applies_to", "unit")
-_OPTIONAL = ("scale",)
+_OPTIONAL = ("scale", "excludes")
 _TEMPORAL = ("formula", "from", "to")
 _DURATION = ("condition", "max_violation_s", "from", "to")
 _METRIC = ("metric", "op", "threshold")
 _CHECK_KEYS = ("formula", "condition", "metric")
 #: Events a controller provides through a 0/1 signal of the same name (the first sample where it is 1).
-EVENT_SIGNALS = {"roll_engaged": "roll_engaged", "drift_engaged": "drift_engaged"}
+EVENT_SIGNALS = {"roll_engaged": "roll_engaged", "drift_engaged": "drift_engaged", "abort": "abort"}
 
 
 class Assessment(NamedTuple):
@@ -292,6 +301,8 @@ class Requirement:
     source: str  # the file it was loaded from
     scale: float | None = None
     """Optional typical size of the margin, in ``unit`` (``slopeland falsify --combined`` divides margins by it)."""
+    excludes: tuple[str, ...] = ()
+    """Scenario tags it does not apply to, whatever ``applies_to`` says."""
 
     @property
     def check_summary(self) -> str:
@@ -328,9 +339,10 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str] |
     """
     for requirement in requirements:
         where = f"{requirement.source} [{requirement.id}]"
-        for tag in requirement.applies_to:
-            if tag != ALL_TAGS and tag not in known_tags:
-                raise SpecError(f"{where}: unknown tag '{tag}' in applies_to{did_you_mean(tag, known_tags)}")
+        for key, tags in (("applies_to", requirement.applies_to), ("excludes", requirement.excludes)):
+            for tag in tags:
+                if tag != ALL_TAGS and tag not in known_tags:
+                    raise SpecError(f"{where}: unknown tag '{tag}' in {key}{did_you_mean(tag, known_tags)}")
         formula = getattr(requirement.check, "formula", None)  # a metric check has none
         if formula is not None and known_signals is not None:
             for name, pos in formula.signals.items():
@@ -342,8 +354,12 @@ def check_against(requirements: Iterable[Requirement], known_signals: set[str] |
 
 
 def applicable(requirement: Requirement, tags: Iterable[str]) -> bool:
-    """True when the requirement applies to a scenario with these tags ("all", or any tag in common)."""
-    return ALL_TAGS in requirement.applies_to or not set(requirement.applies_to).isdisjoint(tags)
+    """True when the requirement applies to a scenario with these tags ("all", or any tag in common) and it
+    excludes none of them."""
+    tags = set(tags)
+    return (ALL_TAGS in requirement.applies_to or not tags.isdisjoint(requirement.applies_to)) and tags.isdisjoint(
+        requirement.excludes
+    )
 
 
 def evaluate(requirement: Requirement, trace: Trace, scenario_id: str) -> Verdict:
@@ -402,6 +418,9 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
     tags = table["applies_to"]
     if not isinstance(tags, list) or not tags or not all(isinstance(tag, str) and tag for tag in tags):
         raise fields.fail("applies_to", f"must be a non-empty list of tags (got {tags!r})")
+    excludes = table.get("excludes", [])
+    if not isinstance(excludes, list) or not all(isinstance(tag, str) and tag and tag != ALL_TAGS for tag in excludes):
+        raise fields.fail("excludes", f"must be a list of scenario tags (got {excludes!r})")
     return Requirement(
         id=req_id,
         title=fields.string("title", table["title"]).strip(),
@@ -413,6 +432,7 @@ def _requirement(file: Path, req_id: str, table: Any) -> Requirement:
         check=_CHECK_PARSERS[next(key for key in _CHECK_KEYS if key in table)](table, fields),
         source=str(file),
         scale=fields.number("scale", table["scale"], gt=0.0) if "scale" in table else None,
+        excludes=tuple(excludes),
     )
 
 

@@ -34,7 +34,7 @@ def as_sources(sources: str | Path | Sequence[str | Path]) -> RequirementSources
     return tuple(str(s) for s in sources)
 
 
-BUILTIN_FILES = ("landing.toml", "strict.toml", "estimation.toml")
+BUILTIN_FILES = ("landing.toml", "strict.toml", "estimation.toml", "envelope.toml")
 """The built-in specs in load order (the order they were added: reports and tables list the landing set first)."""
 
 

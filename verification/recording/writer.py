@@ -218,7 +218,8 @@ def _quantity(value: object, unit: str, fmt: str = "+.4g") -> str:
 
 
 def run_events(trace: Trace) -> list[TextEvent]:
-    """Roll/drift engagement, touchdown (speeds, roll error) and the end of the run (reason), at their times.
+    """Roll/drift engagement, an abort, touchdown (speeds, roll error) and the end of the run (reason), at their
+    times.
 
     Events that never happened are left out; the end of the run is at the last row when its time is missing.
     """
@@ -231,6 +232,7 @@ def run_events(trace: Trace) -> list[TextEvent]:
     texts = {
         "roll_engaged": "roll control engaged",
         "drift_engaged": "drift compensation engaged",
+        "abort": "landing aborted by the controller",
         "touchdown": touchdown,
         "end": f"run ended: {m.get('end_reason') or 'reason unknown'}",
     }

@@ -360,7 +360,7 @@ def _requirements(view: ReportView) -> list[str]:
         f"<tr id='req-{safe_name(r.id)}' class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}'>"
         f"<td>{escape(r.id)}</td><td>{escape(r.severity)}</td><td><strong>{escape(r.title)}</strong><br>"
         f"{escape(r.text)}</td><td><code>{escape(r.check)}</code><br>unit: {escape(r.unit)}; applies to: "
-        f"{escape(', '.join(r.applies_to))}</td><td>{escape(r.rationale)}</td></tr>"
+        f"{escape(r.scope)}</td><td>{escape(r.rationale)}</td></tr>"
         for r in view.requirements
     ]
     head = "<table><tr><th>ID</th><th>sev</th><th>requirement</th><th>check</th><th>rationale</th></tr>"

@@ -68,14 +68,21 @@ class RequirementInfo:
     rationale: str = ""
     severity: str = ""
     applies_to: tuple[str, ...] = ()
+    excludes: tuple[str, ...] = ()
     unit: str = ""
     check: str = ""
     threshold: float | None = None
     """The size of the check's threshold (:func:`~slopeland.verification.monitors.checked.threshold_scale`)."""
 
+    @property
+    def scope(self) -> str:
+        """Where it applies, in words: ``"all"``, ``"indi-flow"``, ``"all except beyond-envelope"``."""
+        scope = ", ".join(self.applies_to) or "?"
+        return f"{scope} except {', '.join(self.excludes)}" if self.excludes else scope
+
     @classmethod
     def of(cls, req: Any) -> RequirementInfo:
-        """Read ``id title text rationale severity applies_to unit check_summary`` of ``req``."""
+        """Read ``id title text rationale severity applies_to excludes unit check_summary`` of ``req``."""
         from ..monitors.checked import threshold_scale  # (the monitors: only when needed)
         from ..monitors.requirements import Requirement
 
@@ -90,6 +97,7 @@ class RequirementInfo:
             rationale=str(get("rationale") or ""),
             severity=str(get("severity") or ""),
             applies_to=_as_strings(get("applies_to")),
+            excludes=_as_strings(get("excludes")),
             unit=str(get("unit") or ""),
             check=str(get("check_summary") or ""),
             threshold=threshold_scale(req) if isinstance(req, Requirement) else _number(get("threshold")),
@@ -231,7 +239,7 @@ def _cell(r: RequirementInfo, s: ScenarioResult, v: Verdict | None) -> Cell:
         return Cell(ERR, None, f"run errored: {s.error}")
     if v is None:
         tags = ", ".join(s.tags) or "none"
-        return Cell(NA, None, f"not applicable: applies to {', '.join(r.applies_to) or '?'}; scenario tags {tags}")
+        return Cell(NA, None, f"not applicable: applies to {r.scope}; scenario tags {tags}")
     if v.unverifiable:
         return Cell(UNVERIFIABLE, v, f"unverifiable: {v.reason}")
     return Cell(PASS if v.passed else FAIL, v)

@@ -44,8 +44,8 @@ summary>h2{display:inline-block;border:0;margin:22px 0 6px}
  display:flex;flex-wrap:wrap;gap:4px 14px;align-items:center;font-size:13px}
 .filters label{white-space:nowrap}
 .matrix-wrap{overflow:auto;max-height:85vh;max-width:100%;border:1px solid #ccc}
-table.matrix{border-collapse:separate;border-spacing:0;margin:0;font:11px/1.25 ui-monospace,Menlo,Consolas,monospace}
-table.matrix th,table.matrix td{border:0;border-right:1px solid #ddd;border-bottom:1px solid #ddd;padding:2px 3px;
+table.matrix{border-collapse:separate;border-spacing:0;margin:0;font:10px/1.25 ui-monospace,Menlo,Consolas,monospace}
+table.matrix th,table.matrix td{border:0;border-right:1px solid #ddd;border-bottom:1px solid #ddd;padding:2px 2px;
  white-space:nowrap}
 table.matrix thead th{position:sticky;top:0;z-index:2;text-align:center}
 table.matrix .rid{position:sticky;left:0;z-index:1;background:#fff}

@@ -92,6 +92,7 @@ EVENTS = {
     "roll_engaged": ("roll engaged", "tab:orange"),
     "drift_engaged": ("drift engaged", "tab:purple"),
     "touchdown": ("touchdown", "tab:red"),
+    "abort": ("abort", "tab:brown"),
 }
 """Trace events marked on every panel (legend on the first): event -> (label, colour)."""
 
@@ -141,7 +142,7 @@ class ScenarioPlotter:
             {name: ax.axvline(0, color=colour, lw=1.0, ls=":", label=label) for name, (label, colour) in EVENTS.items()}
             for ax in self._axes
         ]
-        self._fig.legend(handles=list(self._events[0].values()), loc="upper right", ncol=3, fontsize=9,
+        self._fig.legend(handles=list(self._events[0].values()), loc="upper right", ncol=4, fontsize=9,
                          frameon=False, bbox_to_anchor=(0.985, 0.995))  # fmt: skip
         y2_ax = self._axes[_panel_index("y2")]
         self._band = [y2_ax.axhline(0, color="0.45", lw=0.9, ls="--", label=label) for label in ("±epsilon_y", "_b")]
@@ -225,11 +226,13 @@ class ScenarioPlotter:
 def _info_text(trace: Trace, failed: list[Verdict]) -> str:
     m = trace.metrics
     ids = ", ".join(v.requirement_id for v in failed) or "none"
-    return (
-        f"touchdown {m.get('touchdown')} at t = {_num(m.get('t_touchdown'))} s: vZ {_num(m.get('vz_touchdown'))} m/s, "
-        f"vY {_num(m.get('vy_touchdown'))} m/s, roll error {_num(m.get('roll_error_touchdown_deg'))} deg, "
-        f"drift {_num(m.get('y_drift'))} m\nfailed ({len(failed)}): {ids}"
-    )
+    if not m.get("touchdown") and m.get("end_detail"):  # no touchdown to describe: why the flight ended
+        first = f"no touchdown: {m.get('end_detail')}"
+    else:
+        first = (f"touchdown {m.get('touchdown')} at t = {_num(m.get('t_touchdown'))} s: vZ "
+                 f"{_num(m.get('vz_touchdown'))} m/s, vY {_num(m.get('vy_touchdown'))} m/s, roll error "
+                 f"{_num(m.get('roll_error_touchdown_deg'))} deg, drift {_num(m.get('y_drift'))} m")  # fmt: skip
+    return f"{first}\nfailed ({len(failed)}): {ids}"
 
 
 def _num(value: object) -> str:

@@ -17,9 +17,10 @@ from ..monitors.results import RunResults
 from ..outdir import write_text
 from .model import ReportView, build_view, not_exercised, summarize
 
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning.
-1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``."""
+1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``; 1.3 each
+requirement's ``excludes`` (and the end reason ``abort``)."""
 
 PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
 """Distributions whose versions provenance records."""
