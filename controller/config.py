@@ -293,6 +293,10 @@ class IndiFlowConfig(IndiSoftConfig):
     alpha_identified_deg: float = setting(
         10.0, "The slope estimate is used once its sigma (one frame's scatter, a bound) is below this [deg].", gt=0.0
     )
+    reference_thrust_fraction: float = setting(
+        0.8, "Share of the thrust authority the shaped descent reference may use [-] (docs/controller.md).",
+        gt=0.0, le=1.0,
+    )  # fmt: skip
     max_slope_deg: float = setting(
         50.0, "Steepest slope the vehicle lands on: steeper and the landing is aborted [deg] (docs/controller.md).",
         gt=0.0, lt=90.0,

@@ -12,6 +12,15 @@ integral; until they identify the slope (sigma under ``alpha_identified_deg``) i
 estimates come from the frames before this step's (the height carried on to the step from the last of them at
 its divergence). Whatever the scenario's oracle sources are, it reads neither.
 
+**Descent reference.** The descent tracks the setpoint only where the vehicle can: a constant divergence
+theta at height h is a deceleration theta^2 h (h = h0 exp(theta t)), which the thrust bounds by
+(u1_max/m - g), so the reference is limited to |theta| <= sqrt(f (u1_max/m - g)/h); and it leads the estimated
+divergence downwards by at most f g/(k1 h): the law asks for y1_dot = k1 (ref - y1), an acceleration of that
+times h, and with no thrust the vehicle gains only g (so a start from rest ramps in, where a step would ask for
+a negative thrust). ``f`` is ``reference_thrust_fraction``; the height is the controller's own. Where neither
+binds the reference is the setpoint (the default set's landings fly as without it); it is the signal
+``y1_ref``, and where it departs from the setpoint the tracking requirements, which read the setpoint, say so.
+
 **Safe envelope.** The vehicle lands on slopes up to ``max_slope_deg``. During the descent (above the
 final-phase height) it aborts as soon as its slope fit (of ``abort_min_frames`` frames or more: a scatter of
 a few frames says nothing) is confidently steeper: |tan(alpha_est)| -
@@ -48,7 +57,7 @@ class IndiFlowController(IndiSoftController):
     config_type: ClassVar[type[IndiFlowConfig]] = IndiFlowConfig
     config: IndiFlowConfig
     law_signals: ClassVar[tuple[str, ...]] = (*IndiSoftController.law_signals, "h_est", "h_est_sigma", "alpha_est",
-                                              "alpha_est_sigma", "abort")  # fmt: skip
+                                              "alpha_est_sigma", "abort", "y1_ref")  # fmt: skip
     event_names: ClassVar[tuple[str, ...]] = (*IndiSoftController.event_names, "abort")
 
     def _configure_law(self) -> None:
@@ -62,6 +71,17 @@ class IndiFlowController(IndiSoftController):
     def _reset_law(self) -> None:
         super()._reset_law()
         self._abort_t0_s: float | None = None
+        self._y1_ref = math.nan
+
+    def _descent_reference(self, x: StepInputs, y1_per_s: float) -> float:
+        """The setpoint within what the thrust can track at the estimated height, and no further below the
+        estimated divergence than the vehicle can follow (module docstring)."""
+        cfg = self.config
+        f, h = cfg.reference_thrust_fraction, x.h_m
+        steady = -math.sqrt(f * max(cfg.u1_max_N / cfg.m_kg - cfg.g_mps2, 0.0) / h)
+        lead = y1_per_s - f * cfg.g_mps2 / (cfg.k1_per_s * h)
+        self._y1_ref = max(cfg.setpoint_per_s, steady, lead) if cfg.setpoint_per_s < 0.0 else cfg.setpoint_per_s
+        return self._y1_ref
 
     def reset(self, t0_s: float, measurements: Measurements) -> None:
         """Start on the priors."""
@@ -112,7 +132,7 @@ class IndiFlowController(IndiSoftController):
             du1, du2, v_ref = self._abort_law(x)
             values = (*values[: self._phi_cmd], 0.0, v_ref, *values[self._phi_cmd + 2 :])
         return base1, du1, base2, du2, (*values, *(v if math.isfinite(v) else math.nan for v in estimates),
-                                        float(self._abort_t0_s is not None))  # fmt: skip
+                                        float(self._abort_t0_s is not None), self._y1_ref)  # fmt: skip
 
     def _abort_law(self, x: StepInputs) -> tuple[float, float, float]:
         """(du1 [N], u2 [N.m], vertical speed reference [m/s, up]) after an abort: the climb then the hover on

@@ -124,7 +124,7 @@ class IndiSoftController(LandingController):
         y1 = est.v_h_mps / h_m
         y1_dot = est.a_h_mps2 / h_m - y1 * y1  # d(hdot/h)/dt
         if not self._final:
-            nu1 = cfg.k1_per_s * (cfg.setpoint_per_s - y1)
+            nu1 = cfg.k1_per_s * (self._descent_reference(x, y1) - y1)
             du1 = indi_increment(nu1, y1_dot, x.g1)
         elif not self._overdue(x.t_s):
             v_ref, k = cfg.final_speed_mps, cfg.k_vz_per_s
@@ -145,6 +145,10 @@ class IndiSoftController(LandingController):
         values = (float(self._final), y1, y1_dot, est.v_h_mps, est.v_y_mps, est.v_z_mps, est.y_m,
                   est.bias_h_mps2, min(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps)  # fmt: skip
         return x.a1_N, du1, 0.0, u2, values
+
+    def _descent_reference(self, x: StepInputs, y1_per_s: float) -> float:
+        """The divergence the descent tracks [1/s] at the estimated ``y1_per_s``: the setpoint theta*."""
+        return self.config.setpoint_per_s
 
     def _overdue(self, t_s: float) -> bool:
         """No contact yet at ``t_s`` although the planned hold after the roll has passed by ``contact_watchdog_s``."""

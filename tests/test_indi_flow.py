@@ -117,3 +117,30 @@ def test_few_frame_slope_fits_under_noise_abort_no_landable_slope():
     for seed in range(1, 11):
         trace = fly(0.0, REALISTIC, seed=seed, duration_s=3.0)  # (an abort comes in the first second or never)
         assert trace.events.get("abort") is None, seed
+
+
+def test_the_opening_stays_within_the_actuator_limits_from_40_m_at_minus_0_7():
+    """h0 40 m at -0.7 1/s: the constant-divergence descent would need 0.7^2 x 40 = 19.6 m/s^2 of deceleration
+    (the thrust gives 7.7) and a step from rest a negative thrust. The shaped reference keeps the thrust demand
+    within 0..8 N throughout (LND-ACT-001's full margin) and every must holds; indi-soft, on the raw setpoint,
+    breaks LND-ACT-001 there."""
+    from slopeland.verification.engine import fly_and_check
+    from slopeland.verification.monitors.requirements import BUILTIN
+
+    def verdicts(name: str, sensors: dict) -> tuple[object, dict]:
+        raw = {"id": "steep-start", "h0_m": 40.0, "setpoint_per_s": -0.7, "slope_deg": 20.0, "sensors": sensors,
+               "controller": {"name": name}, "tags": [name]}  # fmt: skip
+        trace, found = fly_and_check(validate_scenario(raw, "test"), ensure_fmu(3), None, (BUILTIN,))
+        return trace, {v.requirement_id: v for v in found}
+
+    trace, flow = verdicts("indi-flow", {"height_source": "none", "slope_source": "none"})
+    assert flow["LND-ACT-001"].margin == 0.5 and all(v.passed for v in flow.values() if v.severity == "must")
+    demand = trace.columns["u1_demand"]
+    assert demand.min() >= 0.0 and demand.max() <= 8.0
+    c, m = trace.columns, 0.7
+    flown = (c["final_phase"] < 0.5) & (c["h_est_sigma"] < 0.05 * c["h_est"])  # descent on the identified height
+    steady = -np.sqrt(0.8 * (8.0 / m - 3.721) / c["h_est"][flown])  # where the thrust bound decides: closed form
+    ref = c["y1_ref"][flown]
+    assert (ref >= -0.7).all() and (ref >= steady - 1e-12).all() and np.isclose(ref, steady).sum() > 50
+    _, soft = verdicts("indi-soft", {})
+    assert not soft["LND-ACT-001"].passed
