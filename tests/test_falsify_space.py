@@ -200,14 +200,15 @@ def test_combined_divides_by_the_scale(tmp_path):
         rationale = "r"
         severity = "must"
         applies_to = ["all"]
-        unit = "s"
+        unit = "N"
         condition = "u1 <= 8"
         max_violation_s = 0.25
         """, "reqs.toml")  # fmt: skip
     metric, scaled, unscaled, duration = load_requirements(reqs)
-    assert (scale_of(metric), scale_of(scaled), scale_of(duration)) == (0.5, 4.0, 0.25)  # a duration: its allowance
-    with pytest.raises(ConfigError, match=r"T-F-002\]: --combined needs a margin scale"):
-        scale_of(unscaled)
+    assert (scale_of(metric), scale_of(scaled)) == (0.5, 4.0)
+    for unscaled_check in (unscaled, duration):  # a duration margin is a robustness [N], not its time allowance
+        with pytest.raises(ConfigError, match=r"T-[FD]-00[12]\]: --combined needs a margin scale"):
+            scale_of(unscaled_check)
     target = Target.combined([metric, scaled])
     record = {"error": None, "events": {"end": 9.0}, "verdicts": [
         {"requirement_id": "T-M-001", "margin": 0.1, "passed": True},

@@ -150,7 +150,17 @@ def test_default_set_is_vectorised_on_a_long_trace() -> None:
 
 # ---- duration checks and required signals ---------------------------------------------------------------
 
-DURATION = 'unit = "s"\ncondition = "abs(u2_demand) <= 0.21"\nmax_violation_s = 0.5\n'
+DURATION = 'unit = "N.m"\ncondition = "abs(u2_demand) <= 0.21"\nmax_violation_s = 0.5\n'
+
+
+def brute_force_margin(robustness: np.ndarray, dt: float, max_violation_s: float) -> float:
+    """The largest shift d of the condition's limit for which the samples with robustness below d total at most
+    ``max_violation_s``: tried at every distinct value (independent of the monitor's order statistic)."""
+    best = -np.inf
+    for d in np.unique(robustness):
+        if np.count_nonzero(robustness < d) * dt <= max_violation_s + 1e-12:
+            best = max(best, d)
+    return float(best)
 
 
 def test_duration_check_counts_the_samples_where_the_condition_fails(tmp_path: Path) -> None:
@@ -160,8 +170,9 @@ def test_duration_check_counts_the_samples_where_the_condition_fails(tmp_path: P
     u2, dt = trace.columns["u2_demand"], 0.05
     violated_s = np.count_nonzero(np.abs(u2) > 0.21) * dt  # computed here, independently of the monitor
     assert violated_s > 0.5 and not verdict.passed
-    assert verdict.margin == pytest.approx(0.5 - violated_s, abs=1e-12)
-    assert verdict.t_worst_s == pytest.approx(trace.t[np.argmax(np.abs(u2))])
+    robustness = 0.21 - np.abs(u2)
+    assert verdict.margin == pytest.approx(brute_force_margin(robustness, dt, 0.5), abs=1e-15) and verdict.margin < 0
+    assert verdict.unit == "N.m" and verdict.t_worst_s == pytest.approx(trace.t[robustness == verdict.margin][0])
     assert "time where not (abs(u2_demand) <= 0.21) <= 0.5 s" in requirement.check_summary
 
 
@@ -171,8 +182,39 @@ def test_duration_check_passes_a_short_excursion_and_windows_it(tmp_path: Path) 
     verdict = rq.evaluate(load_one(tmp_path, body), trace, "s1")
     t, u2 = trace.t, trace.columns["u2_demand"]
     inside = t <= 10.0 + 1e-12
-    expected = 5.0 - np.count_nonzero(np.abs(u2[inside]) > 0.21) * 0.05
-    assert verdict.passed and verdict.margin == pytest.approx(expected, abs=1e-12)
+    assert np.count_nonzero(np.abs(u2[inside]) > 0.21) * 0.05 <= 5.0  # within its allowance: it passes
+    expected = brute_force_margin(0.21 - np.abs(u2[inside]), 0.05, 5.0)
+    assert verdict.passed and verdict.margin == pytest.approx(expected, abs=1e-15) and verdict.margin > 0
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_duration_margin_is_the_brute_force_shift_and_its_sign_is_the_time_rule(tmp_path: Path, seed: int) -> None:
+    """Random traces of random lengths, steps and allowances: the margin equals the brute-force largest shift, and
+    it is >= 0 exactly when the condition fails for at most the allowance in total (the check's definition)."""
+    rng = np.random.default_rng(seed)
+    n, dt = int(rng.integers(20, 400)), float(rng.choice([0.01, 0.02, 0.05]))
+    allowance = float(rng.uniform(0.0, 0.6) * n * dt)
+    body = COMMON + f'condition = "x <= 1"\nmax_violation_s = {allowance!r}\n'
+    requirement = load_one(tmp_path, body)
+    x = rng.normal(0.8, 0.3, n)
+    trace = Trace({"t": np.arange(n) * dt, "x": x}, {"end": (n - 1) * dt}, {}, {"id": "random"})
+    verdict = rq.evaluate(requirement, trace, "r")
+    assert verdict.margin == pytest.approx(brute_force_margin(1.0 - x, dt, allowance), abs=1e-15)
+    assert verdict.passed == (np.count_nonzero(x > 1.0) * dt <= allowance + 1e-12)
+
+
+def test_duration_margin_moves_continuously_as_the_demand_nears_its_limit(tmp_path: Path) -> None:
+    """LND-ACT-001 on a thrust demand 6 N + a sin: as a grows the margin [N] falls smoothly through 0 (under the
+    old rule it was the allowance, 0.5 s, at every a until the first excursion: one value for a search)."""
+    (act,) = [r for r in rq.load_requirements(DEFAULT_SET) if r.id == "LND-ACT-001"]
+    t = np.arange(2000) * 0.01
+    margins = []
+    for a in np.linspace(0.0, 4.0, 81):
+        trace = Trace({"t": t, "u1_demand": 6.0 + a * np.sin(t)}, {"end": float(t[-1])}, {}, {"id": "sweep"})
+        margins.append(rq.evaluate(act, trace, "sweep").margin)
+    steps = np.diff(margins)
+    assert margins[0] == pytest.approx(2.4) and margins[-1] < 0.0 < margins[40]
+    assert (steps < 0).all() and np.abs(steps).max() < 0.06  # strictly falling, no jump (0.05 in a per step)
 
 
 def test_duration_check_on_a_window_no_longer_than_its_allowance_is_not_evaluable(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..engine import PlantCheck, RunInputs
-from ..monitors.requirements import BUILTIN, as_sources
+from ..monitors.requirements import BUILTIN, MARGINS_VERSION, as_sources
 from ..options import param
 from ..reports.manifest import OutputFolder
 from ..reports.model import safe_name
@@ -125,6 +125,7 @@ def _manifest(spec: CampaignSpec, inputs: RunInputs, only: tuple[str, ...]) -> d
         "fmu_sha256": inputs.fmu_sha256,
         "map_sha256": inputs.map_sha256,
         "requirements_sha256": inputs.requirements_sha256,
+        "margins_version": MARGINS_VERSION,
     }
 
 

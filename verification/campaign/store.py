@@ -32,7 +32,8 @@ from ..validation import is_number
 __all__ = ["MANIFEST_FORMAT", "CampaignStore", "check_campaign_record", "check_fields", "read_records", "scan_records"]
 
 MANIFEST_FORMAT = "slopeland-campaign/1"
-_MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requirements_sha256", "only")
+_MUST_MATCH = ("format", "spec_identity", "fmu_sha256", "map_sha256", "requirements_sha256", "only",
+               "margins_version")  # fmt: skip
 """Manifest fields a resumed campaign must share with the one on disk (``only``: absent without ``--only``)."""
 
 

@@ -9,8 +9,8 @@ worst-case order), mapped to one float:
   ``FLOOR - 1 / (1 + end_s)`` with ``end_s`` the time the run ended, so it lies below every finite margin and an
   earlier end scores lower (worse); an unknown end scores ``FLOOR - 2``, the lowest value;
 - ``--combined``: ``min_i(objective_i(margin_i / scale_i))`` over the selected requirements, with ``scale`` the
-  requirement's ``scale`` field, by default the |threshold| of a metric check or the allowed time
-  ``max_violation_s`` of a duration check (a formula check needs ``scale``);
+  requirement's ``scale`` field, by default the |threshold| of a metric check (a formula or a duration check,
+  whose margin is a robustness in its condition's unit, needs ``scale``);
 - an errored landing (FMI error, worker crash, time limit) has no trusted verdicts: it scores the worst (largest)
   objective of the candidates before it in ask order (:data:`ERRORED_FIRST` when there is none), so the
   optimiser moves away from it, and it never falsifies.
@@ -29,11 +29,11 @@ from typing import Any
 from slopeland.errors import ConfigError
 
 from ..monitors.ranking import worst_first_key
-from ..monitors.requirements import DurationCheck, MetricCheck, Requirement
+from ..monitors.requirements import MetricCheck, Requirement
 
 __all__ = ["ERRORED_FIRST", "FLOOR", "OBJECTIVE_VERSION", "Target", "errored_score", "scale_of", "score"]
 
-OBJECTIVE_VERSION = "margin-floor/1"
+OBJECTIVE_VERSION = "margin-floor/2"  # 2: duration-check margins graded in their condition's unit (MARGINS_VERSION 2)
 """Names the rule above; stored in the manifest, so a resumed search never mixes two rules."""
 FLOOR = -1.0e6
 """Finite margins saturate here; not-evaluable failures score in ``[FLOOR - 2, FLOOR)``."""
@@ -57,15 +57,12 @@ def errored_score(before: Iterable[float]) -> float:
 
 
 def scale_of(requirement: Requirement) -> float:
-    """The margin scale of ``--combined``: the ``scale`` field, else a metric check's |threshold| or a duration
-    check's allowed time [s]."""
+    """The margin scale of ``--combined``: the ``scale`` field, else a metric check's |threshold|."""
     if requirement.scale is not None:
         return requirement.scale
     check = requirement.check
     if isinstance(check, MetricCheck) and check.threshold != 0.0:
         return abs(check.threshold)
-    if isinstance(check, DurationCheck) and check.max_violation_s > 0.0:
-        return check.max_violation_s
     raise ConfigError(
         f"{requirement.source} [{requirement.id}]: --combined needs a margin scale: add scale = <typical margin "
         f"in {requirement.unit}> to the requirement"

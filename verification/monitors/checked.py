@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..cosim.trace import UNITS, Trace, signal_columns
+from ..cosim.trace import Trace, signal_columns
 from .requirements import (
     METRICS,
     DurationCheck,
@@ -119,10 +119,8 @@ _WINDOWS = {"rmse_div": ("start", "touchdown"), "rmse_y2": ("roll_engaged", "tou
 def checked_signals(requirement: Requirement) -> list[CheckedSignal]:
     """The signals ``requirement`` compares (empty for a metric that no trace signal shows)."""
     check = requirement.check
-    if isinstance(check, TemporalCheck):
+    if isinstance(check, TemporalCheck | DurationCheck):  # (a duration margin is in its condition's unit too)
         return _formula_signals(check, requirement.unit)
-    if isinstance(check, DurationCheck):  # the margin is in seconds; the signals keep their own units
-        return _formula_signals(check, None)
     return _metric_signals(check, requirement.unit)
 
 
@@ -145,8 +143,8 @@ def _limits(op: str, threshold: float) -> tuple[float | None, float | None]:
     return (None, threshold) if op in ("<=", "<") else (threshold, None)
 
 
-def _formula_signals(check: TemporalCheck | DurationCheck, unit: str | None) -> list[CheckedSignal]:
-    """The compared signals; ``unit`` None: each in the unit of its first trace column."""
+def _formula_signals(check: TemporalCheck | DurationCheck, unit: str) -> list[CheckedSignal]:
+    """The compared signals, in the requirement's ``unit``."""
     merged: dict[str, CheckedSignal] = {}
     for compare in comparisons(check.formula.root):
         found = _compared(compare, check, unit)
@@ -164,15 +162,13 @@ def _pick(a: float | None, b: float | None) -> float | None:
     return a if b is None else b
 
 
-def _compared(compare: Compare, check: TemporalCheck | DurationCheck, unit: str | None) -> CheckedSignal | None:
+def _compared(compare: Compare, check: TemporalCheck | DurationCheck, unit: str) -> CheckedSignal | None:
     """The signal side of one comparison with its limit(s)."""
     left, right, op = compare.left, compare.right, compare.op
     if isinstance(left, Const) and not isinstance(right, Const):
         left, right, op = right, left, {"<": ">", "<=": ">=", ">": "<", ">=": "<="}.get(op, op)
     if isinstance(left, Const) or op in ("==", "!=="):
         return None
-    if unit is None:
-        unit = next((UNITS[n] for n in _names(left) if n in UNITS), "")
     window = (check.start, check.end)
     if isinstance(right, Const):
         c = right.value
@@ -225,13 +221,12 @@ def term_text(term: Term, parent: int = 0) -> str:
 
 
 def threshold_scale(requirement: Requirement) -> float | None:
-    """The size of the requirement's threshold: |threshold| of a metric check, the largest constant a formula
-    compares with (time bounds excluded); None when there is none or it is 0."""
+    """The size of the requirement's threshold: |threshold| of a metric check, the largest constant a formula or
+    a duration check's condition compares with (time bounds excluded: a duration margin is in the condition's
+    unit); None when there is none or it is 0."""
     check = requirement.check
     if isinstance(check, MetricCheck):
         values = [abs(check.threshold)]
-    elif isinstance(check, DurationCheck):  # its margin is the time budget left [s]
-        values = [check.max_violation_s]
     else:
         values = [abs(c) for compare in comparisons(check.formula.root) for c in _offsets(compare)]
     scale = max(values, default=0.0)

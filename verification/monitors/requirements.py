@@ -19,7 +19,8 @@ window ``from = "start"|"roll_engaged"|"drift_engaged"|"touchdown"`` and
 ``to = "roll_engaged"|"drift_engaged"|"touchdown"|"end"`` (and ``from = "abort"``, a controller's abort event);
 its margin is the robustness at the window start;
 or, for a duration check, ``condition = "abs(u2_demand) <= 0.21"`` with ``max_violation_s = 0.5``: the total
-time in the window during which the condition does not hold may be at most that long (margin in seconds).
+time in the window during which the condition does not hold may be at most that long (margin in the
+condition's unit: the robustness the samples beyond the allowed ones reach, :class:`DurationCheck`).
 Nothing passes vacuously: a missing event, an empty window, a metric that is None or a non-finite robustness
 fails with margin None and a reason.
 
@@ -61,6 +62,7 @@ from .verdict import Verdict
 __all__ = [
     "BEYOND_ENVELOPE",
     "BUILTIN",
+    "MARGINS_VERSION",
     "METRICS",
     "DurationCheck",
     "MetricCheck",
@@ -124,6 +126,9 @@ WINDOW_ENDS = ("roll_engaged", "drift_engaged", "descent_end", "touchdown", "end
 _TRACE_ENDS = ("start", "end")
 SEVERITIES = ("must", "should")
 ALL_TAGS = "all"
+MARGINS_VERSION = 2
+"""What the verdicts' margins mean: 2 since duration checks grade theirs in the condition's unit (1: the time
+budget left [s]). Campaign and falsification stores record it; a resume across a change is refused."""
 BEYOND_ENVELOPE = "beyond-envelope"
 """The tag of a scenario beyond the vehicle's landing envelope (module docstring): known in every set."""
 
@@ -218,10 +223,13 @@ class TemporalCheck:
 class DurationCheck:
     """A pointwise ``condition`` may fail for at most ``max_violation_s`` in total over the window.
 
-    Each sample whose condition robustness is negative counts one sample step; the margin is
-    ``max_violation_s`` minus that total [s]; the worst time is the sample of the lowest robustness. A window
-    whose samples count no more than ``max_violation_s`` (a run shorter than the allowance) is not evaluable:
-    the check could not fail there.
+    Each sample whose condition robustness is negative counts one sample step, so the check holds exactly when
+    at most m = floor(max_violation_s / dt) samples have a negative robustness, that is when the (m+1)-th
+    smallest robustness is >= 0. That order statistic is the margin, in the condition's unit (N for a thrust
+    range): how far the condition is from failing for more than the allowance, graded where it never fails (the
+    closest approach of the samples beyond the m worst) and where it fails too long (how much the (m+1)-th
+    worst sample misses by). The worst time is that sample's. A window whose samples count no more than
+    ``max_violation_s`` (a run shorter than the allowance) is not evaluable: the check could not fail there.
     """
 
     condition: Formula
@@ -247,7 +255,7 @@ class DurationCheck:
             return window
         window, span = window
         dt = sample_step(trace.t) or 0.0
-        if len(window) * dt <= self.max_violation_s:
+        if len(window) * dt <= self.max_violation_s or allowed_samples(self.max_violation_s, dt) >= len(window):
             return Assessment(None, None, f"window {span} counts {len(window) * dt:.4g} s, not more than the "
                               f"{_fmt(self.max_violation_s)} s allowed: the check cannot fail there")  # fmt: skip
         evaluation = self.condition.evaluate(window.columns, dt)
@@ -255,12 +263,20 @@ class DurationCheck:
         if not np.isfinite(robustness).all():
             return Assessment(None, None, f"condition robustness not finite in window {span}")
         violated_s = float(np.count_nonzero(robustness < 0.0)) * dt
-        k_worst = int(np.argmin(robustness))
-        t_worst = float(window.t[k_worst])
+        allowed = allowed_samples(self.max_violation_s, dt)
+        k_decides = int(np.argpartition(robustness, allowed)[allowed])
+        margin = float(robustness[k_decides])
+        t_decides = float(window.t[k_decides])
         reason = (f"condition false for {violated_s:.4g} s in total over {span} (at most "
-                  f"{_fmt(self.max_violation_s)} s), worst at t = {t_worst:.3f} s "
-                  f"(robustness {float(robustness[k_worst]):+.4g})")  # fmt: skip
-        return Assessment(self.max_violation_s - violated_s, t_worst, reason)
+                  f"{_fmt(self.max_violation_s)} s); beyond its {allowed} worst samples the condition's robustness "
+                  f"is at least {margin:+.4g} {unit} (at t = {t_decides:.3f} s)")  # fmt: skip
+        return Assessment(margin, t_decides, reason)
+
+
+def allowed_samples(max_violation_s: float, dt_s: float) -> int:
+    """How many samples of step ``dt_s`` may fail within ``max_violation_s``: floor(D / dt), robust to the
+    rounding of D / dt (0.5 s at 0.01 s is 50 samples, not 49)."""
+    return math.floor(max_violation_s / dt_s * (1.0 + 1e-12))
 
 
 def _event_signals(*events: str) -> set[str]:

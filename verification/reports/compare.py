@@ -8,7 +8,8 @@ Pairs are matched by (requirement id, scenario id), never by the positional ``S0
 - **fixed failure**: a pair that failed in BASE and is in NEW without failing;
 - **margin change**: a pair with a margin in both whose margin moved by more than ``tolerance`` (default
   :data:`DEFAULT_TOLERANCE`) times the requirement's threshold (``threshold`` in results.json), or times the
-  larger of the two margins' magnitudes when the requirement has no threshold;
+  larger of the two margins' magnitudes when the requirement has no threshold; margins in two units (a
+  duration check's before results.json 1.3 counted seconds) are not compared, and listed as such;
 - scenarios and requirements added or removed.
 
 Exit code: 1 when NEW has a gating failure (a failing cell of a "must" requirement on a non-baseline scenario
@@ -202,6 +203,9 @@ class Comparison:
     requirements_added: list[str] = field(default_factory=list)
     requirements_removed: list[str] = field(default_factory=list)
     rates: list[RateChange] = field(default_factory=list)
+    units_changed: dict[str, list[str]] = field(default_factory=dict)
+    """Requirement id -> [BASE unit, NEW unit] where the margins are in different units (a duration check of
+    before results.json 1.3 counted seconds): their margins are not compared."""
 
     @property
     def exit_code(self) -> int:
@@ -279,6 +283,9 @@ def _classify(result: Comparison, key: tuple[str, str], before: Pair | None, aft
         return
     if before is None or before.margin is None or after.margin is None:
         return
+    if before.unit != after.unit:  # margins in two units: no difference to take
+        result.units_changed.setdefault(key[0], [before.unit, after.unit])
+        return
     limit = tolerance if tolerance is not None else result.tolerance * max(abs(before.margin), abs(after.margin))
     if abs(after.margin - before.margin) > limit and math.isfinite(after.margin - before.margin):
         result.margin_changes.append(_change(key, before, after, limit))
@@ -315,6 +322,11 @@ def comparison_text(c: Comparison, limit: int = 40) -> str:
                          ("requirements removed", c.requirements_removed)):  # fmt: skip
         if names:
             lines.append(f"{title} ({len(names)}): {', '.join(names[:limit])}" + (" ..." if len(names) > limit else ""))
+    if c.units_changed:
+        lines.append(
+            f"margins not compared, their units differ ({len(c.units_changed)}): "
+            + ", ".join(f"{rid} {a or '-'} -> {b or '-'}" for rid, (a, b) in c.units_changed.items())
+        )
     if c.rates:
         lines.append("pass rates (Wilson 95 %; * = intervals do not overlap):")
         for r in c.rates:

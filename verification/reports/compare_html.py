@@ -57,6 +57,11 @@ def _body(c: Comparison) -> list[str]:
                          ("Requirements removed", c.requirements_removed)):  # fmt: skip
         if names:
             body.append(f"<h2>{title} ({len(names)})</h2><p>{escape(', '.join(names))}</p>")
+    if c.units_changed:
+        units = ", ".join(
+            f"{escape(rid)} {escape(a or '-')} &rarr; {escape(b or '-')}" for rid, (a, b) in c.units_changed.items()
+        )
+        body.append(f"<h2>Margins not compared: units differ ({len(c.units_changed)})</h2><p>{units}</p>")
     if c.rates:
         body.append("<h2>Pass rates (Wilson 95 %)</h2><table><tr><th>requirement</th><th>sev</th><th>BASE</th>"
                     "<th>NEW</th><th>intervals overlap</th></tr>")  # fmt: skip

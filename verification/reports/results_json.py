@@ -20,7 +20,9 @@ from .model import ReportView, build_view, not_exercised, summarize
 SCHEMA_VERSION = "1.3"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning.
 1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``; 1.3 each
-requirement's ``excludes`` (and the end reason ``abort``)."""
+requirement's ``excludes``, the end reason ``abort``, and duration checks' margins in their condition's unit
+(:data:`~slopeland.verification.monitors.requirements.MARGINS_VERSION` 2; ``compare`` does not take the
+difference of margins in two units)."""
 
 PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyarrow", "matplotlib")
 """Distributions whose versions provenance records."""
