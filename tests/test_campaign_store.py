@@ -75,6 +75,17 @@ def test_resume_refuses_another_campaign(tmp_path, key):
         CampaignStore(tmp_path).open({**MANIFEST, key: "other"}, resume=True)
 
 
+def test_resume_refuses_a_store_of_before_the_graded_duration_margins(tmp_path):
+    """A manifest without margins_version holds records whose duration margins are seconds left."""
+    from slopeland.verification.monitors.requirements import MARGINS_VERSION
+
+    store = CampaignStore(tmp_path)
+    store.open(MANIFEST, resume=False)  # (MANIFEST has no margins_version: a store of before it)
+    store.close()
+    with pytest.raises(ConfigError, match=r"cannot resume: margins_version differs .*\(None on disk, 2 now\)"):
+        CampaignStore(tmp_path).open({**MANIFEST, "margins_version": MARGINS_VERSION}, resume=True)
+
+
 def test_resume_reports_duplicated_indices_keeps_one_and_rewrites_the_file(tmp_path):
     store = CampaignStore(tmp_path)
     store.open(MANIFEST, resume=False)

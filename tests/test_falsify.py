@@ -245,6 +245,22 @@ def test_resume_refuses_a_regenerated_candidate_that_differs(search, serial_run,
     assert "cannot resume: seed differs" in capsys.readouterr().err
 
 
+@SERIAL_RUN
+def test_resume_refuses_a_store_of_the_ungraded_duration_margins(search, serial_run, tmp_path, capsys):
+    """A store made when duration checks scored the time budget left [s] (objective margin-floor/1): its
+    objectives are another function of the same landings, so a resume would mix the two."""
+    out = tmp_path / "old-objective"
+    out.mkdir()
+    for name in ("manifest.json", "results.jsonl"):
+        (out / name).write_bytes((serial_run / name).read_bytes())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["objective_version"] == "margin-floor/2"
+    (out / "manifest.json").write_text(json.dumps({**manifest, "objective_version": "margin-floor/1"}))
+    assert main(["falsify", *search, "--serial", "--out", str(out), "--resume"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "cannot resume: objective_version differs from this falsification's ('margin-floor/1' on disk" in line
+
+
 def test_every_falsifying_case_replays_bit_for_bit(short_spec, tmp_path, capsys):
     out = tmp_path / "replay"
     code = main(["falsify", str(short_spec), "--only", "LND-TD-001,LND-TD-003", "--budget", "12",
