@@ -16,9 +16,12 @@ from faultplant import MASS_FMI_ERROR, MASS_OK, build_faultplant
 
 from slopeland.fmus.build import ensure_fmu
 from slopeland.verification.campaign.store import read_records
+from slopeland.verification.campaign.wilson import wilson_interval
 from slopeland.verification.cli import main
 from slopeland.verification.cosim.scenario import load_scenario
 from slopeland.verification.engine import TIMING_FIELDS, fly_and_check
+from slopeland.verification.falsify.command import falsified_for_exit
+from slopeland.verification.falsify.noise import noise_label
 from slopeland.verification.falsify.objective import ERRORED_FIRST
 from slopeland.verification.falsify.store import record_key
 from slopeland.verification.jsondata import plain
@@ -294,8 +297,8 @@ def test_every_falsifying_case_replays_bit_for_bit(short_spec, tmp_path, capsys)
         assert main([*replay_words, "--json"]) == 1
         failing = [line for line in capsys.readouterr().err.splitlines() if rid in line and "FAIL" in line]
         assert failing, f"the replay's verdict table shows {rid} failing"
-        recheck = entry["noise_recheck"]
-        assert len(recheck["seeds"]) == 20 and 0 <= recheck["still_failing"] <= 20
+        recheck = entry["noise_recheck"]  # the spec draws no noise: no re-check flights, and the case is robust
+        assert recheck["seeds"] == [] and recheck["still_failing"] is None and entry["label"] == "robust"
     assert (out / "convergence.png").stat().st_size > 0
 
 
@@ -469,3 +472,34 @@ def test_psy_taliro_dual_annealing_runs_one_candidate_per_generation(spec, tmp_p
     records = lines(out)
     assert [(r["n"], r["generation"]) for r in records] == [(n, n) for n in range(1, 7)]
     assert json.loads((out / "falsify.json").read_text())["optimizer"]["library"] == "psy-taliro"
+
+
+NOISY = SHORT.replace('limits = { max_abs_phi_deg = 5.0 }\n', 'limits = { max_abs_phi_deg = 5.0 }\n'
+                      'sensors = { div_noise_std_per_s = 0.05 }\n')  # fmt: skip
+""":data:`SHORT` with divergence noise: LND-TD-002's first falsification there fails on 13 of 20 other seeds."""
+
+
+def test_a_seed_specific_falsification_is_labelled_and_robust_only_exits_0(tmp_path, capsys):
+    spec = write(tmp_path, NOISY, "fnoisy.toml")
+    out = tmp_path / "noisy"
+    code = main(["falsify", str(spec), "--only", "LND-TD-002", "--budget", "12", "--optimizer", "random", "--seed",
+                 "3", "--no-plots", "--no-rrd", "--robust-only", "--out", str(out)])  # fmt: skip
+    entry = json.loads((out / "falsify.json").read_text())["requirements"]["LND-TD-002"]
+    recheck = entry["noise_recheck"]
+    assert entry["falsified"] and entry["replay"]["reproduced"] and len(recheck["seeds"]) == 20
+    failing, flown = recheck["still_failing"], 20 - recheck["errored"]
+    assert (
+        recheck["failure_rate_ci95"] == list(wilson_interval(failing, flown)) and recheck["failure_rate_ci95"][0] <= 0.5
+    )
+    assert entry["label"] == "seed-specific" and code == 0
+    err = capsys.readouterr().err
+    assert "only seed-specific falsifications (1): exit 0 with --robust-only" in err
+    assert falsified_for_exit([entry], robust_only=False)  # without the flag the same case sets exit 1
+
+
+@pytest.mark.parametrize(("failing", "flown", "label"), [(20, 20, "robust"), (15, 20, "robust"),
+                                                         (14, 20, "seed-specific"), (11, 20, "seed-specific"),
+                                                         (0, 0, "seed-specific")])  # fmt: skip
+def test_the_label_is_robust_when_the_failure_rate_is_above_one_half_at_95_percent(failing, flown, label):
+    """Wilson 95 % lower bounds: 15/20 0.531, 14/20 0.481; nothing flown (every re-check errored): no evidence."""
+    assert noise_label(failing, flown) == (label, wilson_interval(failing, flown))

@@ -12,9 +12,9 @@ import pytest
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.spec import load_campaign
 from slopeland.verification.falsify.command import point_budgets
+from slopeland.verification.falsify.noise import noise_seeds
 from slopeland.verification.falsify.objective import ERRORED_FIRST, FLOOR, Target, errored_score, scale_of, score
 from slopeland.verification.falsify.optimisers import SearchOver, optimise, staliro_missing
-from slopeland.verification.falsify.outputs import noise_seeds
 from slopeland.verification.falsify.space import search_space
 from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.monitors.requirements import load_requirements

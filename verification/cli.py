@@ -178,6 +178,9 @@ def _add_falsify(add: AddParser) -> None:
     fal.add_argument("--stop", choices=tuple(STOP_RULES),
                      help="stop at the first falsification (default) or spend the whole budget")  # fmt: skip
     fal.add_argument("--combined", action="store_true", help="one search minimising min_i(margin_i / scale_i)")
+    fal.add_argument("--robust-only", action="store_true",
+                     help="exit 0 when every falsification found is seed-specific (fails on at most about half "
+                          "of 20 other sensor seeds)")  # fmt: skip
     _add_executor(fal)
     fal.add_argument("--timeout", type=float, metavar="S", help="per-landing time limit [s] (default: the spec's)")
     _add_plant_options(fal)
@@ -320,7 +323,7 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
 
     opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
                           optimizer=args.optimizer, search_seed=args.seed, stop=args.stop,
-                          combined=args.combined)  # fmt: skip
+                          combined=args.combined, robust_only=args.robust_only)  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
 

@@ -146,6 +146,16 @@ def slope_measured_rad(settings: Mapping[str, Any], alpha_rad: float) -> float:
     return math.nan if source == "none" else math.radians(settings["slope_assumed_deg"])
 
 
+STOCHASTIC = ("div_noise_std_per_s", "div_noise_prop", "ventral_noise_std_per_s", "ventral_noise_prop", "dropout_prob",
+              "imu_phi_noise_std_deg", "imu_omega_noise_std_dps", "height_noise_std_m")  # fmt: skip
+"""The settings that draw from the scenario's seed: with all of them 0 every seed flies the same landing."""
+
+
+def uses_seed(settings: Mapping[str, Any]) -> bool:
+    """True when a channel draws random numbers (:data:`STOCHASTIC`; missing keys are their default, 0)."""
+    return any(settings.get(k, 0.0) != 0.0 for k in STOCHASTIC)
+
+
 def is_ideal(settings: Mapping[str, Any]) -> bool:
     """True when the settings leave every measurement equal to plant truth."""
     defaults = validate_sensors({})

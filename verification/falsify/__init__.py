@@ -8,6 +8,7 @@ a requirement, with an optimiser over the normalised box, every landing streamed
 - :mod:`.store`: ``manifest.json`` + ``results.jsonl`` (resume) and the output folder's lock;
 - :mod:`.search`: one search (a requirement or the combined objective, on one enumerated point): flies each
   generation on an executor, answers from the store on resume, counts simulations;
+- :mod:`.noise`: the noise re-check of a falsifying case and its label (``robust`` / ``seed-specific``);
 - :mod:`.outputs`: ``falsify.json``, ``convergence.png``, ``falsifying/<ID>.toml`` with trace, plot, recording;
 - :mod:`.command`: the command (preflight, searches, noise re-check, outputs, exit code).
 

@@ -5,7 +5,8 @@ bad input raises before anything flies) -> the owned folder and its store -> :fu
 requirement, or one ``--combined`` search, on each enumerated point, the budget split evenly over the points,
 every generation flown on the engine) -> :mod:`.outputs` (falsifying scenarios replayed on the engine with their
 trace, plot and recording, the noise re-check, ``falsify.json``, ``convergence.png``). Exit code: 0 nothing
-falsified within the budget, 1 a selected requirement falsified or every landing errored (nothing was verified),
+falsified within the budget (or, with ``--robust-only``, only seed-specific falsifications), 1 a selected
+requirement falsified or every landing errored (nothing was verified),
 2 bad input, 130 / 143 interrupted at any instant after the folder is owned (partial outputs written).
 """
 
@@ -42,6 +43,8 @@ class FalsifyOptions(SpecOptions):
     """``--seed``: the optimiser's seed (``run --seed`` is a scenario's sensor seed: another field)."""
     stop: str | None = None
     combined: bool = False
+    robust_only: bool = False
+    """``--robust-only``: exit 0 when every falsification found is seed-specific (:mod:`.noise`)."""
 
 
 @dataclass
@@ -123,7 +126,8 @@ def _open(run: _Falsify, folder: OutputFolder) -> dict:
 
 def _fly(run: _Falsify, folder: OutputFolder) -> int:
     """Every search on one executor, then the outputs with the falsifying cases replayed on it."""
-    from .outputs import NOISE_RECHECK_SEEDS, write_outputs, written_files
+    from .noise import NOISE_RECHECK_SEEDS
+    from .outputs import write_outputs, written_files
 
     plan, opts = run.plan, run.opts
     stored = _open(run, folder)
@@ -149,7 +153,20 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
     if nothing_flew:
         print("slopeland: every landing of the search errored: nothing was verified (see falsify.json)",
               file=sys.stderr)  # fmt: skip
-    return 1 if nothing_flew or any(e["falsified"] for e in entries) else 0
+    return 1 if nothing_flew or falsified_for_exit(entries, opts.robust_only) else 0
+
+
+def falsified_for_exit(entries: Any, robust_only: bool) -> bool:
+    """Whether a falsification sets the exit code: any, or with ``robust_only`` any not seed-specific (said so
+    when that leaves none)."""
+    from .noise import SEED_SPECIFIC
+
+    falsified = [e for e in entries if e["falsified"]]
+    counted = [e for e in falsified if not (robust_only and e["label"] == SEED_SPECIFIC)]
+    if falsified and not counted:
+        print(f"slopeland: only seed-specific falsifications ({len(falsified)}): exit 0 with --robust-only",
+              file=sys.stderr)  # fmt: skip
+    return bool(counted)
 
 
 def _stopped(run: _Falsify, folder: OutputFolder, exc: Interrupted) -> int:

@@ -15,11 +15,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..engine import Keep, Plan, RunInputs, fly, scenario_result, validated
+from ..engine import Keep, Plan, RunInputs, fly, scenario_result
 from ..executors import Executor
 from ..monitors.requirements import Requirement, requirement_files
 from ..outdir import replacing, write_text
 from ..reports.png import save_png
+from .noise import noise_recheck
 from .objective import Target
 from .search import Search
 from .store import MANIFEST_FORMAT
@@ -28,17 +29,7 @@ if TYPE_CHECKING:
     from .command import FalsifyOptions
     from .prepare import Falsification
 
-__all__ = ["NOISE_RECHECK_SEEDS", "falsify_files", "noise_seeds", "replay_words", "requirement_entry", "write_outputs",
-           "written_files"]  # fmt: skip
-
-NOISE_RECHECK_SEEDS = 20
-
-
-def noise_seeds(noise_seed: int, count: int = NOISE_RECHECK_SEEDS) -> list[int]:
-    """``count`` sensor seeds other than ``noise_seed`` for the post-search re-check (from its SeedSequence)."""
-    state = np.random.SeedSequence([noise_seed, 0x5EED]).generate_state(count + 1, dtype=np.uint32)
-    return [int(s) for s in state if int(s) != noise_seed][:count]
-
+__all__ = ["falsify_files", "replay_words", "requirement_entry", "write_outputs", "written_files"]
 
 CASE_SUFFIXES = (".toml", ".parquet", ".png", ".rrd")
 """The files of a falsifying case, ``falsifying/<requirement id><suffix>``."""
@@ -106,6 +97,7 @@ def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> d
         "scenario_toml": None,
         "replay": None,
         "noise_recheck": None,
+        "label": None,
         "convergence": _convergence(rows, scores),
     }
     if worst_n is not None:
@@ -146,7 +138,8 @@ def _falsifying_case(plan: Falsification, opts: FalsifyOptions, requirement: Req
     entry["scenario_toml"] = str(toml)
     entry["replay"] = _replay(toml, requirement, stored, plan, opts, executor)
     entry["replay"]["command"] = shlex.join(words)
-    entry["noise_recheck"] = _noise_recheck(data, requirement, plan, executor)
+    entry["noise_recheck"] = noise_recheck(data, requirement, plan, executor)
+    entry["label"] = entry["noise_recheck"]["label"]
 
 
 def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Falsification,
@@ -177,22 +170,6 @@ def _write_case(folder: Path, requirement_id: str, trace: Any, verdicts: list, o
         from ..recording import record_trace
 
         record_trace(folder / f"{requirement_id}.rrd", trace, verdicts)
-
-
-def _noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Falsification,
-                   executor: Executor) -> dict[str, Any]:  # fmt: skip
-    """The falsifying input flown with other sensor seeds: how many still fail (errored counted apart)."""
-    seeds = noise_seeds(plan.noise_seed)
-    single = Target.single(requirement)
-    scenarios = ((i, {**data, "seed": seed, "id": f"{data['id']}-noise{i}"}) for i, seed in enumerate(seeds))
-    records = {x.index: x.record for x in fly(Plan(validated(scenarios), plan.inputs), executor)}
-    ordered = [records[i] for i in range(len(seeds))]
-    return {
-        "seeds": seeds,
-        "still_failing": sum(single.falsified(r) for r in ordered),
-        "errored": sum(r["error"] is not None for r in ordered),
-        "margins": [None if r["error"] else single.verdicts(r)[0]["margin"] for r in ordered],
-    }
 
 
 def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[str, list[Search]],
@@ -281,6 +258,11 @@ def summary_text(doc: Mapping[str, Any], out: Path) -> str:
             recheck = e["noise_recheck"]
             lines.append(f"  replay ({'reproduced' if e['replay']['reproduced'] else 'NOT REPRODUCED'}): "
                          f"{e['replay']['command']}")  # fmt: skip
-            lines.append(f"  still fails with {recheck['still_failing']} of {len(recheck['seeds'])} other sensor seeds")
+            if recheck["seeds"]:
+                low, high = recheck["failure_rate_ci95"]
+                lines.append(f"  {recheck['label']}: {recheck['why']} (failure rate Wilson 95 % "
+                             f"[{100 * low:.0f}, {100 * high:.0f}] %)")  # fmt: skip
+            else:
+                lines.append(f"  {recheck['label']}: {recheck['why']} (no re-check flights)")
     lines.append(f"outputs: {out}/falsify.json, results.jsonl, convergence.png, falsifying/")
     return "\n".join(lines)
