@@ -9,13 +9,14 @@ are fixed) and adds a requirement that fails everywhere (new failures, a require
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
 from conftest import Cli, slopeland_in_process
 
 from slopeland.verification.monitors.requirements import default_requirements_path
-from slopeland.verification.reports.compare import RunDoc, compare_runs
+from slopeland.verification.reports.compare import RunDoc, compare_runs, comparison_text
 
 FLAT = """
 [[scenario]]
@@ -121,6 +122,12 @@ def test_verify_against_exits_with_the_comparison(slopeland: Cli, runs: tuple[Pa
     doc = json.loads((tmp_path / "out" / "compare.json").read_text())
     assert [(c["requirement_id"], c["scenario_id"]) for c in doc["new_failures"]] == [("EXTRA-001", "flat-indi")]
     assert doc["scenarios_removed"] == ["slope20-indi"]
+    reports = next(line for line in proc.stdout.splitlines() if line.startswith("reports: "))
+    assert "compare.html" in reports and "compare.json" in reports  # the run says where its comparison is
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "<a href='compare.html'>compare.html</a>" in page and "1 new failure(s), 0 fixed" in page
+    changed = re.findall(r"<td class='cell [^']* changed'[^>]*title='([^']*)'", page)
+    assert len(changed) == 1 and "EXTRA-001 on flat-indi" in changed[0] and "new failure against BASE" in changed[0]
 
 
 def test_compare_reads_a_schema_1_1_results_file(slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path) -> None:
@@ -181,3 +188,25 @@ def test_campaign_rates_are_flagged_when_the_wilson_intervals_do_not_overlap(bas
     lo_n, hi_n = _wilson(*new)
     assert rate.flagged == flagged == (hi_n < lo_b or lo_n > hi_b)
     assert result.exit_code == (1 if hi_n < lo_b else 0)
+    assert rate.delta_pp == pytest.approx(new[0] - base[0])  # (of 100: points are landings)
+    assert rate.direction == ("down" if hi_n < lo_b else "up" if lo_n > hi_b else "same")
+    assert f"{rate.delta_pp:+.1f} pp, {rate.direction}" in comparison_text(result)
+
+
+def test_two_campaigns_of_different_specs_are_refused_and_of_one_spec_compared_draw_by_draw() -> None:
+    """Landings are matched by draw index, so the draws must be the same spec's: another spec identity is one line."""
+    from slopeland.errors import ConfigError
+    from slopeland.verification.campaign.wilson import wilson_interval
+
+    req = {"R-1": {"id": "R-1", "severity": "must"}}
+    a = RunDoc(
+        "a.json", "campaign", req, [], rates={"R-1": (1, 100)}, campaign={"name": "d", "spec_identity": "0" * 64}
+    )
+    b = RunDoc(
+        "b.json", "campaign", req, [], rates={"R-1": (100, 100)}, campaign={"name": "e", "spec_identity": "1" * 64}
+    )
+    with pytest.raises(ConfigError, match=r"^b.json: campaign e \(spec identity 111111111111\) is not the campaign d"):
+        compare_runs(a, b, interval=wilson_interval)
+    same = RunDoc("c.json", "campaign", req, [], rates={"R-1": (100, 100)}, campaign=a.campaign)
+    (rate,) = compare_runs(a, same, interval=wilson_interval).rates
+    assert rate.direction == "up" and rate.delta_pp == pytest.approx(99.0)

@@ -23,6 +23,7 @@ from slopeland.verification.engine import TIMING_FIELDS, fly_and_check
 from slopeland.verification.falsify.command import falsified_for_exit
 from slopeland.verification.falsify.noise import noise_label
 from slopeland.verification.falsify.objective import ERRORED_FIRST
+from slopeland.verification.falsify.outputs import summary_text
 from slopeland.verification.falsify.store import record_key
 from slopeland.verification.jsondata import plain
 from slopeland.verification.monitors.requirements import default_requirements_path
@@ -503,3 +504,14 @@ def test_a_seed_specific_falsification_is_labelled_and_robust_only_exits_0(tmp_p
 def test_the_label_is_robust_when_the_failure_rate_is_above_one_half_at_95_percent(failing, flown, label):
     """Wilson 95 % lower bounds: 15/20 0.531, 14/20 0.481; nothing flown (every re-check errored): no evidence."""
     assert noise_label(failing, flown) == (label, wilson_interval(failing, flown))
+
+
+def test_the_summary_names_only_the_outputs_made_and_margins_with_their_unit(tmp_path):
+    """An unfalsified search wrote no falsifying/ folder: the outputs line does not name one; margins carry units."""
+    entry = {"unit": "m/s", "falsified": False, "not_evaluable": None, "simulations_to_falsify": None,
+             "simulations_used": 30, "errored": 0, "best_margin": 0.125, "replay": None}  # fmt: skip
+    text = summary_text({"requirements": {"LND-TD-001": entry}}, tmp_path)
+    assert "+0.125 m/s" in text and text.splitlines()[-1] == f"outputs: {tmp_path}/falsify.json, results.jsonl"
+    (tmp_path / "falsifying").mkdir()
+    (tmp_path / "convergence.png").write_bytes(b"")
+    assert summary_text({"requirements": {"LND-TD-001": entry}}, tmp_path).endswith("convergence.png, falsifying/")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import textwrap
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports import exit_code, write_reports
 from slopeland.verification.reports.junit import write_junit
-from slopeland.verification.reports.model import build_view, format_margin
+from slopeland.verification.reports.model import build_view, compact_margin, format_margin
 from slopeland.verification.reports.plots import PANELS, panel_of, plot_signals
 from slopeland.verification.reports.results_json import collect_provenance, write_results_json
 from slopeland.verification.reports.terminal import verdict_table
@@ -409,11 +410,36 @@ def test_verdict_table_wraps_many_scenarios():
         (0.0, "+0.00"),
         (-12.345, "-12.35"),
         (1234.0, "+1234"),
-        (4e-4, "+4e-04"),
+        (4e-4, "+0.0004"),
+        (0.0099, "+0.01"),  # (rounds up: one format from 0.0001 to 100, no "+1e-02" beside "+0.02")
+        (-0.0023, "-0.002"),
+        (4e-5, "+4e-05"),
     ],
 )
 def test_format_margin(margin, text):
     assert format_margin(margin) == text
+
+
+@pytest.mark.parametrize(("margin", "text"), [(0.49, "+.49"), (-1.7, "-1.7"), (12.0, "+12"), (-2000.0, "-2e3"),
+                                              (-0.0023, "-2e-3"), (0.0049, "+5e-3"), (0.0, "+.00")])  # fmt: skip
+def test_compact_margin_never_reads_zero_for_a_nonzero_margin(margin, text):
+    assert compact_margin(margin) == text
+
+
+def test_the_gating_line_never_breaks_a_requirement_id():
+    """Wrapped at 40 columns, every requirement ID stays on one line (textwrap breaks at hyphens by default)."""
+    base = _run().scenarios[0]
+    reqs = [Req(f"LND-ACT-00{k}", "t", "t", "r", "must", ("all",), "N", "c") for k in range(1, 4)]
+    many = [ScenarioResult(f"flat-{i}", base.scenario, base.trace, [_verdict(r, f"flat-{i}", -1.0) for r in reqs])
+            for i in range(3)]  # fmt: skip
+    broken_by_default = 0
+    for width in range(30, 70):
+        text = verdict_table(RunResults(many), reqs, width=width, colour=False)
+        gating = text[text.index("Gating:") : text.index("\nSummary:")]
+        assert not re.search(r"-\n", gating), (width, gating)  # no line ends inside an ID
+        joined = " ".join(line.strip() for line in gating.splitlines())
+        broken_by_default += any(line.endswith("-") for line in textwrap.wrap(joined, width))
+    assert broken_by_default  # (textwrap's default would have broken one at some of these widths)
 
 
 def test_plot_signals_recompute_outputs_from_divergences():

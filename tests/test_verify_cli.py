@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -65,6 +66,11 @@ def test_passing_set_exits_0_and_writes_every_output(slopeland: Cli, tmp_path: P
     for sid in ("flat-indi", "slope20-pid"):
         assert (out / "traces" / f"{sid}.parquet").is_file()
         assert (out / "recordings" / f"{sid}.rrd").is_file()
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "recordings.md").read_text()
+    (glob,) = re.findall(r"slopeland view out/verify/(\S+)", docs)  # the documented command finds them all
+    assert sorted(out.glob(glob)) == sorted(
+        out / s["recording"] for s in json.loads((out / "results.json").read_text())["scenarios"]
+    )
     assert list((out / "plots").glob("*.png"))
     page = (out / "report.html").read_text()
     assert "<img src='data:image/png;base64," in page and "<img src='plots/" not in page  # self-contained

@@ -182,7 +182,8 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
                                              for rel in artefacts(out, s.scenario_id).values() if rel)])  # fmt: skip
     print(report.table)
     print(verify_timing_line(results.timings_s, run.jobs))
-    print(f"reports: {report.paths['html']}, {report.paths['junit']}, {report.paths['json']}; traces and "
+    compared = [str(report.paths[k]) for k in ("compare html", "compare json") if k in report.paths]
+    print(f"reports: {', '.join([str(report.paths[k]) for k in ('html', 'junit', 'json')] + compared)}; traces and "
           f"recordings in {out}/")  # fmt: skip
     if report.comparison is not None:
         print("\n" + report.comparison)

@@ -139,8 +139,10 @@ def _provenance(run: _Campaign) -> dict[str, Any]:
 
     if run.provenance is None:
         inputs = run.checked.inputs
+        spec = run.checked.spec
         run.provenance = collect_provenance(run.argv, inputs.fmu_path, fmu_sha256=inputs.fmu_sha256,
-                                            seeds={"campaign": run.checked.spec.seed})  # fmt: skip
+                                            seeds={"campaign": spec.seed})  # fmt: skip
+        run.provenance["campaign"] = {"name": spec.name, "spec_identity": spec.identity()}  # (compare reads it)
     return run.provenance
 
 

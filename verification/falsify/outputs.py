@@ -83,6 +83,7 @@ def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> d
     by_n = {n: (search, record) for n, search, record in rows}
     best_record = by_n[best_n][1] if best_n else None
     entry = {
+        "unit": requirement.unit,
         "falsified": bool(falsifying),
         "not_evaluable": None,
         "simulations_to_falsify": min(n for _, n in falsifying) if falsifying else None,
@@ -251,7 +252,7 @@ def summary_text(doc: Mapping[str, Any], out: Path) -> str:
     lines = [f"\n{'requirement':<14} {'falsified':<10} {'sims':>6} {'used':>6} {'errored':>7}  best margin"]
     for rid, e in doc["requirements"].items():
         flag = ("yes (n/a)" if e["not_evaluable"] else "yes") if e["falsified"] else "no"
-        margin = "n/a" if e["best_margin"] is None else f"{e['best_margin']:+.4g}"
+        margin = "n/a" if e["best_margin"] is None else f"{e['best_margin']:+.4g} {e['unit']}".rstrip()
         sims = e["simulations_to_falsify"] or "-"
         lines.append(f"{rid:<14} {flag:<10} {sims:>6} {e['simulations_used']:>6} {e['errored']:>7}  {margin}")
         if e["replay"]:
@@ -264,5 +265,7 @@ def summary_text(doc: Mapping[str, Any], out: Path) -> str:
                              f"[{100 * low:.0f}, {100 * high:.0f}] %)")  # fmt: skip
             else:
                 lines.append(f"  {recheck['label']}: {recheck['why']} (no re-check flights)")
-    lines.append(f"outputs: {out}/falsify.json, results.jsonl, convergence.png, falsifying/")
+    written = ["falsify.json", "results.jsonl"]
+    written += [name for name in ("convergence.png", "falsifying/") if (out / name).exists()]  # (what was made)
+    lines.append(f"outputs: {out}/{', '.join(written)}")
     return "\n".join(lines)

@@ -79,25 +79,24 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
         "junit": write_junit(out / "junit.xml", results, requirements_meta, strict=junit_strict, view=view),
         "json": write_results_json(out / "results.json", results, requirements_meta, view=view),
     }
+    comparison = compared = None
+    if against is not None:  # (before the page, which says so: the verdicts are in results.json already)
+        from .compare import load_run, run_comparison
+
+        comparison, compared, written = run_comparison(against, load_run(paths["json"]), out, interval=interval)
+        paths |= {"compare json": written[0], "compare html": written[1]}
     reports_s = perf_counter() - start
     drawn = _write_all_plots(out, results, requirements_meta, view, (scenario_plots, requirement_plots)) if plots \
         else ({}, {})  # fmt: skip
     start = perf_counter()
     paths["html"] = write_html(out / "report.html", results, requirements_meta, drawn[0], requirement_plots=drawn[1],
-                               title=title, view=view, foreign=foreign)  # fmt: skip
+                               title=title, view=view, foreign=foreign, comparison=comparison)  # fmt: skip
     results.timings_s["reports"] = reports_s + perf_counter() - start
     write_results_json(paths["json"], results, requirements_meta, view=view)
     paths |= {f"plot:{sid}": p for sid, p in drawn[0].items()} | {f"requirement plot:{rid}": p
                                                                   for rid, p in drawn[1].items()}  # fmt: skip
-    report = ReportSet(paths, verdict_table(results, requirements_meta, view=view), summarize(results, view).exit_code)
-    if against is not None:
-        from .compare import load_run, run_comparison
-
-        comparison, report.comparison, written = run_comparison(against, load_run(paths["json"]), out,
-                                                                interval=interval)  # fmt: skip
-        report.exit_code = comparison.exit_code
-        paths |= {"compare json": written[0], "compare html": written[1]}
-    return report
+    exit_code = summarize(results, view).exit_code if comparison is None else comparison.exit_code
+    return ReportSet(paths, verdict_table(results, requirements_meta, view=view), exit_code, compared)
 
 
 def _write_all_plots(out: Path, results: RunResults, requirements_meta: Sequence[Any], view: ReportView,

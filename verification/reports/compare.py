@@ -66,6 +66,8 @@ class RunDoc:
     pairs: dict[tuple[str, str], Pair] = field(default_factory=dict)
     rates: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Requirement id -> (passed, evaluated) for campaigns."""
+    campaign: dict[str, Any] = field(default_factory=dict)
+    """A campaign's ``name`` and ``spec_identity`` (empty when the file does not say: before results.json 1.3)."""
 
 
 def load_run(path: str | Path) -> RunDoc:
@@ -107,7 +109,8 @@ def _kind(doc: Mapping[str, Any]) -> str:
 
 def _results_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
     requirements = {str(r["id"]): dict(r) for r in doc["requirements"]}
-    run = RunDoc(str(path), _kind(doc), requirements, [str(s["id"]) for s in doc["scenarios"]])
+    run = RunDoc(str(path), _kind(doc), requirements, [str(s["id"]) for s in doc["scenarios"]],
+                 campaign=_campaign_of((doc.get("provenance") or {}).get("campaign")))  # fmt: skip
     for s in doc["scenarios"]:
         verdicts = {v["requirement_id"]: v for v in s["verdicts"]}
         for rid, status in s["cells"].items():
@@ -147,7 +150,14 @@ def _summary_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
         raise ConfigError(f"{path}: malformed summary.json ({type(exc).__name__}: {exc})") from None
     requirements = {rid: {"id": rid, "severity": r.get("severity", ""), "unit": r.get("unit", "")}
                     for rid, r in rows.items()}  # fmt: skip
-    return RunDoc(str(path), "campaign", requirements, [], rates=rates)
+    return RunDoc(str(path), "campaign", requirements, [], rates=rates, campaign=_campaign_of(doc.get("campaign")))
+
+
+def _campaign_of(table: Any) -> dict[str, Any]:
+    """``name`` and ``spec_identity`` of a campaign table (summary.json's, or results.json's provenance)."""
+    if not isinstance(table, Mapping):
+        return {}
+    return {key: str(table[key]) for key in ("name", "spec_identity") if table.get(key) is not None}
 
 
 @dataclass(frozen=True)
@@ -186,6 +196,17 @@ class RateChange:
     def worse(self) -> bool:
         return self.flagged and self.new_interval[1] < self.base_interval[0]
 
+    @property
+    def delta_pp(self) -> float | None:
+        """NEW's pass rate less BASE's [percentage points] (None when either evaluated nothing)."""
+        (bp, bn), (np_, nn) = self.base, self.new
+        return None if not bn or not nn else 100.0 * (np_ / nn - bp / bn)
+
+    @property
+    def direction(self) -> str:
+        """``up`` / ``down`` when the intervals do not overlap, else ``same`` (within the Wilson intervals)."""
+        return ("down" if self.worse else "up") if self.flagged else "same"
+
 
 @dataclass
 class Comparison:
@@ -217,7 +238,8 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         doc = asdict(self)
-        doc["rates"] = [asdict(r) | {"flagged": r.flagged, "worse": r.worse} for r in self.rates]
+        doc["rates"] = [asdict(r) | {"flagged": r.flagged, "worse": r.worse, "delta_pp": r.delta_pp,
+                                     "direction": r.direction} for r in self.rates]  # fmt: skip
         return {"exit_code": self.exit_code, **doc}
 
 
@@ -226,6 +248,7 @@ def compare_runs(base: RunDoc, new: RunDoc, *, tolerance: float = DEFAULT_TOLERA
     """Compare ``new`` with ``base`` (``interval``: the Wilson interval of the campaign pass rates)."""
     if base.kind != new.kind:
         raise ConfigError(f"{new.path}: a {new.kind} run cannot be compared with the {base.kind} run {base.path}")
+    _same_draws(base, new)
     if not tolerance >= 0:
         raise ConfigError(f"--tolerance: must be >= 0 (got {tolerance})")
     result = Comparison(base.path, new.path, new.kind, tolerance)
@@ -244,6 +267,18 @@ def compare_runs(base: RunDoc, new: RunDoc, *, tolerance: float = DEFAULT_TOLERA
     if new.kind == "campaign":
         result.rates = [_rate(rid, base, new, interval) for rid in new.rates if rid in base.rates]
     return result
+
+
+def _same_draws(base: RunDoc, new: RunDoc) -> None:
+    """Two campaigns are compared landing by landing, draw index by draw index: refuse two different specs (one
+    line), whose draws differ (files that do not name their spec, before results.json 1.3, are compared)."""
+    a, b = base.campaign.get("spec_identity"), new.campaign.get("spec_identity")
+    if a and b and a != b:
+        raise ConfigError(
+            f"{new.path}: campaign {new.campaign.get('name', '?')} (spec identity {b[:12]}) is not the campaign "
+            f"{base.campaign.get('name', '?')} of {base.path} (spec identity {a[:12]}): compare matches their "
+            "landings by draw index, so both must fly the same spec's draws"
+        )
 
 
 def run_comparison(
@@ -331,9 +366,10 @@ def comparison_text(c: Comparison, limit: int = 40) -> str:
         lines.append("pass rates (Wilson 95 %; * = intervals do not overlap):")
         for r in c.rates:
             flag = "*" if r.flagged else " "
+            delta = "" if r.delta_pp is None else f"  {r.delta_pp:+.1f} pp, {r.direction}"
             lines.append(f" {flag}{r.requirement_id:<12} {r.severity:<6} {rate_text(r.base, r.base_interval)} -> "
-                         f"{rate_text(r.new, r.new_interval)}")  # fmt: skip
-    lines.append(f"Exit {c.exit_code}: " + _meaning(c))
+                         f"{rate_text(r.new, r.new_interval)}{delta}")  # fmt: skip
+    lines.append(f"Exit {c.exit_code}: " + comparison_meaning(c))
     return "\n".join(lines)
 
 
@@ -343,7 +379,7 @@ def rate_text(counts: tuple[int, int], ci: tuple[float, float]) -> str:
     return f"{passed}/{n} {rate} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
-def _meaning(c: Comparison) -> str:
+def comparison_meaning(c: Comparison) -> str:
     if c.kind == "campaign":
         worse = [r.requirement_id for r in c.rates if r.worse and r.severity == "must"]
         return f"must pass rate significantly lower for {', '.join(worse)}" if worse else "no must pass rate dropped"

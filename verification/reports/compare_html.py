@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..jsondata import dumps
 from ..outdir import write_text
-from .compare import Comparison, PairChange, rate_text
+from .compare import Comparison, PairChange, comparison_meaning, rate_text
 from .model import STATUSES, format_margin
 from .page import page
 
@@ -44,7 +44,8 @@ def _rows(changes: list[PairChange]) -> list[str]:
 def _body(c: Comparison) -> list[str]:
     body = [
         "<h1>slopeland compare</h1>",
-        f"<div class='banner exit{c.exit_code}'><strong>Exit {c.exit_code}</strong></div>",
+        f"<div class='banner exit{c.exit_code}'><strong>Exit {c.exit_code}</strong>: "
+        f"{escape(comparison_meaning(c))}</div>",
         f"<p>BASE <code>{escape(c.base)}</code> &rarr; NEW <code>{escape(c.new)}</code> ({escape(c.kind)}; margin "
         f"tolerance {100 * c.tolerance:g} % of each threshold)</p>",
     ]
@@ -64,12 +65,13 @@ def _body(c: Comparison) -> list[str]:
         body.append(f"<h2>Margins not compared: units differ ({len(c.units_changed)})</h2><p>{units}</p>")
     if c.rates:
         body.append("<h2>Pass rates (Wilson 95 %)</h2><table><tr><th>requirement</th><th>sev</th><th>BASE</th>"
-                    "<th>NEW</th><th>intervals overlap</th></tr>")  # fmt: skip
+                    "<th>NEW</th><th>change</th><th>intervals overlap</th></tr>")  # fmt: skip
         for r in c.rates:
+            delta = "n/a" if r.delta_pp is None else f"{r.delta_pp:+.1f} pp"
             body.append(
                 f"<tr><td>{escape(r.requirement_id)}</td><td>{escape(r.severity)}</td>"
                 f"<td>{rate_text(r.base, r.base_interval)}</td><td>{rate_text(r.new, r.new_interval)}</td>"
-                f"<td>{'no: changed' if r.flagged else 'yes'}</td></tr>"
+                f"<td>{delta}</td><td>{'no: ' + r.direction if r.flagged else 'yes'}</td></tr>"
             )
         body.append("</table>")
     return body

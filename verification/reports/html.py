@@ -23,6 +23,7 @@ from ..monitors.ranking import worst_first_key
 from ..monitors.results import RunResults, ScenarioResult
 from ..monitors.verdict import Verdict
 from ..outdir import write_text
+from .compare import Comparison, comparison_meaning
 from .model import (
     STATUSES,
     Cell,
@@ -32,6 +33,7 @@ from .model import (
     build_view,
     compact_margin,
     exit_meaning,
+    format_margin,
     gates,
     mentioned_signal,
     not_exercised,
@@ -48,11 +50,12 @@ __all__ = ["cell_html", "write_html"]
 def write_html(path: str | Path, results: RunResults, requirements_meta: Sequence[Any],
                plot_paths: Mapping[str, str | Path], *, requirement_plots: Mapping[str, str | Path] | None = None,
                title: str = "slopeland verify", view: ReportView | None = None,
-               foreign: Sequence[str] = ()) -> Path:  # fmt: skip
+               foreign: Sequence[str] = (), comparison: Comparison | None = None) -> Path:  # fmt: skip
     """Write the report; ``plot_paths`` (scenario id) and ``requirement_plots`` (requirement id) are inlined.
 
     ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built; ``foreign``:
-    files in the folder slopeland did not write (listed, they were left in place).
+    files in the folder slopeland did not write (listed, they were left in place); ``comparison``: the run's
+    comparison with ``verify --against``'s BASE (a banner linking compare.html, changed cells marked).
     """
     path = Path(path)
     view = build_view(results, requirements_meta) if view is None else view
@@ -62,9 +65,10 @@ def write_html(path: str | Path, results: RunResults, requirements_meta: Sequenc
         f"<h1>{escape(title)}</h1>",
         *_banner(summary, view, results),
         *_foreign(foreign),
+        *_compared(comparison),
         filter_bar(tags),
         *_gating_summary(view),
-        *_matrix(view),
+        *_matrix(view, changed_pairs(comparison)),
         *_legend(view, path.parent),
         *_failed_requirements(view, requirement_plots or {}),
         *_scenarios(view, plot_paths, results.replay, path.parent),
@@ -98,6 +102,38 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
         + (f" <span class='muted'>({where})</span>" if where else "")
         + "</p>",
     ]
+
+
+def _compared(c: Comparison | None) -> list[str]:
+    """The comparison with ``--against``'s BASE: its counts, exit reason and files."""
+    if c is None:
+        return []
+    counts = (f"{len(c.new_failures)} new failure(s), {len(c.fixed_failures)} fixed, {len(c.margin_changes)} "
+              f"margin change(s) beyond {100 * c.tolerance:g} % of the threshold")  # fmt: skip
+    if c.units_changed:
+        counts += f"; margins not compared where their units differ ({', '.join(c.units_changed)})"
+    return [f"<div class='banner exit{c.exit_code}'><strong>Compared with</strong> <code>{escape(c.base)}</code>: "
+            f"{counts} (changed cells marked &#x394; in the matrix); exit {c.exit_code}: "
+            f"{escape(comparison_meaning(c))} &mdash; <a href='compare.html'>compare.html</a>, "
+            "<a href='compare.json'>compare.json</a></div>"]  # fmt: skip
+
+
+def changed_pairs(c: Comparison | None) -> dict[tuple[str, str], str]:
+    """(requirement id, scenario id) -> how it changed against BASE, for every pair the comparison lists."""
+    if c is None:
+        return {}
+    out = {}
+    for kind, changes in (("new failure", c.new_failures), ("fixed", c.fixed_failures),
+                          ("margin changed", c.margin_changes)):  # fmt: skip
+        for x in changes:
+            before = "absent" if x.base_status is None else f"{x.base_status} {_margin_text(x.base_margin)}"
+            out[x.requirement_id, x.scenario_id] = f"{kind} against BASE: {before} -> {x.new_status} " \
+                                                   f"{_margin_text(x.new_margin)}"  # fmt: skip
+    return out
+
+
+def _margin_text(margin: float | None) -> str:
+    return "n/e" if margin is None else format_margin(margin)
 
 
 def _plant_banner(results: RunResults) -> list[str]:
@@ -200,8 +236,9 @@ def _gating_summary(view: ReportView) -> list[str]:
     return lines
 
 
-def cell_html(view: ReportView, r: RequirementInfo, s: ScenarioResult, col: int) -> str:
-    """One matrix cell: compact text, status class, data for the filters, the reason on hover."""
+def cell_html(view: ReportView, r: RequirementInfo, s: ScenarioResult, col: int, changed: str | None = None) -> str:
+    """One matrix cell: compact text, status class, data for the filters, the reason on hover; ``changed``: how
+    it changed against a compared BASE (marked with a delta, said on hover)."""
     cell = view.cell(r.id, s.scenario_id)
     status = STATUSES[cell.status]
     margin = None if cell.verdict is None else cell.verdict.margin
@@ -210,6 +247,8 @@ def cell_html(view: ReportView, r: RequirementInfo, s: ScenarioResult, col: int)
     gating = gates(r, s) and cell.failing
     css = f"cell {status.css}" + ((" gating" if gating else " nongating") if cell.failing else "")
     hover = f"{cell.status} {r.id} on {s.scenario_id}" + (f": {cell.reason}" if cell.reason else "")
+    if changed:
+        css, text, hover = css + " changed", "\u0394" + text, f"{hover} ({changed})"
     inner = escape(text)
     if cell.failing and cell.verdict is not None:
         inner = f"<a href='#{fail_anchor(r.id, s.scenario_id)}'>{inner}</a>"
@@ -221,7 +260,7 @@ def fail_anchor(requirement_id: str, scenario_id: str) -> str:
     return f"fail-{safe_name(requirement_id)}--{safe_name(scenario_id)}"
 
 
-def _matrix(view: ReportView) -> list[str]:
+def _matrix(view: ReportView, changed: Mapping[tuple[str, str], str]) -> list[str]:
     heads = "".join(
         f"<th data-col='{i}' data-tags='{escape(' '.join(s.tags))}'>{_scenario_link(view, s)}</th>"
         for i, s in enumerate(view.scenarios)
@@ -235,7 +274,9 @@ def _matrix(view: ReportView) -> list[str]:
         f"<thead><tr><th class='rid'>requirement</th><th>sev</th><th>unit</th>{heads}</tr></thead><tbody>",
     ]
     for r in view.requirements:
-        cells = "".join(cell_html(view, r, s, i) for i, s in enumerate(view.scenarios))
+        cells = "".join(
+            cell_html(view, r, s, i, changed.get((r.id, s.scenario_id))) for i, s in enumerate(view.scenarios)
+        )
         rows.append(
             f"<tr data-sev='{escape(r.severity)}' data-req='{escape(r.id)}'><th class='rid'>"
             f"<a href='#req-{safe_name(r.id)}' title='{escape(r.title)}'>{escape(r.id)}</a></th>"

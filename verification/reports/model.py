@@ -147,21 +147,28 @@ class Cell(NamedTuple):
 
 
 def format_margin(margin: float) -> str:
-    """A signed margin in at most 6 characters (``+0.12``, ``-12.30``, ``+4e-04``); JSON keeps all digits."""
+    """A signed margin in at most 7 characters, in fixed point from 1e-4 up (``+0.12``, ``-12.30``, ``+0.002``,
+    ``-0.0005``; ``+4e-05`` below, ``+2e+04`` from 1e4 up); JSON keeps all digits."""
     if not math.isfinite(margin):
         return f"{margin:+}"
-    if margin == 0 or 0.01 <= abs(margin) < 100:
+    size = abs(margin)
+    if margin == 0 or 0.01 <= size < 100:
         return f"{margin:+.2f}"
-    if 100 <= abs(margin) < 1e4:
+    if 100 <= size < 1e4:
         return f"{margin:+.0f}"
+    if 1e-4 <= size < 0.01:
+        return f"{margin:+.1g}" if f"{size:.1g}" != "0.01" else f"{margin:+.2f}"  # (0.0099 rounds to 0.01)
     return f"{margin:+.0e}"
 
 
 def compact_margin(margin: float) -> str:
-    """A signed margin in at most 4 characters for the matrix (``+.49``, ``-1.7``, ``+12``, ``-2e3``)."""
+    """A signed margin in at most 4 characters for the matrix (``+.49``, ``-1.7``, ``+12``, ``-2e3``), 5 below
+    0.005 (``-2e-3``: a failing margin never reads ``-.00``)."""
     if not math.isfinite(margin):
         return f"{margin:+}"
     sign, size = ("-" if margin < 0 else "+"), abs(margin)
+    if 0 < size < 0.005:
+        return f"{sign}{size:.0e}".replace("e-0", "e-")
     if size < 0.995:
         return f"{sign}{size:.2f}".replace("0.", ".", 1)
     if size < 9.95:

@@ -89,7 +89,8 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
     gating = [f"{req} fails on {', '.join(keys)}" for req, keys in failing.items() if keys]
     if summary.errored_gating_scenarios:
         gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
-    lines = textwrap.wrap(f"Gating: {'; '.join(gating)}", width, subsequent_indent="  ") if gating else []
+    text = f"Gating: {'; '.join(gating)}"  # (never broken inside a requirement ID: "LND-" / "ACT-001")
+    lines = textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False) if gating else []
     for kind, ids in not_exercised(view).items():
         if ids:
             lines.append(f"Not exercised ({kind}): {', '.join(ids)}")
