@@ -17,10 +17,11 @@ from slopeland.verification.jsondata import dumps_outline
 from slopeland.verification.monitors.results import RunResults, ScenarioResult
 from slopeland.verification.monitors.verdict import Verdict
 from slopeland.verification.reports import exit_code, write_reports
+from slopeland.verification.reports.html import write_html
 from slopeland.verification.reports.junit import write_junit
-from slopeland.verification.reports.model import build_view, compact_margin, format_margin
+from slopeland.verification.reports.model import build_view, compact_margin, format_margin, rollup
 from slopeland.verification.reports.plots import PANELS, panel_of, plot_signals
-from slopeland.verification.reports.results_json import collect_provenance, write_results_json
+from slopeland.verification.reports.results_json import collect_provenance, results_json_text, write_results_json
 from slopeland.verification.reports.terminal import verdict_table
 
 THETA = -0.2  # divergence setpoint [1/s]
@@ -464,3 +465,34 @@ def test_plot_signals_recompute_outputs_from_divergences():
 def test_panel_of(hint, reason, panel_signal):
     index = panel_of(Verdict("R", "s", False, -1.0, "", 1.0, reason, "must"), hint)
     assert (None if index is None else PANELS[index].series[0].signal) == panel_signal
+
+
+def test_the_rollup_gives_each_requirement_one_status_the_same_everywhere(tmp_path):
+    """_run() by hand: R-TRACK passes where it ran but S04 errored (not evaluable), R-VZ and R-ROLL fail on S02;
+    on the baseline S03 apart: R-VZ fails, the others hold. results.json, the terminal and the page agree."""
+    results = _run()
+    view = build_view(results, REQS)
+    expected = {"R-TRACK": ("not evaluable", "verified"), "R-VZ": ("failed", "failed"),
+                "R-ROLL": ("failed", "verified")}  # fmt: skip
+    assert {rid: (s["status"], s["baseline_status"]) for rid, s in rollup(view).items()} == expected
+    doc = json.loads(results_json_text(tmp_path / "results.json", results, REQS))
+    baseline = {"verified": 2, "failed": 1, "not evaluable": 0, "not exercised": 0}
+    assert doc["summary"]["rollup"] == {"requirements": 3, "verified": 0, "failed": 2, "not evaluable": 1,
+                                        "not exercised": 0, "baseline": baseline}  # fmt: skip
+    assert doc["summary"]["requirement_status"]["R-TRACK"]["status"] == "not evaluable"
+    table = verdict_table(results, REQS, colour=False)
+    assert "Requirements (non-baseline scenarios): 0 of 3 verified, 2 failed, 1 not evaluable, 0 not exercised" in table
+    page = write_html(tmp_path / "report.html", results, REQS, {}).read_text()
+    counts = dict(re.findall(r"data-rollup='([a-z ]+)'[^>]*>(\d+)", page))
+    assert counts == {"verified": "0", "failed": "2", "not evaluable": "1", "not exercised": "0"}
+
+
+def test_an_errored_run_leaves_a_requirement_it_does_not_apply_to_unexercised():
+    """Only S01 (flat, paper) and S04 (errored, slope): R-ROLL (slope only) is not evaluable through S04; with
+    S04 tagged otherwise it is not exercised (ERR cells of requirements a run's tags exclude do not count)."""
+    flat, errored = _run().scenarios[0], _run().scenarios[3]
+    statuses = rollup(build_view(RunResults([flat, errored]), REQS))
+    assert statuses["R-ROLL"]["status"] == "not evaluable"
+    retagged = ScenarioResult(errored.scenario_id, {**errored.scenario, "tags": ["paper"]}, None, [], ERROR)
+    statuses = rollup(build_view(RunResults([flat, retagged]), REQS))
+    assert statuses["R-ROLL"] == {"status": "not exercised", "baseline_status": "not exercised"}

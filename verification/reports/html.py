@@ -26,6 +26,7 @@ from ..outdir import write_text
 from .compare import Comparison, comparison_meaning
 from .model import (
     STATUSES,
+    VERIFIED,
     Cell,
     ReportView,
     RequirementInfo,
@@ -37,6 +38,8 @@ from .model import (
     gates,
     mentioned_signal,
     not_exercised,
+    rollup,
+    rollup_counts,
     safe_name,
     summarize,
     where_text,
@@ -96,12 +99,28 @@ def _banner(summary: Summary, view: ReportView, results: RunResults) -> list[str
         *_plant_banner(results),
         f"<div class='banner exit{summary.exit_code}'><strong>Exit {summary.exit_code}</strong>: "
         f"{escape(exit_meaning(summary.exit_code))} &mdash; {summary.gating_count} gating failure(s).</div>",
+        _rollup_line(view),
         *idle,
         f"<p>{summary.scenarios} scenarios ({summary.baseline_scenarios} baseline: reported, not gating; "
         f"{len(summary.errored_scenarios)} errored) &times; {len(view.requirements)} requirements: {counts}"
         + (f" <span class='muted'>({where})</span>" if where else "")
         + "</p>",
     ]
+
+
+def _rollup_line(view: ReportView) -> str:
+    """``6 of 22 verified, 16 failed, ...`` on the non-baseline scenarios (the IDs behind each count on hover),
+    and the baseline scenarios' apart."""
+    statuses = rollup(view)
+    parts = []
+    for name, n in rollup_counts(statuses).items():
+        ids = ", ".join(rid for rid, st in statuses.items() if st["status"] == name) or "none"
+        count = f"{n} of {len(statuses)}" if name == VERIFIED else str(n)
+        parts.append(f"<span class='rollup' data-rollup='{escape(name)}' title='{escape(ids)}'>{count} "
+                     f"{escape(name)}</span>")  # fmt: skip
+    baseline = ", ".join(f"{n} {name}" for name, n in rollup_counts(statuses, "baseline_status").items())
+    return (f"<p id='rollup'><strong>Requirements</strong> on the non-baseline scenarios: {', '.join(parts)} "
+            f"<span class='muted'>(on the baseline scenarios, apart: {escape(baseline)})</span></p>")  # fmt: skip
 
 
 def _compared(c: Comparison | None) -> list[str]:

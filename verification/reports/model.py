@@ -140,9 +140,11 @@ class Cell(NamedTuple):
 
     @property
     def text(self) -> str:
-        """``"PASS +0.12"``, ``"FAIL -0.30"``, ``"FAIL"`` (margin not evaluable), ``"ERR"`` or ``"n/a"``."""
-        if self.verdict is None or self.verdict.margin is None:
+        """``"PASS +0.12"``, ``"FAIL -0.30"``, ``"FAIL n/e"`` (margin not evaluable), ``"ERR"`` or ``"n/a"``."""
+        if self.verdict is None or self.status == UNVERIFIABLE:
             return self.status
+        if self.verdict.margin is None:
+            return f"{self.status} n/e"
         return f"{self.status} {format_margin(self.verdict.margin)}"
 
 
@@ -253,13 +255,61 @@ def _cell(r: RequirementInfo, s: ScenarioResult, v: Verdict | None) -> Cell:
 
 
 def not_exercised(view: ReportView) -> dict[str, list[str]]:
-    """Requirements no scenario's tags select, and scenarios no requirement applies to (errored ones excluded)."""
+    """Requirements no scenario exercises (:func:`rollup`: not exercised by the non-baseline and the baseline
+    scenarios; one whose scenarios errored is not evaluable, not unexercised), and scenarios no requirement
+    applies to (errored ones excluded)."""
     completed = [s for s in view.scenarios if s.error is None]
-    requirements = [r.id for r in view.requirements
-                    if completed and all(view.cell(r.id, s.scenario_id).status == NA for s in completed)]  # fmt: skip
+    requirements = [rid for rid, st in rollup(view).items() if completed
+                    and st["status"] == st["baseline_status"] == NOT_EXERCISED]  # fmt: skip
     scenarios = [s.scenario_id for s in completed if all(view.cell(r.id, s.scenario_id).status == NA
                                                            for r in view.requirements)]  # fmt: skip
     return {"requirements": requirements, "scenarios": scenarios}
+
+
+VERIFIED, FAILED, NOT_EVALUABLE, NOT_EXERCISED = "verified", "failed", "not evaluable", "not exercised"
+ROLLUP_STATUSES = (VERIFIED, FAILED, NOT_EVALUABLE, NOT_EXERCISED)
+"""A requirement's status over a run, as Test Manager rolls results up: ``failed`` when a scenario's verdict
+fails (a margin below 0, or none: no touchdown, a missing event: nothing passes vacuously), else ``not
+evaluable`` when a scenario could not judge it (unverifiable: the controller lacks a signal it reads; ERR: the
+run errored), else ``verified`` when a scenario shows it holding, else ``not exercised`` (no scenario it
+applies to)."""
+
+
+def rollup(view: ReportView) -> dict[str, dict[str, str]]:
+    """Requirement id -> {"status", "baseline_status"}: its :data:`ROLLUP_STATUSES` over the non-baseline
+    scenarios (what gates a run) and over the baseline ones, apart (a requirement not exercised by baseline
+    scenarios, or when there are none, is ``not exercised`` there)."""
+    from ..monitors.requirements import applicable  # (the monitors: not at start-up, `run --json` needs none)
+
+    out: dict[str, dict[str, str]] = {}
+    for r in view.requirements:
+        statuses = {}
+        for key, baseline in (("status", False), ("baseline_status", True)):
+            cells = [view.cell(r.id, s.scenario_id) for s in view.scenarios
+                     if s.baseline == baseline and (s.error is None or applicable(r, s.tags))]  # fmt: skip
+            cells = [c for c in cells if c.status != NA]
+            if not cells:
+                statuses[key] = NOT_EXERCISED
+            elif any(c.status == FAIL for c in cells):
+                statuses[key] = FAILED
+            elif any(c.status in (UNVERIFIABLE, ERR) for c in cells):
+                statuses[key] = NOT_EVALUABLE
+            else:
+                statuses[key] = VERIFIED
+        out[r.id] = statuses
+    return out
+
+
+def rollup_counts(statuses: Mapping[str, Mapping[str, str]], key: str = "status") -> dict[str, int]:
+    """How many requirements have each :data:`ROLLUP_STATUSES` (``key``: ``status`` or ``baseline_status``)."""
+    return {name: sum(s[key] == name for s in statuses.values()) for name in ROLLUP_STATUSES}
+
+
+def rollup_text(statuses: Mapping[str, Mapping[str, str]]) -> str:
+    """``12 of 22 verified, 6 failed, 2 not evaluable, 2 not exercised`` (non-baseline scenarios)."""
+    counts = rollup_counts(statuses)
+    rest = ", ".join(f"{n} {name}" for name, n in counts.items() if name != VERIFIED)
+    return f"{counts[VERIFIED]} of {len(statuses)} verified, {rest}"
 
 
 def gates(requirement: RequirementInfo, scenario: ScenarioResult) -> bool:

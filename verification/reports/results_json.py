@@ -15,12 +15,13 @@ from ..cosim.archive import sha256_file
 from ..jsondata import dumps_outline
 from ..monitors.results import RunResults
 from ..outdir import write_text
-from .model import ReportView, build_view, not_exercised, summarize
+from .model import ReportView, build_view, not_exercised, rollup, rollup_counts, summarize
 
 SCHEMA_VERSION = "1.3"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning.
 1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``; 1.3 each
-requirement's ``excludes``, the end reason ``abort``, and duration checks' margins in their condition's unit
+requirement's ``excludes``, the end reason ``abort``, ``summary.requirement_status`` and ``summary.rollup``
+(:func:`~.model.rollup`), ``provenance.campaign`` for campaigns, and duration checks' margins in their condition's unit
 (:data:`~slopeland.verification.monitors.requirements.MARGINS_VERSION` 2; ``compare`` does not take the
 difference of margins in two units)."""
 
@@ -28,6 +29,34 @@ PACKAGES = ("slopeland", "fmpy", "numpy", "rerun-sdk", "control", "scipy", "pyar
 """Distributions whose versions provenance records."""
 
 _REPO_DIR = Path(__file__).resolve().parent
+
+
+def _summary(results: RunResults, view: ReportView) -> dict[str, Any]:
+    """results.json's ``summary``: exit code, counts, gating failures, what was not exercised, the roll-up."""
+    summary = summarize(results, view)
+    statuses = rollup(view)
+    return {
+        "exit_code": summary.exit_code,
+        "counts": {
+            "scenarios": summary.scenarios,
+            "baseline_scenarios": summary.baseline_scenarios,
+            "errored_scenarios": len(summary.errored_scenarios),
+            "requirements": len(view.requirements),
+            "cells": dict(summary.counts),
+            "gating_failures": len(summary.gating_failures),
+        },
+        "gating_failures": [
+            {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id} for v in summary.gating_failures
+        ],
+        "errored_gating_scenarios": list(summary.errored_gating_scenarios),
+        "not_exercised": not_exercised(view),
+        "requirement_status": statuses,
+        "rollup": {
+            "requirements": len(statuses),
+            **rollup_counts(statuses),
+            "baseline": rollup_counts(statuses, "baseline_status"),
+        },
+    }
 
 
 def write_results_json(path: str | Path, results: RunResults, requirements_meta: Sequence[Any], *,
@@ -44,7 +73,6 @@ def results_json_text(path: str | Path, results: RunResults, requirements_meta: 
     ``view``: the :class:`ReportView` of ``results`` and ``requirements_meta`` when already built.
     """
     view = build_view(results, requirements_meta) if view is None else view
-    summary = summarize(results, view)
     out = Path(path).parent
     doc = {
         "schema_version": SCHEMA_VERSION,
@@ -55,22 +83,7 @@ def results_json_text(path: str | Path, results: RunResults, requirements_meta: 
         "timings_s": results.timings_s,
         "plant_warnings": list(results.plant_warnings),
         "conformance": results.conformance,
-        "summary": {
-            "exit_code": summary.exit_code,
-            "counts": {
-                "scenarios": summary.scenarios,
-                "baseline_scenarios": summary.baseline_scenarios,
-                "errored_scenarios": len(summary.errored_scenarios),
-                "requirements": len(view.requirements),
-                "cells": dict(summary.counts),
-                "gating_failures": len(summary.gating_failures),
-            },
-            "gating_failures": [
-                {"requirement_id": v.requirement_id, "scenario_id": v.scenario_id} for v in summary.gating_failures
-            ],
-            "errored_gating_scenarios": list(summary.errored_gating_scenarios),
-            "not_exercised": not_exercised(view),
-        },
+        "summary": _summary(results, view),
         "requirements": [asdict(r) for r in view.requirements],
         "scenarios": [
             {

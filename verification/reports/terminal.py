@@ -14,6 +14,8 @@ from .model import (
     build_view,
     exit_meaning,
     not_exercised,
+    rollup,
+    rollup_text,
     summarize,
 )
 
@@ -91,6 +93,7 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
         gating.append(f"errored: {', '.join(view.keys[sid] for sid in summary.errored_gating_scenarios)}")
     text = f"Gating: {'; '.join(gating)}"  # (never broken inside a requirement ID: "LND-" / "ACT-001")
     lines = textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False) if gating else []
+    lines.append(f"Requirements (non-baseline scenarios): {rollup_text(rollup(view))}")
     for kind, ids in not_exercised(view).items():
         if ids:
             lines.append(f"Not exercised ({kind}): {', '.join(ids)}")
