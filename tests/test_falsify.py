@@ -509,9 +509,27 @@ def test_the_label_is_robust_when_the_failure_rate_is_above_one_half_at_95_perce
 def test_the_summary_names_only_the_outputs_made_and_margins_with_their_unit(tmp_path):
     """An unfalsified search wrote no falsifying/ folder: the outputs line does not name one; margins carry units."""
     entry = {"unit": "m/s", "falsified": False, "not_evaluable": None, "simulations_to_falsify": None,
-             "simulations_used": 30, "errored": 0, "best_margin": 0.125, "replay": None}  # fmt: skip
+             "simulations_used": 30, "errored": 0, "best_margin": 0.125, "replay": None, "closest": None}  # fmt: skip
     text = summary_text({"requirements": {"LND-TD-001": entry}}, tmp_path)
     assert "+0.125 m/s" in text and text.splitlines()[-1] == f"outputs: {tmp_path}/falsify.json, results.jsonl"
     (tmp_path / "falsifying").mkdir()
     (tmp_path / "convergence.png").write_bytes(b"")
     assert summary_text({"requirements": {"LND-TD-001": entry}}, tmp_path).endswith("convergence.png, falsifying/")
+
+
+def test_an_unfalsified_search_leaves_its_closest_approach_replayable_bit_for_bit(short_spec, tmp_path, capsys):
+    """closest/<ID>.toml is the candidate of lowest objective: flown again it gives the stored best margin."""
+    out = tmp_path / "closest"
+    code = main(["falsify", str(short_spec), "--only", "LND-ATT-001", "--budget", "6", "--optimizer", "random",
+                 "--seed", "1", "--no-rrd", "--serial", "--out", str(out)])  # fmt: skip
+    entry = json.loads((out / "falsify.json").read_text())["requirements"]["LND-ATT-001"]
+    assert code == 0 and not entry["falsified"] and not (out / "falsifying").exists()
+    closest = entry["closest"]
+    assert closest["scenario_toml"] == str(out / "closest" / "LND-ATT-001.toml") and closest["unit"] == "deg"
+    assert closest["margin"] == entry["best_margin"] > 0 and closest["simulation"] == entry["best_simulation"]
+    files = tuple(str(default_requirements_path() / name) for name in BUILTIN_FILES)
+    _, verdicts = fly_and_check(load_scenario(closest["scenario_toml"]), ensure_fmu(3), None, files)
+    assert next(v.margin for v in verdicts if v.requirement_id == "LND-ATT-001") == entry["best_margin"]
+    printed = capsys.readouterr().out
+    assert f"closest approach (simulation {closest['simulation']}): {closest['replay']}" in printed
+    assert (out / "convergence.png").stat().st_size > 0

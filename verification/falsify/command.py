@@ -171,14 +171,14 @@ def falsified_for_exit(entries: Any, robust_only: bool) -> bool:
 
 def _stopped(run: _Falsify, folder: OutputFolder, exc: Interrupted) -> int:
     """The partial summary of what was flown (no re-flights); the store holds every finished landing."""
-    from .outputs import write_outputs
+    from .outputs import write_outputs, written_files
 
     if run.store is None:
         _open(run, folder)
     run.store.close()
-    write_outputs(run.plan, run.opts, run.searches, run.executor, run.argv, time.perf_counter() - run.start,
-                  interrupted=exc.signal_name)  # fmt: skip
-    folder.record([*run.store.files, "falsify.json", *(["convergence.png"] if run.opts.plots else [])])
+    doc = write_outputs(run.plan, run.opts, run.searches, run.executor, run.argv, time.perf_counter() - run.start,
+                        interrupted=exc.signal_name)  # fmt: skip
+    folder.record([*run.store.files, *written_files(doc, run.opts)])
     print(f"slopeland: interrupted ({exc}); partial falsify.json written, every finished landing is in "
           f"{run.store.results_path}: continue with --resume", file=sys.stderr)  # fmt: skip
     return exc.exit_code

@@ -13,13 +13,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from ..engine import Keep, Plan, RunInputs, fly, scenario_result
 from ..executors import Executor
 from ..monitors.requirements import Requirement, requirement_files
 from ..outdir import replacing, write_text
-from ..reports.png import save_png
+from .convergence import plot_convergence
 from .noise import noise_recheck
 from .objective import Target
 from .search import Search
@@ -38,7 +36,7 @@ CASE_SUFFIXES = (".toml", ".parquet", ".png", ".rrd")
 def falsify_files(plan: Falsification) -> list[str]:
     """Every file a falsification may write beside its store (names in its folder)."""
     cases = [f"falsifying/{r.id}{suffix}" for r in plan.selected for suffix in CASE_SUFFIXES]
-    return ["falsify.json", "convergence.png", *cases]
+    return ["falsify.json", "convergence.png", *cases, *(f"closest/{r.id}.toml" for r in plan.selected)]
 
 
 def written_files(doc: Mapping[str, Any], opts: FalsifyOptions) -> list[str]:
@@ -46,7 +44,8 @@ def written_files(doc: Mapping[str, Any], opts: FalsifyOptions) -> list[str]:
     suffixes = [".toml", ".parquet", *([".png"] if opts.plots else []), *([".rrd"] if opts.recordings else [])]
     cases = [f"falsifying/{rid}{suffix}" for rid, e in doc["requirements"].items() if e["scenario_toml"]
              for suffix in suffixes]  # fmt: skip
-    return ["falsify.json", *(["convergence.png"] if opts.plots else []), *cases]
+    closest = [f"closest/{rid}.toml" for rid, e in doc["requirements"].items() if e["closest"]]
+    return ["falsify.json", *(["convergence.png"] if opts.plots else []), *cases, *closest]
 
 
 def _rows(searches: Sequence[Search]) -> list[tuple[int, Search, dict[str, Any]]]:
@@ -99,6 +98,7 @@ def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> d
         "replay": None,
         "noise_recheck": None,
         "label": None,
+        "closest": None,
         "convergence": _convergence(rows, scores),
     }
     if worst_n is not None:
@@ -141,6 +141,28 @@ def _falsifying_case(plan: Falsification, opts: FalsifyOptions, requirement: Req
     entry["replay"]["command"] = shlex.join(words)
     entry["noise_recheck"] = noise_recheck(data, requirement, plan, executor)
     entry["label"] = entry["noise_recheck"]["label"]
+
+
+def _closest_case(plan: Falsification, requirement: Requirement, entry: Mapping[str, Any],
+                  searches: Sequence[Search]) -> dict[str, Any] | None:  # fmt: skip
+    """``closest/<ID>.toml``: the candidate of lowest objective (the closest approach; the most violating one when
+    falsified), replayable with ``slopeland run FILE --check``; None before any landing."""
+    n = entry["best_simulation"]
+    if n is None:
+        return None
+    search, record = next((s, r) for m, s, r in _rows(searches) if m == n)
+    data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
+    toml = plan.out / "closest" / f"{requirement.id}.toml"
+    words = replay_words(toml, plan.inputs)
+    margin = entry["best_margin"]
+    shown = "not evaluable" if margin is None else f"{margin:+.6g} {requirement.unit}".rstrip()
+    write_scenario_toml(toml, data, [
+        f"Closest approach to violating {requirement.id} ({requirement.title}): margin {shown}",
+        f"found by slopeland falsify ({plan.optimizer}, seed {plan.seed}) at simulation {n} of search {search.name}",
+        f"replay: {shlex.join(words)}",
+    ])  # fmt: skip
+    return {"scenario_toml": str(toml), "replay": shlex.join(words), "margin": margin, "unit": requirement.unit,
+            "simulation": n}  # fmt: skip
 
 
 def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Falsification,
@@ -188,6 +210,7 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
     for requirement in plan.selected:
         mine = searches.get(requirement.id) or searches.get("combined") or []
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
+        entry["closest"] = _closest_case(plan, requirement, entry, mine)
         if entry["falsified"] and interrupted is None and executor is not None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)
     manifest = plan.manifest
@@ -211,7 +234,7 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
     }  # fmt: skip
     write_text(plan.out / "falsify.json", dumps(doc, indent=2) + "\n")
     if opts.plots:
-        plot_convergence(plan.out / "convergence.png", entries, plan.optimizer)
+        plot_convergence(plan.out / "convergence.png", entries, plan.optimizer, plan.budget)
     print(summary_text(doc, plan.out))
     return doc
 
@@ -222,29 +245,6 @@ def _combined_entry(plan: Falsification, searches: Mapping[str, list[Search]]) -
     target = plan.targets[0]
     return {"requirements": list(target.ids), "scales": list(target.scales), "simulations_used": len(rows),
             "best_objective": min(scores) if scores else None, "convergence": _convergence(rows, scores)}  # fmt: skip
-
-
-def plot_convergence(path: Path, entries: Mapping[str, Mapping[str, Any]], optimizer: str) -> Path:
-    """Best objective so far against simulations, one line per requirement (symlog axis: margins and floor)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from ..reports.lean_axes import lean
-
-    fig = Figure(figsize=(8, 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    for rid, entry in entries.items():
-        points = np.array(entry["convergence"], dtype=float).reshape(-1, 2)
-        if len(points):
-            ax.step(points[:, 0], points[:, 1], where="post", label=rid)
-    ax.axhline(0.0, color="red", lw=0.8, ls="--")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set(xlabel="simulations", ylabel="best objective (margin)", title=f"falsification ({optimizer})")
-    ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7)
-    lean(fig.axes)
-    return save_png(fig, path, 90)
 
 
 def summary_text(doc: Mapping[str, Any], out: Path) -> str:
@@ -265,7 +265,9 @@ def summary_text(doc: Mapping[str, Any], out: Path) -> str:
                              f"[{100 * low:.0f}, {100 * high:.0f}] %)")  # fmt: skip
             else:
                 lines.append(f"  {recheck['label']}: {recheck['why']} (no re-check flights)")
+        elif e["closest"]:
+            lines.append(f"  closest approach (simulation {e['closest']['simulation']}): {e['closest']['replay']}")
     written = ["falsify.json", "results.jsonl"]
-    written += [name for name in ("convergence.png", "falsifying/") if (out / name).exists()]  # (what was made)
+    written += [name for name in ("convergence.png", "falsifying/", "closest/") if (out / name).exists()]  # (made)
     lines.append(f"outputs: {out}/{', '.join(written)}")
     return "\n".join(lines)
