@@ -305,7 +305,7 @@ class IndiFlowConfig(IndiSoftConfig):
         30, "Camera frames in the slope fit before it may abort a landing (its scatter needs them) [-].", ge=3
     )
     abort_sigmas: float = setting(
-        2.0, "Abort only when the slope estimate less this many of its sigmas exceeds max_slope_deg [-].", ge=0.0
+        2.0, "Abort only when |tan(alpha_est)| less this many of its sigmas exceeds tan(max_slope_deg) [-].", ge=0.0
     )
     abort_climb_mps: float = setting(0.3, "World vertical speed of the climb after an abort [m/s].", gt=0.0)
     abort_climb_s: float = setting(5.0, "Duration of the climb after an abort, then a hover [s].", ge=0.0)

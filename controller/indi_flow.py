@@ -19,7 +19,8 @@ divergence downwards by at most f g/(k1 h): the law asks for y1_dot = k1 (ref - 
 times h, and with no thrust the vehicle gains only g (so a start from rest ramps in, where a step would ask for
 a negative thrust). ``f`` is ``reference_thrust_fraction``; the height is the controller's own. Where neither
 binds the reference is the setpoint (the default set's landings fly as without it); it is the signal
-``y1_ref``, and where it departs from the setpoint the tracking requirements, which read the setpoint, say so.
+``y1_ref`` (held at its last value after the descent), and where it departs from the setpoint the tracking
+requirements, which read the setpoint, say so.
 
 **Safe envelope.** The vehicle lands on slopes up to ``max_slope_deg``. During the descent (above the
 final-phase height) it aborts as soon as its slope fit (of ``abort_min_frames`` frames or more: a scatter of
@@ -41,7 +42,6 @@ from typing import Any, ClassVar
 from .base import Measurements
 from .config import IndiFlowConfig
 from .flow_scale import HeightScale, SlopeFit
-from .indi import indi_increment
 from .indi_soft import IndiSoftController
 from .stepper import StepInputs
 from .touchdown import attitude_hold_Nm
@@ -137,12 +137,11 @@ class IndiFlowController(IndiSoftController):
     def _abort_law(self, x: StepInputs) -> tuple[float, float, float]:
         """(du1 [N], u2 [N.m], vertical speed reference [m/s, up]) after an abort: the climb then the hover on
         the final phase's vertical-speed INDI, the roll held level."""
-        cfg, est, m = self.config, self._estimator, x.m
+        cfg, m = self.config, x.m
         climbing = x.t_s - (self._abort_t0_s or 0.0) < cfg.abort_climb_s
         v_ref = cfg.abort_climb_mps if climbing else 0.0
-        du1 = indi_increment(cfg.k_vz_per_s * (v_ref - est.v_z_mps), est.a_z_mps2, math.cos(m.phi) / cfg.m_kg)
         u2 = attitude_hold_Nm(m.phi, m.omega, cfg.attitude_hold_kp_per_s2, cfg.attitude_hold_kd_per_s, cfg.Ixx_kgm2)
-        return du1, u2, v_ref
+        return self._vertical_speed_increment(v_ref, cfg.k_vz_per_s, m.phi), u2, v_ref
 
     def _estimates(self, t_s: float) -> tuple[float, float]:
         """(height [m], slope [rad]) to fly on at ``t_s``: the estimates once identified (the height carried on

@@ -136,8 +136,7 @@ class IndiSoftController(LandingController):
                     cfg.terminal_speed_min_mps, cfg.terminal_speed_max_mps)  # fmt: skip
                 k = cfg.k_vz_terminal_per_s
             self._v_ref_mps = v_ref
-            nu_z = k * (-v_ref - est.v_z_mps)
-            du1 = indi_increment(nu_z, est.a_z_mps2, math.cos(m.phi) / cfg.m_kg)
+            du1 = self._vertical_speed_increment(-v_ref, k, m.phi)
         else:  # contact overdue: descend relative to the terrain, so contact comes even when the timing was off
             nu_h = cfg.k_vz_per_s * (-cfg.final_speed_mps - est.v_h_mps)
             du1 = indi_increment(nu_h, est.a_h_mps2, x.g1 * h_m)
@@ -145,6 +144,12 @@ class IndiSoftController(LandingController):
         values = (float(self._final), y1, y1_dot, est.v_h_mps, est.v_y_mps, est.v_z_mps, est.y_m,
                   est.bias_h_mps2, min(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps)  # fmt: skip
         return x.a1_N, du1, 0.0, u2, values
+
+    def _vertical_speed_increment(self, vz_ref_mps: float, k_per_s: float, phi_rad: float) -> float:
+        """du1 [N] of the final phase's law: INDI on the estimated world vertical speed (up positive),
+        nu = k (vz_ref - vZ), du1 = (nu - Zddot)/(cos(phi)/m)."""
+        est = self._estimator
+        return indi_increment(k_per_s * (vz_ref_mps - est.v_z_mps), est.a_z_mps2, math.cos(phi_rad) / self.config.m_kg)
 
     def _descent_reference(self, x: StepInputs, y1_per_s: float) -> float:
         """The divergence the descent tracks [1/s] at the estimated ``y1_per_s``: the setpoint theta*."""

@@ -76,30 +76,30 @@ CASES: dict[str, tuple[dict, str]] = {
 }
 
 
-class EarlyFinalPhase(IndiController):
-    """The paper's INDI that declares its final phase from the first step (excusing itself from tracking)."""
+class _FlagFromTheStart(IndiController):
+    """The paper's INDI with one more 0/1 signal, :attr:`flag`, an event raised from the first step."""
 
-    event_names = ("roll_engaged", "drift_engaged", "final_phase")
+    flag = ""
 
     def __init__(self) -> None:
         super().__init__()
-        self.signal_names = (*self.signal_names, "final_phase")
+        self.signal_names = (*self.signal_names, self.flag)
+        self.event_names = ("roll_engaged", "drift_engaged", self.flag)
 
     def signal_values(self) -> tuple[float, ...]:
         return (*super().signal_values(), 1.0)
 
 
-class AbortAndLand(IndiController):
-    """The paper's INDI that raises an abort from the first step and lands all the same."""
+class EarlyFinalPhase(_FlagFromTheStart):
+    """Declares its final phase from the first step (excusing itself from tracking)."""
 
-    event_names = ("roll_engaged", "drift_engaged", "abort")
+    flag = "final_phase"
 
-    def __init__(self) -> None:
-        super().__init__()
-        self.signal_names = (*self.signal_names, "abort")
 
-    def signal_values(self) -> tuple[float, ...]:
-        return (*super().signal_values(), 1.0)
+class AbortAndLand(_FlagFromTheStart):
+    """Raises an abort from the first step and lands all the same."""
+
+    flag = "abort"
 
 
 @cache
