@@ -496,3 +496,22 @@ def test_an_errored_run_leaves_a_requirement_it_does_not_apply_to_unexercised():
     retagged = ScenarioResult(errored.scenario_id, {**errored.scenario, "tags": ["paper"]}, None, [], ERROR)
     statuses = rollup(build_view(RunResults([flat, retagged]), REQS))
     assert statuses["R-ROLL"] == {"status": "not exercised", "baseline_status": "not exercised"}
+
+
+def test_a_failed_requirement_draws_its_limits_on_the_panel_of_its_signal(tmp_path):
+    """LND-TD-001 failing: the vZ panel carries dashed lines at -0.5 and +0.5 m/s (and the cross at the worst
+    instant); a passing landing draws no limit line."""
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
+    from slopeland.verification.reports.plots import ScenarioPlotter
+
+    (td1,) = [r for r in load_requirements(BUILTIN) if r.id == "LND-TD-001"]
+    trace = _trace({"id": "s"})
+    failed = Verdict("LND-TD-001", "s", False, -0.3, "m/s", 9.5, "vz_touchdown = -0.8 m/s", "must")
+    plotter = ScenarioPlotter()
+    cols = plot_signals(trace)
+    artists = plotter._mark([failed], cols, {}, {"LND-TD-001": checked_signals(td1)})
+    levels = sorted(a.get_ydata()[0] for a in artists if hasattr(a, "get_linestyle") and a.get_linestyle() == "--")
+    assert levels == [-0.5, 0.5]
+    assert plotter._mark([], cols, {}, {"LND-TD-001": checked_signals(td1)}) == []
+    assert plotter.plot(trace, tmp_path / "p.png", [failed], checks={"LND-TD-001": checked_signals(td1)}).is_file()

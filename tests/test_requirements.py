@@ -486,3 +486,15 @@ def test_the_builtin_load_order_names_every_shipped_spec() -> None:
 
     assert sorted(BUILTIN_FILES) == sorted(p.name for p in DEFAULT_SET.glob("*.toml"))
     assert [p.name for p in requirement_files(rq.BUILTIN)] == list(BUILTIN_FILES)  # the landing set first
+
+
+def test_every_builtin_requirement_names_the_signal_its_overlay_plots() -> None:
+    """A failed requirement gets an overlay plot of its checked signal in the report (16 failed requirements on the
+    default set, 16 plots; LND-TRK-001's RMSE and LND-FP-001's height at the descent's end once had none)."""
+    from slopeland.verification.monitors.checked import checked_signals
+
+    missing = [r.id for r in rq.load_requirements(rq.BUILTIN) if not checked_signals(r)]
+    assert missing == []
+    by_id = {r.id: checked_signals(r)[0] for r in rq.load_requirements(rq.BUILTIN)}
+    assert (by_id["LND-TRK-001"].label, by_id["LND-TRK-001"].window) == ("track_error", ("start", "descent_end"))
+    assert (by_id["LND-FP-001"].label, by_id["LND-FP-001"].upper, by_id["LND-FP-001"].at) == ("h", 2.0, "descent_end")

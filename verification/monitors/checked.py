@@ -104,6 +104,8 @@ _METRIC_SIGNALS: dict[str, tuple[str, Values, tuple[str, ...]]] = {
     "other_foot_gap_m": ("max(h_L, h_R) - h_contact", _other_foot_gap, ("h_L", "h_R")),
     "y_drift": ("Y - Y(0)", _drift, ("Y",)),
     "rmse_div": ("track_error", _column("track_error"), ("track_error",)),
+    "rmse_div_descent": ("track_error", _column("track_error"), ("track_error",)),
+    "h_descent_end_m": ("h", _column("h"), ("h",)),
     "rmse_y2": ("y2", _column("y2"), ("y2",)),
     "h_roll_engaged_m": ("h", _column("h"), ("h",)),
     "alpha_deg": ("alpha_deg", _column("alpha_deg"), ("alpha_deg",)),
@@ -113,7 +115,8 @@ _METRIC_SIGNALS: dict[str, tuple[str, Values, tuple[str, ...]]] = {
     "max_abs_u2_Nm": ("u2", _column("u2"), ("u2",)),
 }
 """Metric -> (label, signal it is taken from, columns read); time metrics (``t_*``) plot the height."""
-_WINDOWS = {"rmse_div": ("start", "touchdown"), "rmse_y2": ("roll_engaged", "touchdown")}
+_WINDOWS = {"rmse_div": ("start", "touchdown"), "rmse_div_descent": ("start", "descent_end"),
+            "rmse_y2": ("roll_engaged", "touchdown")}  # fmt: skip
 
 
 def checked_signals(requirement: Requirement) -> list[CheckedSignal]:

@@ -196,7 +196,9 @@ class ScenarioPlotter:
 
     def _mark(self, failed: list[Verdict], cols: Mapping[str, np.ndarray], hints: Mapping[str, str],
               checks: Mapping[str, Sequence[CheckedSignal]]) -> list[Artist]:  # fmt: skip
-        """Crosses at t_worst_s on the panel of each failed verdict's checked signal; returns the artists."""
+        """Crosses at t_worst_s on the panel of each failed verdict's checked signal, and its limits as dashed lines
+        (red for a must, orange for a should) where the panel shows that very signal (vZ's +-0.5 m/s for
+        LND-TD-001); returns the artists."""
         drawn: list[Artist] = []
         stacked: dict[int, int] = {}
         t_end = float(cols["t"][-1]) if len(cols["t"]) else 0.0
@@ -206,6 +208,11 @@ class ScenarioPlotter:
             if v.t_worst_s is None or signal not in cols:
                 continue
             ax = self._axes[index]
+            for checked in checks.get(v.requirement_id, ()):
+                if checked.label == signal:  # (a derived signal's limit is not this panel's)
+                    colour = "red" if v.severity == "must" else "tab:orange"  # must / should limits apart
+                    drawn += [ax.axhline(limit, color=colour, lw=0.8, ls="--", zorder=4)
+                              for limit in (checked.lower, checked.upper) if limit is not None]  # fmt: skip
             y = float(np.interp(v.t_worst_s, cols["t"], cols[signal]))
             drawn += ax.plot([v.t_worst_s], [y], "X", color="red", ms=9, mec="k", mew=0.8, zorder=5)
             level = stacked.get(index, 0)
