@@ -362,7 +362,8 @@ def blueprint_values(path: Path, component: str) -> list:
 
 def test_scene_opens_on_the_last_metres_and_the_touchdown_site(rrd: Path, trace: Trace) -> None:
     """Visual bounds (in the view's y-down frame) hold the last row, the touchdown point and the low rows only."""
-    ((bounds,),) = blueprint_values(rrd, "VisualBounds2D:range")
+    follow = {"x_range": [-1.5, 1.5], "y_range": [-1.5, 1.5]}  # (the view that follows the lander: its frame)
+    ((bounds,),) = [b for b in blueprint_values(rrd, "VisualBounds2D:range") if b != [follow]]
     c, tan_a = trace.columns, np.tan(ALPHA_RAD)
     y_min, y_max = bounds["x_range"]
     z_min, z_max = -bounds["y_range"][1], -bounds["y_range"][0]
@@ -380,10 +381,21 @@ def test_scene_opens_on_the_last_metres_and_the_touchdown_site(rrd: Path, trace:
                                             max(*sites_y, c["Y"][low].max()) + margin))  # fmt: skip
 
 
+def test_a_view_follows_the_lander_the_charts_fit_their_titles_and_hide_their_legends(rrd: Path) -> None:
+    """The second scene view's origin is the lander's frame (it follows it all flight, +-1.5 m around it); the
+    charts sit in three columns (titles not cut) with their legends hidden (they covered up to half a panel)."""
+    origins = [o for (o,) in blueprint_values(rrd, "ViewBlueprint:space_origin")]
+    assert "/world/lander" in origins and "/" in origins
+    assert [{"x_range": [-1.5, 1.5], "y_range": [-1.5, 1.5]}] in blueprint_values(rrd, "VisualBounds2D:range")
+    charts = [o for o in origins if o.startswith("/plots/")]
+    assert blueprint_values(rrd, "PlotLegend:visible") == [[False]] * len(charts) and charts
+    assert [3] in blueprint_values(rrd, "ContainerBlueprint:grid_columns")
+
+
 def test_path_grows_with_time_and_the_event_log_hides_entity_paths(rrd: Path) -> None:
-    ((visible,),) = blueprint_values(rrd, "VisibleTimeRanges:ranges")
-    assert visible == {"timeline": "sim_time", "range": {"start": None, "end": 0}}  # -inf .. the time cursor
-    assert blueprint_values(rrd, "EntityBehavior:visible") == [[False]]  # the whole trajectory starts hidden
+    grows = [[{"timeline": "sim_time", "range": {"start": None, "end": 0}}]]  # -inf .. the time cursor
+    assert blueprint_values(rrd, "VisibleTimeRanges:ranges") == grows * 2  # in both scene views
+    assert blueprint_values(rrd, "EntityBehavior:visible") == [[False]] * 2  # the whole trajectory starts hidden
     (columns,) = blueprint_values(rrd, "TextLogColumns:text_log_columns")
     assert [(col["kind"], col["visible"]) for col in columns] == [(1, False), (2, True), (3, True)]
 
@@ -476,3 +488,22 @@ def test_a_recording_process_reserves_no_gibibyte_arenas(tmp_path: Path) -> None
     assert largest_mapping_mib({}) < 512
     assert (tmp_path / "r.rrd").stat().st_size > 0
     assert largest_mapping_mib({"MIMALLOC_ARENA_RESERVE": "1GiB"}) >= 1024  # the user's setting is kept
+
+
+def test_limit_lines_take_the_colour_of_the_strongest_class_that_sets_them(tmp_path: Path) -> None:
+    """must red, should (strict.toml) orange, the actuator range grey; a value a must and a should share is red."""
+    from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
+    from slopeland.verification.recording import style
+
+    same = tmp_path / "same.toml"  # a should on LND-TD-001's very limit
+    same.write_text(
+        '[MY-VZ-001]\ntitle = "t"\ntext = "t"\nrationale = "r"\nseverity = "should"\n'
+        'applies_to = ["all"]\nunit = "m/s"\nmetric = "vz_touchdown"\nop = "abs<="\nthreshold = 0.5\n'
+    )
+    requirements = load_requirements([BUILTIN, str(same)])
+    limits = recording.limit_lines(requirements, {"u1_max": 8.0, "u2_max": 0.2})
+    by_name = {line.name: line.colour for lines in limits.values() for line in lines}
+    assert by_name["LND-TD-001 MY-VZ-001 limit 0.5"] == style.LIMIT_COLORS["must"]
+    assert by_name["STR-TD-001 limit 0.3"] == style.LIMIT_COLORS["should"]
+    assert by_name["actuator limit 8"] == style.LIMIT_COLORS["actuator"]
+    assert len(set(style.LIMIT_COLORS.values())) == 3

@@ -71,7 +71,8 @@ GREY: Rgb = (127, 127, 127)
 LIGHT_BLUE: Rgb = (130, 180, 220)
 LIGHT_RED: Rgb = (240, 150, 150)
 ORANGE: Rgb = (255, 127, 14)
-LIMIT_COLOR: Rgb = (200, 0, 0)
+LIMIT_COLORS: dict[str, Rgb] = {"must": (200, 0, 0), "should": ORANGE, "actuator": GREY}
+"""Limit lines by what sets them: a must requirement, a should one only, the plant's actuator range."""
 LIMIT_WIDTH = 1.0
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -45,7 +46,7 @@ def write_recording(
     b_c_m: float,
     h_contact_m: float,
     epsilon_y_per_s: float | None = None,
-    limits: Mapping[str, Sequence[tuple[str, float]]] | None = None,
+    limits: Mapping[str, Sequence[LimitLine]] | None = None,
     application_id: str = st.APPLICATION_ID,
 ) -> Path:
     """Write one trace (and its verdicts) as a Rerun recording to ``path``; return the path.
@@ -69,7 +70,7 @@ def write_recording(
 
 
 def _write(path: Path, trace: Trace, verdicts: Iterable[Verdict], *, geometry: tuple[float, float],
-           epsilon_y_per_s: float | None, limits: Mapping[str, Sequence[tuple[str, float]]],
+           epsilon_y_per_s: float | None, limits: Mapping[str, Sequence[LimitLine]],
            application_id: str) -> None:  # fmt: skip
     """The recording of :func:`write_recording` into ``path``, flushed and closed; ``geometry``: (b_c_m,
     h_contact_m)."""
@@ -110,10 +111,21 @@ def record_trace(path: str | Path, trace: Trace, verdicts: Iterable[Verdict] = (
                            limits=limit_lines(requirements, info.plant_parameters))  # fmt: skip
 
 
+class LimitLine(NamedTuple):
+    """One horizontal limit line of a plot: its series name (the IDs that set it), value, colour."""
+
+    name: str
+    value: float
+    colour: st.Rgb
+
+
 def limit_lines(requirements: Iterable[Requirement], plant_parameters: Mapping[str, float]) -> dict[str, list]:
-    """Plot key -> [(name, value)]: actuator limits, and each requirement's constant limits on the plot of the
-    signal it checks (:data:`style.PLOT_OF_SIGNAL`); one line per value, named by everything that sets it."""
+    """Plot key -> [:class:`LimitLine`]: actuator limits, and each requirement's constant limits on the plot of
+    the signal it checks (:data:`style.PLOT_OF_SIGNAL`); one line per value, named by everything that sets it and
+    coloured by the strongest of them (a must, else a should, else the actuator: :data:`style.LIMIT_COLORS`)."""
+    requirements = list(requirements)
     found: dict[str, dict[float, list[str]]] = {}
+    severity = {r.id: r.severity for r in requirements}
     for key, (parameter, signs) in st.ACTUATOR_LIMITS.items():
         if parameter in plant_parameters:
             for sign in (*signs, 0.0) if key == "u1" else signs:
@@ -125,7 +137,12 @@ def limit_lines(requirements: Iterable[Requirement], plant_parameters: Mapping[s
             for value in (checked.lower, checked.upper):
                 if key is not None and value is not None:
                     found.setdefault(key, {}).setdefault(float(value), []).append(requirement.id)
-    return {key: [(f"{' '.join(dict.fromkeys(names))} limit {value:g}", value)
+
+    def colour(names: list[str]) -> st.Rgb:
+        kinds = {severity.get(n, "actuator") for n in names}
+        return st.LIMIT_COLORS[next(k for k in ("must", "should", "actuator") if k in kinds)]
+
+    return {key: [LimitLine(f"{' '.join(dict.fromkeys(names))} limit {value:g}", value, colour(names))
                   for value, names in sorted(values.items())] for key, values in found.items()}  # fmt: skip
 
 
@@ -154,7 +171,7 @@ def plot_signals(columns: Mapping[str, np.ndarray], epsilon_y_per_s: float | Non
 
 
 def present_plots(signals: Mapping[str, np.ndarray],
-                  limits: Mapping[str, Sequence[tuple[str, float]]] | None = None) -> list[st.Plot]:  # fmt: skip
+                  limits: Mapping[str, Sequence[LimitLine]] | None = None) -> list[st.Plot]:  # fmt: skip
     """The plots restricted to the series whose signal exists (plots left without one are dropped), each with its
     limit lines appended (signals :func:`limit_signal`, their columns :func:`limit_signals`)."""
     plots = []
@@ -162,8 +179,8 @@ def present_plots(signals: Mapping[str, np.ndarray],
         series = tuple(s for s in plot.series if s.signal in signals)
         if not series:
             continue
-        extra = tuple(st.Series(limit_signal(plot.key, i), name, st.LIMIT_COLOR, st.LIMIT_WIDTH)
-                      for i, (name, _) in enumerate((limits or {}).get(plot.key, ())))  # fmt: skip
+        extra = tuple(st.Series(limit_signal(plot.key, i), line.name, line.colour, st.LIMIT_WIDTH)
+                      for i, line in enumerate((limits or {}).get(plot.key, ())))  # fmt: skip
         plots.append(dataclasses.replace(plot, series=series + extra))
     return plots
 
@@ -173,10 +190,11 @@ def limit_signal(plot_key: str, index: int) -> str:
     return f"limit:{plot_key}:{index}"
 
 
-def limit_signals(limits: Mapping[str, Sequence[tuple[str, float]]], n: int) -> dict[str, np.ndarray]:
-    """The constant columns (``n`` rows) of the limit lines, plot key -> [(name, value)], by :func:`limit_signal`."""
-    return {limit_signal(key, i): np.full(n, float(value)) for key, lines in limits.items()
-            for i, (_, value) in enumerate(lines)}  # fmt: skip
+def limit_signals(limits: Mapping[str, Sequence[LimitLine]], n: int) -> dict[str, np.ndarray]:
+    """The constant columns (``n`` rows) of the limit lines, plot key -> [:class:`LimitLine`], by
+    :func:`limit_signal`."""
+    return {limit_signal(key, i): np.full(n, float(line.value)) for key, lines in limits.items()
+            for i, line in enumerate(lines)}  # fmt: skip
 
 
 def send_plots(
@@ -274,11 +292,16 @@ def send_text_events(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, even
     rec.send_columns(entity, indexes=time_indexes(times, steps), columns=texts)
 
 
+FOLLOW_HALF_M = 1.5
+"""Half the width and height of the view that follows the lander [m] (its origin is the lander's frame)."""
+
+
 def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blueprint:
-    """Scene (opening on ``bounds``: ((Y min, Y max), (Z min, Z max)), the last metres) beside a grid of the plots,
-    the event log across the whole width below; ``sim_time`` selected. The body's path (``/world/path``) shows
-    every point up to the time cursor, so it grows with time; the whole path (``/world/trajectory``) starts
-    hidden. Side panels and the time panel's streams start
+    """Scene (opening on ``bounds``: ((Y min, Y max), (Z min, Z max)), the last metres) above a view that follows
+    the lander for the whole flight (its origin is the lander's frame, +-:data:`FOLLOW_HALF_M`), beside a grid of
+    the plots in three columns (legends hidden), the event log across the whole width below; ``sim_time``
+    selected. The body's path (``/world/path``) shows every point up to the time cursor, so it grows with time;
+    the whole path (``/world/trajectory``) starts hidden. Side panels and the time panel's streams start
     collapsed (the time bar stays).
     """
     grows = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(st.SIM_TIME, start=rrb.TimeRangeBoundary.infinite(),
@@ -290,14 +313,24 @@ def blueprint(plots: Sequence[st.Plot], bounds: tuple | None = None) -> rrb.Blue
     overrides = {st.PATH: [grows], st.TRAJECTORY: [rrb.EntityBehavior(visible=False)]}
     scene_view = rrb.Spatial2DView(origin="/", contents=f"{st.WORLD}/**", name="landing scene (Y right, Z up)",
                                    visual_bounds=view_bounds, overrides=overrides)  # fmt: skip
-    charts = rrb.Grid(*(rrb.TimeSeriesView(origin=p.entity, name=p.title) for p in plots), grid_columns=4)
+    legend = rrb.PlotLegend(visible=False)  # (a legend covered up to half a panel: names show on hover, and the
+    # selection panel turns it back on per view)
+    charts = rrb.Grid(
+        *(rrb.TimeSeriesView(origin=p.entity, name=p.title, plot_legend=legend) for p in plots), grid_columns=3
+    )  # (3 columns: the panel titles fit)
+    follow = rrb.Spatial2DView(origin=st.LANDER, contents=f"{st.WORLD}/**", name="following the lander",
+                               visual_bounds=rrb.VisualBounds2D(x_range=[-FOLLOW_HALF_M, FOLLOW_HALF_M],
+                                                                y_range=[-FOLLOW_HALF_M, FOLLOW_HALF_M]),
+                               overrides=overrides)  # fmt: skip
     kinds = rrb.encodings.TextLogColumnKind
     columns = rrb.archetypes.TextLogColumns(text_log_columns=[
         rrb.encodings.TextLogColumn(kinds.EntityPath, visible=False), rrb.encodings.TextLogColumn(kinds.LogLevel),
         rrb.encodings.TextLogColumn(kinds.Body)])  # fmt: skip
     events = rrb.TextLogView(origin=st.EVENTS_ROOT, name="events and verdicts", columns=columns)
     return rrb.Blueprint(
-        rrb.Vertical(rrb.Horizontal(scene_view, charts, column_shares=[2, 3]), events, row_shares=[3, 1]),
+        rrb.Vertical(
+            rrb.Horizontal(rrb.Vertical(scene_view, follow), charts, column_shares=[2, 3]), events, row_shares=[3, 2]
+        ),  # (the log tall enough for a landing's must rows)
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline=st.SIM_TIME, state="collapsed"),
