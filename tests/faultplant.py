@@ -1,7 +1,8 @@
 """Build the FaultLander test plant (tests/fixtures/faultplant) into an FMI 2.0 or 3.0 co-simulation FMU.
 
 FaultLander has the plant contract's own names (binds without a mapping file) and injects a fault chosen by its
-mass parameter ``m`` from t = 0.05 s on: fmi2Error (1 <= m < 2), SIGSEGV (2 <= m < 3), a hang (3 <= m < 4),
+mass parameter ``m`` from t = 0.05 s on: fmi2Error (1 <= m < 2), SIGSEGV (2 <= m < 3), a hang (3 <= m < 4; blocked in
+pause(), not spinning: it costs the suite no CPU while the time limit runs out),
 abort (4 <= m < 5), exit(0) (m >= 5); below 1 kg it is an ordinary planar lander. See faultplant.c.
 """
 
