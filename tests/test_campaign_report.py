@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +75,29 @@ def test_histograms_sensitivity_and_page_show_not_evaluable(tmp_path: Path) -> N
     rates = page[page.index("id='rates'") : page.index("id='requirements'")]
     assert "<td class='num'>2/6</td><td class='num'>1</td><td class='num'>3</td>" in rates  # passed, failed, n/e
     assert page.count("data:image/png;base64,") == 4 and "src='histograms/" not in page
-    assert "slope_deg = 29" in page and "<code>replay 3</code>" in page
+    assert (
+        "slope_deg = 29" in page
+        and "<code class='cmd'><span class='nw'>replay</span> <span class='nw'>3</span>" in page
+    )
+
+
+def test_worst_rows_link_the_kept_landings_files_and_wrap_commands_at_separators_only(tmp_path: Path) -> None:
+    """A worst case that was re-simulated links its plot, recording and trace; a replay command breaks after its
+    path separators (wbr), not inside a name."""
+    doc = summary()
+    for row in doc["requirements"]:
+        for w in row["worst"]:
+            w["replay"] = f"slopeland run --campaign /a/very/long/path/spec.toml --index {w['index']}"
+    files = {3: {"plot": "report/plots/S02_small-00003.png", "recording": "report/recordings/small-00003.rrd"}}
+    page = write_campaign_html(tmp_path / "campaign.html", doc, {"name": "small"}, {}, None, files).read_text()
+    row3 = next(line for line in page.split("<tr>") if line.startswith("<td class='num'>#3</td>"))
+    assert "<a href='report/plots/S02_small-00003.png'>plot</a>" in row3
+    assert "<a href='report/recordings/small-00003.rrd'>recording</a>" in row3
+    code = re.search(r"<code class='cmd'>(.*?)</code>", row3).group(1)
+    assert re.sub(r"<[^>]+>", "", code) == "slopeland run --campaign /a/very/long/path/spec.toml --index 3"
+    assert "<span class='nw'>--index</span>" in code and code.count("<wbr>") == 5  # breaks after each "/" only
+    row5 = next(line for line in page.split("<tr>") if line.startswith("<td class='num'>#5</td>"))
+    assert "<td>&ndash;</td>" in row5  # not kept: no files
 
 
 def test_every_sensitivity_point_lies_inside_its_panel(tmp_path: Path) -> None:
@@ -145,3 +168,14 @@ def test_a_group_passes_jointly_only_where_its_requirements_apply() -> None:
     assert groups["landing"]["passed"] == groups["landing (must)"]["passed"] == passed == 2
     assert groups["landing"]["scenarios"] == 7  # the errored landing counts as a failure
     assert "estimation" not in groups and "estimation (must)" not in groups  # applies to none: no 7/7
+
+
+def test_sensitivity_panels_name_each_parameter_with_its_unit():
+    """plant.m, plant.Ixx and plant.tau_u1 had no unit on their axis; the fields that carry one in their name
+    keep it there."""
+    from slopeland.verification.campaign.report import _sensitivity_layout, parameter_label
+
+    assert [parameter_label(n) for n in ("plant.m", "plant.Ixx", "plant.tau_u1", "slope_deg")] == [
+        "plant.m [kg]", "plant.Ixx [kg.m2]", "plant.tau_u1 [s]", "slope_deg"]  # fmt: skip
+    _, panels = _sensitivity_layout(("plant.m", "sensors.camera_delay_s"))
+    assert [p.ax.get_xlabel() for p in panels] == ["plant.m [kg]", "sensors.camera_delay_s"]

@@ -9,7 +9,7 @@ from typing import Any
 
 from .prepare import Prepared
 
-__all__ = ["summary_text", "timing_line", "write_summary"]
+__all__ = ["kept_files", "summary_text", "timing_line", "write_summary"]
 
 
 def write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[str, Any], provenance: dict[str, Any],
@@ -22,7 +22,7 @@ def write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[str
     images = summary.pop("images")
     meta = {"name": prep.spec.name, "description": prep.spec.description, "executor": executor["name"],
             "workers": executor["workers"], "partial": summary.get("partial_reason")}  # fmt: skip
-    write_campaign_html(prep.out / "campaign.html", summary, meta, images, report_link)
+    write_campaign_html(prep.out / "campaign.html", summary, meta, images, report_link, kept_files(prep))
     sweep_s = prep.timings_s.get("sweep", 0.0)
     doc = {
         "campaign": prep.manifest,
@@ -35,6 +35,19 @@ def write_summary(prep: Prepared, executor: Mapping[str, Any], summary: dict[str
     }
     write_text(prep.out / "summary.json", dumps(doc, indent=2) + "\n")
     return ["campaign.html", "summary.json"]
+
+
+def kept_files(prep: Prepared) -> dict[int, dict[str, str]]:
+    """Draw index -> {"plot", "recording", "trace": path relative to the campaign folder} of each re-simulated
+    landing, the files that exist (the worst-case rows link them)."""
+    out: dict[int, dict[str, str]] = {}
+    for k in prep.kept:
+        sid = prep.spec.scenario_id(k)
+        plot = prep.plot_names.get(sid)
+        candidates = {"plot": f"report/{plot}" if plot else None, "recording": f"report/recordings/{sid}.rrd",
+                      "trace": f"report/traces/{sid}.parquet"}  # fmt: skip
+        out[k] = {kind: rel for kind, rel in candidates.items() if rel and (prep.out / rel).is_file()}
+    return out
 
 
 def timing_line(timings_s: Mapping[str, float]) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import html
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,6 +144,16 @@ def _range(values: np.ndarray) -> tuple[float, float]:
     return min(lo, 0.0), max(hi, 0.0)
 
 
+def parameter_label(name: str) -> str:
+    """A dispersed field with its unit: a plant parameter's from the plant contract (``plant.m [kg]``, ``plant.Ixx
+    [kg.m2]``; its recorded value is the one flown, not the factor); other fields carry theirs in the name
+    (``slope_deg``, ``sensors.camera_delay_s``)."""
+    from ...fmus.variables import BY_NAME
+
+    variable = BY_NAME.get(name.removeprefix("plant.")) if name.startswith("plant.") else None
+    return f"{name} [{variable.unit}]" if variable is not None and variable.unit else name
+
+
 def _numeric_parameters(records: Sequence[Mapping[str, Any]]) -> list[str]:
     """The dispersed parameters with numeric values that vary across the records."""
     names: dict[str, set] = {}
@@ -229,7 +240,7 @@ class _Panel:
         (marks,) = ax.plot([], [], "x", ms=14**0.5, color=NE_COLOUR, mew=0.8)
         ax.axhline(0.0, color="k", lw=0.8)
         panel = cls(ax, passes, failures, marks, ax.axhline(0.0, color="0.5", lw=0.6, ls="--"))
-        ax.set_xlabel(name, fontsize=8)
+        ax.set_xlabel(parameter_label(name), fontsize=8)
         if ax.get_subplotspec().is_first_col():
             ax.set_ylabel("margin", fontsize=8)  # each requirement's unit added when filled
         ax.tick_params(labelsize=7)
@@ -258,15 +269,18 @@ def _pct(x: float | None) -> str:
 
 
 def write_campaign_html(path: str | Path, summary: Mapping[str, Any], meta: Mapping[str, Any],
-                        images: Mapping[str, Mapping[str, Path]], report_link: str | None) -> Path:  # fmt: skip
+                        images: Mapping[str, Mapping[str, Path]], report_link: str | None,
+                        files: Mapping[int, Mapping[str, str]] | None = None) -> Path:  # fmt: skip
     """``campaign.html``: summary, pass rates with intervals, per requirement the histogram, sensitivity and
-    worst scenarios (dispersed values, replay commands), errors. ``images``: kind -> requirement id -> PNG."""
+    worst scenarios (dispersed values, replay commands, links to their re-simulated plot, recording and trace),
+    errors. ``images``: kind -> requirement id -> PNG; ``files``: draw index -> kind -> path relative to the
+    page (:func:`~.finish.kept_files`)."""
     path = Path(path)
     body = [
         *_head(summary, meta, report_link),
         filter_bar(None, gating=False, statuses=False),
         *_pass_rates(summary),
-        *_requirement_sections(summary, images),
+        *_requirement_sections(summary, images, files or {}),
         *_errors(summary),
     ]
     return write_text(path, page(f"campaign {meta['name']}", body))
@@ -329,14 +343,15 @@ def _margin(margin: float | None, unit: str) -> str:
     return "not evaluable" if margin is None else f"{margin:+.6g} {unit}".rstrip()
 
 
-def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, Mapping[str, Path]]) -> list[str]:
+def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, Mapping[str, Path]],
+                          files: Mapping[int, Mapping[str, str]]) -> list[str]:  # fmt: skip
     e = html.escape
     parts = ["<h2 id='requirements'>Requirements: margins, sensitivity, worst scenarios</h2>"]
     for row in summary["requirements"]:
         rid = row["id"]
         content = [f"<p>{image(p, kind + ' of ' + rid)}</p>" for kind in ("histogram", "sensitivity")
                    if (p := images.get(kind, {}).get(rid)) is not None]  # fmt: skip
-        content.append(_worst_table(row))
+        content.append(_worst_table(row, files))
         summary_html = (f"<span id='{e(safe_name(row['id']))}'>{e(row['id'])}</span> ({e(row['severity'])}) "
                         f"{e(row['title'])} &mdash; pass {_pct(row['pass_rate'])}, {row['not_evaluable']} not "
                         "evaluable")  # fmt: skip
@@ -345,19 +360,33 @@ def _requirement_sections(summary: Mapping[str, Any], images: Mapping[str, Mappi
     return parts
 
 
-def _worst_table(row: Mapping[str, Any]) -> str:
-    """The worst scenarios: index, margin, how the run ended, why, the dispersed values, the replay command."""
+def _worst_table(row: Mapping[str, Any], files: Mapping[int, Mapping[str, str]]) -> str:
+    """The worst scenarios: index, margin, how the run ended, why, the dispersed values, the re-simulated
+    landing's files, the replay command (wrapped at its spaces and path separators only)."""
     e = html.escape
     lines = ["<div class='scroll'><table><tr><th>index</th><th>margin</th><th>end</th><th>reason</th>"
-             "<th>dispersed values</th><th>replay</th></tr>"]  # fmt: skip
+             "<th>dispersed values</th><th>files</th><th>replay</th></tr>"]  # fmt: skip
     for w in row["worst"]:
         values = ", ".join(f"{e(name)} = {_value(value)}" for name, value in sorted(w.get("values", {}).items()))
+        links = " ".join(f"<a href='{e(rel)}'>{kind}</a>" for kind, rel in files.get(w["index"], {}).items())
         lines.append(
-            f"<tr><td class='num'>{w['index']}</td><td class='num'>{e(_margin(w['margin'], row['unit']))}</td>"
+            f"<tr><td class='num'>#{w['index']}</td><td class='num'>{e(_margin(w['margin'], row['unit']))}</td>"
             f"<td>{e(str(w.get('end_reason')))} at {_value(w.get('end_s'))} s</td><td>{e(w['reason'])}</td>"
-            f"<td>{values}</td><td><code>{e(w['replay'])}</code></td></tr>"
+            f"<td>{values}</td><td>{links or '&ndash;'}</td><td><code class='cmd'>{command_html(w['replay'])}"
+            "</code></td></tr>"
         )
     return "".join([*lines, "</table></div>"])
+
+
+def command_html(command: str) -> str:
+    """A shell command escaped for a page, breakable at its spaces and after its path separators only: every
+    piece between them is a ``nowrap`` span (a browser would break after the hyphens of ``--index``)."""
+
+    def word(text: str) -> str:
+        parts = (p for p in re.split(r"(?<=/)", text) if p)
+        return "<wbr>".join(f"<span class='nw'>{html.escape(part)}</span>" for part in parts)
+
+    return " ".join(word(w) for w in command.split(" "))
 
 
 def _value(value: Any) -> str:

@@ -57,6 +57,7 @@ table.matrix a{color:inherit;text-decoration:none}
 .cell.nongating{background-image:repeating-linear-gradient(135deg,transparent 0 5px,rgba(255,255,255,.6) 5px 9px)}
 .dim{opacity:.18}
 .scroll{overflow-x:auto;max-width:100%}td code{word-break:break-all}
+td code.cmd{word-break:normal}.nw{white-space:nowrap}
 .hidden{display:none !important}
 """
 
