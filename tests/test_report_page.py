@@ -29,6 +29,16 @@ window.addEventListener('load', () => {
   const loaded = {scrollWidth: doc.scrollWidth, clientWidth: doc.clientWidth, height: doc.scrollHeight,
     wrapScroll: wrap.scrollWidth, wrapClient: wrap.clientWidth, matrixRight: wrap.getBoundingClientRect().right,
     openScenarioDetails: document.querySelectorAll('#scenario-list details[open]').length, fails: fails};
+  try {
+    loaded.anchors = [...document.querySelectorAll('table.matrix td[data-status="FAIL"] a')].map(a => {
+      const target = document.getElementById(decodeURIComponent(a.getAttribute('href').slice(1)));
+      for (let p = target; p; p = p.parentElement) if (p.tagName === 'DETAILS') p.open = true;
+      target.scrollIntoView();  // what the browser does for the link (scroll-margin-top applies)
+      const bar = document.querySelector('.filters').getBoundingClientRect();
+      return {href: a.getAttribute('href'), top: target ? target.getBoundingClientRect().top : null,
+              barBottom: bar.bottom};
+    });
+  } catch (err) { loaded.anchors = String(err); }
   const sev = document.getElementById('f-sev'); sev.value = 'should';
   sev.dispatchEvent(new Event('input', {bubbles: true}));
   loaded.shouldRows = [...document.querySelectorAll('table.matrix tbody tr')]
@@ -93,3 +103,11 @@ def test_severity_filter_leaves_the_should_rows(measured: dict, report: Path) ->
     doc = json.loads((report / "results.json").read_text())
     should = [r["id"] for r in doc["requirements"] if r["severity"] == "should"]
     assert measured["shouldRows"] == should
+
+
+def test_the_anchor_of_every_failing_cell_lands_below_the_sticky_bar(measured: dict) -> None:
+    """Following a failing cell's link scrolls its row into view below the sticky filter bar, not under it."""
+    anchors = measured["anchors"]
+    assert len(anchors) == len(measured["fails"]) > 0
+    under = [a["href"] for a in anchors if a["top"] < a["barBottom"] - 0.5]
+    assert under == [], f"{len(under)} anchors land under the filter bar, e.g. {under[:3]}"

@@ -8,7 +8,8 @@ Filters: an element with ``class="filterable"`` is shown when it matches every f
 scenario tags, tag select), ``data-statuses`` (space-separated statuses, the verdict checkboxes) and
 ``data-gating="1"`` (gating-only box). In a ``table.matrix`` the cells carry ``data-status`` and
 ``data-gating``; a row or scenario column without a matching cell is hidden and non-matching cells are dimmed.
-Opening a ``#link`` opens the collapsed ``<details>`` around its target. Status colours, classes and filter
+Opening a ``#link`` opens the collapsed ``<details>`` around its target and lands it below the sticky filter bar
+(``scroll-margin-top``, the bar's height). Status colours, classes and filter
 boxes come from :data:`~slopeland.verification.reports.model.STATUSES`.
 """
 
@@ -35,6 +36,7 @@ th{background:#f2f2f2}td.num{text-align:right;font-variant-numeric:tabular-nums;
 code,pre{background:#f4f4f4;padding:0 3px;font-size:12px}pre{padding:6px;overflow-x:auto;white-space:pre-wrap}
 img{max-width:100%;border:1px solid #ddd}
 details{margin:3px 0}details>summary{cursor:pointer;padding:2px 0}details[open]>summary{font-weight:600}
+[id]{scroll-margin-top:var(--bar,4.5em)}
 details.section>summary{font-size:16px;font-weight:600}
 summary>h2{display:inline-block;border:0;margin:22px 0 6px}
 .banner{padding:8px 12px;border-radius:4px;margin:6px 0;font-size:15px}
@@ -91,11 +93,13 @@ function apply(){const f=filters();
  $('.filterable').forEach(e=>e.classList.toggle('hidden',!ok(e,f)));
  $('table.matrix').forEach(t=>matrix(t,f));}
 function reveal(){const id=decodeURIComponent(location.hash.slice(1));const e=id&&document.getElementById(id);
- if(!e)return;for(let p=e;p;p=p.parentElement)if(p.tagName==='DETAILS')p.open=true;e.scrollIntoView();}
+ if(!e)return;for(let p=e;p;p=p.parentElement)if(p.tagName==='DETAILS')p.open=true;barMargin();e.scrollIntoView();}
+function barMargin(){const bar=document.querySelector('.filters');  /* anchors land below the sticky filter bar */
+ if(bar)document.documentElement.style.setProperty('--bar',(bar.getBoundingClientRect().height+12)+'px');}
 document.addEventListener('input',ev=>{if(ev.target.closest('.filters'))apply();});
 document.addEventListener('click',ev=>{const b=ev.target.closest('[data-toggle]');if(!b)return;
  const open=b.dataset.toggle==='open';$(b.dataset.target+' details').forEach(d=>d.open=open);});
-window.addEventListener('hashchange',reveal);reveal();
+window.addEventListener('hashchange',reveal);window.addEventListener('resize',barMargin);barMargin();reveal();
 })();
 """
 
