@@ -210,3 +210,23 @@ def test_two_campaigns_of_different_specs_are_refused_and_of_one_spec_compared_d
     same = RunDoc("c.json", "campaign", req, [], rates={"R-1": (100, 100)}, campaign=a.campaign)
     (rate,) = compare_runs(a, same, interval=wilson_interval).rates
     assert rate.direction == "up" and rate.delta_pp == pytest.approx(99.0)
+
+
+def test_a_fixed_failure_is_listed_once_and_the_page_gives_each_change_its_delta(tmp_path: Path) -> None:
+    """BASE fails R-1 on s by -0.3, NEW passes it by +0.2: a fixed failure only (it was also listed as a margin
+    change), and compare.html's row gives the delta +0.50; a pair that moved beyond tolerance but kept passing is
+    a margin change with its delta."""
+    from slopeland.verification.campaign.wilson import wilson_interval
+    from slopeland.verification.reports.compare import Pair
+    from slopeland.verification.reports.compare_html import write_comparison
+
+    req = {"R-1": {"id": "R-1", "severity": "must", "threshold": 1.0}}
+    base = RunDoc("a", "verify", req, ["s", "t"], pairs={("R-1", "s"): Pair("FAIL", -0.3, "m", True, "low"),
+                                                          ("R-1", "t"): Pair("PASS", 0.9, "m", True, "")})  # fmt: skip
+    new = RunDoc("b", "verify", req, ["s", "t"], pairs={("R-1", "s"): Pair("PASS", 0.2, "m", True, ""),
+                                                         ("R-1", "t"): Pair("PASS", 0.4, "m", True, "")})  # fmt: skip
+    result = compare_runs(base, new, interval=wilson_interval)
+    assert [c.scenario_id for c in result.fixed_failures] == ["s"]
+    assert [c.scenario_id for c in result.margin_changes] == ["t"]
+    page = write_comparison(tmp_path, result)[1].read_text()
+    assert "<th>delta</th>" in page and "<td class='num'>+0.50</td>" in page and "<td class='num'>-0.50</td>" in page

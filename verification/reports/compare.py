@@ -8,8 +8,9 @@ Pairs are matched by (requirement id, scenario id), never by the positional ``S0
 - **fixed failure**: a pair that failed in BASE and is in NEW without failing;
 - **margin change**: a pair with a margin in both whose margin moved by more than ``tolerance`` (default
   :data:`DEFAULT_TOLERANCE`) times the requirement's threshold (``threshold`` in results.json), or times the
-  larger of the two margins' magnitudes when the requirement has no threshold; margins in two units (a
-  duration check's before results.json 1.3 counted seconds) are not compared, and listed as such;
+  larger of the two margins' magnitudes when the requirement has no threshold (a fixed failure is listed as
+  one, not again as a margin change); margins in two units (a duration check's before results.json 1.3 counted
+  seconds) are not compared, and listed as such;
 - scenarios and requirements added or removed.
 
 Exit code: 1 when NEW has a gating failure (a failing cell of a "must" requirement on a non-baseline scenario
@@ -317,6 +318,8 @@ def _classify(result: Comparison, key: tuple[str, str], before: Pair | None, aft
         result.new_failures.append(_change(key, before, after))
         return
     if before is None or before.margin is None or after.margin is None:
+        return
+    if _fails(before.status) and not _fails(after.status):  # a fixed failure: listed as one, not twice
         return
     if before.unit != after.unit:  # margins in two units: no difference to take
         result.units_changed.setdefault(key[0], [before.unit, after.unit])

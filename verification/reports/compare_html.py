@@ -30,13 +30,15 @@ def _side(status: str | None, margin: float | None) -> str:
 
 
 def _rows(changes: list[PairChange]) -> list[str]:
-    rows = ["<table><tr><th>requirement</th><th>scenario</th><th>BASE</th><th>NEW</th><th>unit</th><th>gating</th>"
-            "<th>NEW reason</th></tr>"]  # fmt: skip
+    rows = ["<table><tr><th>requirement</th><th>scenario</th><th>BASE</th><th>NEW</th><th>delta</th><th>unit</th>"
+            "<th>gating</th><th>NEW reason</th></tr>"]  # fmt: skip
     for c in changes:
+        delta = "" if c.base_margin is None or c.new_margin is None else format_margin(c.new_margin - c.base_margin)
         rows.append(
             f"<tr><td>{escape(c.requirement_id)}</td><td>{escape(c.scenario_id)}</td>"
             f"<td>{_side(c.base_status, c.base_margin)}</td><td>{_side(c.new_status, c.new_margin)}</td>"
-            f"<td>{escape(c.unit)}</td><td>{'yes' if c.gating else 'no'}</td><td>{escape(c.reason)}</td></tr>"
+            f"<td class='num'>{escape(delta) or '&ndash;'}</td><td>{escape(c.unit)}</td>"
+            f"<td>{'yes' if c.gating else 'no'}</td><td>{escape(c.reason)}</td></tr>"
         )
     return [*rows, "</table>"]
 
