@@ -39,6 +39,14 @@ window.addEventListener('load', () => {
               barBottom: bar.bottom};
     });
   } catch (err) { loaded.anchors = String(err); }
+  const gating = document.getElementById('f-gating'), pass = document.querySelector('input.f-status[value="PASS"]');
+  gating.checked = true; pass.checked = false; gating.dispatchEvent(new Event('input', {bubbles: true}));
+  const shown = sel => [...document.querySelectorAll(sel)].filter(e => !e.classList.contains('hidden') &&
+                                                                       e.offsetParent !== null);
+  loaded.gatingKeysRows = shown('#scenario-keys tr.filterable td:nth-child(2)').map(td => td.textContent);
+  loaded.gatingSections = [...document.querySelectorAll('#scenario-list > details')]
+    .filter(d => !d.classList.contains('hidden')).map(d => d.querySelector('summary span').id);
+  gating.checked = false; pass.checked = true; gating.dispatchEvent(new Event('input', {bubbles: true}));
   const sev = document.getElementById('f-sev'); sev.value = 'should';
   sev.dispatchEvent(new Event('input', {bubbles: true}));
   loaded.shouldRows = [...document.querySelectorAll('table.matrix tbody tr')]
@@ -111,3 +119,13 @@ def test_the_anchor_of_every_failing_cell_lands_below_the_sticky_bar(measured: d
     assert len(anchors) == len(measured["fails"]) > 0
     under = [a["href"] for a in anchors if a["top"] < a["barBottom"] - 0.5]
     assert under == [], f"{len(under)} anchors land under the filter bar, e.g. {under[:3]}"
+
+
+def test_gating_only_without_pass_leaves_only_the_scenarios_with_a_gating_failure(measured: dict, report: Path) -> None:
+    """The scenario keys table and the scenario sections follow the filters as the matrix does (they once kept
+    every scenario with "gating only" on and PASS off)."""
+    doc = json.loads((report / "results.json").read_text())
+    gating = {g["scenario_id"] for g in doc["summary"]["gating_failures"]}
+    sections = {sid.removeprefix("scn-") for sid in measured["gatingSections"]}
+    assert gating and sections == gating  # (the default set's ids are safe names already)
+    assert set(measured["gatingKeysRows"]) == gating

@@ -311,14 +311,26 @@ def _links(out: Path, scenario_id: str) -> str:
     return " ".join(links) or "<span class='muted'>&ndash;</span>"
 
 
+def scenario_filter_attrs(view: ReportView, s: ScenarioResult) -> str:
+    """A scenario's row or section as the filters see it: its tags, the statuses of its cells and whether one of
+    them gates (the verdict boxes and "gating only" hide it as they hide its matrix column)."""
+    cells = [view.cell(r.id, s.scenario_id) for r in view.requirements]
+    gating = any(c.failing and gates(r, s) for r, c in zip(view.requirements, cells, strict=True))
+    statuses = " ".join(sorted({c.status for c in cells}))
+    return (
+        f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{statuses}' "
+        f"data-gating='{int(gating)}'"
+    )
+
+
 def _legend(view: ReportView, out: Path) -> list[str]:
     rows = [
-        f"<tr class='filterable' data-tags='{escape(' '.join(s.tags))}'><td>{_scenario_link(view, s)}</td>"
+        f"<tr {scenario_filter_attrs(view, s)}><td>{_scenario_link(view, s)}</td>"
         f"<td>{escape(s.scenario_id)}</td><td>{escape(', '.join(s.tags))}</td>"
         f"<td>{escape(_end(s))}</td><td>{_links(out, s.scenario_id)}</td></tr>"
         for s in view.scenarios
     ]
-    head = "<table><tr><th>key</th><th>scenario</th><th>tags</th><th>end</th><th>files</th></tr>"
+    head = "<table id='scenario-keys'><tr><th>key</th><th>scenario</th><th>tags</th><th>end</th><th>files</th></tr>"
     return details("Scenario keys (* = baseline: reported, not gating)", [head, *rows, "</table>"], open_=True)
 
 
@@ -397,8 +409,7 @@ def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mappin
             content += details("Plant parameters as flown", [_flown_table(flown)])
         content += details("Settings", [kv_table({k: v for k, v in s.scenario.items()
                                                    if k != "plant_parameters_flown"})])  # fmt: skip
-        attrs = f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{' '.join(set(statuses))}'"
-        lines += details(summary, content, attrs=attrs)
+        lines += details(summary, content, attrs=scenario_filter_attrs(view, s))
     return [*lines, "</div>"]
 
 
