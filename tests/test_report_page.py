@@ -47,6 +47,14 @@ window.addEventListener('load', () => {
   loaded.gatingSections = [...document.querySelectorAll('#scenario-list > details')]
     .filter(d => !d.classList.contains('hidden')).map(d => d.querySelector('summary span').id);
   gating.checked = false; pass.checked = true; gating.dispatchEvent(new Event('input', {bubbles: true}));
+  const tag = document.getElementById('f-tag'); tag.value = 'sensing';
+  tag.dispatchEvent(new Event('input', {bubbles: true}));
+  loaded.sensing = [...document.querySelectorAll('#gating-table tr.filterable:not(.hidden)')]
+    .map(r => ({req: r.dataset.req, n: +r.querySelector('span.n').textContent,
+                keys: [...r.querySelectorAll('span.fs')].filter(s => !s.classList.contains('hidden'))
+                  .map(s => s.querySelector('a').title), why: r.querySelector('td.worst-why').textContent}));
+  loaded.sensingCount = +document.querySelector('#summary span.count').textContent;
+  tag.value = ''; tag.dispatchEvent(new Event('input', {bubbles: true}));
   const sev = document.getElementById('f-sev'); sev.value = 'should';
   sev.dispatchEvent(new Event('input', {bubbles: true}));
   loaded.shouldRows = [...document.querySelectorAll('table.matrix tbody tr')]
@@ -129,3 +137,23 @@ def test_gating_only_without_pass_leaves_only_the_scenarios_with_a_gating_failur
     sections = {sid.removeprefix("scn-") for sid in measured["gatingSections"]}
     assert gating and sections == gating  # (the default set's ids are safe names already)
     assert set(measured["gatingKeysRows"]) == gating
+
+
+def test_the_tag_filter_redoes_the_gating_table_over_the_scenarios_it_leaves(measured: dict, report: Path) -> None:
+    """tag = sensing: each gating row lists only its sensing scenarios, its count and worst case follow, rows
+    with none are hidden, and the heading's count says how many rows are left (they once kept every scenario)."""
+    doc = json.loads((report / "results.json").read_text())
+    tags = {s["id"]: s["tags"] for s in doc["scenarios"]}
+    expected: dict[str, list[str]] = {}
+    for g in doc["summary"]["gating_failures"]:
+        if "sensing" in tags[g["scenario_id"]]:
+            expected.setdefault(g["requirement_id"], []).append(g["scenario_id"])
+    rows = {r["req"]: r for r in measured["sensing"]}
+    assert set(rows) == set(expected) and measured["sensingCount"] == len(expected) > 0
+    for rid, row in rows.items():
+        assert sorted(row["keys"]) == sorted(expected[rid]) and row["n"] == len(expected[rid]), rid
+        assert row["why"].split(":")[0].strip("* ") in {doc_key(doc, sid) for sid in expected[rid]}, rid
+
+
+def doc_key(doc: dict, scenario_id: str) -> str:
+    return next(s["key"] for s in doc["scenarios"] if s["id"] == scenario_id)

@@ -189,15 +189,15 @@ def _scenario_link(view: ReportView, s: ScenarioResult) -> str:
     return f"<a href='#scn-{safe_name(s.scenario_id)}'{css} title='{escape(s.scenario_id)}'>{key}</a>"
 
 
-def _worst(cells: Iterable[tuple[ScenarioResult, Cell]]) -> tuple[ScenarioResult, Cell]:
-    """The worst failing cell (:func:`~slopeland.verification.monitors.ranking.worst_first_key`)."""
+def _worst_first(cells: Sequence[tuple[ScenarioResult, Cell]]) -> list[tuple[ScenarioResult, Cell]]:
+    """The failing cells worst first (:func:`~slopeland.verification.monitors.ranking.worst_first_key`)."""
 
     def key(item: tuple[int, tuple[ScenarioResult, Cell]]) -> tuple:
         i, (s, cell) = item
         end = s.trace.events.get("end") if s.trace is not None else None
         return worst_first_key(None if cell.verdict is None else cell.verdict.margin, end, i)
 
-    return min(enumerate(cells), key=key)[1]
+    return [cell for _, cell in sorted(enumerate(cells), key=key)]
 
 
 def _failing(view: ReportView, r: RequirementInfo, gating: bool | None) -> list[tuple[ScenarioResult, Cell]]:
@@ -216,19 +216,33 @@ def _summary_rows(view: ReportView, gating: bool) -> list[str]:
         failing = _failing(view, r, gating)
         if not failing:
             continue
-        worst_s, worst = _worst(failing)
+        ranked = _worst_first(failing)
+        worst_s, worst = ranked[0]
         margin = _margin_summary([c for _, c in failing], r.unit)
-        keys = " ".join(_scenario_link(view, s) for s, _ in failing)
+        rank = {s.scenario_id: i for i, (s, _) in enumerate(ranked)}
+        keys = " ".join(_failing_key(view, s, c, rank[s.scenario_id]) for s, c in failing)
         statuses = " ".join(sorted({c.status for _, c in failing}))
         tags = " ".join(sorted({t for s, _ in failing for t in s.tags}))
         rows.append(
             f"<tr class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}' "
             f"data-statuses='{statuses}' data-tags='{escape(tags)}' data-gating='{int(gating)}'>"
             f"<td><a href='#req-fail-{safe_name(r.id)}'>{escape(r.id)}</a></td><td>{escape(r.severity)}</td>"
-            f"<td>{escape(r.title)}</td><td>{len(failing)}: {keys}</td><td class='num'>{escape(margin)}</td>"
-            f"<td>{_scenario_link(view, worst_s)}: {escape(worst.reason)}</td></tr>"
+            f"<td>{escape(r.title)}</td><td><span class='n'>{len(failing)}</span>: {keys}</td>"
+            f"<td class='num worst-margin' data-unit='{escape(r.unit)}'>{escape(margin)}</td>"
+            f"<td class='worst-why'>{_scenario_link(view, worst_s)}: {escape(worst.reason)}</td></tr>"
         )
     return rows
+
+
+def _failing_key(view: ReportView, s: ScenarioResult, cell: Cell, rank: int) -> str:
+    """One failing scenario of a summary row, with what the filters need to redo the row over the scenarios
+    they leave (its tags, margin, rank among the row's worst-first order, its "why")."""
+    margin = "" if cell.verdict is None or cell.verdict.margin is None else repr(cell.verdict.margin)
+    why = f"{_scenario_link(view, s)}: {escape(cell.reason)}"
+    return (
+        f"<span class='fs' data-tags='{escape(' '.join(s.tags))}' data-margin='{margin}' data-rank='{rank}' "
+        f"data-why='{escape(why)}'>{_scenario_link(view, s)}</span>"
+    )
 
 
 def _margin_summary(cells: Sequence[Cell], unit: str) -> str:
@@ -246,8 +260,12 @@ _SUMMARY_HEAD = ("<table><tr><th>requirement</th><th>sev</th><th>title</th><th>f
 
 def _gating_summary(view: ReportView) -> list[str]:
     rows = _summary_rows(view, gating=True)
-    lines = [f"<h2 id='summary'>Gating failures by requirement ({len(rows)})</h2>"]
-    lines += [_SUMMARY_HEAD, *rows, "</table>"] if rows else ["<p>No gating failure.</p>"]
+    lines = [
+        f"<h2 id='summary'>Gating failures by requirement (<span class='count' data-of='#gating-table'>"
+        f"{len(rows)}</span>)</h2>"
+    ]
+    lines += [_SUMMARY_HEAD.replace("<table>", "<table id='gating-table'>"), *rows, "</table>"] if rows \
+        else ["<p>No gating failure.</p>"]  # fmt: skip
     other = _summary_rows(view, gating=False)
     if other:
         lines += details(f"Non-gating failures ({len(other)} requirements: should, or baseline scenarios)",

@@ -8,9 +8,12 @@ Filters: an element with ``class="filterable"`` is shown when it matches every f
 scenario tags, tag select), ``data-statuses`` (space-separated statuses, the verdict checkboxes) and
 ``data-gating="1"`` (gating-only box). In a ``table.matrix`` the cells carry ``data-status`` and
 ``data-gating``; a row or scenario column without a matching cell is hidden and non-matching cells are dimmed.
-Opening a ``#link`` opens the collapsed ``<details>`` around its target and lands it below the sticky filter bar
-(``scroll-margin-top``, the bar's height). Status colours, classes and filter
-boxes come from :data:`~slopeland.verification.reports.model.STATUSES`.
+A summary row's failing scenarios (``span.fs``: tags, margin, worst-first rank, its "why") follow the tag
+filter, and the row's count, worst margin and worst case are redone over those left (a row left with none is
+hidden); a heading's ``span.count[data-of=TABLE]`` counts the rows of that table left shown. Opening a ``#link``
+opens the collapsed ``<details>`` around its target and lands it below the sticky filter bar
+(``scroll-margin-top``, the bar's height). Status colours, classes and filter boxes come from
+:data:`~slopeland.verification.reports.model.STATUSES`.
 """
 
 from __future__ import annotations
@@ -91,7 +94,19 @@ function matrix(t,f){
   t.querySelectorAll('td[data-col="'+h.dataset.col+'"]').forEach(c=>c.classList.toggle('hidden',hide));});}
 function apply(){const f=filters();
  $('.filterable').forEach(e=>e.classList.toggle('hidden',!ok(e,f)));
- $('table.matrix').forEach(t=>matrix(t,f));}
+ $('table.matrix').forEach(t=>matrix(t,f));summaries(f);counts();}
+function tagged(e,f){return !f.tag||(' '+e.dataset.tags.toLowerCase()+' ').includes(' '+f.tag+' ');}
+function summaries(f){$('tr.filterable').forEach(tr=>{const spans=[...tr.querySelectorAll('span.fs')];
+  if(!spans.length)return;const vis=spans.filter(sp=>tagged(sp,f));
+  spans.forEach(sp=>sp.classList.toggle('hidden',!vis.includes(sp)));tr.querySelector('span.n').textContent=vis.length;
+  if(!vis.length){tr.classList.add('hidden');return;}
+  tr.querySelector('td.worst-why').innerHTML=vis.reduce((a,b)=>+a.dataset.rank<=+b.dataset.rank?a:b).dataset.why;
+  const ms=vis.map(sp=>sp.dataset.margin).filter(m=>m!=='').map(Number),cell=tr.querySelector('td.worst-margin');
+  const parts=[];if(ms.length){const m=Math.min(...ms);
+   parts.push((m>=0?'+':'')+String(Number(m.toPrecision(4)))+(cell.dataset.unit?' '+cell.dataset.unit:''));}
+  if(vis.length>ms.length)parts.push((vis.length-ms.length)+' not evaluable');cell.textContent=parts.join('; ');});}
+function counts(){$('span.count[data-of]').forEach(c=>{const t=document.querySelector(c.dataset.of);
+  c.textContent=t?t.querySelectorAll('tr.filterable:not(.hidden)').length:0;});}
 function reveal(){const id=decodeURIComponent(location.hash.slice(1));const e=id&&document.getElementById(id);
  if(!e)return;for(let p=e;p;p=p.parentElement)if(p.tagName==='DETAILS')p.open=true;barMargin();e.scrollIntoView();}
 function barMargin(){const bar=document.querySelector('.filters');  /* anchors land below the sticky filter bar */
