@@ -9,7 +9,8 @@ a requirement, with an optimiser over the normalised box, every landing streamed
 - :mod:`.search`: one search (a requirement or the combined objective, on one enumerated point): flies each
   generation on an executor, answers from the store on resume, counts simulations;
 - :mod:`.noise`: the noise re-check of a falsifying case and its label (``robust`` / ``seed-specific``);
-- :mod:`.outputs`: ``falsify.json``, ``convergence.png``, ``falsifying/<ID>.toml`` with trace, plot, recording;
+- :mod:`.convergence`: ``convergence.png``, one panel per requirement in its own unit;
+- :mod:`.outputs`: ``falsify.json``, ``falsifying/<ID>.toml`` with trace, plot, recording, ``closest/<ID>.toml``;
 - :mod:`.command`: the command (preflight, searches, noise re-check, outputs, exit code).
 
 Format and rules: docs/falsification.md. Uses :mod:`..campaign` (specs, sweep worker, store) and the executors;
