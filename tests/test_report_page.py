@@ -59,6 +59,7 @@ window.addEventListener('load', () => {
   sev.dispatchEvent(new Event('input', {bubbles: true}));
   loaded.shouldRows = [...document.querySelectorAll('table.matrix tbody tr')]
     .filter(tr => !tr.classList.contains('hidden')).map(tr => tr.dataset.req);
+  loaded.hashAfterSev = location.hash;
   const out = document.createElement('pre'); out.id = 'measured'; out.textContent = JSON.stringify(loaded);
   document.body.appendChild(out);
 });
@@ -157,3 +158,31 @@ def test_the_tag_filter_redoes_the_gating_table_over_the_scenarios_it_leaves(mea
 
 def doc_key(doc: dict, scenario_id: str) -> str:
     return next(s["key"] for s in doc["scenarios"] if s["id"] == scenario_id)
+
+
+SHARED = """
+<script>
+window.addEventListener('load', () => {
+  const rows = [...document.querySelectorAll('table.matrix tbody tr')].filter(tr => !tr.classList.contains('hidden'));
+  const out = document.createElement('pre'); out.id = 'measured';
+  out.textContent = JSON.stringify({rows: rows.map(tr => tr.dataset.req), sev: document.getElementById('f-sev').value,
+    pass: document.querySelector('input.f-status[value="PASS"]').checked});
+  document.body.appendChild(out);
+});
+</script>
+"""
+
+
+def test_the_filter_state_is_in_the_fragment_so_a_filtered_view_is_a_link(measured: dict, report: Path,
+                                                                          tmp_path: Path) -> None:  # fmt: skip
+    """Changing a filter writes it into the URL fragment; opening the page with that fragment restores it."""
+    assert measured["hashAfterSev"] == "#filter:sev=should"
+    page = report / "shared.html"
+    page.write_text((report / "report.html").read_text().replace("</body>", SHARED + "</body>"))
+    proc = chromium(f"--window-size={WIDTH_PX},1000", "--virtual-time-budget=5000", "--dump-dom",
+                    page.as_uri() + "#filter:sev=should&st=FAIL,ERR", profile=tmp_path / "profile")  # fmt: skip
+    shared = json.loads(unescape(re.search(r"<pre id=\"measured\">(.*?)</pre>", proc.stdout, re.S).group(1)))
+    doc = json.loads((report / "results.json").read_text())
+    failing_should = [r["id"] for r in doc["requirements"] if r["severity"] == "should"
+                      and any(s["cells"][r["id"]] in ("FAIL", "ERR") for s in doc["scenarios"])]  # fmt: skip
+    assert shared["sev"] == "should" and shared["pass"] is False and shared["rows"] == failing_should

@@ -12,7 +12,9 @@ A summary row's failing scenarios (``span.fs``: tags, margin, worst-first rank, 
 filter, and the row's count, worst margin and worst case are redone over those left (a row left with none is
 hidden); a heading's ``span.count[data-of=TABLE]`` counts the rows of that table left shown. Opening a ``#link``
 opens the collapsed ``<details>`` around its target and lands it below the sticky filter bar
-(``scroll-margin-top``, the bar's height). Status colours, classes and filter boxes come from
+(``scroll-margin-top``, the bar's height). The filter state lives in the fragment, ``#filter:sev=must&tag=sensing&
+st=FAIL,ERR&gating=1`` (written as the filters change, read on load and on a fragment change): a filtered view
+is a link to share. Status colours, classes and filter boxes come from
 :data:`~slopeland.verification.reports.model.STATUSES`.
 """
 
@@ -107,11 +109,23 @@ function summaries(f){$('tr.filterable').forEach(tr=>{const spans=[...tr.querySe
   if(vis.length>ms.length)parts.push((vis.length-ms.length)+' not evaluable');cell.textContent=parts.join('; ');});}
 function counts(){$('span.count[data-of]').forEach(c=>{const t=document.querySelector(c.dataset.of);
   c.textContent=t?t.querySelectorAll('tr.filterable:not(.hidden)').length:0;});}
-function reveal(){const id=decodeURIComponent(location.hash.slice(1));const e=id&&document.getElementById(id);
+const STATE='filter:';  /* #filter:sev=must&req=td&tag=sensing&st=FAIL,ERR&gating=1: a view to share */
+function save(){const f=filters(),q=new URLSearchParams();if(f.sev)q.set('sev',f.sev);if(f.req)q.set('req',f.req);
+ if(f.tag)q.set('tag',f.tag);const all=$('input.f-status');if(f.st.size!==all.length)q.set('st',[...f.st].join(','));
+ if(f.gating)q.set('gating','1');const h=q.toString();
+ history.replaceState(null,'',h?'#'+STATE+h:location.pathname+location.search);}
+function restore(){const h=location.hash.slice(1);if(!h.startsWith(STATE))return false;
+ const q=new URLSearchParams(h.slice(STATE.length)),set=(id,v)=>{const e=document.getElementById(id);if(e)e.value=v;};
+ set('f-sev',q.get('sev')||'');set('f-req',q.get('req')||'');set('f-tag',q.get('tag')||'');
+ const st=q.has('st')?new Set(q.get('st').split(',')):null;
+ $('input.f-status').forEach(e=>e.checked=!st||st.has(e.value));
+ const g=document.getElementById('f-gating');if(g)g.checked=q.get('gating')==='1';apply();return true;}
+function reveal(){if(restore())return;
+ const id=decodeURIComponent(location.hash.slice(1));const e=id&&document.getElementById(id);
  if(!e)return;for(let p=e;p;p=p.parentElement)if(p.tagName==='DETAILS')p.open=true;barMargin();e.scrollIntoView();}
 function barMargin(){const bar=document.querySelector('.filters');  /* anchors land below the sticky filter bar */
  if(bar)document.documentElement.style.setProperty('--bar',(bar.getBoundingClientRect().height+12)+'px');}
-document.addEventListener('input',ev=>{if(ev.target.closest('.filters'))apply();});
+document.addEventListener('input',ev=>{if(ev.target.closest('.filters')){apply();save();}});
 document.addEventListener('click',ev=>{const b=ev.target.closest('[data-toggle]');if(!b)return;
  const open=b.dataset.toggle==='open';$(b.dataset.target+' details').forEach(d=>d.open=open);});
 window.addEventListener('hashchange',reveal);window.addEventListener('resize',barMargin);barMargin();reveal();
