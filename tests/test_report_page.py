@@ -54,6 +54,8 @@ window.addEventListener('load', () => {
                 keys: [...r.querySelectorAll('span.fs')].filter(s => !s.classList.contains('hidden'))
                   .map(s => s.querySelector('a').title), why: r.querySelector('td.worst-why').textContent}));
   loaded.sensingCount = +document.querySelector('#summary span.count').textContent;
+  loaded.nongating = [document.querySelectorAll('#nongating-table tr.filterable:not(.hidden)').length,
+                      +document.querySelector('span.count[data-of="#nongating-table"]').textContent];
   tag.value = ''; tag.dispatchEvent(new Event('input', {bubbles: true}));
   const sev = document.getElementById('f-sev'); sev.value = 'should';
   sev.dispatchEvent(new Event('input', {bubbles: true}));
@@ -151,6 +153,8 @@ def test_the_tag_filter_redoes_the_gating_table_over_the_scenarios_it_leaves(mea
             expected.setdefault(g["requirement_id"], []).append(g["scenario_id"])
     rows = {r["req"]: r for r in measured["sensing"]}
     assert set(rows) == set(expected) and measured["sensingCount"] == len(expected) > 0
+    shown, counted = measured["nongating"]
+    assert shown == counted  # the collapsed non-gating table's heading counts its rows left too
     for rid, row in rows.items():
         assert sorted(row["keys"]) == sorted(expected[rid]) and row["n"] == len(expected[rid]), rid
         assert row["why"].split(":")[0].strip("* ") in {doc_key(doc, sid) for sid in expected[rid]}, rid

@@ -268,8 +268,9 @@ def _gating_summary(view: ReportView) -> list[str]:
         else ["<p>No gating failure.</p>"]  # fmt: skip
     other = _summary_rows(view, gating=False)
     if other:
-        lines += details(f"Non-gating failures ({len(other)} requirements: should, or baseline scenarios)",
-                         [_SUMMARY_HEAD, *other, "</table>"])  # fmt: skip
+        head = _SUMMARY_HEAD.replace("<table>", "<table id='nongating-table'>")
+        lines += details(f"Non-gating failures (<span class='count' data-of='#nongating-table'>{len(other)}</span> "
+                         "requirements: should, or baseline scenarios)", [head, *other, "</table>"])  # fmt: skip
     return lines
 
 
