@@ -41,6 +41,7 @@ from .preflight import (
     controller_signals,
     known_controller_signals,
     preflight,
+    tags_known_everywhere,
 )
 from .run import MAX_JOBS_PER_CORE, draw, executor_for, fly, fly_alone, job_count
 
@@ -72,5 +73,6 @@ __all__ = [
     "requirements_sha",
     "run_error",
     "scenario_result",
+    "tags_known_everywhere",
     "validated",
 ]

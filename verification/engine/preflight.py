@@ -16,7 +16,14 @@ from typing import Any
 from ..cosim.scenario import Scenario
 from ..executors import DEFAULT_TIME_LIMIT_S
 
-__all__ = ["PlantCheck", "check_pairs", "controller_signals", "known_controller_signals", "preflight"]
+__all__ = [
+    "PlantCheck",
+    "check_pairs",
+    "controller_signals",
+    "known_controller_signals",
+    "preflight",
+    "tags_known_everywhere",
+]
 
 
 @dataclass(frozen=True)
@@ -73,16 +80,24 @@ def _check_requirements(requirements: list, scenarios: list[Scenario], made: lis
     known), their tags against the scenarios', the built-in controllers' names and ``beyond-envelope`` (a
     requirement on one controller's scenarios, as requirements/estimation.toml's, is n/a in a set without them;
     raises SpecError)."""
-    from slopeland.controller import CONTROLLERS
-
     from ..cosim.trace import STANDARD_SIGNALS
-    from ..monitors.requirements import BEYOND_ENVELOPE, check_against
+    from ..monitors.requirements import check_against
 
     signals = None if None in made else set(STANDARD_SIGNALS).union(known_controller_signals(), *made)
-    tags = {tag for s in scenarios for tag in s.tags} | set(CONTROLLERS) | {BEYOND_ENVELOPE}  # (known everywhere)
+    tags = {tag for s in scenarios for tag in s.tags} | tags_known_everywhere()
     if not check_tags:
         tags |= {tag for r in requirements for tag in (*r.applies_to, *r.excludes)}
     check_against(requirements, signals, tags)
+
+
+def tags_known_everywhere() -> set[str]:
+    """Tags valid in every scenario set: the built-in controllers' names and ``beyond-envelope`` (a requirement
+    on them is n/a where no scenario carries them, never an unknown tag)."""
+    from slopeland.controller import CONTROLLERS
+
+    from ..monitors.requirements import BEYOND_ENVELOPE
+
+    return {*CONTROLLERS, BEYOND_ENVELOPE}
 
 
 _USER_SIGNALS: dict[tuple[str, tuple[str, ...]], tuple[str, ...] | None] = {}

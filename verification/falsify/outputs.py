@@ -126,19 +126,14 @@ def _falsifying_case(plan: Falsification, opts: FalsifyOptions, requirement: Req
                      searches: Sequence[Search], executor: Executor) -> None:  # fmt: skip
     """Write the falsifying scenario, replay it (trace, plot, recording) and re-check it under other noise."""
     n = entry["falsifying_simulation"]
-    search, record = next((s, r) for m, s, r in _rows(searches) if m == n)
-    data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
-    toml = plan.out / "falsifying" / f"{requirement.id}.toml"
-    words = replay_words(toml, plan.inputs)
+    search, record = _candidate(searches, n)
     stored = Target.single(requirement).verdicts(record)[0]
-    write_scenario_toml(toml, data, [
-        f"Falsifies {requirement.id} ({requirement.title}): margin {stored['margin']} {requirement.unit}",
-        f"found by slopeland falsify ({plan.optimizer}, seed {plan.seed}) at simulation {n} of search {search.name}",
-        f"replay: {shlex.join(words)}",
-    ])  # fmt: skip
+    headline = f"Falsifies {requirement.id} ({requirement.title}): margin {stored['margin']} {requirement.unit}"
+    toml, command, data = _write_candidate(plan, requirement, search, record, n, folder="falsifying",
+                                           headline=headline)  # fmt: skip
     entry["scenario_toml"] = str(toml)
     entry["replay"] = _replay(toml, requirement, stored, plan, opts, executor)
-    entry["replay"]["command"] = shlex.join(words)
+    entry["replay"]["command"] = command
     entry["noise_recheck"] = noise_recheck(data, requirement, plan, executor)
     entry["label"] = entry["noise_recheck"]["label"]
 
@@ -150,19 +145,33 @@ def _closest_case(plan: Falsification, requirement: Requirement, entry: Mapping[
     n = entry["best_simulation"]
     if n is None:
         return None
-    search, record = next((s, r) for m, s, r in _rows(searches) if m == n)
-    data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
-    toml = plan.out / "closest" / f"{requirement.id}.toml"
-    words = replay_words(toml, plan.inputs)
     margin = entry["best_margin"]
     shown = "not evaluable" if margin is None else f"{margin:+.6g} {requirement.unit}".rstrip()
-    write_scenario_toml(toml, data, [
-        f"Closest approach to violating {requirement.id} ({requirement.title}): margin {shown}",
-        f"found by slopeland falsify ({plan.optimizer}, seed {plan.seed}) at simulation {n} of search {search.name}",
-        f"replay: {shlex.join(words)}",
-    ])  # fmt: skip
-    return {"scenario_toml": str(toml), "replay": shlex.join(words), "margin": margin, "unit": requirement.unit,
+    headline = f"Closest approach to violating {requirement.id} ({requirement.title}): margin {shown}"
+    toml, command, _ = _write_candidate(plan, requirement, *_candidate(searches, n), n, folder="closest",
+                                        headline=headline)  # fmt: skip
+    return {"scenario_toml": str(toml), "replay": command, "margin": margin, "unit": requirement.unit,
             "simulation": n}  # fmt: skip
+
+
+def _candidate(searches: Sequence[Search], n: int) -> tuple[Search, dict[str, Any]]:
+    """The search and record of simulation ``n``."""
+    return next((s, r) for m, s, r in _rows(searches) if m == n)
+
+
+def _write_candidate(plan: Falsification, requirement: Requirement, search: Search, record: Mapping[str, Any],
+                     n: int, *, folder: str, headline: str) -> tuple[Path, str, dict[str, Any]]:  # fmt: skip
+    """Simulation ``n`` (``record`` of ``search``) as ``<folder>/<ID>.toml``: the whole scenario, with ``headline``,
+    where it was found and how to replay it as comments; (path, replay command, scenario data)."""
+    data = plan.space.scenario(record["normalised"], search.point, record["id"], plan.noise_seed)
+    toml = plan.out / folder / f"{requirement.id}.toml"
+    command = shlex.join(replay_words(toml, plan.inputs))
+    write_scenario_toml(toml, data, [
+        headline,
+        f"found by slopeland falsify ({plan.optimizer}, seed {plan.seed}) at simulation {n} of search {search.name}",
+        f"replay: {command}",
+    ])  # fmt: skip
+    return toml, command, data
 
 
 def _replay(toml: Path, requirement: Requirement, stored: Mapping[str, Any], plan: Falsification,

@@ -15,7 +15,7 @@ import numpy as np
 from slopeland.errors import ConfigError
 
 from ..campaign.spec import CampaignSpec, load_campaign, seed_value
-from ..engine import RunInputs
+from ..engine import RunInputs, tags_known_everywhere
 from ..monitors.requirements import BUILTIN, Requirement, applicable, as_sources
 from ..options import OPTIMIZERS, STOP_RULES, param
 from ..validation import Fields
@@ -114,12 +114,7 @@ def _for_other_kinds(requirement: Requirement, tags: tuple[str, ...]) -> bool:
     """Whether ``requirement`` applies only to the scenarios of built-in controllers the spec does not fly (as
     requirements/estimation.toml's to ``indi-flow``) or beyond the envelope (requirements/envelope.toml's): not
     worth a note."""
-    from slopeland.controller import CONTROLLERS
-
-    from ..monitors.requirements import BEYOND_ENVELOPE
-
-    kinds = {*CONTROLLERS, BEYOND_ENVELOPE}
-    return not applicable(requirement, tags) and set(requirement.applies_to) <= kinds
+    return not applicable(requirement, tags) and set(requirement.applies_to) <= tags_known_everywhere()
 
 
 def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:

@@ -255,7 +255,8 @@ class DurationCheck:
             return window
         window, span = window
         dt = sample_step(trace.t) or 0.0
-        if len(window) * dt <= self.max_violation_s or allowed_samples(self.max_violation_s, dt) >= len(window):
+        allowed = allowed_samples(self.max_violation_s, dt) if dt > 0.0 else len(window)
+        if len(window) * dt <= self.max_violation_s or allowed >= len(window):
             return Assessment(None, None, f"window {span} counts {len(window) * dt:.4g} s, not more than the "
                               f"{_fmt(self.max_violation_s)} s allowed: the check cannot fail there")  # fmt: skip
         evaluation = self.condition.evaluate(window.columns, dt)
@@ -263,7 +264,6 @@ class DurationCheck:
         if not np.isfinite(robustness).all():
             return Assessment(None, None, f"condition robustness not finite in window {span}")
         violated_s = float(np.count_nonzero(robustness < 0.0)) * dt
-        allowed = allowed_samples(self.max_violation_s, dt)
         k_decides = int(np.argpartition(robustness, allowed)[allowed])
         margin = float(robustness[k_decides])
         t_decides = float(window.t[k_decides])

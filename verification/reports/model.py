@@ -10,6 +10,7 @@ A requirement no scenario exercises, and a scenario no requirement applies to, a
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -206,6 +207,12 @@ class ReportView:
                     found.append((r, s, cell.verdict))
         return found
 
+    @functools.cached_property
+    def requirement_status(self) -> dict[str, dict[str, str]]:
+        """:func:`rollup`'s statuses, made once per view (the terminal, the page, results.json, ``not_exercised``
+        all read them)."""
+        return _rollup(self)
+
     def counts(self) -> dict[str, int]:
         """Number of cells per status."""
         counts = dict.fromkeys(STATUSES, 0)
@@ -278,7 +285,11 @@ applies to)."""
 def rollup(view: ReportView) -> dict[str, dict[str, str]]:
     """Requirement id -> {"status", "baseline_status"}: its :data:`ROLLUP_STATUSES` over the non-baseline
     scenarios (what gates a run) and over the baseline ones, apart (a requirement not exercised by baseline
-    scenarios, or when there are none, is ``not exercised`` there)."""
+    scenarios, or when there are none, is ``not exercised`` there). Made once per view."""
+    return view.requirement_status
+
+
+def _rollup(view: ReportView) -> dict[str, dict[str, str]]:
     from ..monitors.requirements import applicable  # (the monitors: not at start-up, `run --json` needs none)
 
     out: dict[str, dict[str, str]] = {}
