@@ -9,7 +9,8 @@ ARCH-COMP style. For each (spec, requirement) pair:
    falsify`'s own code and defaults (``falsify_command``: stop at the first falsification, settings fixed in
    code); a seed that does not falsify within B counts as B + 1;
 3. the claims: B >= 3 x random's median; headline: random's median in 500-3,000, the default optimiser falsifies
-   in >= 9 of 10 seeds with a median <= random's median / 5; smoke: every method within ``smoke_max``.
+   in >= 9 of 10 seeds with a median <= random's median / 5; smoke: every method within ``smoke_max``; suite:
+   the default's median <= random's and >= 9 of 10 seeds on each pair, the geometric mean of the ratios <= 1/3.
 
 Every seed's raw count goes to out/bench/falsify.json. Runs (method, seed) two at a time, each in one process
 (``--serial`` executor: the records are the same on every executor); each finished run is also appended to
@@ -49,7 +50,7 @@ from slopeland.verification.options import Where
 from slopeland.verification.validation import read_toml
 
 HERE = Path(__file__).resolve().parent
-OPTIMIZERS = ("cma", "de", "staliro")
+OPTIMIZERS = ("portfolio", "cma", "de", "nelder-mead", "staliro")
 CORNERS = 256
 
 
@@ -124,26 +125,27 @@ def measure(pair: dict[str, Any], methods: list[str], work: str, cache: Path) ->
     done = {}
     if cache.exists():
         done = {r["key"]: r["count"] for r in map(json.loads, cache.read_text().splitlines()) if r.get("key")}
+    first = pair.get("first_seed", 0)
     seeds = {m: pair["random_seeds"] if m == "random" else pair["optimizer_seeds"] for m in methods}
     counts: dict[str, list[int]] = {m: [0] * n for m, n in seeds.items()}
     jobs = []
     inputs = pair_inputs(pair)
     for m in methods:
-        for s in range(seeds[m]):
-            key = run_key(pair, inputs, m, s)
+        for i in range(seeds[m]):
+            key = run_key(pair, inputs, m, first + i)
             if key in done:
-                counts[m][s] = done[key]
+                counts[m][i] = done[key]
             else:
-                jobs.append((m, s, key))
+                jobs.append((m, i, key))
     print(f"  {sum(seeds.values()) - len(jobs)} runs from {cache}, {len(jobs)} to run")
     with concurrent.futures.ProcessPoolExecutor(2) as pool, open(cache, "a") as log:
-        futures = {pool.submit(run_one, pair, m, s, work): (m, s, key) for m, s, key in jobs}
+        futures = {pool.submit(run_one, pair, m, first + i, work): (m, i, key) for m, i, key in jobs}
         for future in concurrent.futures.as_completed(futures):
-            m, s, key = futures[future]
-            counts[m][s] = future.result()
-            log.write(json.dumps({"key": key, "count": counts[m][s]}) + "\n")
+            m, i, key = futures[future]
+            counts[m][i] = future.result()
+            log.write(json.dumps({"key": key, "count": counts[m][i]}) + "\n")
             log.flush()
-            print(f"    {pair['name']} {m} seed {s}: {counts[m][s]}", flush=True)
+            print(f"    {pair['name']} {m} seed {first + i}: {counts[m][i]}", flush=True)
     return counts
 
 
@@ -157,6 +159,10 @@ def claims(pair: dict[str, Any], probe_doc: dict[str, Any], counts: dict[str, li
     out: dict[str, Any] = {"summary": summary, "budget_ok": budget >= 3 * random_median}
     if pair["role"] == "smoke":
         out["smoke_ok"] = all(max(c) <= pair["smoke_max"] for c in counts.values())
+    elif pair["role"] == "suite":
+        out["default_optimizer"] = DEFAULTS["optimizer"]
+        out["ratio_of_medians"] = default["median"] / random_median
+        out["suite_ok"] = default["falsified"] >= 9 and default["median"] <= random_median
     else:
         out["headline_eligible"] = (500 <= random_median <= 3000 and not probe_doc["centre_falsifies"]
                                     and probe_doc["corners_falsifying"] == 0)  # fmt: skip
@@ -184,8 +190,20 @@ def bench_pair(pair: dict[str, Any], work: str, cache: Path, optimizers: list[st
     for m, s in doc["summary"].items():
         print(f"  {m:<8} median {s['median']:>7} falsified {s['falsified']}/{s['seeds']}  raw {counts[m]}")
     print("  " + ", ".join(f"{k} {doc[k]}" for k in ("budget_ok", "smoke_ok", "headline_eligible", "done_when",
-                                                      "speedup_of_medians") if k in doc))  # fmt: skip
+                                                      "speedup_of_medians", "suite_ok", "ratio_of_medians")
+                           if k in doc))  # fmt: skip
     return doc
+
+
+def suite_claim(docs: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The suite's claim over its pairs: every pair's (default median <= random's, >= 9/10 falsified), and the
+    geometric mean of the ratios of medians at most 1/3 (None: no suite pair was run)."""
+    suite = [doc for doc in docs if doc["role"] == "suite"]
+    if not suite:
+        return None
+    geometric_mean = float(np.exp(np.mean([np.log(doc["ratio_of_medians"]) for doc in suite])))
+    return {"pairs": [doc["name"] for doc in suite], "geometric_mean_ratio": geometric_mean,
+            "ok": all(doc["suite_ok"] for doc in suite) and geometric_mean <= 1 / 3}  # fmt: skip
 
 
 def main() -> int:
@@ -212,7 +230,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-falsify-") as work:
         docs = [bench_pair(p, work, cache, args.optimizers) for p in pairs]
     wall_s = time.perf_counter() - start
-    args.out.write_text(json.dumps({"pairs": docs, "wall_s": wall_s, "cpu_count": os.cpu_count()}, indent=2) + "\n")
+    suite = suite_claim(docs)
+    if suite:
+        print(f"\nsuite: {suite}")
+    args.out.write_text(json.dumps({"pairs": docs, "suite": suite, "wall_s": wall_s, "cpu_count": os.cpu_count()},
+                                   indent=2) + "\n")  # fmt: skip
     print(f"\nwrote {args.out}; wall time {wall_s:.0f} s")
     return 0
 

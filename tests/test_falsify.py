@@ -121,9 +121,12 @@ def short_spec(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def search(short_spec) -> list[str]:
-    """The search: soft touchdown (LND-TD-001) of the short landing, which fails in about two thirds of it."""
+    """The search: soft touchdown (LND-TD-001) of the short landing, which fails in about two thirds of it; CMA-ES,
+    whose generations the executor and resume tests count (the default's are tested in test_falsify_space.py)."""
     return [
         str(short_spec),
+        "--optimizer",
+        "cma",
         "--only",
         "LND-TD-001",
         "--budget",

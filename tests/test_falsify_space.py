@@ -229,7 +229,8 @@ def test_falsify_table_is_validated_ignored_by_campaigns_and_not_in_the_identity
     assert with_table.scenario_data(3) == plain.scenario_data(3)
     for bad, message in (("budget = 0", r"falsify\.budget: must be an integer >= 1"),
                          ('budget = "ten"', r"falsify\.budget: must be an integer"),
-                         ('optimizer = "nelder"', r"falsify\.optimizer: must be one of cma, de, random"),
+                         ('optimizer = "nelder"', r"falsify\.optimizer: must be one of portfolio, cma, de, "
+                                                   "nelder-mead, random"),
                          ("colour = 1", r"falsify\.colour: unknown key")):  # fmt: skip
         with pytest.raises(ConfigError, match=message):
             load_campaign(write(tmp_path, SPEC + f"\n[falsify]\n{bad}\n", "bad.toml"))
@@ -246,7 +247,7 @@ def test_noise_recheck_seeds_are_distinct_and_other_than_the_search_seed():
     assert seeds == noise_seeds(1234)
 
 
-@pytest.mark.parametrize("name", ["cma", "de", "random"])
+@pytest.mark.parametrize("name", ["portfolio", "cma", "de", "nelder-mead", "random"])
 def test_each_optimiser_minimises_a_bowl_on_the_unit_box(name):
     """A quadratic bowl centred at 0.73: every method stays inside the box, the guided ones get close."""
     seen: list[np.ndarray] = []
@@ -261,7 +262,72 @@ def test_each_optimiser_minimises_a_bowl_on_the_unit_box(name):
     X = np.concatenate(seen)
     assert X.min() >= 0.0 and X.max() <= 1.0
     best = float(np.min(np.sum((X - 0.73) ** 2, axis=1)))
-    assert best < {"cma": 1e-6, "de": 1e-3, "random": 0.05}[name]
+    assert best < {"portfolio": 1e-4, "cma": 1e-6, "de": 1e-3, "nelder-mead": 1e-6, "random": 0.05}[name]
+
+
+def _generations(name: str, objective, d: int, seed: int, budget: int) -> list[np.ndarray]:
+    """The generations optimiser ``name`` asks for on ``objective`` (one value per row) within ``budget``
+    candidates, or until a candidate's objective is below 0."""
+    seen: list[np.ndarray] = []
+
+    def evaluate(X):
+        if sum(len(x) for x in seen) >= budget:
+            raise SearchOver
+        seen.append(np.array(X))
+        values = [float(objective(x)) for x in X]
+        if min(values) < 0:
+            raise SearchOver
+        return values
+
+    optimise(name, evaluate, d, seed=seed)
+    return seen
+
+
+def _to_falsify(name: str, objective, d: int, seed: int, budget: int = 3000) -> int:
+    """Candidates until the first with an objective below 0 (ask order), budget + 1 when none."""
+    X = np.concatenate(_generations(name, objective, d, seed, budget))
+    values = np.array([objective(x) for x in X])
+    hits = np.flatnonzero(values < 0)
+    return int(hits[0]) + 1 if hits.size else budget + 1
+
+
+def test_the_default_starts_with_a_balanced_sobol_set_and_replays_candidate_for_candidate():
+    """32 scrambled Sobol points first: in each coordinate one in every 1/32 of the range (the sequence's
+    balance); the same seed asks the same candidates, another seed others."""
+    from slopeland.verification.falsify.portfolio import START
+
+    def bowl(x):
+        return float(np.sum((x - 0.4) ** 2))
+
+    first = _generations("portfolio", bowl, 4, 7, 300)
+    assert len(first[0]) == START == 32
+    for column in first[0].T:
+        assert sorted(np.floor(column * 32).astype(int)) == list(range(32))
+    again = _generations("portfolio", bowl, 4, 7, 300)
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert not np.array_equal(first[0], _generations("portfolio", bowl, 4, 8, 300)[0])
+
+
+def test_the_default_restarts_a_stalled_run_alternating_small_and_doubling_populations():
+    """On a flat objective no run improves: each ends on its own history (not pycma's 1e-11 tolerances) and the
+    next starts; three dimensions: population 7 (pycma's 4 + floor(3 ln 3)) plus 4 Sobol points, then 14 + 7,
+    7 + 4, 28 + 14."""
+    sizes = [len(X) for X in _generations("portfolio", lambda x: 1.0, 3, 0, 2000)]
+    assert sizes[0] == 32
+    runs = [size for i, size in enumerate(sizes[1:], 1) if size != sizes[i - 1]]  # each run's generation size
+    assert runs[:4] == [11, 21, 11, 42]
+
+
+def test_the_default_beats_random_search_on_a_thin_band():
+    """Five dimensions, failing only where |x0 - 0.37| < 0.002 (0.4 % of the box: random search needs about 170
+    candidates at the median): over ten seeds the default's median is well below random search's."""
+
+    def band(x):
+        return abs(x[0] - 0.37) - 0.002
+
+    default = [_to_falsify("portfolio", band, 5, seed) for seed in range(10)]
+    rand = [_to_falsify("random", band, 5, seed) for seed in range(10)]
+    assert max(default) <= 3000 and np.median(default) <= np.median(rand) / 2, (default, rand)
 
 
 def test_staliro_skip_reason_is_shown_when_it_is_absent(monkeypatch):

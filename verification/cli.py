@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 from slopeland.errors import EXIT_BAD_INPUT, EXIT_OK
 
 from .executors import DEFAULT_TIME_LIMIT_S, stop_on_signals
-from .options import OPTIMIZERS, STOP_RULES
+from .options import DEFAULT_OPTIMIZER, OPTIMIZERS, STOP_RULES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -173,7 +173,9 @@ def _add_falsify(add: AddParser) -> None:
     _add_only(fal, "search")
     _add_requirements(fal, "the spec's [falsify] or [campaign] ones, else built-in")
     fal.add_argument("--budget", metavar="N", help="simulations per requirement (default: spec, else 300)")
-    fal.add_argument("--optimizer", choices=tuple(OPTIMIZERS), help="search method (default: spec, else cma)")
+    fal.add_argument(
+        "--optimizer", choices=tuple(OPTIMIZERS), help=f"search method (default: spec, else {DEFAULT_OPTIMIZER})"
+    )
     fal.add_argument("--seed", type=int, metavar="S", help="seed of the optimiser or random search (default 0)")
     fal.add_argument("--stop", choices=tuple(STOP_RULES),
                      help="stop at the first falsification (default) or spend the whole budget")  # fmt: skip

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["OPTIMIZERS", "STOP_RULES", "FleetOptions", "JUnitOptions", "Options", "SearchMethod", "SpecOptions",
-           "Where", "param"]  # fmt: skip
+__all__ = ["DEFAULT_OPTIMIZER", "OPTIMIZERS", "STOP_RULES", "FleetOptions", "JUnitOptions", "Options", "SearchMethod",
+           "SpecOptions", "Where", "param"]  # fmt: skip
 
 
 def param(key: str, flag: Any, *tables: Mapping[str, Any] | None, defaults: Mapping[str, Any]) -> Any:
@@ -96,6 +96,13 @@ class SearchMethod:
 
 
 OPTIMIZERS: dict[str, SearchMethod] = {
+    "portfolio": SearchMethod("cma", {"start": "32 scrambled Sobol points (scipy.stats.qmc)",
+                                      "top_up": "ceil(0.5 x popsize) Sobol points per CMA-ES generation",
+                                      "runs": "CMA-ES from the best candidate away from earlier runs; small "
+                                              "population at sigma 0.1 alternating with a doubling one at 0.3",
+                                      "restart": "8 generations without improving by 1e-3 of the objective's "
+                                                 "spread, or largest std below 1e-3",
+                                      "bounds": "[0, 1]^d, BoundTransform"}),
     "cma": SearchMethod("cma", {"sigma0": 0.3, "x0": "uniform on [0, 1]^d from the seed",
                                 "popsize": "default 4 + floor(3 ln d)",
                                 "restarts": "IPOP (popsize x 2) until the budget is spent",
@@ -103,12 +110,21 @@ OPTIMIZERS: dict[str, SearchMethod] = {
     "de": SearchMethod("scipy", {"strategy": "best1bin", "popsize": 15, "init": "latinhypercube",
                                  "mutation": [0.5, 1], "recombination": 0.7, "polish": False, "updating": "deferred",
                                  "tol": 0.0, "atol": 0.0, "restarts": "new seed until the budget is spent"}),
+    "nelder-mead": SearchMethod("scipy", {"start": "32 scrambled Sobol points (scipy.stats.qmc)",
+                                          "polish": "minimize(method='Nelder-Mead'), bounds [0, 1]^d, adaptive",
+                                          "simplex": "0.1 along each axis from the best candidate away from "
+                                                     "earlier polishes",
+                                          "restart": "xatol 1e-4, fatol 1e-3 of the objective's spread",
+                                          "batch": 1}),
     "random": SearchMethod("numpy", {"distribution": "uniform on [0, 1]^d", "batch": 16}),
     "staliro": SearchMethod("psy-taliro", {"algorithm": "DualAnnealing (no local search)", "batch": 1,
                                            "restarts": "new seed until the budget is spent"}),
 }  # fmt: skip
 """The search methods of ``slopeland falsify`` by name (``--optimizer``, ``[falsify] optimizer``): the one list the
 CLI's choices, the spec's check and the optimisers read (docs/falsification.md)."""
+
+DEFAULT_OPTIMIZER = "portfolio"
+"""The search method of ``slopeland falsify`` when neither ``--optimizer`` nor the spec's ``[falsify]`` sets one."""
 
 STOP_RULES: dict[str, str] = {
     "first": "stop a requirement's search at its first falsification",

@@ -6,6 +6,9 @@ first``, a candidate falsified), which ends the search. An optimiser that ends o
 out of restarts) is started again from the next seed of the same sequence, so every search spends its budget.
 Settings are fixed here, the same for every problem, and written to the outputs (:func:`describe`).
 
+- ``portfolio`` (the default): a scrambled Sobol start, then CMA-ES runs from the best points, restarted on
+  stagnation of the search's own history, each generation topped up with Sobol points
+  (:mod:`~slopeland.verification.falsify.portfolio`).
 - ``cma``: pycma's ``fmin2`` with IPOP restarts (population doubled at each restart, ``restarts`` unbounded),
   ``sigma0 = 0.3``, the default population ``4 + floor(3 ln d)``, ``x0`` uniform on the box from the seed (each
   restart draws a new one), the generation evaluated as one batch (``parallel_objective``). Bounds
@@ -18,6 +21,8 @@ Settings are fixed here, the same for every problem, and written to the outputs 
   generation is asked before any is told), ``workers`` = the generation evaluator, SciPy's defaults otherwise
   (``best1bin``, ``popsize=15`` -> 15 d per generation, Latin hypercube start, mutation (0.5, 1), recombination
   0.7) and ``tol = atol = 0`` (no early convergence stop).
+- ``nelder-mead``: the ``portfolio``'s Sobol start, then bounded adaptive Nelder-Mead polishes from the best
+  points, one candidate per generation (:mod:`~slopeland.verification.falsify.nelder_mead`).
 - ``random``: uniform samples on the box from ``numpy.random.default_rng`` seeded from ``--seed``, in
   generations of :data:`RANDOM_BATCH` (a fixed size, so generation numbers do not depend on the executor).
 - ``staliro``: PSY-TaLiRo's ``DualAnnealing`` (SciPy's generalised simulated annealing without local search),
@@ -81,6 +86,18 @@ def _unused(x: np.ndarray) -> float:
     raise AssertionError("the generation evaluator answers every candidate")
 
 
+def _run_portfolio(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    from .portfolio import run_portfolio
+
+    run_portfolio(evaluate, d, _stream(seed, "portfolio", restart))
+
+
+def _run_nelder_mead(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+    from .nelder_mead import run_nelder_mead
+
+    run_nelder_mead(evaluate, d, _stream(seed, "nelder-mead", restart))
+
+
 def _run_random(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
     rng = _stream(seed, "random", restart)
     while True:
@@ -113,7 +130,8 @@ def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
 
 
 RUNNERS: dict[str, Callable[[Evaluate, int, int, int], None]] = {
-    "cma": _run_cma, "de": _run_de, "random": _run_random, "staliro": _run_staliro}  # fmt: skip
+    "portfolio": _run_portfolio, "cma": _run_cma, "de": _run_de, "nelder-mead": _run_nelder_mead,
+    "random": _run_random, "staliro": _run_staliro}  # fmt: skip
 """name -> the runner of one restart; the names, libraries and fixed settings are the registry's
 (:data:`slopeland.verification.options.OPTIMIZERS`)."""
 assert RUNNERS.keys() == OPTIMIZERS.keys(), "every registered search method has a runner"

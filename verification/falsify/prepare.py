@@ -17,7 +17,7 @@ from slopeland.errors import ConfigError
 from ..campaign.spec import CampaignSpec, load_campaign, seed_value
 from ..engine import RunInputs, tags_known_everywhere
 from ..monitors.requirements import BUILTIN, Requirement, applicable, as_sources
-from ..options import OPTIMIZERS, STOP_RULES, param
+from ..options import DEFAULT_OPTIMIZER, OPTIMIZERS, STOP_RULES, param
 from ..validation import Fields
 from .objective import OBJECTIVE_VERSION, Target
 from .space import SearchSpace, search_space
@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = ["DEFAULTS", "Falsification", "default_noise_seed", "manifest", "prepare", "refusal"]
 
-DEFAULTS: dict[str, Any] = {"budget": 300, "optimizer": "cma", "stop": "first", "seed": 0,
+DEFAULTS: dict[str, Any] = {"budget": 300, "optimizer": DEFAULT_OPTIMIZER, "stop": "first", "seed": 0,
                             "requirements": BUILTIN, "noise_seed": None}  # fmt: skip
 """Defaults when neither a flag nor the spec says otherwise (the noise seed's: :func:`default_noise_seed`)."""
 
