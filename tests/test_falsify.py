@@ -536,3 +536,40 @@ def test_an_unfalsified_search_leaves_its_closest_approach_replayable_bit_for_bi
     printed = capsys.readouterr().out
     assert f"closest approach (simulation {closest['simulation']}): {closest['replay']}" in printed
     assert (out / "convergence.png").stat().st_size > 0
+
+
+def _searches(out: Path) -> list[str]:
+    """The search of every record of the store, in file order."""
+    return [json.loads(line)["search"] for line in (out / "results.jsonl").read_text().splitlines()]
+
+
+def test_runs_give_each_seeds_count_and_the_statistics_over_them_and_grow_on_resume(short_spec, tmp_path, capsys):
+    """``--runs 3`` searches seeds 0, 1, 2: each run's simulations to falsify is what a single run with that seed
+    gives, the rate and its Wilson interval, median and mean are over them, run 0 is the entry itself; a
+    ``--resume`` with ``--runs 3`` of a ``--runs 2`` store flies only the third run and ends the same."""
+    base = [str(short_spec), "--only", "LND-TD-003", "--budget", "8", "--serial", "--no-plots", "--no-rrd"]
+    singles = []
+    for seed in range(3):
+        main(["falsify", *base, "--seed", str(seed), "--out", str(tmp_path / f"s{seed}")])
+        singles.append(json.loads((tmp_path / f"s{seed}" / "falsify.json").read_text())["requirements"]["LND-TD-003"])
+    counts = [e["simulations_to_falsify"] for e in singles]
+    main(["falsify", *base, "--runs", "3", "--out", str(tmp_path / "runs")])
+    doc = json.loads((tmp_path / "runs" / "falsify.json").read_text())
+    entry, runs = doc["requirements"]["LND-TD-003"], doc["requirements"]["LND-TD-003"]["runs"]
+    falsified = [n for n in counts if n is not None]
+    assert doc["runs"] == 3 and runs["seeds"] == [0, 1, 2] and runs["simulations_to_falsify"] == counts
+    assert entry["simulations_to_falsify"] == counts[0]
+    assert runs["falsified"] == len(falsified) and runs["wilson95"] == list(wilson_interval(len(falsified), 3))
+    ordered = sorted(falsified)
+    middle = (ordered[(len(ordered) - 1) // 2] + ordered[len(ordered) // 2]) / 2 if ordered else None
+    assert runs["median_simulations_to_falsify"] == middle
+    assert runs["mean_simulations_to_falsify"] == (pytest.approx(sum(falsified) / len(falsified)) if falsified
+                                                   else None)  # fmt: skip
+    assert "LND-TD-003" in capsys.readouterr().out.split("rate (Wilson 95 %)")[-1]  # the runs' table
+    main(["falsify", *base, "--runs", "2", "--out", str(tmp_path / "grown")])
+    searched = _searches(tmp_path / "grown")
+    assert "LND-TD-003.s1" in searched and "LND-TD-003.s2" not in searched
+    main(["falsify", *base, "--runs", "3", "--resume", "--out", str(tmp_path / "grown")])
+    grown = json.loads((tmp_path / "grown" / "falsify.json").read_text())["requirements"]["LND-TD-003"]["runs"]
+    more = _searches(tmp_path / "grown")[len(searched) :]
+    assert grown == runs and more and set(more) == {"LND-TD-003.s2"}  # only the new run flew

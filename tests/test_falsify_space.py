@@ -11,10 +11,10 @@ import pytest
 
 from slopeland.errors import ConfigError
 from slopeland.verification.campaign.spec import load_campaign
-from slopeland.verification.falsify.command import point_budgets
 from slopeland.verification.falsify.noise import noise_seeds
 from slopeland.verification.falsify.objective import ERRORED_FIRST, FLOOR, Target, errored_score, scale_of, score
 from slopeland.verification.falsify.optimisers import SearchOver, optimise, staliro_missing
+from slopeland.verification.falsify.runs import point_budgets
 from slopeland.verification.falsify.space import search_space
 from slopeland.verification.monitors.ranking import worst_first_key
 from slopeland.verification.monitors.requirements import load_requirements
@@ -292,16 +292,16 @@ def _to_falsify(name: str, objective, d: int, seed: int, budget: int = 3000) -> 
 
 
 def test_the_default_starts_with_a_balanced_sobol_set_and_replays_candidate_for_candidate():
-    """32 scrambled Sobol points first: in each coordinate one in every 1/32 of the range (the sequence's
-    balance); the same seed asks the same candidates, another seed others."""
+    """32 scrambled Sobol points first, in two generations of 16: in each coordinate one in every 1/32 of the
+    range (the sequence's balance); the same seed asks the same candidates, another seed others."""
     from slopeland.verification.falsify.portfolio import START
 
     def bowl(x):
         return float(np.sum((x - 0.4) ** 2))
 
     first = _generations("portfolio", bowl, 4, 7, 300)
-    assert len(first[0]) == START == 32
-    for column in first[0].T:
+    assert [len(X) for X in first[:2]] == [16, 16] and START == 32
+    for column in np.vstack(first[:2]).T:
         assert sorted(np.floor(column * 32).astype(int)) == list(range(32))
     again = _generations("portfolio", bowl, 4, 7, 300)
     assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
@@ -313,8 +313,8 @@ def test_the_default_restarts_a_stalled_run_alternating_small_and_doubling_popul
     next starts; three dimensions: population 7 (pycma's 4 + floor(3 ln 3)) plus 4 Sobol points, then 14 + 7,
     7 + 4, 28 + 14."""
     sizes = [len(X) for X in _generations("portfolio", lambda x: 1.0, 3, 0, 2000)]
-    assert sizes[0] == 32
-    runs = [size for i, size in enumerate(sizes[1:], 1) if size != sizes[i - 1]]  # each run's generation size
+    assert sizes[:2] == [16, 16]
+    runs = [size for i, size in enumerate(sizes[2:], 2) if size != sizes[i - 1]]  # each run's generation size
     assert runs[:4] == [11, 21, 11, 42]
 
 

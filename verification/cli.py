@@ -173,6 +173,9 @@ def _add_falsify(add: AddParser) -> None:
     _add_only(fal, "search")
     _add_requirements(fal, "the spec's [falsify] or [campaign] ones, else built-in")
     fal.add_argument("--budget", metavar="N", help="simulations per requirement (default: spec, else 300)")
+    fal.add_argument("--runs", metavar="N", help="independent searches per requirement, seeds S..S+N-1, with the "
+                                                 "falsification rate and simulations to falsify over them (default: "
+                                                 "spec, else 1)")  # fmt: skip
     fal.add_argument(
         "--optimizer", choices=tuple(OPTIMIZERS), help=f"search method (default: spec, else {DEFAULT_OPTIMIZER})"
     )
@@ -325,7 +328,7 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
 
     opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
                           optimizer=args.optimizer, search_seed=args.seed, stop=args.stop,
-                          combined=args.combined, robust_only=args.robust_only)  # fmt: skip
+                          combined=args.combined, robust_only=args.robust_only, runs=args.runs)  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
 

@@ -75,7 +75,7 @@ _TABLES = ("plant", "sensors", "controller", "limits")
 _NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
-_FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed")
+_FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed", "runs")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 DRAWS_KEPT = 65_536
 """Most scenarios whose draws a campaign spec keeps (about 1 kB each): a larger campaign draws its reports'
@@ -384,8 +384,9 @@ def _falsify_settings(fields: Fields, table: Any, path: Path) -> dict[str, Any]:
         if not sources or not all(s.strip() for s in sources):
             raise fields.fail("requirements", f"must be a path, 'builtin' or a non-empty list of them (got {value!r})")
         out["requirements"] = [s if s == BUILTIN else str((path.parent / s).resolve()) for s in sources]
-    if "budget" in table:
-        out["budget"] = fields.integer("budget", table["budget"], ge=1)
+    for key in ("budget", "runs"):
+        if key in table:
+            out[key] = fields.integer(key, table[key], ge=1)
     for key, choices in (("optimizer", OPTIMIZERS), ("stop", STOP_RULES)):
         if key in table:
             out[key] = fields.choice(key, table[key], choices)

@@ -1,7 +1,7 @@
 """``slopeland falsify``: search a campaign spec's scenario space for landings that break the selected requirements.
 
 Stages: options -> :func:`~.prepare.prepare` (spec, ``[falsify]`` defaults, requirements, selection and preflight;
-bad input raises before anything flies) -> the owned folder and its store -> :func:`run_searches` (one search per
+bad input raises before anything flies) -> the owned folder and its store -> :func:`.runs.run_searches` (one search per
 requirement, or one ``--combined`` search, on each enumerated point, the budget split evenly over the points,
 every generation flown on the engine) -> :mod:`.outputs` (falsifying scenarios replayed on the engine with their
 trace, plot and recording, the noise re-check, ``falsify.json``, ``convergence.png``). Exit code: 0 nothing
@@ -24,10 +24,11 @@ from ..executors import Executor, Interrupted, pause_at
 from ..options import SpecOptions
 from ..reports.manifest import OutputFolder
 from .prepare import Falsification, manifest, prepare
+from .runs import run_searches, search_other_runs
 from .search import Search, SearchContext
 from .store import FalsifyStore
 
-__all__ = ["FalsifyOptions", "falsify_command", "point_budgets", "run_searches"]
+__all__ = ["FalsifyOptions", "falsify_command"]
 
 LOG_STEPS = 10
 """Off a terminal (a CI log, a pipe), a search writes a line each tenth of its budget, and at its end."""
@@ -45,6 +46,8 @@ class FalsifyOptions(SpecOptions):
     combined: bool = False
     robust_only: bool = False
     """``--robust-only``: exit 0 when every falsification found is seed-specific (:mod:`.noise`)."""
+    runs: str | int | None = None
+    """``--runs``: independent searches per target (:mod:`.runs`)."""
 
 
 @dataclass
@@ -57,31 +60,9 @@ class _Falsify:
     start: float
     store: FalsifyStore | None = None
     searches: dict[str, list[Search]] = field(default_factory=dict)
+    other_runs: list[dict[str, list[Search]]] = field(default_factory=list)
+    """Runs 1 .. N - 1 of ``--runs N`` (:mod:`.runs`)."""
     executor: dict[str, Any] = field(default_factory=lambda: {"name": "processes", "workers": 0})
-
-
-def point_budgets(budget: int, points: int) -> list[int]:
-    """The budget split evenly over the enumerated points (the first ones get the remainder)."""
-    return [budget // points + (1 if e < budget % points else 0) for e in range(points)]
-
-
-def run_searches(plan: Falsification, ctx: SearchContext,
-                 out: dict[str, list[Search]] | None = None) -> dict[str, list[Search]]:  # fmt: skip
-    """Every search of the plan, in order: per target, the enumerated points one after another.
-
-    With ``--stop first`` a target's remaining points are skipped once one of its searches falsified. Searches are
-    added to ``out`` as they start, so an interrupted run still holds what was done.
-    """
-    points = len(plan.space.points)
-    out = {} if out is None else out
-    for target in plan.targets:
-        out[target.name] = searches = []
-        for e, budget in enumerate(point_budgets(plan.budget, points)):
-            search = Search(ctx, target, e, budget, target.name if points == 1 else f"{target.name}.p{e}")
-            searches.append(search)
-            if search.run().first_falsifying is not None and ctx.stop_first:
-                break
-    return out
 
 
 def _progress_line(search: Search) -> None:
@@ -132,7 +113,7 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
     plan, opts = run.plan, run.opts
     stored = _open(run, folder)
     pause_at("planned")
-    landings = max(plan.budget * len(plan.targets), NOISE_RECHECK_SEEDS)
+    landings = max(plan.budget * len(plan.targets) * plan.runs, NOISE_RECHECK_SEEDS)
     try:
         with executor_for(opts.where, landings, plan.timeout_s, plots=False) as executor:  # plots: by the parent
             run.executor = {"name": executor.name, "workers": executor.workers}
@@ -141,10 +122,11 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
                                 on_generation=_progress_line)  # fmt: skip
             _print_plan(plan, executor)
             run_searches(plan, ctx, run.searches)
+            search_other_runs(plan, ctx, run.other_runs)
             run.store.close()
             pause_at("tail")
             doc = write_outputs(plan, opts, run.searches, run.executor, run.argv, time.perf_counter() - run.start,
-                                executor=executor)  # fmt: skip
+                                executor=executor, other_runs=run.other_runs)  # fmt: skip
     finally:
         run.store.close()
     folder.record([*run.store.files, *written_files(doc, opts)])
@@ -177,7 +159,7 @@ def _stopped(run: _Falsify, folder: OutputFolder, exc: Interrupted) -> int:
         _open(run, folder)
     run.store.close()
     doc = write_outputs(run.plan, run.opts, run.searches, run.executor, run.argv, time.perf_counter() - run.start,
-                        interrupted=exc.signal_name)  # fmt: skip
+                        interrupted=exc.signal_name, other_runs=run.other_runs)  # fmt: skip
     folder.record([*run.store.files, *written_files(doc, run.opts)])
     print(f"slopeland: interrupted ({exc}); partial falsify.json written, every finished landing is in "
           f"{run.store.results_path}: continue with --resume", file=sys.stderr)  # fmt: skip
@@ -192,5 +174,6 @@ def _print_plan(plan: Falsification, executor: Executor) -> None:
           f"({', '.join(d.field for d in space.dimensions)}), {len(space.points)} enumerated point(s), "
           f"fixed: {', '.join(space.fixed) or 'none'}")  # fmt: skip
     print(f"  optimizer {plan.optimizer} {describe(plan.optimizer)['settings']}; seed {plan.seed}, noise seed "
-          f"{plan.noise_seed}, budget {plan.budget} per target, stop {plan.stop}; targets "
+          f"{plan.noise_seed}, budget {plan.budget} per target, stop {plan.stop}"
+          f"{f', {plan.runs} runs (seeds {plan.seed}-{plan.seed + plan.runs - 1})' if plan.runs > 1 else ''}; targets "
           f"{', '.join(t.name for t in plan.targets)}; {executor.workers} {executor.name} worker(s)")  # fmt: skip

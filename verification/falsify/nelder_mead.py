@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .portfolio import IMPROVE, START, Evaluate, History, Sobol
+from .optimisers import Evaluate
+from .portfolio import IMPROVE, space_filling_start
 
 __all__ = ["SIMPLEX", "XATOL", "run_nelder_mead"]
 
@@ -27,9 +28,7 @@ def run_nelder_mead(evaluate: Evaluate, d: int, rng: np.random.Generator) -> Non
     """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified)."""
     from scipy.optimize import minimize
 
-    sobol, history = Sobol(d, rng), History(d)
-    first = sobol.take(START)
-    history.add(first, evaluate(first))
+    _, history = space_filling_start(evaluate, d, rng)
 
     def one(x: np.ndarray) -> float:
         row = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)[None, :]

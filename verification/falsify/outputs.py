@@ -206,19 +206,25 @@ def _write_case(folder: Path, requirement_id: str, trace: Any, verdicts: list, o
 
 def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[str, list[Search]],
                   workers: Mapping[str, Any], argv: list[str], wall_s: float, *, executor: Executor | None = None,
-                  interrupted: str | None = None) -> dict[str, Any]:  # fmt: skip
+                  interrupted: str | None = None,
+                  other_runs: Sequence[Mapping[str, list[Search]]] = ()) -> dict[str, Any]:  # fmt: skip
     """Falsifying cases (replayed and re-checked on ``executor``), ``falsify.json`` and ``convergence.png``; print
-    the summary; return the document. ``workers``: the executor's name and number of workers.
+    the summary; return the document. ``workers``: the executor's name and number of workers; ``other_runs``:
+    the searches of runs 1.. of ``--runs`` (their statistics in each entry's ``runs``).
 
     ``interrupted`` (the signal's name), or no ``executor``: a partial summary of what was flown, without the
     falsifying cases' re-flights (replay, noise re-check)."""
     from ..jsondata import dumps
     from ..reports.results_json import collect_provenance
+    from .runs import run_statistics
 
     entries: dict[str, dict[str, Any]] = {}
     for requirement in plan.selected:
-        mine = searches.get(requirement.id) or searches.get("combined") or []
+        mine = _looked_at(requirement, searches)
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
+        if plan.runs > 1:
+            runs = [mine, *(_looked_at(requirement, other) for other in other_runs)]
+            entry["runs"] = run_statistics(requirement, runs, plan.seed)
         entry["closest"] = _closest_case(plan, requirement, entry, mine)
         if entry["falsified"] and interrupted is None and executor is not None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)
@@ -232,6 +238,7 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
         "noise_seed": plan.noise_seed,
         "budget": plan.budget,
         "stop": plan.stop,
+        "runs": plan.runs,
         "interrupted": interrupted,
         "combined": _combined_entry(plan, searches) if opts.combined else None,
         "requirements": entries,
@@ -246,6 +253,11 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
         plot_convergence(plan.out / "convergence.png", entries, plan.optimizer, plan.budget)
     print(summary_text(doc, plan.out))
     return doc
+
+
+def _looked_at(requirement: Requirement, searches: Mapping[str, list[Search]]) -> list[Search]:
+    """The searches of one run that looked at ``requirement``: its own, or the combined one."""
+    return searches.get(requirement.id) or searches.get("combined") or []
 
 
 def _combined_entry(plan: Falsification, searches: Mapping[str, list[Search]]) -> dict[str, Any]:
@@ -276,6 +288,9 @@ def summary_text(doc: Mapping[str, Any], out: Path) -> str:
                 lines.append(f"  {recheck['label']}: {recheck['why']} (no re-check flights)")
         elif e["closest"]:
             lines.append(f"  closest approach (simulation {e['closest']['simulation']}): {e['closest']['replay']}")
+    from .runs import runs_text
+
+    lines += runs_text(doc["requirements"])
     written = ["falsify.json", "results.jsonl"]
     written += [name for name in ("convergence.png", "falsifying/", "closest/") if (out / name).exists()]  # (made)
     lines.append(f"outputs: {out}/{', '.join(written)}")

@@ -21,16 +21,21 @@ Every draw comes from the search's seeded stream, so a search replays candidate 
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
+from .optimisers import Evaluate
+
 __all__ = ["IMPROVE", "SEPARATION", "SHARE", "SIGMA_LOCAL", "SIGMA_MIN", "SIGMA_WIDE", "STALL", "START", "History",
-           "Sobol", "run_portfolio"]  # fmt: skip
+           "Sobol", "run_portfolio", "space_filling_start"]  # fmt: skip
 
 START = 32
-"""Sobol points flown before the first local run (a power of two: Sobol's balance)."""
+"""Sobol points flown before the first local run (a power of two: Sobol's balance), in generations of
+:data:`START_BATCH` (a search that stops at its first falsification stops after the generation that found it)."""
+START_BATCH = 16
 SHARE = 0.5
 """Sobol points added to each CMA-ES generation, per CMA-ES candidate."""
 STALL = 8
@@ -43,8 +48,6 @@ SIGMA_LOCAL, SIGMA_WIDE = 0.1, 0.3
 """The initial step of the small-population (local) runs and of the growing-population (wide) runs."""
 SEPARATION = 0.05
 """A run starts from a candidate farther than this (max norm, unit box) from every earlier run's start and end."""
-
-Evaluate = Callable[[np.ndarray], list[float]]
 
 
 class Sobol:
@@ -95,17 +98,24 @@ class History:
         return self.x[order[0]]
 
 
+def space_filling_start(evaluate: Evaluate, d: int, rng: np.random.Generator) -> tuple[Sobol, History]:
+    """Fly the first :data:`START` Sobol points; the sequence (to draw on) and the history."""
+    sobol, history = Sobol(d, rng), History(d)
+    for _ in range(START // START_BATCH):
+        points = sobol.take(START_BATCH)
+        history.add(points, evaluate(points))
+    return sobol, history
+
+
 def run_portfolio(evaluate: Evaluate, d: int, rng: np.random.Generator) -> None:
     """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified)."""
     import cma
 
     n = max(d, 2)  # pycma needs two dimensions: a one-dimensional space gets an inert second coordinate
-    sobol, history = Sobol(d, rng), History(d)
-    first = sobol.take(START)
-    history.add(first, evaluate(first))
+    sobol, history = space_filling_start(evaluate, d, rng)
     base = 4 + int(3 * math.log(n))
     wide_runs = 0
-    for run in range(10**9):
+    for run in itertools.count():
         local = run % 2 == 0
         if not local:
             wide_runs += 1
@@ -118,17 +128,17 @@ def run_portfolio(evaluate: Evaluate, d: int, rng: np.random.Generator) -> None:
         history.used.append(_cma_run(es, evaluate, d, sobol, history))
 
 
-def _cma_run(es: object, evaluate: Evaluate, d: int, sobol: Sobol, history: History) -> np.ndarray:
+def _cma_run(es: Any, evaluate: Evaluate, d: int, sobol: Sobol, history: History) -> np.ndarray:
     """Generations of one CMA-ES run, each with its Sobol top-up, until it stalls or its step collapses; where it
     ended (its best candidate)."""
     best, best_x, stalled = math.inf, None, 0
-    while not es.stop():  # type: ignore[attr-defined]
-        asked = np.asarray(es.ask(), dtype=float)  # type: ignore[attr-defined]
+    while not es.stop():
+        asked = np.asarray(es.ask(), dtype=float)
         fill = sobol.take(math.ceil(SHARE * len(asked)))
         values = evaluate(np.vstack([asked[:, :d], fill]))
         own = values[: len(asked)]
         history.add(np.vstack([asked[:, :d], fill]), values)
-        es.tell(list(asked), own)  # type: ignore[attr-defined]
+        es.tell(list(asked), own)
         i = int(np.argmin(own))
         if own[i] < best - history.tolerance():
             stalled = 0
@@ -136,6 +146,6 @@ def _cma_run(es: object, evaluate: Evaluate, d: int, sobol: Sobol, history: Hist
             stalled += 1
         if own[i] < best:
             best, best_x = own[i], asked[i, :d]
-        if stalled >= STALL or float(np.max(es.stds)) < SIGMA_MIN:  # type: ignore[attr-defined]
+        if stalled >= STALL or float(np.max(es.stds)) < SIGMA_MIN:
             break
     return best_x if best_x is not None else history.start()

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULTS", "Falsification", "default_noise_seed", "manifest", "prepare", "refusal"]
 
 DEFAULTS: dict[str, Any] = {"budget": 300, "optimizer": DEFAULT_OPTIMIZER, "stop": "first", "seed": 0,
-                            "requirements": BUILTIN, "noise_seed": None}  # fmt: skip
+                            "requirements": BUILTIN, "noise_seed": None, "runs": 1}  # fmt: skip
 """Defaults when neither a flag nor the spec says otherwise (the noise seed's: :func:`default_noise_seed`)."""
 
 
@@ -44,12 +44,15 @@ class Falsification:
     targets: list[Target]
     inputs: RunInputs
     budget: int
+    """Simulations per requirement and run."""
     optimizer: str
     seed: int
     noise_seed: int
     stop: str
     out: Path
     timeout_s: float
+    runs: int = 1
+    """Independent searches per target, seeds ``seed`` .. ``seed + runs - 1`` (:mod:`.runs`)."""
     manifest: dict[str, Any] = field(default_factory=dict)
     plant_warnings: tuple[str, ...] = ()
     """What the preflight found about the plant (falsify.json and the summary carry it)."""
@@ -61,13 +64,14 @@ def default_noise_seed(spec: CampaignSpec) -> int:
     return int(sequence.generate_state(1, dtype=np.uint32)[0])
 
 
-def _budget(value: Any) -> int:
-    """``--budget`` as an integer >= 1 (the flag arrives as text: '1.5' or 'ten' is one clear line)."""
+def _count(flag: str, value: Any) -> int:
+    """``--budget`` or ``--runs`` as an integer >= 1 (the flag arrives as text: '1.5' or 'ten' is one clear
+    line)."""
     if isinstance(value, str):
         if not re.fullmatch(r"[+-]?\d+", value.strip()):
-            raise ConfigError(f"--budget: must be an integer >= 1 (got {value!r})")
+            raise ConfigError(f"{flag}: must be an integer >= 1 (got {value!r})")
         value = int(value)
-    return Fields().integer("--budget", value, ge=1)
+    return Fields().integer(flag, value, ge=1)
 
 
 def refusal(requirement: Requirement, tags: tuple[str, ...], signals: frozenset[str] | None) -> str | None:
@@ -138,6 +142,9 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     settings, space, fields = dict(spec.falsify), search_space(spec), Fields()
     optimizer, stop = _method(fields, opts, settings)
     seed = seed_value(fields, "--seed", param("seed", opts.search_seed, settings, defaults=DEFAULTS))
+    runs = _count("--runs", param("runs", opts.runs, settings, defaults=DEFAULTS))
+    if seed + runs > 2**32:
+        raise ConfigError(f"--runs: the seeds {seed}..{seed + runs - 1} must stay below 2**32")
     sources = as_sources(param("requirements", opts.requirements or None, settings,
                                {"requirements": spec.requirements}, defaults=DEFAULTS))  # fmt: skip
     requirements = load_requirements(sources)
@@ -149,7 +156,8 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
         spec=spec, space=space, requirements=requirements, selected=selected,
         targets=[Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected],
         inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
-        budget=_budget(param("budget", opts.budget, settings, defaults=DEFAULTS)), optimizer=optimizer, seed=seed,
+        budget=_count("--budget", param("budget", opts.budget, settings, defaults=DEFAULTS)), optimizer=optimizer,
+        seed=seed, runs=runs,
         noise_seed=param("noise_seed", None, settings, defaults={"noise_seed": default_noise_seed(spec)}),
         stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name), timeout_s=timeout_s,
         plant_warnings=plant.warnings,
@@ -192,4 +200,5 @@ def manifest(plan: Falsification, combined: bool) -> dict[str, Any]:
         "fmu_sha256": plan.inputs.fmu_sha256,
         "map_sha256": plan.inputs.map_sha256,
         "budget": plan.budget,
+        "runs": plan.runs,
     }
