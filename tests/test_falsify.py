@@ -5,6 +5,7 @@ case, errored landings, enumerated points, bad input (one line, exit 2). The sea
 from __future__ import annotations
 
 import json
+import re
 import shlex
 import signal
 import textwrap
@@ -573,3 +574,33 @@ def test_runs_give_each_seeds_count_and_the_statistics_over_them_and_grow_on_res
     grown = json.loads((tmp_path / "grown" / "falsify.json").read_text())["requirements"]["LND-TD-003"]["runs"]
     more = _searches(tmp_path / "grown")[len(searched) :]
     assert grown == runs and more and set(more) == {"LND-TD-003.s2"}  # only the new run flew
+
+
+def test_seed_from_a_campaign_flies_its_worst_landings_first(short_spec, tmp_path, capsys):
+    """``--seed-from``: the search's first generation is the campaign's 8 worst landings for the target (worst
+    first: not evaluable, then the lowest margin), flying their values; another spec's campaign, or a method that
+    does not start from given landings, is one line and exit 2."""
+    camp = tmp_path / "camp"
+    assert main(["campaign", str(short_spec), "--samples", "24", "--serial", "--no-plots", "--no-rrd", "--out",
+                 str(camp)]) in (0, 1)  # fmt: skip
+    records = [json.loads(line) for line in (camp / "results.jsonl").read_text().splitlines()]
+    margin = {r["index"]: next(v["margin"] for v in r["verdicts"] if v["requirement_id"] == "LND-TD-003")
+              for r in records if r["error"] is None}  # fmt: skip
+    worst = sorted(margin, key=lambda k: (margin[k] is not None, margin[k] or 0.0, k))[:8]
+    out = tmp_path / "seeded"
+    args = ["--only", "LND-TD-003", "--budget", "12", "--stop", "budget", "--serial", "--no-plots", "--no-rrd"]
+    assert main(["falsify", str(short_spec), *args, "--seed-from", str(camp), "--out", str(out)]) in (0, 1)
+    flown = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    by_index = {r["index"]: r for r in records}
+    assert [r["generation"] for r in flown[:9]] == [1] * 8 + [2]
+    for candidate, k in zip(flown[:8], worst, strict=True):
+        assert candidate["values"] == pytest.approx(by_index[k]["values"], rel=1e-12)
+    other = write(tmp_path / "other", SHORT.replace('name = "fshort"', 'name = "fother"'), "fother.toml")
+    for spec, extra, message in ((other, [], r"--seed-from .*camp: a campaign of another spec"),
+                                 (short_spec, ["--optimizer", "de"], r"--seed-from: --optimizer de does not start "
+                                                                     r"from given landings")):  # fmt: skip
+        capsys.readouterr()
+        code = main(["falsify", str(spec), "--only", "LND-TD-003", "--serial", "--seed-from", str(camp), *extra,
+                     "--out", str(tmp_path / "refused")])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 2 and re.search(message, err) and "Traceback" not in err, err

@@ -177,6 +177,12 @@ def _add_falsify(add: AddParser) -> None:
                                                  "falsification rate and simulations to falsify over them (default: "
                                                  "spec, else 1)")  # fmt: skip
     fal.add_argument(
+        "--seed-from",
+        metavar="CAMPAIGN_OUT",
+        type=Path,
+        help="start each search from the worst landings of this campaign folder of the same spec",
+    )
+    fal.add_argument(
         "--optimizer", choices=tuple(OPTIMIZERS), help=f"search method (default: spec, else {DEFAULT_OPTIMIZER})"
     )
     fal.add_argument("--seed", type=int, metavar="S", help="seed of the optimiser or random search (default 0)")
@@ -328,7 +334,8 @@ def _cmd_falsify(args: argparse.Namespace, argv: list[str]) -> int:
 
     opts = FalsifyOptions(**_shared(args), spec=args.spec, resume=args.resume, budget=args.budget,
                           optimizer=args.optimizer, search_seed=args.seed, stop=args.stop,
-                          combined=args.combined, robust_only=args.robust_only, runs=args.runs)  # fmt: skip
+                          combined=args.combined, robust_only=args.robust_only, runs=args.runs,
+                          seed_from=args.seed_from)  # fmt: skip
     return falsify_command(opts, plant_path(args), argv)
 
 

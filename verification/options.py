@@ -93,6 +93,8 @@ class SearchMethod:
 
     library: str
     settings: Mapping[str, Any]
+    takes_starts: bool = False
+    """Whether the method starts from given landings (``--seed-from``)."""
 
 
 OPTIMIZERS: dict[str, SearchMethod] = {
@@ -102,11 +104,11 @@ OPTIMIZERS: dict[str, SearchMethod] = {
                                               "population at sigma 0.1 alternating with a doubling one at 0.3",
                                       "restart": "8 generations without improving by 1e-3 of the objective's "
                                                  "spread, or largest std below 1e-3",
-                                      "bounds": "[0, 1]^d, BoundTransform"}),
+                                      "bounds": "[0, 1]^d, BoundTransform"}, takes_starts=True),
     "cma": SearchMethod("cma", {"sigma0": 0.3, "x0": "uniform on [0, 1]^d from the seed",
                                 "popsize": "default 4 + floor(3 ln d)",
                                 "restarts": "IPOP (popsize x 2) until the budget is spent",
-                                "bounds": "[0, 1]^d, BoundTransform"}),
+                                "bounds": "[0, 1]^d, BoundTransform"}, takes_starts=True),
     "de": SearchMethod("scipy", {"strategy": "best1bin", "popsize": 15, "init": "latinhypercube",
                                  "mutation": [0.5, 1], "recombination": 0.7, "polish": False, "updating": "deferred",
                                  "tol": 0.0, "atol": 0.0, "restarts": "new seed until the budget is spent"}),
@@ -115,7 +117,7 @@ OPTIMIZERS: dict[str, SearchMethod] = {
                                           "simplex": "0.1 along each axis from the best candidate away from "
                                                      "earlier polishes",
                                           "restart": "xatol 1e-4, fatol 1e-3 of the objective's spread",
-                                          "batch": 1}),
+                                          "batch": 1}, takes_starts=True),
     "random": SearchMethod("numpy", {"distribution": "uniform on [0, 1]^d", "batch": 16}),
     "staliro": SearchMethod("psy-taliro", {"algorithm": "DualAnnealing (no local search)", "batch": 1,
                                            "restarts": "new seed until the budget is spent"}),

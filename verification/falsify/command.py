@@ -48,6 +48,8 @@ class FalsifyOptions(SpecOptions):
     """``--robust-only``: exit 0 when every falsification found is seed-specific (:mod:`.noise`)."""
     runs: str | int | None = None
     """``--runs``: independent searches per target (:mod:`.runs`)."""
+    seed_from: Path | None = None
+    """``--seed-from``: a campaign folder of the spec whose worst landings start the searches (:mod:`.seeding`)."""
 
 
 @dataclass
@@ -119,7 +121,7 @@ def _fly(run: _Falsify, folder: OutputFolder) -> int:
             run.executor = {"name": executor.name, "workers": executor.workers}
             ctx = SearchContext(plan.space, plan.inputs, executor, run.store, stored, plan.optimizer, plan.seed,
                                 plan.noise_seed, plan.stop == "first", ship_files=bool(opts.where.scheduler),
-                                on_generation=_progress_line)  # fmt: skip
+                                on_generation=_progress_line, starts=plan.starts)  # fmt: skip
             _print_plan(plan, executor)
             run_searches(plan, ctx, run.searches)
             search_other_runs(plan, ctx, run.other_runs)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimisers import Evaluate
+from .optimisers import Evaluate, Starts
 from .portfolio import IMPROVE, space_filling_start
 
 __all__ = ["SIMPLEX", "XATOL", "run_nelder_mead"]
@@ -24,11 +24,12 @@ XATOL = 1e-4
 """A polish ends when its simplex is this small (unit box)."""
 
 
-def run_nelder_mead(evaluate: Evaluate, d: int, rng: np.random.Generator) -> None:
-    """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified)."""
+def run_nelder_mead(evaluate: Evaluate, d: int, rng: np.random.Generator, starts: Starts = None) -> None:
+    """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified),
+    ``starts`` flown first."""
     from scipy.optimize import minimize
 
-    _, history = space_filling_start(evaluate, d, rng)
+    _, history = space_filling_start(evaluate, d, rng, starts)
 
     def one(x: np.ndarray) -> float:
         row = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)[None, :]

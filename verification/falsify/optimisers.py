@@ -42,10 +42,12 @@ from slopeland.errors import ConfigError
 
 from ..options import OPTIMIZERS
 
-__all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "describe", "optimise", "staliro_missing"]
+__all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "check_starts", "describe", "optimise", "staliro_missing"]
 
 Evaluate = Callable[[np.ndarray], list[float]]
 """A generation (k x d, rows in ask order) -> the objective of each row, in the same order."""
+Starts = np.ndarray | None
+"""Candidates a search flies first and starts from (rows on the unit box: ``--seed-from``), or None."""
 
 RANDOM_BATCH: int = OPTIMIZERS["random"].settings["batch"]
 SIGMA0: float = OPTIMIZERS["cma"].settings["sigma0"]
@@ -60,19 +62,22 @@ def _stream(seed: int, name: str, restart: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(name.encode()), restart]))
 
 
-def _run_cma(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_cma(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     import cma
 
     rng = _stream(seed, "cma", restart)
     n = max(d, 2)
     options = {"bounds": [0.0, 1.0], "randn": lambda *shape: rng.standard_normal(shape), "verbose": -9,
                "verb_log": 0, "verb_disp": 0}  # fmt: skip
-    cma.fmin2(None, lambda: rng.uniform(0.0, 1.0, n), SIGMA0, options,
+    first: list[np.ndarray] = []
+    if starts is not None:  # the first x0 is the best start, every later one uniform
+        first.append(np.resize(starts[int(np.argmin(evaluate(starts)))], n))
+    cma.fmin2(None, lambda: first.pop() if first else rng.uniform(0.0, 1.0, n), SIGMA0, options,
               parallel_objective=lambda X: evaluate(np.asarray(X, dtype=float)[:, :d]),
               restarts=10**9, incpopsize=2)  # fmt: skip
 
 
-def _run_de(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_de(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     from scipy.optimize import differential_evolution
 
     def generation(_func: Any, population: Any) -> list[float]:
@@ -86,19 +91,19 @@ def _unused(x: np.ndarray) -> float:
     raise AssertionError("the generation evaluator answers every candidate")
 
 
-def _run_portfolio(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_portfolio(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     from .portfolio import run_portfolio
 
-    run_portfolio(evaluate, d, _stream(seed, "portfolio", restart))
+    run_portfolio(evaluate, d, _stream(seed, "portfolio", restart), starts)
 
 
-def _run_nelder_mead(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_nelder_mead(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     from .nelder_mead import run_nelder_mead
 
-    run_nelder_mead(evaluate, d, _stream(seed, "nelder-mead", restart))
+    run_nelder_mead(evaluate, d, _stream(seed, "nelder-mead", restart), starts)
 
 
-def _run_random(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_random(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     rng = _stream(seed, "random", restart)
     while True:
         evaluate(rng.uniform(0.0, 1.0, (RANDOM_BATCH, d)))
@@ -113,7 +118,7 @@ def staliro_missing() -> str | None:
     return None
 
 
-def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
+def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     from staliro.optimizers import DualAnnealing, Optimizer
     from staliro.signals import Interval
 
@@ -129,10 +134,11 @@ def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int) -> None:
     DualAnnealing().optimize(Cost(), params)
 
 
-RUNNERS: dict[str, Callable[[Evaluate, int, int, int], None]] = {
+RUNNERS: dict[str, Callable[[Evaluate, int, int, int, Starts], None]] = {
     "portfolio": _run_portfolio, "cma": _run_cma, "de": _run_de, "nelder-mead": _run_nelder_mead,
     "random": _run_random, "staliro": _run_staliro}  # fmt: skip
-"""name -> the runner of one restart; the names, libraries and fixed settings are the registry's
+"""name -> the runner of one restart (``starts`` only for the first, and only for a method of the registry that
+``takes_starts``; the others never get any); the names, libraries and fixed settings are the registry's
 (:data:`slopeland.verification.options.OPTIMIZERS`)."""
 assert RUNNERS.keys() == OPTIMIZERS.keys(), "every registered search method has a runner"
 
@@ -149,10 +155,21 @@ def describe(name: str) -> dict[str, Any]:
     return {"name": name, "library": library, "version": library_version, "settings": settings}
 
 
-def optimise(name: str, evaluate: Evaluate, d: int, seed: int) -> None:
-    """Run optimiser ``name`` on the unit box until ``evaluate`` raises :class:`SearchOver` (then returns)."""
+def check_starts(name: str) -> None:
+    """Refuse ``--seed-from`` for a method that does not start from given landings (one line)."""
+    if not OPTIMIZERS[name].takes_starts:
+        starting = ", ".join(n for n, method in OPTIMIZERS.items() if method.takes_starts)
+        raise ConfigError(f"--seed-from: --optimizer {name} does not start from given landings (these do: "
+                          f"{starting})")  # fmt: skip
+
+
+def optimise(name: str, evaluate: Evaluate, d: int, seed: int, starts: Starts = None) -> None:
+    """Run optimiser ``name`` on the unit box until ``evaluate`` raises :class:`SearchOver` (then returns), from
+    ``starts`` (flown first) when given."""
     if name not in RUNNERS:
         raise ConfigError(f"--optimizer: must be one of {', '.join(OPTIMIZERS)} (got {name!r})")
+    if starts is not None:
+        check_starts(name)
     if name == "staliro" and staliro_missing():
         raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
     run = RUNNERS[name]
@@ -166,7 +183,7 @@ def optimise(name: str, evaluate: Evaluate, d: int, seed: int) -> None:
     try:
         for restart in itertools.count():
             before = calls
-            run(counted, d, seed, restart)
+            run(counted, d, seed, restart, starts if restart == 0 else None)
             if calls == before:
                 raise RuntimeError(f"optimiser {name} ended without evaluating a candidate")
     except SearchOver:

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .optimisers import Evaluate
+from .optimisers import Evaluate, Starts
 
 __all__ = ["IMPROVE", "SEPARATION", "SHARE", "SIGMA_LOCAL", "SIGMA_MIN", "SIGMA_WIDE", "STALL", "START", "History",
            "Sobol", "run_portfolio", "space_filling_start"]  # fmt: skip
@@ -98,21 +98,26 @@ class History:
         return self.x[order[0]]
 
 
-def space_filling_start(evaluate: Evaluate, d: int, rng: np.random.Generator) -> tuple[Sobol, History]:
-    """Fly the first :data:`START` Sobol points; the sequence (to draw on) and the history."""
+def space_filling_start(evaluate: Evaluate, d: int, rng: np.random.Generator,
+                        starts: Starts = None) -> tuple[Sobol, History]:  # fmt: skip
+    """Fly ``starts`` (given landings: ``--seed-from``), then the first :data:`START` Sobol points; the sequence (to
+    draw on) and the history."""
     sobol, history = Sobol(d, rng), History(d)
+    if starts is not None:
+        history.add(starts, evaluate(starts))
     for _ in range(START // START_BATCH):
         points = sobol.take(START_BATCH)
         history.add(points, evaluate(points))
     return sobol, history
 
 
-def run_portfolio(evaluate: Evaluate, d: int, rng: np.random.Generator) -> None:
-    """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified)."""
+def run_portfolio(evaluate: Evaluate, d: int, rng: np.random.Generator, starts: Starts = None) -> None:
+    """Search the unit box [0, 1]^d until ``evaluate`` raises (the budget is spent or a candidate falsified),
+    ``starts`` flown first."""
     import cma
 
     n = max(d, 2)  # pycma needs two dimensions: a one-dimensional space gets an inert second coordinate
-    sobol, history = space_filling_start(evaluate, d, rng)
+    sobol, history = space_filling_start(evaluate, d, rng, starts)
     base = 4 + int(3 * math.log(n))
     wide_runs = 0
     for run in itertools.count():

@@ -53,6 +53,9 @@ class Falsification:
     timeout_s: float
     runs: int = 1
     """Independent searches per target, seeds ``seed`` .. ``seed + runs - 1`` (:mod:`.runs`)."""
+    seed_from: Path | None = None
+    starts: dict[tuple[str, int], np.ndarray] = field(default_factory=dict)
+    """(target name, point index) -> the campaign landings its searches start from (``--seed-from``)."""
     manifest: dict[str, Any] = field(default_factory=dict)
     plant_warnings: tuple[str, ...] = ()
     """What the preflight found about the plant (falsify.json and the summary carry it)."""
@@ -152,9 +155,11 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     timeout_s = param("timeout_s", opts.timeout_s, defaults={"timeout_s": spec.time_limit_s})
     selected = _select(requirements, opts.only, tuple(spec.base.get("tags", ())), _signals(centres, timeout_s))
     plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
+    targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
     return Falsification(
+        starts=_starts(opts.seed_from, spec, space, targets, optimizer), seed_from=opts.seed_from,
         spec=spec, space=space, requirements=requirements, selected=selected,
-        targets=[Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected],
+        targets=targets,
         inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
         budget=_count("--budget", param("budget", opts.budget, settings, defaults=DEFAULTS)), optimizer=optimizer,
         seed=seed, runs=runs,
@@ -162,6 +167,19 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
         stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name), timeout_s=timeout_s,
         plant_warnings=plant.warnings,
     )  # fmt: skip
+
+
+def _starts(folder: Path | None, spec: CampaignSpec, space: SearchSpace, targets: list[Target],
+            optimizer: str) -> dict[tuple[str, int], np.ndarray]:  # fmt: skip
+    """The campaign landings the searches start from (none without ``--seed-from``); refused for a method that
+    does not start from given landings."""
+    if folder is None:
+        return {}
+    from .optimisers import check_starts
+    from .seeding import campaign_starts
+
+    check_starts(optimizer)
+    return campaign_starts(Path(folder), spec, space, targets)
 
 
 def _centre_scenarios(space: SearchSpace) -> list[Scenario]:
@@ -201,4 +219,5 @@ def manifest(plan: Falsification, combined: bool) -> dict[str, Any]:
         "map_sha256": plan.inputs.map_sha256,
         "budget": plan.budget,
         "runs": plan.runs,
+        "seed_from": None if plan.seed_from is None else str(Path(plan.seed_from).resolve()),
     }

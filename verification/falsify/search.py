@@ -43,6 +43,8 @@ class SearchContext:
     stop_first: bool
     ship_files: bool = False
     on_generation: Callable[[Search], None] | None = None
+    starts: Mapping[tuple[str, int], np.ndarray] = field(default_factory=dict)
+    """(target name, point index) -> the landings its searches start from (``--seed-from``)."""
 
     def __post_init__(self) -> None:
         if self.ship_files:  # a remote scheduler's workers do not see this machine's files: they travel along
@@ -77,7 +79,13 @@ class Search:
     def run(self) -> Search:
         """Run the optimiser until the budget is spent (or the first falsification with ``--stop first``)."""
         if self.budget > 0:
-            optimise(self.ctx.optimizer, self.evaluate, self.ctx.space.d, self.ctx.seed)
+            optimise(
+                self.ctx.optimizer,
+                self.evaluate,
+                self.ctx.space.d,
+                self.ctx.seed,
+                self.ctx.starts.get((self.target.name, self.point_index)),
+            )
         return self
 
     def evaluate(self, X: np.ndarray) -> list[float]:
