@@ -154,10 +154,11 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     centres = _centre_scenarios(space)
     timeout_s = param("timeout_s", opts.timeout_s, defaults={"timeout_s": spec.time_limit_s})
     selected = _select(requirements, opts.only, tuple(spec.base.get("tags", ())), _signals(centres, timeout_s))
-    plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
     targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
+    starts = _starts(opts.seed_from, spec, space, targets, optimizer)
+    plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
     return Falsification(
-        starts=_starts(opts.seed_from, spec, space, targets, optimizer), seed_from=opts.seed_from,
+        starts=starts, seed_from=opts.seed_from,
         spec=spec, space=space, requirements=requirements, selected=selected,
         targets=targets,
         inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
