@@ -2,7 +2,9 @@
 every generation topped up with further Sobol points (docs/falsification.md).
 
 Why not plain CMA-ES (``cma``): on a thin failure band or ridge its step size collapses onto a local face, and
-pycma's own restart tests (tolerances of 1e-11) wait for hundreds of generations there; random search then wins.
+pycma's own restart tests (tolerances of 1e-11) wait for hundreds of generations there (on one such problem its
+first restart came after 1,528 landings; on the benchmark's ``thrust-corner`` one seed of ten did not falsify
+within 3,000 landings where random search's median is 466), so random search can win.
 This method keeps three things a falsification search needs:
 
 - **space filling** (scipy.stats.qmc's scrambled Sobol sequence): :data:`START` points first, then

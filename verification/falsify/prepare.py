@@ -158,15 +158,13 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     starts = _starts(opts.seed_from, spec, space, targets, optimizer)
     plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
     return Falsification(
-        starts=starts, seed_from=opts.seed_from,
-        spec=spec, space=space, requirements=requirements, selected=selected,
-        targets=targets,
+        spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
         inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
         budget=_count("--budget", param("budget", opts.budget, settings, defaults=DEFAULTS)), optimizer=optimizer,
         seed=seed, runs=runs,
         noise_seed=param("noise_seed", None, settings, defaults={"noise_seed": default_noise_seed(spec)}),
         stop=stop, out=Path(opts.out or Path("out/falsify") / spec.name), timeout_s=timeout_s,
-        plant_warnings=plant.warnings,
+        seed_from=opts.seed_from, starts=starts, plant_warnings=plant.warnings,
     )  # fmt: skip
 
 
