@@ -178,7 +178,8 @@ def bench_pair(pair: dict[str, Any], work: str, cache: Path, optimizers: list[st
     probe_doc = probe(pair)
     print(f"  box centre margin {probe_doc['centre_margin']}, corners falsifying "
           f"{probe_doc['corners_falsifying']} of {CORNERS} ({probe_doc['distinct_corners']} distinct)")  # fmt: skip
-    skipped = staliro_missing() if "staliro" in optimizers else "not requested (--optimizers)"
+    optimizers = [m for m in optimizers if m in pair.get("optimizers", optimizers)]  # the pair's own list, if any
+    skipped = staliro_missing() if "staliro" in optimizers else "not requested (--optimizers or the pair's list)"
     methods = ["random", *(m for m in optimizers if m != "staliro" or staliro_missing() is None)]
     if skipped:
         print(f"  staliro skipped: {skipped}")
