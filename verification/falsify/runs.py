@@ -87,8 +87,11 @@ def runs_text(entries: Mapping[str, Mapping[str, Any]]) -> list[str]:
     rows = {rid: e["runs"] for rid, e in entries.items() if e.get("runs")}
     if not rows:
         return []
-    lines = [f"\n{'requirement':<14} {'runs':>5} {'falsified':>10}  {'rate (Wilson 95 %)':<24} {'median':>8} "
-             f"{'mean':>8}  (simulations to falsify, over the runs that falsified)"]  # fmt: skip
+    seeds = next(iter(rows.values()))["seeds"]
+    lines = [f"\n{len(seeds)} runs, seeds {seeds[0]}-{seeds[-1]} (the table above is the first run's); simulations "
+             f"to falsify over the runs that falsified:",
+             f"{'requirement':<14} {'runs':>5} {'falsified':>10}  {'rate (Wilson 95 %)':<24} {'median':>8} "
+             f"{'mean':>8}"]  # fmt: skip
     for rid, r in rows.items():
         low, high = r["wilson95"]
         rate = f"{100 * r['falsification_rate']:.0f} % [{100 * low:.0f}, {100 * high:.0f}] %"
