@@ -46,10 +46,11 @@ def campaign_starts(folder: Path, spec: CampaignSpec, space: SearchSpace,
     from ..campaign.store import read_records
 
     manifest = read_json(folder / "campaign.json", kind="campaign manifest")
-    identity = manifest.get("spec_identity") if isinstance(manifest, Mapping) else None
-    if identity != spec.identity():
+    if not isinstance(manifest, Mapping):
+        raise ConfigError(f"--seed-from {folder}: campaign.json is not a campaign manifest (a JSON object)")
+    if manifest.get("spec_identity") != spec.identity():
         raise ConfigError(f"--seed-from {folder}: a campaign of another spec ({manifest.get('spec_path')!r}, "
-                          f"identity {identity!r}), not of {spec.source}")  # fmt: skip
+                          f"identity {manifest.get('spec_identity')!r}), not of {spec.source}")  # fmt: skip
     records = read_records(folder / "results.jsonl")
     if not records:
         raise ConfigError(f"--seed-from {folder}: results.jsonl holds no landing")
