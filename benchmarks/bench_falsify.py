@@ -42,7 +42,7 @@ from slopeland.verification.campaign.spec import load_campaign, resolve_spec_pat
 from slopeland.verification.engine import Plan, RunInputs, executor_for, fly, requirements_sha, validated
 from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
 from slopeland.verification.falsify.objective import Target
-from slopeland.verification.falsify.optimisers import describe, staliro_missing
+from slopeland.verification.falsify.optimisers import describe, method_missing
 from slopeland.verification.falsify.prepare import DEFAULTS, default_noise_seed
 from slopeland.verification.falsify.space import search_space
 from slopeland.verification.monitors.requirements import BUILTIN, as_sources, load_requirements
@@ -50,7 +50,7 @@ from slopeland.verification.options import Where
 from slopeland.verification.validation import read_toml
 
 HERE = Path(__file__).resolve().parent
-OPTIMIZERS = ("portfolio", "cma", "de", "nelder-mead", "staliro")
+OPTIMIZERS = ("portfolio", "cma", "de", "nelder-mead", "tpe", "staliro")
 CORNERS = 256
 
 
@@ -179,14 +179,15 @@ def bench_pair(pair: dict[str, Any], work: str, cache: Path, optimizers: list[st
     print(f"  box centre margin {probe_doc['centre_margin']}, corners falsifying "
           f"{probe_doc['corners_falsifying']} of {CORNERS} ({probe_doc['distinct_corners']} distinct)")  # fmt: skip
     optimizers = [m for m in optimizers if m in pair.get("optimizers", optimizers)]  # the pair's own list, if any
-    skipped = staliro_missing() if "staliro" in optimizers else "not requested (--optimizers or the pair's list)"
-    methods = ["random", *(m for m in optimizers if m != "staliro" or staliro_missing() is None)]
-    if skipped:
-        print(f"  staliro skipped: {skipped}")
+    skipped = {m: method_missing(m) for m in optimizers if method_missing(m)}  # an optional library is missing
+    methods = ["random", *(m for m in optimizers if m not in skipped)]
+    for m, why in skipped.items():
+        print(f"  {m} skipped: {why}")
     counts = measure(pair, methods, work, cache)
     keys = ("name", "role", "spec", "requirements", "only", "controller", "budget", "why")
     doc = {**{k: pair[k] for k in keys}, "probe": probe_doc, "counts": counts,
-           "optimizers": {m: describe(m) for m in methods}, "staliro_skipped": skipped,
+           "optimizers": {m: describe(m) for m in methods}, "skipped": skipped,
+           "staliro_skipped": skipped.get("staliro", None if "staliro" in methods else "not requested"),
            **claims(pair, probe_doc, counts), "wall_s": time.perf_counter() - start}  # fmt: skip
     for m, s in doc["summary"].items():
         print(f"  {m:<8} median {s['median']:>7} falsified {s['falsified']}/{s['seeds']}  raw {counts[m]}")

@@ -23,6 +23,8 @@ Settings are fixed here, the same for every problem, and written to the outputs 
   0.7) and ``tol = atol = 0`` (no early convergence stop).
 - ``nelder-mead``: the ``portfolio``'s Sobol start, then bounded adaptive Nelder-Mead polishes from the best
   points, one candidate per generation (:mod:`~slopeland.verification.falsify.nelder_mead`).
+- ``tpe``: Optuna's tree-structured Parzen estimator (multivariate, constant liar), generations of 16, optional
+  (``pip install 'slopeland[falsify-extra]'``; :mod:`~slopeland.verification.falsify.tpe`).
 - ``random``: uniform samples on the box from ``numpy.random.default_rng`` seeded from ``--seed``, in
   generations of :data:`RANDOM_BATCH` (a fixed size, so generation numbers do not depend on the executor).
 - ``staliro``: PSY-TaLiRo's ``DualAnnealing`` (SciPy's generalised simulated annealing without local search),
@@ -42,7 +44,8 @@ from slopeland.errors import ConfigError
 
 from ..options import OPTIMIZERS
 
-__all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "check_starts", "describe", "optimise", "staliro_missing"]
+__all__ = ["RANDOM_BATCH", "RUNNERS", "SearchOver", "check_starts", "describe", "method_missing", "optimise",
+           "staliro_missing"]  # fmt: skip
 
 Evaluate = Callable[[np.ndarray], list[float]]
 """A generation (k x d, rows in ask order) -> the objective of each row, in the same order."""
@@ -103,6 +106,12 @@ def _run_nelder_mead(evaluate: Evaluate, d: int, seed: int, restart: int, starts
     run_nelder_mead(evaluate, d, _stream(seed, "nelder-mead", restart), starts)
 
 
+def _run_tpe(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
+    from .tpe import run_tpe
+
+    run_tpe(evaluate, d, _stream(seed, "tpe", restart), starts)
+
+
 def _run_random(evaluate: Evaluate, d: int, seed: int, restart: int, starts: Starts) -> None:
     rng = _stream(seed, "random", restart)
     while True:
@@ -136,7 +145,7 @@ def _run_staliro(evaluate: Evaluate, d: int, seed: int, restart: int, starts: St
 
 RUNNERS: dict[str, Callable[[Evaluate, int, int, int, Starts], None]] = {
     "portfolio": _run_portfolio, "cma": _run_cma, "de": _run_de, "nelder-mead": _run_nelder_mead,
-    "random": _run_random, "staliro": _run_staliro}  # fmt: skip
+    "tpe": _run_tpe, "random": _run_random, "staliro": _run_staliro}  # fmt: skip
 """name -> the runner of one restart (``starts`` only for the first, and only for a method of the registry that
 ``takes_starts``; the others never get any); the names, libraries and fixed settings are the registry's
 (:data:`slopeland.verification.options.OPTIMIZERS`)."""
@@ -155,6 +164,13 @@ def describe(name: str) -> dict[str, Any]:
     return {"name": name, "library": library, "version": library_version, "settings": settings}
 
 
+def method_missing(name: str) -> str | None:
+    """Why method ``name``'s optional library cannot run here (None when it can, or needs none)."""
+    from .tpe import tpe_missing
+
+    return {"staliro": staliro_missing, "tpe": tpe_missing}.get(name, lambda: None)()
+
+
 def check_starts(name: str) -> None:
     """Refuse ``--seed-from`` for a method that does not start from given landings (one line)."""
     if not OPTIMIZERS[name].takes_starts:
@@ -170,8 +186,9 @@ def optimise(name: str, evaluate: Evaluate, d: int, seed: int, starts: Starts = 
         raise ConfigError(f"--optimizer: must be one of {', '.join(OPTIMIZERS)} (got {name!r})")
     if starts is not None:
         check_starts(name)
-    if name == "staliro" and staliro_missing():
-        raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
+    missing = method_missing(name)
+    if missing:
+        raise ConfigError(f"--optimizer {name}: {missing}")
     run = RUNNERS[name]
     calls = 0
 

@@ -127,12 +127,13 @@ def _for_other_kinds(requirement: Requirement, tags: tuple[str, ...]) -> bool:
 def _method(fields: Fields, opts: FalsifyOptions, settings: dict[str, Any]) -> tuple[str, str]:
     """The search method and stop rule (flag > spec > default), each one of the registry's; a method whose
     library is missing is refused here, before anything flies."""
-    from .optimisers import staliro_missing
+    from .optimisers import method_missing
 
     optimizer = fields.choice("--optimizer", param("optimizer", opts.optimizer, settings, defaults=DEFAULTS),
                               OPTIMIZERS)  # fmt: skip
-    if optimizer == "staliro" and staliro_missing():
-        raise ConfigError(f"--optimizer staliro: {staliro_missing()}")
+    missing = method_missing(optimizer)
+    if missing:
+        raise ConfigError(f"--optimizer {optimizer}: {missing}")
     return optimizer, fields.choice("--stop", param("stop", opts.stop, settings, defaults=DEFAULTS), STOP_RULES)
 
 
