@@ -230,7 +230,7 @@ def test_falsify_table_is_validated_ignored_by_campaigns_and_not_in_the_identity
     for bad, message in (("budget = 0", r"falsify\.budget: must be an integer >= 1"),
                          ('budget = "ten"', r"falsify\.budget: must be an integer"),
                          ('optimizer = "nelder"', r"falsify\.optimizer: must be one of portfolio, cma, de, "
-                                                   "nelder-mead, random"),
+                                                   "nelder-mead, tpe, random"),
                          ("colour = 1", r"falsify\.colour: unknown key")):  # fmt: skip
         with pytest.raises(ConfigError, match=message):
             load_campaign(write(tmp_path, SPEC + f"\n[falsify]\n{bad}\n", "bad.toml"))
@@ -247,7 +247,7 @@ def test_noise_recheck_seeds_are_distinct_and_other_than_the_search_seed():
     assert seeds == noise_seeds(1234)
 
 
-@pytest.mark.parametrize("name", ["portfolio", "cma", "de", "nelder-mead", "random"])
+@pytest.mark.parametrize("name", ["portfolio", "cma", "de", "nelder-mead", "tpe", "random"])
 def test_each_optimiser_minimises_a_bowl_on_the_unit_box(name):
     """A quadratic bowl centred at 0.73: every method stays inside the box, the guided ones get close."""
     seen: list[np.ndarray] = []
@@ -262,7 +262,7 @@ def test_each_optimiser_minimises_a_bowl_on_the_unit_box(name):
     X = np.concatenate(seen)
     assert X.min() >= 0.0 and X.max() <= 1.0
     best = float(np.min(np.sum((X - 0.73) ** 2, axis=1)))
-    assert best < {"portfolio": 1e-4, "cma": 1e-6, "de": 1e-3, "nelder-mead": 1e-6, "random": 0.05}[name]
+    assert best < {"portfolio": 1e-4, "cma": 1e-6, "de": 1e-3, "nelder-mead": 1e-6, "tpe": 0.01, "random": 0.05}[name]
 
 
 def _generations(name: str, objective, d: int, seed: int, budget: int) -> list[np.ndarray]:
@@ -328,6 +328,45 @@ def test_the_default_beats_random_search_on_a_thin_band():
     default = [_to_falsify("portfolio", band, 5, seed) for seed in range(10)]
     rand = [_to_falsify("random", band, 5, seed) for seed in range(10)]
     assert max(default) <= 3000 and np.median(default) <= np.median(rand) / 2, (default, rand)
+
+
+@pytest.mark.parametrize("name", ["portfolio", "nelder-mead", "tpe", "cma"])
+def test_the_methods_that_take_starts_fly_them_first(name):
+    """Given landings (``--seed-from``) are the first generation, in order, whatever the method."""
+    starts = np.array([[0.11, 0.52, 0.93], [0.2, 0.4, 0.6], [0.9, 0.1, 0.5]])
+    seen: list[np.ndarray] = []
+
+    def evaluate(X):
+        if seen:
+            raise SearchOver
+        seen.append(np.array(X))
+        return [float(np.sum(x)) for x in X]
+
+    optimise(name, evaluate, 3, seed=0, starts=starts)
+    assert np.array_equal(seen[0], starts)
+
+
+@pytest.mark.parametrize("name", ["portfolio", "nelder-mead", "tpe"])
+def test_a_seed_asks_the_same_candidates_again(name):
+    """What ``--resume`` relies on: the same seed regenerates every candidate (another seed other ones)."""
+
+    def bowl(x):
+        return float(np.sum((x - 0.3) ** 2))
+
+    first, again = (_generations(name, bowl, 3, 5, 120) for _ in range(2))
+    assert len(first) == len(again) and all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert not np.array_equal(np.vstack(first), np.vstack(_generations(name, bowl, 3, 6, 120)))
+
+
+def test_optuna_missing_is_one_line(monkeypatch):
+    import sys
+
+    from slopeland.verification.falsify.tpe import tpe_missing
+
+    monkeypatch.setitem(sys.modules, "optuna", None)
+    assert tpe_missing().startswith("Optuna is not installed (pip install 'slopeland[falsify-extra]')")
+    with pytest.raises(ConfigError, match=r"--optimizer tpe: Optuna is not installed"):
+        optimise("tpe", lambda X: [0.0] * len(X), 2, seed=0)
 
 
 def test_staliro_skip_reason_is_shown_when_it_is_absent(monkeypatch):

@@ -44,9 +44,10 @@ def run_tpe(evaluate: Evaluate, d: int, rng: np.random.Generator, starts: Starts
     names = [f"x{i}" for i in range(d)]
     for row in [] if starts is None else starts:
         study.enqueue_trial(dict(zip(names, map(float, row), strict=True)))
+    size = BATCH if starts is None else len(starts)  # the enqueued starts are the first generation
     while True:
-        size = BATCH if starts is None or len(study.trials) else len(starts)
         trials = [study.ask() for _ in range(size)]
         X = np.array([[trial.suggest_float(name, 0.0, 1.0) for name in names] for trial in trials])
         for trial, value in zip(trials, evaluate(X), strict=True):
             study.tell(trial, value)
+        size = BATCH
