@@ -98,13 +98,12 @@ class SearchMethod:
 
 
 OPTIMIZERS: dict[str, SearchMethod] = {
-    "portfolio": SearchMethod("cma", {"start": "32 scrambled Sobol points (scipy.stats.qmc)",
-                                      "top_up": "ceil(0.5 x popsize) Sobol points per CMA-ES generation",
-                                      "runs": "CMA-ES from the best candidate away from earlier runs; small "
-                                              "population at sigma 0.1 alternating with a doubling one at 0.3",
-                                      "restart": "8 generations without improving by 1e-3 of the objective's "
-                                                 "spread, or largest std below 1e-3",
-                                      "bounds": "[0, 1]^d, BoundTransform"}, takes_starts=True),
+    "portfolio": SearchMethod("cma", {"start": 32, "start_batch": 16, "start_sequence": "scrambled Sobol (scipy)",
+                                      "top_up_per_candidate": 0.5, "stall_generations": 8, "improve": 1e-3,
+                                      "sigma_min": 1e-3, "sigma_local": 0.1, "sigma_wide": 0.3, "separation": 0.05,
+                                      "runs": "small population (sigma_local) alternating with a doubling one "
+                                              "(sigma_wide)", "bounds": "[0, 1]^d, BoundTransform"},
+                              takes_starts=True),
     "cma": SearchMethod("cma", {"sigma0": 0.3, "x0": "uniform on [0, 1]^d from the seed",
                                 "popsize": "default 4 + floor(3 ln d)",
                                 "restarts": "IPOP (popsize x 2) until the budget is spent",
@@ -112,11 +111,9 @@ OPTIMIZERS: dict[str, SearchMethod] = {
     "de": SearchMethod("scipy", {"strategy": "best1bin", "popsize": 15, "init": "latinhypercube",
                                  "mutation": [0.5, 1], "recombination": 0.7, "polish": False, "updating": "deferred",
                                  "tol": 0.0, "atol": 0.0, "restarts": "new seed until the budget is spent"}),
-    "nelder-mead": SearchMethod("scipy", {"start": "32 scrambled Sobol points (scipy.stats.qmc)",
+    "nelder-mead": SearchMethod("scipy", {"start": "the portfolio's", "simplex": 0.1, "xatol": 1e-4,
+                                          "fatol": "the portfolio's improve x the objective's spread",
                                           "polish": "minimize(method='Nelder-Mead'), bounds [0, 1]^d, adaptive",
-                                          "simplex": "0.1 along each axis from the best candidate away from "
-                                                     "earlier polishes",
-                                          "restart": "xatol 1e-4, fatol 1e-3 of the objective's spread",
                                           "batch": 1}, takes_starts=True),
     "tpe": SearchMethod("optuna", {"sampler": "TPESampler(multivariate=True, constant_liar=True)",
                                    "n_startup_trials": 16, "batch": 16, "space": "x_i uniform on [0, 1]",

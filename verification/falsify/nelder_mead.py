@@ -13,15 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..options import OPTIMIZERS
 from .optimisers import Evaluate, Starts
 from .portfolio import IMPROVE, space_filling_start
 
 __all__ = ["SIMPLEX", "XATOL", "run_nelder_mead"]
 
-SIMPLEX = 0.1
-"""The first simplex's edge along each axis (unit box)."""
-XATOL = 1e-4
-"""A polish ends when its simplex is this small (unit box)."""
+SIMPLEX: float = OPTIMIZERS["nelder-mead"].settings["simplex"]
+"""The first simplex's edge along each axis (unit box; the registry's setting)."""
+XATOL: float = OPTIMIZERS["nelder-mead"].settings["xatol"]
+"""A polish ends when its simplex is this small (unit box; the registry's setting)."""
 
 
 def run_nelder_mead(evaluate: Evaluate, d: int, rng: np.random.Generator, starts: Starts = None) -> None:

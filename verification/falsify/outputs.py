@@ -70,6 +70,12 @@ def _convergence(rows: list[tuple[int, Search, dict[str, Any]]], scores: list[fl
     return out
 
 
+def simulations_to_falsify(requirement: Requirement, searches: Sequence[Search]) -> int | None:
+    """The first simulation (counted over ``searches``) that falsified ``requirement``, None when none did."""
+    single = Target.single(requirement)
+    return next((n for n, _, record in _rows(searches) if single.falsified(record)), None)
+
+
 def requirement_entry(requirement: Requirement, searches: Sequence[Search]) -> dict[str, Any]:
     """One requirement's summary over the searches that looked at it (its own, or the combined one)."""
     single = Target.single(requirement)
@@ -223,8 +229,11 @@ def write_outputs(plan: Falsification, opts: FalsifyOptions, searches: Mapping[s
         mine = _looked_at(requirement, searches)
         entries[requirement.id] = entry = requirement_entry(requirement, mine)
         if plan.runs > 1:
-            runs = [mine, *(_looked_at(requirement, other) for other in other_runs)]
-            entry["runs"] = run_statistics(requirement, runs, plan.seed)
+            counts = [
+                entry["simulations_to_falsify"],
+                *(simulations_to_falsify(requirement, _looked_at(requirement, other)) for other in other_runs),
+            ]
+            entry["runs"] = run_statistics(counts, plan.seed)  # fmt: skip
         entry["closest"] = _closest_case(plan, requirement, entry, mine)
         if entry["falsified"] and interrupted is None and executor is not None:
             _falsifying_case(plan, opts, requirement, entry, mine, executor)

@@ -29,26 +29,30 @@ from typing import Any
 
 import numpy as np
 
+from ..options import OPTIMIZERS
 from .optimisers import Evaluate, Starts
 
 __all__ = ["IMPROVE", "SEPARATION", "SHARE", "SIGMA_LOCAL", "SIGMA_MIN", "SIGMA_WIDE", "STALL", "START", "History",
            "Sobol", "run_portfolio", "space_filling_start"]  # fmt: skip
 
-START = 32
+_SETTINGS = OPTIMIZERS["portfolio"].settings  # the registry's, written to the outputs: the one source
+START: int = _SETTINGS["start"]
 """Sobol points flown before the first local run (a power of two: Sobol's balance), in generations of
 :data:`START_BATCH` (a search that stops at its first falsification stops after the generation that found it)."""
-START_BATCH = 16
-SHARE = 0.5
+START_BATCH: int = _SETTINGS["start_batch"]
+SHARE: float = _SETTINGS["top_up_per_candidate"]
 """Sobol points added to each CMA-ES generation, per CMA-ES candidate."""
-STALL = 8
+STALL: int = _SETTINGS["stall_generations"]
 """Generations a run may go without improving its best before it is restarted."""
-IMPROVE = 1e-3
+IMPROVE: float = _SETTINGS["improve"]
 """An improvement counts when it exceeds this fraction of the spread of every objective seen so far."""
-SIGMA_MIN = 1e-3
+SIGMA_MIN: float = _SETTINGS["sigma_min"]
 """A run whose largest standard deviation (unit box) falls below this is restarted."""
-SIGMA_LOCAL, SIGMA_WIDE = 0.1, 0.3
-"""The initial step of the small-population (local) runs and of the growing-population (wide) runs."""
-SEPARATION = 0.05
+SIGMA_LOCAL: float = _SETTINGS["sigma_local"]
+"""The initial step of the small-population (local) runs."""
+SIGMA_WIDE: float = _SETTINGS["sigma_wide"]
+"""The initial step of the growing-population (wide) runs."""
+SEPARATION: float = _SETTINGS["separation"]
 """A run starts from a candidate farther than this (max norm, unit box) from every earlier run's start and end."""
 
 

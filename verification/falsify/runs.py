@@ -22,7 +22,6 @@ from ..campaign.wilson import wilson_interval
 from .search import Search
 
 if TYPE_CHECKING:
-    from ..monitors.requirements import Requirement
     from .prepare import Falsification
     from .search import SearchContext
 
@@ -63,11 +62,10 @@ def search_other_runs(plan: Falsification, ctx: SearchContext, out: list[dict[st
         run_searches(plan, dataclasses.replace(ctx, seed=seed), searches, suffix=f".s{seed}")
 
 
-def run_statistics(requirement: Requirement, runs: Sequence[Sequence[Search]], first_seed: int) -> dict[str, Any]:
-    """The requirement's statistics over ``runs`` (each its searches, run 0 first; seeds from ``first_seed``)."""
-    from .outputs import requirement_entry
-
-    counts = [requirement_entry(requirement, searches)["simulations_to_falsify"] for searches in runs]
+def run_statistics(counts: Sequence[int | None], first_seed: int) -> dict[str, Any]:
+    """A requirement's statistics over its runs' simulations to falsify (``counts``, run 0 first, None: not
+    within the budget; seeds from ``first_seed``)."""
+    counts = list(counts)
     falsified = [n for n in counts if n is not None]
     low, high = wilson_interval(len(falsified), len(counts))
     return {

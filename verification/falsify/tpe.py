@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..options import OPTIMIZERS
 from .optimisers import Evaluate, Starts
 
 __all__ = ["BATCH", "STARTUP", "run_tpe", "tpe_missing"]
 
-BATCH = 16
-"""Candidates per generation (as random search's)."""
-STARTUP = 16
-"""Optuna's random candidates before the estimator guides the search."""
+BATCH: int = OPTIMIZERS["tpe"].settings["batch"]
+"""Candidates per generation (as random search's; the registry's setting)."""
+STARTUP: int = OPTIMIZERS["tpe"].settings["n_startup_trials"]
+"""Optuna's random candidates before the estimator guides the search (the registry's setting)."""
 
 
 def tpe_missing() -> str | None:
