@@ -3,7 +3,9 @@
 ARCH-COMP style. For each (spec, requirement) pair:
 
 1. the box centre's margin and how many of 256 seeded random box corners falsify (a pair that the centre or a
-   corner falsifies is reported but cannot be the headline);
+   corner falsifies is reported but cannot be the headline); for a box over input-signal control points, the
+   corners of its static dimensions with the signals at zero, and the same points under each constant
+   disturbance at the bound (every control point of one signal at one end of its range);
 2. random search on seeds 0..R-1 and every optimiser (CMA-ES, differential evolution, PSY-TaLiRo's dual annealing
    when installed; its skip reason otherwise) on seeds 0..N-1, all with the pair's budget B and `slopeland
    falsify`'s own code and defaults (``falsify_command``: stop at the first falsification, settings fixed in
@@ -38,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from slopeland.fmus.build import ensure_fmu
-from slopeland.verification.campaign.spec import load_campaign, resolve_spec_path
+from slopeland.verification.campaign.spec import INPUT_POINT, load_campaign, resolve_spec_path
 from slopeland.verification.engine import Plan, RunInputs, executor_for, fly, requirements_sha, validated
 from slopeland.verification.falsify.command import FalsifyOptions, falsify_command
 from slopeland.verification.falsify.objective import Target
@@ -81,28 +83,68 @@ def run_one(pair: dict[str, Any], method: str, seed: int, work: str) -> int:
 
 
 def probe(pair: dict[str, Any]) -> dict[str, Any]:
-    """The box centre's margin and the 256 seeded random corners (how many falsify)."""
+    """The box centre's margin and the 256 seeded random corners (how many falsify). For a box with input-signal
+    control points (``inputs.<signal>.values[i]``) the corners are those of the static dimensions with every
+    signal at zero, and the same centre and corners fly again under each constant disturbance at the bound
+    (every control point of one signal at its low, then its high end, the other signals at zero)."""
     spec = load_campaign(pair["spec"])
     space = search_space(spec)
     requirement = next(r for r in load_requirements(as_sources(pair["requirements"])) if r.id == pair["only"])
     target = Target.single(requirement)
+    signals = _signal_dimensions(space)
     corners = np.random.default_rng(0).integers(0, 2, size=(CORNERS, space.d)).astype(float)
-    points = [np.full(space.d, 0.5), *corners]
+    static = [np.full(space.d, 0.5), *corners]
+    for u in static:
+        for dims in signals.values():
+            u[dims] = [_unit_of_zero(space.dimensions[j]) for j in dims]
+    constant = [_with(u, dims, end) for dims in signals.values() for end in (0.0, 1.0) for u in static]
+    points = [*static, *constant]
     noise = spec.falsify.get("noise_seed", default_noise_seed(spec))
     scenarios = [(i, space.scenario(list(u), space.points[0], f"probe-{i}", noise)) for i, u in enumerate(points)]
     with executor_for(Where(jobs=2), len(scenarios), spec.time_limit_s) as pool:
         inputs = RunInputs.of(ensure_fmu(3), None, as_sources(pair["requirements"]))
         records = {x.index: x.record for x in fly(Plan(validated(scenarios), inputs), pool)}
     centre = records[0]
-    falsifying = [i for i in range(1, len(points)) if target.falsified(records[i])]
-    return {
+    falsifying = [i for i in range(1, len(static)) if target.falsified(records[i])]
+    out = {
         "centre_margin": None if centre["error"] else target.verdicts(centre)[0]["margin"],
         "centre_falsifies": target.falsified(centre),
         "corners": CORNERS,
-        "distinct_corners": len({tuple(c) for c in corners}),
+        "distinct_corners": len({tuple(c) for c in static[1:]}),
         "corners_falsifying": len(falsifying),
-        "corners_errored": sum(records[i]["error"] is not None for i in range(1, len(points))),
+        "corners_errored": sum(records[i]["error"] is not None for i in range(1, len(static))),
     }
+    if signals:
+        flown = range(len(static), len(points))
+        margins = [target.verdicts(records[i])[0]["margin"] for i in flown if not records[i]["error"]]
+        out["signals"] = sorted(signals)
+        out["constant_at_bound"] = len(constant)
+        out["constant_at_bound_falsifying"] = sum(target.falsified(records[i]) for i in flown)
+        out["constant_at_bound_errored"] = sum(records[i]["error"] is not None for i in flown)
+        out["constant_at_bound_worst_margin"] = min((m for m in margins if m is not None), default=None)
+    return out
+
+
+def _signal_dimensions(space: Any) -> dict[str, list[int]]:
+    """Signal name -> the searched dimensions that are its control points."""
+    out: dict[str, list[int]] = {}
+    for j, dim in enumerate(space.dimensions):
+        if (point := INPUT_POINT.fullmatch(dim.field)) is not None:
+            out.setdefault(point["signal"], []).append(j)
+    return out
+
+
+def _unit_of_zero(dim: Any) -> float:
+    """The normalised coordinate of a control point's value 0 (its box must contain 0)."""
+    if not dim.low <= 0.0 <= dim.high or dim.values:
+        raise SystemExit(f"{dim.field}: a control point's box must be a continuous range containing 0")
+    return (0.0 - dim.low) / (dim.high - dim.low)
+
+
+def _with(u: np.ndarray, dims: list[int], value: float) -> np.ndarray:
+    out = u.copy()
+    out[dims] = value
+    return out
 
 
 def pair_inputs(pair: dict[str, Any]) -> tuple[str, str]:
@@ -178,6 +220,10 @@ def bench_pair(pair: dict[str, Any], work: str, cache: Path, optimizers: list[st
     probe_doc = probe(pair)
     print(f"  box centre margin {probe_doc['centre_margin']}, corners falsifying "
           f"{probe_doc['corners_falsifying']} of {CORNERS} ({probe_doc['distinct_corners']} distinct)")  # fmt: skip
+    if "signals" in probe_doc:
+        print(f"  constant disturbances at the bound ({', '.join(probe_doc['signals'])}): "
+              f"{probe_doc['constant_at_bound_falsifying']} of {probe_doc['constant_at_bound']} falsify, worst "
+              f"margin {probe_doc['constant_at_bound_worst_margin']}")  # fmt: skip
     optimizers = [m for m in optimizers if m in pair.get("optimizers", optimizers)]  # the pair's own list, if any
     skipped = {m: method_missing(m) for m in optimizers if method_missing(m)}  # an optional library is missing
     methods = ["random", *(m for m in optimizers if m not in skipped)]

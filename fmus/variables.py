@@ -67,6 +67,9 @@ def _out(name: str, vr: int, unit: str, desc: str, discrete: bool = False, deg: 
 VARIABLES: tuple[Variable, ...] = (
     _in("u1", 1, "N", "Thrust command along the body z axis (saturated to [0, u1_max])"),
     _in("u2", 2, "N.m", "Roll moment command (saturated to [-u2_max, u2_max])"),
+    _in("F_dist_Y", 3, "N", "Disturbance force along the world Y axis, on the body centre (default 0)"),
+    _in("F_dist_Z", 4, "N", "Disturbance force along the world Z axis (up), on the body centre (default 0)"),
+    _in("M_dist", 5, "N.m", "Disturbance moment about the body x axis, in the sense of u2 (default 0)"),
     _par("m", 10, "kg", "Vehicle mass", 0.7, gt=0.0),
     _par("Ixx", 11, "kg.m2", "Moment of inertia about the body x axis", 0.01, gt=0.0),
     _par("g", 12, "m/s2", "Gravitational acceleration (Mars)", 3.721, ge=0.0),

@@ -53,7 +53,9 @@ def test_limits_follow_their_environment_variables(fmu2, monkeypatch):
         check_archive(fmu2)
     monkeypatch.delenv("SLOPELAND_MAX_FMU_MEMBERS")
     monkeypatch.setenv("SLOPELAND_MAX_MODEL_DESCRIPTION_BYTES", "1000")
-    with pytest.raises(FMUError, match=r"modelDescription.xml is 12751 bytes, more than the limit of 1000"):
+    with zipfile.ZipFile(fmu2) as archive:
+        size = archive.getinfo("modelDescription.xml").file_size
+    with pytest.raises(FMUError, match=rf"modelDescription.xml is {size} bytes, more than the limit of 1000"):
         bind_plant(fmu2)
 
 

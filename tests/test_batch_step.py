@@ -46,7 +46,7 @@ def test_a_batch_steps_every_instance_as_fmpy_steps_it_alone(version):
     plant = get_plant(ensure_fmu(version))
     instances = [started(plant, parameters(**p), u) for p, u in CASES]
     batch = BatchStep(instances)
-    batch.inputs[:] = [u for _, u in CASES]
+    batch.inputs[:, :2] = [u for _, u in CASES]
     names = {v.value_reference: v.name for v in BY_NAME.values()}
     read = [names[vr] for vr in instances[0].entry_points().read_vrs]
     n = 300  # through touchdown for the lower, faster-falling cases
@@ -71,7 +71,7 @@ def test_an_inactive_instance_is_left_where_it_was(version):
     plant = get_plant(ensure_fmu(version))
     instances = [started(plant, parameters(**p), u) for p, u in CASES[:2]]
     batch = BatchStep(instances)
-    batch.inputs[:] = [u for _, u in CASES[:2]]
+    batch.inputs[:, :2] = [u for _, u in CASES[:2]]
     for k in range(10):
         step(batch, k)
     batch.active[1] = 0

@@ -71,7 +71,7 @@ def test_value_references_agree_between_header_table_and_model_descriptions(vers
 def test_model_description_start_values_are_the_c_defaults(version):
     md = extracted(version).model_description
     with_start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
-    assert with_start == PARAMETER_DEFAULTS | {"u1": 0.0, "u2": 0.0}
+    assert with_start == PARAMETER_DEFAULTS | dict.fromkeys(("u1", "u2", "F_dist_Y", "F_dist_Z", "M_dist"), 0.0)
     with open_lander(version) as lander:
         lander.enter_initialization()
         reported = dict(zip(with_start, lander.get(*with_start), strict=True))

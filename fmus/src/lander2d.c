@@ -66,7 +66,8 @@ static double contact_function(const Parameters *p, const double *x) {
     return fmin(h_L, h_R) - p->h_contact;
 }
 
-/* State derivative: eq:dynamics with the applied (lagged, saturated) inputs, and the actuator lags. */
+/* State derivative: eq:dynamics with the applied (lagged, saturated) inputs and the disturbances, and the
+ * actuator lags. */
 static void derivatives(const ModelData *d, const double *x, double u1s, double u2s, double *dx) {
     const Parameters *p = &d->p;
     dx[X_Y] = x[X_VY];
@@ -75,6 +76,11 @@ static void derivatives(const ModelData *d, const double *x, double u1s, double 
     dx[X_VY] = -(x[X_U1A] / p->m) * sin(x[X_PHI]);
     dx[X_VZ] = (x[X_U1A] / p->m) * cos(x[X_PHI]) - p->g;
     dx[X_OMEGA] = x[X_U2A] / p->Ixx;
+    /* Disturbances act on the body as external force and moment; added only when set, so that an undisturbed
+     * landing computes exactly what it computed before these inputs existed. */
+    if (d->f_dist_Y != 0.0) dx[X_VY] += d->f_dist_Y / p->m;
+    if (d->f_dist_Z != 0.0) dx[X_VZ] += d->f_dist_Z / p->m;
+    if (d->m_dist != 0.0) dx[X_OMEGA] += d->m_dist / p->Ixx;
     dx[X_U1A] = p->tau_u1 > 0.0 ? (u1s - x[X_U1A]) / p->tau_u1 : 0.0;
     dx[X_U2A] = p->tau_u2 > 0.0 ? (u2s - x[X_U2A]) / p->tau_u2 : 0.0;
 }
@@ -319,6 +325,27 @@ static double *parameter_slot(ModelData *d, unsigned vr) {
     }
 }
 
+static double *input_slot(ModelData *d, unsigned vr) {
+    switch (vr) {
+        case VR_U1: return &d->u1;
+        case VR_U2: return &d->u2;
+        case VR_F_DIST_Y: return &d->f_dist_Y;
+        case VR_F_DIST_Z: return &d->f_dist_Z;
+        case VR_M_DIST: return &d->m_dist;
+        default: return NULL;
+    }
+}
+
+static const char *input_name(unsigned vr) {
+    switch (vr) {
+        case VR_U1: return "u1";
+        case VR_U2: return "u2";
+        case VR_F_DIST_Y: return "F_dist_Y";
+        case VR_F_DIST_Z: return "F_dist_Z";
+        default: return "M_dist";
+    }
+}
+
 Status model_get_real(const Model *mod, unsigned vr, double *value) {
     const ModelData *d = &mod->d;
     const Parameters *p = &d->p;
@@ -332,6 +359,9 @@ Status model_get_real(const Model *mod, unsigned vr, double *value) {
         case VR_TIME: *value = d->time; return ST_OK;
         case VR_U1: *value = d->u1; return ST_OK;
         case VR_U2: *value = d->u2; return ST_OK;
+        case VR_F_DIST_Y: *value = d->f_dist_Y; return ST_OK;
+        case VR_F_DIST_Z: *value = d->f_dist_Z; return ST_OK;
+        case VR_M_DIST: *value = d->m_dist; return ST_OK;
         case VR_T_CONTACT: *value = d->contact ? d->t_contact : 0.0; return ST_OK;
         case VR_Y_CONTACT: *value = d->contact ? d->x_contact[X_Y] : 0.0; return ST_OK;
         case VR_Z_CONTACT: *value = d->contact ? d->x_contact[X_Z] : 0.0; return ST_OK;
@@ -381,13 +411,13 @@ Status model_set_real(Model *mod, unsigned vr, double value) {
         *slot = value;
         return ST_OK;
     }
-    if (vr == VR_U1 || vr == VR_U2) {
+    double *input = input_slot(d, vr);
+    if (input) {
         if (!isfinite(value)) {
-            model_log(mod, ST_ERROR, "Input %s must be finite but is %g.", vr == VR_U1 ? "u1" : "u2", value);
+            model_log(mod, ST_ERROR, "Input %s must be finite but is %g.", input_name(vr), value);
             return ST_ERROR;
         }
-        if (vr == VR_U1) d->u1 = value;
-        else d->u2 = value;
+        *input = value;
         return ST_OK;
     }
     model_log(mod, ST_ERROR, "Variable with value reference %u cannot be set.", vr);

@@ -21,6 +21,9 @@ typedef enum {
     /* inputs */
     VR_U1 = 1,
     VR_U2 = 2,
+    VR_F_DIST_Y = 3, /* disturbances (optional contract inputs, default 0) */
+    VR_F_DIST_Z = 4,
+    VR_M_DIST = 5,
     /* parameters */
     VR_M = 10,
     VR_IXX = 11,
@@ -95,6 +98,9 @@ typedef struct {
 typedef struct {
     Parameters p;
     double u1, u2;      /* inputs as set by the master */
+    double f_dist_Y;    /* disturbance force along the world Y axis [N] (input, held over each step) */
+    double f_dist_Z;    /* disturbance force along the world Z axis (up) [N] */
+    double m_dist;      /* disturbance moment about the body x axis [N m], the sense of u2 */
     double x[N_STATES]; /* state at `time` */
     double start_time;  /* [s] */
     double time;        /* [s], set from the communication points, never accumulated */

@@ -13,7 +13,8 @@ A spec is a TOML file (format: docs/campaigns.md)::
     controller = { name = "indi" }
 
     [[dispersion]]
-    field = "plant.m"         # top-level key, or plant. / sensors. / controller. / limits. + key
+    field = "plant.m"         # top-level key, or plant. / sensors. / controller. / limits. + key,
+                              #   or an input signal's control point: "inputs.F_dist_Y.values[2]"
     kind = "normal"           # uniform (low, high) | normal (mean, std, [min, max]) | choice (values, [weights])
     mean = 1.0                #   | grid (values)
     std = 0.1
@@ -57,6 +58,7 @@ from ..cosim.scenario import (
     validate_scenario,
     with_controller_dir,
 )
+from ..cosim.signals import DISTURBANCES
 from ..monitors.requirements import BUILTIN
 from ..options import OPTIMIZERS, STOP_RULES
 from ..validation import Fields, env_limit, is_number, read_toml
@@ -72,11 +74,13 @@ KINDS = {
 """kind -> (required keys, optional keys)."""
 _COMMON_KEYS = ("field", "kind", "apply", "also")
 _TABLES = ("plant", "sensors", "controller", "limits")
-_NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", *_TABLES)
+_NOT_DISPERSIBLE = ("id", "description", "seed", "tags", "controller_dir", "inputs", *_TABLES)
 _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "requirements")
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
 _FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed", "runs")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
+INPUT_POINT = re.compile(rf"inputs\.(?P<signal>{'|'.join(DISTURBANCES)})\.values\[(?P<index>[0-9]{{1,4}})\]")
+"""A dispersed control point of an input signal (:mod:`~..cosim.signals`): ``inputs.F_dist_Y.values[2]``."""
 DRAWS_KEPT = 65_536
 """Most scenarios whose draws a campaign spec keeps (about 1 kB each): a larger campaign draws its reports'
 scenarios again."""
@@ -283,11 +287,13 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         if key in base:
             raise fields.fail(f"base.{key}", "set by the campaign per scenario (use campaign.seed)")
     dispersions = _dispersions(src, raw.get("dispersion", []))
+    base_scenario = validate_scenario(base, f"{src} [base]")
+    _check_input_points(src, base_scenario, dispersions)
     spec = CampaignSpec(
         source=src,
         base=base,
         dispersions=dispersions,
-        nominals=_nominals(src, validate_scenario(base, f"{src} [base]"), dispersions),
+        nominals=_nominals(src, base_scenario, dispersions),
         **_campaign_settings(fields.sub("campaign."), camp, path),
         **_output_settings(fields.sub("output."), output),
         falsify=_falsify_settings(fields, raw.get("falsify", {}), path),
@@ -440,9 +446,25 @@ def with_samples(spec: CampaignSpec, samples: int) -> CampaignSpec:
 
 
 # ----------------------------------------------------------------------------------------------- helpers
+def _check_input_points(src: str, base: Scenario, dispersions: tuple[Dispersion, ...]) -> None:
+    """Every ``inputs.<signal>.values[i]`` field names a control point the base scenario's signal has."""
+    for i, d in enumerate(dispersions):
+        for target in (d.field, *d.also):
+            point = INPUT_POINT.fullmatch(target)
+            if point is None:
+                continue
+            signal, index = base.inputs.get(point["signal"]), int(point["index"])
+            if signal is None or index >= len(signal.values):
+                has = "no such signal" if signal is None else f"{len(signal.values)} control points"
+                raise ConfigError(f"{src}: dispersion #{i + 1}: field {target!r}: the base scenario's "
+                                  f"[inputs.{point['signal']}] has {has} (give it times_s and values)")  # fmt: skip
+
+
 def _nominal(scenario: Scenario, field: str) -> float:
     table, _, key = field.partition(".")
-    if not key:
+    if (point := INPUT_POINT.fullmatch(field)) is not None:
+        value = scenario.inputs[point["signal"]].values[int(point["index"])]
+    elif not key:
         value = getattr(scenario, field)
     elif table == "plant":
         if key not in PLANT_OVERRIDABLE:
@@ -465,7 +487,9 @@ def _nominal(scenario: Scenario, field: str) -> float:
 
 def _set_field(data: dict[str, Any], field: str, value: Any) -> None:
     table, _, key = field.partition(".")
-    if key:
+    if (point := INPUT_POINT.fullmatch(field)) is not None:  # (a deep copy of the base: its lists are its own)
+        data["inputs"][point["signal"]]["values"][int(point["index"])] = value
+    elif key:
         data[table] = {**data.get(table, {}), key: value}
     else:
         data[field] = value
@@ -475,9 +499,15 @@ def _check_field(where: str, field: Any) -> str:
     if not isinstance(field, str) or not field:
         raise ConfigError(f"{where}: field: must be a string such as 'slope_deg' or 'plant.m' (got {field!r})")
     table, dot, key = field.partition(".")
+    if table == "inputs":
+        if INPUT_POINT.fullmatch(field) is None:
+            raise ConfigError(f"{where}: field {field!r}: an input signal's control point is "
+                              f"'inputs.<signal>.values[<i>]' with a signal of {', '.join(DISTURBANCES)}")  # fmt: skip
+        return field
     if dot:
         if table not in _TABLES or not key or "." in key:
-            raise ConfigError(f"{where}: field {field!r}: tables are {', '.join(_TABLES)} (e.g. 'plant.m')")
+            raise ConfigError(f"{where}: field {field!r}: tables are {', '.join(_TABLES)} (e.g. 'plant.m'), "
+                              "or inputs.<signal>.values[<i>]")  # fmt: skip
         return field
     allowed = [f for f in SCENARIO_FIELDS if f not in _NOT_DISPERSIBLE]
     if field not in allowed:

@@ -20,6 +20,7 @@ from .mapping import (
     APPLIED,
     CONTACT_VALUES,
     CONTRACT_NAMES,
+    DISTURBANCE_INPUTS,
     GEOMETRY,
     INPUTS,
     PARAMETERS,
@@ -51,7 +52,7 @@ def conversion_text(binding: Binding) -> str:
         return ""
     read = f"read: contract = FMU {_affine(binding.scale, binding.offset)}"
     write = f"set: FMU = contract {_affine(*binding.to_fmu_affine())}"
-    if binding.contract in INPUTS:
+    if binding.contract in INPUTS or binding.contract in DISTURBANCE_INPUTS:
         return f" ({write})"
     if binding.contract in PARAMETERS and not binding.fixed:
         return f" ({write}; {read})"
@@ -59,7 +60,8 @@ def conversion_text(binding: Binding) -> str:
 
 
 def _bound(b: Binding) -> str:
-    arrow = "->" if b.contract in INPUTS else "<->" if b.contract in PARAMETERS and not b.fixed else "<-"
+    written = b.contract in INPUTS or b.contract in DISTURBANCE_INPUTS
+    arrow = "->" if written else "<->" if b.contract in PARAMETERS and not b.fixed else "<-"
     unit = "Boolean" if b.boolean else f"unit {b.unit}" if b.unit else "no unit declared"
     extras = (", automatic" if b.automatic else "") + (", fixed: the plant's own value, read back" if b.fixed else "")
     return f"{arrow} {b.fmu_name} [vr {b.value_reference}]{conversion_text(b)}, {unit}{extras}"
@@ -78,6 +80,8 @@ def _unbound(name: str, binding: PlantBinding, handled: set[str]) -> str:
         return f"not bound: scenario keys {', '.join(keys)} will be refused" if keys else "not bound (unused)"
     if name in _RUNNER_DOES:
         return f"not bound: handled by the runner ({_RUNNER_DOES[name]})"
+    if name in DISTURBANCE_INPUTS:
+        return f"not bound: scenarios setting a non-zero [inputs.{name}] will be refused"
     return "not bound"
 
 

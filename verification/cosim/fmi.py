@@ -18,6 +18,7 @@ import ctypes
 import itertools
 import logging
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -80,8 +81,8 @@ class FMUIdentity:
 @dataclass(frozen=True)
 class NativeCalls:
     """What a native loop needs to step one instance: the FMI version, the instance handle, the addresses of
-    set Real, doStep, get Real and get Boolean (FMI 3: the Float64 calls), and the value references of the two
-    inputs, the Real reads and the Boolean reads."""
+    set Real, doStep, get Real and get Boolean (FMI 3: the Float64 calls), and the value references of the
+    inputs (u1, u2, then any disturbance inputs), the Real reads and the Boolean reads."""
 
     fmi_version: int
     instance: int
@@ -97,7 +98,7 @@ class FMUInstance:
     def __init__(
         self,
         fmu: FMUIdentity,
-        input_vrs: tuple[int, int],
+        input_vrs: tuple[int, ...],
         read_vrs: tuple[int, ...],
         bool_vrs: tuple[int, ...] = (),
         instance_name: str = "plant",
@@ -116,8 +117,9 @@ class FMUInstance:
             raise FMUError(f"{fmu_path}: cannot load/instantiate the FMU: {reason}{self.last_messages()}") from None
         self.initialized = False
         self._fresh = True
-        self._vr_in = (ctypes.c_uint * 2)(*input_vrs)
-        self._val_in = (ctypes.c_double * 2)()
+        self._vr_in = (ctypes.c_uint * len(input_vrs))(*input_vrs)
+        self._val_in = (ctypes.c_double * len(input_vrs))()
+        """The inputs set every step: u1, u2, then any disturbance inputs (held until :meth:`set_disturbances`)."""
         self._vr_read = (ctypes.c_uint * len(read_vrs))(*read_vrs)
         self._n_read = len(read_vrs)
         self.reals = (ctypes.c_double * len(read_vrs))()
@@ -125,7 +127,7 @@ class FMUInstance:
         self._n_bool = len(bool_vrs)
         self.bools = ((ctypes.c_bool if fmi_version == 3 else ctypes.c_int) * max(1, len(bool_vrs)))()
         # Hot-path calls: complete argument tuples built once over the buffers above (FMI 3 also passes nValues).
-        comp, n_in, n_read, n_bool = (ctypes.c_void_p(self._comp), ctypes.c_size_t(2),
+        comp, n_in, n_read, n_bool = (ctypes.c_void_p(self._comp), ctypes.c_size_t(len(input_vrs)),
                                       ctypes.c_size_t(self._n_read), ctypes.c_size_t(self._n_bool))  # fmt: skip
         v3 = fmi_version == 3
         self._set_args = (comp, self._vr_in, n_in, self._val_in, *((n_in,) if v3 else ()))
@@ -226,8 +228,10 @@ class FMUInstance:
 
     # ---------------------------------------------------------------- run lifecycle
     def begin(self, parameters: dict[int, float], start_time: float) -> None:
-        """Reset (if used before), set parameters, enter initialisation mode at ``start_time``."""
+        """Reset (if used before), set parameters, enter initialisation mode at ``start_time``; the disturbance
+        inputs back to 0."""
         self.messages.clear()
+        self.set_disturbances([0.0] * (len(self._val_in) - 2))
         if not self._fresh:
             self._lifecycle("reset", self._fmu.reset)
         self._fresh = False
@@ -255,6 +259,12 @@ class FMUInstance:
         status = self._set_real(*self._set_args)
         if status:
             self._check(status, "set inputs")
+
+    def set_disturbances(self, values: Sequence[float]) -> None:
+        """The disturbance inputs (FMU units, in the order of the input value references after u1 and u2) the
+        next :meth:`set_inputs` sends, and every one after it until changed."""
+        for i, value in enumerate(values, start=2):
+            self._val_in[i] = value
 
     def do_step(self, t: float, h: float) -> None:
         if self.fmi_version == 2:

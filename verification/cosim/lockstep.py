@@ -33,9 +33,10 @@ from ...controller.config import CommonConfig
 from ...controller.lockstep import LockstepController, LockstepIndi, LockstepPid, batch_key
 from ..executors import mark_phase
 from .batch_step import BatchStep
+from .mapfile import DISTURBANCE_INPUTS
 from .mapping import REAL_OUTPUTS, ROW_INDEX
 from .plant import Plant
-from .runner import End, check_parameters_reachable, envelope_reason, finish_landing
+from .runner import End, check_plant_reaches, envelope_reason, finish_landing
 from .scenario import Scenario
 from .sensor_batch import SensorBatch
 from .trace import MEASUREMENT_COLUMNS, Trace
@@ -180,6 +181,12 @@ class _Batch:
         of a batch of K slots costs about what a step of K / 16 landings alone costs)."""
         self.recorded = _Rows(s, len(ctrl.signal_names))
         self.stepper: BatchStep | None = None
+        self.disturbances: list[np.ndarray | None] = [None] * s
+        """Each slot's landing's disturbance inputs per step, in the plant's input order after u1 and u2
+        (:meth:`.scenario.Scenario.disturbance_table`; None: it sets none)."""
+        self.disturbed = np.zeros(s, dtype=bool)
+        """Slots whose landing sets disturbance inputs."""
+        self._disturbance_columns = [DISTURBANCE_INPUTS.index(n) for n in plants[0].binding.disturbances]
 
     def end(self, mask: np.ndarray, rows: np.ndarray | int, reason: str, detail: Any = "") -> None:
         """End the landings flying in the slots of ``mask`` with ``reason`` (``detail``: a text, or a function of
@@ -211,9 +218,16 @@ class _Batch:
             self.sensed[slot] = j
         u1, u2 = (float(u[slot]) for u in self.ctrl.initial_command())
         self.holds[slot], self.k[slot] = j, 0
+        table = scenario.disturbance_table() if scenario.inputs else None
+        self.disturbances[slot] = None if table is None else table[:, self._disturbance_columns]
+        self.disturbed[slot] = table is not None
+        if self.stepper is not None:
+            self.stepper.inputs[slot, 2:] = 0.0  # (the slot's last landing may have set some)
         try:
-            check_parameters_reachable(scenario, plant.binding)
+            check_plant_reaches(scenario, plant.binding)
             plant.begin(params, 0.0)
+            if table is not None:
+                plant.set_disturbances(table[0])
             plant.set_inputs(u1, u2)
             plant.end_initialization()
             self.first_touchdown[slot] = plant.read(0.0)
@@ -328,6 +342,15 @@ def _check_commands(batch: _Batch, u1: np.ndarray, u2: np.ndarray, t_s: np.ndarr
                                                          f"{float(u2[i])} at t = {float(t_s[i]):g} s")  # fmt: skip
 
 
+def _set_disturbances(batch: _Batch, stepping: np.ndarray) -> None:
+    """The disturbance inputs of the stepping slots for their next step (zero for landings that set none)."""
+    if not batch.disturbed.any():
+        return
+    inputs, tables = batch.stepper.inputs, batch.disturbances
+    for i in np.flatnonzero(batch.disturbed & stepping):
+        inputs[i, 2:] = tables[i][batch.k[i]]
+
+
 def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
     """The master loop over the slots: set -> doStep -> read -> envelope -> measure -> control, each landing at
     its own step, until no landing waits and at most :attr:`_Batch.cut` fly (the slots without a flying landing
@@ -343,6 +366,7 @@ def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
             stepping = batch.flying & ~starting
             stepper.active[:] = stepping
             stepper.inputs[:, 0], stepper.inputs[:, 1] = u1, u2
+            _set_disturbances(batch, stepping)
             stepper.times_s[:] = batch.k * dt
             if stepping.any() and stepper.step(dt):
                 batch.end(stepping & (stepper.active == 0), batch.k + 1, "fmi_error", lambda i: str(stepper.error(i)))

@@ -27,6 +27,8 @@ from ...fmus.variables import VARIABLES
 from ..validation import Fields, read_toml
 
 INPUTS = ("u1", "u2")
+DISTURBANCE_INPUTS = ("F_dist_Y", "F_dist_Z", "M_dist")
+"""Optional contract inputs: disturbance forces (world Y, Z) and moment (body x), default 0 (docs/plant.md)."""
 STATES = ("Y", "Z", "phi", "vY", "vZ", "omega")
 REQUIRED = (*INPUTS, *STATES)
 """Contract names every plant must bind (docs/plant.md): the inputs and the six states."""

@@ -27,6 +27,7 @@ from ...fmus.build import platform_binary_dir
 from ...fmus.variables import BY_NAME
 from .fmi import FMUIdentity
 from .mapfile import (
+    DISTURBANCE_INPUTS,
     INPUTS,
     PARAMETERS,
     REQUIRED,
@@ -53,7 +54,7 @@ CONTACT_VALUES = (
 REAL_OUTPUTS = (*STATES, *GEOMETRY, *APPLIED)
 #: Position of each Real output in a contract row (the plant's read buffer, a trace's plant columns).
 ROW_INDEX = {name: i for i, name in enumerate(REAL_OUTPUTS)}
-CONTRACT_NAMES = (*INPUTS, *REAL_OUTPUTS, *CONTACT_VALUES, "contact", *PARAMETERS)
+CONTRACT_NAMES = (*INPUTS, *DISTURBANCE_INPUTS, *REAL_OUTPUTS, *CONTACT_VALUES, "contact", *PARAMETERS)
 
 _READABLE = {"output", "local"}
 _CAUSALITY = {"input": {"input"}, "parameter": {"parameter"}, "fixed": {"parameter", "calculatedParameter",
@@ -128,9 +129,15 @@ class PlantBinding:
         return self.identity.path
 
     @property
-    def input_vrs(self) -> tuple[int, int]:
-        """Value references of the inputs (u1, u2), in the order the FMI adapter sets them."""
-        return self.bindings["u1"].value_reference, self.bindings["u2"].value_reference
+    def disturbances(self) -> tuple[str, ...]:
+        """The disturbance inputs the plant binds (contract order; the others it cannot take)."""
+        return tuple(n for n in DISTURBANCE_INPUTS if n in self.bindings)
+
+    @property
+    def input_vrs(self) -> tuple[int, ...]:
+        """Value references of the inputs the FMI adapter sets every step, in this order: u1, u2, then the
+        bound disturbance inputs (:attr:`disturbances`)."""
+        return tuple(self.bindings[n].value_reference for n in (*INPUTS, *self.disturbances))
 
     @property
     def real_outputs(self) -> tuple[str, ...]:
@@ -189,7 +196,7 @@ def _read_description(fmu_path: Path):
 
 
 def _role(contract: str, fixed: bool = False) -> str:
-    if contract in INPUTS:
+    if contract in INPUTS or contract in DISTURBANCE_INPUTS:
         return "input"
     if contract in PARAMETERS:
         return "fixed" if fixed else "parameter"

@@ -25,6 +25,7 @@ import numpy as np
 
 from .fmi import FMUInstance
 from .freeflight import FreeFlight, camera_geometry
+from .mapfile import DISTURBANCE_INPUTS
 from .mapping import (
     APPLIED,
     CONTACT_VALUES,
@@ -61,7 +62,7 @@ class Plant:
                               else CONTACT_FLAG if binding.has_contact else CONTACT_NONE)  # fmt: skip
         self._builtin_like = self._direct and self._contact_mode == CONTACT_VALUES_MODE
         """The FMU's buffer is the row and its Boolean flag and contact values tell the touchdown (Lander2D)."""
-        self._inputs_identity = b["u1"].is_identity() and b["u2"].is_identity()
+        self._inputs_identity = all(b[n].is_identity() for n in ("u1", "u2", *binding.disturbances))
         (self._a1, self._b1), (self._a2, self._b2) = b["u1"].to_fmu_affine(), b["u2"].to_fmu_affine()
         self._own_row = (ctypes.c_double * _N)()
         self._conv = [(ROW_INDEX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
@@ -70,6 +71,8 @@ class Plant:
         self._applied_missing = [ROW_INDEX[n] for n in APPLIED if n not in b]
         self._contact_vrs = [b[n].value_reference for n in CONTACT_VALUES if n in b]
         self._parameters = [b[n] for n in PARAMETERS if n in b]
+        self._disturbances = [(DISTURBANCE_INPUTS.index(n), *b[n].to_fmu_affine()) for n in binding.disturbances]
+        """(index in a contract disturbance row, a, b) of each bound disturbance input: fmu = a x contract + b."""
         self.alpha = 0.0
         self.b_c = 0.0
         self._h_contact = 0.0
@@ -142,6 +145,12 @@ class Plant:
         self._u = (u1, u2)
         self._instance.set_inputs(u1 * self._a1 + self._b1, u2 * self._a2 + self._b2)
 
+    def set_disturbances(self, row: np.ndarray) -> None:
+        """The disturbance inputs (contract units, :data:`~.mapfile.DISTURBANCE_INPUTS` order) for the steps
+        from the next :meth:`set_inputs` on; the plant's unbound ones are not set (a scenario setting one
+        non-zero is refused before it flies, :func:`~.runner.check_plant_reaches`)."""
+        self._instance.set_disturbances([float(row[j]) * a + b for j, a, b in self._disturbances])
+
     def do_step(self, t: float, h: float) -> None:
         self._instance.do_step(t, h)
 
@@ -192,9 +201,10 @@ class Plant:
     @property
     def batchable(self) -> bool:
         """Whether landings on this plant may fly in lockstep batches: the FMU's read buffer is the contract row
-        and its flag and contact values tell the touchdown (Lander2D-like), so a batch needs no per-landing
-        conversion or touchdown location (:mod:`.lockstep`), and the FMU may be instantiated more than once."""
-        return self._builtin_like and not self.binding.once_per_process
+        and its flag and contact values tell the touchdown (Lander2D-like), its inputs take contract units, so a
+        batch needs no per-landing conversion or touchdown location (:mod:`.lockstep`), and the FMU may be
+        instantiated more than once."""
+        return self._builtin_like and self._inputs_identity and not self.binding.once_per_process
 
     @property
     def instance(self) -> FMUInstance:

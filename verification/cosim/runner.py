@@ -36,6 +36,7 @@ from ...controller import CONTROLLERS, CommonConfig, make_controller
 from ...controller.base import Controller, Measurements
 from ..executors import mark_phase
 from .flown import flown_parameters, parameters_of_keys
+from .mapfile import DISTURBANCE_INPUTS
 from .mapping import REAL_OUTPUTS, ROW_INDEX, PlantBinding
 from .metrics import compute_metrics
 from .plant import Plant
@@ -150,9 +151,15 @@ def checked(ctrl: Controller, name: str | None = None) -> Controller:
     return CheckedController(ctrl, name or f"{type(ctrl).__module__}:{type(ctrl).__qualname__}")
 
 
-def check_parameters_reachable(scenario: Scenario, binding: PlantBinding) -> None:
+def check_plant_reaches(scenario: Scenario, binding: PlantBinding) -> None:
     """Raise ConfigError naming the scenario keys the user wrote that need a parameter the plant lacks, or one
-    the mapping declares ``fixed`` (the plant keeps its own value)."""
+    the mapping declares ``fixed`` (the plant keeps its own value), or a non-zero disturbance signal on an input
+    the plant does not have."""
+    unbound = [name for name, signal in scenario.inputs.items() if signal.nonzero and not binding.has(name)]
+    if unbound:
+        raise ConfigError(f"scenario {scenario.id}: the plant {binding.fmu_path.name} has no disturbance input "
+                          f"{', '.join(unbound)} for [inputs.{unbound[0]}]; map it in the mapping file or remove "
+                          "the signal")  # fmt: skip
     keys = scenario.explicit_keys()
     fixed = {key: names for key in keys if (names := [n for n in PARAMETERS_OF_KEY[key] if n in binding.fixed])}
     if fixed:
@@ -242,7 +249,7 @@ def run_scenario(scenario: Scenario, plant: Plant, controller: Controller | None
     """Fly one landing; return its trace (columns, events, metrics). Never raises for a failed landing."""
     ctrl = checked(controller) if controller is not None else controller_for(scenario)
     params = scenario.plant_parameters()
-    check_parameters_reachable(scenario, plant.binding)
+    check_plant_reaches(scenario, plant.binding)
     recorder = RowRecorder(scenario.n_steps)
     end = End()
     user = isinstance(ctrl, CheckedController)
@@ -300,7 +307,10 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
     lim = scenario.limits
     phi_lim, drift_lim, h_lim = math.radians(lim["max_abs_phi_deg"]), lim["max_abs_drift_m"], lim["max_height_m"]
     m = Measurements()
+    disturbances = scenario.disturbance_table()
     plant.begin(params, t0)
+    if disturbances is not None:
+        plant.set_disturbances(disturbances[0])
     plant.set_inputs(*initial_command(ctrl, params))
     plant.end_initialization()
     end.touchdown = plant.read(t0)
@@ -333,6 +343,8 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
             if not (math.isfinite(u1) and math.isfinite(u2)):
                 end.reason, end.detail = "non_finite", f"controller returned u1 = {u1}, u2 = {u2} at t = {t:g} s"
                 return
+            if disturbances is not None:
+                plant.set_disturbances(disturbances[k])
             plant.set_inputs(u1, u2)
     if end.touchdown:
         end.reason = "touchdown"
@@ -366,6 +378,9 @@ def assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float
     cols: dict[str, np.ndarray] = {"t": t, **recorder.plant_columns(), "contact": contact_col}
     cols |= {"setpoint": np.full(n, scenario.setpoint_per_s), "alpha": np.full(n, params["alpha"])}
     cols |= recorder.io_columns()
+    disturbances = scenario.disturbance_table()
+    if disturbances is not None:  # the disturbance flown over each row's step (columns only where there is one)
+        cols |= {name: disturbances[:n, j].copy() for j, name in enumerate(DISTURBANCE_INPUTS)}
     for name, column in recorder.signal_columns(tuple(ctrl.signal_names)).items():
         cols.setdefault(name, column)  # a user's controller cannot shadow the standard columns
     cols |= derived_columns(cols)

@@ -3,7 +3,8 @@
 Top-level keys carry their unit in the name (see ``SCENARIO_FIELDS``); tables ``[plant]`` (contract parameter
 overrides, SI), ``[sensors]`` (see ``slopeland.verification.cosim.sensors``), ``[controller]`` (``name`` plus the
 controller's own settings, including its own model parameters, kept separate from the plant's so mismatch can be
-studied) and ``[limits]`` (stop conditions). Every field is validated with a message naming the file, key and
+studied), ``[limits]`` (stop conditions) and ``[inputs]`` (time-varying disturbance inputs through control
+points, :mod:`.signals`). Every field is validated with a message naming the file, key and
 allowed range; unknown keys are errors.
 """
 
@@ -16,10 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slopeland.errors import ConfigError
 
 from ...fmus.variables import BY_NAME, PARAMETER_DEFAULTS
 from ..validation import Fields, env_limit, read_toml
+from .signals import InputSignal, disturbance_table, validate_inputs
 
 _INF = math.inf
 #: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields.
@@ -46,6 +50,7 @@ SCENARIO_FIELDS = (
     "sensors",
     "controller",
     "limits",
+    "inputs",
 )
 
 #: Plant contract parameters a scenario may override in [plant] (initial state and slope come from the top level).
@@ -118,12 +123,19 @@ class Scenario:
     limits: dict[str, float]
     data: dict[str, Any] = field(repr=False, compare=False)
     controller_dir: str = ""
+    inputs: dict[str, InputSignal] = field(default_factory=dict)
+    """The time-varying plant inputs (``[inputs]``: the disturbances, :mod:`.signals`), by contract name."""
     """Folder searched for a ``module:Class`` controller's module (the loader sets the scenario file's folder)."""
 
     @property
     def controller_search_dirs(self) -> tuple[str, ...]:
         """Where a ``module:Class`` controller is looked for beyond ``sys.path`` (:func:`_search_dirs_for`)."""
         return _search_dirs_for(self.controller_dir)
+
+    def disturbance_table(self) -> np.ndarray | None:
+        """The disturbance inputs flown over each control step (:func:`.signals.disturbance_table`), None
+        when the scenario sets none."""
+        return disturbance_table(self.inputs, self.step_s, self.n_steps)
 
     @property
     def alpha_rad(self) -> float:
@@ -214,9 +226,9 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         raise fields.fail("controller.setpoint_per_s", "set the setpoint at the top level")
     controller_dir = fields.string("controller_dir", raw["controller_dir"]) if "controller_dir" in raw else ""
     _check_controller(source, name, controller, numbers["setpoint_per_s"], _search_dirs_for(controller_dir))
-    tables = {key: fields.table(key, raw.get(key)) for key in ("plant", "sensors", "limits")}
+    tables = {key: fields.table(key, raw.get(key)) for key in ("plant", "sensors", "limits", "inputs")}
     data = {
-        **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits")},
+        **{k: v for k, v in raw.items() if k not in ("plant", "sensors", "controller", "limits", "inputs")},
         "id": scenario_id,
         "seed": seed,
         "tags": tags,
@@ -224,6 +236,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         "sensors": tables["sensors"],
         "controller": {"name": name, **controller},
         "limits": tables["limits"],
+        **({"inputs": tables["inputs"]} if tables["inputs"] else {}),
     }
     sensors = validate_sensors(tables["sensors"], source)
     check_oracles(name, sensors, source)
@@ -240,6 +253,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         limits=_validate_limits(fields.sub("limits."), tables["limits"]),
         data=data,
         controller_dir=controller_dir,
+        inputs=validate_inputs(fields.sub("inputs."), tables["inputs"]),
     )
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from ...controller.outputs import divergence_outputs
 from ...fmus.variables import BY_NAME
 from ..jsondata import dumps
+from .mapfile import DISTURBANCE_INPUTS
 from .mapping import REAL_OUTPUTS
 
 MetricValue = float | int | bool | str | None
@@ -41,7 +42,7 @@ class Column:
     name: str
     unit: str
     meaning: str
-    group: str  # "time" | "plant" | "scenario" | "measurement" | "command" | "derived"
+    group: str  # "time" | "plant" | "scenario" | "measurement" | "command" | "input" | "derived"
 
 
 MEASUREMENT_COLUMNS: tuple[Column, ...] = (
@@ -75,6 +76,16 @@ COLUMNS: tuple[Column, ...] = (
     *MEASUREMENT_COLUMNS,
     Column("u1", "N", "thrust command returned by the controller", "command"),
     Column("u2", "N.m", "roll moment command returned by the controller", "command"),
+    *(
+        Column(
+            n,
+            BY_NAME[n].unit,
+            f"{BY_NAME[n].description.removesuffix(' (default 0)')}, held over the step; "
+            "only in traces of scenarios with [inputs]",
+            "input",
+        )
+        for n in DISTURBANCE_INPUTS
+    ),
     *DERIVED_COLUMNS,
 )
 UNITS: dict[str, str] = {c.name: c.unit for c in COLUMNS}

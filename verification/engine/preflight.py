@@ -53,12 +53,12 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     """
     from ..cosim.mapping import bind_plant
     from ..cosim.probe import probe_fmu
-    from ..cosim.runner import check_parameters_reachable
+    from ..cosim.runner import check_plant_reaches
 
     binding = bind_plant(fmu_path, map_path)
     scenarios = list(scenarios)
     for scenario in scenarios:  # a parameter the plant cannot take is refused before the plant is flown at all
-        check_parameters_reachable(scenario, binding)
+        check_plant_reaches(scenario, binding)
     report = probe_fmu(binding)
     made = controller_signals(scenarios, timeout_s)
     if requirements:  # (none, as for a ``run`` without ``--check``: the monitors are not imported)
