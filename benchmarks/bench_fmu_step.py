@@ -323,7 +323,7 @@ class Batch:
             inst.end_initialization()
         self.batch = BatchStep(self.instances)
         assert self.batch.reals.shape == (k, 17)
-        self.batch.inputs[:] = (HOVER_N, 0.0)
+        self.batch.inputs[:, :2] = (HOVER_N, 0.0)  # (the disturbance inputs stay 0)
         self.k = k
         self.step_index = 0
 

@@ -198,3 +198,15 @@ def test_a_campaign_field_naming_a_missing_control_point_is_refused(tmp_path, fi
     with pytest.raises(ConfigError, match=message) as err:
         load_campaign(path)
     assert "\n" not in str(err.value) and str(err.value).startswith(str(path))
+
+
+@pytest.mark.parametrize("command", ["campaign", "falsify"])
+def test_a_spec_dispersing_an_input_the_plant_lacks_is_refused_before_anything_flies(slopeland, tmp_path, command):
+    plant = build_contractplant(tmp_path, "values", 2)
+    path = tmp_path / "c.toml"
+    path.write_text(CAMPAIGN.format(field="inputs.F_dist_Z.values[1]"))
+    done = slopeland(command, path, "--plant", plant, "--out", tmp_path / "out")
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "ContractLander.fmu" in lines[0] and "has no disturbance input F_dist_Z" in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -98,7 +98,9 @@ def check_inputs(opts: CampaignOptions, fmu_path: Path) -> Checked:
             continue  # an invalid draw is that scenario's error, recorded in the sweep
     if not scenarios:
         spec.scenario(0)  # raises with the reason
-    plant = preflight(scenarios, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
+    plant = preflight(
+        scenarios, requirements, fmu_path, opts.map_path, timeout_s=timeout_s, signals=spec.dispersed_signals
+    )
     check_pairs(requirements, scenarios, sources)
     inputs = RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi)
     return Checked(spec, requirements, inputs, timeout_s, plant, tuple(r.id for r in requirements) if opts.only else ())

@@ -222,6 +222,12 @@ class CampaignSpec:
         data["description"] = description
         return data
 
+    @property
+    def dispersed_signals(self) -> tuple[str, ...]:
+        """The input signals whose control points the spec disperses (the plant must have those inputs)."""
+        points = (INPUT_POINT.fullmatch(f) for d in self.dispersions for f in (d.field, *d.also))
+        return tuple(dict.fromkeys(p["signal"] for p in points if p is not None))
+
     def sensor_seed(self, k: int) -> int:
         """Seed of scenario k's sensor layer."""
         return self._drawn(k)[1]

@@ -39,8 +39,8 @@ class PlantCheck:
 
 
 def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path, map_path: Path | None, *,
-              check_tags: bool = True, timeout_s: float | None = DEFAULT_TIME_LIMIT_S,
-              quiet: bool = False) -> PlantCheck:  # fmt: skip
+              check_tags: bool = True, timeout_s: float | None = DEFAULT_TIME_LIMIT_S, quiet: bool = False,
+              signals: Iterable[str] = ()) -> PlantCheck:  # fmt: skip
     """Check specs, controllers and plant binding before anything flies (raises SlopelandError).
 
     The FMU is loaded, initialised with the nominal start values and flown through the conformance manoeuvres
@@ -49,8 +49,11 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     (:func:`controller_signals`, ``timeout_s`` each; None: not at all); when one cannot be made there, the
     requirements' signals are not checked against it (its scenarios end as errors with the reason).
     ``check_tags=False`` accepts requirement tags no scenario has (one run checked alone: they do not apply).
-    The plant's warnings are printed on stderr (one line each) unless ``quiet``.
+    The plant's warnings are printed on stderr (one line each) unless ``quiet``. ``signals``: the input signals
+    the run may set non-zero beyond ``scenarios`` (a spec's dispersed control points), which the plant must have.
     """
+    from slopeland.errors import ConfigError
+
     from ..cosim.mapping import bind_plant
     from ..cosim.probe import probe_fmu
     from ..cosim.runner import check_plant_reaches
@@ -59,6 +62,11 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     scenarios = list(scenarios)
     for scenario in scenarios:  # a parameter the plant cannot take is refused before the plant is flown at all
         check_plant_reaches(scenario, binding)
+    missing = [name for name in signals if not binding.has(name)]
+    if missing:
+        raise ConfigError(f"{fmu_path}: the plant has no disturbance input {', '.join(missing)}, which the spec "
+                          f"disperses (inputs.{missing[0]}.values[...]); map it in the mapping file or remove "
+                          "those dispersions")  # fmt: skip
     report = probe_fmu(binding)
     made = controller_signals(scenarios, timeout_s)
     if requirements:  # (none, as for a ``run`` without ``--check``: the monitors are not imported)

@@ -157,7 +157,9 @@ def prepare(opts: FalsifyOptions, fmu_path: Path) -> Falsification:
     selected = _select(requirements, opts.only, tuple(spec.base.get("tags", ())), _signals(centres, timeout_s))
     targets = [Target.combined(selected)] if opts.combined else [Target.single(r) for r in selected]
     starts = _starts(opts.seed_from, spec, space, targets, optimizer)
-    plant = preflight(centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s)
+    plant = preflight(
+        centres, requirements, fmu_path, opts.map_path, timeout_s=timeout_s, signals=spec.dispersed_signals
+    )
     return Falsification(
         spec=spec, space=space, requirements=requirements, selected=selected, targets=targets,
         inputs=RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi),
