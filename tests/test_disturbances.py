@@ -210,3 +210,47 @@ def test_a_spec_dispersing_an_input_the_plant_lacks_is_refused_before_anything_f
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "ContractLander.fmu" in lines[0] and "has no disturbance input F_dist_Z" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------- sensor settings over time
+def _flown(raw):
+    scenario = validate_scenario({"h0_m": 4.0, "duration_s": 30.0, "seed": 9, **raw})
+    return run_scenario(scenario, get_plant(ensure_fmu(3)))
+
+
+def test_a_constant_sensor_signal_measures_what_the_sensor_setting_measures():
+    sensors = {"camera_rate_hz": 30.0, "div_noise_std_per_s": 0.02}
+    fixed = _flown({"sensors": {**sensors, "camera_delay_s": 0.047, "dropout_prob": 0.2}})
+    signalled = _flown({"sensors": sensors, "inputs": {"camera_delay_s": signal([0.047], [0.0]),
+                                                       "dropout_prob": signal([0.2], [0.0])}})  # fmt: skip
+    for name in ("meas_div_L", "meas_div_R", "meas_ventral_flow", "Z", "u1"):
+        np.testing.assert_array_equal(signalled.columns[name], fixed.columns[name], err_msg=name)
+
+
+def test_the_camera_delay_and_the_dropout_rate_follow_their_signals():
+    # The delay steps from 0 to 0.1 s at t = 2 s: before, each measurement is that step's truth; after, the truth
+    # of 10 steps earlier. The loss probability is 0 until 3 s and 0.99 after: frames stop coming.
+    trace = _flown({"inputs": {"camera_delay_s": signal([0.0, 0.1], [0.0, 2.0], "constant"),
+                               "dropout_prob": signal([0.0, 0.99], [0.0, 3.0], "constant")}})  # fmt: skip
+    measured, truth = trace.columns["meas_div_L"], trace.columns["div_L"]
+    np.testing.assert_array_equal(measured[:200], truth[:200])
+    np.testing.assert_array_equal(measured[200:300], truth[190:290])
+    after = np.diff(measured[300:])
+    assert len(after) > 100 and (after == 0.0).mean() > 0.95  # (about 1 % of the frames still arrive)
+
+
+def test_sensor_signals_are_checked_and_set_in_one_place():
+    with pytest.raises(ConfigError, match=r"inputs\.dropout_prob\.values\[1\]: must be in \[0, 1\) \(got 1\.0\)"):
+        validate_scenario({"inputs": {"dropout_prob": signal([0.0, 1.0])}})
+    with pytest.raises(ConfigError, match=r"inputs\.camera_delay_s\.values\[0\]: must be in \[0, 10\]"):
+        validate_scenario({"inputs": {"camera_delay_s": signal([-0.01])}})
+    with pytest.raises(ConfigError, match=r"inputs\.camera_delay_s: sensors\.camera_delay_s is set too"):
+        validate_scenario({"sensors": {"camera_delay_s": 0.01}, "inputs": {"camera_delay_s": signal([0.02])}})
+
+
+def test_landings_with_sensor_signals_fly_alone_and_need_no_plant_input(tmp_path):
+    from slopeland.verification.cosim.lockstep import group_key
+
+    varying = validate_scenario({"inputs": {"dropout_prob": signal([0.0, 0.3])}})
+    assert group_key(varying) is None and group_key(validate_scenario({})) is not None
+    check_plant_reaches(varying, bind_plant(build_contractplant(tmp_path, "values", 2)))

@@ -58,7 +58,7 @@ from ..cosim.scenario import (
     validate_scenario,
     with_controller_dir,
 )
-from ..cosim.signals import DISTURBANCES
+from ..cosim.signals import SIGNALS
 from ..monitors.requirements import BUILTIN
 from ..options import OPTIMIZERS, STOP_RULES
 from ..validation import Fields, env_limit, is_number, read_toml
@@ -79,7 +79,7 @@ _CAMPAIGN_KEYS = ("name", "description", "samples", "seed", "time_limit_s", "req
 _OUTPUT_KEYS = ("keep_worst", "keep_failures", "recordings")
 _FALSIFY_KEYS = ("requirements", "budget", "optimizer", "stop", "seed", "noise_seed", "runs")
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
-INPUT_POINT = re.compile(rf"inputs\.(?P<signal>{'|'.join(DISTURBANCES)})\.values\[(?P<index>[0-9]{{1,4}})\]")
+INPUT_POINT = re.compile(rf"inputs\.(?P<signal>{'|'.join(SIGNALS)})\.values\[(?P<index>[0-9]{{1,4}})\]")
 """A dispersed control point of an input signal (:mod:`~..cosim.signals`): ``inputs.F_dist_Y.values[2]``."""
 DRAWS_KEPT = 65_536
 """Most scenarios whose draws a campaign spec keeps (about 1 kB each): a larger campaign draws its reports'
@@ -224,7 +224,7 @@ class CampaignSpec:
 
     @property
     def dispersed_signals(self) -> tuple[str, ...]:
-        """The input signals whose control points the spec disperses (the plant must have those inputs)."""
+        """The input signals whose control points the spec disperses (the plant must have the disturbance ones)."""
         points = (INPUT_POINT.fullmatch(f) for d in self.dispersions for f in (d.field, *d.also))
         return tuple(dict.fromkeys(p["signal"] for p in points if p is not None))
 
@@ -508,7 +508,7 @@ def _check_field(where: str, field: Any) -> str:
     if table == "inputs":
         if INPUT_POINT.fullmatch(field) is None:
             raise ConfigError(f"{where}: field {field!r}: an input signal's control point is "
-                              f"'inputs.<signal>.values[<i>]' with a signal of {', '.join(DISTURBANCES)}")  # fmt: skip
+                              f"'inputs.<signal>.values[<i>]' with a signal of {', '.join(SIGNALS)}")  # fmt: skip
         return field
     if dot:
         if table not in _TABLES or not key or "." in key:

@@ -155,7 +155,8 @@ def check_plant_reaches(scenario: Scenario, binding: PlantBinding) -> None:
     """Raise ConfigError naming the scenario keys the user wrote that need a parameter the plant lacks, or one
     the mapping declares ``fixed`` (the plant keeps its own value), or a non-zero disturbance signal on an input
     the plant does not have."""
-    unbound = [name for name, signal in scenario.inputs.items() if signal.nonzero and not binding.has(name)]
+    unbound = [name for name, signal in scenario.inputs.items()
+               if name in DISTURBANCE_INPUTS and signal.nonzero and not binding.has(name)]  # fmt: skip
     if unbound:
         raise ConfigError(f"scenario {scenario.id}: the plant {binding.fmu_path.name} has no disturbance input "
                           f"{', '.join(unbound)} for [inputs.{unbound[0]}]; map it in the mapping file or remove "
@@ -303,7 +304,7 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
     """The master loop: initialise, then read -> envelope -> measure -> control -> set -> doStep until a stop."""
     n_max, dt, t0 = scenario.n_steps, scenario.step_s, 0.0
     alpha = params["alpha"]
-    sensing = make_sensing(scenario.sensors, dt, n_max, scenario.seed, alpha)
+    sensing = make_sensing(scenario.sensors, dt, n_max, scenario.seed, alpha, scenario.sensor_schedules())
     lim = scenario.limits
     phi_lim, drift_lim, h_lim = math.radians(lim["max_abs_phi_deg"]), lim["max_abs_drift_m"], lim["max_height_m"]
     m = Measurements()

@@ -23,7 +23,7 @@ from slopeland.errors import ConfigError
 
 from ...fmus.variables import BY_NAME, PARAMETER_DEFAULTS
 from ..validation import Fields, env_limit, read_toml
-from .signals import InputSignal, disturbance_table, validate_inputs
+from .signals import SENSOR_SIGNALS, InputSignal, disturbance_table, sensor_schedules, validate_inputs
 
 _INF = math.inf
 #: key -> (default, exclusive lower bound, exclusive upper bound) for numeric top-level fields.
@@ -137,6 +137,11 @@ class Scenario:
         when the scenario sets none."""
         return disturbance_table(self.inputs, self.step_s, self.n_steps)
 
+    def sensor_schedules(self) -> dict[str, np.ndarray]:
+        """The sensor settings the scenario varies over time, per control step (:func:`.signals.sensor_schedules`;
+        empty when it varies none)."""
+        return sensor_schedules(self.inputs, self.step_s, self.n_steps)
+
     @property
     def alpha_rad(self) -> float:
         return math.radians(self.slope_deg)
@@ -238,6 +243,9 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "") -> Scenario:
         "limits": tables["limits"],
         **({"inputs": tables["inputs"]} if tables["inputs"] else {}),
     }
+    both = [name for name in SENSOR_SIGNALS if name in tables["sensors"] and name in tables["inputs"]]
+    if both:
+        raise fields.fail(f"inputs.{both[0]}", f"sensors.{both[0]} is set too: set it in one place")
     sensors = validate_sensors(tables["sensors"], source)
     check_oracles(name, sensors, source)
     return Scenario(

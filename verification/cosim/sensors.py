@@ -9,6 +9,8 @@ Cameras (applied to div_L, div_R and ventral flow; L and R noise independent):
 - ``camera_rate_hz``: frame rate (0 = a frame every control step); between frames the last frame is held;
 - ``camera_delay_s``: pure delay of the frames (linear interpolation between control samples);
 - ``dropout_prob``: probability that a frame is lost (the previous frame is held).
+Both may vary over time instead, through ``[inputs.camera_delay_s]`` and ``[inputs.dropout_prob]``
+(:mod:`.signals`): the frame of step k is delayed by step k's delay and lost with step k's probability.
 Each measurement carries the held frame's capture time (``frame_time_s`` = frame step time - camera delay) and
 whether the step brought a new frame (``new_frame``).
 IMU: ``imu_phi_noise_std_deg``, ``imu_omega_noise_std_dps``, ``imu_phi_bias_deg``, ``imu_omega_bias_dps``,
@@ -182,6 +184,23 @@ class _DelayLine:
         return h[i] if self.frac == 0.0 else h[i] + self.frac * (h[i - 1] - h[i])
 
 
+class _VaryingDelayLine(_DelayLine):
+    """Pure delay by a delay that changes from step to step (``delays_s``: step k's), interpolated as
+    :class:`_DelayLine` interpolates its fixed one."""
+
+    __slots__ = ("fracs", "lags")
+
+    def __init__(self, delays_s: np.ndarray, step_s: float, n: int) -> None:
+        super().__init__(0.0, step_s, n)
+        lag = delays_s / step_s
+        self.lags = np.floor(lag).astype(int).tolist()
+        self.fracs = (lag - np.floor(lag)).tolist()
+
+    def push(self, k: int, value: float) -> float:
+        self.lag, self.frac = self.lags[k], self.fracs[k]
+        return super().push(k, value)
+
+
 class IdealSensing:
     """The paper's ideal sensing: every measurement is plant truth (the slope source is the scenario's slope);
     every step is a new camera frame captured at the step's own time."""
@@ -209,8 +228,11 @@ class SensorLayer:
     """Turns plant truth at step k (a contract row) into the controller's :class:`Measurements` (in place)."""
 
     def __init__(self, settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int, *,
-                 alpha_rad: float = 0.0) -> None:  # fmt: skip
+                 alpha_rad: float = 0.0, schedules: Mapping[str, np.ndarray] | None = None) -> None:  # fmt: skip
+        """``schedules``: the sensor settings that vary over time, per step (``camera_delay_s``,
+        ``dropout_prob``; :func:`~.signals.sensor_schedules`), in place of those of ``settings``."""
         s = dict(settings)
+        schedules = schedules or {}
         self.s = s
         n = n_steps + 1
         rng = np.random.default_rng(seed)
@@ -224,9 +246,12 @@ class SensorLayer:
         self.prop_V = (1.0 + draws[5] * s["ventral_noise_prop"]).tolist()
         self.noise_phi = (draws[6] * math.radians(s["imu_phi_noise_std_deg"])).tolist()
         self.noise_omega = (draws[7] * math.radians(s["imu_omega_noise_std_dps"])).tolist()
-        self.dropped = (rng.random(n) < s["dropout_prob"]).tolist()
+        self.dropped = (rng.random(n) < schedules.get("dropout_prob", s["dropout_prob"])).tolist()
         self.frame_index = sample_index(s["camera_rate_hz"], step_s, n).tolist()
-        self.cam_delay = [_DelayLine(s["camera_delay_s"], step_s, n_steps) for _ in range(3)]
+        delays = schedules.get("camera_delay_s")
+        self.cam_delay = [_DelayLine(s["camera_delay_s"], step_s, n_steps) if delays is None
+                          else _VaryingDelayLine(delays, step_s, n_steps) for _ in range(3)]  # fmt: skip
+        self.cam_delays_s = None if delays is None else delays.tolist()
         self.imu_delay = [_DelayLine(s["imu_delay_s"], step_s, n_steps) for _ in range(2)]
         self.div_bias = s["div_bias_per_s"]
         self.ventral_bias = s["ventral_bias_per_s"]
@@ -254,7 +279,8 @@ class SensorLayer:
         fresh = new_frame and (k == 0 or not self.dropped[k])
         if fresh:
             # capture instant of the delayed samples (the delay line holds the first sample before t = delay)
-            self.frame_time_s = max(0.0, k * self.step_s - self.cam_delay_s)
+            delay_s = self.cam_delay_s if self.cam_delays_s is None else self.cam_delays_s[k]
+            self.frame_time_s = max(0.0, k * self.step_s - delay_s)
             self.frame = (
                 dL * self.prop_L[k] + self.noise_L[k] + self.div_bias,
                 dR * self.prop_R[k] + self.noise_R[k] + self.div_bias,
@@ -275,9 +301,10 @@ class SensorLayer:
         return self.height_held
 
 
-def make_sensing(settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int,
-                 alpha_rad: float) -> IdealSensing | SensorLayer:  # fmt: skip
-    """The measurement source of a run: ideal (truth) when the settings change nothing, else the sensor layer."""
-    if is_ideal(settings):
+def make_sensing(settings: Mapping[str, Any], step_s: float, n_steps: int, seed: int, alpha_rad: float,
+                 schedules: Mapping[str, np.ndarray] | None = None) -> IdealSensing | SensorLayer:  # fmt: skip
+    """The measurement source of a run: ideal (truth) when the settings change nothing and no setting varies
+    over time (``schedules``), else the sensor layer."""
+    if is_ideal(settings) and not schedules:
         return IdealSensing(alpha_rad, step_s)
-    return SensorLayer(settings, step_s, n_steps, seed, alpha_rad=alpha_rad)
+    return SensorLayer(settings, step_s, n_steps, seed, alpha_rad=alpha_rad, schedules=schedules)

@@ -54,6 +54,7 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     """
     from slopeland.errors import ConfigError
 
+    from ..cosim.mapfile import DISTURBANCE_INPUTS
     from ..cosim.mapping import bind_plant
     from ..cosim.probe import probe_fmu
     from ..cosim.runner import check_plant_reaches
@@ -62,7 +63,7 @@ def preflight(scenarios: Iterable[Scenario], requirements: list, fmu_path: Path,
     scenarios = list(scenarios)
     for scenario in scenarios:  # a parameter the plant cannot take is refused before the plant is flown at all
         check_plant_reaches(scenario, binding)
-    missing = [name for name in signals if not binding.has(name)]
+    missing = [name for name in signals if name in DISTURBANCE_INPUTS and not binding.has(name)]
     if missing:
         raise ConfigError(f"{fmu_path}: the plant has no disturbance input {', '.join(missing)}, which the spec "
                           f"disperses (inputs.{missing[0]}.values[...]); map it in the mapping file or remove "

@@ -47,7 +47,8 @@ def noise_recheck(data: Mapping[str, Any], requirement: Requirement, plan: Falsi
                   executor: Executor) -> dict[str, Any]:  # fmt: skip
     """The falsifying input flown with other sensor seeds (none when no channel draws from the seed): how many
     still fail (errored counted apart), the interval of that rate and the label."""
-    if not uses_seed(data.get("sensors") or {}):
+    dropouts = ((data.get("inputs") or {}).get("dropout_prob") or {}).get("values", ())
+    if not uses_seed(data.get("sensors") or {}) and not any(dropouts):  # (a dropout signal draws too)
         return {"seeds": [], "still_failing": None, "errored": 0, "margins": [], "failure_rate_ci95": None,
                 "label": ROBUST, "why": "noise-free: every sensor seed flies the same landing"}  # fmt: skip
     seeds = noise_seeds(plan.noise_seed)
