@@ -507,3 +507,21 @@ def test_limit_lines_take_the_colour_of_the_strongest_class_that_sets_them(tmp_p
     assert by_name["STR-TD-001 limit 0.3"] == style.LIMIT_COLORS["should"]
     assert by_name["actuator limit 8"] == style.LIMIT_COLORS["actuator"]
     assert len(set(style.LIMIT_COLORS.values())) == 3
+
+
+def test_a_disturbed_landing_records_its_disturbance_inputs(tmp_path: Path) -> None:
+    disturbed = landing_trace("gust")
+    n = len(disturbed)
+    disturbed.columns |= {"F_dist_Y": np.linspace(0.0, 0.1, n), "F_dist_Z": np.where(np.arange(n) > n // 2, -0.1, 0.1),
+                          "M_dist": np.zeros(n)}  # fmt: skip
+    path = write(tmp_path / "gust.rrd", disturbed)
+    _, _, forces = read_scalars(path, "/plots/disturbance_force")
+    np.testing.assert_array_equal(
+        forces, np.column_stack([disturbed.columns["F_dist_Y"], disturbed.columns["F_dist_Z"]])
+    )
+    assert read_static(path, "/plots/disturbance_force", "SeriesLines:names") == ["F_dist_Y (world Y)",
+                                                                                   "F_dist_Z (world Z)"]  # fmt: skip
+    calm = rr.chunk.RrdReader(write(tmp_path / "calm.rrd", landing_trace("calm")))
+    assert rr.chunk.RrdReader(path).stream().filter(content="/plots/disturbance_moment").to_chunks()
+    assert not calm.stream().filter(content="/plots/disturbance_moment").to_chunks()  # (no plot without signals)
+    assert not calm.stream().filter(content="/plots/disturbance_force").to_chunks()

@@ -83,7 +83,8 @@ def _command_plot(key: str, title: str) -> Plot:
                              Series(f"{key}_demand", f"{key} demanded", GREY, 1.0)))  # fmt: skip
 
 
-#: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), then the flow observables.
+#: The plots in the order of the paper's figures (h, hdot, y1, y2, phi, u1, u2), the disturbance inputs (in the
+#: recordings of disturbed landings only: a plot without its signals is left out), then the flow observables.
 #: (Plain ASCII where the viewer's font lacks a glyph: it has no combining dot for ḣ.)
 PLOTS: tuple[Plot, ...] = (
     Plot("h", "height h [m]", (Series("h", "h", BLUE), Series("h_est", "h estimate", ORANGE))),
@@ -108,6 +109,12 @@ PLOTS: tuple[Plot, ...] = (
     Plot("roll_error", "roll error φ − α [deg]", (Series("roll_error_deg", "φ − α", BLUE),)),
     _command_plot("u1", "thrust u1 [N]"),
     _command_plot("u2", "moment u2 [N·m]"),
+    Plot(
+        "disturbance_force",
+        "disturbance forces [N]",
+        (Series("F_dist_Y", "F_dist_Y (world Y)", PURPLE), Series("F_dist_Z", "F_dist_Z (world Z)", GREEN)),
+    ),
+    Plot("disturbance_moment", "disturbance moment [N·m]", (Series("M_dist", "M_dist", PURPLE),)),
     Plot(
         "ventral_flow",
         "ventral flow ϑ_y [1/s]",
