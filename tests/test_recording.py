@@ -525,3 +525,30 @@ def test_a_disturbed_landing_records_its_disturbance_inputs(tmp_path: Path) -> N
     assert rr.chunk.RrdReader(path).stream().filter(content="/plots/disturbance_moment").to_chunks()
     assert not calm.stream().filter(content="/plots/disturbance_moment").to_chunks()  # (no plot without signals)
     assert not calm.stream().filter(content="/plots/disturbance_force").to_chunks()
+
+
+def test_view_at_opens_the_real_viewer_with_the_cursor_at_that_instant(rrd: Path, trace: Trace, monkeypatch) -> None:
+    from slopeland.verification.recording.viewer import open_at
+
+    monkeypatch.setenv("WGPU_BACKEND", "vulkan")  # (the software Vulkan driver of a machine without a GPU)
+    client = open_at([rrd], 3.25, headless=True)
+    try:
+        state = client.get_state()
+        shown = next(r for r in state.recordings if r.store_id == state.active_recording)
+        assert shown.current_timeline == "sim_time" and shown.current_time == 3_250_000_000
+    finally:
+        client.quit()
+    with pytest.raises(
+        ValueError, match=rf"--at 999 s: the recording {rrd.name} spans 0-{trace.t[-1]:g} s of sim_time"
+    ):
+        open_at([rrd], 999.0, headless=True)  # (refused before a viewer starts)
+
+
+def test_view_at_without_a_display_says_how_and_refuses_a_bad_time(slopeland, rrd: Path, monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    done = slopeland("view", rrd, "--at", "3.25")
+    assert done.returncode == 0 and "then move the time cursor to 3.25 s of sim_time" in done.stdout
+    for bad in ("-1", "nan", "999"):
+        done = slopeland("view", rrd, "--at", bad)
+        assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "--at" in done.stderr, done.stderr

@@ -515,3 +515,14 @@ def test_a_failed_requirement_draws_its_limits_on_the_panel_of_its_signal(tmp_pa
     assert levels == [-0.5, 0.5]
     assert plotter._mark([], cols, {}, {"LND-TD-001": checked_signals(td1)}) == []
     assert plotter.plot(trace, tmp_path / "p.png", [failed], checks={"LND-TD-001": checked_signals(td1)}).is_file()
+
+
+def test_each_failure_row_opens_its_recording_at_the_worst_instant(tmp_path):
+    (tmp_path / "recordings").mkdir()
+    (tmp_path / "recordings" / "indi_slope_20.rrd").write_bytes(b"")  # (pid_slope_20 has none)
+    page = write_html(tmp_path / "report.html", _run(), REQS, {}).read_text()
+    command = "<code class='cmd'>slopeland view recordings/indi_slope_20.rrd <span class='nw'>--at {}</span></code>"
+    assert page.count(command.format("9.5")) == 1  # R-VZ
+    assert page.count(command.format("9.4")) == 1  # R-ROLL
+    # pid_slope_20's R-VZ failure and the three requirements of the errored indi_slope_30: no recording
+    assert page.count("<span class='muted'>no recording</span>") == 4

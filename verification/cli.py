@@ -216,6 +216,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_overwrite(paper)
     view = sub.add_parser("view", help="open Rerun recordings in the Rerun viewer")
     view.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+    view.add_argument("--at", type=float, metavar="T_S", dest="at_s",
+                      help="open with the time cursor at T_S seconds of sim_time (paused), e.g. a failure's "
+                           "worst instant; the viewer stays open and the command returns")  # fmt: skip
     ctrl = sub.add_parser("controller", help="controller tools").add_subparsers(dest="ctrl_command", required=True)
     ctrl.add_parser("tune-pid", help="re-derive the PID baseline gains with python-control and print the report")
     return parser
@@ -243,6 +246,8 @@ def check_values(args: argparse.Namespace) -> None:
         fields.integer("--index", args.index, ge=0)
     if getattr(args, "timeout", None) is not None:
         fields.number("--timeout", args.timeout, gt=0.0, unit="s")
+    if getattr(args, "at_s", None) is not None:
+        fields.number("--at", args.at_s, ge=0.0, unit="s")
     if getattr(args, "scheduler", None) is not None:
         from .executors import check_scheduler_address
 
@@ -348,7 +353,7 @@ def _cmd_paper(args: argparse.Namespace, argv: list[str]) -> int:
 def _cmd_view(args: argparse.Namespace, argv: list[str]) -> int:
     from .recording.viewer import view
 
-    return view(list(args.paths))
+    return view(list(args.paths), args.at_s)
 
 
 def _cmd_controller(args: argparse.Namespace, argv: list[str]) -> int:

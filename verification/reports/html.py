@@ -11,6 +11,7 @@ larger sets); every FAIL, ERR and n/a cell carries its reason on hover.
 
 from __future__ import annotations
 
+import shlex
 from collections.abc import Iterable, Mapping, Sequence
 from html import escape
 from pathlib import Path
@@ -73,7 +74,7 @@ def write_html(path: str | Path, results: RunResults, requirements_meta: Sequenc
         *_gating_summary(view),
         *_matrix(view, changed_pairs(comparison)),
         *_legend(view, path.parent),
-        *_failed_requirements(view, requirement_plots or {}),
+        *_failed_requirements(view, requirement_plots or {}, path.parent),
         *_scenarios(view, plot_paths, results.replay, path.parent),
         *_requirements(view),
         *details(
@@ -370,7 +371,7 @@ def _where(v: Verdict, r: RequirementInfo, s: ScenarioResult) -> str:
     return where
 
 
-def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path]) -> list[str]:
+def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path], out: Path) -> list[str]:
     failed = [(r, failing) for r in view.requirements if (failing := _failing(view, r, None))]
     lines = [f"<h2 id='failed-requirements'>Failed requirements ({len(failed)})</h2>",
              _toggles("#failed-requirements-list")]  # fmt: skip
@@ -379,11 +380,12 @@ def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path]) -> l
         gating = any(gates(r, s) for s, _ in failing)
         summary = (f"<span id='req-fail-{safe_name(r.id)}'>{escape(r.id)}</span> ({escape(r.severity)}) "
                    f"{escape(r.title)} &mdash; fails on {len(failing)}" + (" (gating)" if gating else ""))  # fmt: skip
-        rows = [_failure_row(view, r, s, cell) for s, cell in failing]
+        rows = [_failure_row(view, r, s, cell, out) for s, cell in failing]
         content = [f"<p>{escape(r.text)}</p><p>Check: <code>{escape(r.check)}</code></p>"]
         if r.id in plots:
             content.append(f"<p>{image(plots[r.id], f'failing scenarios of {r.id}')}</p>")
-        content += ["<table><tr><th>scenario</th><th>margin, where</th><th>why</th></tr>", *rows, "</table>"]
+        content += ["<table><tr><th>scenario</th><th>margin, where</th><th>why</th>"
+                    "<th>recording at the worst instant (from this folder)</th></tr>", *rows, "</table>"]
         tags = " ".join(sorted({t for s, _ in failing for t in s.tags}))
         attrs = (f"class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}' "
                  f"data-tags='{escape(tags)}' data-gating='{int(gating)}'")  # fmt: skip
@@ -391,12 +393,25 @@ def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path]) -> l
     return [*lines, "<div id='failed-requirements-list'>", *body, "</div>"]
 
 
-def _failure_row(view: ReportView, r: RequirementInfo, s: ScenarioResult, cell: Cell) -> str:
+def _at_instant(out: Path, s: ScenarioResult, v: Verdict | None) -> str:
+    """The scenario's recording and the command opening it at the verdict's worst instant (``view --at``)."""
+    rel = artefacts(out, s.scenario_id)["recording"]
+    if rel is None:
+        return "<span class='muted'>no recording</span>"
+    link = f"<a href='{escape(rel)}'>recording</a>"
+    if v is None or v.t_worst_s is None:
+        return link
+    at = f"<span class='nw'>--at {v.t_worst_s:g}</span>"  # (breaks at spaces only, never inside the time)
+    return f"{link} <code class='cmd'>{escape(shlex.join(['slopeland', 'view', rel]))} {at}</code>"
+
+
+def _failure_row(view: ReportView, r: RequirementInfo, s: ScenarioResult, cell: Cell, out: Path) -> str:
     where = cell.reason if cell.verdict is None else _where(cell.verdict, r, s)
     why = "" if cell.verdict is None else cell.verdict.reason
     role = " (baseline)" if s.baseline else ""
     return (f"<tr id='{fail_anchor(r.id, s.scenario_id)}'><td>{_scenario_link(view, s)} "
-            f"{escape(s.scenario_id)}{role}</td><td>{escape(where)}</td><td>{escape(why)}</td></tr>")  # fmt: skip
+            f"{escape(s.scenario_id)}{role}</td><td>{escape(where)}</td><td>{escape(why)}</td>"
+            f"<td>{_at_instant(out, s, cell.verdict)}</td></tr>")  # fmt: skip
 
 
 def _toggles(target: str) -> str:
