@@ -141,8 +141,12 @@ def test_input_units_and_a_fixed_parameter_agree_with_the_builtin_plant(plants, 
 def test_outputs_valid_only_after_initialisation_agree_with_the_builtin_plant(tmp_path_factory, fmi):
     alt = build_altplant(tmp_path_factory.mktemp(f"late{fmi}"), init_outputs=STALE_DEFAULTS, fmi_version=fmi)
     _agree(alt, ALT_MAPPING, velocity_tol=AGREEMENT_TOLERANCES["vz_touchdown"])
-    report = check_plant(alt, ALT_MAPPING).report  # AltLander passes every row it has (no geometry outputs)
-    assert {r.name: r.status for r in report.rows} == {**dict.fromkeys(ROW_NAMES, "pass"), "geometry": "n/a"}
+    report = check_plant(alt, ALT_MAPPING).report  # AltLander passes every row it has (no geometry outputs and
+    no_rows = ("geometry", "disturbance_Y", "disturbance_Z", "disturbance_moment")  # no disturbance inputs)
+    assert {r.name: r.status for r in report.rows} == {
+        **dict.fromkeys(ROW_NAMES, "pass"),
+        **dict.fromkeys(no_rows, "n/a"),
+    }
 
 
 def test_input_conversion_is_shown_in_both_directions_by_fmu_check(plants, maps, capsys):
@@ -383,3 +387,30 @@ def test_a_faulty_fmi3_fixture_costs_only_its_own_landing(tmp_path_factory, tmp_
     code = main(["run", str(sc), "--plant", str(fmu)])
     out, err = capsys.readouterr()
     assert (code, re.search(reason, out + err) is not None) == (1 if mass == MASS_SEGFAULT else 0, True), out + err
+
+
+def test_a_disturbance_input_acting_the_wrong_way_or_in_millinewtons_fails_its_row():
+    from dataclasses import replace
+
+    from slopeland.verification.cosim.conformance import _disturbance_rows
+    from slopeland.verification.cosim.manoeuvres import Flight
+    from slopeland.verification.cosim.mapping import ROW_INDEX, bind_plant
+
+    binding = bind_plant(ensure_fmu(3))
+    values = {"m": 0.7, "g": 3.721, "Ixx": 0.01, "u2_max": 0.2}
+    t = np.arange(41) * 0.01
+
+    def flight(name: str, rate: str, accel: float) -> Flight:
+        rows = np.zeros((len(t), len(ROW_INDEX)))
+        rows[:, ROW_INDEX[rate]] = accel * t
+        return Flight(name, t, rows, (2.6, 0.0), False, False, None, None)
+
+    push_a = 0.05 * 3.721  # F / m with F = 0.05 m g
+    flights = {"push": flight("push", "vY", -push_a), "twist": flight("twist", "omega", 5.0)}
+    flights["push"].rows[:, ROW_INDEX["vZ"]] = push_a * 1e-3 * t  # as if the plant took newtons for millinewtons
+    rows = {r.name: r for r in _disturbance_rows(flights, binding, values)}
+    assert rows["disturbance_Y"].status == "fail" and rows["disturbance_Y"].cause == "sign flipped?"
+    assert rows["disturbance_Z"].status == "fail" and "0.001x" in rows["disturbance_Z"].detail
+    assert rows["disturbance_moment"].status == "pass"
+    unbound = replace(binding, bindings={k: v for k, v in binding.bindings.items() if k != "M_dist"})
+    assert {r.name: r.status for r in _disturbance_rows(flights, unbound, values)}["disturbance_moment"] == "n/a"

@@ -10,6 +10,9 @@ They test the contract, not the plant's fidelity:
   accelerates at the bound g, a thrust step upward at u1/m (beyond free fall), a roll-moment step the roll rate
   at u2/Ixx, each with the right sign and within :data:`DYNAMIC_TOL`; a parameter the plant does not bind is
   measured, not compared (a warning says what the plant flies);
+- disturbance (``disturbance_Y``, ``disturbance_Z``, ``disturbance_moment``; n/a for an input the plant does not
+  bind): from hover, a disturbance force accelerates the body at F/m along its world axis and a disturbance
+  moment the roll rate at M/Ixx, with the right sign and within :data:`DYNAMIC_TOL`;
 - ``contact``: the plant reports contact (a flag, or by stopping) only with a foot within 1 cm of the terrain,
   and the runner can locate its touchdown (which of the four contact cases the plant is).
 
@@ -32,9 +35,10 @@ from .mapping import GEOMETRY, PARAMETERS, ROW_INDEX, STATES, PlantBinding
 from .plausibility import CONTACT_TOLERANCE_M
 from .units import KNOWN_UNITS
 
-ROW_NAMES = ("dphi_dt", "dY_dt", "dZ_dt", "geometry", "free_fall", "thrust_step", "torque_step", "contact")
+ROW_NAMES = ("dphi_dt", "dY_dt", "dZ_dt", "geometry", "free_fall", "thrust_step", "torque_step",
+             "disturbance_Y", "disturbance_Z", "disturbance_moment", "contact")  # fmt: skip
 """The conformance rows, in table order (names of ``[conformance] skip``)."""
-CONFORMANCE_VERSION = 1
+CONFORMANCE_VERSION = 2
 """Version of the rows and tolerances: part of the probe cache key (a change re-runs every check)."""
 KINEMATIC_TOL = 0.01
 DYNAMIC_TOL = 0.2
@@ -260,6 +264,28 @@ def _dynamic_rows(flights: Mapping[str, Flight], binding: PlantBinding, values: 
     ]  # fmt: skip
 
 
+def _disturbance_rows(flights: Mapping[str, Flight], binding: PlantBinding, values: Mapping[str, float]) -> list[Row]:
+    """disturbance_Y, disturbance_Z, disturbance_moment: the response to each bound disturbance input from hover
+    (n/a where the plant does not bind it)."""
+    from .manoeuvres import disturbances
+
+    push = disturbances(values)["push"]
+    checks = (("disturbance_Y", "F_dist_Y", "push", "vY", push[0], "m", "m/s2", "lateral acceleration"),
+              ("disturbance_Z", "F_dist_Z", "push", "vZ", push[1], "m", "m/s2", "vertical acceleration"),
+              ("disturbance_moment", "M_dist", "twist", "omega", disturbances(values)["twist"][2], "Ixx", "rad/s2",
+               "roll acceleration"))  # fmt: skip
+    rows = []
+    for row, name, flight, rate, size, inertia, unit, what in checks:
+        if not binding.has(name):
+            rows.append(Row(row, NA, unit=unit, detail=f"the plant has no {name} input"))
+            continue
+        expected = size / values[inertia] if binding.has(inertia) else None
+        rows.append(dynamic_row(row, _acceleration(flights[flight], rate), expected, unit,
+                                f"{what} from hover of a {size:.3g} {'N.m' if name == 'M_dist' else 'N'} {name}",
+                                _suspects(binding, [(name, True), (rate, False)])))  # fmt: skip
+    return rows
+
+
 def _unbound_notes(rows: Sequence[Row], flights: Mapping[str, Flight], requested: Mapping[str, float]) -> list[str]:
     """What the plant flies where a dynamic parameter is not bound (measured rows)."""
     by_name = {r.name: r for r in rows}
@@ -298,6 +324,7 @@ def evaluate(flights: Mapping[str, Flight], binding: PlantBinding, requested: Ma
         kinematic_row("dZ_dt", drop, "Z", "vZ", "m", binding),
         geometry_row(list(flights.values()), binding, values["alpha"], values["b_c"]),
         *_dynamic_rows(flights, binding, values),
+        *_disturbance_rows(flights, binding, values),
         contact,
     ]
     warnings = _unbound_notes(rows, flights, requested) + _read_back_notes(binding, requested, values)

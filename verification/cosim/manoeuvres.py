@@ -9,13 +9,16 @@ holds one command from initialisation on and records the contract rows the runne
 - ``thrust``: a thrust of :data:`THRUST_WEIGHTS` x the weight (at most 90 % of u1_max) for
   :data:`MANOEUVRE_S`;
 - ``torque``: hover thrust and a quarter of u2_max as roll moment for :data:`MANOEUVRE_S`: the roll and lateral
-  kinematics and the roll response.
+  kinematics and the roll response;
+- for a plant with disturbance inputs: ``push``, hover thrust with lateral and vertical disturbance forces of
+  :data:`PUSH_WEIGHTS` x the weight each, and ``twist``, hover thrust with a disturbance moment of a quarter of
+  u2_max (each input it binds; :data:`MANOEUVRE_S` each): their sign and size.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +32,8 @@ THRUST_WEIGHTS = 2.0
 """The thrust step in weights (m g)."""
 TORQUE_FRACTION = 0.25
 """The roll-moment step as a fraction of u2_max."""
+PUSH_WEIGHTS = 0.05
+"""The disturbance forces of the ``push`` manoeuvre in weights (the benchmark bound on disturbances)."""
 DROP_MARGIN_S = 1.0
 """How long past the free-fall time to the terrain the drop may last before it counts as no touchdown [s]."""
 
@@ -59,11 +64,13 @@ class Flight:
 
 
 def fly(plant: Plant, name: str, params: Mapping[str, float], u: tuple[float, float], step_s: float,
-        duration_s: float) -> Flight:  # fmt: skip
-    """Fly ``plant`` from ``params`` with the command ``u`` held (also during initialisation) for ``duration_s``
-    or until touchdown; raises FMIStepError when the FMU fails."""
+        duration_s: float, *, disturbance: Sequence[float] | None = None) -> Flight:  # fmt: skip
+    """Fly ``plant`` from ``params`` with the command ``u`` (and the ``disturbance`` inputs, contract order) held,
+    also during initialisation, for ``duration_s`` or until touchdown; raises FMIStepError when the FMU fails."""
     n_max = max(1, math.ceil(duration_s / step_s - 1e-9))
     plant.begin(params, 0.0)
+    if disturbance is not None:
+        plant.set_disturbances(np.asarray(disturbance, dtype=float))
     plant.set_inputs(*u)
     plant.end_initialization()
     rows = np.empty((n_max + 1, len(ROW_INDEX)))
@@ -113,8 +120,20 @@ def fly_manoeuvres(plant: Plant, params: Mapping[str, float], step_s: float,
                    values: Mapping[str, float]) -> dict[str, Flight]:  # fmt: skip
     """Every manoeuvre from the start values ``params``; ``values`` (:func:`initialise`) size the commands."""
     u = commands(values)
-    return {
+    flights = {
         "drop": fly(plant, "drop", params, u["drop"], step_s, drop_duration_s(values)),
         "thrust": fly(plant, "thrust", params, u["thrust"], step_s, MANOEUVRE_S),
         "torque": fly(plant, "torque", params, u["torque"], step_s, MANOEUVRE_S),
     }
+    if plant.binding.disturbances:  # (each input set even if unbound: Plant sets the bound ones only)
+        hover = (values["m"] * values["g"], 0.0)
+        for name, disturbance in disturbances(values).items():
+            flights[name] = fly(plant, name, params, hover, step_s, MANOEUVRE_S, disturbance=disturbance)
+    return flights
+
+
+def disturbances(values: Mapping[str, float]) -> dict[str, tuple[float, float, float]]:
+    """The disturbance inputs (F_dist_Y [N], F_dist_Z [N], M_dist [N.m]) of the ``push`` and ``twist``
+    manoeuvres, from the plant's (else the scenario's) m, g, u2_max."""
+    force = PUSH_WEIGHTS * values["m"] * values["g"]
+    return {"push": (force, force, 0.0), "twist": (0.0, 0.0, TORQUE_FRACTION * values["u2_max"])}

@@ -384,8 +384,12 @@ def _failed_requirements(view: ReportView, plots: Mapping[str, str | Path], out:
         content = [f"<p>{escape(r.text)}</p><p>Check: <code>{escape(r.check)}</code></p>"]
         if r.id in plots:
             content.append(f"<p>{image(plots[r.id], f'failing scenarios of {r.id}')}</p>")
-        content += ["<table><tr><th>scenario</th><th>margin, where</th><th>why</th>"
-                    "<th>recording at the worst instant (from this folder)</th></tr>", *rows, "</table>"]
+        content += [
+            "<table><tr><th>scenario</th><th>margin, where</th><th>why</th>"
+            "<th>recording at the worst instant (from this folder)</th></tr>",
+            *rows,
+            "</table>",
+        ]
         tags = " ".join(sorted({t for s, _ in failing for t in s.tags}))
         attrs = (f"class='filterable' data-req='{escape(r.id)}' data-sev='{escape(r.severity)}' "
                  f"data-tags='{escape(tags)}' data-gating='{int(gating)}'")  # fmt: skip
