@@ -147,9 +147,13 @@ def test_compare_reads_a_schema_1_1_results_file(slopeland: Cli, runs: tuple[Pat
     mixed = slopeland("compare", str(tmp_path / "old.json"), str(base))
     assert mixed.returncode == 0 and "new failures (0): none" in mixed.stdout, mixed.stdout + mixed.stderr
     expected = slopeland("compare", str(base), str(new))
-    assert slopeland("compare", str(tmp_path / "old.json"), str(new)).stdout == expected.stdout.replace(
-        str(base), str(tmp_path / "old.json")
-    )
+    got = slopeland("compare", str(tmp_path / "old.json"), str(new))
+
+    def pairs(text: str) -> str:  # (the signals and the settings behind them: the old file kept neither beside it)
+        return text.split("signals of the changed pairs")[0]
+
+    assert pairs(got.stdout) == pairs(expected.stdout.replace(str(base), str(tmp_path / "old.json")))
+    assert got.stdout.splitlines()[-1] == expected.stdout.splitlines()[-1]
 
 
 @pytest.mark.parametrize(
@@ -230,3 +234,88 @@ def test_a_fixed_failure_is_listed_once_and_the_page_gives_each_change_its_delta
     assert [c.scenario_id for c in result.margin_changes] == ["t"]
     page = write_comparison(tmp_path, result)[1].read_text()
     assert "<th>delta</th>" in page and "<td class='num'>+0.50</td>" in page and "<td class='num'>-0.50</td>" in page
+
+
+def _interpolated(t: list[float], x: list[float], at: float) -> float:
+    """Linear interpolation by hand (an implementation independent of numpy.interp)."""
+    import bisect
+
+    j = bisect.bisect_right(t, at)
+    if j == 0:
+        return x[0]
+    if j == len(t):
+        return x[-1]
+    w = (at - t[j - 1]) / (t[j] - t[j - 1])
+    return x[j - 1] + w * (x[j] - x[j - 1])
+
+
+def _largest_difference(base_trace: Path, new_trace: Path, signal: str) -> float:
+    from slopeland.verification.cosim.trace import Trace, signal_columns
+
+    a = signal_columns(Trace.from_parquet(base_trace).columns)
+    b = signal_columns(Trace.from_parquet(new_trace).columns)
+    tb, xb = b["t"].tolist(), b[signal].tolist()
+    end = min(a["t"][-1], tb[-1])
+    return max(abs(_interpolated(tb, xb, ta) - xa) for ta, xa in zip(a["t"].tolist(), a[signal].tolist(), strict=True)
+               if ta <= end + 1e-12)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The same landing flown by the paper's INDI with its default k1 and with k1 = 3 /s."""
+    tmp = tmp_path_factory.mktemp("gains")
+    (tmp / "base.toml").write_text(SLOPE.replace("slope_deg = 20.0", "slope_deg = 10.0"))
+    (tmp / "new.toml").write_text(SLOPE.replace("slope_deg = 20.0", "slope_deg = 10.0").replace(
+        'controller = { name = "indi" }', 'controller = { name = "indi", k1_per_s = 3.0 }'))  # fmt: skip
+    for side in ("base", "new"):
+        done = slopeland_in_process("verify", "--scenarios", tmp / f"{side}.toml", "--out", tmp / side, "--no-plots",
+                                    "--no-rrd", "--jobs", "1")  # fmt: skip
+        assert done.returncode in (0, 1), done.stderr
+    return tmp / "base" / "results.json", tmp / "new" / "results.json"
+
+
+def test_two_controllers_compare_signal_by_signal_with_the_largest_difference(slopeland: Cli, gains, tmp_path) -> None:
+    base, new = gains
+    done = slopeland("compare", base, new, "--out", tmp_path / "cmp")
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    changed = {(c["requirement_id"], c["scenario_id"]) for k in ("new_failures", "fixed_failures", "margin_changes")
+               for c in doc[k]}  # fmt: skip
+    assert ("LND-TD-001", "slope20-indi") in changed, done.stdout
+    signals = {(d["requirement_id"], d["signal"]): d for d in doc["signals"]}
+    assert {rid for rid, _ in signals} == {rid for rid, _ in changed}  # every changed pair's signals compared
+    vz = signals["LND-TD-001", "vZ"]  # |vz_touchdown| <= 0.5 reads vZ
+    trace = "traces/slope20-indi.parquet"
+    assert vz["max_abs_diff"] == pytest.approx(_largest_difference(base.parent / trace, new.parent / trace, "vZ"),
+                                               rel=1e-12)  # fmt: skip
+    assert vz["within"] is False and (tmp_path / "cmp" / vz["plot"]).is_file()
+    assert {"what": "scenario slope20-indi: controller_resolved.k1_per_s", "base": 1.0, "new": 3.0} in \
+        doc["configuration"]  # fmt: skip
+    assert "largest |NEW - BASE|" in done.stdout and "controller_resolved.k1_per_s: 1.0 -> 3.0" in done.stdout
+    page = (tmp_path / "cmp" / "compare.html").read_text()
+    assert "Signals of the changed pairs" in page and page.count("<img ") == len({d["plot"] for d in doc["signals"]})
+    loose = slopeland("compare", base, new, "--signal-atol", "vZ=100", "--out", tmp_path / "loose")
+    assert loose.returncode == done.returncode
+    loose_doc = json.loads((tmp_path / "loose" / "compare.json").read_text())
+    assert next(d for d in loose_doc["signals"] if d["signal"] == "vZ")["within"] is True
+
+
+def test_identical_traces_are_within_and_a_missing_trace_is_said(slopeland: Cli, gains, tmp_path) -> None:
+    import shutil
+
+    base, new = gains
+    copy = tmp_path / "copy"
+    shutil.copytree(new.parent, copy)
+    same = slopeland("compare", new, copy / "results.json")  # the same landings: nothing changed
+    assert "signals of the changed pairs" not in same.stdout and same.returncode == 0
+    (copy / "traces" / "slope20-indi.parquet").unlink()
+    done = slopeland("compare", base, copy / "results.json", "--out", tmp_path / "cmp")
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert doc["signals"] == [] and {m["missing"] for m in doc["signals_missing"]} == {"NEW"}
+    assert "no signal comparison: NEW kept no trace" in done.stdout
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "vZ=", "=1", "v Z=1", "vZ=x"])
+def test_a_bad_signal_tolerance_is_one_line_exit_2(slopeland: Cli, gains, value: str) -> None:
+    base, new = gains
+    done = slopeland("compare", base, new, f"--signal-atol={value}")
+    assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "--signal-atol" in done.stderr

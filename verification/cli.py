@@ -125,6 +125,18 @@ def _add_compare(add: AddParser) -> None:
     cmp.add_argument("--out", type=Path, help="write compare.json and compare.html here")
     cmp.add_argument("--tolerance", type=float, metavar="X",
                      help="margin tolerance as a fraction of each requirement's threshold (default 0.05)")  # fmt: skip
+    cmp.add_argument(
+        "--signal-atol",
+        action="append",
+        metavar="[SIGNAL=]X",
+        help="absolute tolerance of the changed pairs' signals (default 0; repeat SIGNAL=X per signal)",
+    )
+    cmp.add_argument(
+        "--signal-rtol",
+        action="append",
+        metavar="[SIGNAL=]X",
+        help="relative tolerance, a fraction of |BASE| (default 0.01; repeat SIGNAL=X per signal)",
+    )
     _add_overwrite(cmp)
 
 
@@ -330,7 +342,8 @@ def _cmd_campaign(args: argparse.Namespace, argv: list[str]) -> int:
 def _cmd_compare(args: argparse.Namespace, argv: list[str]) -> int:
     from .compare import CompareOptions, compare_command
 
-    return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance, args.overwrite),
+    return compare_command(CompareOptions(args.base, args.new, args.out, args.tolerance, args.overwrite,
+                                          tuple(args.signal_atol or ()), tuple(args.signal_rtol or ())),
                            shlex.join(argv))  # fmt: skip
 
 

@@ -119,6 +119,11 @@ _WINDOWS = {"rmse_div": ("start", "touchdown"), "rmse_div_descent": ("start", "d
             "rmse_y2": ("roll_engaged", "touchdown")}  # fmt: skip
 
 
+def metric_columns(metric: str) -> tuple[str, ...]:
+    """The trace columns a metric is taken from (``vz_touchdown``: vZ); empty for a name that is no such metric."""
+    return _METRIC_SIGNALS[metric][2] if metric in _METRIC_SIGNALS else ()
+
+
 def checked_signals(requirement: Requirement) -> list[CheckedSignal]:
     """The signals ``requirement`` compares (empty for a metric that no trace signal shows)."""
     check = requirement.check

@@ -34,6 +34,7 @@ from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
 
 from .model import FAIL, PASS, STATUSES, format_margin
 from .results_json import SCHEMA_VERSION
+from .signal_compare import MissingTrace, SignalDiff, SignalTolerance, compare_signals, configuration_changes
 
 __all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run",
            "load_verify_run", "rate_text", "run_comparison"]  # fmt: skip
@@ -69,6 +70,11 @@ class RunDoc:
     """Requirement id -> (passed, evaluated) for campaigns."""
     campaign: dict[str, Any] = field(default_factory=dict)
     """A campaign's ``name`` and ``spec_identity`` (empty when the file does not say: before results.json 1.3)."""
+    traces: dict[str, Path | None] = field(default_factory=dict)
+    """Scenario id -> its trace file (None: not kept), for the signal comparison."""
+    settings: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Scenario id -> its settings as flown (results.json's ``scenario``), for the configuration differences."""
+    fmu_sha256: str | None = None
 
 
 def load_run(path: str | Path) -> RunDoc:
@@ -110,9 +116,14 @@ def _kind(doc: Mapping[str, Any]) -> str:
 
 def _results_doc(path: Path, doc: Mapping[str, Any]) -> RunDoc:
     requirements = {str(r["id"]): dict(r) for r in doc["requirements"]}
+    provenance = doc.get("provenance") or {}
     run = RunDoc(str(path), _kind(doc), requirements, [str(s["id"]) for s in doc["scenarios"]],
-                 campaign=_campaign_of((doc.get("provenance") or {}).get("campaign")))  # fmt: skip
+                 campaign=_campaign_of(provenance.get("campaign")),
+                 fmu_sha256=provenance.get("fmu_sha256"))  # fmt: skip
     for s in doc["scenarios"]:
+        trace = s.get("trace")
+        run.traces[str(s["id"])] = path.parent / trace if isinstance(trace, str) else None
+        run.settings[str(s["id"])] = dict(s.get("scenario") or {})
         verdicts = {v["requirement_id"]: v for v in s["verdicts"]}
         for rid, status in s["cells"].items():
             run.pairs[rid, str(s["id"])] = _pair(str(status), verdicts.get(rid) or {}, requirements.get(rid, {}), s)
@@ -228,6 +239,18 @@ class Comparison:
     units_changed: dict[str, list[str]] = field(default_factory=dict)
     """Requirement id -> [BASE unit, NEW unit] where the margins are in different units (a duration check of
     before results.json 1.3 counted seconds): their margins are not compared."""
+    signal_tolerance: dict[str, Any] = field(default_factory=dict)
+    signals: list[SignalDiff] = field(default_factory=list)
+    """The key signals of the changed pairs, BASE against NEW (:mod:`.signal_compare`; verify runs)."""
+    signals_missing: list[MissingTrace] = field(default_factory=list)
+    configuration: list[dict[str, Any]] = field(default_factory=list)
+    """What differs in the configuration behind the changed pairs (:func:`.signal_compare.configuration_changes`)."""
+
+    @property
+    def changed_pairs(self) -> list[tuple[str, str]]:
+        """(requirement, scenario) of every new failure, fixed failure and margin change, once each."""
+        changes = (*self.new_failures, *self.fixed_failures, *self.margin_changes)
+        return list(dict.fromkeys((c.requirement_id, c.scenario_id) for c in changes))
 
     @property
     def exit_code(self) -> int:
@@ -283,9 +306,18 @@ def _same_draws(base: RunDoc, new: RunDoc) -> None:
 
 
 def run_comparison(
-    base: RunDoc, new: RunDoc, out: Path | None, *, tolerance: float = DEFAULT_TOLERANCE, interval: Interval
+    base: RunDoc,
+    new: RunDoc,
+    out: Path | None,
+    *,
+    tolerance: float = DEFAULT_TOLERANCE,
+    interval: Interval,
+    signals: SignalTolerance | None = None,
+    overlays: bool = False,
 ) -> tuple[Comparison, str, tuple[Path, Path] | None]:
-    """:func:`compare_runs`, then compare.json/html written into ``out`` (not when None) by
+    """:func:`compare_runs`, the changed pairs' signals and configuration (verify runs; ``signals``: their
+    tolerance, the default when None; ``overlays``: their plots drawn into ``out/signals/``, claimed by the
+    caller), then compare.json/html written into ``out`` (not when None) by
     :func:`~slopeland.verification.reports.compare_html.write_comparison`.
 
     Returns the comparison, its terminal table (:func:`comparison_text`) and the paths written (None without out).
@@ -293,6 +325,13 @@ def run_comparison(
     from .compare_html import write_comparison  # it imports this module
 
     comparison = compare_runs(base, new, tolerance=tolerance, interval=interval)
+    if comparison.kind == "verify":
+        signals = signals or SignalTolerance()
+        comparison.signal_tolerance = asdict(signals)
+        comparison.signals, comparison.signals_missing = compare_signals(
+            comparison.changed_pairs, base, new, signals, out if overlays else None
+        )
+        comparison.configuration = configuration_changes(comparison.changed_pairs, base, new)
     written = None if out is None else write_comparison(out, comparison)
     return comparison, comparison_text(comparison), written
 
@@ -372,8 +411,26 @@ def comparison_text(c: Comparison, limit: int = 40) -> str:
             delta = "" if r.delta_pp is None else f"  {r.delta_pp:+.1f} pp, {r.direction}"
             lines.append(f" {flag}{r.requirement_id:<12} {r.severity:<6} {rate_text(r.base, r.base_interval)} -> "
                          f"{rate_text(r.new, r.new_interval)}{delta}")  # fmt: skip
+    lines += _signal_lines(c, limit)
     lines.append(f"Exit {c.exit_code}: " + comparison_meaning(c))
     return "\n".join(lines)
+
+
+def _signal_lines(c: Comparison, limit: int) -> list[str]:
+    """The changed pairs' signals (largest difference, within the band or not) and configuration differences."""
+    if c.kind != "verify" or not c.changed_pairs:
+        return []
+    outside = sum(not d.within for d in c.signals)
+    lines = [f"signals of the changed pairs ({len(c.signals)}, {outside} outside atol + rtol |BASE|):"]
+    for d in c.signals[:limit]:
+        where = f"{d.max_abs_diff:.4g} {d.unit} at t = {d.t_s:.3g} s, {'within' if d.within else 'OUTSIDE'}"
+        lines.append(f"  {d.requirement_id:<12} {d.scenario_id:<32} {d.signal:<14} largest |NEW - BASE| {where}")
+    lines += [f"  {m.requirement_id:<12} {m.scenario_id:<32} no signal comparison: {m.missing} kept no trace"
+              for m in c.signals_missing[:limit]]  # fmt: skip
+    if c.configuration:
+        lines.append(f"configuration differences behind them ({len(c.configuration)}):")
+        lines += [f"  {x['what']}: {x['base']!r} -> {x['new']!r}" for x in c.configuration[:limit]]
+    return lines
 
 
 def rate_text(counts: tuple[int, int], ci: tuple[float, float]) -> str:

@@ -9,7 +9,7 @@ from ..jsondata import dumps
 from ..outdir import write_text
 from .compare import Comparison, PairChange, comparison_meaning, rate_text
 from .model import STATUSES, format_margin
-from .page import page
+from .page import image, page
 
 __all__ = ["write_comparison"]
 
@@ -18,7 +18,50 @@ def write_comparison(out: str | Path, comparison: Comparison) -> tuple[Path, Pat
     """Write ``out/compare.json`` and ``out/compare.html``; return both paths."""
     out = Path(out)
     json_path = write_text(out / "compare.json", dumps(comparison.to_dict(), indent=2) + "\n")
-    return json_path, write_text(out / "compare.html", page("slopeland compare", _body(comparison)))
+    body = [*_body(comparison), *_signals(comparison, out)]
+    return json_path, write_text(out / "compare.html", page("slopeland compare", body))
+
+
+def _signals(c: Comparison, out: Path) -> list[str]:
+    """The changed pairs' key signals (largest difference, the band, the overlay) and the configuration
+    differences behind them."""
+    if c.kind != "verify" or not c.changed_pairs:
+        return []
+    tol = c.signal_tolerance
+    outside = sum(not d.within for d in c.signals)
+    body = [f"<h2 id='signals'>Signals of the changed pairs ({len(c.signals)}; {outside} outside the band)</h2>",
+            f"<p>NEW against BASE on BASE's samples over the span both flew; within when |NEW - BASE| &lt;= atol + "
+            f"rtol |BASE| (default atol {tol.get('atol', 0):g}, rtol {tol.get('rtol', 0):g}"
+            + "".join(f", {escape(k)}: atol {v:g}" for k, v in tol.get("atol_by_signal", {}).items())
+            + "".join(f", {escape(k)}: rtol {v:g}" for k, v in tol.get("rtol_by_signal", {}).items())
+            + ").</p>"]  # fmt: skip
+    if c.signals:
+        body.append(
+            "<table><tr><th>requirement</th><th>scenario</th><th>signal</th><th>largest |NEW - BASE|</th>"
+            "<th>at t [s]</th><th>BASE / NEW there</th><th>band there</th><th>span [s]</th><th>result</th></tr>"
+        )
+        for d in c.signals:
+            result = "within" if d.within else "<strong>outside</strong>"
+            body.append(
+                f"<tr><td>{escape(d.requirement_id)}</td><td>{escape(d.scenario_id)}</td><td>{escape(d.signal)}</td>"
+                f"<td class='num'>{d.max_abs_diff:.4g} {escape(d.unit)}</td><td class='num'>{d.t_s:.4g}</td>"
+                f"<td class='num'>{d.base_value:.4g} / {d.new_value:.4g}</td><td class='num'>{d.allowed:.3g}</td>"
+                f"<td class='num'>0-{d.span_s[1]:.4g} (BASE {d.base_end_s:.4g}, NEW {d.new_end_s:.4g})</td>"
+                f"<td>{result}</td></tr>"
+            )
+        body.append("</table>")
+    for plot in dict.fromkeys(d.plot for d in c.signals if d.plot):
+        body.append(f"<p>{image(out / plot, plot)}</p>")
+    if c.signals_missing:
+        body.append("<p>No signal comparison (a side kept no trace): " + ", ".join(
+            f"{escape(m.requirement_id)} on {escape(m.scenario_id)} ({escape(m.missing)})" for m in c.signals_missing)
+            + "</p>")  # fmt: skip
+    body.append(f"<h2 id='configuration'>Configuration differences behind them ({len(c.configuration)})</h2>")
+    if not c.configuration:
+        return [*body, "<p>None: scenario settings, plant FMU and requirements are the same.</p>"]
+    rows = "".join(f"<tr><td>{escape(x['what'])}</td><td>{escape(repr(x['base']))}</td><td>{escape(repr(x['new']))}"
+                   "</td></tr>" for x in c.configuration)  # fmt: skip
+    return [*body, f"<table><tr><th>what</th><th>BASE</th><th>NEW</th></tr>{rows}</table>"]
 
 
 def _side(status: str | None, margin: float | None) -> str:
