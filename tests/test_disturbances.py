@@ -86,9 +86,9 @@ def test_the_disturbance_table_is_the_signal_at_each_step_start():
     s = validate_scenario({"step_s": 0.5, "duration_s": 2.0,
                            "inputs": {"F_dist_Z": signal([0.0, 1.0], [0.0, 1.0]),
                                       "M_dist": signal([0.0, 2.0], [0.0, 0.75], "constant")}})  # fmt: skip
-    assert s.disturbance_table().tolist() == [[0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0],
+    assert s.disturbance_table.tolist() == [[0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0],
                                               [0.0, 1.0, 2.0]]  # fmt: skip
-    assert validate_scenario({"inputs": {"F_dist_Y": signal([0.0, 0.0])}}).disturbance_table() is None
+    assert validate_scenario({"inputs": {"F_dist_Y": signal([0.0, 0.0])}}).disturbance_table is None
 
 
 @pytest.mark.parametrize(

@@ -219,7 +219,7 @@ class _Batch:
             self.sensed[slot] = j
         u1, u2 = (float(u[slot]) for u in self.ctrl.initial_command())
         self.holds[slot], self.k[slot] = j, 0
-        table = scenario.disturbance_table() if scenario.inputs else None
+        table = scenario.disturbance_table
         self.disturbances[slot] = None if table is None else table[:, self._disturbance_columns]
         self.disturbed[slot] = table is not None
         if self.stepper is not None:

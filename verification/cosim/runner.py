@@ -308,7 +308,7 @@ def _fly(scenario: Scenario, plant: Plant, ctrl: Controller, params: Mapping[str
     lim = scenario.limits
     phi_lim, drift_lim, h_lim = math.radians(lim["max_abs_phi_deg"]), lim["max_abs_drift_m"], lim["max_height_m"]
     m = Measurements()
-    disturbances = scenario.disturbance_table()
+    disturbances = scenario.disturbance_table
     plant.begin(params, t0)
     if disturbances is not None:
         plant.set_disturbances(disturbances[0])
@@ -379,7 +379,7 @@ def assemble_trace(scenario: Scenario, ctrl: Controller, params: dict[str, float
     cols: dict[str, np.ndarray] = {"t": t, **recorder.plant_columns(), "contact": contact_col}
     cols |= {"setpoint": np.full(n, scenario.setpoint_per_s), "alpha": np.full(n, params["alpha"])}
     cols |= recorder.io_columns()
-    disturbances = scenario.disturbance_table()
+    disturbances = scenario.disturbance_table
     if disturbances is not None:  # the disturbance flown over each row's step (columns only where there is one)
         cols |= {name: disturbances[:n, j].copy() for j, name in enumerate(DISTURBANCE_INPUTS)}
     for name, column in recorder.signal_columns(tuple(ctrl.signal_names)).items():

@@ -10,6 +10,7 @@ allowed range; unknown keys are errors.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Mapping
@@ -132,9 +133,10 @@ class Scenario:
         """Where a ``module:Class`` controller is looked for beyond ``sys.path`` (:func:`_search_dirs_for`)."""
         return _search_dirs_for(self.controller_dir)
 
+    @functools.cached_property
     def disturbance_table(self) -> np.ndarray | None:
         """The disturbance inputs flown over each control step (:func:`.signals.disturbance_table`), None
-        when the scenario sets none."""
+        when the scenario sets none (made once: the flight and its trace read it)."""
         return disturbance_table(self.inputs, self.step_s, self.n_steps)
 
     def sensor_schedules(self) -> dict[str, np.ndarray]:
