@@ -293,10 +293,10 @@ def test_two_controllers_compare_signal_by_signal_with_the_largest_difference(sl
     assert "largest |NEW - BASE|" in done.stdout and "controller_resolved.k1_per_s: 1.0 -> 3.0" in done.stdout
     page = (tmp_path / "cmp" / "compare.html").read_text()
     assert "Signals of the changed pairs" in page and page.count("<img ") == len({d["plot"] for d in doc["signals"]})
-    loose = slopeland("compare", base, new, "--signal-atol", "vZ=100", "--out", tmp_path / "loose")
+    loose = slopeland("compare", base, new, "--signal-atol", "vZ=100")  # (no --out: the terminal says it)
     assert loose.returncode == done.returncode
-    loose_doc = json.loads((tmp_path / "loose" / "compare.json").read_text())
-    assert next(d for d in loose_doc["signals"] if d["signal"] == "vZ")["within"] is True
+    lines = [x.split() for x in loose.stdout.splitlines() if x.startswith("  LND-TD-001")]
+    assert [x[-1] for x in lines if x[2] == "vZ"] == ["within"]
 
 
 def test_identical_traces_are_within_and_a_missing_trace_is_said(slopeland: Cli, gains, tmp_path) -> None:
