@@ -118,8 +118,11 @@ def _numbers(fields: Fields, key: str, value: Any) -> tuple[float, ...]:
 def sensor_schedules(signals: Mapping[str, InputSignal], step_s: float, n_steps: int) -> dict[str, np.ndarray]:
     """The time-varying sensor settings at each control step (:data:`SENSOR_SIGNALS` present), ``n_steps + 1``
     values each: step k's camera delay, and the loss probability of a frame taken at step k."""
+    names = [name for name in SENSOR_SIGNALS if name in signals]
+    if not names:
+        return {}
     t_s = np.arange(n_steps + 1) * step_s
-    return {name: signals[name].sample(t_s) for name in SENSOR_SIGNALS if name in signals}
+    return {name: signals[name].sample(t_s) for name in names}
 
 
 def disturbance_table(signals: Mapping[str, InputSignal], step_s: float, n_steps: int) -> np.ndarray | None:
