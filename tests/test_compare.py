@@ -319,3 +319,15 @@ def test_a_bad_signal_tolerance_is_one_line_exit_2(slopeland: Cli, gains, value:
     base, new = gains
     done = slopeland("compare", base, new, f"--signal-atol={value}")
     assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "--signal-atol" in done.stderr
+
+
+def test_verify_against_draws_the_signal_overlays_it_claims(slopeland: Cli, gains, tmp_path) -> None:
+    base, new = gains
+    out = tmp_path / "out"
+    done = slopeland("verify", "--scenarios", new.parent.parent / "new.toml", "--against", base, "--out", out,
+                     "--no-plots", "--no-rrd")  # fmt: skip
+    assert done.returncode in (0, 1), done.stderr
+    doc = json.loads((out / "compare.json").read_text())
+    plots = sorted({d["plot"] for d in doc["signals"] if d["plot"]})
+    assert plots and all((out / p).is_file() for p in plots)
+    assert set(plots) <= set(json.loads((out / "outputs.json").read_text())["written"])  # slopeland's own files

@@ -176,7 +176,7 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     drawn = {sid: out / name for sid, name in run.plots.items() if (out / name).is_file()}
     report = write_reports(out, results, run.requirements, plots=run.opts.plots, junit_strict=run.opts.junit_strict,
                            scenario_plots=drawn, foreign=folder.foreign, against=run.base,
-                           interval=wilson_interval)  # fmt: skip
+                           interval=wilson_interval, claim=folder.claim)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - run.wall0
     folder.record([*report.paths.values(), *(out / rel for s in results.scenarios
                                              for rel in artefacts(out, s.scenario_id).values() if rel)])  # fmt: skip

@@ -53,7 +53,8 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
                   junit_strict: bool = False, title: str = "slopeland verify",
                   scenario_plots: Mapping[str, Path] | None = None,
                   requirement_plots: Mapping[str, Path] | None = None, foreign: Sequence[str] = (),
-                  against: Any = None, interval: Any = None, view: ReportView | None = None) -> ReportSet:  # fmt: skip
+                  against: Any = None, interval: Any = None, view: ReportView | None = None,
+                  claim: Any = None) -> ReportSet:  # fmt: skip
     """The one entry writing a run's reports into ``out_dir``, from one view of the run (built once):
     ``junit.xml``, ``results.json``, ``plots/*.png`` and ``report.html`` (titled ``title``), the terminal verdict
     table, and with ``against`` (a loaded run, :func:`~.compare.load_run`) ``compare.json`` / ``compare.html``
@@ -62,6 +63,8 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
     ``scenario_plots``: per-scenario plots already drawn (by the workers), scenario id -> path; the others are
     drawn here; ``requirement_plots``: the failed requirements' overlays already drawn (:func:`overlays`),
     requirement id -> path (None: drawn here); ``view``: the view of ``results`` when the caller built it;
+    ``claim``: the output folder's claim (with ``against``: the signal overlays of the changed pairs are claimed
+    through it, then drawn; None: not drawn);
     ``foreign``: files in ``out_dir`` slopeland did not write (the page lists them). Adds
     ``timings_s["plots"]`` and ``timings_s["reports"]`` (JUnit + HTML + JSON) to ``results``. The
     machine-readable files are written first, so they survive a failing plot; results.json is rewritten last
@@ -83,8 +86,10 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
     if against is not None:  # (before the page, which says so: the verdicts are in results.json already)
         from .compare import load_run, run_comparison
 
-        comparison, compared, written = run_comparison(against, load_run(paths["json"]), out, interval=interval)
+        comparison, compared, written = run_comparison(against, load_run(paths["json"]), out, interval=interval,
+                                                       overlays=claim is not None, claim=claim)  # fmt: skip
         paths |= {"compare json": written[0], "compare html": written[1]}
+        paths |= {f"signal overlay:{d.plot}": out / d.plot for d in comparison.signals if d.plot}
     reports_s = perf_counter() - start
     drawn = _write_all_plots(out, results, requirements_meta, view, (scenario_plots, requirement_plots)) if plots \
         else ({}, {})  # fmt: skip

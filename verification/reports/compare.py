@@ -34,7 +34,13 @@ from slopeland.errors import EXIT_FAILED, EXIT_OK, ConfigError
 
 from .model import FAIL, PASS, STATUSES, format_margin
 from .results_json import SCHEMA_VERSION
-from .signal_compare import MissingTrace, SignalDiff, SignalTolerance, compare_signals, configuration_changes
+from .signal_compare import (
+    MissingTrace,
+    SignalDiff,
+    SignalTolerance,
+    compare_signals,
+    configuration_changes,
+)
 
 __all__ = ["DEFAULT_TOLERANCE", "Comparison", "RunDoc", "compare_runs", "comparison_text", "load_run",
            "load_verify_run", "rate_text", "run_comparison"]  # fmt: skip
@@ -314,10 +320,12 @@ def run_comparison(
     interval: Interval,
     signals: SignalTolerance | None = None,
     overlays: bool = False,
+    claim: Callable[[list[str]], None] | None = None,
 ) -> tuple[Comparison, str, tuple[Path, Path] | None]:
     """:func:`compare_runs`, the changed pairs' signals and configuration (verify runs; ``signals``: their
-    tolerance, the default when None; ``overlays``: their plots drawn into ``out/signals/``, claimed by the
-    caller), then compare.json/html written into ``out`` (not when None) by
+    tolerance, the default when None; ``overlays``: their plots drawn into ``out/signals/``, each claimed
+    through ``claim`` first when given, else by the caller), then compare.json/html written into ``out`` (not
+    when None) by
     :func:`~slopeland.verification.reports.compare_html.write_comparison`.
 
     Returns the comparison, its terminal table (:func:`comparison_text`) and the paths written (None without out).
@@ -329,7 +337,7 @@ def run_comparison(
         signals = signals or SignalTolerance()
         comparison.signal_tolerance = asdict(signals)
         comparison.signals, comparison.signals_missing = compare_signals(
-            comparison.changed_pairs, base, new, signals, out if overlays else None
+            comparison.changed_pairs, base, new, signals, out if overlays else None, claim
         )
         comparison.configuration = configuration_changes(comparison.changed_pairs, base, new)
     written = None if out is None else write_comparison(out, comparison)

@@ -14,7 +14,8 @@ the plant FMU's hash, the requirement's check and threshold) are listed beside t
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Mapping, Sequence
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,9 +110,11 @@ def read_signals(check: str, columns: Iterable[str]) -> list[str]:
 
 
 def compare_signals(pairs: Iterable[tuple[str, str]], base: Any, new: Any, tolerance: SignalTolerance,
-                    out: Path | None) -> tuple[list[SignalDiff], list[MissingTrace]]:  # fmt: skip
+                    out: Path | None, claim: Callable[[list[str]], None] | None = None,
+                    ) -> tuple[list[SignalDiff], list[MissingTrace]]:  # fmt: skip
     """The key signals of each (requirement, scenario) in ``pairs`` (:class:`~.compare.RunDoc` BASE and NEW, with
-    their ``traces``), overlays drawn into ``out/signals/`` when ``out`` is given."""
+    their ``traces``), overlays drawn into ``out/signals/`` when ``out`` is given, each claimed through ``claim``
+    first when given (a file of someone else there: that overlay is not drawn, a note says so)."""
     from ..cosim.trace import Trace, signal_columns
 
     diffs: list[SignalDiff] = []
@@ -132,10 +135,22 @@ def compare_signals(pairs: Iterable[tuple[str, str]], base: Any, new: Any, toler
         a, b = columns(paths["BASE"]), columns(paths["NEW"])
         check = str(new.requirements.get(rid, base.requirements.get(rid, {})).get("check", ""))
         pair = [_diff(rid, sid, name, a, b, tolerance) for name in read_signals(check, a.keys() & b.keys())]
-        if out is not None and pair:
+        if out is not None and pair and _claimed(claim, overlay_name(rid, sid)):
             pair = _with_plot(out, rid, sid, pair, a, b)
         diffs += pair
     return diffs, missing
+
+
+def _claimed(claim: Callable[[list[str]], None] | None, rel: str) -> bool:
+    """True when the overlay ``rel`` may be written (``claim``ed, or the caller claimed it)."""
+    if claim is None:
+        return True
+    try:
+        claim([rel])
+    except ConfigError as exc:  # (the rest of the comparison goes on)
+        print(f"note: signal overlay {rel} not drawn: {exc}", file=sys.stderr)
+        return False
+    return True
 
 
 def _diff(rid: str, sid: str, name: str, a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray],
