@@ -262,14 +262,14 @@ def _largest_difference(base_trace: Path, new_trace: Path, signal: str) -> float
 
 @pytest.fixture(scope="module")
 def gains(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """The same landing flown by the paper's INDI with its default k1 and with k1 = 3 /s."""
+    """The same landing flown by the paper's INDI with its default k1 and with k1 = 3 /s (``--against`` the first)."""
     tmp = tmp_path_factory.mktemp("gains")
     (tmp / "base.toml").write_text(SLOPE.replace("slope_deg = 20.0", "slope_deg = 10.0"))
     (tmp / "new.toml").write_text(SLOPE.replace("slope_deg = 20.0", "slope_deg = 10.0").replace(
         'controller = { name = "indi" }', 'controller = { name = "indi", k1_per_s = 3.0 }'))  # fmt: skip
-    for side in ("base", "new"):
+    for side, against in (("base", ()), ("new", ("--against", tmp / "base" / "results.json"))):
         done = slopeland_in_process("verify", "--scenarios", tmp / f"{side}.toml", "--out", tmp / side, "--no-plots",
-                                    "--no-rrd", "--jobs", "1")  # fmt: skip
+                                    "--no-rrd", "--jobs", "1", *against)  # fmt: skip
         assert done.returncode in (0, 1), done.stderr
     return tmp / "base" / "results.json", tmp / "new" / "results.json"
 
@@ -321,12 +321,8 @@ def test_a_bad_signal_tolerance_is_one_line_exit_2(slopeland: Cli, gains, value:
     assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "--signal-atol" in done.stderr
 
 
-def test_verify_against_draws_the_signal_overlays_it_claims(slopeland: Cli, gains, tmp_path) -> None:
-    base, new = gains
-    out = tmp_path / "out"
-    done = slopeland("verify", "--scenarios", new.parent.parent / "new.toml", "--against", base, "--out", out,
-                     "--no-plots", "--no-rrd")  # fmt: skip
-    assert done.returncode in (0, 1), done.stderr
+def test_verify_against_draws_the_signal_overlays_it_claims(gains) -> None:
+    out = gains[1].parent  # (NEW was flown with --against BASE)
     doc = json.loads((out / "compare.json").read_text())
     plots = sorted({d["plot"] for d in doc["signals"] if d["plot"]})
     assert plots and all((out / p).is_file() for p in plots)
