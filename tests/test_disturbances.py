@@ -254,3 +254,36 @@ def test_landings_with_sensor_signals_fly_alone_and_need_no_plant_input(tmp_path
     varying = validate_scenario({"inputs": {"dropout_prob": signal([0.0, 0.3])}})
     assert group_key(varying) is None and group_key(validate_scenario({})) is not None
     check_plant_reaches(varying, bind_plant(build_contractplant(tmp_path, "values", 2)))
+
+
+def test_a_disturbed_landings_plot_draws_its_disturbances_on_right_hand_axes(tmp_path):
+    from slopeland.verification.reports.plots import PANELS, ScenarioPlotter
+
+    plant = get_plant(ensure_fmu(3))
+    gust = run_scenario(
+        validate_scenario(
+            {
+                "id": "gust",
+                "h0_m": 4.0,
+                "inputs": {
+                    "F_dist_Z": signal([0.0, 0.1, -0.1], [0.0, 3.0, 6.0], "constant"),
+                    "M_dist": signal([0.0, 0.002]),
+                },
+            }
+        ),
+        plant,
+    )
+    calm = run_scenario(validate_scenario({"id": "calm", "h0_m": 4.0}), plant)  # fmt: skip
+    plotter = ScenarioPlotter()
+    plotter.plot(calm, tmp_path / "calm.png")
+    assert plotter._inputs is None  # (an undisturbed plot draws what it drew before: no extra axes at all)
+    plotter.plot(gust, tmp_path / "gust.png")
+    (u1_axis, u1_lines, _), (u2_axis, u2_lines, _) = plotter._inputs
+    assert u1_axis.get_visible() and u2_axis.get_visible()
+    np.testing.assert_array_equal(u1_lines[0].get_ydata(), gust.columns["F_dist_Z"])
+    np.testing.assert_array_equal(u2_lines[0].get_ydata(), gust.columns["M_dist"])
+    labels = [text.get_text() for text in plotter._labels]
+    assert "F_dist_Z" in labels[8] and "M_dist" in labels[9]
+    plotter.plot(calm, tmp_path / "calm-again.png")  # the next undisturbed plot: axes hidden, labels back
+    assert not u1_axis.get_visible() and [t.get_text() for t in plotter._labels] == [p.ylabel for p in PANELS]
+    assert (tmp_path / "calm.png").read_bytes() == (tmp_path / "calm-again.png").read_bytes()

@@ -1,7 +1,8 @@
 """PNG plots of a scenario: one set of panels per scenario (:class:`ScenarioPlotter`).
 
 Panels: h; vertical speed vZ (with hdot, which on a slope is not vZ); y1 with the setpoint; y2 with the ±epsilon_y
-band; lateral drift Y - Y(0); vY; phi with alpha; roll error phi - alpha; u1 and u2 commanded and applied. Each
+band; lateral drift Y - Y(0); vY; phi with alpha; roll error phi - alpha; u1 and u2 commanded and applied (for a
+disturbed landing, its disturbance forces and moment on right-hand axes of those two panels). Each
 panel carries vertical lines at roll engagement, drift engagement and touchdown, and a cross at ``t_worst_s`` of
 each failed verdict on the panel of the signal its requirement checks
 (:func:`~slopeland.verification.monitors.checked.checked_signals`; for requirements known only by their text, the
@@ -19,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.artist import Artist
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..cosim.trace import DRIFT, Trace, signal_columns
 from ..monitors.checked import CheckedSignal
@@ -119,6 +122,18 @@ def _panel_index(signal: str) -> int:
     return next(i for i, panel in enumerate(PANELS) if signal in panel.signals)
 
 
+DISTURBANCE_AXES: dict[str, tuple[str, tuple[Series, ...]]] = {
+    "u1": (
+        "u1 [N]: commanded, applied (dashed); F_dist_Z ⋯, F_dist_Y -· (right)",
+        (Series("F_dist_Z", "F_dist_Z", ":"), Series("F_dist_Y", "F_dist_Y", "-.")),
+    ),
+    "u2": ("u2 [N.m]: commanded, applied (dashed); M_dist ⋯ (right)", (Series("M_dist", "M_dist", ":"),)),
+}
+"""The disturbance inputs of a disturbed landing, on a right-hand axis (ticks inside) of the command panel of the
+same unit: panel signal -> (the panel's label while it shows them, lines). Made on the first disturbed trace only
+(the other plots stay as they were, pixel for pixel)."""
+_DISTURBANCE_COLOUR = "tab:purple"
+
 _MARKER_LABEL = {"fontsize": 8, "color": "#a00000", "annotation_clip": False, "zorder": 6,
                  "bbox": {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85}}  # fmt: skip
 
@@ -146,8 +161,10 @@ class ScenarioPlotter:
                          frameon=False, bbox_to_anchor=(0.985, 0.995))  # fmt: skip
         y2_ax = self._axes[_panel_index("y2")]
         self._band = [y2_ax.axhline(0, color="0.45", lw=0.9, ls="--", label=label) for label in ("±epsilon_y", "_b")]
+        self._labels = []
         for ax, panel in zip(self._axes, PANELS, strict=True):
-            ax.text(0.0, 1.03, panel.ylabel, transform=ax.transAxes, fontsize=10, ha="left", va="bottom")
+            self._labels.append(ax.text(0.0, 1.03, panel.ylabel, transform=ax.transAxes, fontsize=10, ha="left",
+                                        va="bottom"))  # fmt: skip
             ax.grid(True, lw=0.3)
             ax.locator_params(nbins=5)
             ax.set_ymargin(0.12)
@@ -156,6 +173,41 @@ class ScenarioPlotter:
             ax.set_xlabel("t [s]")
             ax.xaxis.set_tick_params(labelbottom=True)
         lean(self._axes)
+        self._inputs: list[tuple[Axes, list[Line2D], tuple[Series, ...]]] | None = None
+        """The disturbance axes (:data:`DISTURBANCE_AXES`), made on the first disturbed trace."""
+
+    def _disturbance_axes(self) -> list[tuple[Axes, list[Line2D], tuple[Series, ...]]]:
+        if self._inputs is None:
+            self._inputs = []
+            for signal, (_, series) in DISTURBANCE_AXES.items():
+                host = self._axes[_panel_index(signal)]
+                twin = host.twinx()
+                host.yaxis.set_tick_params(which="major", tick1On=False)  # (twinx turned them on: lean draws them)
+                lines = [twin.plot([], [], s.style, lw=1.2, color=_DISTURBANCE_COLOUR)[0] for s in series]
+                twin.tick_params(labelsize=8, colors=_DISTURBANCE_COLOUR, direction="in", pad=-4)
+                for label in twin.get_yticklabels():
+                    label.set_horizontalalignment("right")
+                twin.set_ymargin(0.12)
+                lean([twin])
+                self._inputs.append((twin, lines, series))
+        return self._inputs
+
+    def _set_disturbances(self, t: np.ndarray, cols: Mapping[str, np.ndarray]) -> None:
+        """The disturbance lines of a disturbed trace on their right-hand axes, the panels' labels saying so
+        (hidden and the labels back for the others)."""
+        disturbed = any(s.signal in cols for _, series in DISTURBANCE_AXES.values() for s in series)
+        if not disturbed and self._inputs is None:
+            return
+        for (signal, (label, _)), (twin, lines, series) in zip(DISTURBANCE_AXES.items(), self._disturbance_axes(),
+                                                                strict=True):  # fmt: skip
+            index = _panel_index(signal)
+            self._labels[index].set_text(label if disturbed else PANELS[index].ylabel)
+            twin.set_visible(disturbed)
+            for line, s in zip(lines, series, strict=True):
+                line.set_data((t, cols[s.signal]) if disturbed and s.signal in cols else ([], []))
+            if disturbed:
+                twin.relim()
+                twin.autoscale_view()
 
     def plot(self, trace: Trace, path: str | Path, verdicts: Iterable[Verdict] = (),
              hints: Mapping[str, str] | None = None,
@@ -169,6 +221,7 @@ class ScenarioPlotter:
                 line.set_visible(present)
                 line.set_data((t, cols[series.signal]) if present else ([], []))
         self._set_events(trace.events)
+        self._set_disturbances(t, cols)
         eps = trace.info.epsilon_y_per_s
         for line, sign in zip(self._band, (1, -1), strict=True):
             line.set_visible(eps is not None)
