@@ -552,3 +552,8 @@ def test_view_at_without_a_display_says_how_and_refuses_a_bad_time(slopeland, rr
     for bad in ("-1", "nan", "999"):
         done = slopeland("view", rrd, "--at", bad)
         assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "--at" in done.stderr, done.stderr
+    text = rrd.with_name("text.rrd")
+    text.write_text("not a recording")
+    done = slopeland("view", text, "--at", "1")
+    assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "not a readable Rerun recording" in \
+        done.stderr  # fmt: skip

@@ -1,7 +1,7 @@
 """Time-varying scenario inputs through control points: the plant's disturbance inputs and two sensor settings.
 
-A scenario's ``[inputs]`` table holds one table per signal, named after the contract input it drives
-(docs/scenarios.md, docs/plant.md)::
+A scenario's ``[inputs]`` table holds one table per signal, named after the contract input it drives (the
+README's scenario format, docs/plant.md)::
 
     [inputs.F_dist_Y]            # disturbance force along the world Y axis [N]
     times_s = [0.0, 4.0, 6.0]    # control-point times, strictly increasing, >= 0
@@ -73,7 +73,8 @@ class InputSignal:
 
 
 def validate_inputs(fields: Fields, table: Mapping[str, Any]) -> dict[str, InputSignal]:
-    """The ``[inputs]`` table: one signal per disturbance input, each checked (one line naming the key)."""
+    """The ``[inputs]`` table: at most one signal per input of :data:`SIGNALS`, each checked (one line naming
+    the key)."""
     fields.unknown(table, SIGNALS, sort_allowed=False)
     signals = {name: _signal(fields.sub(f"{name}."), name, fields.table(name, table[name]))
                for name in SIGNALS if name in table}  # fmt: skip

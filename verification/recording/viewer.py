@@ -80,8 +80,12 @@ def check_instant(path: str | Path, at_s: float) -> None:
     import pyarrow.compute as pc
     import rerun as rr
 
-    chunks = rr.chunk.RrdReader(Path(path)).stream().to_chunks()
-    times_ns = [c.to_record_batch().column(SIM_TIME).cast(pa.int64()) for c in chunks if not c.is_static]
+    try:
+        chunks = rr.chunk.RrdReader(Path(path)).stream().to_chunks()
+        times_ns = [c.to_record_batch().column(SIM_TIME).cast(pa.int64()) for c in chunks
+                    if not c.is_static and SIM_TIME in c.to_record_batch().schema.names]  # fmt: skip
+    except (RuntimeError, OSError, ValueError) as exc:  # (the reader's own errors: not a recording)
+        raise ValueError(f"{path}: not a readable Rerun recording ({str(exc).splitlines()[0]})") from None
     end_s = max((pc.max(t).as_py() * 1e-9 for t in times_ns if len(t)), default=0.0)
     if not 0.0 <= at_s <= end_s:
         raise ValueError(f"--at {at_s:g} s: the recording {Path(path).name} spans 0-{end_s:g} s of {SIM_TIME}")
