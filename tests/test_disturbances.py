@@ -248,12 +248,37 @@ def test_sensor_signals_are_checked_and_set_in_one_place():
         validate_scenario({"sensors": {"camera_delay_s": 0.01}, "inputs": {"camera_delay_s": signal([0.02])}})
 
 
-def test_landings_with_sensor_signals_fly_alone_and_need_no_plant_input(tmp_path):
-    from slopeland.verification.cosim.lockstep import group_key
-
+def test_landings_with_sensor_signals_need_no_plant_input(tmp_path):
     varying = validate_scenario({"inputs": {"dropout_prob": signal([0.0, 0.3])}})
-    assert group_key(varying) is None and group_key(validate_scenario({})) is not None
     check_plant_reaches(varying, bind_plant(build_contractplant(tmp_path, "values", 2)))
+
+
+def test_sensor_signals_measure_the_same_in_a_batch_as_alone():
+    rng = np.random.default_rng(11)
+    scenarios = []
+    for i in range(8):
+        raw = {"id": f"v{i}", "slope_deg": float(rng.uniform(0, 15)), "h0_m": 4.0, "duration_s": 20.0 + i, "seed": i}
+        if i % 4 == 1:  # a varying delay on a noisy 30 Hz camera
+            raw |= {
+                "sensors": {"camera_rate_hz": 30.0, "div_noise_std_per_s": 0.01},
+                "inputs": {"camera_delay_s": signal([0.0, 0.03, 0.012], [0.0, 4.0, 8.0])},
+            }
+        elif i % 4 == 2:  # a varying frame-loss rate on ideal sensing otherwise
+            raw["inputs"] = {"dropout_prob": signal([0.0, 0.5], [0.0, 5.0], "constant")}
+        elif i % 4 == 3:  # both, with a constant delay sensor set beside
+            raw |= {
+                "sensors": {"imu_delay_s": 0.01},
+                "inputs": {
+                    "camera_delay_s": signal([0.05, 0.0], [2.0, 9.0], "constant"),
+                    "dropout_prob": signal([0.1, 0.3]),
+                },
+            }
+        scenarios.append(validate_scenario(raw))  # (and every fourth as the paper senses)
+    fmu = ensure_fmu(3)
+    alone = [run_scenario(s, get_plant(fmu)) for s in scenarios]
+    batched = fly_lockstep(scenarios, get_plants(fmu, None, 3))  # slots refilled across the kinds
+    for b, a in zip(batched, alone, strict=True):
+        assert_same_landing(b, a)
 
 
 def test_a_disturbed_landings_plot_draws_its_disturbances_on_right_hand_axes(tmp_path):

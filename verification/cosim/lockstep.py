@@ -39,7 +39,6 @@ from .plant import Plant
 from .runner import End, check_plant_reaches, envelope_reason, finish_landing
 from .scenario import Scenario
 from .sensor_batch import SensorBatch
-from .signals import SENSOR_SIGNALS
 from .trace import MEASUREMENT_COLUMNS, Trace
 
 __all__ = ["LOCKSTEP_CONTROLLERS", "fly_lockstep", "group_key"]
@@ -68,9 +67,9 @@ def _parsed(name: str, items: tuple[tuple[str, Any], ...], setpoint_per_s: float
 
 def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
     """What a batch of ``scenario`` shares (step size, controller, its settings that are not numbers); None when
-    the scenario flies alone (a controller without a batched form, a time-varying camera delay or dropout rate)."""
-    if scenario.controller_name not in LOCKSTEP_CONTROLLERS or any(n in scenario.inputs for n in SENSOR_SIGNALS):
-        return None  # (the batched sensor layer has no time-varying camera delay or dropout rate)
+    the scenario flies alone (a controller without a batched form)."""
+    if scenario.controller_name not in LOCKSTEP_CONTROLLERS:
+        return None
     return (scenario.step_s, scenario.controller_name, batch_key(_config(scenario)))
 
 
@@ -282,7 +281,8 @@ def fly_lockstep(scenarios: Sequence[Scenario], plants: Sequence[Plant],
     params = [s.plant_parameters() for s in scenarios]
     ctrl = LOCKSTEP_CONTROLLERS[scenarios[0].controller_name](configs[:slots])
     sensing = SensorBatch([s.sensors for s in scenarios], scenarios[0].step_s, [s.n_steps for s in scenarios],
-                          [s.seed for s in scenarios], [p["alpha"] for p in params], slots)  # fmt: skip
+                          [s.seed for s in scenarios], [p["alpha"] for p in params], slots,
+                          schedules=[s.sensor_schedules() for s in scenarios])  # fmt: skip
     batch = _Batch(scenarios, plants, ctrl, sensing, configs, params)
     for slot in range(slots):
         batch.fill(slot)

@@ -6,7 +6,9 @@ docstring there lists the settings), in the same order of floating-point operati
 batch measures bit for bit what it measures alone (tests/test_sensors.py flies both). Each landing's noise is
 drawn up front from its own ``numpy.random.default_rng(seed)`` in the one-landing layer's channel order; a landing
 whose settings change nothing (the paper's ideal sensing) draws nothing and measures plant truth, as
-:class:`~slopeland.verification.cosim.sensors.IdealSensing` does.
+:class:`~slopeland.verification.cosim.sensors.IdealSensing` does. A landing's time-varying camera delay and
+frame-loss probability (``[inputs.camera_delay_s]``, ``[inputs.dropout_prob]``) are followed step by step as the
+one-landing layer follows them.
 """
 
 from __future__ import annotations
@@ -54,8 +56,10 @@ class _DelayLines:
     no delay at all keeps no history."""
 
     def __init__(self, delays_s: np.ndarray, step_s: float, n: int, slots: int) -> None:
-        lag = delays_s / step_s  # (landings, channels): every landing that may fly in a slot
+        lag = delays_s / step_s  # (landings, channels): every landing that may fly in a slot (its largest delay)
         self.step_s, self.channels = step_s, delays_s.shape[1]
+        self.varying: dict[int, tuple[slice, np.ndarray, np.ndarray]] = {}
+        """Slot -> (its lines, lag and fraction per step) for a delay that varies over time."""
         self.any = bool(lag.any())
         self.lag_max = int(np.floor(lag).max()) if lag.size else 0
         self.all_exact = bool((lag == np.floor(lag)).all())
@@ -66,19 +70,36 @@ class _DelayLines:
         self.exact = np.ones(self.width, dtype=bool)
         self.history = np.zeros((n + 1) * self.width if self.any else 0)
 
-    def load(self, slot: int, delays_s: np.ndarray) -> None:
-        """Slot ``slot``'s lines take these delays (one per channel) from its next step 0 on."""
-        lag = delays_s / self.step_s
+    def load(self, slot: int, delays_s: np.ndarray, schedule_s: np.ndarray | None = None) -> None:
+        """Slot ``slot``'s lines take these delays (one per channel) from its next step 0 on; ``schedule_s``: a
+        delay per step instead, the same on every channel (a time-varying camera delay)."""
         lines = slice(slot * self.channels, (slot + 1) * self.channels)
+        self.varying.pop(slot, None)
+        if schedule_s is not None:
+            lag = schedule_s / self.step_s
+            self.varying[slot] = (lines, np.floor(lag).astype(np.int64), lag - np.floor(lag))
+            self.all_exact = False
+            delays_s = np.full(self.channels, schedule_s[0])
+        lag = delays_s / self.step_s
         self.lag[lines] = np.floor(lag)
         self.frac[lines] = lag - np.floor(lag)
         self.exact[lines] = self.frac[lines] == 0.0
+
+    def _follow_schedules(self, k: int | np.ndarray) -> None:
+        """The lags of the slots whose delay varies, at each slot's step ``k``."""
+        for slot, (lines, lags, fracs) in self.varying.items():
+            step = int(k[slot]) if isinstance(k, np.ndarray) else k
+            step = min(step, len(lags) - 1)
+            self.lag[lines], self.frac[lines] = lags[step], fracs[step]
+            self.exact[lines] = fracs[step] == 0.0
 
     def push(self, k: int | np.ndarray, values: np.ndarray) -> np.ndarray:
         """Store the samples (slots, channels) of step k (one step for every slot, or each slot's own); the
         delayed samples of that step."""
         if not self.any:
             return values
+        if self.varying:
+            self._follow_schedules(k)
         h, w = self.history, self.width
         if isinstance(k, np.ndarray):
             k_line = np.repeat(k, self.channels)
@@ -112,14 +133,20 @@ class SensorBatch:
     """
 
     def __init__(self, settings: Sequence[Mapping[str, Any]], step_s: float, n_steps: Sequence[int],
-                 seeds: Sequence[int], alpha_rad: Sequence[float], slots: int | None = None) -> None:  # fmt: skip
+                 seeds: Sequence[int], alpha_rad: Sequence[float], slots: int | None = None, *,
+                 schedules: Sequence[Mapping[str, np.ndarray]] | None = None) -> None:  # fmt: skip
+        """``schedules``: per landing, the sensor settings it varies over time (``camera_delay_s``,
+        ``dropout_prob``, a value per step: :meth:`~.scenario.Scenario.sensor_schedules`)."""
         self.settings, self.n_steps, self.seeds, self.alpha_rad = settings, n_steps, seeds, alpha_rad
+        self.schedules = schedules or [{} for _ in settings]
         k = len(settings) if slots is None else slots
         n = max(n_steps) + 1
         self.step_s, self._n, self._slots = step_s, n, np.arange(k)
         s = {key: np.array([float(x[key]) for x in settings]) for key in NUMERIC_DEFAULTS}
         self._numeric = s
-        self.camera_delay = _DelayLines(np.repeat(s["camera_delay_s"][:, None], 3, axis=1), step_s, n - 1, k)
+        largest = np.array([max(float(x["camera_delay_s"]), float(np.max(sch.get("camera_delay_s", 0.0))))
+                            for x, sch in zip(settings, self.schedules, strict=True)])  # fmt: skip
+        self.camera_delay = _DelayLines(np.repeat(largest[:, None], 3, axis=1), step_s, n - 1, k)
         self.imu_delay = _DelayLines(np.repeat(s["imu_delay_s"][:, None], 2, axis=1), step_s, n - 1, k)
         self.plain_height = all(plain_height(x) for x in settings)
         if not self.plain_height:
@@ -142,15 +169,17 @@ class SensorBatch:
         generator, its frame and height-sample tables; it measures its step 0 next."""
         x, steps, seed = self.settings[landing], self.n_steps[landing], self.seeds[landing]
         v = {key: float(values[landing]) for key, values in self._numeric.items()}
-        dropped = self._draw(slot, x, steps, seed)
+        schedule = self.schedules[landing]
+        dropped = self._draw(slot, x, steps, seed, schedule)
         self.camera_std[slot] = (v["div_noise_std_per_s"], v["div_noise_std_per_s"], v["ventral_noise_std_per_s"])
         self.camera_prop[slot] = (v["div_noise_prop"], v["div_noise_prop"], v["ventral_noise_prop"])
         self.camera_bias[slot] = (v["div_bias_per_s"], v["div_bias_per_s"], v["ventral_bias_per_s"])
         self.imu_std[slot] = np.radians([v["imu_phi_noise_std_deg"], v["imu_omega_noise_std_dps"]])
         self.imu_bias[slot] = np.radians([v["imu_phi_bias_deg"], v["imu_omega_bias_dps"]])
-        self.camera_delay.load(slot, np.full(3, v["camera_delay_s"]))
+        delays = schedule.get("camera_delay_s")
+        self.camera_delay.load(slot, np.full(3, v["camera_delay_s"]), delays)
         self.imu_delay.load(slot, np.full(2, v["imu_delay_s"]))
-        self._frames(slot, v["camera_rate_hz"], v["camera_delay_s"], dropped)
+        self._frames(slot, v["camera_rate_hz"], v["camera_delay_s"] if delays is None else delays, dropped)
         self.height_scale[slot] = height_factor(x)
         self.alpha[slot] = slope_measured_rad(x, self.alpha_rad[landing])
         if not self.plain_height:
@@ -164,28 +193,33 @@ class SensorBatch:
         self.height_fresh[1:, slot] = index[1:] != index[:-1]
         self.height_delay.load(slot, np.array([v["height_delay_s"]]))
 
-    def _frames(self, slot: int, rate_hz: float, delay_s: float, dropped: np.ndarray) -> None:
+    def _frames(self, slot: int, rate_hz: float, delay_s: float | np.ndarray, dropped: np.ndarray) -> None:
         """Which steps bring the slot's landing a fresh frame (a new frame index, not ``dropped``; step 0 always)
-        and the capture time of the frame held at every step (its step time less the camera delay, at least 0)."""
+        and the capture time of the frame held at every step (its step time less the camera delay, at least 0;
+        ``delay_s``: one, or one per step of the landing)."""
         steps = np.arange(self._n)
         index = sample_index(rate_hz, self.step_s, self._n)
         fresh = np.ones(self._n, dtype=bool)
         fresh[1:] = (index[1:] != index[:-1]) & ~dropped[1:]
+        if isinstance(delay_s, np.ndarray):  # (a landing shorter than the batch's longest: its last delay after)
+            delay_s = np.concatenate([delay_s, np.full(self._n - len(delay_s), delay_s[-1])])[: self._n]
         captured = np.maximum(0.0, steps * self.step_s - delay_s)
         self.fresh[:, slot] = fresh
         self.frame_time_s[:, slot] = captured[np.maximum.accumulate(np.where(fresh, steps, 0))]
 
-    def _draw(self, slot: int, x: Mapping[str, Any], steps: int, seed: int) -> np.ndarray:
+    def _draw(self, slot: int, x: Mapping[str, Any], steps: int, seed: int,
+              schedule: Mapping[str, np.ndarray]) -> np.ndarray:  # fmt: skip
         """The landing's draws, from its own generator in the one-landing layer's order: additive L, R, ventral;
         proportional L, R, ventral; phi, omega (standard normals, n = steps + 1 each), into the slot's table;
-        then frame dropouts, returned (which steps drop their frame)."""
+        then frame dropouts (with the ``schedule``'s loss probability per step where it has one), returned
+        (which steps drop their frame)."""
         self.unit[slot] = 0.0
         dropped = np.zeros(self._n, dtype=bool)
-        if is_ideal(x):
+        if is_ideal(x) and not schedule:
             return dropped  # zero noise and unit gains: truth, as IdealSensing measures it
         rng = np.random.default_rng(seed)
         self.unit[slot, :, : steps + 1] = rng.standard_normal((8, steps + 1))
-        dropped[: steps + 1] = rng.random(steps + 1) < x["dropout_prob"]
+        dropped[: steps + 1] = rng.random(steps + 1) < schedule.get("dropout_prob", x["dropout_prob"])
         return dropped
 
     def measure(self, k: int | np.ndarray, rows: np.ndarray) -> MeasurementBatch:
