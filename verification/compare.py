@@ -45,20 +45,19 @@ def compare_command(opts: CompareOptions, command: str = "slopeland compare") ->
     from .campaign.wilson import wilson_interval
     from .reports.compare import DEFAULT_TOLERANCE, compare_runs, load_run, run_comparison
     from .reports.manifest import owned_output
-    from .reports.signal_compare import overlay_name
 
     base, new = load_run(opts.base), load_run(opts.new)
     tolerance = DEFAULT_TOLERANCE if opts.tolerance is None else opts.tolerance
     signals = signal_tolerance(opts)
     checked = compare_runs(base, new, tolerance=tolerance, interval=wilson_interval)  # bad input refused before --out
     with contextlib.ExitStack() as stack:
-        out = None
+        out = claim = None
         if opts.out is not None:
             folder = stack.enter_context(owned_output(opts.out, command, overwrite=opts.overwrite))
-            folder.claim([*COMPARE_FILES, *(overlay_name(rid, sid) for rid, sid in checked.changed_pairs)])
-            out = folder.root
+            folder.claim(COMPARE_FILES)
+            out, claim = folder.root, folder.claim  # (each signal overlay claimed as it is drawn)
         comparison, text, written = run_comparison(base, new, out, tolerance=tolerance, interval=wilson_interval,
-                                                   signals=signals, overlays=True)  # fmt: skip
+                                                   signals=signals, claim=claim, compared=checked)  # fmt: skip
         if written is not None:
             folder.record([*written, *(out / d.plot for d in comparison.signals if d.plot)])
     print(text)

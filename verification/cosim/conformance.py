@@ -269,10 +269,10 @@ def _disturbance_rows(flights: Mapping[str, Flight], binding: PlantBinding, valu
     (n/a where the plant does not bind it)."""
     from .manoeuvres import disturbances
 
-    push = disturbances(values)["push"]
-    checks = (("disturbance_Y", "F_dist_Y", "push", "vY", push[0], "m", "m/s2", "lateral acceleration"),
-              ("disturbance_Z", "F_dist_Z", "push", "vZ", push[1], "m", "m/s2", "vertical acceleration"),
-              ("disturbance_moment", "M_dist", "twist", "omega", disturbances(values)["twist"][2], "Ixx", "rad/s2",
+    applied = disturbances(values)
+    checks = (("disturbance_Y", "F_dist_Y", "push", "vY", applied["push"][0], "m", "m/s2", "lateral acceleration"),
+              ("disturbance_Z", "F_dist_Z", "push", "vZ", applied["push"][1], "m", "m/s2", "vertical acceleration"),
+              ("disturbance_moment", "M_dist", "twist", "omega", applied["twist"][2], "Ixx", "rad/s2",
                "roll acceleration"))  # fmt: skip
     rows = []
     for row, name, flight, rate, size, inertia, unit, what in checks:

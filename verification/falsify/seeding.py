@@ -55,16 +55,15 @@ def campaign_starts(folder: Path, spec: CampaignSpec, space: SearchSpace,
     if not records:
         raise ConfigError(f"--seed-from {folder}: results.jsonl holds no landing")
     points = [tuple(p.items()) for p in space.points]
+    point_of = {int(k): points.index(tuple((field, spec.raw_values(int(k))[field]) for field, _ in space.enumerated))
+                for k in records}  # (each landing's enumerated point, found once for every target)  # fmt: skip
     out: dict[tuple[str, int], np.ndarray] = {}
     for target in targets:
         ranked: dict[int, list[tuple[float, int]]] = {}
         for index, record in records.items():
             objective = _objective(target, record)
-            if objective is None:
-                continue
-            raws = spec.raw_values(int(index))
-            point = points.index(tuple((field, raws[field]) for field, _ in space.enumerated))
-            ranked.setdefault(point, []).append((objective, int(index)))
+            if objective is not None:
+                ranked.setdefault(point_of[int(index)], []).append((objective, int(index)))
         for point, scored in ranked.items():
             best = sorted(scored)[:SEEDED]
             out[target.name, point] = np.array([[unit(dim, spec.raw_values(k)[dim.field]) for dim in space.dimensions]

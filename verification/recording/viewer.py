@@ -47,7 +47,7 @@ def view(paths: Sequence[str | Path], at_s: float | None = None) -> int:
         )
         return 0
     if at_s is not None:
-        open_at(paths, at_s)
+        open_at(paths, at_s, checked=True)
         return 0
     try:
         return subprocess.call([sys.executable, "-m", "rerun_cli", *map(str, paths)])
@@ -59,13 +59,17 @@ SIM_TIME = "sim_time"
 """The timeline ``--at`` seeks (every slopeland recording has it: seconds of simulated time)."""
 
 
-def open_at(paths: Sequence[str | Path], at_s: float, *, headless: bool = False, port: int | None = None) -> Any:
+def open_at(
+    paths: Sequence[str | Path], at_s: float, *, headless: bool = False, port: int | None = None, checked: bool = False
+) -> Any:
     """A viewer (spawned; ``headless`` for tests and screenshots) showing ``paths`` with the time cursor at
     ``at_s`` of ``sim_time`` on the last recording, paused; its :class:`~rerun.experimental.ViewerClient`.
-    Raises ValueError, before any viewer starts, when ``at_s`` is outside that recording's time."""
+    Raises ValueError, before any viewer starts, when ``at_s`` is outside that recording's time (``checked``:
+    the caller has checked it)."""
     from rerun.experimental import ViewerClient
 
-    check_instant(paths[-1], at_s)
+    if not checked:  # (``view`` checked it before deciding how to open the files)
+        check_instant(paths[-1], at_s)
     rerun = str(Path(sys.executable).with_name("rerun"))
     client = ViewerClient.spawn(headless=headless, port=port or _free_port(), executable_path=rerun,
                                 hide_welcome_screen=True)  # fmt: skip
@@ -81,9 +85,9 @@ def check_instant(path: str | Path, at_s: float) -> None:
     import rerun as rr
 
     try:
-        chunks = rr.chunk.RrdReader(Path(path)).stream().to_chunks()
-        times_ns = [c.to_record_batch().column(SIM_TIME).cast(pa.int64()) for c in chunks
-                    if not c.is_static and SIM_TIME in c.to_record_batch().schema.names]  # fmt: skip
+        batches = [c.to_record_batch() for c in rr.chunk.RrdReader(Path(path)).stream().to_chunks()
+                   if not c.is_static]  # fmt: skip
+        times_ns = [b.column(SIM_TIME).cast(pa.int64()) for b in batches if SIM_TIME in b.schema.names]
     except (RuntimeError, OSError, ValueError) as exc:  # (the reader's own errors: not a recording)
         raise ValueError(f"{path}: not a readable Rerun recording ({str(exc).splitlines()[0]})") from None
     end_s = max((pc.max(t).as_py() * 1e-9 for t in times_ns if len(t)), default=0.0)

@@ -87,7 +87,7 @@ def write_reports(out_dir: str | Path, results: RunResults, requirements_meta: S
         from .compare import load_run, run_comparison
 
         comparison, compared, written = run_comparison(against, load_run(paths["json"]), out, interval=interval,
-                                                       overlays=claim is not None, claim=claim)  # fmt: skip
+                                                       claim=claim)  # fmt: skip
         paths |= {"compare json": written[0], "compare html": written[1]}
         paths |= {f"signal overlay:{d.plot}": out / d.plot for d in comparison.signals if d.plot}
     reports_s = perf_counter() - start

@@ -319,25 +319,25 @@ def run_comparison(
     tolerance: float = DEFAULT_TOLERANCE,
     interval: Interval,
     signals: SignalTolerance | None = None,
-    overlays: bool = False,
     claim: Callable[[list[str]], None] | None = None,
+    compared: Comparison | None = None,
 ) -> tuple[Comparison, str, tuple[Path, Path] | None]:
-    """:func:`compare_runs`, the changed pairs' signals and configuration (verify runs; ``signals``: their
-    tolerance, the default when None; ``overlays``: their plots drawn into ``out/signals/``, each claimed
-    through ``claim`` first when given, else by the caller), then compare.json/html written into ``out`` (not
-    when None) by
+    """:func:`compare_runs` (``compared``: its result, when the caller has it already), the changed pairs' signals
+    and configuration (verify runs; ``signals``: their tolerance, the default when None; with ``out`` and the
+    output folder's ``claim``, their overlays drawn into ``out/signals/``, each claimed first), then
+    compare.json/html written into ``out`` (not when None) by
     :func:`~slopeland.verification.reports.compare_html.write_comparison`.
 
     Returns the comparison, its terminal table (:func:`comparison_text`) and the paths written (None without out).
     """
     from .compare_html import write_comparison  # it imports this module
 
-    comparison = compare_runs(base, new, tolerance=tolerance, interval=interval)
+    comparison = compared or compare_runs(base, new, tolerance=tolerance, interval=interval)
     if comparison.kind == "verify":
         signals = signals or SignalTolerance()
         comparison.signal_tolerance = asdict(signals)
         comparison.signals, comparison.signals_missing = compare_signals(
-            comparison.changed_pairs, base, new, signals, out if overlays else None, claim
+            comparison.changed_pairs, base, new, signals, out if claim is not None else None, claim
         )
         comparison.configuration = configuration_changes(comparison.changed_pairs, base, new)
     written = None if out is None else write_comparison(out, comparison)

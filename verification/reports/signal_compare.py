@@ -158,19 +158,21 @@ def _diff(rid: str, sid: str, name: str, a: Mapping[str, np.ndarray], b: Mapping
     from ..cosim.trace import UNITS
 
     t_a, t_b = a["t"], b["t"]
-    end = min(float(t_a[-1]), float(t_b[-1])) if len(t_a) and len(t_b) else 0.0
+    atol, rtol = tolerance.of(name)
+    if not (len(t_a) and len(t_b)):  # (a landing without a row: nothing to compare)
+        ends = (float(t_a[-1]) if len(t_a) else 0.0, float(t_b[-1]) if len(t_b) else 0.0)
+        return SignalDiff(rid, sid, name, UNITS.get(name, ""), 0.0, 0.0, 0.0, 0.0, atol, True, atol, rtol, (0.0, 0.0),
+                          *ends)  # fmt: skip
+    end = min(float(t_a[-1]), float(t_b[-1]))
     keep = t_a <= end + 1e-12
     t, base = t_a[keep], a[name][keep]
     new = np.interp(t, t_b, b[name])
-    atol, rtol = tolerance.of(name)
     diff, band = np.abs(new - base), atol + rtol * np.abs(base)
     excess = diff - band
-    k = int(np.nanargmax(excess)) if len(t) and not np.isnan(excess).all() else 0
-    return SignalDiff(rid, sid, name, UNITS.get(name, ""), float(np.nanmax(diff)) if len(t) else 0.0,
-                      float(t[k]) if len(t) else 0.0, float(base[k]) if len(t) else 0.0,
-                      float(new[k]) if len(t) else 0.0, float(band[k]) if len(t) else atol,
-                      bool(not len(t) or excess[k] <= 0.0), atol, rtol, (0.0, end), float(t_a[-1]) if len(t_a) else 0.0,
-                      float(t_b[-1]) if len(t_b) else 0.0)  # fmt: skip
+    k = 0 if np.isnan(excess).all() else int(np.nanargmax(excess))
+    return SignalDiff(rid, sid, name, UNITS.get(name, ""), float(np.nanmax(diff)), float(t[k]), float(base[k]),
+                      float(new[k]), float(band[k]), bool(excess[k] <= 0.0), atol, rtol, (0.0, end),
+                      float(t_a[-1]), float(t_b[-1]))  # fmt: skip
 
 
 def _with_plot(out: Path, rid: str, sid: str, pair: list[SignalDiff], a: Mapping[str, np.ndarray],
