@@ -155,13 +155,16 @@ pytestmark = pytest.mark.xdist_group("campaign")
 """Under pytest-xdist every test of this file runs on one worker: its module-scoped runs fly once."""
 
 
-DASK_LIMIT_S = 8.0
+DASK_LIMIT_S = 3.0
+"""Per landing on the Dask workers: the hanging plant hangs until it, every other landing of this file returns
+within a few tenths of a second (the item's clock starts in the worker's child, forked from a fork server that has
+imported everything a landing needs), so a loaded machine has ten times that before a return could look like a
+hang."""
 
 
 @pytest.fixture(scope="module")
 def dask_executor():
-    # one LocalCluster for the module; the limit catches the hanging plant (hang versus return) and leaves a normal
-    # landing, a worker's first imports included, ample time on a loaded machine
+    # one LocalCluster for the module; the limit tells the hanging plant from a landing (hang versus return)
     executor = DaskExecutor(local_workers=2, timeout_s=DASK_LIMIT_S)
     yield executor
     executor.close()

@@ -526,3 +526,25 @@ def test_each_failure_row_opens_its_recording_at_the_worst_instant(tmp_path):
     assert page.count(command.format("9.4")) == 1  # R-ROLL
     # pid_slope_20's R-VZ failure and the three requirements of the errored indi_slope_30: no recording
     assert page.count("<span class='muted'>no recording</span>") == 4
+
+
+@pytest.mark.parametrize("failing", [3, 30])
+def test_an_overlay_keeps_its_legend_inside_the_figure_at_any_count(tmp_path, failing):
+    """LND-TD-001 failed by 3 and by 30 landings without touchdown (up to FULL_LABELS_MAX named by key and id,
+    beyond by key only): every legend entry is drawn inside the PNG, its right-hand and bottom edges background."""
+    from PIL import Image
+
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
+    from slopeland.verification.reports.requirement_plots import plot_requirement
+
+    (td1,) = [r for r in load_requirements(BUILTIN) if r.id == "LND-TD-001"]
+    rows = []
+    for k in range(failing):
+        trace = _trace({"id": f"dispersed-{k:05d}"})
+        trace.events["touchdown"] = None
+        verdict = Verdict("LND-TD-001", f"dispersed-{k:05d}", False, None, "m/s", None, "no touchdown", "must")
+        rows.append((f"S{k + 1:02d} dispersed-{k:05d}", trace, verdict))
+    png = np.asarray(Image.open(plot_requirement(tmp_path / "o.png", "LND-TD-001", checked_signals(td1), rows)))
+    background = png[0, 0]
+    assert (png[:, -3:] == background).all() and (png[-3:, :] == background).all()
