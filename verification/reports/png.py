@@ -46,8 +46,9 @@ def png_bytes(rgba: np.ndarray, dpi: float) -> bytes:
     height, width, _ = rgba.shape
     opaque = bool((rgba[..., 3] == 255).all())
     pixels = rgba[..., :3] if opaque else rgba
-    rows = np.zeros((height, 1 + width * pixels.shape[2]), np.uint8)  # each row's first byte: filter 0 (none)
-    rows[:, 1:] = pixels.reshape(height, -1)
+    channels = pixels.shape[2]
+    rows = np.zeros((height, 1 + width * channels), np.uint8)  # each row's first byte: filter 0 (none)
+    rows[:, 1:].reshape(height, width, channels)[...] = pixels  # a view of rows (unit stride): one strided copy
     per_m = round(dpi / _INCH_M)
     return b"".join((
         _SIGNATURE,
