@@ -48,7 +48,17 @@ CONTROLLERS: dict[str, type[Controller]] = {
 
 
 def _import_module(module_name: str, search_dirs: Sequence[str]) -> ModuleType:
-    """Import ``module_name`` from ``sys.path``, else from the first of ``search_dirs`` that has it."""
+    """Import ``module_name`` from ``sys.path``, else from the first of ``search_dirs`` that has it, writing no
+    bytecode cache: Python's default would leave ``__pycache__/<module>.pyc`` beside the user's file, a write
+    outside the run's output folder."""
+    no_bytecode, sys.dont_write_bytecode = sys.dont_write_bytecode, True
+    try:
+        return _import_from(module_name, search_dirs)
+    finally:
+        sys.dont_write_bytecode = no_bytecode
+
+
+def _import_from(module_name: str, search_dirs: Sequence[str]) -> ModuleType:
     try:
         return importlib.import_module(module_name)
     except ModuleNotFoundError as exc:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import pytest
 
@@ -116,3 +117,14 @@ def test_pid_defaults_are_the_tuning_result():
     report = tuning_report()
     assert report.splitlines()[-1] == "PidConfig keys: " + ", ".join(f"{k} = {v:g}" for k, v in gains.items())
     assert "PM [deg]" in report
+
+
+def test_a_users_controller_module_is_imported_without_a_bytecode_cache_beside_it(tmp_path, monkeypatch):
+    """With Python's default (bytecode written), importing ``mine:Mine`` from the user's folder leaves that folder
+    as it was: no ``__pycache__`` (a write outside the run's output folder); the setting is restored after."""
+    (tmp_path / "mine.py").write_text("from slopeland.controller.indi import IndiController as Mine\n")
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    monkeypatch.delitem(sys.modules, "mine", raising=False)
+    controller = make_controller("mine:Mine", {}, search_dirs=(str(tmp_path),))
+    assert type(controller).__name__ == "IndiController"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.py"] and sys.dont_write_bytecode is False
