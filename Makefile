@@ -21,10 +21,13 @@ system-deps:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
 	    chromium chromium-driver >/dev/null; }
 
-# the suite on every core (pytest-xdist; tests sharing a module-scoped run stay on one worker: --dist loadgroup)
+# the suite on every core (pytest-xdist; tests sharing a module-scoped run stay on one worker: --dist loadgroup),
+# with Python's default of caching bytecode (__pycache__/, ignored by git) even where the environment turns it off
+# (PYTHONDONTWRITEBYTECODE): the suite starts many Python processes (CLI runs, fork servers, xdist workers),
+# and without the cache each compiled the project's sources afresh (6.5 and 7.4 s more wall time, two pairs here)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q -n auto --dist loadgroup
+	env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -n auto --dist loadgroup
 
 verify: $(STAMP)
 	$(VENV)/bin/slopeland verify --out $(OUT)/verify
