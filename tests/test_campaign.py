@@ -368,6 +368,7 @@ def test_a_campaign_with_plots_draws_every_figure_on_its_workers(tmp_path):
     plots = out / "report" / "plots"
     assert sorted(p.stem.removeprefix("requirement_") for p in plots.glob("requirement_*.png")) == failed
     kept = json.loads((out / "summary.json").read_text())["resimulated"]
-    assert len(list(plots.glob("S*.png"))) == len(kept) > 0
+    scenario_plots = {p.name for p in plots.glob("*.png") if not p.name.startswith("requirement_")}
+    assert scenario_plots == {f"{k}_small-{k:05d}.png" for k in kept} and kept  # named by draw index and id
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in out.rglob("*.png"))
     assert "data:image/png;base64," in (out / "campaign.html").read_text()

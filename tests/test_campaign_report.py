@@ -88,10 +88,10 @@ def test_worst_rows_link_the_kept_landings_files_and_wrap_commands_at_separators
     for row in doc["requirements"]:
         for w in row["worst"]:
             w["replay"] = f"slopeland run --campaign /a/very/long/path/spec.toml --index {w['index']}"
-    files = {3: {"plot": "report/plots/S02_small-00003.png", "recording": "report/recordings/small-00003.rrd"}}
+    files = {3: {"plot": "report/plots/3_small-00003.png", "recording": "report/recordings/small-00003.rrd"}}
     page = write_campaign_html(tmp_path / "campaign.html", doc, {"name": "small"}, {}, None, files).read_text()
     row3 = next(line for line in page.split("<tr>") if line.startswith("<td class='num'>#3</td>"))
-    assert "<a href='report/plots/S02_small-00003.png'>plot</a>" in row3
+    assert "<a href='report/plots/3_small-00003.png'>plot</a>" in row3
     assert "<a href='report/recordings/small-00003.rrd'>recording</a>" in row3
     code = re.search(r"<code class='cmd'>(.*?)</code>", row3).group(1)
     assert re.sub(r"<[^>]+>", "", code) == "slopeland run --campaign /a/very/long/path/spec.toml --index 3"

@@ -131,18 +131,19 @@ def test_verify_against_exits_with_the_comparison(slopeland: Cli, runs: tuple[Pa
 
 
 def test_compare_reads_a_schema_1_1_results_file(slopeland: Cli, runs: tuple[Path, Path], tmp_path: Path) -> None:
-    """A results.json of slopeland before schema 1.2 (no plant_warnings, conformance, flown parameters, and none
-    of 1.3's requirement excludes)."""
+    """A results.json of slopeland before schema 1.2 (no plant_warnings, conformance, flown parameters, none of
+    1.3's requirement excludes, and 1.4's keys by position)."""
     base, new = runs
     old = json.loads(base.read_text())
-    assert old["schema_version"] == "1.3"
+    assert old["schema_version"] == "1.4"
     old["schema_version"] = "1.1"
     for key in ("plant_warnings", "conformance"):
         del old[key]
     for requirement in old["requirements"]:
         del requirement["excludes"]
-    for scenario in old["scenarios"]:
+    for position, scenario in enumerate(old["scenarios"], start=1):
         del scenario["scenario"]["plant_parameters_flown"]
+        scenario["key"] = f"S{position:02d}"
     (tmp_path / "old.json").write_text(json.dumps(old))
     mixed = slopeland("compare", str(tmp_path / "old.json"), str(base))
     assert mixed.returncode == 0 and "new failures (0): none" in mixed.stdout, mixed.stdout + mixed.stderr

@@ -241,7 +241,7 @@ def test_a_skipped_contact_row_still_ends_a_latched_landing_as_err(plants, maps,
     note = "conformance row contact skipped by the mapping: a proximity sensor, not a contact switch"
     assert stderr.count(note) == 1  # printed once, by the preflight
     doc = json.loads((out / "results.json").read_text())
-    assert doc["schema_version"] == "1.3" and note in doc["plant_warnings"]
+    assert doc["schema_version"] == "1.4" and note in doc["plant_warnings"]
     assert doc["conformance"]["skipped"] == {"contact": "a proximity sensor, not a contact switch"}
     (s,) = doc["scenarios"]
     assert re.match(

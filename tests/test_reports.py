@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
@@ -118,7 +119,8 @@ def _scenario(sid: str, tags: list[str]) -> dict:
 
 
 def _run() -> RunResults:
-    """S01 passes (roll n/a), S02 fails must R-VZ and should R-ROLL, S03 (baseline) fails R-VZ, S04 errs."""
+    """indi_flat passes (roll n/a), indi_slope_20 fails must R-VZ and should R-ROLL, pid_slope_20 (baseline) fails
+    R-VZ, indi_slope_30 errs."""
     track, vz, roll = REQS
     flat, slope = _scenario("indi_flat", ["paper"]), _scenario("indi_slope_20", ["paper", "slope"])
     pid, steep = _scenario("pid_slope_20", ["baseline", "slope"]), _scenario("indi_slope_30", ["slope"])
@@ -157,20 +159,30 @@ def _run() -> RunResults:
     )
 
 
+def _key(scenario_id: str) -> str:
+    """The documented key, computed here: S and the first three base-32 digits (Crockford's alphabet, least
+    significant first) of the id's SHA-256 read as one big-endian number."""
+    number = int(hashlib.sha256(scenario_id.encode()).hexdigest(), 16)
+    return "S" + "".join("0123456789ABCDEFGHJKMNPQRSTVWXYZ"[(number >> (5 * i)) & 31] for i in range(3))
+
+
+KEYS = {sid: _key(sid) for sid in ("indi_flat", "indi_slope_20", "pid_slope_20", "indi_slope_30")}
+"""The keys of _run()'s scenarios."""
+
 # cells of _run(): (requirement, scenario key) -> status
 EXPECTED = {
-    ("R-TRACK", "S01"): "PASS",
-    ("R-VZ", "S01"): "PASS",
-    ("R-ROLL", "S01"): "n/a",
-    ("R-TRACK", "S02"): "PASS",
-    ("R-VZ", "S02"): "FAIL",
-    ("R-ROLL", "S02"): "FAIL",
-    ("R-TRACK", "S03"): "PASS",
-    ("R-VZ", "S03"): "FAIL",
-    ("R-ROLL", "S03"): "PASS",
-    ("R-TRACK", "S04"): "ERR",
-    ("R-VZ", "S04"): "ERR",
-    ("R-ROLL", "S04"): "ERR",
+    ("R-TRACK", KEYS["indi_flat"]): "PASS",
+    ("R-VZ", KEYS["indi_flat"]): "PASS",
+    ("R-ROLL", KEYS["indi_flat"]): "n/a",
+    ("R-TRACK", KEYS["indi_slope_20"]): "PASS",
+    ("R-VZ", KEYS["indi_slope_20"]): "FAIL",
+    ("R-ROLL", KEYS["indi_slope_20"]): "FAIL",
+    ("R-TRACK", KEYS["pid_slope_20"]): "PASS",
+    ("R-VZ", KEYS["pid_slope_20"]): "FAIL",
+    ("R-ROLL", KEYS["pid_slope_20"]): "PASS",
+    ("R-TRACK", KEYS["indi_slope_30"]): "ERR",
+    ("R-VZ", KEYS["indi_slope_30"]): "ERR",
+    ("R-ROLL", KEYS["indi_slope_30"]): "ERR",
 }
 
 
@@ -220,7 +232,7 @@ def test_exit_code(changes, expected):
     assert exit_code(results) == expected
 
 
-BASELINE_KEYS = {"S03"}  # pid_slope_20
+BASELINE_KEYS = {KEYS["pid_slope_20"]}
 SEVERITY = {r.id: r.severity for r in REQS}
 
 
@@ -239,7 +251,7 @@ def test_junit_strict_writes_every_fail_and_err(tmp_path):
     root = ET.parse(write_junit(tmp_path / "j.xml", _run(), REQS, strict=True)).getroot()
     totals = {"tests": len(EXPECTED), "failures": _count("FAIL"), "errors": _count("ERR"), "skipped": _count("n/a")}
     assert {k: int(root.get(k)) for k in totals} == totals
-    keys = {"indi_flat": "S01", "indi_slope_20": "S02", "pid_slope_20": "S03", "indi_slope_30": "S04"}
+    keys = KEYS
     element = {"FAIL": "failure", "ERR": "error", "n/a": "skipped", "PASS": None}
     for name, suite in _junit(tmp_path, strict=True).items():
         for case in suite.findall("testcase"):
@@ -249,7 +261,7 @@ def test_junit_strict_writes_every_fail_and_err(tmp_path):
 def test_junit_fails_only_what_gates(tmp_path):
     """Gating = a must requirement on a non-baseline scenario; other FAIL/ERR cells pass with properties."""
     suites = _junit(tmp_path, strict=False)
-    keys = {"indi_flat": "S01", "indi_slope_20": "S02", "pid_slope_20": "S03", "indi_slope_30": "S04"}
+    keys = KEYS
     seen = {"failure": 0, "error": 0}
     for name, suite in suites.items():
         for case in suite.findall("testcase"):
@@ -267,7 +279,7 @@ def test_junit_fails_only_what_gates(tmp_path):
                 assert _child(case) == "skipped"
             else:
                 assert _child(case) is None and props["gating"] == "false"
-    assert seen == {"failure": 1, "error": 2}  # R-VZ on S02; R-TRACK and R-VZ of the errored S04
+    assert seen == {"failure": 1, "error": 2}  # R-VZ on indi_slope_20; R-TRACK and R-VZ of the errored indi_slope_30
     roll = suites["indi_slope_20"].find("testcase[@name='R-ROLL']")
     props = {p.get("name"): p.get("value") for p in roll.findall("properties/property")}
     assert float(props["margin"]) == -2.0 and props["severity"] == "should"
@@ -309,7 +321,7 @@ def test_results_json_round_trips_without_nan(tmp_path):
     results.scenarios[0].verdicts.append(_verdict(REQS[2], "indi_flat", math.inf))
     path = write_results_json(tmp_path / "results.json", results, REQS)
     doc = json.loads(path.read_text(), parse_constant=_reject_constant)
-    assert doc["schema_version"] == "1.3" and doc["kind"] == "verify"
+    assert doc["schema_version"] == "1.4" and doc["kind"] == "verify"
     assert doc["summary"]["exit_code"] == 1
     assert doc["summary"]["gating_failures"] == [{"requirement_id": "R-VZ", "scenario_id": "indi_slope_20"}]
     assert doc["summary"]["errored_gating_scenarios"] == ["indi_slope_30"]
@@ -364,7 +376,7 @@ def test_write_reports_outputs(tmp_path):
         assert reason.replace("<", "&lt;") in failures
     assert ERROR in html
     assert f"vZ = {THETA * H0 * math.exp(THETA * 9.5):.6g}" in html  # signal value at t_worst_s
-    assert (tmp_path / "out" / "plots" / "S02_indi_slope_20.png").is_file()
+    assert (tmp_path / "out" / "plots" / f"{KEYS['indi_slope_20']}_indi_slope_20.png").is_file()
     assert "src='plots/" not in html and html.count("<img src='data:image/png;base64,") == 3  # inlined, one each
     assert re.search(r"Exit 1</strong>", html)
     assert html.count("id='fail-") == _count("FAIL") + _count("ERR")
@@ -376,10 +388,11 @@ def test_verdict_table_layout():
     assert "\033[" not in text
     assert max(map(len, lines)) <= 120
     header = next(line for line in lines if line.startswith("requirement"))
-    assert header.split("|")[1].split() == ["S01", "S02", "S03*", "S04"]
+    assert header.split("|")[1].split() == [KEYS["indi_flat"], KEYS["indi_slope_20"], KEYS["pid_slope_20"] + "*",
+                                            KEYS["indi_slope_30"]]  # fmt: skip
     row = next(line for line in lines if line.startswith("R-VZ"))
     assert row.split("|")[1].split() == ["PASS", "+0.20", "FAIL", "-0.30", "FAIL", "-0.40", "ERR"]
-    assert any("S03*" in line and "pid_slope_20" in line for line in lines)
+    assert any(KEYS["pid_slope_20"] + "*" in line and "pid_slope_20" in line for line in lines)
     assert lines[-1].startswith("Exit 1")
     assert f"{_count('FAIL')} FAIL" in lines[-2] and "2 gating" in lines[-2]
 
@@ -468,8 +481,9 @@ def test_panel_of(hint, reason, panel_signal):
 
 
 def test_the_rollup_gives_each_requirement_one_status_the_same_everywhere(tmp_path):
-    """_run() by hand: R-TRACK passes where it ran but S04 errored (not evaluable), R-VZ and R-ROLL fail on S02;
-    on the baseline S03 apart: R-VZ fails, the others hold. results.json, the terminal and the page agree."""
+    """_run() by hand: R-TRACK passes where it ran but indi_slope_30 errored (not evaluable), R-VZ and R-ROLL fail
+    on indi_slope_20; on the baseline pid_slope_20 apart: R-VZ fails, the others hold. results.json, the terminal
+    and the page agree."""
     results = _run()
     view = build_view(results, REQS)
     expected = {"R-TRACK": ("not evaluable", "verified"), "R-VZ": ("failed", "failed"),
@@ -488,8 +502,9 @@ def test_the_rollup_gives_each_requirement_one_status_the_same_everywhere(tmp_pa
 
 
 def test_an_errored_run_leaves_a_requirement_it_does_not_apply_to_unexercised():
-    """Only S01 (flat, paper) and S04 (errored, slope): R-ROLL (slope only) is not evaluable through S04; with
-    S04 tagged otherwise it is not exercised (ERR cells of requirements a run's tags exclude do not count)."""
+    """Only indi_flat (flat, paper) and indi_slope_30 (errored, slope): R-ROLL (slope only) is not evaluable
+    through indi_slope_30; with it tagged otherwise it is not exercised (ERR cells of requirements a run's tags
+    exclude do not count)."""
     flat, errored = _run().scenarios[0], _run().scenarios[3]
     statuses = rollup(build_view(RunResults([flat, errored]), REQS))
     assert statuses["R-ROLL"]["status"] == "not evaluable"

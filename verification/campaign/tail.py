@@ -67,7 +67,7 @@ def resimulate(prep: Prepared, executor: Executor, indices: list[int], *, record
     if not indices:
         return []
     ids = [spec.scenario_id(k) for k in indices]
-    prep.plot_names = names = {sid: plot_name(key, sid) for sid, key in scenario_keys(ids).items()}
+    prep.plot_names = names = {sid: plot_name(key, sid) for sid, key in scenario_keys(ids, campaign=True).items()}
     requirement_plots = [f"report/plots/requirement_{safe_name(r.id)}.png" for r in prep.checked.requirements]
     prep.folder.claim([*(f"report/{p}" for p in names.values()), *requirement_plots,
                        *(f"report/{kind.format(sid)}" for sid in ids for kind in ARTEFACTS.values())])  # fmt: skip

@@ -11,6 +11,7 @@ A requirement no scenario exercises, and a scenario no requirement applies to, a
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -183,7 +184,7 @@ def compact_margin(margin: float) -> str:
 
 @dataclass(frozen=True)
 class ReportView:
-    """Rows (requirements), columns (scenarios with short keys ``S01``...) and the cell of each pair."""
+    """Rows (requirements), columns (scenarios with short keys: :func:`scenario_keys`) and the cell of each pair."""
 
     requirements: tuple[RequirementInfo, ...]
     scenarios: tuple[ScenarioResult, ...]
@@ -194,7 +195,7 @@ class ReportView:
         return self.cells[requirement_id, scenario_id]
 
     def marked_key(self, scenario: ScenarioResult) -> str:
-        """The scenario's key, ``*`` appended for a baseline scenario (``S03*``)."""
+        """The scenario's key, ``*`` appended for a baseline scenario (``S4KQ*``)."""
         return self.keys[scenario.scenario_id] + ("*" if scenario.baseline else "")
 
     def failed(self) -> list[tuple[RequirementInfo, ScenarioResult, Verdict]]:
@@ -230,7 +231,7 @@ def build_view(results: RunResults, requirements_meta: Sequence[Any]) -> ReportV
             if v.requirement_id not in known:
                 known.add(v.requirement_id)
                 reqs.append(RequirementInfo(id=v.requirement_id, severity=v.severity, unit=v.unit))
-    keys = scenario_keys([s.scenario_id for s in results.scenarios])
+    keys = scenario_keys([s.scenario_id for s in results.scenarios], campaign=results.kind == "campaign")
     cells: dict[tuple[str, str], Cell] = {}
     for s in results.scenarios:
         by_req = {v.requirement_id: v for v in s.verdicts}
@@ -239,15 +240,47 @@ def build_view(results: RunResults, requirements_meta: Sequence[Any]) -> ReportV
     return ReportView(tuple(reqs), tuple(results.scenarios), keys, cells)
 
 
-def scenario_keys(scenario_ids: Sequence[str]) -> dict[str, str]:
-    """The short column keys ``S01``, ``S02``... of scenarios in order (wider for more than 99)."""
-    width = max(2, len(str(len(scenario_ids))))
-    return {sid: f"S{i:0{width}d}" for i, sid in enumerate(scenario_ids, start=1)}
+KEY_ALPHABET = "0123456789ABCDEFGHJKMNPQRSTVWXYZ"
+"""Crockford's base 32 (no I, L, O, U: nothing to misread), the characters of a hashed scenario key."""
+KEY_CHARS = 3
+"""Characters of a scenario key after its ``S`` (32**3 = 32,768 keys; more only where two ids share them)."""
+_CAMPAIGN_ID = re.compile(r"^.+-(\d+)$")
+
+
+def scenario_key(scenario_id: str, chars: int = KEY_CHARS) -> str:
+    """The scenario's key from its id alone: ``S`` and ``chars`` characters of its SHA-256 in base 32
+    (``paper-slope20-indi`` -> the same key in every run and selection)."""
+    number = int.from_bytes(hashlib.sha256(scenario_id.encode("utf-8")).digest(), "big")
+    digits = []
+    for _ in range(chars):
+        number, digit = divmod(number, len(KEY_ALPHABET))
+        digits.append(KEY_ALPHABET[digit])
+    return "S" + "".join(digits)
+
+
+def scenario_keys(scenario_ids: Sequence[str], *, campaign: bool = False) -> dict[str, str]:
+    """The short column key of each scenario, from its id alone, so a scenario has the same key in every run and
+    selection of its file and adding one moves no other key: :func:`scenario_key`, except that ids sharing a
+    key (about 1 % of 25-scenario sets) all get one character more, until they differ. ``campaign``: a
+    campaign's scenarios (``<name>-<index>``) are keyed by their draw index, ``#43``."""
+    if campaign and all(_CAMPAIGN_ID.match(sid) for sid in scenario_ids):
+        return {sid: f"#{int(_CAMPAIGN_ID.match(sid)[1])}" for sid in scenario_ids}
+    keys: dict[str, str] = {}
+    pending, chars = list(dict.fromkeys(scenario_ids)), KEY_CHARS
+    while pending:
+        sharing: dict[str, list[str]] = {}
+        for sid in pending:
+            sharing.setdefault(scenario_key(sid, chars), []).append(sid)
+        keys |= {group[0]: key for key, group in sharing.items() if len(group) == 1}
+        pending = [sid for group in sharing.values() if len(group) > 1 for sid in group]
+        chars += 1
+    return {sid: keys[sid] for sid in scenario_ids}
 
 
 def plot_name(key: str, scenario_id: str) -> str:
-    """The per-scenario plot's path in an output folder: ``plots/<key>_<scenario id>.png``."""
-    return f"plots/{key}_{safe_name(scenario_id)}.png"
+    """The per-scenario plot's path in an output folder: ``plots/<key>_<scenario id>.png`` (a campaign's ``#43``
+    as ``43``: a ``#`` would end a link's path)."""
+    return f"plots/{safe_name(key)}_{safe_name(scenario_id)}.png"
 
 
 def _cell(r: RequirementInfo, s: ScenarioResult, v: Verdict | None) -> Cell:

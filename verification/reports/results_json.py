@@ -17,7 +17,7 @@ from ..monitors.results import RunResults
 from ..outdir import write_text
 from .model import ReportView, build_view, not_exercised, rollup, rollup_counts, summarize
 
-SCHEMA_VERSION = "1.3"
+SCHEMA_VERSION = "1.4"
 """Version of the results.json layout; the major number changes when a field is removed or changes meaning.
 1.2 added ``plant_warnings``, ``conformance`` and each scenario's ``scenario.plant_parameters_flown``; 1.3 each
 requirement's ``excludes``, the end reason ``abort``, ``summary.requirement_status`` and ``summary.rollup``
