@@ -43,7 +43,7 @@ window.addEventListener('load', () => {
   gating.checked = true; pass.checked = false; gating.dispatchEvent(new Event('input', {bubbles: true}));
   const shown = sel => [...document.querySelectorAll(sel)].filter(e => !e.classList.contains('hidden') &&
                                                                        e.offsetParent !== null);
-  loaded.gatingKeysRows = shown('#scenario-keys tr.filterable td:nth-child(2)').map(td => td.textContent);
+  loaded.gatingKeysRows = shown('#scenario-keys tr[data-scn] td:nth-child(2)').map(td => td.textContent);
   loaded.gatingSections = [...document.querySelectorAll('#scenario-list > details')]
     .filter(d => !d.classList.contains('hidden')).map(d => d.querySelector('summary span').id);
   gating.checked = false; pass.checked = true; gating.dispatchEvent(new Event('input', {bubbles: true}));

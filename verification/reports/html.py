@@ -237,12 +237,12 @@ def _summary_rows(view: ReportView, gating: bool) -> list[str]:
 
 def _failing_key(view: ReportView, s: ScenarioResult, cell: Cell, rank: int) -> str:
     """One failing scenario of a summary row, with what the filters need to redo the row over the scenarios
-    they leave (its tags, margin, rank among the row's worst-first order, its "why")."""
+    they leave (its tags, its cell's status, margin, rank among the row's worst-first order, its "why")."""
     margin = "" if cell.verdict is None or cell.verdict.margin is None else repr(cell.verdict.margin)
     why = f"{_scenario_link(view, s)}: {escape(cell.reason)}"
     return (
-        f"<span class='fs' data-tags='{escape(' '.join(s.tags))}' data-margin='{margin}' data-rank='{rank}' "
-        f"data-why='{escape(why)}'>{_scenario_link(view, s)}</span>"
+        f"<span class='fs' data-tags='{escape(' '.join(s.tags))}' data-status='{escape(cell.status)}' "
+        f"data-margin='{margin}' data-rank='{rank}' data-why='{escape(why)}'>{_scenario_link(view, s)}</span>"
     )
 
 
@@ -332,15 +332,9 @@ def _links(out: Path, scenario_id: str) -> str:
 
 
 def scenario_filter_attrs(view: ReportView, s: ScenarioResult) -> str:
-    """A scenario's row or section as the filters see it: its tags, the statuses of its cells and whether one of
-    them gates (the verdict boxes and "gating only" hide it as they hide its matrix column)."""
-    cells = [view.cell(r.id, s.scenario_id) for r in view.requirements]
-    gating = any(c.failing and gates(r, s) for r, c in zip(view.requirements, cells, strict=True))
-    statuses = " ".join(sorted({c.status for c in cells}))
-    return (
-        f"class='filterable' data-tags='{escape(' '.join(s.tags))}' data-statuses='{statuses}' "
-        f"data-gating='{int(gating)}'"
-    )
+    """A scenario's row or section as the filters see it: its matrix column, so every filter (severity,
+    requirement, tag, verdicts, gating only) shows it exactly when it shows that column."""
+    return f"data-scn='{view.scenarios.index(s)}'"
 
 
 def _legend(view: ReportView, out: Path) -> list[str]:

@@ -8,13 +8,15 @@ Filters: an element with ``class="filterable"`` is shown when it matches every f
 scenario tags, tag select), ``data-statuses`` (space-separated statuses, the verdict checkboxes) and
 ``data-gating="1"`` (gating-only box). In a ``table.matrix`` the cells carry ``data-status`` and
 ``data-gating``; a row or scenario column without a matching cell is hidden and non-matching cells are dimmed.
-A summary row's failing scenarios (``span.fs``: tags, margin, worst-first rank, its "why") follow the tag
-filter, and the row's count, worst margin and worst case are redone over those left (a row left with none is
-hidden); a heading's ``span.count[data-of=TABLE]`` counts the rows of that table left shown. Opening a ``#link``
-opens the collapsed ``<details>`` around its target and lands it below the sticky filter bar
-(``scroll-margin-top``, the bar's height). The filter state lives in the fragment, ``#filter:sev=must&tag=sensing&
-st=FAIL,ERR&gating=1`` (written as the filters change, read on load and on a fragment change): a filtered view
-is a link to share. Status colours, classes and filter boxes come from
+An element with ``data-scn="<column>"`` (a scenario's row in the keys table, its section) is shown exactly when
+that matrix column is, so every filter leaves the same scenarios in every section.
+A summary row's failing scenarios (``span.fs``: tags, status, margin, worst-first rank, its "why") follow the
+tag filter and the verdict boxes, and the row's count, worst margin and worst case are redone over those left (a
+row left with none is hidden); a heading's ``span.count[data-of=TABLE]`` counts the rows of that table left
+shown. Opening a ``#link`` opens the collapsed ``<details>`` around its target and lands it below the sticky
+filter bar (``scroll-margin-top``, the bar's height). The filter state lives in the fragment,
+``#filter:sev=must&tag=sensing&st=FAIL,ERR&gating=1`` (written as the filters change, read on load and on a
+fragment change): a filtered view is a link to share. Status colours, classes and filter boxes come from
 :data:`~slopeland.verification.reports.model.STATUSES`.
 """
 
@@ -84,7 +86,7 @@ function ok(e,f){const d=e.dataset;
  if(d.statuses!==undefined&&!d.statuses.split(' ').some(s=>f.st.has(s)))return false;
  if(d.gating!==undefined&&f.gating&&d.gating!=='1')return false;
  return true;}
-function matrix(t,f){
+function matrix(t,f,used){  /* used: the columns shown, added to */
  const heads=[...t.querySelectorAll('thead th[data-col]')];
  const colOk=heads.map(h=>ok(h,f)),colUsed=heads.map(()=>false);
  t.querySelectorAll('tbody tr').forEach(r=>{
@@ -93,13 +95,17 @@ function matrix(t,f){
   const show=any&&ok(r,f);r.classList.toggle('hidden',!show);
   if(show)cells.forEach((c,i)=>{if(colOk[i]&&cellOk(c,f))colUsed[i]=true;});});
  heads.forEach((h,i)=>{const hide=!colUsed[i];h.classList.toggle('hidden',hide);
+  if(!hide)used.add(h.dataset.col);
   t.querySelectorAll('td[data-col="'+h.dataset.col+'"]').forEach(c=>c.classList.toggle('hidden',hide));});}
-function apply(){const f=filters();
+function apply(){const f=filters(),used=new Set();
  $('.filterable').forEach(e=>e.classList.toggle('hidden',!ok(e,f)));
- $('table.matrix').forEach(t=>matrix(t,f));summaries(f);counts();}
+ $('table.matrix').forEach(t=>matrix(t,f,used));
+ $('[data-scn]').forEach(e=>e.classList.toggle('hidden',!used.has(e.dataset.scn)));  /* a scenario as its column */
+ summaries(f);counts();}
 function tagged(e,f){return !f.tag||(' '+e.dataset.tags.toLowerCase()+' ').includes(' '+f.tag+' ');}
+function kept(e,f){return tagged(e,f)&&(e.dataset.status===undefined||f.st.has(e.dataset.status));}
 function summaries(f){$('tr.filterable').forEach(tr=>{const spans=[...tr.querySelectorAll('span.fs')];
-  if(!spans.length)return;const vis=spans.filter(sp=>tagged(sp,f));
+  if(!spans.length)return;const vis=spans.filter(sp=>kept(sp,f));
   spans.forEach(sp=>sp.classList.toggle('hidden',!vis.includes(sp)));tr.querySelector('span.n').textContent=vis.length;
   if(!vis.length){tr.classList.add('hidden');return;}
   tr.querySelector('td.worst-why').innerHTML=vis.reduce((a,b)=>+a.dataset.rank<=+b.dataset.rank?a:b).dataset.why;
@@ -125,7 +131,8 @@ function reveal(){if(restore())return;
  if(!e)return;for(let p=e;p;p=p.parentElement)if(p.tagName==='DETAILS')p.open=true;barMargin();e.scrollIntoView();}
 function barMargin(){const bar=document.querySelector('.filters');  /* anchors land below the sticky filter bar */
  if(bar)document.documentElement.style.setProperty('--bar',(bar.getBoundingClientRect().height+12)+'px');}
-document.addEventListener('input',ev=>{if(ev.target.closest('.filters')){apply();save();}});
+['input','change'].forEach(kind=>document.addEventListener(kind,ev=>{  /* (a select may signal only change) */
+ if(ev.target.closest('.filters')){apply();save();}}));
 document.addEventListener('click',ev=>{const b=ev.target.closest('[data-toggle]');if(!b)return;
  const open=b.dataset.toggle==='open';$(b.dataset.target+' details').forEach(d=>d.open=open);});
 window.addEventListener('hashchange',reveal);window.addEventListener('resize',barMargin);barMargin();reveal();
