@@ -543,6 +543,37 @@ def test_each_failure_row_opens_its_recording_at_the_worst_instant(tmp_path):
     assert page.count("<span class='muted'>no recording</span>") == 4
 
 
+def _legends_over_the_axes(fig) -> list[str]:
+    """The legends of ``fig`` (drawn) whose box overlaps an axes' box: where a legend would cover data."""
+    renderer = fig.canvas.get_renderer()
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+    boxes = [ax.get_window_extent(renderer) for ax in fig.axes if ax.get_visible()]
+    return [str(legend.get_window_extent(renderer)) for legend in legends
+            if any(legend.get_window_extent(renderer).overlaps(box) for box in boxes)]  # fmt: skip
+
+
+@pytest.mark.parametrize("failing", [1, 12, 30])
+def test_legends_cover_no_data_in_the_overlays_and_the_scenario_plot(tmp_path, failing):
+    """Every legend box of an overlay (1, 12, 30 failing landings, two panels) and of the scenario plot lies
+    clear of every panel's box."""
+    from slopeland.verification.monitors.checked import checked_signals
+    from slopeland.verification.monitors.requirements import BUILTIN, load_requirements
+    from slopeland.verification.reports.plots import ScenarioPlotter
+    from slopeland.verification.reports.requirement_plots import requirement_figure
+
+    by_id = {r.id: r for r in load_requirements(BUILTIN)}
+    checks = [*checked_signals(by_id["LND-TD-001"]), *checked_signals(by_id["LND-TRK-001"])]
+    rows = [(f"S{k:03d} flight-{k}", _trace({"id": f"flight-{k}"}),
+             Verdict("LND-TD-001", f"flight-{k}", False, -0.3, "m/s", 9.5, "too fast", "must"))
+            for k in range(failing)]  # fmt: skip
+    fig = requirement_figure("LND-TD-001", checks, rows)
+    fig.canvas.draw()
+    assert len(fig.axes) == 2 and _legends_over_the_axes(fig) == []
+    plotter = ScenarioPlotter()
+    plotter.plot(_trace({"id": "s"}, alpha_deg=20.0), tmp_path / "s.png")
+    assert plotter._fig.legends and _legends_over_the_axes(plotter._fig) == []
+
+
 @pytest.mark.parametrize("failing", [3, 30])
 def test_an_overlay_keeps_its_legend_inside_the_figure_at_any_count(tmp_path, failing):
     """LND-TD-001 failed by 3 and by 30 landings without touchdown (up to FULL_LABELS_MAX named by key and id,

@@ -28,7 +28,7 @@ from ..monitors.verdict import Verdict
 from .lean_axes import lean
 from .png import save_png
 
-__all__ = ["BEFORE_EVENT_S", "FULL_LABELS_MAX", "Failing", "plot_requirement"]
+__all__ = ["BEFORE_EVENT_S", "FULL_LABELS_MAX", "Failing", "plot_requirement", "requirement_figure"]
 
 BEFORE_EVENT_S = 6.0
 """How much of the run before the evaluation instant a metric plot shows [s]."""
@@ -54,6 +54,11 @@ def _event_time(trace: Trace, event: str) -> float | None:
 def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSignal], failing: Sequence[Failing],
                      dpi: int = 72) -> Path:  # fmt: skip
     """Draw the overlay of ``failing`` for ``checks`` into the PNG at ``path``."""
+    return save_png(requirement_figure(title, checks, failing), path, dpi)
+
+
+def requirement_figure(title: str, checks: Sequence[CheckedSignal], failing: Sequence[Failing]) -> Figure:
+    """The overlay of ``failing`` for ``checks`` as a figure (Agg canvas), not yet drawn."""
     height_in = 0.7 + 3.0 * len(checks)
     fig = Figure(figsize=(14, height_in))
     FigureCanvasAgg(fig)
@@ -80,7 +85,7 @@ def plot_requirement(path: str | Path, title: str, checks: Sequence[CheckedSigna
         _legend(ax, below)
     fig.suptitle(title, x=0.07, ha="left", fontsize=12, fontweight="bold")
     lean(axes)
-    return save_png(fig, path, dpi)
+    return fig
 
 
 def _legend(ax: Axes, below: float) -> None:
