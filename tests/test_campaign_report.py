@@ -179,3 +179,23 @@ def test_sensitivity_panels_name_each_parameter_with_its_unit():
         "plant.m [kg]", "plant.Ixx [kg.m2]", "plant.tau_u1 [s]", "slope_deg"]  # fmt: skip
     _, panels = _sensitivity_layout(("plant.m", "sensors.camera_delay_s"))
     assert [p.ax.get_xlabel() for p in panels] == ["plant.m [kg]", "sensors.camera_delay_s"]
+
+
+def test_no_legend_of_a_campaign_or_falsify_figure_covers_data(tmp_path: Path, monkeypatch) -> None:
+    """The histogram keys its colours in its axis label (no legend); the convergence figure's legend (a failure
+    without a margin) sits above its panel, clear of every line and panel."""
+    from legend_support import legends_over_data
+
+    from slopeland.verification.campaign.report import _histogram_layout
+    from slopeland.verification.falsify import convergence
+
+    write_histograms(tmp_path / "h", RECORDS, summary())
+    fig = _histogram_layout()[0]
+    assert [ax.get_legend() for ax in fig.axes] == [None, None] and "green: pass" in fig.axes[1].get_xlabel()
+    entries = {"LND-TD-001": {"convergence": [[1, 0.4], [8, 0.39], [9, -1e9]], "unit": "m/s", "falsified": True},
+               "LND-ACT-001": {"convergence": [[1, 2.0], [9, 0.5]], "unit": "N", "falsified": False}}  # fmt: skip
+    drawn = []
+    save = convergence.save_png
+    monkeypatch.setattr(convergence, "save_png", lambda f, path, dpi: drawn.append(f) or save(f, path, dpi))
+    convergence.plot_convergence(tmp_path / "c.png", entries, "portfolio", 9)
+    assert drawn[0].axes[0].get_legend() is not None and legends_over_data(drawn[0]) == []

@@ -218,3 +218,25 @@ def test_cli_writes_markdown_json_and_figures(paper_cli: tuple[int, Path, Path, 
     page = (tmp_path / "paper.html").read_text()
     assert page.count('src="data:image/png;base64,') == 3 and 'src="fig' not in page
     assert page.count("<table>") >= 4 and "0.0569" in page  # the tables, with the published values
+
+
+def test_the_figures_legends_cover_no_plotted_line(runs: PaperRuns, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+    """Figs. 2-4 as drawn from the module's runs: no legend box holds a point of a line of its panel or overlaps
+    another panel."""
+    from legend_support import legends_over_data
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from slopeland.verification.paper import figures
+
+    drawn = []
+
+    def keep(fig, path: Path) -> Path:
+        FigureCanvasAgg(fig)
+        drawn.append(fig)
+        return path
+
+    monkeypatch.setattr(figures, "_save", keep)
+    figures.write_figures(runs, tmp_path)
+    assert len(drawn) == 3
+    assert {i: legends_over_data(fig) for i, fig in enumerate(drawn, start=2)} == {2: [], 3: [], 4: []}

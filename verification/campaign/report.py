@@ -125,14 +125,11 @@ def histogram(path: Path, row: Mapping[str, Any], margin: np.ndarray) -> Path:
     values = margin[np.isfinite(margin)]
     drawn[:] = bar_ax.bar([0], [row["not_evaluable"]], color=NE_COLOUR, hatch="//", width=0.6).patches
     if values.size:  # one filled step patch per class (ax.hist's 40 bar patches each took half the drawing time)
-        for subset, colour, label in (
-            (values[values >= 0], PASS_COLOUR, "pass"),
-            (values[values < 0], FAIL_COLOUR, "fail"),
-        ):
+        for subset, colour in ((values[values >= 0], PASS_COLOUR), (values[values < 0], FAIL_COLOUR)):
             counts, edges = np.histogram(subset, bins=40, range=_range(values))
-            drawn.append(ax.stairs(counts, edges, fill=True, color=colour, label=label))
-        drawn.append(ax.legend(fontsize=8))
-    ax.set_xlabel(f"margin [{row['unit']}]" if row["unit"] else "margin")
+            drawn.append(ax.stairs(counts, edges, fill=True, color=colour))
+    unit = f" [{row['unit']}]" if row["unit"] else ""
+    ax.set_xlabel(f"margin{unit}   (green: pass, red: fail)")  # the key in the label: a legend could cover a bar
     fig.suptitle(_rate_title(row), fontsize=9, x=0.02, ha="left")
     return save_png(fig, path)
 

@@ -55,7 +55,7 @@ def _panel(ax: Any, rid: str, entry: Mapping[str, Any]) -> None:
     band = points[points[:, 1] <= FLOOR] if len(points) else points
     if len(band):  # falsified without a margin: no value in the unit, a cross on the limit where it was found
         ax.plot(band[:1, 0], [0.0], "x", color="red", ms=9, mew=2, label="failed, margin not evaluable")
-        ax.legend(fontsize=7, loc="upper right", frameon=False)
+        ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False, borderaxespad=0.2)
     ax.axhline(0.0, color="red", lw=0.8, ls="--")
     ax.set_ylabel(f"margin [{unit}]", fontsize=8)
     verdict = "falsified" if entry.get("falsified") else "not falsified"

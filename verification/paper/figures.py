@@ -165,7 +165,9 @@ def fig4_trajectories(runs: PaperRuns, path: Path) -> Path:
         ax.set_ylim(Y0 * math.tan(alpha) - 1.5 - 2.5 * math.tan(alpha), Z0 + 1.0)
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper left")
+    # the sites' key above the panels: inside panel (a) it hid the vehicle at its start (Z = 10 m)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.04, 0.995), ncol=2,
+               fontsize=8, frameon=False)  # fmt: skip
     ax = axes[3]
     ax.set_title("Uncompensated drift (drift compensation off)", color="red", fontweight="bold")
     y_min, y_max = 0.0, 0.0
