@@ -248,9 +248,10 @@ _CAMPAIGN_ID = re.compile(r"^.+-(\d+)$")
 
 
 def scenario_key(scenario_id: str, chars: int = KEY_CHARS) -> str:
-    """The scenario's key from its id alone: ``S`` and ``chars`` characters of its SHA-256 in base 32
-    (``paper-slope20-indi`` -> the same key in every run and selection)."""
-    number = int.from_bytes(hashlib.sha256(scenario_id.encode("utf-8")).digest(), "big")
+    """The scenario's key from its id alone: ``S`` and ``chars`` characters of the SHA-256 of its UTF-8 in base
+    32 (``paper-slope20-indi`` -> the same key in every run and selection; a lone surrogate, which a hostile id
+    may hold, encoded as is)."""
+    number = int.from_bytes(hashlib.sha256(scenario_id.encode("utf-8", "surrogatepass")).digest(), "big")
     digits = []
     for _ in range(chars):
         number, digit = divmod(number, len(KEY_ALPHABET))
