@@ -178,11 +178,10 @@ def test_a_click_on_failing_cells_lands_their_rows_below_the_sticky_bar(browser:
     """Twelve failing cells across the matrix clicked (every one is followed by tests/test_report_page.py): the
     row each links to is shown, below the filter bar, not under it."""
     _open(browser, report / "report.html")
-    count = len(browser.find_elements(By.CSS_SELECTOR, "table.matrix td.cell a"))
-    assert count > 12
+    links = browser.find_elements(By.CSS_SELECTOR, "table.matrix td.cell a")  # (following one reloads nothing)
+    assert len(links) > 12
     under = []
-    for i in sorted({round(k * (count - 1) / 11) for k in range(12)}):
-        link = browser.find_elements(By.CSS_SELECTOR, "table.matrix td.cell a")[i]
+    for link in (links[round(k * (len(links) - 1) / 11)] for k in range(12)):
         browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", link)
         link.click()
         top, bar, visible = browser.execute_script("""
@@ -208,7 +207,7 @@ def test_every_failed_requirement_shows_its_overlay_plot(browser: WebDriver, tmp
     """A verify with plots of the default scenario failing the most requirements: each failed requirement's
     section carries its overlay, an image the browser decoded."""
     out = tmp_path / "verify"
-    done = slopeland_in_process("verify", "-k", "sense-noise-slope20", "--out", out, "--jobs", "1", "--no-rrd")
+    done = slopeland_in_process("verify", "-k", "sense-noise-slope20-indi", "--out", out, "--jobs", "1", "--no-rrd")
     assert done.returncode == 1, done.stderr
     doc = json.loads((out / "results.json").read_text())
     failed = sorted({rid for s in doc["scenarios"] for rid, cell in s["cells"].items() if cell == "FAIL"})
