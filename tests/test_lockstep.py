@@ -132,7 +132,10 @@ def test_dispersed_draws_land_as_they_land_alone(version, whole_batches, dispers
 
 
 def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone(dispersed_alone):
-    group, alone = (x[:40] for x in dispersed_alone)
+    """40 draws that touch down (each at its own step; landings that fly to the time limit all end on the same
+    step): the batch stops when a few are left, the longest, and those fly alone."""
+    touching = [i for i, a in enumerate(dispersed_alone[1]) if a.metrics["end_reason"] == "touchdown"][:40]
+    group, alone = ([x[i] for i in touching] for x in dispersed_alone)
     batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, len(group)))
     steps = np.array([len(a) for a in alone])
     left = [i for i, b in enumerate(batched) if b is None]
