@@ -18,8 +18,9 @@ Every command is options -> plan -> engine -> reports:
 - ``slopeland run``: cli -> run (scenario from file/flags, or campaign.spec for ``--campaign``) -> engine.preflight
   -> engine.fly_alone (one landing in a supervised child) -> stdout / Parquet / recording.writer.
 - ``slopeland verify``: cli -> verify -> monitors.requirements, cosim.scenario -> engine.preflight -> engine.fly on
-  supervised processes (each worker: cosim.runner, monitors, trace + recording + scenario plot) -> reports (one
-  call: terminal, junit, results_json, html, plots, comparison).
+  supervised processes (each worker: cosim.runner, monitors, trace + recording + scenario plot) -> the failed
+  requirements' overlays on the same workers (engine.overlays) -> reports (one call: terminal, junit,
+  results_json, html, comparison).
 - ``slopeland campaign``: cli -> campaign.command -> campaign.prepare (campaign.spec, engine.preflight,
   campaign.store) -> campaign.sweep (engine.fly, records only) -> campaign.tail (re-simulation on the same
   workers, reports, histograms) -> campaign.finish (summary.json, campaign.html).

@@ -1,18 +1,15 @@
 """``slopeland verify``: every applicable (requirement, scenario) pair, scenarios on supervised worker processes.
 
 Stages: load (requirements, scenario set) -> select (``--only``, ``--tags``, ``-k``; nothing left is bad input)
--> :func:`~slopeland.verification.engine.preflight` (bad input, ``--against`` included, ends with exit code 2
-and nothing run) -> own ``--out`` (:func:`~slopeland.verification.engine.owned_run`; the previous run's files
-removed, nothing else; files of others where this run writes, or a foreign folder, refused unless
-``--overwrite``) -> fly (:func:`~slopeland.verification.engine.fly` on supervised processes, also for ``--jobs
-1``: a crashing FMU or a raising controller costs its own scenario, an ERR cell; a scenario running past
-``--timeout`` is killed, an ERR cell too) -> reports (one call) -> with ``--against``, the comparison with that
-run. Exit code: 0 when every "must" requirement holds on every non-baseline scenario, 1 when one fails (or such a
-scenario could not be run), 2 on bad input; with ``--against`` the comparison's (1 when a gating failure is new).
-
-The output folder is owned by this run while it writes (a second run into it stops with the holder's pid and
-command). SIGINT/SIGTERM at any instant after that stop the workers; the reports of the scenarios that finished
-are written, marked partial, and the exit code is 130/143.
+-> :func:`~slopeland.verification.engine.preflight` (bad input, ``--against`` included: exit 2, nothing run) ->
+own ``--out`` (:func:`~slopeland.verification.engine.owned_run`: the previous run's files removed, nothing else;
+others' files where this run writes refused unless ``--overwrite``) -> fly (supervised processes, also for
+``--jobs 1``: a crashing FMU, a raising controller or a scenario past ``--timeout`` is its own ERR cell) -> the
+failed requirements' overlays on the same workers -> reports (one call) -> with ``--against``, the comparison.
+Exit code: 0 when every "must" holds on every non-baseline scenario, 1 when one fails (or such a scenario could
+not be run), 2 on bad input; with ``--against`` the comparison's (1 when a gating failure is new). SIGINT or
+SIGTERM once the folder is owned (a second run into it stops with the holder's pid and command) stops the
+workers and writes the reports of the finished scenarios, marked partial; exit 130/143.
 """
 
 from __future__ import annotations
@@ -25,6 +22,7 @@ from pathlib import Path
 from .engine import Keep, Landing, Plan, PlantCheck, RunInputs, owned_run
 from .executors import DEFAULT_TIME_LIMIT_S, Interrupted, pause_at
 from .monitors.requirements import BUILTIN, as_sources
+from .monitors.results import RunResults
 from .monitors.selection import Selection
 from .options import FleetOptions, JUnitOptions, param
 from .reports.manifest import OutputFolder
@@ -48,6 +46,10 @@ class VerifyOptions(FleetOptions, JUnitOptions):
     def selection(self) -> Selection:
         return Selection(self.only, self.tags, self.keyword)
 
+    @property
+    def limit_s(self) -> float:
+        return param("timeout_s", self.timeout_s, defaults={"timeout_s": DEFAULT_TIME_LIMIT_S})
+
 
 @dataclass
 class _Run:
@@ -60,9 +62,10 @@ class _Run:
     scenarios: list
     argv: list[str]
     plant: PlantCheck
-    base: object = None
-    """The ``--against`` run (None: no comparison)."""
+    base: object = None  # the --against run (None: no comparison)
     plots: dict[str, str] = field(default_factory=dict)
+    overlays: dict[str, Path] | None = None  # drawn by the workers after the landings (None: with the reports)
+    overlays_s: float = 0.0
     landings: list[Landing] = field(default_factory=list)
     ready: bool = False
     jobs: int = 0
@@ -83,7 +86,7 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     every = load_scenario_set(opts.scenarios or default_scenarios_path())
     scenarios = opts.selection.scenarios(every, lambda s: s.tags, lambda s: s.id)
     base = load_verify_run(opts.against, "--against") if opts.against else None
-    plant = preflight(every, requirements, fmu_path, opts.map_path, timeout_s=_timeout(opts))
+    plant = preflight(every, requirements, fmu_path, opts.map_path, timeout_s=opts.limit_s)
     check_pairs(requirements, scenarios, sources)
     inputs = RunInputs.of(fmu_path, opts.map_path, sources, plant=opts.plant, fmi=opts.fmi)
     run = _Run(opts, inputs, requirements, every, scenarios, argv, plant, base, wall0=wall0)
@@ -91,10 +94,6 @@ def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
         run.plots = {sid: plot_name(key, sid) for sid, key in scenario_keys([s.id for s in scenarios]).items()}
     return owned_run(opts.out or Path("out/verify"), shlex.join(argv), lambda folder: _fly(run, folder),
                      lambda folder, exc: _report(run, folder, exc), overwrite=opts.overwrite)  # fmt: skip
-
-
-def _timeout(opts: VerifyOptions) -> float:
-    return param("timeout_s", opts.timeout_s, defaults={"timeout_s": DEFAULT_TIME_LIMIT_S})
 
 
 def _ready(run: _Run, folder: OutputFolder) -> None:
@@ -121,6 +120,7 @@ def _ready(run: _Run, folder: OutputFolder) -> None:
 def _fly(run: _Run, folder: OutputFolder) -> int:
     """In the owned folder: make it ready, fly every scenario with a progress line, write the reports."""
     from .engine import executor_for, fly
+    from .engine.overlays import draw_overlays
     from .progress import Progress, verdict_flags
 
     _ready(run, folder)
@@ -134,59 +134,65 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
         progress.update(verdict_flags(landing.failed_severities, landing.error is not None), landing.scenario_id)
         pause_at("flying")
 
-    try:
-        with executor_for(run.opts.where, len(run.scenarios), _timeout(run.opts), plots=run.opts.plots) as executor:
-            run.jobs = executor.workers
+    with executor_for(run.opts.where, len(run.scenarios), run.opts.limit_s, plots=run.opts.plots) as executor:
+        run.jobs = executor.workers
+        try:
             fly(Plan.of(run.scenarios, run.inputs, keep), executor, collect)
-    finally:
-        progress.close()
+        finally:
+            progress.close()
+        if run.opts.plots:
+            start = time.perf_counter()
+            run.overlays = draw_overlays(_results(run), run.requirements, folder.root, run.inputs.requirements,
+                                         executor)  # fmt: skip
+            run.overlays_s = time.perf_counter() - start
     return _report(run, folder, None)
+
+
+def _results(run: _Run) -> RunResults:
+    """The finished landings as the reports' results (index order)."""
+    from .engine import scenario_result
+
+    data = {s.id: s.data for s in run.scenarios}
+    landings = sorted(run.landings, key=lambda landing: landing.index)
+    return RunResults([scenario_result(x.record, data[x.scenario_id], x.trace) for x in landings],
+                      plant_warnings=list(run.plant.warnings), conformance=run.plant.conformance)  # fmt: skip
 
 
 def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) -> int:
     """The reports of what finished (marked partial after an interrupt), the terminal table and the manifest of
     what was written, in one call each; the exit code."""
     from .campaign.wilson import wilson_interval
-    from .engine import default_scenarios_path, scenario_result
+    from .engine import default_scenarios_path
     from .engine.replay import verify_replays
-    from .monitors.results import RunResults
     from .reports import write_reports
     from .reports.results_json import artefacts, collect_provenance
-    from .reports.terminal import verify_timing_line
+    from .reports.terminal import verify_summary
 
     if not run.ready:  # interrupted while the folder was made ready: now (a second interrupt ends it at once)
         _ready(run, folder)
     pause_at("reports")
-    out, data = folder.root, {s.id: s.data for s in run.scenarios}
-    landings = sorted(run.landings, key=lambda landing: landing.index)
-    results = RunResults([scenario_result(x.record, data[x.scenario_id], x.trace) for x in landings],
-                         plant_warnings=list(run.plant.warnings), conformance=run.plant.conformance)  # fmt: skip
+    out, results = folder.root, _results(run)
     if interrupted is not None:
-        results.partial = (f"interrupted by {interrupted.signal_name} after {len(landings)} of "
+        results.partial = (f"interrupted by {interrupted.signal_name} after {len(results.scenarios)} of "
                            f"{len(run.scenarios)} scenarios; the reports cover the finished ones")  # fmt: skip
     results.provenance = collect_provenance(run.argv, run.inputs.fmu_path, fmu_sha256=run.inputs.fmu_sha256,
                                             seeds={s.id: s.seed for s in run.scenarios})  # fmt: skip
     results.provenance["requirement_sources"] = list(run.inputs.requirements)
     results.replay = verify_replays(run.opts.scenarios or default_scenarios_path(), run.inputs, run.opts.only,
                                     [s.id for s in run.every], [s.id for s in run.scenarios])  # fmt: skip
-    for landing in landings:
-        for key, value in landing.timings_s.items():
-            results.timings_s[f"{key}_cpu"] = results.timings_s.get(f"{key}_cpu", 0.0) + value
-    results.timings_s["campaign_wall"] = time.perf_counter() - run.wall0
+    for key in {key for landing in run.landings for key in landing.timings_s}:
+        results.timings_s[f"{key}_cpu"] = sum(landing.timings_s.get(key, 0.0) for landing in run.landings)
+    results.timings_s["campaign_wall"] = time.perf_counter() - run.wall0 - run.overlays_s
+    if run.overlays is not None:
+        results.timings_s["overlays"] = run.overlays_s
     drawn = {sid: out / name for sid, name in run.plots.items() if (out / name).is_file()}
     report = write_reports(out, results, run.requirements, plots=run.opts.plots, junit_strict=run.opts.junit_strict,
-                           scenario_plots=drawn, foreign=folder.foreign, against=run.base,
-                           interval=wilson_interval, claim=folder.claim)  # fmt: skip
+                           scenario_plots=drawn, requirement_plots=run.overlays, foreign=folder.foreign,
+                           against=run.base, interval=wilson_interval, claim=folder.claim)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - run.wall0
     folder.record([*report.paths.values(), *(out / rel for s in results.scenarios
                                              for rel in artefacts(out, s.scenario_id).values() if rel)])  # fmt: skip
-    print(report.table)
-    print(verify_timing_line(results.timings_s, run.jobs))
-    compared = [str(report.paths[k]) for k in ("compare html", "compare json") if k in report.paths]
-    print(f"reports: {', '.join([str(report.paths[k]) for k in ('html', 'junit', 'json')] + compared)}; traces and "
-          f"recordings in {out}/")  # fmt: skip
-    if report.comparison is not None:
-        print("\n" + report.comparison)
+    print(verify_summary(report, results.timings_s, run.jobs, out))
     if interrupted is not None:
         print(f"PARTIAL: {results.partial}")
         return interrupted.exit_code

@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import Any
 
 from ..engine import TIMING_FIELDS, Figure, Keep, Landing, Plan, draw, fly, scenario_result
+from ..engine.overlays import overlay_figures
 from ..engine.replay import campaign_replay
 from ..executors import Executor, pause_at
 from ..monitors.results import RunResults, ScenarioResult
 from ..reports.model import ReportView, build_view, safe_name
 from ..reports.results_json import ARTEFACTS
-from .overlays import overlay_figures
 from .prepare import Prepared
 from .report import KINDS, record_figures
 from .sweep import records_to_results

@@ -13,7 +13,8 @@
 - :mod:`.run` the executor a command asked for (serial, processes, Dask) and :func:`fly` (with :func:`draw` the
   only caller of ``Executor.run``), :func:`fly_alone` (one landing in a supervised child);
 - :mod:`.figures` a tail's figures (:class:`Figure`: a PNG and the function drawing it), which :func:`draw` shares
-  among the same workers once the landings are flown;
+  among the same workers once the landings are flown; :mod:`.overlays` the failed requirements' overlays drawn
+  so from the traces the landings wrote (verify's, and a campaign's re-simulated ``report/``);
 - :mod:`.replay` the command lines that fly one landing of a run again (verify and campaign reports);
 - :mod:`.owned` the output folder owned with the interrupt guard armed from the instant the lock is held.
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import textwrap
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from ..monitors.results import RunResults
@@ -107,11 +108,21 @@ def _summary(results: RunResults, view: ReportView, width: int) -> list[str]:
     return lines
 
 
+def verify_summary(report: Any, timings_s: Mapping[str, float], jobs: int, out: Path) -> str:
+    """What verify prints once its reports are written: the verdict table, the timing line, where the reports
+    are, and the comparison with ``--against`` (``report``: the reports' :class:`ReportSet`)."""
+    compared = [str(report.paths[k]) for k in ("compare html", "compare json") if k in report.paths]
+    written = ", ".join([str(report.paths[k]) for k in ("html", "junit", "json")] + compared)
+    lines = [report.table, verify_timing_line(timings_s, jobs), f"reports: {written}; traces and recordings in {out}/"]
+    return "\n".join(lines + ([] if report.comparison is None else ["", report.comparison]))
+
+
 def verify_timing_line(t: Mapping[str, float], jobs: int) -> str:
     """The timing line under verify's table: wall time, the campaign on ``jobs`` workers, CPU seconds per stage."""
     return (
         f"\nwall {t['total_wall']:.1f} s (campaign {t['campaign_wall']:.1f} s on {jobs} workers; CPU: simulation "
         f"{t.get('simulation_cpu', 0):.1f} s, monitors {t.get('monitors_cpu', 0):.2f} s, recordings "
-        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; plots after the sweep "
-        f"{t.get('plots', 0):.1f} s)"
+        f"{t.get('recordings_cpu', 0):.1f} s, scenario plots {t.get('plots_cpu', 0):.1f} s; "
+        + (f"overlays on the workers {t['overlays']:.1f} s, " if "overlays" in t else "")
+        + f"plots after the sweep {t.get('plots', 0):.1f} s)"
     )

@@ -1,7 +1,7 @@
-"""The failed requirements' overlays of a campaign's re-simulated scenarios (``report/plots/requirement_<id>.png``,
+"""The failed requirements' overlays of a run's flown scenarios (``plots/requirement_<id>.png``,
 :func:`~slopeland.verification.reports.overlays`), each a :class:`~slopeland.verification.engine.Figure` a worker
-draws from the traces the re-simulation wrote (``report/traces/<id>.parquet``): the parent sends file names and
-verdicts, never traces."""
+draws from the traces the landings wrote (``traces/<id>.parquet``): the parent sends file names and verdicts,
+never traces. Verify draws them for its folder, a campaign for its re-simulated ``report/``."""
 
 from __future__ import annotations
 
@@ -10,21 +10,25 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..engine import Figure, cached_requirements
 from ..monitors.sources import RequirementSources
 from ..reports import checks_of, overlays
 from ..reports.model import ReportView
 from ..reports.results_json import ARTEFACTS
+from .figures import Figure
+from .fly import cached_requirements
 
 if TYPE_CHECKING:
     from ..cosim.trace import Trace
+    from ..executors import Executor
+    from ..monitors.results import RunResults
 
-__all__ = ["overlay", "overlay_figures"]
+__all__ = ["draw_overlays", "overlay", "overlay_figures"]
 
 
 def overlay_figures(view: ReportView, requirements: list, report_dir: Path,
                     sources: RequirementSources) -> list[Figure]:  # fmt: skip
-    """One figure per failed requirement with checked signals (``overlay <id>``), from the ``report/`` view."""
+    """One figure per failed requirement with checked signals (``overlay <id>``), from the view of the run whose
+    traces are in ``report_dir``."""
     figures = []
     for requirement_id, (path, title, failing) in overlays(view, checks_of(requirements), report_dir / "plots").items():
         entries = [(label, str(report_dir / ARTEFACTS["trace"].format(verdict.scenario_id)), verdict.to_dict())
@@ -32,6 +36,17 @@ def overlay_figures(view: ReportView, requirements: list, report_dir: Path,
         figures.append(Figure(f"overlay {requirement_id}", path, overlay, (title, requirement_id, entries, sources),
                               cost=1.0 + 0.1 * len(entries)))  # fmt: skip
     return figures
+
+
+def draw_overlays(results: RunResults, requirements: list, folder: Path, sources: RequirementSources,
+                  executor: Executor) -> dict[str, Path]:  # fmt: skip
+    """The overlay of every failed requirement of ``results`` (whose traces are in ``folder``) drawn on
+    ``executor``'s workers: requirement id -> PNG (one that failed to draw is left out, with a warning line)."""
+    from ..reports.model import build_view
+    from .run import draw
+
+    figures = overlay_figures(build_view(results, requirements), requirements, folder, sources)
+    return {name.split(" ", 1)[1]: path for name, path in draw(figures, executor).items()}
 
 
 def overlay(path: Path, title: str, requirement_id: str, failing: list[tuple[str, str, dict[str, Any]]],
