@@ -109,6 +109,9 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the line (once: a second call does nothing)."""
+        if self._closed.is_set():
+            return
         self._closed.set()
         with self._lock:
             if self._pending:

@@ -29,8 +29,7 @@ from .reports.manifest import OutputFolder
 
 __all__ = ["VerifyOptions", "verify_command"]
 
-REPORT_FILES = ("junit.xml", "results.json", "report.html")
-"""The reports of a verify output folder (beside plots/, traces/ and recordings/)."""
+REPORT_FILES = ("junit.xml", "results.json", "report.html")  # the reports, beside plots/, traces/, recordings/
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -134,17 +133,18 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
         progress.update(verdict_flags(landing.failed_severities, landing.error is not None), landing.scenario_id)
         pause_at("flying")
 
-    with executor_for(run.opts.where, len(run.scenarios), run.opts.limit_s, plots=run.opts.plots) as executor:
-        run.jobs = executor.workers
-        try:
+    try:
+        with executor_for(run.opts.where, len(run.scenarios), run.opts.limit_s, plots=run.opts.plots) as executor:
+            run.jobs = executor.workers
             fly(Plan.of(run.scenarios, run.inputs, keep), executor, collect)
-        finally:
             progress.close()
-        if run.opts.plots:
-            start = time.perf_counter()
-            run.overlays = draw_overlays(_results(run), run.requirements, folder.root, run.inputs.requirements,
-                                         executor)  # fmt: skip
-            run.overlays_s = time.perf_counter() - start
+            if run.opts.plots:
+                start = time.perf_counter()
+                run.overlays = draw_overlays(_results(run), run.requirements, folder.root, run.inputs.requirements,
+                                             executor)  # fmt: skip
+                run.overlays_s = time.perf_counter() - start
+    finally:
+        progress.close()
     return _report(run, folder, None)
 
 

@@ -331,18 +331,18 @@ def _links(out: Path, scenario_id: str) -> str:
     return " ".join(links) or "<span class='muted'>&ndash;</span>"
 
 
-def scenario_filter_attrs(view: ReportView, s: ScenarioResult) -> str:
-    """A scenario's row or section as the filters see it: its matrix column, so every filter (severity,
+def scenario_filter_attrs(column: int) -> str:
+    """A scenario's row or section as the filters see it: its matrix ``column``, so every filter (severity,
     requirement, tag, verdicts, gating only) shows it exactly when it shows that column."""
-    return f"data-scn='{view.scenarios.index(s)}'"
+    return f"data-scn='{column}'"
 
 
 def _legend(view: ReportView, out: Path) -> list[str]:
     rows = [
-        f"<tr {scenario_filter_attrs(view, s)}><td>{_scenario_link(view, s)}</td>"
+        f"<tr {scenario_filter_attrs(i)}><td>{_scenario_link(view, s)}</td>"
         f"<td>{escape(s.scenario_id)}</td><td>{escape(', '.join(s.tags))}</td>"
         f"<td>{escape(_end(s))}</td><td>{_links(out, s.scenario_id)}</td></tr>"
-        for s in view.scenarios
+        for i, s in enumerate(view.scenarios)
     ]
     head = "<table id='scenario-keys'><tr><th>key</th><th>scenario</th><th>tags</th><th>end</th><th>files</th></tr>"
     return details("Scenario keys (* = baseline: reported, not gating)", [head, *rows, "</table>"], open_=True)
@@ -420,7 +420,7 @@ def _toggles(target: str) -> str:
 def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mapping[str, str],
                out: Path) -> list[str]:  # fmt: skip
     lines = ["<h2 id='scenarios'>Scenarios</h2>", _toggles("#scenario-list"), "<div id='scenario-list'>"]
-    for s in view.scenarios:
+    for column, s in enumerate(view.scenarios):
         statuses = [view.cell(r.id, s.scenario_id).status for r in view.requirements]
         fails = sum(STATUSES[st].failing for st in statuses)
         summary = (f"<span id='scn-{safe_name(s.scenario_id)}'>{view.marked_key(s)}</span> "
@@ -441,7 +441,7 @@ def _scenarios(view: ReportView, plots: Mapping[str, str | Path], replay: Mappin
             content += details("Plant parameters as flown", [_flown_table(flown)])
         content += details("Settings", [kv_table({k: v for k, v in s.scenario.items()
                                                    if k != "plant_parameters_flown"})])  # fmt: skip
-        lines += details(summary, content, attrs=scenario_filter_attrs(view, s))
+        lines += details(summary, content, attrs=scenario_filter_attrs(column))
     return [*lines, "</div>"]
 
 
