@@ -15,11 +15,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	@touch $(STAMP)
 
-# Debian packages the browser tests need (tests/test_report_page.py fails without them, never skips): Chromium
+# Debian packages the browser and viewer tests need (they fail without them, never skip): Chromium and its
+# driver (tests/test_report_page.py, tests/test_report_clicks.py), and the software Vulkan driver (Mesa's
+# lavapipe) on which the real Rerun viewer renders headless (tests/test_recording.py's `view --at` test)
+SYSTEM_PACKAGES := chromium chromium-driver mesa-vulkan-drivers libvulkan1
 system-deps:
-	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || { \
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null && \
+	  ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1 || { \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-	    chromium chromium-driver >/dev/null; }
+	    $(SYSTEM_PACKAGES) >/dev/null; }
 
 # the suite on every core (pytest-xdist; tests sharing a module-scoped run stay on one worker: --dist loadgroup),
 # with Python's default of caching bytecode (__pycache__/, ignored by git) even where the environment turns it off
