@@ -15,10 +15,11 @@ same run, and the tail's share of the whole; from the terminal, the longest stre
 the quiet reference machine, where the sweep took 10.8 s).
 
 Batched lockstep landings (issue 22, docs/batching.md): the campaign's worker function in this process on the
-first 256 ``dispersed`` draws, one at a time and in batches of K = 16, 64, 256, as landing-steps per second and
-per landing-step as a ratio to the C harness's set + doStep + get 17 (``bench_fmu_step.py``'s loop, FMI 3, in the
-same run); and the sweep of the 1,000-landing campaign on 2 workers with ``--batch 1`` and with the default
-batches.
+first 256 ``dispersed`` draws (INDI), one at a time and in batches of K = 16, 64, 256, and on the first 256
+``dispersed-soft`` draws (``indi-soft``) at K = 1 and 64, as landing-steps per second and per landing-step as a
+ratio to the C harness's set + doStep + get 17 (``bench_fmu_step.py``'s loop, FMI 3, in the same run); and the
+sweeps of the 1,000-landing ``dispersed`` and ``dispersed-soft`` campaigns on 2 workers with ``--batch 1`` and
+with the default batches.
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--batched N] [--skip-1000]``.
 """
@@ -124,10 +125,14 @@ def print_campaign(wall: float, silent: float, timings: dict[str, float]) -> Non
 
 
 BATCH_SIZES = (1, 16, 64, 256)
+SWEPT = ("dispersed", "dispersed-soft")
+"""The campaigns whose sweeps are timed with --batch 1 and the default batches (INDI, indi-soft)."""
 
 
-def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
-    """The worker function of a campaign sweep in this process on the first ``landings`` draws of ``dispersed``
+def batched_closed_loop(
+    campaign: str, landings: int, sizes: tuple[int, ...] = BATCH_SIZES
+) -> dict[int, tuple[float, int]]:
+    """The worker function of a campaign sweep in this process on the first ``landings`` draws of ``campaign``
     (their sensor noise, delays and dispersions, each flown, checked and recorded), in batches of K slots refilled
     from items as large as the engine makes them for one worker (K = 1: one landing at a time, ``fly_one``):
     K -> (seconds, landing-steps flown)."""
@@ -137,12 +142,12 @@ def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
     from slopeland.verification.engine.run import item_size
     from slopeland.verification.executors import SerialExecutor
 
-    spec = load_campaign(resolve_spec_path("dispersed"))
+    spec = load_campaign(resolve_spec_path(campaign))
     inputs = RunInputs.of(ensure_fmu(3), None, (str(default_requirements_path()),))
     tasks = [LandingTask(k, spec.scenario(k), Keep(), inputs) for k in range(landings)]
-    fly_batch(tuple(tasks[: max(BATCH_SIZES)]))  # warm-up: every plant instance made, the monitors imported
+    fly_batch(tuple(tasks[: max(sizes)]))  # warm-up: every plant instance made, the monitors imported
     out = {}
-    for k in BATCH_SIZES:
+    for k in sizes:
         start = time.perf_counter()
         if k == 1:
             records = [fly_one(task).record for task in tasks]
@@ -153,8 +158,8 @@ def batched_closed_loop(landings: int) -> dict[int, tuple[float, int]]:
     return out
 
 
-def print_batched(costs: dict[int, tuple[float, int]], floor_us: float, landings: int) -> None:
-    print(f"\nbatched lockstep, in this process ({landings} dispersed draws flown, checked and recorded; the C "
+def print_batched(campaign: str, costs: dict[int, tuple[float, int]], floor_us: float, landings: int) -> None:
+    print(f"\nbatched lockstep, in this process ({landings} {campaign} draws flown, checked and recorded; the C "
           f"harness's set + doStep + get 17 = {floor_us:.2f} us, FMI 3)")  # fmt: skip
     print(f"{'K':>5}{'s':>8}{'landing-steps/s':>17}{'us/landing-step':>17}{'/ C harness':>13}{'/ K = 1':>9}")
     one = costs[1][0]
@@ -163,9 +168,9 @@ def print_batched(costs: dict[int, tuple[float, int]], floor_us: float, landings
         print(f"{k:>5}{seconds:>8.2f}{steps / seconds:>17,.0f}{us:>17.1f}{us / floor_us:>13.1f}{one / seconds:>8.2f}x")
 
 
-def sweep_seconds(out: Path, batch: int | None) -> float:
-    """The sweep of ``slopeland campaign dispersed --jobs 2 --no-plots --no-rrd`` (``--batch``) [s]."""
-    cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", "dispersed", "--out", str(out), "--jobs",
+def sweep_seconds(campaign: str, out: Path, batch: int | None) -> float:
+    """The sweep of ``slopeland campaign CAMPAIGN --jobs 2 --no-plots --no-rrd`` (``--batch``) [s]."""
+    cmd = [sys.executable, "-m", "slopeland.verification.cli", "campaign", campaign, "--out", str(out), "--jobs",
            "2", "--no-plots", "--no-rrd", *(["--batch", str(batch)] if batch else [])]  # fmt: skip
     subprocess.run(cmd, capture_output=True, check=False)
     return json.loads((out / "summary.json").read_text())["timings_s"]["sweep"]
@@ -209,11 +214,15 @@ def main() -> None:
         print(f"{'executor':30s} {'workers':>7} {'landings/s':>11} {'per core':>9} {'speed-up':>9}")
         for name, workers, rate in rows:
             print(f"{name:30s} {workers:>7d} {rate:>11.1f} {rate / workers:>9.1f} {rate / one:>8.2f}x")
-        print_batched(batched_closed_loop(args.batched), c_floor_us(), args.batched)
+        floor_us = c_floor_us()
+        print_batched("dispersed", batched_closed_loop("dispersed", args.batched), floor_us, args.batched)
+        print_batched("dispersed-soft", batched_closed_loop("dispersed-soft", args.batched, (1, 64)), floor_us,
+                      args.batched)  # fmt: skip
         if not args.skip_1000:
-            one, batched = (sweep_seconds(Path(tmp) / f"sweep-{b}", b) for b in (1, None))
-            print(f"\nsweep of slopeland campaign dispersed (1,000 landings, 2 workers, --no-plots --no-rrd): "
-                  f"--batch 1 {one:.1f} s, default batches {batched:.1f} s ({one / batched:.2f}x)")  # fmt: skip
+            for campaign in SWEPT:
+                one, batched = (sweep_seconds(campaign, Path(tmp) / f"sweep-{campaign}-{b}", b) for b in (1, None))
+                print(f"\nsweep of slopeland campaign {campaign} (1,000 landings, 2 workers, --no-plots --no-rrd): "
+                      f"--batch 1 {one:.1f} s, default batches {batched:.1f} s ({one / batched:.2f}x)")  # fmt: skip
             print_campaign(*campaign_1000(Path(tmp) / "dispersed"))
 
 

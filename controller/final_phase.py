@@ -20,6 +20,7 @@ h_s = h_contact + v_f (T_r + hold_s) + tan(alpha) dY; ``hold_s`` grows when need
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -176,6 +177,13 @@ def plan_touchdown(
         hold_s=hold,
         roll=roll,
     )
+
+
+planned_touchdown = functools.lru_cache(maxsize=4096)(plan_touchdown)
+""":func:`plan_touchdown`, solved once per distinct slope and settings in a process (an iteration over integrals
+of 64 intervals: about a millisecond; a landing plans at its start and again when its final phase starts, on
+the same slope source, and a campaign's landings share their settings). The plan is frozen, so sharing it is
+safe."""
 
 
 def terminal_descent_speed(

@@ -28,7 +28,7 @@ from typing import ClassVar
 from .base import Measurements
 from .config import IndiSoftConfig
 from .estimator import FlowEstimator
-from .final_phase import RollProfile, TouchdownPlan, plan_touchdown, terminal_descent_speed
+from .final_phase import RollProfile, TouchdownPlan, planned_touchdown, terminal_descent_speed
 from .indi import indi_increment
 from .stepper import LandingController, StepInputs
 from .touchdown import attitude_hold_Nm, clamp
@@ -90,10 +90,10 @@ class IndiSoftController(LandingController):
 
     def _make_plan(self, alpha_rad: float) -> TouchdownPlan:
         cfg = self.config
-        return plan_touchdown(alpha_rad, speed_mps=cfg.final_speed_mps, g_mps2=cfg.g_mps2,
-                              roll_accel_rad_s2=self._roll_accel_rad_s2, build_s=cfg.build_time_s,
-                              hold_s=cfg.hold_time_s, h_contact_m=cfg.h_contact_m, b_c_m=cfg.b_c_m,
-                              clearance_m=cfg.clearance_m)  # fmt: skip
+        return planned_touchdown(alpha_rad, speed_mps=cfg.final_speed_mps, g_mps2=cfg.g_mps2,
+                                 roll_accel_rad_s2=self._roll_accel_rad_s2, build_s=cfg.build_time_s,
+                                 hold_s=cfg.hold_time_s, h_contact_m=cfg.h_contact_m, b_c_m=cfg.b_c_m,
+                                 clearance_m=cfg.clearance_m)  # fmt: skip
 
     def _sense(self, t_s: float, m: Measurements) -> StepInputs:
         """The shared stage, then estimation and the phase logic; roll engagement is the manoeuvre's start."""

@@ -84,6 +84,8 @@ class LockstepController:
 
     config_type: ClassVar[type[CommonConfig]] = CommonConfig
     law_signals: ClassVar[tuple[str, ...]] = ()
+    event_names: ClassVar[tuple[str, ...]] = ()
+    """The law's 0/1 signals whose first 1 is an event of the trace (as the one-landing controller's)."""
 
     def __init__(self, configs: Sequence[CommonConfig]) -> None:
         if not configs:
@@ -156,13 +158,8 @@ class LockstepController:
             total, share = allocate_thrust(self._drift_mode, du1, x.g1, nu3 - x.y3_dot, g3, p.drift_weight)
             du1_total, du1_drift = np.where(drift, total, du1), np.where(drift, share, 0.0)
         u1_raw = base1 + du1_total  # eq:control_input / eq:control_input3
-        if fixed.attitude_hold:
-            hold = ~x.roll
-            held = attitude_hold_Nm(m.phi, m.omega, p.attitude_hold_kp_per_s2, p.attitude_hold_kd_per_s, p.Ixx_kgm2)
-            u2_raw = np.where(x.roll, base2 + du2, np.where(hold, held, 0.0))  # eq:control_input
-        else:
-            hold = self._off
-            u2_raw = np.where(x.roll, base2 + du2, 0.0)
+        hold = ~x.roll if fixed.attitude_hold else self._off
+        u2_raw = self._roll_demand(x.roll, hold, base2 + du2, m)
         u1 = np.minimum(np.maximum(u1_raw, p.u1_min_N), p.u1_max_N)  # a NaN demand passes, as in touchdown.clamp
         u2 = np.minimum(np.maximum(u2_raw, -p.u2_max_Nm), p.u2_max_Nm)
         self._u1_N, self._u2_Nm = u1, u2
@@ -191,6 +188,14 @@ class LockstepController:
         x.g1, x.g2, x.g3 = effectiveness(self._exact, m.phi, m.alpha, x.h_m, m_kg=p.m_kg, Ixx_kgm2=p.Ixx_kgm2,
                                          b_c_m=p.b_c_m, xp=np)  # fmt: skip
         return x
+
+    def _roll_demand(self, roll: np.ndarray, hold: np.ndarray, law_u2_Nm: np.ndarray, m: Any) -> np.ndarray:
+        """The roll moment asked for before saturation: the law once engaged, else attitude hold or 0."""
+        if not self.fixed.attitude_hold:
+            return np.where(roll, law_u2_Nm, 0.0)
+        p = self.p
+        held = attitude_hold_Nm(m.phi, m.omega, p.attitude_hold_kp_per_s2, p.attitude_hold_kd_per_s, p.Ixx_kgm2)
+        return np.where(roll, law_u2_Nm, np.where(hold, held, 0.0))  # eq:control_input
 
     def signal_values(self) -> tuple[np.ndarray, ...]:
         """Signals of the last step, aligned with :attr:`signal_names`, each an array over the landings (the

@@ -3,7 +3,7 @@
 The reference is the runner's one-landing path (``run_scenario``, the scalar sensor layer and controllers). Every
 landing of a batch must end for the same reason with the same events, verdicts and metrics (to 1e-9 relative:
 numpy's trigonometric and exponential functions may differ from :mod:`math` in the last bit), over the default
-verification set's INDI and PID scenarios and dispersed campaign draws (sensor noise, camera delay and rate,
+verification set's INDI, PID and indi-soft scenarios and dispersed campaign draws (sensor noise, camera delay and rate,
 plant dispersions, every end reason the draws reach).
 """
 
@@ -82,7 +82,7 @@ pytestmark = pytest.mark.xdist_group("default-verify")
 """Beside the session's one ``slopeland verify`` of the default set (its landings flew one at a time)."""
 
 
-def test_the_default_sets_indi_and_pid_scenarios_land_as_they_landed_alone(default_verify):
+def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_verify):
     """The engine's worker function on the default set's groups (a batch each; a verify set is too small to
     batch by default, so ``slopeland verify`` flew them one at a time): the same end reasons, metrics, events
     and verdicts as in its results.json."""
@@ -90,7 +90,7 @@ def test_the_default_sets_indi_and_pid_scenarios_land_as_they_landed_alone(defau
     verified = {s["id"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     inputs = RunInputs.of(ensure_fmu(3), None, as_sources(BUILTIN))
     groups = grouped(load_scenario_set(default_scenarios_path()))
-    assert sum(len(g) for g in groups) >= 15 and len(groups) >= 2  # INDI and PID variants, more than one group
+    assert sum(len(g) for g in groups) >= 24 and len(groups) >= 3  # INDI, PID and indi-soft variants
     for group in groups:
         for landing in fly_batch(tuple(LandingTask(k, s, Keep(), inputs) for k, s in enumerate(group))):
             record, alone = landing.record, verified[landing.scenario_id]
@@ -127,6 +127,21 @@ def test_dispersed_draws_land_as_they_land_alone(version, whole_batches, dispers
         batched, alone = fly_both(group, version)
     reasons = {a.metrics["end_reason"] for a in alone}
     assert len(reasons) >= 2, reasons  # landings end differently within one batch
+    for b, a in zip(batched, alone, strict=True):
+        assert_same_landing(b, a)
+
+
+def test_dispersed_soft_draws_land_as_they_land_alone(whole_batches):
+    """indi-soft's batched form (controller/lockstep_soft.py) on 12 dispersed-soft draws in 5 refilled slots:
+    late, noisy frames at each landing's own camera rate and delay, slopes to 30 deg, each landing's own plan,
+    roll and terminal law; every landing as it flies alone (the default set's indi-soft scenarios are in the
+    test of the default set above)."""
+    spec = load_campaign(resolve_spec_path("dispersed-soft"))
+    group = [validate_scenario(spec.scenario_data(k), f"scenario {k}") for k in range(12)]
+    assert len(grouped(group)) == 1
+    alone = [run_scenario(s, get_plant(ensure_fmu(3))) for s in group]
+    batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, 5))
+    assert {a.events["final_phase"] is not None for a in alone} == {True}
     for b, a in zip(batched, alone, strict=True):
         assert_same_landing(b, a)
 

@@ -31,6 +31,7 @@ from slopeland.errors import FMIStepError, SlopelandError
 
 from ...controller.config import CommonConfig
 from ...controller.lockstep import LockstepController, LockstepIndi, LockstepPid, batch_key
+from ...controller.lockstep_soft import LockstepIndiSoft
 from ..executors import mark_phase
 from .batch_step import BatchStep
 from .mapfile import DISTURBANCE_INPUTS
@@ -43,7 +44,11 @@ from .trace import MEASUREMENT_COLUMNS, Trace
 
 __all__ = ["LOCKSTEP_CONTROLLERS", "fly_lockstep", "group_key"]
 
-LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {"indi": LockstepIndi, "pid": LockstepPid}
+LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {
+    "indi": LockstepIndi,
+    "pid": LockstepPid,
+    "indi-soft": LockstepIndiSoft,
+}
 """The built-in controllers that fly in batches (the others, and users' own, one landing at a time)."""
 STRAGGLERS = 4
 """A batch of K slots stops when no landing waits and this many (times K // 64 from K = 64 on; at most K // 8) or
@@ -254,7 +259,7 @@ class _Batch:
         end = self.ends[j]
         if end.touchdown and end.reason == "time_limit":
             end.reason = "touchdown"
-        view = _LandingController(self.ctrl.signal_names, self.configs[j])
+        view = _LandingController(self.ctrl.signal_names, self.ctrl.event_names, self.configs[j])
         return finish_landing(self.scenarios[j], self.plants[slot], view, self.params[j], rows, end)
 
     def close_ended(self) -> None:
@@ -325,12 +330,11 @@ class _Watchdog:
 
 
 class _LandingController:
-    """Landing i's controller as the trace sees it: the batch's signal names, the landing's own settings."""
+    """Landing i's controller as the trace sees it: the batch's signal and event names, the landing's own
+    settings."""
 
-    event_names: tuple[str, ...] = ()
-
-    def __init__(self, signal_names: tuple[str, ...], config: CommonConfig) -> None:
-        self.signal_names = signal_names
+    def __init__(self, signal_names: tuple[str, ...], event_names: tuple[str, ...], config: CommonConfig) -> None:
+        self.signal_names, self.event_names = signal_names, event_names
         self.config = config
 
 
