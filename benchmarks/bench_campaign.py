@@ -16,10 +16,10 @@ the quiet reference machine, where the sweep took 10.8 s).
 
 Batched lockstep landings (issue 22, docs/batching.md): the campaign's worker function in this process on the
 first 256 ``dispersed`` draws (INDI), one at a time and in batches of K = 16, 64, 256, and on the first 256
-``dispersed-soft`` draws (``indi-soft``) at K = 1 and 64, as landing-steps per second and per landing-step as a
-ratio to the C harness's set + doStep + get 17 (``bench_fmu_step.py``'s loop, FMI 3, in the same run); and the
-sweeps of the 1,000-landing ``dispersed`` and ``dispersed-soft`` campaigns on 2 workers with ``--batch 1`` and
-with the default batches.
+``dispersed-soft`` and ``dispersed-flow`` draws (``indi-soft``, ``indi-flow``) at K = 1 and 64, as landing-steps
+per second and per landing-step as a ratio to the C harness's set + doStep + get 17 (``bench_fmu_step.py``'s
+loop, FMI 3, in the same run); and the sweeps of the three 1,000-landing campaigns on 2 workers with
+``--batch 1`` and with the default batches.
 
 Run: ``.venv/bin/python benchmarks/bench_campaign.py [--landings N] [--batched N] [--skip-1000]``.
 """
@@ -125,8 +125,8 @@ def print_campaign(wall: float, silent: float, timings: dict[str, float]) -> Non
 
 
 BATCH_SIZES = (1, 16, 64, 256)
-SWEPT = ("dispersed", "dispersed-soft")
-"""The campaigns whose sweeps are timed with --batch 1 and the default batches (INDI, indi-soft)."""
+SWEPT = ("dispersed", "dispersed-soft", "dispersed-flow")
+"""The campaigns whose sweeps are timed with --batch 1 and the default batches (INDI, indi-soft, indi-flow)."""
 
 
 def batched_closed_loop(
@@ -216,8 +216,8 @@ def main() -> None:
             print(f"{name:30s} {workers:>7d} {rate:>11.1f} {rate / workers:>9.1f} {rate / one:>8.2f}x")
         floor_us = c_floor_us()
         print_batched("dispersed", batched_closed_loop("dispersed", args.batched), floor_us, args.batched)
-        print_batched("dispersed-soft", batched_closed_loop("dispersed-soft", args.batched, (1, 64)), floor_us,
-                      args.batched)  # fmt: skip
+        for campaign in SWEPT[1:]:
+            print_batched(campaign, batched_closed_loop(campaign, args.batched, (1, 64)), floor_us, args.batched)
         if not args.skip_1000:
             for campaign in SWEPT:
                 one, batched = (sweep_seconds(campaign, Path(tmp) / f"sweep-{campaign}-{b}", b) for b in (1, None))

@@ -196,6 +196,11 @@ class FlowEstimatorBatch:
             values = tuple(np.where(only, new, was) for new, was in zip(values, old, strict=True))
         self.v_h_mps, self.v_y_mps, self.a_h_mps2, self.a_y_mps2, self.v_z_mps, self.a_z_mps2 = values
 
+    def model_velocity_change(self, t_s: np.ndarray) -> np.ndarray:
+        """Each model's vertical (h) velocity change from its reset to ``t_s`` [m/s], without bias (the recent
+        history's; earlier instants clamp to its oldest)."""
+        return self._history.at(t_s)[_A_H - 1]
+
     @property
     def bias_h_mps2(self) -> np.ndarray:
         """Estimated vertical (h) acceleration bias [m/s^2] of each landing."""

@@ -80,7 +80,7 @@ class LockstepIndiSoft(LockstepController):
     def _advance_phase(self, t_s: np.ndarray, m: Any, x: SimpleNamespace) -> None:
         """The final phase from ``final_height_m`` down, and the roll start when the predicted t_go reaches 0."""
         p = self.p
-        entering = ~self._final & (m.h <= p.final_height_m)
+        entering = ~self._final & (m.h <= p.final_height_m) & self._may_enter_final()
         if entering.any():
             self._final = self._final | entering
             self._make_plans(entering, m.alpha)
@@ -93,6 +93,10 @@ class LockstepIndiSoft(LockstepController):
                 self._rolls.start_where(starting, m.phi, m.alpha, self._roll_accel_rad_s2)
                 self._roll_t0_s = np.where(starting, t_s, self._roll_t0_s)
                 self._rolling = self._rolling | starting
+
+    def _may_enter_final(self) -> np.ndarray | bool:
+        """Which landings may enter the final phase (all: a landing of ``indi-soft`` always may)."""
+        return True
 
     def _increments(self, x: SimpleNamespace) -> tuple[Any, Any, Any, Any, tuple[np.ndarray, ...]]:
         p, est, m, h_m = self.p, self._estimator, x.m, x.h_m
@@ -114,9 +118,7 @@ class LockstepIndiSoft(LockstepController):
                 speed = np.minimum(np.maximum(speed, p.terminal_speed_min_mps), p.terminal_speed_max_mps)
                 v_ref, k = np.where(terminal, speed, v_ref), np.where(terminal, p.k_vz_terminal_per_s, k)
             self._v_ref_mps = np.where(tracking, v_ref, self._v_ref_mps)
-            # INDI on the estimated world vertical speed (up positive): nu = k (vz_ref - vZ), g = cos(phi)/m
-            du1_vz = indi_increment(k * (-v_ref - est.v_z_mps), est.a_z_mps2, np.cos(m.phi) / p.m_kg)
-            du1 = np.where(tracking, du1_vz, du1)
+            du1 = np.where(tracking, self._vertical_speed_increment(-v_ref, k, m.phi), du1)
         if overdue.any():  # contact overdue: descend relative to the terrain, so contact comes when timing was off
             nu_h = p.k_vz_per_s * (-p.final_speed_mps - est.v_h_mps)
             du1 = np.where(overdue, indi_increment(nu_h, est.a_h_mps2, x.g1 * h_m), du1)
@@ -124,6 +126,12 @@ class LockstepIndiSoft(LockstepController):
         values = (final.astype(np.float64), y1, y1_dot, est.v_h_mps, est.v_y_mps, est.v_z_mps, est.y_m,
                   est.bias_h_mps2, np.minimum(self._t_go_s, 1e3), phi_cmd, -self._v_ref_mps)  # fmt: skip
         return x.a1_N, du1, 0.0, u2, values
+
+    def _vertical_speed_increment(self, vz_ref_mps: Any, k_per_s: Any, phi_rad: np.ndarray) -> np.ndarray:
+        """du1 [N] of the final phase's law: INDI on the estimated world vertical speed (up positive),
+        nu = k (vz_ref - vZ), du1 = (nu - Zddot)/(cos(phi)/m)."""
+        est = self._estimator
+        return indi_increment(k_per_s * (vz_ref_mps - est.v_z_mps), est.a_z_mps2, np.cos(phi_rad) / self.p.m_kg)
 
     def _descent_reference(self, x: SimpleNamespace, y1_per_s: np.ndarray) -> np.ndarray:
         """The divergence the descent tracks [1/s] at the estimated ``y1_per_s``: the setpoint theta*."""

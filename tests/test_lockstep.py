@@ -3,8 +3,8 @@
 The reference is the runner's one-landing path (``run_scenario``, the scalar sensor layer and controllers). Every
 landing of a batch must end for the same reason with the same events, verdicts and metrics (to 1e-9 relative:
 numpy's trigonometric and exponential functions may differ from :mod:`math` in the last bit), over the default
-verification set's INDI, PID and indi-soft scenarios and dispersed campaign draws (sensor noise, camera delay and rate,
-plant dispersions, every end reason the draws reach).
+verification set's INDI, PID, indi-soft and indi-flow scenarios and dispersed campaign draws (sensor noise,
+camera delay and rate, plant dispersions, every end reason the draws reach).
 """
 
 from __future__ import annotations
@@ -90,10 +90,12 @@ def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_
     verified = {s["id"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     inputs = RunInputs.of(ensure_fmu(3), None, as_sources(BUILTIN))
     groups = grouped(load_scenario_set(default_scenarios_path()))
-    assert sum(len(g) for g in groups) >= 24 and len(groups) >= 3  # INDI, PID and indi-soft variants
+    assert sum(len(g) for g in groups) >= 32 and len(groups) >= 4  # INDI, PID, indi-soft and indi-flow variants
+    reasons = set()
     for group in groups:
         for landing in fly_batch(tuple(LandingTask(k, s, Keep(), inputs) for k, s in enumerate(group))):
             record, alone = landing.record, verified[landing.scenario_id]
+            reasons.add(record["metrics"]["end_reason"])
             assert record["error"] == alone["error"] and record["events"].keys() == alone["events"].keys()
             assert record["metrics"]["end_reason"] == alone["metrics"]["end_reason"], landing.scenario_id
             for name, value in alone["metrics"].items():
@@ -101,6 +103,7 @@ def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_
                     assert close(record["metrics"][name], value), (landing.scenario_id, name)
             assert [(v["requirement_id"], v["passed"]) for v in record["verdicts"]] == [
                 (v["requirement_id"], v["passed"]) for v in alone["verdicts"]], landing.scenario_id  # fmt: skip
+    assert {"touchdown", "abort"} <= reasons  # (indi-flow aborts the default set's steepest slopes)
 
 
 def dispersed(count: int) -> list:
@@ -131,12 +134,14 @@ def test_dispersed_draws_land_as_they_land_alone(version, whole_batches, dispers
         assert_same_landing(b, a)
 
 
-def test_dispersed_soft_draws_land_as_they_land_alone(whole_batches):
-    """indi-soft's batched form (controller/lockstep_soft.py) on 12 dispersed-soft draws in 5 refilled slots:
-    late, noisy frames at each landing's own camera rate and delay, slopes to 30 deg, each landing's own plan,
-    roll and terminal law; every landing as it flies alone (the default set's indi-soft scenarios are in the
-    test of the default set above)."""
-    spec = load_campaign(resolve_spec_path("dispersed-soft"))
+@pytest.mark.parametrize("campaign", ["dispersed-soft", "dispersed-flow"])
+def test_dispersed_soft_and_flow_draws_land_as_they_land_alone(campaign, whole_batches):
+    """The batched indi-soft and indi-flow (controller/lockstep_soft.py, lockstep_flow.py) on 12 draws each in 5
+    refilled slots: late, noisy frames at each landing's own camera rate and delay, slopes to 30 deg, each
+    landing's own plan, roll and terminal law (indi-flow: its own height and slope fits); every landing as it
+    flies alone (the default set's indi-soft and indi-flow scenarios, aborts included, are in the test of the
+    default set above)."""
+    spec = load_campaign(resolve_spec_path(campaign))
     group = [validate_scenario(spec.scenario_data(k), f"scenario {k}") for k in range(12)]
     assert len(grouped(group)) == 1
     alone = [run_scenario(s, get_plant(ensure_fmu(3))) for s in group]

@@ -31,6 +31,7 @@ from slopeland.errors import FMIStepError, SlopelandError
 
 from ...controller.config import CommonConfig
 from ...controller.lockstep import LockstepController, LockstepIndi, LockstepPid, batch_key
+from ...controller.lockstep_flow import LockstepIndiFlow
 from ...controller.lockstep_soft import LockstepIndiSoft
 from ..executors import mark_phase
 from .batch_step import BatchStep
@@ -48,8 +49,9 @@ LOCKSTEP_CONTROLLERS: dict[str, type[LockstepController]] = {
     "indi": LockstepIndi,
     "pid": LockstepPid,
     "indi-soft": LockstepIndiSoft,
+    "indi-flow": LockstepIndiFlow,
 }
-"""The built-in controllers that fly in batches (the others, and users' own, one landing at a time)."""
+"""The built-in controllers, which fly in batches (users' own fly one landing at a time)."""
 STRAGGLERS = 4
 """A batch of K slots stops when no landing waits and this many (times K // 64 from K = 64 on; at most K // 8) or
 fewer still fly; those are flown again alone from the start."""
