@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Any
 
 from .base import Measurements
 
@@ -66,6 +67,22 @@ class ModelHistory:
                 w = (t_s - lo[0]) / (hi[0] - lo[0]) if hi[0] > lo[0] else 1.0
                 return tuple(a + w * (b - a) for a, b in zip(lo[1:], hi[1:], strict=True))  # type: ignore[return-value]
         return rows[0][1:]
+
+
+def frame_velocities(m: Any, h_m: Any, phi_rad: Any, *, b_c_m: Any, div_noise_per_s: Any, flow_noise_prop: Any,
+                     ventral_noise_per_s: Any, xp: Any = math) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """(hdot, Ydot, r_h, r_y): a frame's metric velocities at height h_m and roll phi (`eq:observation`,
+    `eq:observation2`, the exact camera heights of `eq:height`) and their variances under the assumed noise. One
+    landing (floats, ``xp`` = :mod:`math`) or many (arrays over the landings, ``xp`` = :mod:`numpy`)."""
+    d = b_c_m * xp.sin(phi_rad - m.alpha) / xp.cos(m.alpha)
+    h_R, h_L = h_m + d, h_m - d
+    hd_R, hd_L = m.div_R * h_R, m.div_L * h_L
+    sd2, p2 = div_noise_per_s * div_noise_per_s, flow_noise_prop * flow_noise_prop
+    v_h = 0.5 * (hd_R + hd_L)
+    v_y = m.ventral_flow * h_m
+    r_h = 0.25 * (sd2 * (h_R * h_R + h_L * h_L) + p2 * (hd_R * hd_R + hd_L * hd_L)) + 1e-6
+    r_y = (ventral_noise_per_s * h_m) ** 2 + p2 * v_y * v_y + 1e-6
+    return v_h, v_y, r_h, r_y
 
 
 class LateFrameKalman:
@@ -152,16 +169,8 @@ class FlowEstimator:
 
     def measured_velocities(self, m: Measurements, h_m: float, phi_rad: float) -> tuple[float, float, float, float]:
         """(hdot, Ydot, r_h, r_y): the frame's metric velocities at height h_m and roll phi, and their variances."""
-        ca = math.cos(m.alpha)
-        d = self._b_c * math.sin(phi_rad - m.alpha) / ca
-        h_R, h_L = h_m + d, h_m - d
-        hd_R, hd_L = m.div_R * h_R, m.div_L * h_L
-        sd2, p2 = self._sd * self._sd, self._prop * self._prop
-        v_h = 0.5 * (hd_R + hd_L)
-        v_y = m.ventral_flow * h_m
-        r_h = 0.25 * (sd2 * (h_R * h_R + h_L * h_L) + p2 * (hd_R * hd_R + hd_L * hd_L)) + 1e-6
-        r_y = (self._sv * h_m) ** 2 + p2 * v_y * v_y + 1e-6
-        return v_h, v_y, r_h, r_y
+        return frame_velocities(m, h_m, phi_rad, b_c_m=self._b_c, div_noise_per_s=self._sd,
+                                flow_noise_prop=self._prop, ventral_noise_per_s=self._sv)  # fmt: skip
 
     def reset(self, t_s: float, m: Measurements) -> None:
         """Start at t_s from the first frame (bias 0)."""

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .estimator import HISTORY_ROWS
+from .estimator import HISTORY_ROWS, frame_velocities
 
 __all__ = ["FlowEstimatorBatch"]
 
@@ -139,15 +139,9 @@ class FlowEstimatorBatch:
     def measured_velocities(self, m: Any, h_m: np.ndarray, phi_rad: np.ndarray) -> tuple[np.ndarray, ...]:
         """(hdot, Ydot, r_h, r_y): each frame's metric velocities at height h_m and roll phi, and their variances."""
         p = self._p
-        d = p.b_c_m * np.sin(phi_rad - m.alpha) / np.cos(m.alpha)
-        h_R, h_L = h_m + d, h_m - d
-        hd_R, hd_L = m.div_R * h_R, m.div_L * h_L
-        sd2, p2 = p.div_noise_per_s * p.div_noise_per_s, p.flow_noise_prop * p.flow_noise_prop
-        v_h = 0.5 * (hd_R + hd_L)
-        v_y = m.ventral_flow * h_m
-        r_h = 0.25 * (sd2 * (h_R * h_R + h_L * h_L) + p2 * (hd_R * hd_R + hd_L * hd_L)) + 1e-6
-        r_y = (p.ventral_noise_per_s * h_m) ** 2 + p2 * v_y * v_y + 1e-6
-        return v_h, v_y, r_h, r_y
+        return frame_velocities(m, h_m, phi_rad, b_c_m=p.b_c_m, div_noise_per_s=p.div_noise_per_s,
+                                flow_noise_prop=p.flow_noise_prop, ventral_noise_per_s=p.ventral_noise_per_s,
+                                xp=np)  # fmt: skip
 
     def reset_where(self, starting: np.ndarray, t_s: np.ndarray, m: Any) -> None:
         """Start the landings ``starting`` at t_s from their first frame (bias 0); the others go on."""
