@@ -188,3 +188,21 @@ def test_a_batch_beyond_the_maximum_is_capped_with_a_note(capsys):
     with executor_for(Where(serial=True, batch=7), 10, None) as executor:
         assert executor.batch == 7
     assert capsys.readouterr().err == ""
+
+
+def test_a_plan_smaller_than_the_batch_flies_in_shares_or_alone():
+    """--batch K gives no batch more than each worker's share of the plan (one batch of a falsification
+    generation left the other worker idle and flew 1.6x slower than one at a time), and a share below
+    SHARED_BATCH_MIN flies one landing at a time (a batch of few slots costs more than its landings alone)."""
+    from types import SimpleNamespace
+
+    from slopeland.verification.engine.run import BATCH, SHARED_BATCH_MIN, _batch_size
+
+    two = SimpleNamespace(workers=2, batch=64)
+    assert _batch_size(two, 1000) == 64 and _batch_size(two, 128) == 64  # every worker gets a full batch
+    assert _batch_size(two, 100) == 50 and _batch_size(two, 2 * SHARED_BATCH_MIN) == SHARED_BATCH_MIN
+    assert _batch_size(two, 12) == 1 and _batch_size(two, 2 * SHARED_BATCH_MIN - 2) == 1  # a generation
+    assert _batch_size(SimpleNamespace(workers=2, batch=5), 10) == 5  # an explicit small batch that fits
+    assert _batch_size(SimpleNamespace(workers=1, batch=64), None) == 64  # (a plan of unknown size)
+    default = SimpleNamespace(workers=2, batch=None)
+    assert _batch_size(default, 4 * BATCH) == BATCH and _batch_size(default, 4 * BATCH - 1) == 1

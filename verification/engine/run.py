@@ -38,6 +38,11 @@ REFILL = 4
 slot to the next, so the batch stays full (docs/batching.md); as long as every worker still gets two items."""
 MAX_BATCH = 1024
 """Most landings of one batch (``--batch`` beyond it is capped, with a note)."""
+SHARED_BATCH_MIN = 16
+"""A plan too small to give each worker ``--batch`` landings flies in batches of each worker's share when that
+share is at least this many, else one landing at a time: below about 16 slots a landing-step in lockstep costs
+more than alone (``bench_campaign.py``: 39.2 against 41.0 us at K = 16, docs/batching.md), and one batch of a
+whole falsification generation left the other workers idle."""
 MAX_JOBS_PER_CORE = 4
 """Most worker processes per core (``--jobs``, ``--dask-local``; ``SLOPELAND_MAX_JOBS`` sets the maximum)."""
 
@@ -124,11 +129,16 @@ def landings(plan: Plan, executor: Executor) -> Iterator[Landing]:
 
 
 def _batch_size(executor: Executor, landings: int | None) -> int:
-    """``--batch`` when given; else :data:`BATCH` landings for a plan large enough to give every worker at least
-    two full batches, and one at a time for smaller plans (a verify set, a campaign's re-simulated cases, a
-    falsification generation): a batch pays off only over many landings (docs/batching.md)."""
+    """``--batch`` when given, but no more than each worker's share of the plan (one batch of a small plan would
+    leave the other workers idle), and one at a time when that share is below :data:`SHARED_BATCH_MIN`; without
+    ``--batch``, :data:`BATCH` landings for a plan large enough to give every worker at least two full batches,
+    and one at a time for smaller plans (a verify set, a campaign's re-simulated cases, a falsification
+    generation): a batch pays off only over many landings (docs/batching.md)."""
     if executor.batch:
-        return executor.batch
+        share = executor.batch if landings is None else -(-landings // executor.workers)
+        if share >= executor.batch:
+            return executor.batch
+        return share if share >= SHARED_BATCH_MIN else 1
     return BATCH if landings is not None and landings >= 2 * executor.workers * BATCH else 1
 
 
