@@ -55,10 +55,14 @@ VARIANTS = {
     "flipped": Variant(("-DCL_THRUST_SIGN=-1.0",)),
     "roll_deg": Variant(("-DCL_PHI_OUT=57.29577951308232",), units={"phi": None}),
     "milli": Variant(("-DCL_U1_PER_N=1000.0", "-DCL_U2_PER_NM=1000.0"), units={"u1": "mN", "u2": "N.mm"}),
+    "values_milli": Variant(
+        ("-DCL_GROUND=1", "-DCL_U1_PER_N=1000.0", "-DCL_U2_PER_NM=1000.0"), "values", units={"u1": "mN", "u2": "N.mm"}
+    ),
     "fixed": Variant(("-DCL_FIXED_MASS=0.7",), fixed_mass=True),
 }
 """The variants: one per contact case (a: through, b: values, c: flag, d: holds; holds_high: its ground 5 mm
-above the contract's terrain) and the faulty or unusual plants of the plant-contract tests."""
+above the contract's terrain) and the faulty or unusual plants of the plant-contract tests (values_milli: case
+(b) with inputs in mN and N.mm, for the batched path's conversions)."""
 FIXED_MAPPING = "m = { fixed = true }\n"
 """The mapping of the ``fixed`` variant."""
 

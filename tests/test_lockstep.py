@@ -151,6 +151,38 @@ def test_dispersed_soft_and_flow_draws_land_as_they_land_alone(campaign, whole_b
         assert_same_landing(b, a)
 
 
+@pytest.mark.parametrize(("variant", "version"), [("values", 2), ("values_milli", 3)])
+def test_an_external_plant_reporting_contact_values_flies_in_batches_as_alone(variant, version, tmp_path,
+                                                                              whole_batches):  # fmt: skip
+    """ContractLander (tests/contractplant.py) binds without the built-in's outputs: only its states and contact
+    values, its inputs in N and N.m or in mN and N.mm. In a batch its rows are converted and completed for all
+    slots at once (camera geometry from the states at each landing's slope, applied inputs from the commands);
+    every landing as it flies alone."""
+    from contractplant import build_contractplant
+
+    fmu = build_contractplant(tmp_path / variant, variant, version)
+    mapping = None
+    if variant == "values_milli":
+        mapping = tmp_path / "milli.toml"
+        mapping.write_text('u1 = { name = "u1", unit = "mN" }\nu2 = { name = "u2", scale = 0.001 }\n')
+    plant = get_plant(fmu, mapping)
+    assert plant.batchable and not plant._direct  # (the converting path, not the built-in's)
+    spec = load_campaign(resolve_spec_path("dispersed"))
+    draws = [spec.scenario_data(k) for k in range(10)]
+    for data in draws:  # (ContractLander has no thrust lag: the draws keep their mass and inertia)
+        data["plant"].pop("tau_u1", None)
+    (group,) = grouped([validate_scenario({**d, "duration_s": 30.0}, d["id"]) for d in draws])
+    alone = [run_scenario(s, plant) for s in group]
+    batched = fly_lockstep(group, get_plants(fmu, mapping, 4))
+    assert {a.metrics["end_reason"] for a in alone} == {"touchdown", "envelope"}
+    for a in alone:  # the applied inputs it does not report: each row's the command held over the step before it
+        assert a.columns["u2_applied"][0] == 0.0  # (row 0: the command set at initialisation, u2 = 0)
+        np.testing.assert_array_equal(a.columns["u1_applied"][1:], a.columns["u1"][:-1])
+        np.testing.assert_array_equal(a.columns["u2_applied"][1:], a.columns["u2"][:-1])
+    for b, a in zip(batched, alone, strict=True):
+        assert_same_landing(b, a)
+
+
 def test_a_batch_stops_when_a_few_still_fly_and_leaves_those_to_fly_alone(dispersed_alone):
     """40 draws that touch down (each at its own step; landings that fly to the time limit all end on the same
     step): the batch stops when a few are left, the longest, and those fly alone."""

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 SUBSTEPS = 20
 """RK4 sub-steps of one communication step (10 ms steps: 0.5 ms each, local error ~1e-13)."""
@@ -25,16 +26,17 @@ State = tuple[float, float, float, float, float, float, float, float]
 """(Y, Z, phi, vY, vZ, omega, u1_applied, u2_applied) in contract units."""
 
 
-def camera_geometry(states: Sequence[float], alpha: float, b_c: float) -> tuple[float, ...]:
+def camera_geometry(states: Sequence[Any], alpha: Any, b_c: Any, xp: Any = math) -> tuple[Any, ...]:
     """Exact `eq:height` geometry and ideal divergences of the states (Y, Z, phi, vY, vZ, omega):
-    (h, h_L, h_R, hdot, hdot_L, hdot_R, div_L, div_R, ventral)."""
+    (h, h_L, h_R, hdot, hdot_L, hdot_R, div_L, div_R, ventral). One row (floats, ``xp`` = :mod:`math`) or the
+    rows of a batch (arrays over the landings, ``xp`` = :mod:`numpy`)."""
     Y, Z, phi, vY, vZ, omega = states[:6]
-    ta = math.tan(alpha)
+    ta = xp.tan(alpha)
     h = Z - Y * ta
-    dh = b_c * math.sin(phi) - b_c * math.cos(phi) * ta
+    dh = b_c * xp.sin(phi) - b_c * xp.cos(phi) * ta
     h_L, h_R = h - dh, h + dh
     hdot = vZ - vY * ta
-    dhdot = b_c * omega * math.cos(phi - alpha) / math.cos(alpha)
+    dhdot = b_c * omega * xp.cos(phi - alpha) / xp.cos(alpha)
     hdot_L, hdot_R = hdot - dhdot, hdot + dhdot
     return h, h_L, h_R, hdot, hdot_L, hdot_R, hdot_L / h_L, hdot_R / h_R, vY / h
 

@@ -194,6 +194,11 @@ class _Batch:
         self.disturbed = np.zeros(s, dtype=bool)
         """Slots whose landing sets disturbance inputs."""
         self._disturbance_columns = [DISTURBANCE_INPUTS.index(n) for n in plants[0].binding.disturbances]
+        a, b = plants[0].batch_inputs()
+        self.to_fmu = None if (a == 1.0).all() and (b == 0.0).all() else (a, b)
+        """(a, b) per FMU input, ``fmu = a * contract + b``: None for a plant taking contract units."""
+        self.alpha, self.b_c = np.zeros(s), np.zeros(s)
+        """Each slot's landing's slope and camera offset as its plant flies them (its camera geometry)."""
 
     def end(self, mask: np.ndarray, rows: np.ndarray | int, reason: str, detail: Any = "") -> None:
         """End the landings flying in the slots of ``mask`` with ``reason`` (``detail``: a text, or a function of
@@ -226,7 +231,7 @@ class _Batch:
         u1, u2 = (float(u[slot]) for u in self.ctrl.initial_command())
         self.holds[slot], self.k[slot] = j, 0
         table = scenario.disturbance_table
-        self.disturbances[slot] = None if table is None else table[:, self._disturbance_columns]
+        self.disturbances[slot] = None if table is None else self._fmu_disturbances(table)
         self.disturbed[slot] = table is not None
         if self.stepper is not None:
             self.stepper.inputs[slot, 2:] = 0.0  # (the slot's last landing may have set some)
@@ -248,6 +253,7 @@ class _Batch:
         if self.stepper is not None and plant.instance is not self.stepper.instances[slot]:
             self.stepper.replace(slot, plant.instance)  # (a plant starts a new instance after a failed run)
         lim = scenario.limits
+        self.alpha[slot], self.b_c[slot] = plant.alpha, plant.b_c
         self.first_rows[slot] = plant.values_np
         self.y0[slot] = self.first_rows[slot, _I_Y]
         self.phi_lim[slot] = np.radians(lim["max_abs_phi_deg"])
@@ -256,6 +262,21 @@ class _Batch:
         self.flying[slot] = self.starting[slot] = True
         self.recorded.start(slot)
         return True
+
+    def _fmu_disturbances(self, table: np.ndarray) -> np.ndarray:
+        """A landing's disturbance inputs per step (contract units, :data:`~.mapfile.DISTURBANCE_INPUTS` order)
+        as the plant's bound inputs in its units."""
+        bound = table[:, self._disturbance_columns]
+        return bound if self.to_fmu is None else bound * self.to_fmu[0][2:] + self.to_fmu[1][2:]
+
+    def set_commands(self, u1: np.ndarray, u2: np.ndarray) -> None:
+        """The commands (contract units) of every slot for its next step, in the plant's units."""
+        inputs = self.stepper.inputs
+        if self.to_fmu is None:
+            inputs[:, 0], inputs[:, 1] = u1, u2
+        else:
+            (a1, a2), (b1, b2) = self.to_fmu[0][:2], self.to_fmu[1][:2]
+            inputs[:, 0], inputs[:, 1] = u1 * a1 + b1, u2 * a2 + b2
 
     def _finish(self, slot: int, j: int, rows: _LandingRows) -> Trace:
         end = self.ends[j]
@@ -363,6 +384,7 @@ def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
     its own step, until no landing waits and at most :attr:`_Batch.cut` fly (the slots without a flying landing
     ride along in the arrays, their rows not recorded)."""
     plants, recorded, ctrl, sensing = batch.plants, batch.recorded, batch.ctrl, batch.sensing
+    plant = plants[0]  # (every slot's plant has the one binding: its conversions are the batch's)
     stepper, dt = batch.stepper, batch.scenarios[0].step_s
     zeros = np.zeros(len(plants))
     signals = ctrl.signal_values()
@@ -372,7 +394,7 @@ def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
             starting = batch.starting.copy()
             stepping = batch.flying & ~starting
             stepper.active[:] = stepping
-            stepper.inputs[:, 0], stepper.inputs[:, 1] = u1, u2
+            batch.set_commands(u1, u2)
             _set_disturbances(batch, stepping)
             stepper.times_s[:] = batch.k * dt
             if stepping.any() and stepper.step(dt):
@@ -382,8 +404,10 @@ def _loop(batch: _Batch, watchdog: _Watchdog | None) -> None:
             if watchdog is not None:
                 watchdog.last_s = time.monotonic()
             flying = batch.flying
-            rows = np.where(starting[:, None], batch.first_rows, stepper.reals) if starting.any() else stepper.reals
-            touchdown = flying & np.where(starting, batch.first_touchdown, stepper.bools[:, 0] != 0)
+            stepped = plant.batch_rows(stepper.reals, (u1, u2), batch.alpha, batch.b_c)
+            rows = np.where(starting[:, None], batch.first_rows, stepped) if starting.any() else stepped
+            contact = plant.batch_contact(stepper.reals, stepper.bools)
+            touchdown = flying & np.where(starting, batch.first_touchdown, contact)
             if touchdown.any():
                 for i in np.flatnonzero(touchdown & ~starting):
                     plants[i].contact_row(rows[i])

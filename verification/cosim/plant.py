@@ -66,6 +66,8 @@ class Plant:
         (self._a1, self._b1), (self._a2, self._b2) = b["u1"].to_fmu_affine(), b["u2"].to_fmu_affine()
         self._own_row = (ctypes.c_double * _N)()
         self._conv = [(ROW_INDEX[n], i, b[n].scale, b[n].offset) for i, n in enumerate(self._read_names)]
+        self._batch_conversion = tuple(np.array(column) for column in zip(*self._conv, strict=True)) if self._conv \
+            else (np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0), np.zeros(0))  # fmt: skip
         self._states_idx = [ROW_INDEX[n] for n in STATES]
         self._geometry_missing = [n for n in GEOMETRY if n not in b]
         self._applied_missing = [ROW_INDEX[n] for n in APPLIED if n not in b]
@@ -92,7 +94,7 @@ class Plant:
         self._instance = self.make_instance()
         self.values = self._instance.reals if self._direct else self._own_row
         self.values_np = np.frombuffer(self.values, dtype=np.float64)
-        if self._inputs_identity and self._contact_mode == CONTACT_VALUES_MODE:
+        if self._inputs_identity and self._contact_mode == CONTACT_VALUES_MODE and not self._applied_missing:
             self.set_inputs = self._instance.set_inputs  # nothing to convert or remember: the fastest path
         else:
             self.__dict__.pop("set_inputs", None)
@@ -200,11 +202,47 @@ class Plant:
     # ---------------------------------------------------------------- batched stepping
     @property
     def batchable(self) -> bool:
-        """Whether landings on this plant may fly in lockstep batches: the FMU's read buffer is the contract row
-        and its flag and contact values tell the touchdown (Lander2D-like), its inputs take contract units, so a
-        batch needs no per-landing conversion or touchdown location (:mod:`.lockstep`), and the FMU may be
-        instantiated more than once."""
-        return self._builtin_like and self._inputs_identity and not self.binding.once_per_process
+        """Whether landings on this plant may fly in lockstep batches: its flag and every contact-instant value
+        tell the touchdown (contact case (b): a batch locates no touchdown per landing, :mod:`.lockstep`), and
+        the FMU may be instantiated more than once. Unit conversion, camera geometry and applied inputs the FMU
+        lacks are done for the whole batch (:meth:`batch_rows`, :meth:`batch_inputs`)."""
+        return self._contact_mode == CONTACT_VALUES_MODE and not self.binding.once_per_process
+
+    def batch_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) per FMU input (u1, u2, then the bound disturbances) with ``fmu = a * contract + b``: what a
+        batch writes into the FMU's units."""
+        pairs = [self.binding.bindings[n].to_fmu_affine() for n in ("u1", "u2", *self.binding.disturbances)]
+        return np.array([a for a, _ in pairs]), np.array([b for _, b in pairs])
+
+    def batch_rows(self, reals: np.ndarray, u: tuple[np.ndarray, np.ndarray], alpha_rad: np.ndarray,
+                   b_c_m: np.ndarray) -> np.ndarray:  # fmt: skip
+        """The contract rows (K x :data:`REAL_OUTPUTS`) of a batch's instances from their Real outputs ``reals``
+        (K x reads, the FMU's units), as :meth:`read_outputs` makes one: converted, the camera geometry the FMU
+        lacks from the states at each landing's ``alpha_rad`` and ``b_c_m``, the applied inputs it does not
+        report taken equal to the commands ``u`` (u1 [N], u2 [N.m], arrays over the landings) held over the
+        step. The built-in plant's outputs are the rows (returned as they are)."""
+        if self._direct:
+            return reals
+        contract, raw, scale, offset = self._batch_conversion
+        rows = np.zeros((reals.shape[0], _N))
+        rows[:, contract] = reals[:, raw] * scale + offset
+        if self._geometry_missing:
+            geometry = camera_geometry(rows[:, self._states_idx].T, alpha_rad, b_c_m, xp=np)
+            for name, values in zip(GEOMETRY, geometry, strict=True):
+                if name in self._geometry_missing:
+                    rows[:, ROW_INDEX[name]] = values
+        for j, i in enumerate((ROW_INDEX["u1_applied"], ROW_INDEX["u2_applied"])):
+            if i in self._applied_missing:
+                rows[:, i] = u[j]
+        return rows
+
+    def batch_contact(self, reals: np.ndarray, bools: np.ndarray) -> np.ndarray:
+        """Each instance's contact flag from a batch's last read (a Boolean output, or a Real one after the
+        bound Real outputs)."""
+        if not self._real_contact:
+            return bools[:, 0] != 0
+        b = self.binding.bindings["contact"]
+        return reals[:, len(self._read_names)] * b.scale + b.offset > 0.5
 
     @property
     def instance(self) -> FMUInstance:
