@@ -82,14 +82,18 @@ pytestmark = pytest.mark.xdist_group("default-verify")
 """Beside the session's one ``slopeland verify`` of the default set (its landings flew one at a time)."""
 
 
-def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_verify):
-    """The engine's worker function on the default set's groups (a batch each; a verify set is too small to
-    batch by default, so ``slopeland verify`` flew them one at a time): the same end reasons, metrics, events
-    and verdicts as in its results.json."""
+def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_verify, whole_batches):
+    """The engine's worker function on the default set's groups (a whole batch each, no landing left to fly
+    alone; a verify set is too small to batch by default, so ``slopeland verify`` flew them one at a time): the
+    same end reasons, metrics, events and verdicts as in its results.json. The one landing that hovers to its
+    120 s limit (sense-delay-slope20-indi, 12,000 steps) is left out: alone in its batch for 7,000 steps it cost
+    more than the other 32 together; landings ending at their limit in a batch are the dispersed draws' test."""
     _, out = default_verify
     verified = {s["id"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     inputs = RunInputs.of(ensure_fmu(3), None, as_sources(BUILTIN))
-    groups = grouped(load_scenario_set(default_scenarios_path()))
+    hovering = {sid for sid, s in verified.items() if s["metrics"]["end_reason"] == "time_limit"}
+    assert len(hovering) == 1
+    groups = grouped(s for s in load_scenario_set(default_scenarios_path()) if s.id not in hovering)
     assert sum(len(g) for g in groups) >= 32 and len(groups) >= 4  # INDI, PID, indi-soft and indi-flow variants
     reasons = set()
     for group in groups:
