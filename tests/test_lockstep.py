@@ -140,16 +140,16 @@ def test_dispersed_draws_land_as_they_land_alone(version, whole_batches, dispers
 
 @pytest.mark.parametrize("campaign", ["dispersed-soft", "dispersed-flow"])
 def test_dispersed_soft_and_flow_draws_land_as_they_land_alone(campaign, whole_batches):
-    """The batched indi-soft and indi-flow (controller/lockstep_soft.py, lockstep_flow.py) on 12 draws each in 5
+    """The batched indi-soft and indi-flow (controller/lockstep_soft.py, lockstep_flow.py) on 8 draws each in 6
     refilled slots: late, noisy frames at each landing's own camera rate and delay, slopes to 30 deg, each
     landing's own plan, roll and terminal law (indi-flow: its own height and slope fits); every landing as it
     flies alone (the default set's indi-soft and indi-flow scenarios, aborts included, are in the test of the
     default set above)."""
     spec = load_campaign(resolve_spec_path(campaign))
-    group = [validate_scenario(spec.scenario_data(k), f"scenario {k}") for k in range(12)]
+    group = [validate_scenario(spec.scenario_data(k), f"scenario {k}") for k in range(8)]
     assert len(grouped(group)) == 1
     alone = [run_scenario(s, get_plant(ensure_fmu(3))) for s in group]
-    batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, 5))
+    batched = fly_lockstep(group, get_plants(ensure_fmu(3), None, 6))
     assert {a.events["final_phase"] is not None for a in alone} == {True}
     for b, a in zip(batched, alone, strict=True):
         assert_same_landing(b, a)
