@@ -144,14 +144,19 @@ def descent_streams(k: int, seed: int) -> dict[str, np.ndarray]:
 N_STEPS_SOFT = 700
 
 
-def test_batched_indi_soft_commands_each_landing_as_it_flies_alone():
+SOFT_VARIANTS = [{}, {"effectiveness": "paper", "attitude_hold": False, "derivative": "finite_difference"}]
+
+
+@pytest.mark.parametrize("common", SOFT_VARIANTS, ids=["default", "paper-nohold-fd"])
+def test_batched_indi_soft_commands_each_landing_as_it_flies_alone(common):
     """Every phase of every landing (descent, final phase, the roll and the terminal law, contact overdue) on
     frames that arrive late and at their own instants, with settings that differ per landing."""
     settings = [{}, {"final_height_m": 1.5, "final_speed_mps": 0.3, "k1_per_s": 1.4, "tau_u1_s": 0.03},
                 {"roll_torque_fraction": 0.6, "hold_time_s": 0.1, "tilt_max_deg": 5.0, "m_kg": 0.8,
                  "accel_psd_m2ps3": 0.05, "div_noise_per_s": 0.05},
                 {"u2_max_Nm": 0.1, "build_time_s": 0.5, "contact_watchdog_s": 0.3, "u1_max_N": 1.3}]  # fmt: skip
-    reached = fly_both(IndiSoftController, _CountingOverdue, settings, seed=5, make=descent_streams)
+    reached = fly_both(IndiSoftController, _CountingOverdue, [{**common, **x} for x in settings], seed=5,
+                       make=descent_streams)  # fmt: skip
     assert reached["final_phase"] and reached["roll"] and reached["saturated"]
     assert _CountingOverdue.overdue_steps > 0  # the contact watchdog's law ran too
 
