@@ -85,16 +85,19 @@ pytestmark = pytest.mark.xdist_group("default-verify")
 def test_the_default_sets_batchable_scenarios_land_as_they_landed_alone(default_verify, whole_batches):
     """The engine's worker function on the default set's groups (a whole batch each, no landing left to fly
     alone; a verify set is too small to batch by default, so ``slopeland verify`` flew them one at a time): the
-    same end reasons, metrics, events and verdicts as in its results.json. The one landing that hovers to its
-    120 s limit (sense-delay-slope20-indi, 12,000 steps) is left out: alone in its batch for 7,000 steps it cost
-    more than the other 32 together; landings ending at their limit in a batch are the dispersed draws' test."""
+    same end reasons, metrics, events and verdicts as in its results.json. Left out are the one landing that
+    hovers to its 120 s limit (sense-delay-slope20-indi, 12,000 steps; landings ending at their limit in a batch
+    are the dispersed draws' test) and the two slowest descents (-0.1 1/s from 10 m, INDI and PID, 4,600-4,700
+    steps): a batch lasts as long as its longest landing (the default set's 8 INDI landings took 1.77 s in one
+    batch with them, 0.33 s one at a time)."""
     _, out = default_verify
     verified = {s["id"]: s for s in json.loads((out / "results.json").read_text())["scenarios"]}
     inputs = RunInputs.of(ensure_fmu(3), None, as_sources(BUILTIN))
     hovering = {sid for sid, s in verified.items() if s["metrics"]["end_reason"] == "time_limit"}
     assert len(hovering) == 1
-    groups = grouped(s for s in load_scenario_set(default_scenarios_path()) if s.id not in hovering)
-    assert sum(len(g) for g in groups) >= 32 and len(groups) >= 4  # INDI, PID, indi-soft and indi-flow variants
+    slowest = {sid for sid, s in verified.items() if s["metrics"]["steps"] > 3500}  # (see the docstring)
+    groups = grouped(s for s in load_scenario_set(default_scenarios_path()) if s.id not in hovering | slowest)
+    assert sum(len(g) for g in groups) >= 30 and len(groups) >= 4  # INDI, PID, indi-soft and indi-flow variants
     reasons = set()
     for group in groups:
         for landing in fly_batch(tuple(LandingTask(k, s, Keep(), inputs) for k, s in enumerate(group))):

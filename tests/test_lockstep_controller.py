@@ -124,7 +124,7 @@ def descent_streams(k: int, seed: int) -> dict[str, np.ndarray]:
     sway."""
     rng = np.random.default_rng(seed)
     t = np.arange(N_STEPS_SOFT)[:, None] * STEP_S
-    h = np.maximum(3.0 - 0.6 * t, rng.uniform(0.05, 0.12, k))
+    h = np.maximum(2.4 - 0.6 * t, rng.uniform(0.05, 0.12, k))
     hdot = np.gradient(h, STEP_S, axis=0)
     delay = rng.uniform(0.0, 0.07, k)
     frame = (np.arange(N_STEPS_SOFT)[:, None] + rng.integers(0, 3, k)) % 3 == 0
@@ -141,7 +141,7 @@ def descent_streams(k: int, seed: int) -> dict[str, np.ndarray]:
     }  # fmt: skip
 
 
-N_STEPS_SOFT = 700
+N_STEPS_SOFT = 560
 
 
 SOFT_VARIANTS = [{}, {"effectiveness": "paper", "attitude_hold": False, "derivative": "finite_difference"}]
