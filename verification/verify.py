@@ -1,15 +1,13 @@
 """``slopeland verify``: every applicable (requirement, scenario) pair, scenarios on supervised worker processes.
 
-Stages: load (requirements, scenario set) -> select (``--only``, ``--tags``, ``-k``; nothing left is bad input)
--> :func:`~slopeland.verification.engine.preflight` (bad input, ``--against`` included: exit 2, nothing run) ->
-own ``--out`` (:func:`~slopeland.verification.engine.owned_run`: the previous run's files removed, nothing else;
-others' files where this run writes refused unless ``--overwrite``) -> fly (supervised processes, also for
-``--jobs 1``: a crashing FMU, a raising controller or a scenario past ``--timeout`` is its own ERR cell) -> the
-failed requirements' overlays on the same workers -> reports (one call) -> with ``--against``, the comparison.
-Exit code: 0 when every "must" holds on every non-baseline scenario, 1 when one fails (or such a scenario could
-not be run), 2 on bad input; with ``--against`` the comparison's (1 when a gating failure is new). SIGINT or
-SIGTERM once the folder is owned (a second run into it stops with the holder's pid and command) stops the
-workers and writes the reports of the finished scenarios, marked partial; exit 130/143.
+Stages: load -> select (``--only``, ``--tags``, ``-k``; nothing left is bad input) -> ``preflight`` (bad input,
+``--against`` included: exit 2, nothing run) -> own ``--out`` (``owned_run``: the previous run's files removed,
+others' refused unless ``--overwrite``) -> fly (supervised processes, also for ``--jobs 1``: a crashing FMU, a
+raising controller or a scenario past ``--timeout`` is its own ERR cell) -> the results and their one view ->
+the failed requirements' overlays on the same workers -> reports (one call) -> with ``--against``, the
+comparison. Exit code: 0 when every "must" holds on every non-baseline scenario, 1 when one fails (or could not
+be run), 2 on bad input; with ``--against`` the comparison's. SIGINT or SIGTERM once the folder is owned (a
+second run into it stops with the holder's pid) writes the reports of the finished scenarios, partial; 130/143.
 """
 
 from __future__ import annotations
@@ -19,7 +17,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .engine import Keep, Landing, Plan, PlantCheck, RunInputs, owned_run
+from .engine import Keep, Landing, Plan, PlantCheck, RunInputs, default_scenarios_path, owned_run, scenario_result
 from .executors import DEFAULT_TIME_LIMIT_S, Interrupted, pause_at
 from .monitors.requirements import BUILTIN, as_sources
 from .monitors.results import RunResults
@@ -65,6 +63,8 @@ class _Run:
     plots: dict[str, str] = field(default_factory=dict)
     overlays: dict[str, Path] | None = None  # drawn by the workers after the landings (None: with the reports)
     overlays_s: float = 0.0
+    results: RunResults | None = None  # once every landing has flown: their results and their one view
+    view: object = None
     landings: list[Landing] = field(default_factory=list)
     ready: bool = False
     jobs: int = 0
@@ -74,7 +74,7 @@ class _Run:
 def verify_command(opts: VerifyOptions, fmu_path: Path, argv: list[str]) -> int:
     """Run the verification campaign and write every report; return the exit code."""
     from .cosim.scenario import load_scenario_set
-    from .engine import check_pairs, default_scenarios_path, preflight
+    from .engine import check_pairs, preflight
     from .monitors.requirements import load_requirements
     from .reports.compare import load_verify_run
     from .reports.model import plot_name, scenario_keys
@@ -121,6 +121,7 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
     from .engine import executor_for, fly
     from .engine.overlays import draw_overlays
     from .progress import Progress, verdict_flags
+    from .reports.model import build_view
 
     _ready(run, folder)
     pause_at("planned")
@@ -138,11 +139,11 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
             run.jobs = executor.workers
             fly(Plan.of(run.scenarios, run.inputs, keep), executor, collect)
             progress.close()
+            run.results = _results(run)
+            run.view = build_view(run.results, run.requirements)
             if run.opts.plots:
-                start = time.perf_counter()
-                run.overlays = draw_overlays(_results(run), run.requirements, folder.root, run.inputs.requirements,
-                                             executor)  # fmt: skip
-                run.overlays_s = time.perf_counter() - start
+                run.overlays, run.overlays_s = draw_overlays(run.view, run.requirements, folder.root,
+                                                             run.inputs.requirements, executor)  # fmt: skip
     finally:
         progress.close()
     return _report(run, folder, None)
@@ -150,10 +151,7 @@ def _fly(run: _Run, folder: OutputFolder) -> int:
 
 def _results(run: _Run) -> RunResults:
     """The finished landings as the reports' results (index order)."""
-    from .engine import scenario_result
-
-    data = {s.id: s.data for s in run.scenarios}
-    landings = sorted(run.landings, key=lambda landing: landing.index)
+    data, landings = {s.id: s.data for s in run.scenarios}, sorted(run.landings, key=lambda x: x.index)
     return RunResults([scenario_result(x.record, data[x.scenario_id], x.trace) for x in landings],
                       plant_warnings=list(run.plant.warnings), conformance=run.plant.conformance)  # fmt: skip
 
@@ -162,7 +160,6 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     """The reports of what finished (marked partial after an interrupt), the terminal table and the manifest of
     what was written, in one call each; the exit code."""
     from .campaign.wilson import wilson_interval
-    from .engine import default_scenarios_path
     from .engine.replay import verify_replays
     from .reports import write_reports
     from .reports.results_json import artefacts, collect_provenance
@@ -171,7 +168,8 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     if not run.ready:  # interrupted while the folder was made ready: now (a second interrupt ends it at once)
         _ready(run, folder)
     pause_at("reports")
-    out, results = folder.root, _results(run)
+    out = folder.root
+    results = run.results if run.results is not None else _results(run)  # (interrupted before all flew: what did)
     if interrupted is not None:
         results.partial = (f"interrupted by {interrupted.signal_name} after {len(results.scenarios)} of "
                            f"{len(run.scenarios)} scenarios; the reports cover the finished ones")  # fmt: skip
@@ -188,7 +186,7 @@ def _report(run: _Run, folder: OutputFolder, interrupted: Interrupted | None) ->
     drawn = {sid: out / name for sid, name in run.plots.items() if (out / name).is_file()}
     report = write_reports(out, results, run.requirements, plots=run.opts.plots, junit_strict=run.opts.junit_strict,
                            scenario_plots=drawn, requirement_plots=run.overlays, foreign=folder.foreign,
-                           against=run.base, interval=wilson_interval, claim=folder.claim)  # fmt: skip
+                           against=run.base, interval=wilson_interval, claim=folder.claim, view=run.view)  # fmt: skip
     results.timings_s["total_wall"] = time.perf_counter() - run.wall0
     folder.record([*report.paths.values(), *(out / rel for s in results.scenarios
                                              for rel in artefacts(out, s.scenario_id).values() if rel)])  # fmt: skip

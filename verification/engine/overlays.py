@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,7 +21,6 @@ from .fly import cached_requirements
 if TYPE_CHECKING:
     from ..cosim.trace import Trace
     from ..executors import Executor
-    from ..monitors.results import RunResults
 
 __all__ = ["draw_overlays", "overlay", "overlay_figures"]
 
@@ -38,15 +38,17 @@ def overlay_figures(view: ReportView, requirements: list, report_dir: Path,
     return figures
 
 
-def draw_overlays(results: RunResults, requirements: list, folder: Path, sources: RequirementSources,
-                  executor: Executor) -> dict[str, Path]:  # fmt: skip
-    """The overlay of every failed requirement of ``results`` (whose traces are in ``folder``) drawn on
-    ``executor``'s workers: requirement id -> PNG (one that failed to draw is left out, with a warning line)."""
-    from ..reports.model import build_view
+def draw_overlays(view: ReportView, requirements: list, folder: Path, sources: RequirementSources,
+                  executor: Executor) -> tuple[dict[str, Path], float]:  # fmt: skip
+    """The overlay of every failed requirement of the run ``view`` shows (its traces in ``folder``) drawn on
+    ``executor``'s workers: requirement id -> PNG (one that failed to draw is left out, with a warning line), and
+    the seconds that took."""
     from .run import draw
 
-    figures = overlay_figures(build_view(results, requirements), requirements, folder, sources)
-    return {name.split(" ", 1)[1]: path for name, path in draw(figures, executor).items()}
+    start = time.perf_counter()
+    figures = overlay_figures(view, requirements, folder, sources)
+    drawn = {name.split(" ", 1)[1]: path for name, path in draw(figures, executor).items()}
+    return drawn, time.perf_counter() - start
 
 
 def overlay(path: Path, title: str, requirement_id: str, failing: list[tuple[str, str, dict[str, Any]]],
